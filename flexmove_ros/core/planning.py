@@ -1,0 +1,186 @@
+"""A move request -> a checked, sampled Cartesian and joint trajectory.
+
+A move runs along the straight line from ``start`` to ``goal`` (m); a scalar profile ``s(t)``,
+``0 <= s <= |goal - start|``, says how far along it the platform is.  The platform's velocity and
+acceleration are ``d s_dot`` and ``d s_ddot`` (``d`` the unit direction); the actuators' follow exactly
+from the Orthoglide's path derivatives, ``rho' s_dot`` and ``rho'' s_dot^2 + rho' s_ddot``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .orthoglide import Orthoglide, Violation
+from .profiles import SineProfile, minimal_periods
+
+
+class PlanningError(ValueError):
+    """A move that cannot be planned; the message says why."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Cartesian limits of the platform and per-actuator limits (SI units)."""
+
+    max_velocity: float  # m/s
+    max_acceleration: float  # m/s^2
+    max_jerk: float  # m/s^3
+    actuator_max_velocity: float  # m/s
+    actuator_max_acceleration: float  # m/s^2
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"limit {name} must be a finite number > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A move sampled at ``rate_hz``: times (N), platform and actuator positions, velocities and
+    accelerations (N x 3), and the scalar profile that produced it."""
+
+    profile: object
+    start: np.ndarray
+    goal: np.ndarray
+    rate_hz: float
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    joint_position: np.ndarray
+    joint_velocity: np.ndarray
+    joint_acceleration: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.profile.duration)
+
+    def actuator_peaks(self) -> tuple[np.ndarray, np.ndarray]:
+        """Peak |velocity| and |acceleration| of each actuator over the samples."""
+        return np.max(np.abs(self.joint_velocity), axis=0), np.max(np.abs(self.joint_acceleration), axis=0)
+
+
+def tick_times(duration: float, rate_hz: float) -> np.ndarray:
+    """Control ticks 0, 1/rate, ... up to the first tick at or after ``duration``."""
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+    count = math.ceil(duration * rate_hz - 1e-9)
+    return np.arange(count + 1) / rate_hz
+
+
+def _point(name: str, value) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).ravel()
+    if arr.shape != (3,):
+        raise PlanningError(f"{name} must have 3 coordinates, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise PlanningError(f"{name} is not finite: {arr.tolist()}")
+    return arr
+
+
+def sample_line(robot: Orthoglide, start, goal, profile, rate_hz: float) -> Trajectory:
+    """Sample ``profile`` along the line ``start -> goal`` at ``rate_hz`` (no limit checks)."""
+    start, goal = _point("start", start), _point("goal", goal)
+    length = float(np.linalg.norm(goal - start))
+    if length <= 0.0:
+        raise PlanningError("zero-length move: the goal is the start")
+    d = (goal - start) / length
+    t = tick_times(profile.duration, rate_hz)
+    s, v, a = profile.sample(t)
+    pos = start + np.outer(s, d)
+    # the last tick holds the goal exactly, whatever the rounding of s
+    pos[-1] = goal
+    rho, d1, d2 = robot.path_derivatives(pos, d)
+    return Trajectory(
+        profile=profile, start=start, goal=goal, rate_hz=float(rate_hz), t=t,
+        position=pos, velocity=np.outer(v, d), acceleration=np.outer(a, d),
+        joint_position=rho,
+        joint_velocity=d1 * v[:, None],
+        joint_acceleration=d2 * (v * v)[:, None] + d1 * a[:, None],
+    )
+
+
+def check_trajectory(robot: Orthoglide, limits: Limits, traj: Trajectory) -> Violation | None:
+    """Why the sampled move is not allowed (workspace, strokes, singularity, actuator limits), or None."""
+    violation = robot.check(traj.position)
+    if violation is not None:
+        return Violation(violation.kind, violation.index,
+                         f"sample at t = {traj.t[violation.index]:.4f} s: {violation}")
+    for peaks, limit, name, unit in (
+        (np.abs(traj.joint_velocity), limits.actuator_max_velocity, "velocity", "m/s"),
+        (np.abs(traj.joint_acceleration), limits.actuator_max_acceleration, "acceleration", "m/s^2"),
+    ):
+        over = np.max(peaks, axis=1) > limit
+        if np.any(over):
+            i = int(np.argmax(over))
+            j = int(np.argmax(peaks[i]))
+            return Violation("actuator", i, f"actuator {j} {name} {peaks[i, j]:.4g} {unit} at t = "
+                             f"{traj.t[i]:.4f} s exceeds actuator_max_{name} {limit:g} {unit}")
+    return None
+
+
+def _check_endpoints(robot: Orthoglide, start: np.ndarray, goal: np.ndarray) -> None:
+    for name, point in (("start", start), ("goal", goal)):
+        violation = robot.check(point)
+        if violation is not None:
+            raise PlanningError(f"{name}: {violation}")
+
+
+def plan_sine(
+    robot: Orthoglide,
+    limits: Limits,
+    start,
+    goal,
+    natural_frequency: float,
+    periods: float = 0.0,
+    rate_hz: float = 1500.0,
+    max_periods: int = 1000,
+) -> Trajectory:
+    """The paper's profile along start -> goal.
+
+    ``periods == 0``: the smallest integer n >= 2 within the Cartesian limits and, along the sampled
+    path, the actuator limits.  ``periods >= 2``: that n (integer or not), or ``PlanningError``.
+    """
+    start, goal = _point("start", start), _point("goal", goal)
+    length = float(np.linalg.norm(goal - start))
+    if length <= 0.0:
+        raise PlanningError("zero-length move: the goal is the start")
+    _check_endpoints(robot, start, goal)
+    k = float(natural_frequency)
+    if not (math.isfinite(k) and k > 0):
+        raise PlanningError(f"natural_frequency must be > 0 rad/s, got {natural_frequency!r}")
+    periods = float(periods)
+    if not math.isfinite(periods) or (periods != 0.0 and periods < 2.0):
+        raise PlanningError(f"periods must be 0 (smallest allowed) or >= 2, got {periods!r}")
+
+    if periods:
+        profile = SineProfile(length, k, periods)
+        for name, peak, limit in (
+            ("velocity", profile.peak_velocity, limits.max_velocity),
+            ("acceleration", profile.peak_acceleration, limits.max_acceleration),
+            ("jerk", profile.peak_jerk, limits.max_jerk),
+        ):
+            if peak > limit:
+                raise PlanningError(f"n = {periods:g} needs peak {name} {peak:.4g}, above the limit {limit:g}")
+        traj = sample_line(robot, start, goal, profile, rate_hz)
+        violation = check_trajectory(robot, limits, traj)
+        if violation is not None:
+            raise PlanningError(f"n = {periods:g}: {violation}")
+        return traj
+
+    try:
+        n = minimal_periods(length, k, limits.max_velocity, limits.max_acceleration, limits.max_jerk,
+                            max_periods=max_periods)
+    except ValueError as exc:
+        raise PlanningError(str(exc)) from None
+    while True:
+        traj = sample_line(robot, start, goal, SineProfile(length, k, n), rate_hz)
+        violation = check_trajectory(robot, limits, traj)
+        if violation is None:
+            return traj
+        # a workspace, stroke or singularity problem does not go away with a slower move
+        if violation.kind != "actuator" or n >= max_periods:
+            raise PlanningError(str(violation))
+        n += 1
