@@ -1,0 +1,162 @@
+"""The ``flexmove`` command: offline planning, and the tools around the ROS nodes."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+import numpy as np
+
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a bad argument as one line on stderr and exits with status 2."""
+
+    def error(self, message: str):  # noqa: D102 (argparse API)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return value
+
+
+def finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be finite")
+    return value
+
+
+def periods_arg(text: str) -> float:
+    value = finite(text)
+    if value != 0 and value < 2:
+        raise argparse.ArgumentTypeError(f"{text!r}: periods must be 0 (smallest allowed) or >= 2")
+    return value
+
+
+# ---------------------------------------------------------------------------------------- plan
+def add_plan_parser(sub) -> None:
+    p = sub.add_parser("plan", help="plan one move offline and print its figures",
+                       description="Plan the oscillation-free sine move offline: n, duration, peaks, "
+                                   "actuator peaks through the Orthoglide inverse kinematics.")
+    p.add_argument("--distance", type=positive, required=True, help="travel L (m)")
+    p.add_argument("--frequency", type=positive, required=True, help="natural frequency k of the object (rad/s)")
+    p.add_argument("--periods", type=periods_arg, default=0.0,
+                   help="n; 0 (default) picks the smallest integer n >= 2 within every limit")
+    p.add_argument("--axis", choices=sorted(AXES), default="x", help="direction of the move (default x)")
+    p.add_argument("--start", type=finite, nargs=3, metavar=("X", "Y", "Z"),
+                   help="start point (m); default: centred on the isotropic point")
+    p.add_argument("--true-frequency", type=positive,
+                   help="the object's actual frequency (rad/s) for the relative motion; default k")
+    p.add_argument("--max-velocity", type=positive, help="platform limit (m/s)")
+    p.add_argument("--max-acceleration", type=positive, help="platform limit (m/s^2)")
+    p.add_argument("--max-jerk", type=positive, help="platform limit (m/s^3)")
+    p.add_argument("--actuator-max-velocity", type=positive, help="per-actuator limit (m/s)")
+    p.add_argument("--actuator-max-acceleration", type=positive, help="per-actuator limit (m/s^2)")
+    p.add_argument("--rate-hz", type=positive, default=1500.0, help="sampling rate (Hz), default 1500")
+    p.add_argument("--params-file", help="a ROS 2 parameter file overriding config/orthoglide.yaml")
+    p.add_argument("--csv", metavar="FILE", help="write the sampled move as CSV")
+    p.add_argument("--plot", metavar="FILE", help="write the paper's Fig. 1 and Fig. 2 curves as PNG")
+    p.set_defaults(func=cmd_plan)
+
+
+def cmd_plan(args) -> int:
+    from .core.planning import Limits, PlanningError, plan_sine
+    from .core.profiles import relative_motion
+    from .io.config import default_params, limits_from_params, read_params, robot_from_params
+
+    params = default_params("planner")
+    if args.params_file:
+        params.update(read_params(args.params_file, "planner"))
+    robot = robot_from_params(params)
+    limits = limits_from_params(params)
+    overrides = {name: getattr(args, name) for name in Limits.__dataclass_fields__
+                 if getattr(args, name) is not None}
+    limits = Limits(**{**limits.__dict__, **overrides})
+    direction = np.zeros(3)
+    direction[AXES[args.axis]] = 1.0
+    start = np.array(args.start) if args.start else -0.5 * args.distance * direction + 0.0
+    goal = start + args.distance * direction
+    try:
+        traj = plan_sine(robot, limits, start, goal, args.frequency, args.periods, args.rate_hz)
+    except PlanningError as exc:
+        print(f"flexmove plan: error: {exc}", file=sys.stderr)
+        return 1
+    prof = traj.profile
+    true_k = args.true_frequency or args.frequency
+    chosen = "given" if args.periods else "smallest integer n >= 2 within the limits"
+    print(f"profile            sine, n = {prof.periods:g} ({chosen})"
+          + ("" if prof.is_period_tied else "  [non-integer n: residual oscillation expected]"))
+    print(f"move               {_vec(start)} -> {_vec(goal)} m, L = {prof.distance:g} m, k = {prof.natural_frequency:g} rad/s")
+    print(f"duration           {prof.duration:.6f} s ({traj.t.size} samples at {args.rate_hz:g} Hz)")
+    print(f"peak velocity      {prof.peak_velocity:.6g} m/s      (limit {limits.max_velocity:g})")
+    print(f"peak acceleration  {prof.peak_acceleration:.6g} m/s^2    (limit {limits.max_acceleration:g})")
+    print(f"peak jerk          {prof.peak_jerk:.6g} m/s^3    (limit {limits.max_jerk:g})")
+    vpeak, apeak = traj.actuator_peaks()
+    for i, name in enumerate("xyz"):
+        print(f"actuator {name}         travel {traj.joint_position[0, i]:.4f} -> {traj.joint_position[-1, i]:.4f} m, "
+              f"peak |v| {vpeak[i]:.4g} m/s, peak |a| {apeak[i]:.4g} m/s^2")
+    print(f"residual at k_true {prof.residual(true_k) * 1e3:.4g} mm (k_true = {true_k:g} rad/s, undamped)")
+
+    if args.csv:
+        from .io.tables import write_columns_csv
+
+        s, v, u = prof.sample(traj.t)
+        x_r, v_r, a_r = relative_motion(prof, traj.t, true_k)
+        columns = {"t": traj.t, "s": s, "v": v, "u": u, "x_r": x_r, "v_r": v_r, "a_r": a_r}
+        for i, name in enumerate("xyz"):
+            columns[f"p_{name}"] = traj.position[:, i]
+        for i, name in enumerate("xyz"):
+            columns[f"rho_{name}"] = traj.joint_position[:, i]
+            columns[f"rho_dot_{name}"] = traj.joint_velocity[:, i]
+            columns[f"rho_ddot_{name}"] = traj.joint_acceleration[:, i]
+        write_columns_csv(args.csv, columns)
+        print(f"wrote {args.csv}")
+    if args.plot:
+        from .plots import plot_profile
+
+        # two natural periods after the move show what is left of the oscillation
+        t = np.arange(0.0, prof.duration + 2 * 2 * math.pi / true_k, 1.0 / args.rate_hz)
+        plot_profile(args.plot, t, *prof.sample(t), *relative_motion(prof, t, true_k),
+                     title=f"L = {prof.distance:g} m, k = {prof.natural_frequency:g} rad/s, n = {prof.periods:g}")
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _vec(v) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+
+
+# ---------------------------------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog="flexmove", description="Oscillation-free moves of flexible objects "
+                                                         "on an Orthoglide (flexmove_ros).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    add_plan_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+    except (OSError, ValueError) as exc:
+        print(f"flexmove {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

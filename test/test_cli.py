@@ -1,0 +1,53 @@
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from flexmove_ros.cli import main
+from flexmove_ros.core.profiles import SineProfile
+
+
+def test_plan_prints_the_paper_case(capsys):
+    assert main(["plan", "--distance", "0.41", "--frequency", "5.78"]) == 0
+    out = capsys.readouterr().out
+    prof = SineProfile(0.41, 5.78, 2)
+    assert "n = 2" in out
+    assert f"{prof.duration:.6f} s" in out
+    assert f"{prof.peak_velocity:.6g} m/s" in out
+    assert out.count("actuator ") == 3
+
+
+def test_plan_writes_csv_and_png(tmp_path):
+    csv_path, png = tmp_path / "move.csv", tmp_path / "move.png"
+    assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--periods", "3",
+                 "--csv", str(csv_path), "--plot", str(png)]) == 0
+    with open(csv_path) as fh:
+        rows = list(csv.DictReader(fh))
+    prof = SineProfile(0.41, 5.78, 3)
+    assert len(rows) == int(np.ceil(prof.duration * 1500 - 1e-9)) + 1
+    assert float(rows[-1]["s"]) == pytest.approx(0.41)
+    assert float(rows[-1]["p_x"]) == pytest.approx(0.205)
+    assert abs(float(rows[-1]["x_r"])) < 1e-12
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args", [
+    ["--distance", "-1", "--frequency", "5.78"],
+    ["--distance", "0.41", "--frequency", "nan"],
+    ["--distance", "0.41", "--frequency", "5.78", "--periods", "1"],
+    ["--distance", "0.41"],
+    ["--distance", "0.41", "--frequency", "5.78", "--max-velocity", "0"],
+])
+def test_bad_arguments_exit_nonzero_with_one_line(args):
+    proc = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "plan", *args],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode != 0
+    assert len(proc.stderr.strip().splitlines()) == 1 and "error" in proc.stderr
+
+
+def test_unplannable_move_exits_nonzero(capsys):
+    assert main(["plan", "--distance", "0.9", "--frequency", "5.78"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "workspace" in err
