@@ -49,6 +49,7 @@ setup(
     entry_points={
         "console_scripts": [
             "flexmove = flexmove_ros.cli:main",
+            "planner = flexmove_ros.nodes.planner:main",
         ],
     },
 )

@@ -138,12 +138,34 @@ def _vec(v) -> str:
     return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
 
 
+# ---------------------------------------------------------------------------------------- bench
+def add_bench_parser(sub) -> None:
+    p = sub.add_parser("bench", help="benchmarks, each beside its baseline in the same run")
+    bsub = p.add_subparsers(dest="bench", required=True, parser_class=OneLineParser)
+    s = bsub.add_parser("stream", help="the 1.5 kHz setpoint stream against a plain rclpy timer publisher")
+    s.add_argument("--seconds", type=positive, default=10.0, help="length of the streamed move (s)")
+    s.add_argument("--rate-hz", type=positive, default=1500.0)
+    s.add_argument("--realtime-priority", type=int, default=10, choices=range(0, 100), metavar="0..99",
+                   help="SCHED_FIFO priority for the stream (0 = off), default 10")
+    s.set_defaults(func=lambda a: _bench().bench_stream(a.seconds, a.rate_hz, a.realtime_priority))
+    s = bsub.add_parser("plan", help="plan_move round-trip time from a client in another process")
+    s.add_argument("--calls", type=int, default=50, choices=range(1, 100001), metavar="N")
+    s.set_defaults(func=lambda a: _bench().bench_plan(a.calls))
+
+
+def _bench():
+    from . import bench
+
+    return bench
+
+
 # ---------------------------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="flexmove", description="Oscillation-free moves of flexible objects "
                                                          "on an Orthoglide (flexmove_ros).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     add_plan_parser(sub)
+    add_bench_parser(sub)
     return parser
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .orthoglide import Orthoglide, Violation
-from .profiles import SineProfile, minimal_periods
+from .profiles import RigidProfile, SineProfile, minimal_periods
 
 
 class PlanningError(ValueError):
@@ -80,18 +80,21 @@ def _point(name: str, value) -> np.ndarray:
     return arr
 
 
-def sample_line(robot: Orthoglide, start, goal, profile, rate_hz: float) -> Trajectory:
-    """Sample ``profile`` along the line ``start -> goal`` at ``rate_hz`` (no limit checks)."""
-    start, goal = _point("start", start), _point("goal", goal)
-    length = float(np.linalg.norm(goal - start))
-    if length <= 0.0:
-        raise PlanningError("zero-length move: the goal is the start")
+def sample_line(robot: Orthoglide, start, goal, profile, rate_hz: float, t0: float = 0.0) -> Trajectory:
+    """Sample ``profile`` along the line ``start -> goal`` at ``rate_hz`` (no limit checks).
+
+    ``profile.sample`` gives the distance from ``start``; its final value ``profile.distance`` is
+    reached at the last tick, exactly (the goal itself when the profile covers the whole line).
+    Sample times run from 0; ``t0`` shifts them (a move that continues another one).
+    """
+    start, goal, length = _line(start, goal)
     d = (goal - start) / length
     t = tick_times(profile.duration, rate_hz)
     s, v, a = profile.sample(t)
     pos = start + np.outer(s, d)
-    # the last tick holds the goal exactly, whatever the rounding of s
-    pos[-1] = goal
+    # the last tick holds the end point exactly, whatever the rounding of s
+    pos[-1] = goal if profile.distance == length else start + profile.distance * d
+    t = t + t0
     rho, d1, d2 = robot.path_derivatives(pos, d)
     return Trajectory(
         profile=profile, start=start, goal=goal, rate_hz=float(rate_hz), t=t,
@@ -143,10 +146,7 @@ def plan_sine(
     ``periods == 0``: the smallest integer n >= 2 within the Cartesian limits and, along the sampled
     path, the actuator limits.  ``periods >= 2``: that n (integer or not), or ``PlanningError``.
     """
-    start, goal = _point("start", start), _point("goal", goal)
-    length = float(np.linalg.norm(goal - start))
-    if length <= 0.0:
-        raise PlanningError("zero-length move: the goal is the start")
+    start, goal, length = _line(start, goal)
     _check_endpoints(robot, start, goal)
     k = float(natural_frequency)
     if not (math.isfinite(k) and k > 0):
@@ -184,3 +184,77 @@ def plan_sine(
         if violation.kind != "actuator" or n >= max_periods:
             raise PlanningError(str(violation))
         n += 1
+
+
+def _line(start, goal) -> tuple[np.ndarray, np.ndarray, float]:
+    start, goal = _point("start", start), _point("goal", goal)
+    length = float(np.linalg.norm(goal - start))
+    if length <= 0.0:
+        raise PlanningError("zero-length move: the goal is the start")
+    return start, goal, length
+
+
+def _rigid_on_line(robot, limits, start, goal, make_profile, rate_hz, t0=0.0, attempts=20) -> Trajectory:
+    """Sample ``make_profile(scale)`` (scalar limits multiplied by ``scale``), lowering the scale until
+    the actuator limits hold along the line."""
+    scale = 1.0
+    for _ in range(attempts):
+        traj = sample_line(robot, start, goal, make_profile(scale), rate_hz, t0)
+        violation = check_trajectory(robot, limits, traj)
+        if violation is None:
+            return traj
+        if violation.kind != "actuator":
+            raise PlanningError(str(violation))
+        vpeak, apeak = traj.actuator_peaks()
+        ratio = min(limits.actuator_max_velocity / float(np.max(vpeak)),
+                    limits.actuator_max_acceleration / float(np.max(apeak)), 0.97)
+        scale *= max(ratio, 0.5)
+    raise PlanningError(f"no rigid move within the actuator limits after {attempts} attempts")
+
+
+def plan_rigid(robot: Orthoglide, limits: Limits, start, goal, rate_hz: float = 1500.0) -> Trajectory:
+    """Time-optimal jerk-limited move along start -> goal (ruckig), within the Cartesian limits and,
+    through the path derivatives, the actuator limits; it ignores the object's flexibility."""
+    start, goal, length = _line(start, goal)
+    _check_endpoints(robot, start, goal)
+
+    def make(scale):
+        return RigidProfile.move(length, scale * limits.max_velocity, scale * limits.max_acceleration,
+                                 scale * limits.max_jerk)
+
+    return _rigid_on_line(robot, limits, start, goal, make, rate_hz)
+
+
+def plan_stop(robot: Orthoglide, limits: Limits, traj: Trajectory, index: int) -> Trajectory:
+    """A smooth jerk-limited stop (ruckig) from the state of ``traj`` at sample ``index`` to rest,
+    along the same line; its sample times continue ``traj``'s (its first sample is ``index``'s).
+
+    If the stop cannot keep within the workspace and limits, the rest of ``traj`` itself (a
+    rest-to-rest move that is already decelerating) is returned instead.
+    """
+    index = int(np.clip(index, 0, traj.t.size - 1))
+    d = traj.goal - traj.start
+    d = d / np.linalg.norm(d)
+    s = float(np.dot(traj.position[index] - traj.start, d))
+    v = float(np.dot(traj.velocity[index], d))
+    a = float(np.dot(traj.acceleration[index], d))
+
+    def make(scale):
+        return RigidProfile.stop(s, v, a, scale * limits.max_velocity, scale * limits.max_acceleration,
+                                 scale * limits.max_jerk)
+
+    try:
+        return _rigid_on_line(robot, limits, traj.start, traj.goal, make, traj.rate_hz, traj.t[index])
+    except (PlanningError, ValueError):
+        return remainder(traj, index)
+
+
+def remainder(traj: Trajectory, index: int) -> Trajectory:
+    """The samples of ``traj`` from ``index`` on."""
+    sl = slice(int(index), None)
+    return Trajectory(
+        profile=traj.profile, start=traj.start, goal=traj.goal, rate_hz=traj.rate_hz, t=traj.t[sl],
+        position=traj.position[sl], velocity=traj.velocity[sl], acceleration=traj.acceleration[sl],
+        joint_position=traj.joint_position[sl], joint_velocity=traj.joint_velocity[sl],
+        joint_acceleration=traj.joint_acceleration[sl],
+    )

@@ -222,3 +222,58 @@ def minimal_periods(
         if n > max_periods:
             raise ValueError(f"no n <= {max_periods} respects the limits; raise the limits")
     return n
+
+
+class RigidProfile:
+    """Time-optimal jerk-limited motion (ruckig) that ignores the object's flexibility.
+
+    ``RigidProfile.move(distance, vmax, amax, jmax)`` goes rest to rest over ``distance``;
+    ``RigidProfile.stop(s, v, a, vmax, amax, jmax)`` brings the state ``(s, v, a)`` to rest as soon as
+    the limits allow.  ``sample(t)`` holds the end state outside ``[0, duration]``; ``distance`` is
+    the final ``s``.
+    """
+
+    def __init__(self, start_state, target, max_velocity, max_acceleration, max_jerk, stop=False):
+        from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
+
+        inp = InputParameter(1)
+        if stop:
+            inp.control_interface = ControlInterface.Velocity
+        s0, v0, a0 = (float(x) for x in start_state)
+        inp.current_position, inp.current_velocity, inp.current_acceleration = [s0], [v0], [a0]
+        inp.target_position = [float(target)]
+        inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
+        inp.max_velocity = [_positive("max_velocity", max_velocity, "m/s")]
+        inp.max_acceleration = [_positive("max_acceleration", max_acceleration, "m/s^2")]
+        inp.max_jerk = [_positive("max_jerk", max_jerk, "m/s^3")]
+        self._traj = Trajectory(1)
+        result = Ruckig(1).calculate(inp, self._traj)
+        if result not in (Result.Working, Result.Finished):
+            raise ValueError(f"ruckig could not compute the move: {result}")
+        self.duration = float(self._traj.duration)
+        self.max_velocity, self.max_acceleration, self.max_jerk = (
+            inp.max_velocity[0], inp.max_acceleration[0], inp.max_jerk[0])
+        end = self._traj.at_time(self.duration)
+        self.distance = float(target) if not stop else float(end[0][0])
+
+    @classmethod
+    def move(cls, distance, max_velocity, max_acceleration, max_jerk) -> "RigidProfile":
+        return cls((0.0, 0.0, 0.0), _positive("distance", distance, "m"), max_velocity, max_acceleration,
+                   max_jerk)
+
+    @classmethod
+    def stop(cls, s, v, a, max_velocity, max_acceleration, max_jerk) -> "RigidProfile":
+        return cls((s, v, a), s, max(max_velocity, abs(v)), max(max_acceleration, abs(a)), max_jerk,
+                   stop=True)
+
+    def sample(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.empty((3, t.size))
+        at = self._traj.at_time
+        for i, ti in enumerate(np.clip(t, 0.0, self.duration)):
+            p, v, a = at(float(ti))
+            out[0, i], out[1, i], out[2, i] = p[0], v[0], a[0]
+        end = t >= self.duration
+        out[0, end] = self.distance
+        out[1:, end] = 0.0
+        return out[0], out[1], out[2]

@@ -1,0 +1,17 @@
+# Parameters of the planner node:  planner --ros-args --params-file config/planner.yaml
+# (robot geometry and limits: config/orthoglide.yaml, loaded as defaults)
+planner:
+  ros__parameters:
+    frame_id: world              # frame of plan_move's start/goal and of the returned path
+    profile: sine                # sine (the paper's profile) | rigid (time-optimal, ignores flexibility)
+    natural_frequency: 5.78      # rad/s, the object's first natural frequency k
+    periods: 0.0                 # n; 0 = smallest n >= 2 within every limit; non-integer: comparison runs
+    rate_hz: 1500.0              # Hz, control rate of the setpoint stream
+    auto_execute: true           # start streaming as soon as a plan succeeds
+    start_tolerance: 0.001       # m, how far request.start may be from the current position
+    start_delay: 0.05            # s, from the plan to the first setpoint
+    path_stride: 1               # plan_move's path: every path_stride-th setpoint (and the last)
+    joint_names: [actuator_x, actuator_y, actuator_z]
+    home: [0.0, 0.0, 0.0]        # m, platform position assumed before any joint_states or move
+    realtime_priority: 0         # SCHED_FIFO priority of the stream (0 = off)
+    diagnostics_period: 1.0      # s

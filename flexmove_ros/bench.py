@@ -1,0 +1,353 @@
+"""Benchmarks: ``flexmove bench stream`` and ``flexmove bench plan``.
+
+Each benchmark runs its subject and a baseline in the same run, on an isolated local ROS domain, and
+prints both side by side.  Helper roles (a subscriber that counts what arrives, the baseline rclpy
+timer publisher) run as separate processes: ``python -m flexmove_ros.bench ROLE ...``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from .core.deadlines import LatenessStats
+
+
+def isolated_env() -> dict:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(101, 200))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    return env
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process and its live children, from /proc."""
+    total = 0.0
+    tick = os.sysconf("SC_CLK_TCK")
+    pids = [pid]
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            pids += [int(x) for x in fh.read().split()]
+    except OSError:
+        pass
+    for p in pids:
+        try:
+            with open(f"/proc/{p}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / tick
+        except OSError:
+            pass
+    return total
+
+
+class Proc:
+    def __init__(self, args, env, capture=True):
+        self.p = subprocess.Popen(args, env=env, stdout=subprocess.PIPE if capture else subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE if capture else subprocess.DEVNULL, text=True,
+                                  start_new_session=True)
+
+    def finish(self, timeout=30.0) -> str:
+        try:
+            out, err = self.p.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.end()
+            out, err = self.p.communicate()
+        if self.p.returncode not in (0, -signal.SIGINT):
+            raise RuntimeError(f"{self.p.args[2:4]} failed ({self.p.returncode}): {(err or '')[-2000:]}")
+        return out or ""
+
+    def end(self) -> None:
+        if self.p.poll() is None:
+            self.p.send_signal(signal.SIGINT)
+            try:
+                self.p.wait(10)
+            except subprocess.TimeoutExpired:
+                pass
+        try:
+            os.killpg(self.p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def _role(*args) -> list:
+    return [sys.executable, "-m", "flexmove_ros.bench", *map(str, args)]
+
+
+# --------------------------------------------------------------------------- helper roles
+def role_subscribe(topic: str, seconds: float) -> None:
+    """Count JointTrajectory messages on ``topic`` for ``seconds`` after the first one; print JSON."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from trajectory_msgs.msg import JointTrajectory
+
+    rclpy.init()
+    node = rclpy.create_node("bench_subscriber")
+    stamps = []
+    recv_ns = []
+
+    def on_msg(msg):
+        recv_ns.append(time.time_ns())
+        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+
+    node.create_subscription(JointTrajectory, topic, on_msg, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    print(json.dumps({"ready": True}), flush=True)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    s = np.array(stamps, dtype=np.int64)
+    r = np.array(recv_ns, dtype=np.int64)
+    lat = (r - s) * 1e-9 if s.size else np.zeros(0)
+    print(json.dumps({"received": int(s.size), "unique": int(np.unique(s).size),
+                      "latency_p50": float(np.percentile(lat, 50)) if lat.size else None,
+                      "latency_p99": float(np.percentile(lat, 99)) if lat.size else None}), flush=True)
+
+
+def role_timer_publisher(rate: float, seconds: float, delay: float) -> None:
+    """The baseline a user would write: an rclpy timer publishing one-point JointTrajectory at ``rate``.
+
+    Each callback publishes the setpoint of the control tick that is current (the same rule as the
+    flexmove stream), so lateness and skipped ticks are measured the same way."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    rclpy.init()
+    node = rclpy.create_node("bench_timer_publisher")
+    pub = node.create_publisher(JointTrajectory, "joint_trajectory",
+                                QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    period = 1.0 / rate
+    count = int(round(seconds * rate)) + 1
+    t0 = time.perf_counter() + delay
+    start_ns = time.time_ns() + round(delay * 1e9)
+    stats = {"ticks": [], "late": [], "times": []}
+    state = {"next": 0}
+
+    def tick():
+        now = time.perf_counter()
+        if now < t0:
+            return
+        i = max(state["next"], math.floor((now - t0) / period))
+        if i >= count:
+            timer.cancel()
+            return
+        ns = start_ns + round(i * 1e9 / rate)
+        msg = JointTrajectory(joint_names=["a", "b", "c"],
+                              points=[JointTrajectoryPoint(positions=[0.0, 0.0, 0.0], velocities=[0.0] * 3,
+                                                           accelerations=[0.0] * 3)])
+        msg.header.stamp.sec, msg.header.stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+        pub.publish(msg)
+        stats["ticks"].append(i)
+        stats["late"].append(now - (t0 + i * period))
+        stats["times"].append(now)
+        state["next"] = i + 1
+
+    timer = node.create_timer(period, tick)
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    end = t0 + seconds + 0.5
+    while time.perf_counter() < end and not timer.is_canceled():
+        rclpy.spin_once(node, timeout_sec=0.01)
+    cpu = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    st = LatenessStats()
+    st.add(stats["ticks"], stats["late"], stats["times"])
+    print(json.dumps({**st.summary(), "cpu": cpu, "expected": count}), flush=True)
+
+
+# --------------------------------------------------------------------------- bench stream
+def _stream_row(name, summary, expected, cpu, sub) -> list:
+    us = lambda k: f"{summary.get(k, float('nan')) * 1e6:.0f}"  # noqa: E731
+    return [name, f"{summary['rate_hz']:.2f}", us("lateness_p50"), us("lateness_p99"), us("lateness_p999"),
+            us("lateness_max"), str(summary["overruns"]), f"{100 * cpu:.0f}%",
+            f"{sub['received']}/{expected}"]
+
+
+def _print_table(header, rows) -> None:
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+    for r in [header, *rows]:
+        print("  ".join(str(c).rjust(w) for c, w in zip(r, widths)))
+
+
+def _plan_request(goal):
+    from nav_msgs.srv import GetPlan
+
+    req = GetPlan.Request()
+    req.goal.header.frame_id = "world"
+    req.goal.pose.position.x, req.goal.pose.position.y, req.goal.pose.position.z = map(float, goal)
+    return req
+
+
+def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.srv import GetPlan
+
+    env = isolated_env()
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    k = 5.78
+    periods = max(2, round(seconds * k / (2 * math.pi)))
+    duration = 2 * math.pi * periods / k
+    print(f"flexmove bench stream: {duration:.2f} s move at {rate:g} Hz (sine n = {periods}), "
+          f"realtime_priority {realtime_priority}; baseline: rclpy timer publisher, same rate and length")
+
+    planner = Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args", "-p", f"periods:={float(periods)}",
+                    "-p", f"rate_hz:={float(rate)}", "-p", f"realtime_priority:={realtime_priority}",
+                    "-p", "home:=[-0.2, 0.0, 0.0]", "-p", "start_delay:=0.5"], env, capture=False)
+    rclpy.init()
+    node = rclpy.create_node("bench_stream_client")
+    last = {}
+
+    def on_diag(arr):
+        for st in arr.status:
+            if st.name.endswith(": stream"):
+                last.update({kv.key: kv.value for kv in st.values}, message=st.message)
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    try:
+        cli = node.create_client(GetPlan, "plan_move")
+        if not cli.wait_for_service(30):
+            print("flexmove bench stream: error: the planner did not come up", file=sys.stderr)
+            return 1
+        sub = Proc(_role("subscribe", "joint_trajectory", duration + 3.0), env)
+        sub.p.stdout.readline()
+        time.sleep(1.0)
+        cpu0, wall0 = cpu_seconds(planner.p.pid), time.perf_counter()
+        fut = cli.call_async(_plan_request([0.2, 0.0, 0.0]))
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=30)
+        n = len(fut.result().plan.poses)
+        end = time.monotonic() + duration + 2.0
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        cpu = (cpu_seconds(planner.p.pid) - cpu0) / (time.perf_counter() - wall0)
+        ours_sub = json.loads(sub.finish().strip().splitlines()[-1])
+        ours = {"rate_hz": float(last.get("rate_hz", "nan")), "overruns": int(last.get("overruns", -1)),
+                **{key: float(last.get(f"{key}_us", "nan")) * 1e-6
+                   for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")}}
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        planner.end()
+
+    # the baseline, alone on its own domain in the same run
+    env_b = isolated_env()
+    sub = Proc(_role("subscribe", "joint_trajectory", duration + 4.0), env_b)
+    sub.p.stdout.readline()
+    base = Proc(_role("timer-publisher", rate, duration, 1.0), env_b)
+    base_out = json.loads(base.finish(timeout=duration + 60).strip().splitlines()[-1])
+    base_sub = json.loads(sub.finish(timeout=duration + 60).strip().splitlines()[-1])
+
+    header = ["publisher", "rate Hz", "p50 us", "p99 us", "p99.9 us", "max us", "overruns", "CPU", "received"]
+    rows = [_stream_row("flexmove stream", ours, n, cpu, ours_sub),
+            _stream_row("rclpy timer", base_out, base_out["expected"], base_out["cpu"], base_sub)]
+    _print_table(header, rows)
+    err = abs(ours["rate_hz"] - rate) / rate
+    lost = n - ours["overruns"] - ours_sub["received"]
+    print(f"flexmove: mean rate error {100 * err:.4f} % (target < 0.05 %), p99 lateness "
+          f"{ours['lateness_p99'] * 1e6:.0f} us (target < 100 us with realtime_priority), "
+          f"{lost} published setpoints lost in transport (target 0)")
+    print(f"ratio to baseline: rate {ours['rate_hz'] / base_out['rate_hz']:.4f}, p99 lateness "
+          f"{ours['lateness_p99'] / base_out['lateness_p99']:.3f}, overruns {ours['overruns']} vs {base_out['overruns']}")
+    return 0
+
+
+# --------------------------------------------------------------------------- bench plan
+def bench_plan(calls: int) -> int:
+    """plan_move round trips at path_stride 1 (every setpoint) and 15 (100 Hz path), beside an empty
+    service call (stop with nothing moving) on the same planner."""
+    rows = []
+    for stride in (1, 15):
+        result = _bench_plan_once(calls, stride)
+        if result is None:
+            return 1
+        rows.append(result)
+    print(f"flexmove bench plan: {calls} plan_move calls per row for the 0.41 m move (sine n = 2, 2.17 s), "
+          "client in another process")
+    _print_table(["call", "poses", "p50 ms", "p99 ms", "max ms", "client decode ms", "ratio p50 to empty"],
+                 [r for pair in rows for r in pair])
+    print("target: plan_move p99 < 20 ms; 'client decode' is the time rclpy takes in the client to turn the "
+          "response's bytes into Python messages")
+    return 0
+
+
+def _bench_plan_once(calls: int, stride: int):
+    import rclpy
+    from nav_msgs.srv import GetPlan
+
+    env = isolated_env()
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    planner = Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args", "-p", "auto_execute:=false",
+                    "-p", "home:=[-0.205, 0.0, 0.0]", "-p", f"path_stride:={stride}"], env, capture=False)
+    rclpy.init()
+    node = rclpy.create_node("bench_plan_client")
+    try:
+        cli = node.create_client(GetPlan, "plan_move")
+        if not cli.wait_for_service(30):
+            print("flexmove bench plan: error: the planner did not come up", file=sys.stderr)
+            return None
+        from std_srvs.srv import Trigger
+
+        trig = node.create_client(Trigger, "stop")
+        trig.wait_for_service(10)
+        rtt, rtt_trigger, poses = [], [], 0
+        for i in range(calls + 3):
+            t = time.perf_counter()
+            fut = cli.call_async(_plan_request([0.205, 0.0, 0.0]))
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
+            dt = time.perf_counter() - t
+            response = fut.result()
+            poses = len(response.plan.poses)
+            t = time.perf_counter()
+            fut = trig.call_async(Trigger.Request())
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
+            if i >= 3:  # the first calls warm up both sides
+                rtt.append(dt)
+                rtt_trigger.append(time.perf_counter() - t)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        planner.end()
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    raw = serialize_message(response)
+    t = time.perf_counter()
+    deserialize_message(raw, GetPlan.Response)
+    decode = (time.perf_counter() - t) * 1e3
+    rtt, rtt_trigger = np.array(rtt) * 1e3, np.array(rtt_trigger) * 1e3
+    ratio = np.percentile(rtt, 50) / np.percentile(rtt_trigger, 50)
+    return ([f"plan_move (path_stride {stride})", str(poses), f"{np.percentile(rtt, 50):.2f}",
+             f"{np.percentile(rtt, 99):.2f}", f"{rtt.max():.2f}", f"{decode:.1f}", f"{ratio:.1f}"],
+            ["stop, nothing moving (empty baseline)", "-", f"{np.percentile(rtt_trigger, 50):.2f}",
+             f"{np.percentile(rtt_trigger, 99):.2f}", f"{rtt_trigger.max():.2f}", "-", "1.0"])
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m flexmove_ros.bench")
+    sub = p.add_subparsers(dest="role", required=True)
+    s = sub.add_parser("subscribe")
+    s.add_argument("topic")
+    s.add_argument("seconds", type=float)
+    t = sub.add_parser("timer-publisher")
+    t.add_argument("rate", type=float)
+    t.add_argument("seconds", type=float)
+    t.add_argument("delay", type=float)
+    args = p.parse_args(argv)
+    if args.role == "subscribe":
+        role_subscribe(args.topic, args.seconds)
+    else:
+        role_timer_publisher(args.rate, args.seconds, args.delay)
+
+
+if __name__ == "__main__":
+    main()

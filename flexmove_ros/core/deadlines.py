@@ -1,0 +1,113 @@
+"""Absolute-deadline pacing and lateness statistics for a fixed-rate loop (no ROS)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+
+class DeadlineClock:
+    """Ticks ``i = 0, 1, ...`` due at ``t0 + i / rate_hz`` on ``time.perf_counter``.
+
+    ``wait(i)`` sleeps to tick ``i``'s deadline (coarse sleep, then a short spin) and returns the
+    tick that is current on waking: ``i`` when on time, a later one when the loop fell behind, so a
+    late loop catches up instead of bursting stale ticks.
+    """
+
+    def __init__(self, t0: float, rate_hz: float, spin_s: float = 150e-6):
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+        self.t0 = float(t0)
+        self.period = 1.0 / float(rate_hz)
+        self.spin_s = float(spin_s)
+
+    def deadline(self, i: int) -> float:
+        return self.t0 + i * self.period
+
+    def current_tick(self, now: float | None = None) -> int:
+        now = time.perf_counter() if now is None else now
+        return max(0, math.floor((now - self.t0) / self.period + 1e-9))
+
+    def wait(self, i: int) -> tuple[int, float]:
+        """Sleep until tick ``i`` is due; return ``(tick, lateness_s)`` of the tick current on waking."""
+        due = self.deadline(i)
+        remaining = due - time.perf_counter()
+        if remaining > self.spin_s:
+            time.sleep(remaining - self.spin_s)
+        now = time.perf_counter()
+        while now < due:
+            now = time.perf_counter()
+        tick = max(i, self.current_tick(now))
+        return tick, now - self.deadline(tick)
+
+
+class LatenessStats:
+    """Statistics of a stream from chunks of (tick, lateness s, publish time s) records.
+
+    Overruns are ticks that were never published because the loop woke after their successor was
+    due; the achieved rate is published ticks over the span of their publish times.
+    """
+
+    def __init__(self):
+        self._late: list[np.ndarray] = []
+        self.published = 0
+        self.overruns = 0
+        self._last_tick = -1
+        self.first_time: float | None = None
+        self.last_time: float | None = None
+
+    def add(self, ticks, lateness, times) -> None:
+        ticks = np.asarray(ticks, dtype=np.int64)
+        if ticks.size == 0:
+            return
+        gaps = np.diff(np.concatenate([[self._last_tick], ticks])) - 1
+        self.overruns += int(np.sum(gaps[gaps > 0]))
+        self._last_tick = int(ticks[-1])
+        self._late.append(np.asarray(lateness, dtype=float))
+        self.published += int(ticks.size)
+        if self.first_time is None:
+            self.first_time = float(times[0])
+        self.last_time = float(times[-1])
+
+    def summary(self) -> dict:
+        lat = np.concatenate(self._late) if self._late else np.zeros(0)
+        span = (self.last_time - self.first_time) if self.published > 1 else 0.0
+        out = {
+            "published": self.published,
+            "overruns": self.overruns,
+            "rate_hz": (self.published - 1) / span if span > 0 else float("nan"),
+        }
+        keys = ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")
+        if lat.size:
+            values = list(np.percentile(lat, [50, 99, 99.9])) + [lat.max()]
+        else:
+            values = [float("nan")] * 4
+        out.update({k: float(v) for k, v in zip(keys, values)})
+        return out
+
+
+class TickLog:
+    """Preallocated per-tick records written by a real-time loop and handed out in chunks."""
+
+    def __init__(self, capacity: int):
+        self.ticks = np.empty(capacity, dtype=np.int64)
+        self.lateness = np.empty(capacity)
+        self.times = np.empty(capacity)
+        self.n = 0
+        self._sent = 0
+
+    def add(self, tick: int, lateness: float, now: float) -> None:
+        if self.n >= self.ticks.size:  # a replaced tail can make a move longer
+            for name in ("ticks", "lateness", "times"):
+                arr = getattr(self, name)
+                setattr(self, name, np.concatenate([arr, np.empty_like(arr)]))
+        self.ticks[self.n], self.lateness[self.n], self.times[self.n] = tick, lateness, now
+        self.n += 1
+
+    def take(self):
+        """The records added since the last ``take``, as (ticks, lateness, times) copies."""
+        sl = slice(self._sent, self.n)
+        self._sent = self.n
+        return self.ticks[sl].copy(), self.lateness[sl].copy(), self.times[sl].copy()

@@ -1,0 +1,93 @@
+"""Sampled trajectories <-> ROS messages."""
+
+from __future__ import annotations
+
+from array import array
+
+import numpy as np
+
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
+from nav_msgs.msg import Path
+from std_msgs.msg import Header
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+NS = 1_000_000_000
+
+
+def stamp(ns: int) -> Time:
+    ns = int(ns)
+    return Time(sec=ns // NS, nanosec=ns % NS)
+
+
+def to_ns(t) -> int:
+    """Nanoseconds of a builtin_interfaces Time or Duration."""
+    return int(t.sec) * NS + int(t.nanosec)
+
+
+def duration(ns: int) -> Duration:
+    ns = int(ns)
+    return Duration(sec=ns // NS, nanosec=ns % NS)
+
+
+def _fast(cls):
+    """A constructor for ``cls`` that fills its slots directly.
+
+    Generated message constructors and setters type-check every field, which costs about 10 us per
+    pose; the plan's path and whole trajectory have thousands of them.  The values here come from
+    float arrays of known shape, so the checks are redundant.  ``test_convert`` keeps this honest by
+    comparing serialized bytes with normally built messages.
+    """
+    check = cls()._check_fields
+    new = object.__new__
+
+    def make(**fields):
+        obj = new(cls)
+        obj._check_fields = check
+        for key, value in fields.items():
+            setattr(obj, "_" + key, value)
+        return obj
+
+    return make
+
+
+_point, _quat, _pose = _fast(Point), _fast(Quaternion), _fast(Pose)
+_time, _header, _pose_stamped = _fast(Time), _fast(Header), _fast(PoseStamped)
+_duration, _jt_point = _fast(Duration), _fast(JointTrajectoryPoint)
+
+
+def path_message(frame_id: str, start_ns: int, t, positions, t0: float | None = None) -> Path:
+    """One PoseStamped per sample, stamped with its absolute time ``start_ns + t - t0`` (``t0``: the
+    time of the move's first sample, default ``t[0]``), identity orientation."""
+    t0 = t[0] if t0 is None else t0
+    stamps = (int(start_ns) + np.round((np.asarray(t) - t0) * 1e9).astype(np.int64)).tolist()
+    poses = [
+        _pose_stamped(
+            header=_header(stamp=_time(sec=ns // NS, nanosec=ns % NS), frame_id=frame_id),
+            pose=_pose(position=_point(x=x, y=y, z=z), orientation=_quat(x=0.0, y=0.0, z=0.0, w=1.0)))
+        for ns, (x, y, z) in zip(stamps, np.asarray(positions, dtype=float).tolist())
+    ]
+    return Path(header=Header(frame_id=frame_id, stamp=stamp(start_ns)), poses=poses)
+
+
+def joint_trajectory_message(joint_names, start_ns: int, t, positions, velocities, accelerations) -> JointTrajectory:
+    """The whole move: one point per sample, ``time_from_start`` from the first sample."""
+    offsets = np.round((np.asarray(t) - t[0]) * 1e9).astype(np.int64).tolist()
+    empty = array("d")
+    points = [
+        _jt_point(positions=array("d", p), velocities=array("d", v), accelerations=array("d", a),
+                  effort=empty, time_from_start=_duration(sec=ns // NS, nanosec=ns % NS))
+        for ns, p, v, a in zip(offsets, np.asarray(positions, dtype=float).tolist(),
+                               np.asarray(velocities, dtype=float).tolist(),
+                               np.asarray(accelerations, dtype=float).tolist())
+    ]
+    return JointTrajectory(header=Header(stamp=stamp(start_ns)), joint_names=list(joint_names), points=points)
+
+
+def trajectory_arrays(msg: JointTrajectory):
+    """(t, positions, velocities, accelerations) of a JointTrajectory as numpy arrays."""
+    t = np.array([to_ns(p.time_from_start) * 1e-9 for p in msg.points])
+    pos = np.array([list(p.positions) for p in msg.points], dtype=float)
+    vel = np.array([list(p.velocities) for p in msg.points], dtype=float)
+    acc = np.array([list(p.accelerations) for p in msg.points], dtype=float)
+    return t, pos, vel, acc

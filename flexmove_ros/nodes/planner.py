@@ -1,0 +1,414 @@
+"""The planner node: plan_move / stop / execute services and the 1.5 kHz setpoint stream.
+
+Planning and services run here; the stream runs in a child process (``streamer.py``) so that nothing
+in this process can delay a setpoint.  Start times are on the system clock (the stream is paced by
+it), so the planner does not follow ``use_sim_time``.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Path
+from nav_msgs.srv import GetPlan
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from ..core.deadlines import LatenessStats
+from ..core.planning import PlanningError, Trajectory, plan_rigid, plan_sine, plan_stop
+from ..io.config import default_params, limits_from_params, robot_from_params
+from . import convert, params, streamer
+
+PROFILES = ("sine", "rigid")
+STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
+ROBOT_PARAMS = ("robot.leg_length", "robot.workspace_min", "robot.workspace_max", "robot.stroke_min",
+                "robot.stroke_max", "robot.transmission_min", "robot.transmission_max")
+LIMIT_PARAMS = ("limits.max_velocity", "limits.max_acceleration", "limits.max_jerk",
+                "limits.actuator_max_velocity", "limits.actuator_max_acceleration")
+
+
+class Refused(Exception):
+    """A plan request that is refused; the message says why."""
+
+
+class PlannerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("planner", **kwargs)
+        d = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
+        D = params.declare
+        D(self, "frame_id", d["frame_id"], "frame of plan_move's start, goal and of the returned path")
+        D(self, "profile", d["profile"], "motion profile: " + " | ".join(PROFILES))
+        D(self, "natural_frequency", float(d["natural_frequency"]),
+          "first natural frequency k of the carried object (rad/s)", lo=1e-3, hi=1e4)
+        D(self, "periods", float(d["periods"]),
+          "n of the sine profile: 0 = smallest integer n >= 2 within the limits, else n >= 2", lo=0.0, hi=1e4)
+        D(self, "rate_hz", float(d["rate_hz"]), "control rate of the setpoint stream (Hz)", lo=1.0, hi=20000.0)
+        D(self, "auto_execute", bool(d["auto_execute"]), "start streaming as soon as a plan succeeds")
+        D(self, "start_tolerance", float(d["start_tolerance"]),
+          "largest distance of request.start from the current position (m)", lo=0.0, hi=1.0)
+        D(self, "start_delay", float(d["start_delay"]), "time from a plan to its first setpoint (s)",
+          lo=0.005, hi=10.0)
+        D(self, "path_stride", int(d["path_stride"]),
+          "plan_move's path keeps every path_stride-th setpoint (and the last); 1 = every setpoint",
+          lo=1, hi=100000)
+        D(self, "joint_names", list(d["joint_names"]), "names of the three actuators, x, y, z", read_only=True)
+        D(self, "home", [float(x) for x in d["home"]],
+          "platform position (m) assumed before any joint_states or move", read_only=True)
+        D(self, "realtime_priority", int(d["realtime_priority"]),
+          "SCHED_FIFO priority of the stream, 0 = off", lo=0, hi=99, read_only=True)
+        D(self, "diagnostics_period", float(d["diagnostics_period"]), "period of /diagnostics (s)",
+          lo=0.05, hi=60.0, read_only=True)
+        for name in ROBOT_PARAMS:
+            value = d[name]
+            D(self, name, [float(x) for x in value] if isinstance(value, list) else float(value),
+              "Orthoglide geometry (m; transmission bounds unitless), see config/orthoglide.yaml")
+        for name in LIMIT_PARAMS:
+            D(self, name, float(d[name]), "limit (m/s, m/s^2, m/s^3)", lo=1e-9, hi=1e6)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+
+        self._joint_names = list(self.get_parameter("joint_names").value)
+        if len(self._joint_names) != 3:
+            raise ValueError(f"joint_names must name 3 actuators, got {self._joint_names}")
+        self._position = np.array(self.get_parameter("home").value, dtype=float)
+        self._measured: np.ndarray | None = None
+        self._robot = robot_from_params(params.values(self, ROBOT_PARAMS))
+
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", latched)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
+        self.create_service(GetPlan, "plan_move", self._on_plan_move)
+        self.create_service(Trigger, "stop", self._on_stop)
+        self.create_service(Trigger, "execute", self._on_execute)
+
+        # the stream's process
+        self._move_id = 0
+        self._active: dict | None = None  # the move being streamed
+        self._last_plan: dict | None = None  # the last successful plan
+        self._pending_planned: dict | None = None
+        self._stats = LatenessStats()
+        self._last_result = ("OK", "no plan yet", DiagnosticStatus.OK)
+        self._replies: list = []
+        self._start_stream_process()
+        self.create_timer(0.02, self._drain)
+        self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
+        self._planned_timer = self.create_timer(0.001, self._publish_pending_planned)
+        self._planned_timer.cancel()
+        self.get_logger().info(
+            f"planner ready: plan_move on {self.resolve_service_name('plan_move')}, stream on "
+            f"{self.resolve_topic_name('joint_trajectory')} at {self.get_parameter('rate_hz').value:g} Hz")
+
+    # ------------------------------------------------------------------ stream process
+    def _start_stream_process(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        config = streamer.StreamerConfig(
+            node_name=self.get_name() + "_stream", namespace=self.get_namespace(),
+            topic=self.resolve_topic_name("joint_trajectory"), joint_names=self._joint_names,
+            realtime_priority=int(self.get_parameter("realtime_priority").value))
+        self._proc = ctx.Process(target=streamer.run, args=(child, config), name="flexmove-stream", daemon=True)
+        self._proc.start()
+        child.close()
+        if not self._conn.poll(30.0):
+            raise RuntimeError("the stream process did not start within 30 s")
+        self._handle(self._conn.recv())
+
+    def _drain(self) -> None:
+        try:
+            while self._conn.poll():
+                self._handle(self._conn.recv())
+        except (EOFError, OSError):
+            self.get_logger().error("the stream process ended unexpectedly")
+            self._active = None
+            self._last_result = ("ERROR", "the stream process ended", DiagnosticStatus.ERROR)
+            raise SystemExit(1)
+
+    def _handle(self, msg) -> None:
+        kind = msg[0]
+        if kind == "ticks":
+            if self._active and self._active["id"] == msg[1]:
+                self._active["stats"].add(*msg[2:])
+        elif kind == "done":
+            _, move_id, last_tick = msg
+            if self._active and self._active["id"] == move_id:
+                summary = self._active["stats"].summary()
+                traj = self._active["traj"]
+                self._position = traj.position[min(last_tick, traj.t.size - 1)].copy()
+                self.get_logger().info(
+                    f"move {move_id} done: {summary['published']} setpoints, {summary['overruns']} overruns, "
+                    f"lateness p99 {summary['lateness_p99'] * 1e6:.0f} us")
+                self._active = None
+        elif kind == "log":
+            getattr(self.get_logger(), msg[1])(msg[2])
+        elif kind == "replaced":
+            self._replies.append(msg)
+        elif kind == "started":
+            pass
+        elif kind == "ready":
+            self.get_logger().debug(f"stream process {msg[1]['pid']} ready")
+
+    def _send_move(self, traj: Trajectory, start_ns: int) -> int:
+        self._move_id += 1
+        self._stats = LatenessStats()  # of the move streaming now, or of the last one
+        self._active = {"id": self._move_id, "traj": traj, "start_ns": start_ns, "stats": self._stats}
+        self._conn.send(("move", self._move_id, start_ns, traj.rate_hz, traj.joint_position,
+                         traj.joint_velocity, traj.joint_acceleration))
+        return self._move_id
+
+    # ------------------------------------------------------------------ parameters
+    def _validate_parameters(self, changes):
+        names = [p.name for p in changes]
+        new = params.merged(self, ROBOT_PARAMS + LIMIT_PARAMS + ("profile", "periods", "natural_frequency",
+                                                                  "rate_hz"), changes)
+        if new["profile"] not in PROFILES:
+            return params.refuse(f"profile must be one of {', '.join(PROFILES)}, got {new['profile']!r}")
+        for name in ("natural_frequency", "rate_hz") + LIMIT_PARAMS:
+            if not params.positive(new[name]):
+                return params.refuse(f"{name} must be a finite number > 0, got {new[name]!r}")
+        n = new["periods"]
+        if not (isinstance(n, float) and math.isfinite(n) and (n == 0.0 or n >= 2.0)):
+            return params.refuse(f"periods must be 0 (smallest allowed) or >= 2, got {n!r}")
+        if any(name in ROBOT_PARAMS for name in names):
+            try:
+                self._robot = robot_from_params(new)
+            except (ValueError, TypeError, KeyError) as exc:
+                return params.refuse(f"robot geometry refused: {exc}")
+        return params.accept()
+
+    # ------------------------------------------------------------------ planning
+    def _current_position(self) -> np.ndarray:
+        return self._measured if self._measured is not None else self._position
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            rho = [msg.position[list(msg.name).index(n)] for n in self._joint_names]
+        except (ValueError, IndexError):
+            return  # not our joints, or no positions
+        p = self._robot.forward(np.array(rho, dtype=float))
+        if np.all(np.isfinite(p)):
+            self._measured = p
+
+    def _plan(self, request) -> Trajectory:
+        if self._active is not None:
+            raise Refused(f"move {self._active['id']} is streaming; call stop or wait for it to end "
+                          "(requests are not queued)")
+        frame = self.get_parameter("frame_id").value
+        goal_msg = request.goal
+        goal = np.array([goal_msg.pose.position.x, goal_msg.pose.position.y, goal_msg.pose.position.z])
+        if not np.all(np.isfinite(goal)):
+            raise Refused(f"goal is not finite: {goal.tolist()}")
+        if goal_msg.header.frame_id not in ("", frame):
+            raise Refused(f"goal frame_id {goal_msg.header.frame_id!r} is not the planner's frame {frame!r}")
+        current = self._current_position()
+        if request.start.header.frame_id:
+            if request.start.header.frame_id != frame:
+                raise Refused(f"start frame_id {request.start.header.frame_id!r} is not the planner's frame {frame!r}")
+            sp = request.start.pose.position
+            start = np.array([sp.x, sp.y, sp.z])
+            if not np.all(np.isfinite(start)):
+                raise Refused(f"start is not finite: {start.tolist()}")
+            tol = self.get_parameter("start_tolerance").value
+            gap = float(np.linalg.norm(start - current))
+            if gap > tol:
+                raise Refused(f"start {start.tolist()} is {gap:.4g} m from the current position "
+                              f"{current.tolist()} (start_tolerance {tol:g} m)")
+        if not (math.isfinite(request.tolerance)):
+            raise Refused("tolerance is not finite")
+        limits = limits_from_params(params.values(self, LIMIT_PARAMS))
+        rate = self.get_parameter("rate_hz").value
+        profile = self.get_parameter("profile").value
+        if profile == "rigid":
+            return plan_rigid(self._robot, limits, current, goal, rate)
+        return plan_sine(self._robot, limits, current, goal, self.get_parameter("natural_frequency").value,
+                         self.get_parameter("periods").value, rate)
+
+    def _on_plan_move(self, request, response):
+        frame = self.get_parameter("frame_id").value
+        try:
+            traj = self._plan(request)
+        except (Refused, PlanningError, ValueError) as exc:
+            reason = str(exc)
+            self.get_logger().warning(f"plan_move refused: {reason}")
+            self._last_result = ("refused", reason, DiagnosticStatus.WARN)
+            self._publish_diagnostics()
+            response.plan = Path(header=Header(frame_id=frame, stamp=self.get_clock().now().to_msg()))
+            return response
+        prof = traj.profile
+        desc = self._describe(traj)
+        level = DiagnosticStatus.OK
+        if getattr(prof, "is_period_tied", True) is False:
+            self.get_logger().warning(f"periods = {prof.periods:g} is not an integer: residual oscillation "
+                                      f"is expected ({prof.residual(prof.natural_frequency) * 1e3:.3g} mm "
+                                      "at the nominal k)")
+            level = DiagnosticStatus.WARN
+            desc += "; non-integer n: residual oscillation expected"
+        start_ns = time.time_ns() + round(self.get_parameter("start_delay").value * 1e9)
+        self._last_plan = {"traj": traj, "start_ns": start_ns, "executed": False}
+        self._last_result = ("OK", desc, level)
+        if self.get_parameter("auto_execute").value:
+            self._execute_last(start_ns)
+        self.get_logger().info(f"plan_move: {desc}")
+        stride = self.get_parameter("path_stride").value
+        keep = np.unique(np.r_[np.arange(0, traj.t.size, stride), traj.t.size - 1])
+        response.plan = convert.path_message(frame, start_ns, traj.t[keep], traj.position[keep],
+                                             t0=traj.t[0])
+        return response
+
+    def _describe(self, traj: Trajectory) -> str:
+        prof = traj.profile
+        name = f"sine n = {prof.periods:g}" if hasattr(prof, "periods") else "rigid"
+        return (f"{name}, {prof.duration:.4f} s, {traj.t.size} setpoints, "
+                f"{_fmt(traj.start)} -> {_fmt(traj.goal)} m")
+
+    def _execute_last(self, start_ns: int) -> None:
+        plan = self._last_plan
+        plan["executed"] = True
+        plan["start_ns"] = start_ns
+        self._send_move(plan["traj"], start_ns)
+        self._pending_planned = plan
+        self._planned_timer.reset()  # publish the whole trajectory right after this callback
+
+    def _publish_pending_planned(self) -> None:
+        self._planned_timer.cancel()
+        plan, self._pending_planned = self._pending_planned, None
+        if plan is None:
+            return
+        traj = plan["traj"]
+        self._planned_pub.publish(convert.joint_trajectory_message(
+            self._joint_names, plan["start_ns"], traj.t, traj.joint_position, traj.joint_velocity,
+            traj.joint_acceleration))
+
+    def _on_execute(self, request, response):
+        if self.get_parameter("auto_execute").value:
+            response.success, response.message = False, "auto_execute is true: plans start at once"
+        elif self._active is not None:
+            response.success, response.message = False, f"move {self._active['id']} is streaming"
+        elif self._last_plan is None or self._last_plan["executed"]:
+            response.success, response.message = False, "no plan waiting: call plan_move first"
+        else:
+            gap = float(np.linalg.norm(self._last_plan["traj"].position[0] - self._current_position()))
+            tol = self.get_parameter("start_tolerance").value
+            if gap > tol:
+                response.success = False
+                response.message = f"the robot moved {gap:.4g} m since the plan was made; plan again"
+            else:
+                start_ns = time.time_ns() + round(self.get_parameter("start_delay").value * 1e9)
+                self._execute_last(start_ns)
+                response.success, response.message = True, f"move {self._move_id} starts: {self._describe(self._last_plan['traj'])}"
+        self.get_logger().info(f"execute: {response.message}")
+        return response
+
+    def _on_stop(self, request, response):
+        active = self._active
+        if active is None:
+            response.success, response.message = False, "nothing is moving"
+            return response
+        traj = active["traj"]
+        rate = traj.rate_hz
+        elapsed = (time.time_ns() - active["start_ns"]) * 1e-9
+        index = max(0, math.ceil((elapsed + STOP_LEAD_S) * rate))  # the tick the stop takes over
+        if index >= traj.t.size - 1:
+            response.success, response.message = True, "the move is already ending"
+            return response
+        limits = limits_from_params(params.values(self, LIMIT_PARAMS))
+        stop = plan_stop(self._robot, limits, traj, index)
+        self._replies.clear()
+        self._conn.send(("replace", active["id"], index, stop.joint_position, stop.joint_velocity,
+                         stop.joint_acceleration))
+        deadline = time.monotonic() + 2.0
+        while not self._replies and time.monotonic() < deadline:
+            if self._conn.poll(0.01):
+                self._handle(self._conn.recv())
+        if not self._replies:
+            response.success, response.message = False, "the stream did not answer"
+        else:
+            _, _, ok, _, why = self._replies.pop()
+            if ok and self._active is not None:
+                self._active["traj"] = _joined(traj, index, stop)
+                response.success = True
+                response.message = (f"stopping at {_fmt(stop.position[-1])} m within "
+                                    f"{stop.t[-1] - stop.t[0]:.3f} s")
+            elif ok:
+                response.success, response.message = True, "the move ended meanwhile"
+            else:
+                response.success, response.message = False, f"stop refused: {why}"
+        self.get_logger().info(f"stop: {response.message}")
+        return response
+
+    # ------------------------------------------------------------------ diagnostics
+    def _publish_diagnostics(self) -> None:
+        s = self._stats.summary()
+        stream = DiagnosticStatus(name=f"{self.get_name()}: stream", hardware_id=self.get_fully_qualified_name())
+        stream.level = DiagnosticStatus.OK
+        stream.message = f"streaming move {self._active['id']}" if self._active else "idle"
+        stream.values = [KeyValue(key="streaming", value=str(self._active is not None).lower())] + [
+            KeyValue(key=key, value=_num(s.get(key)))
+            for key in ("rate_hz", "published", "overruns")
+        ] + [KeyValue(key=f"{key}_us", value=_num(s.get(key), 1e6))
+             for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")]
+        result, text, level = self._last_result
+        plan = DiagnosticStatus(name=f"{self.get_name()}: last plan", hardware_id=self.get_fully_qualified_name(),
+                                level=level, message=f"{result}: {text}" if result != "OK" else text)
+        plan.values = [KeyValue(key="result", value=result), KeyValue(key="reason", value=text)]
+        self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()),
+                                               status=[stream, plan]))
+
+    def shutdown(self) -> None:
+        try:
+            self._conn.send(("quit",))
+        except (OSError, ValueError):
+            pass
+        self._proc.join(timeout=5.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout=2.0)
+
+
+def _joined(traj: Trajectory, index: int, tail: Trajectory) -> Trajectory:
+    """``traj`` up to (not including) sample ``index``, then ``tail``."""
+    fields = ("t", "position", "velocity", "acceleration", "joint_position", "joint_velocity",
+              "joint_acceleration")
+    parts = {f: np.concatenate([getattr(traj, f)[:index], getattr(tail, f)]) for f in fields}
+    return Trajectory(**{**traj.__dict__, **parts, "goal": tail.position[-1].copy()})
+
+
+def _fmt(v) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+
+
+def _num(value, scale: float = 1.0) -> str:
+    if value is None:
+        return "nan"
+    if isinstance(value, int):
+        return str(value)
+    return f"{value * scale:.6g}"
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlannerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

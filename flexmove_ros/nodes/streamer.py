@@ -1,0 +1,193 @@
+"""The real-time setpoint stream, in a process of its own.
+
+The planner hands each planned move (actuator positions, velocities, accelerations per control tick
+and the absolute start time) to this process over a pipe.  Here one thread does nothing but pace the
+ticks to absolute deadlines and publish one prepared one-point ``JointTrajectory`` per tick: no
+executor, no callbacks, no other Python code competing for the GIL, garbage collection off during a
+move, and optionally SCHED_FIFO.  Messages are built a few dozen ticks ahead in the slack after each
+publish, so a tick only publishes.
+
+Pipe protocol (tuples), parent -> child:
+  ("move", move_id, start_ns, rate_hz, positions, velocities, accelerations)   N x 3 float arrays
+  ("replace", move_id, from_tick, positions, velocities, accelerations)         new tail of the move
+  ("quit",)
+child -> parent:
+  ("ready", info) ("started", move_id) ("replaced", move_id, ok, from_tick, reason)
+  ("ticks", move_id, ticks, lateness, times)   records of published ticks, every STATS_PERIOD_S
+  ("done", move_id, last_tick) ("log", level, text)
+Statistics are the planner's job: this process only measures.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import signal
+import time
+from dataclasses import dataclass, field
+
+from ..core.deadlines import DeadlineClock, TickLog
+
+PREPARE_AHEAD = 48  # ticks of messages kept built ahead of the stream
+PREPARE_PER_TICK = 6  # how many of them one tick's slack may build
+STATS_PERIOD_S = 0.25
+
+
+@dataclass
+class StreamerConfig:
+    node_name: str
+    namespace: str
+    topic: str  # fully qualified, already remapped by the planner
+    joint_names: list = field(default_factory=list)
+    realtime_priority: int = 0
+    qos_depth: int = 100
+
+
+def set_realtime_priority(priority: int) -> str | None:
+    """Ask for SCHED_FIFO at ``priority`` for the calling thread; the reason when refused."""
+    if priority <= 0:
+        return None
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+    except (OSError, AttributeError) as exc:
+        return f"realtime_priority {priority} refused ({exc}); streaming without it"
+    return None
+
+
+class _Move:
+    """The move being streamed: sample arrays as row lists, and the messages built ahead."""
+
+    def __init__(self, move_id, start_ns, rate_hz, pos, vel, acc):
+        self.move_id = move_id
+        self.start_ns = int(start_ns)
+        self.rate_hz = float(rate_hz)
+        self.pos, self.vel, self.acc = pos.tolist(), vel.tolist(), acc.tolist()
+        self.ready: dict = {}
+
+    @property
+    def count(self) -> int:
+        return len(self.pos)
+
+    def replace(self, from_tick, pos, vel, acc) -> None:
+        self.pos[from_tick:] = pos.tolist()
+        self.vel[from_tick:] = vel.tolist()
+        self.acc[from_tick:] = acc.tolist()
+        for key in [k for k in self.ready if k >= from_tick]:
+            del self.ready[key]
+
+
+def run(conn, config: StreamerConfig) -> None:
+    """Entry point of the streaming process (``multiprocessing`` target)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the planner decides when this process ends
+    import rclpy
+    from builtin_interfaces.msg import Duration, Time
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import Header
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(config.node_name, namespace=config.namespace or "/")
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=config.qos_depth,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(JointTrajectory, config.topic, qos)
+    names = list(config.joint_names)
+    refused = set_realtime_priority(config.realtime_priority)
+    if refused:
+        conn.send(("log", "warn", refused))
+    elif config.realtime_priority > 0:
+        conn.send(("log", "info", f"streaming with SCHED_FIFO priority {config.realtime_priority}"))
+    zero = Duration()
+
+    def build(move: _Move, i: int):
+        stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
+        return JointTrajectory(
+            header=Header(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)),
+            joint_names=names,
+            points=[JointTrajectoryPoint(positions=move.pos[i], velocities=move.vel[i],
+                                         accelerations=move.acc[i], time_from_start=zero)],
+        )
+
+    def stream(move: _Move) -> bool:
+        """Publish the move tick by tick; False when told to quit."""
+        # map the move's absolute start time (system clock) onto perf_counter
+        clock = DeadlineClock(time.perf_counter() + (move.start_ns - time.time_ns()) * 1e-9, move.rate_hz)
+        log = TickLog(move.count)
+        for i in range(min(PREPARE_AHEAD, move.count)):
+            move.ready[i] = build(move, i)
+        conn.send(("started", move.move_id))
+        next_stats = time.perf_counter() + STATS_PERIOD_S
+        i = 0
+        keep_going = True
+        while i < move.count:
+            tick, late = clock.wait(i)
+            tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
+            msg = move.ready.pop(tick, None) or build(move, tick)
+            pub.publish(msg)
+            now = time.perf_counter()
+            skipped = tick - i
+            log.add(tick, late, now)
+            i = tick + 1
+            # slack: drop what a late tick skipped, build the next messages, answer the planner
+            if skipped:
+                for key in [k for k in move.ready if k < i]:
+                    del move.ready[key]
+            built = 0
+            j = i
+            while j < min(i + PREPARE_AHEAD, move.count) and built < PREPARE_PER_TICK:
+                if j not in move.ready:
+                    move.ready[j] = build(move, j)
+                    built += 1
+                j += 1
+            if conn.poll():
+                cmd = conn.recv()
+                if cmd[0] == "replace":
+                    _, move_id, from_tick, pos, vel, acc = cmd
+                    if move_id != move.move_id:
+                        conn.send(("replaced", move_id, False, from_tick, "that move is not streaming"))
+                    elif from_tick < i:
+                        conn.send(("replaced", move_id, False, from_tick,
+                                   f"tick {from_tick} already published (at {i})"))
+                    else:
+                        move.replace(from_tick, pos, vel, acc)
+                        conn.send(("replaced", move_id, True, from_tick, ""))
+                elif cmd[0] == "quit":
+                    keep_going = False
+                    break
+                elif cmd[0] == "move":
+                    conn.send(("log", "error", "a move arrived while another is streaming; ignored"))
+            if now >= next_stats:
+                conn.send(("ticks", move.move_id, *log.take()))
+                next_stats = now + STATS_PERIOD_S
+        conn.send(("ticks", move.move_id, *log.take()))
+        conn.send(("done", move.move_id, i - 1))
+        return keep_going
+
+    conn.send(("ready", {"pid": os.getpid()}))
+    gc.collect()
+    gc.freeze()
+    try:
+        while True:
+            if not conn.poll(0.2):
+                if os.getppid() == 1:  # the planner is gone
+                    break
+                continue
+            cmd = conn.recv()
+            if cmd[0] == "quit":
+                break
+            if cmd[0] == "move":
+                _, move_id, start_ns, rate_hz, pos, vel, acc = cmd
+                gc.disable()
+                try:
+                    if not stream(_Move(move_id, start_ns, rate_hz, pos, vel, acc)):
+                        break
+                finally:
+                    gc.enable()
+                    gc.collect()
+            elif cmd[0] == "replace":
+                conn.send(("replaced", cmd[1], False, cmd[2], "no move is streaming"))
+    except (EOFError, BrokenPipeError, KeyboardInterrupt):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,113 @@
+"""Helpers for tests that run real nodes over real DDS, isolated on a random local domain."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+
+def isolate() -> int:
+    """Pick a random ROS domain and keep discovery on this machine (call before rclpy.init)."""
+    domain = random.SystemRandom().randint(1, 100)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    return domain
+
+
+class NodeProcess:
+    """A node run as ``python -m module --ros-args ...``; ended with SIGINT, then SIGKILL."""
+
+    def __init__(self, module: str, ros_args=(), log_path=None):
+        cmd = [sys.executable, "-m", module, "--ros-args", *ros_args]
+        self.log_path = log_path
+        self._log = open(log_path, "w") if log_path else subprocess.DEVNULL
+        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def log(self) -> str:
+        if not self.log_path:
+            return ""
+        with open(self.log_path) as fh:
+            return fh.read()
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, timeout: float = 10.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+                self.proc.wait(5)
+        # nothing the node started may outlive it
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        if self._log is not subprocess.DEVNULL:
+            self._log.close()
+        return self.proc.returncode
+
+
+RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class Probe(Node):
+    """A test-side node: record topics, call services, set parameters."""
+
+    def __init__(self, name="probe"):
+        super().__init__(name)
+        self.received: dict[str, list] = {}
+
+    def record(self, msg_type, topic, qos=RELIABLE):
+        box = self.received.setdefault(topic, [])
+        self.create_subscription(msg_type, topic, box.append, qos)
+        return box
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            rclpy.spin_once(self, timeout_sec=0.01)
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            rclpy.spin_once(self, timeout_sec=0.01)
+        return predicate()
+
+    def call(self, srv_type, name, request, timeout=10.0):
+        client = self.create_client(srv_type, name)
+        try:
+            assert client.wait_for_service(timeout), f"service {name} not available"
+            future = client.call_async(request)
+            assert self.spin_until(future.done, timeout), f"{name} did not answer"
+            return future.result()
+        finally:
+            self.destroy_client(client)
+
+    def set_params(self, node, **values):
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        return self.call(SetParameters, f"/{node}/set_parameters", req).results
+
+    def get_param(self, node, name):
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        res = self.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=[name]))
+        return parameter_value_to_python(res.values[0])

@@ -1,0 +1,47 @@
+"""The fast message builders produce exactly what the generated constructors do."""
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
+from nav_msgs.msg import Path
+from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import Header
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from flexmove_ros.nodes import convert
+
+RNG = np.random.default_rng(0)
+T = np.arange(7) / 1500.0 + 0.25
+POS, VEL, ACC = (RNG.normal(size=(7, 3)) for _ in range(3))
+START = 1_797_000_000_123_456_789
+
+
+def test_path_message_bytes_match_generated_constructors():
+    fast = convert.path_message("world", START, T, POS)
+    slow = Path(header=Header(frame_id="world", stamp=Time(sec=START // 10**9, nanosec=START % 10**9)))
+    for t, p in zip(T, POS):
+        ns = START + round((t - T[0]) * 1e9)
+        slow.poses.append(PoseStamped(
+            header=Header(frame_id="world", stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9)),
+            pose=Pose(position=Point(x=p[0], y=p[1], z=p[2]), orientation=Quaternion(w=1.0))))
+    assert serialize_message(fast) == serialize_message(slow)
+    back = deserialize_message(serialize_message(fast), Path)
+    assert back.poses[3].pose.position.y == POS[3, 1]
+    # the built objects stay ordinary messages: fields can be set and checked as usual
+    fast.poses[0].pose.position.x = 1.5
+    assert fast.poses[0].pose.position.x == 1.5
+
+
+def test_joint_trajectory_message_round_trip():
+    msg = convert.joint_trajectory_message(["a", "b", "c"], START, T, POS, VEL, ACC)
+    slow = JointTrajectory(header=Header(stamp=Time(sec=START // 10**9, nanosec=START % 10**9)),
+                           joint_names=["a", "b", "c"])
+    for t, p, v, a in zip(T, POS, VEL, ACC):
+        ns = round((t - T[0]) * 1e9)
+        slow.points.append(JointTrajectoryPoint(positions=p.tolist(), velocities=v.tolist(),
+                                                accelerations=a.tolist(),
+                                                time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
+    assert serialize_message(msg) == serialize_message(slow)
+    t, pos, vel, acc = convert.trajectory_arrays(deserialize_message(serialize_message(msg), JointTrajectory))
+    assert np.allclose(t, T - T[0], atol=1e-9)
+    assert np.array_equal(pos, POS) and np.array_equal(vel, VEL) and np.array_equal(acc, ACC)

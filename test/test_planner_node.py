@@ -1,0 +1,225 @@
+"""The planner node over real DDS: plan_move, the stream, refusals, stop, execute, parameters."""
+
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.srv import GetPlan
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from flexmove_ros.core.planning import plan_sine
+from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+from rosutil import LATCHED, NodeProcess, Probe, isolate
+
+pytestmark = pytest.mark.timeout(300)
+
+HOME = [-0.205, 0.0, 0.0]
+GOAL = [0.205, 0.0, 0.0]
+RATE = 1500.0
+
+
+@pytest.fixture(scope="module")
+def ros(tmp_path_factory):
+    isolate()
+    rclpy.init()
+    log = tmp_path_factory.mktemp("planner") / "planner.log"
+    planner = NodeProcess("flexmove_ros.nodes.planner", [
+        "-p", f"home:={HOME}", "-p", "realtime_priority:=10"], log_path=log)
+    probe = Probe()
+    stream = probe.record(JointTrajectory, "joint_trajectory")
+    planned = probe.record(JointTrajectory, "planned_trajectory", LATCHED)
+    diags = probe.record(DiagnosticArray, "/diagnostics")
+    client = probe.create_client(GetPlan, "plan_move")
+    assert client.wait_for_service(30), planner.log()
+    probe.spin_for(0.5)  # let the subscriptions match
+    yield {"probe": probe, "stream": stream, "planned": planned, "diags": diags, "planner": planner}
+    probe.destroy_node()
+    rclpy.shutdown()
+    planner.stop()
+    assert planner.proc.returncode == 0, planner.log()[-3000:]
+
+
+def request(goal, start=None, frame="world"):
+    req = GetPlan.Request()
+    req.goal.header.frame_id = frame
+    req.goal.pose.position.x, req.goal.pose.position.y, req.goal.pose.position.z = map(float, goal)
+    if start is not None:
+        req.start.header.frame_id = frame
+        req.start.pose.position.x, req.start.pose.position.y, req.start.pose.position.z = map(float, start)
+    return req
+
+
+def wait_idle(ros, timeout=20.0):
+    """Until the last plan's move has streamed its final setpoint and the planner says idle."""
+    probe = ros["probe"]
+
+    def idle():
+        for arr in reversed(ros["diags"]):
+            for st in arr.status:
+                if st.name.endswith("stream"):
+                    return st.message == "idle"
+        return False
+
+    ros["diags"].clear()
+    assert probe.spin_until(idle, timeout)
+
+
+def last_plan_status(ros):
+    for arr in reversed(ros["diags"]):
+        for st in arr.status:
+            if st.name.endswith("last plan"):
+                return st
+    return None
+
+
+def stream_overruns(ros):
+    for arr in reversed(ros["diags"]):
+        for st in arr.status:
+            if st.name.endswith("stream"):
+                return int({kv.key: kv.value for kv in st.values}["overruns"])
+    raise AssertionError("no stream diagnostics")
+
+
+def stamps(msgs):
+    return np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
+
+
+def test_01_paper_move_streams_the_planned_setpoints(ros):
+    probe, stream, planned = ros["probe"], ros["stream"], ros["planned"]
+    stream.clear()
+    planned.clear()
+    resp = probe.call(GetPlan, "plan_move", request(GOAL, start=HOME))
+    params = default_params("planner")
+    robot, limits = robot_from_params(params), limits_from_params(params)
+    expected = plan_sine(robot, limits, HOME, GOAL, 5.78, 0.0, RATE)
+    n = expected.t.size
+    assert n == math.ceil(expected.profile.duration * RATE) + 1
+    poses = resp.plan.poses
+    assert len(poses) == n
+    got = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in poses])
+    assert np.allclose(got, expected.position, atol=1e-12)
+    pose_ns = stamps(poses)
+    assert np.all(np.diff(pose_ns) > 0)
+    assert abs((pose_ns[-1] - pose_ns[0]) * 1e-9 - (n - 1) / RATE) < 1e-6
+
+    # a second request while the move streams is refused, not queued
+    busy = probe.call(GetPlan, "plan_move", request([0.0, 0.0, 0.0]))
+    assert len(busy.plan.poses) == 0
+
+    assert probe.spin_until(lambda: planned, 10)
+    whole = planned[-1]
+    assert len(whole.points) == n
+    pos = np.array([list(p.positions) for p in whole.points])
+    assert np.allclose(pos, robot.inverse(expected.position), atol=1e-12)
+    assert stamps([whole])[0] == pose_ns[0]
+
+    wait_idle(ros)
+    overruns = stream_overruns(ros)
+    msgs = list(stream)
+    assert len(msgs) + overruns == n and overruns <= n // 100
+    ns = stamps(msgs)
+    assert np.all(np.diff(ns) > 0)
+    ticks = (ns - pose_ns[0]) * RATE / 1e9
+    assert np.allclose(ticks, np.round(ticks), atol=1e-3) and round(ticks[-1]) == n - 1
+    assert all(len(m.points) == 1 and m.points[0].time_from_start.sec == 0
+               and m.points[0].time_from_start.nanosec == 0 for m in msgs)
+    last = msgs[-1].points[0]
+    assert np.array_equal(np.array(last.positions), robot.inverse(np.array(GOAL)))
+    assert list(last.velocities) == [0.0, 0.0, 0.0] and list(last.accelerations) == [0.0, 0.0, 0.0]
+    # the streamed values are the planned ones, tick for tick
+    stream_pos = np.array([list(m.points[0].positions) for m in msgs])
+    assert np.allclose(stream_pos, pos[np.round(ticks).astype(int)], atol=0)
+
+
+@pytest.mark.parametrize("req,why", [
+    (request([float("nan"), 0, 0]), "not finite"),
+    (request([0.6, 0, 0]), "workspace"),
+    (request([0.25, 0.25, 0.25]), "singularity"),
+    (request(GOAL), "zero-length"),
+    (request([0.0, 0.1, 0.0], frame="map"), "frame"),
+    (request([0.0, 0.1, 0.0], start=[0.1, 0.0, 0.0]), "start"),
+])
+def test_02_refusals_give_empty_path_reason_and_no_motion(ros, req, why):
+    probe, stream = ros["probe"], ros["stream"]
+    stream.clear()
+    ros["diags"].clear()
+    resp = probe.call(GetPlan, "plan_move", req)
+    assert len(resp.plan.poses) == 0
+    assert probe.spin_until(lambda: last_plan_status(ros) is not None, 5)
+    status = last_plan_status(ros)
+    assert status.message.startswith("refused") and why in status.message
+    probe.spin_for(0.3)
+    assert stream == []
+
+
+def test_03_stop_brings_the_move_smoothly_to_rest(ros):
+    probe, stream = ros["probe"], ros["stream"]
+    stream.clear()
+    resp = probe.call(GetPlan, "plan_move", request(HOME))  # back from GOAL, 2.17 s
+    n_planned = len(resp.plan.poses)
+    assert n_planned > 3000
+    probe.spin_for(0.7)
+    res = probe.call(Trigger, "stop", Trigger.Request())
+    assert res.success, res.message
+    wait_idle(ros)
+    msgs = list(stream)
+    assert len(msgs) < 0.7 * n_planned
+    acc = np.array([list(m.points[0].accelerations) for m in msgs])
+    vel = np.array([list(m.points[0].velocities) for m in msgs])
+    assert np.allclose(vel[-1], 0.0, atol=1e-12) and np.allclose(acc[-1], 0.0, atol=1e-12)
+    limits = limits_from_params(default_params("planner"))
+    assert np.max(np.abs(acc)) <= limits.actuator_max_acceleration
+    assert np.max(np.abs(vel)) <= limits.actuator_max_velocity
+    # jerk-limited: no jump in acceleration between setpoints beyond the Cartesian jerk (x path gain);
+    # the setpoints' own stamps give the time between them (a late tick may have skipped some)
+    dt = np.diff(stamps(msgs)) * 1e-9
+    assert np.max(np.abs(np.diff(acc, axis=0)) / dt[:, None]) < 2.0 * limits.max_jerk
+    # and a second stop has nothing to stop
+    again = probe.call(Trigger, "stop", Trigger.Request())
+    assert not again.success and "nothing" in again.message
+
+
+def test_04_parameters_refused_or_used_by_the_next_plan(ros):
+    probe = ros["probe"]
+    for name, value in [("natural_frequency", -1.0), ("rate_hz", 0.0), ("limits.max_velocity", 0.0),
+                        ("profile", "bogus"), ("periods", 1.5)]:
+        (result,) = probe.set_params("planner", **{name: value})
+        assert not result.successful and result.reason, name
+    assert probe.get_param("planner", "natural_frequency") == 5.78
+    (ok,) = probe.set_params("planner", natural_frequency=2.89)
+    assert ok.successful
+    here = platform_position(ros)
+    target = [0.1, 0.0, 0.0] if here[0] < 0.05 else [-0.1, 0.0, 0.0]
+    resp = probe.call(GetPlan, "plan_move", request(target))
+    assert len(resp.plan.poses) == math.ceil(2 * math.pi * 2 / 2.89 * RATE) + 1
+    wait_idle(ros)
+    probe.set_params("planner", natural_frequency=5.78)
+
+
+def platform_position(ros):
+    """Where the last streamed setpoint left the platform (forward kinematics of the actuators)."""
+    robot = robot_from_params(default_params("planner"))
+    return robot.forward(np.array(list(ros["stream"][-1].points[0].positions)))
+
+
+def test_05_execute_waits_for_the_call_and_rigid_is_faster(ros):
+    probe = ros["probe"]
+    assert probe.set_params("planner", auto_execute=False, profile="rigid")[0].successful
+    here = platform_position(ros)
+    target = [here[0], 0.1, 0.0]
+    ros["stream"].clear()
+    resp = probe.call(GetPlan, "plan_move", request(target))
+    n = len(resp.plan.poses)
+    assert 0 < n < 0.5 * math.ceil(2 * math.pi * 2 / 5.78 * RATE)
+    probe.spin_for(0.3)
+    assert ros["stream"] == []
+    res = probe.call(Trigger, "execute", Trigger.Request())
+    assert res.success, res.message
+    wait_idle(ros)
+    assert len(ros["stream"]) + stream_overruns(ros) == n
+    again = probe.call(Trigger, "execute", Trigger.Request())
+    assert not again.success
+    assert probe.set_params("planner", auto_execute=True, profile="sine")[0].successful

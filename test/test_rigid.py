@@ -1,0 +1,48 @@
+import numpy as np
+import pytest
+
+from flexmove_ros.core.planning import Limits, plan_rigid, plan_sine, plan_stop
+from flexmove_ros.core.profiles import RigidProfile
+
+START, GOAL = np.array([-0.205, 0, 0]), np.array([0.205, 0, 0])
+
+
+def test_rigid_move_respects_limits_and_ends_at_rest():
+    prof = RigidProfile.move(0.41, 1.0, 10.0, 200.0)
+    t = np.linspace(-0.1, prof.duration + 0.1, 20001)
+    s, v, a = prof.sample(t)
+    assert s[0] == 0 and s[-1] == 0.41 and v[-1] == 0 and a[-1] == 0
+    assert np.max(np.abs(v)) <= 1.0 + 1e-9 and np.max(np.abs(a)) <= 10.0 + 1e-9
+    jerk = np.diff(a) / np.diff(t)
+    assert np.max(np.abs(jerk)) <= 200.0 * 1.01
+    # time-optimal: no slower than a bang-bang bound, far faster than the n = 2 sine move
+    assert prof.duration >= 0.41 / 1.0
+    assert prof.duration < 0.5 * 2 * 2 * np.pi / 5.78
+
+
+def test_stop_from_a_moving_state():
+    prof = RigidProfile.stop(0.1, 0.3, -0.5, 1.0, 10.0, 200.0)
+    s, v, a = prof.sample(np.array([0.0, prof.duration]))
+    assert s[0] == pytest.approx(0.1) and v[0] == pytest.approx(0.3) and a[0] == pytest.approx(-0.5)
+    assert v[1] == 0 and a[1] == 0 and prof.distance > 0.1
+
+
+def test_plan_rigid_holds_actuator_limits(robot, limits):
+    tight = Limits(**{**limits.__dict__, "actuator_max_acceleration": 4.0})
+    traj = plan_rigid(robot, tight, START, GOAL)
+    assert np.max(traj.actuator_peaks()[1]) <= 4.0
+    assert np.array_equal(traj.position[-1], GOAL)
+    assert traj.duration > plan_rigid(robot, limits, START, GOAL).duration
+
+
+def test_plan_stop_continues_the_state_and_stops_early(robot, limits):
+    traj = plan_sine(robot, limits, START, GOAL, 5.78)
+    i = traj.t.size // 3
+    stop = plan_stop(robot, limits, traj, i)
+    assert stop.t[0] == traj.t[i]
+    assert np.allclose(stop.position[0], traj.position[i], atol=1e-12)
+    assert np.allclose(stop.velocity[0], traj.velocity[i], atol=1e-12)
+    assert np.allclose(stop.acceleration[0], traj.acceleration[i], atol=1e-9)
+    assert np.allclose(stop.velocity[-1], 0) and np.allclose(stop.acceleration[-1], 0)
+    assert stop.position[-1][0] < GOAL[0] and stop.t[-1] < traj.t[-1]
+    assert np.max(stop.actuator_peaks()[1]) <= limits.actuator_max_acceleration
