@@ -50,6 +50,7 @@ setup(
         "console_scripts": [
             "flexmove = flexmove_ros.cli:main",
             "planner = flexmove_ros.nodes.planner:main",
+            "accelerometer = flexmove_ros.nodes.accelerometer:main",
         ],
     },
 )

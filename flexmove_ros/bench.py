@@ -84,10 +84,11 @@ def _role(*args) -> list:
 
 
 # --------------------------------------------------------------------------- helper roles
-def role_subscribe(topic: str, seconds: float) -> None:
-    """Count JointTrajectory messages on ``topic`` for ``seconds`` after the first one; print JSON."""
+def role_subscribe(topic: str, seconds: float, kind: str = "joint_trajectory") -> None:
+    """Count messages on ``topic`` (JointTrajectory or Imu) for ``seconds``; print JSON."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import Imu
     from trajectory_msgs.msg import JointTrajectory
 
     rclpy.init()
@@ -99,7 +100,8 @@ def role_subscribe(topic: str, seconds: float) -> None:
         recv_ns.append(time.time_ns())
         stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
 
-    node.create_subscription(JointTrajectory, topic, on_msg, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    msg_type = Imu if kind == "imu" else JointTrajectory
+    node.create_subscription(msg_type, topic, on_msg, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     print(json.dumps({"ready": True}), flush=True)
     end = time.monotonic() + seconds
     while time.monotonic() < end:
@@ -332,19 +334,66 @@ def _bench_plan_once(calls: int, stride: int):
              f"{np.percentile(rtt_trigger, 99):.2f}", f"{rtt_trigger.max():.2f}", "-", "1.0"])
 
 
+# --------------------------------------------------------------------------- bench accel
+def bench_accel(rates_hz, seconds: float) -> int:
+    import socket
+
+    from .core.sensor import SensorModel
+    from .io import fa101
+
+    print(f"flexmove bench accel: UDP source, {seconds:g} s per rate, 100 datagrams/s, subscriber in another "
+          "process; baseline: the samples sent")
+    rows = []
+    for rate in rates_hz:
+        env = isolated_env()
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        node = Proc([sys.executable, "-m", "flexmove_ros.nodes.accelerometer", "--ros-args", "-p", "source:=udp",
+                     "-p", f"udp.port:={port}"], env, capture=False)
+        sub = Proc(_role("subscribe", "accel", seconds + 6.0, "imu"), env)
+        try:
+            sub.p.stdout.readline()
+            time.sleep(3.0)  # node up and matched
+            per = max(1, round(rate / 100))
+            period_ns = round(1e9 / rate)
+            n = round(seconds * rate)
+            t = np.arange(n) * period_ns * 1e-9
+            volts = SensorModel().to_volts(0.3 * np.sin(2 * np.pi * 0.9 * t))
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            cpu0, wall0 = cpu_seconds(node.p.pid), time.perf_counter()
+            fa101.send_stream(sock, ("127.0.0.1", port), time.time_ns() + 100_000_000, period_ns, volts, per)
+            time.sleep(0.5)
+            cpu = (cpu_seconds(node.p.pid) - cpu0) / (time.perf_counter() - wall0)
+            sock.close()
+            got = json.loads(sub.finish(timeout=seconds + 30).strip().splitlines()[-1])
+        finally:
+            node.end()
+            sub.end()
+        lost = n - got["received"]
+        rows.append([f"{rate / 1000:g} kHz", str(n), str(got["received"]), str(lost), f"{100 * lost / n:.3f}%",
+                     f"{(got['latency_p50'] or float('nan')) * 1e3:.2f}", f"{(got['latency_p99'] or float('nan')) * 1e3:.2f}",
+                     f"{100 * cpu:.0f}%"])
+    _print_table(["rate", "sent", "received", "lost", "lost %", "latency p50 ms", "latency p99 ms", "CPU"], rows)
+    print("latency: from the sample's own time to its arrival, so it includes the datagram's 10 ms of batching; "
+          "target: zero lost at 3 kHz")
+    return 0
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m flexmove_ros.bench")
     sub = p.add_subparsers(dest="role", required=True)
     s = sub.add_parser("subscribe")
     s.add_argument("topic")
     s.add_argument("seconds", type=float)
+    s.add_argument("kind", nargs="?", default="joint_trajectory", choices=("joint_trajectory", "imu"))
     t = sub.add_parser("timer-publisher")
     t.add_argument("rate", type=float)
     t.add_argument("seconds", type=float)
     t.add_argument("delay", type=float)
     args = p.parse_args(argv)
     if args.role == "subscribe":
-        role_subscribe(args.topic, args.seconds)
+        role_subscribe(args.topic, args.seconds, args.kind)
     else:
         role_timer_publisher(args.rate, args.seconds, args.delay)
 

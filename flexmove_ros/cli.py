@@ -138,6 +138,55 @@ def _vec(v) -> str:
     return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
 
 
+# ---------------------------------------------------------------------------------------- send-fa101
+def add_send_parser(sub) -> None:
+    p = sub.add_parser("send-fa101", help="send FA101 samples over UDP (a CSV file or a generated signal)",
+                       description="Stream samples in the accelerometer node's UDP datagram format, paced in "
+                                   "real time, to test the chain without hardware.")
+    p.add_argument("--host", default="127.0.0.1", help="destination address (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=5601, choices=range(1, 65536), metavar="PORT")
+    p.add_argument("--csv", metavar="FILE", help="time [s] + volts or m/s^2 columns; default: a generated signal")
+    p.add_argument("--rate-hz", type=positive, default=1500.0, help="sample rate of the generated signal (Hz)")
+    p.add_argument("--seconds", type=positive, default=10.0, help="length of the generated signal (s)")
+    p.add_argument("--amplitude-v", type=finite, default=0.2, help="generated sine amplitude (V)")
+    p.add_argument("--frequency-hz", type=positive, default=0.92, help="generated sine frequency (Hz)")
+    p.add_argument("--noise-v", type=finite, default=0.002, help="generated white noise std (V)")
+    p.add_argument("--offset-v", type=finite, default=0.0, help="sensor offset (V), also for m/s^2 CSV files")
+    p.add_argument("--sensitivity-v-per-g", type=finite, default=1.0, help="for CSV files in m/s^2")
+    p.add_argument("--samples-per-datagram", type=int, default=15, choices=range(1, 1025), metavar="1..1024")
+    p.set_defaults(func=cmd_send_fa101)
+
+
+def cmd_send_fa101(args) -> int:
+    import socket
+    import time
+
+    from .core.sensor import SensorModel
+    from .io import fa101
+
+    if args.csv:
+        t, values, unit = fa101.read_csv(args.csv)
+        if unit != "V":
+            values = SensorModel(args.sensitivity_v_per_g, args.offset_v).to_volts(values)
+        period = np.diff(t)
+        if np.ptp(period) > 1e-6 * np.mean(period):
+            print("flexmove send-fa101: error: the CSV file's samples are not evenly spaced", file=sys.stderr)
+            return 1
+        period_ns, volts = round(float(np.mean(period)) * 1e9), values
+    else:
+        period_ns = round(1e9 / args.rate_hz)
+        t = np.arange(round(args.seconds * args.rate_hz)) * period_ns * 1e-9
+        rng = np.random.default_rng(0)
+        volts = (args.offset_v + args.amplitude_v * np.sin(2 * math.pi * args.frequency_hz * t)
+                 + rng.normal(0.0, abs(args.noise_v), t.size))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    t0 = time.time_ns() + 50_000_000
+    n = fa101.send_stream(sock, (args.host, args.port), t0, period_ns, volts, args.samples_per_datagram)
+    print(f"sent {len(volts)} samples in {n} datagrams to {args.host}:{args.port} "
+          f"({1e9 / period_ns:g} Hz, {args.samples_per_datagram} per datagram)")
+    return 0
+
+
 # ---------------------------------------------------------------------------------------- bench
 def add_bench_parser(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks, each beside its baseline in the same run")
@@ -151,6 +200,10 @@ def add_bench_parser(sub) -> None:
     s = bsub.add_parser("plan", help="plan_move round-trip time from a client in another process")
     s.add_argument("--calls", type=int, default=50, choices=range(1, 100001), metavar="N")
     s.set_defaults(func=lambda a: _bench().bench_plan(a.calls))
+    s = bsub.add_parser("accel", help="the accelerometer's UDP source at several rates into another process")
+    s.add_argument("--seconds", type=positive, default=10.0, help="per rate (s)")
+    s.add_argument("--rates-hz", type=positive, nargs="+", default=[1500.0, 3000.0, 6000.0])
+    s.set_defaults(func=lambda a: _bench().bench_accel(a.rates_hz, a.seconds))
 
 
 def _bench():
@@ -165,6 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                          "on an Orthoglide (flexmove_ros).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     add_plan_parser(sub)
+    add_send_parser(sub)
     add_bench_parser(sub)
     return parser
 

@@ -113,7 +113,8 @@ class Orthoglide:
         return jac
 
     def path_derivatives(self, p, direction):
-        """rho, d rho / ds and d^2 rho / ds^2 along the straight line p + s * direction.
+        """rho, d rho / ds and d^2 rho / ds^2 along the straight line p + s * direction (one direction,
+        or one per point).
 
         With them the actuator velocity and acceleration of a move ``s(t)`` on the line are exactly
         ``rho' s_dot`` and ``rho'' s_dot^2 + rho' s_ddot``.
@@ -121,8 +122,8 @@ class Orthoglide:
         p = np.asarray(p, dtype=float)
         d = np.asarray(direction, dtype=float)
         h = self._leg_heights(p)
-        pd = np.sum(p[..., _OTHERS] * d[_OTHERS], axis=-1)
-        dd = np.sum(d[_OTHERS] ** 2, axis=-1)
+        pd = np.sum(p[..., _OTHERS] * d[..., _OTHERS], axis=-1)
+        dd = np.sum(d[..., _OTHERS] ** 2, axis=-1)
         rho = p + h
         d1 = d - pd / h
         d2 = -dd / h - pd**2 / h**3

@@ -17,6 +17,10 @@ from ..core.orthoglide import Orthoglide
 from ..core.planning import Limits
 
 PACKAGE = "flexmove_ros"
+ROBOT_KEYS = ("robot.leg_length", "robot.workspace_min", "robot.workspace_max", "robot.stroke_min",
+              "robot.stroke_max", "robot.transmission_min", "robot.transmission_max")
+LIMIT_KEYS = ("limits.max_velocity", "limits.max_acceleration", "limits.max_jerk",
+              "limits.actuator_max_velocity", "limits.actuator_max_acceleration")
 
 
 def config_dirs() -> list[Path]:

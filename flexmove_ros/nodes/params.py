@@ -43,3 +43,14 @@ def accept() -> SetParametersResult:
 
 def positive(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+
+
+def declare_robot(node, defaults: dict, read_only: bool) -> None:
+    """Declare the Orthoglide geometry parameters (``robot.*``) with ``defaults``."""
+    from ..io.config import ROBOT_KEYS
+
+    for name in ROBOT_KEYS:
+        value = defaults[name]
+        declare(node, name, [float(x) for x in value] if isinstance(value, list) else float(value),
+                "Orthoglide geometry (m; transmission bounds unitless), see config/orthoglide.yaml",
+                read_only=read_only)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import sys
 import time
 
 import numpy as np
@@ -26,15 +27,13 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core.deadlines import LatenessStats
 from ..core.planning import PlanningError, Trajectory, plan_rigid, plan_sine, plan_stop
+from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
+from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
 from . import convert, params, streamer
 
 PROFILES = ("sine", "rigid")
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
-ROBOT_PARAMS = ("robot.leg_length", "robot.workspace_min", "robot.workspace_max", "robot.stroke_min",
-                "robot.stroke_max", "robot.transmission_min", "robot.transmission_max")
-LIMIT_PARAMS = ("limits.max_velocity", "limits.max_acceleration", "limits.max_jerk",
-                "limits.actuator_max_velocity", "limits.actuator_max_acceleration")
 
 
 class Refused(Exception):
@@ -68,10 +67,7 @@ class PlannerNode(Node):
           "SCHED_FIFO priority of the stream, 0 = off", lo=0, hi=99, read_only=True)
         D(self, "diagnostics_period", float(d["diagnostics_period"]), "period of /diagnostics (s)",
           lo=0.05, hi=60.0, read_only=True)
-        for name in ROBOT_PARAMS:
-            value = d[name]
-            D(self, name, [float(x) for x in value] if isinstance(value, list) else float(value),
-              "Orthoglide geometry (m; transmission bounds unitless), see config/orthoglide.yaml")
+        params.declare_robot(self, d, read_only=False)
         for name in LIMIT_PARAMS:
             D(self, name, float(d[name]), "limit (m/s, m/s^2, m/s^3)", lo=1e-9, hi=1e6)
         self.add_on_set_parameters_callback(self._validate_parameters)
@@ -336,6 +332,9 @@ class PlannerNode(Node):
             _, _, ok, _, why = self._replies.pop()
             if ok and self._active is not None:
                 self._active["traj"] = _joined(traj, index, stop)
+                # the move changed: publish it again, same start stamp, for the nodes and bags
+                self._pending_planned = {"traj": self._active["traj"], "start_ns": active["start_ns"]}
+                self._planned_timer.reset()
                 response.success = True
                 response.message = (f"stopping at {_fmt(stop.position[-1])} m within "
                                     f"{stop.t[-1] - stop.t[0]:.3f} s")
@@ -403,6 +402,9 @@ def main(args=None) -> None:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, OSError, RuntimeError) as exc:  # a configuration that cannot work
+        print(f"planner: error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
     finally:
         if node is not None:
             node.shutdown()

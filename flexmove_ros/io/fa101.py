@@ -1,0 +1,163 @@
+"""FA101 samples on the wire and on disk: the UDP datagram format and CSV files.
+
+Datagram (little endian), 24-byte header then ``count`` float32 samples in volts:
+
+    offset  size  field
+    0       4     magic        b"FA1D"
+    4       1     version      1
+    5       1     flags        0 (reserved)
+    6       2     count        number of samples, 1..MAX_SAMPLES
+    8       4     sequence     uint32, +1 per datagram
+    12      8     t0_ns        uint64, time of the first sample, ns since the Unix epoch
+    20      4     period_ns    uint32, sample period, > 0
+    24      4*count  volts     float32
+
+A datagram of any other size, magic, version or count, with a zero period or a non-finite sample is
+rejected whole.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+MAGIC = b"FA1D"
+VERSION = 1
+HEADER = struct.Struct("<4sBBHIQI")
+MAX_SAMPLES = 1024
+MAX_DATAGRAM = HEADER.size + 4 * MAX_SAMPLES
+
+
+class DatagramError(ValueError):
+    """A datagram that is not a valid FA101 packet; ``kind`` names the reason for counters."""
+
+    def __init__(self, kind: str, message: str):
+        super().__init__(message)
+        self.kind = kind
+
+
+@dataclass(frozen=True)
+class Packet:
+    sequence: int
+    t0_ns: int
+    period_ns: int
+    volts: np.ndarray  # float32
+
+    def times_ns(self) -> np.ndarray:
+        return self.t0_ns + self.period_ns * np.arange(self.volts.size, dtype=np.int64)
+
+
+def encode(sequence: int, t0_ns: int, period_ns: int, volts) -> bytes:
+    v = np.asarray(volts, dtype="<f4").ravel()
+    if not 1 <= v.size <= MAX_SAMPLES:
+        raise ValueError(f"a datagram holds 1..{MAX_SAMPLES} samples, got {v.size}")
+    if period_ns <= 0:
+        raise ValueError("period_ns must be > 0")
+    return HEADER.pack(MAGIC, VERSION, 0, v.size, sequence & 0xFFFFFFFF, int(t0_ns), int(period_ns)) + v.tobytes()
+
+
+def decode(data: bytes) -> Packet:
+    """The packet in ``data``, or ``DatagramError`` with ``kind`` one of: truncated, oversized,
+    magic, version, count, period, nonfinite."""
+    if len(data) < HEADER.size:
+        raise DatagramError("truncated", f"datagram of {len(data)} bytes is shorter than the header")
+    if len(data) > MAX_DATAGRAM:
+        raise DatagramError("oversized", f"datagram of {len(data)} bytes exceeds {MAX_DATAGRAM}")
+    magic, version, _flags, count, seq, t0_ns, period_ns = HEADER.unpack_from(data)
+    if magic != MAGIC:
+        raise DatagramError("magic", f"bad magic {magic!r}")
+    if version != VERSION:
+        raise DatagramError("version", f"unsupported version {version}")
+    if not 1 <= count <= MAX_SAMPLES or len(data) != HEADER.size + 4 * count:
+        raise DatagramError("count", f"count {count} does not match the {len(data) - HEADER.size} payload bytes")
+    if period_ns == 0:
+        raise DatagramError("period", "sample period is zero")
+    volts = np.frombuffer(data, dtype="<f4", count=count, offset=HEADER.size)
+    if not np.all(np.isfinite(volts)):
+        raise DatagramError("nonfinite", "a sample is NaN or infinite")
+    return Packet(seq, t0_ns, period_ns, volts)
+
+
+class SequenceTracker:
+    """Classifies packets by sequence number: in order, after a gap (kept), or out of order (dropped)."""
+
+    def __init__(self):
+        self.expected: int | None = None
+        self.gaps = 0  # datagrams missing between accepted ones
+
+    def accept(self, packet: Packet) -> bool:
+        if self.expected is not None:
+            ahead = (packet.sequence - self.expected) & 0xFFFFFFFF
+            if ahead >= 0x80000000:  # behind what was already accepted: duplicate or reordered
+                return False
+            self.gaps += ahead
+        self.expected = (packet.sequence + 1) & 0xFFFFFFFF
+        return True
+
+
+def read_csv(path):
+    """``(t s, values, unit)`` from a CSV file with a header line: time in the first column, volts
+    (a header naming ``volt`` or ``V``) or m/s^2 (``accel`` or ``m/s``) in the second."""
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        try:
+            header = next(reader)
+        except StopIteration:
+            raise ValueError(f"{path}: empty file") from None
+        if len(header) < 2:
+            raise ValueError(f"{path}: need a time and a value column, header is {header}")
+        name = header[1].strip().lower()
+        if "volt" in name or name in ("v", "[v]", "u_v"):
+            unit = "V"
+        elif "acc" in name or "m/s" in name:
+            unit = "m/s^2"
+        else:
+            raise ValueError(f"{path}: column {header[1]!r} is neither volts nor m/s^2")
+        t, values = [], []
+        for line, row in enumerate(reader, start=2):
+            if not row or not "".join(row).strip():
+                continue
+            try:
+                ti, vi = float(row[0]), float(row[1])
+            except (ValueError, IndexError):
+                raise ValueError(f"{path}:{line}: not two numbers: {row}") from None
+            if not (math.isfinite(ti) and math.isfinite(vi)):
+                raise ValueError(f"{path}:{line}: not finite: {row}")
+            t.append(ti)
+            values.append(vi)
+    t = np.array(t)
+    if t.size == 0:
+        raise ValueError(f"{path}: no samples")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError(f"{path}: time must increase strictly")
+    return t, np.array(values), unit
+
+
+def send_stream(sock, address, t0_ns: int, period_ns: int, volts, per_datagram: int = 15, sequence: int = 0,
+                pace: bool = True, stop=None) -> int:
+    """Send ``volts`` as consecutive datagrams of ``per_datagram`` samples to ``address``.
+
+    With ``pace`` each datagram leaves when its last sample is due (``t0_ns`` on the system clock),
+    as a data-acquisition computer would send it.  Returns the next sequence number.
+    """
+    import time
+
+    volts = np.asarray(volts, dtype=np.float32)
+    per_datagram = max(1, min(int(per_datagram), MAX_SAMPLES))
+    for i in range(0, volts.size, per_datagram):
+        if stop is not None and stop():
+            break
+        chunk = volts[i:i + per_datagram]
+        first_ns = t0_ns + i * period_ns
+        if pace:
+            due = first_ns + (chunk.size - 1) * period_ns
+            delay = (due - time.time_ns()) * 1e-9
+            if delay > 0:
+                time.sleep(delay)
+        sock.sendto(encode(sequence, first_ns, period_ns, chunk), address)
+        sequence = (sequence + 1) & 0xFFFFFFFF
+    return sequence

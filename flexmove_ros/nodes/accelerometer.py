@@ -1,0 +1,376 @@
+"""The accelerometer node: FA101 samples (UDP, CSV replay or a simulated rig) -> sensor_msgs/Imu."""
+
+from __future__ import annotations
+
+import socket
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Header
+from trajectory_msgs.msg import JointTrajectory
+
+from ..core.beam import CantileverBeam
+from ..core.sensor import SensorModel
+from ..core.simulation import RigConfig, VirtualRig
+from ..io import fa101
+from ..io.config import ROBOT_KEYS, default_params, robot_from_params
+from . import convert, params
+
+SOURCES = ("simulated", "udp", "csv")
+AXES = {"x": 0, "y": 1, "z": 2}
+SIM_PERIOD_S = 0.005  # how often the simulated source publishes its batch of samples
+SIM_LAG_S = 0.02  # how far behind the clock the simulation runs, so commands have arrived
+SIM_PARAMS = ("sim.natural_frequency", "sim.tip_mass", "sim.beam.length", "sim.beam.width", "sim.beam.thickness",
+              "sim.beam.youngs_modulus", "sim.beam.density", "sim.damping_ratio", "sim.direction",
+              "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed")
+SENSOR_PARAMS = ("sensitivity_v_per_g", "offset_v", "range_g")
+
+
+class Counters:
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.published = 0
+        self.dropped = 0
+        self.malformed: dict[str, int] = {}
+        self.rejected_sender = 0
+        self.out_of_order = 0
+        self.saturated = 0
+        self.last_sample_wall: float | None = None
+
+    def as_values(self, gaps: int) -> list:
+        with self.lock:
+            values = {"published": self.published, "dropped": self.dropped,
+                      "malformed": sum(self.malformed.values()), "out_of_order": self.out_of_order,
+                      "rejected_sender": self.rejected_sender, "sequence_gaps": gaps, "saturated": self.saturated}
+            values.update({f"malformed.{k}": v for k, v in sorted(self.malformed.items())})
+        return [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+
+
+def rig_config_from_params(p: dict) -> RigConfig:
+    k = float(p["sim.natural_frequency"])
+    if k == 0.0:
+        k = CantileverBeam(length=p["sim.beam.length"], width=p["sim.beam.width"], thickness=p["sim.beam.thickness"],
+                           youngs_modulus=p["sim.beam.youngs_modulus"], density=p["sim.beam.density"],
+                           tip_mass=p["sim.tip_mass"]).natural_frequency
+    return RigConfig(natural_frequency=k, damping_ratio=float(p["sim.damping_ratio"]),
+                     direction=tuple(float(x) for x in p["sim.direction"]), noise_std=float(p["sim.noise_std"]),
+                     bias=float(p["sim.bias"]), quantize=bool(p["sim.quantize"]), seed=int(p["sim.seed"]))
+
+
+def sensor_from_params(p: dict) -> SensorModel:
+    return SensorModel(sensitivity_v_per_g=float(p["sensitivity_v_per_g"]), offset_v=float(p["offset_v"]),
+                       range_g=float(p["range_g"]))
+
+
+class AccelerometerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("accelerometer", **kwargs)
+        d = default_params("accelerometer", ("orthoglide.yaml", "accelerometer.yaml"))
+        D = params.declare
+        D(self, "source", d["source"], "simulated | udp | csv", read_only=True)
+        D(self, "frame_id", d["frame_id"], "frame of the Imu messages")
+        D(self, "axis", d["axis"], "the sensor's measuring axis in the Imu message: x | y | z")
+        D(self, "rate_hz", float(d["rate_hz"]), "sample rate of the simulated source (Hz)", lo=1.0, hi=100000.0,
+          read_only=True)
+        D(self, "stale_after_s", float(d["stale_after_s"]), "time without samples before a stale-data error (s)",
+          lo=0.001, hi=3600.0)
+        D(self, "diagnostics_period", float(d["diagnostics_period"]), "period of /diagnostics (s)", lo=0.05,
+          hi=60.0, read_only=True)
+        D(self, "sensitivity_v_per_g", float(d["sensitivity_v_per_g"]), "FA101 sensitivity (V/g), calibration sheet")
+        D(self, "offset_v", float(d["offset_v"]), "FA101 output at 0 g (V)")
+        D(self, "range_g", float(d["range_g"]), "FA101 measuring range (+-g)", lo=1e-3, hi=1e4)
+        D(self, "udp.bind_address", d["udp.bind_address"], "address the UDP source binds to", read_only=True)
+        D(self, "udp.port", int(d["udp.port"]), "UDP port", lo=0, hi=65535, read_only=True)
+        D(self, "udp.allowed_sender", d["udp.allowed_sender"], "only datagrams from this address ('' = any)")
+        D(self, "csv.path", d["csv.path"], "CSV file to replay", read_only=True)
+        D(self, "csv.loop", bool(d["csv.loop"]), "replay the CSV file over and over", read_only=True)
+        D(self, "sim.follow", d["sim.follow"], "planned_trajectory | joint_trajectory", read_only=True)
+        D(self, "sim.natural_frequency", float(d["sim.natural_frequency"]),
+          "true k of the simulated object (rad/s); 0 = from the beam model", lo=0.0, hi=1e4)
+        D(self, "sim.tip_mass", float(d["sim.tip_mass"]), "tip mass (kg)", lo=0.0, hi=1e3)
+        for name in ("length", "width", "thickness", "youngs_modulus", "density"):
+            D(self, f"sim.beam.{name}", float(d[f"sim.beam.{name}"]), f"beam {name} (SI)", lo=1e-12, hi=1e15)
+        D(self, "sim.damping_ratio", float(d["sim.damping_ratio"]), "damping ratio of the object", lo=0.0, hi=0.99)
+        D(self, "sim.direction", [float(x) for x in d["sim.direction"]], "flexible axis of the beam (unit 3-vector)")
+        D(self, "sim.noise_std", float(d["sim.noise_std"]), "white sensor noise (m/s^2)", lo=0.0, hi=1e3)
+        D(self, "sim.bias", float(d["sim.bias"]), "sensor bias (m/s^2)", lo=-1e3, hi=1e3)
+        D(self, "sim.quantize", bool(d["sim.quantize"]), "pass the signal through the 16-bit +-10 V ADC")
+        D(self, "sim.seed", int(d["sim.seed"]), "noise seed", lo=0, hi=2**31 - 1)
+        params.declare_robot(self, d, read_only=True)
+        self._robot = robot_from_params(params.values(self, ROBOT_KEYS))
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+
+        self._counters = Counters()
+        self._sensor = sensor_from_params(params.values(self, SENSOR_PARAMS))
+        self._axis = AXES[self.get_parameter("axis").value]
+        self._frame = self.get_parameter("frame_id").value
+        self._allowed_sender = self.get_parameter("udp.allowed_sender").value
+        self._msg = Imu()
+        self._msg.orientation_covariance[0] = -1.0
+        self._msg.angular_velocity_covariance[0] = -1.0
+        self._pub = self.create_publisher(Imu, "accel", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._tracker = fa101.SequenceTracker()
+        self._source = self.get_parameter("source").value
+        self._detail = ""
+        if self._source == "simulated":
+            self._start_simulation()
+        elif self._source == "udp":
+            self._start_udp()
+        elif self._source == "csv":
+            self._start_csv()
+        else:
+            raise ValueError(f"source must be one of {', '.join(SOURCES)}, got {self._source!r}")
+        self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
+        self.get_logger().info(f"accelerometer ready: source {self._source} {self._detail}, publishing "
+                               f"{self.resolve_topic_name('accel')}")
+
+    # ------------------------------------------------------------------ parameters
+    def _validate(self, changes):
+        new = params.merged(self, SIM_PARAMS + SENSOR_PARAMS + ("axis",), changes)
+        if new["axis"] not in AXES:
+            return params.refuse(f"axis must be x, y or z, got {new['axis']!r}")
+        try:
+            sensor_from_params(new)
+            if any(p.name.startswith("sim.") for p in changes):
+                VirtualRig(self._robot, rig_config_from_params(new))
+        except (ValueError, TypeError) as exc:
+            return params.refuse(str(exc))
+        return params.accept()
+
+    def _apply(self, changes) -> None:
+        names = {p.name for p in changes}
+        if names & set(SENSOR_PARAMS):
+            self._sensor = sensor_from_params(params.values(self, SENSOR_PARAMS))
+        if "axis" in names:
+            self._axis = AXES[self.get_parameter("axis").value]
+        if "frame_id" in names:
+            self._frame = self.get_parameter("frame_id").value
+        if "udp.allowed_sender" in names:
+            self._allowed_sender = self.get_parameter("udp.allowed_sender").value
+        if self._source == "simulated" and any(n.startswith("sim.") for n in names):
+            with self._lock:
+                self._rig.reconfigure(rig_config_from_params(params.values(self, SIM_PARAMS)), self._sensor)
+            self.get_logger().info(f"simulated plant reconfigured and at rest: k = "
+                                   f"{self._rig.config.natural_frequency:.5g} rad/s, "
+                                   f"zeta = {self._rig.config.damping_ratio:g}")
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_samples(self, t_ns, volts) -> None:
+        accel = self._sensor.to_accel(volts)
+        sat = self._sensor.saturated(volts)
+        msg, axis, frame = self._msg, self._axis, self._frame
+        la = msg.linear_acceleration
+        for ns, a in zip(t_ns.tolist(), accel.tolist()):
+            msg.header.stamp = convert.stamp(ns)
+            msg.header.frame_id = frame
+            la.x = la.y = la.z = 0.0
+            setattr(la, "xyz"[axis], a)
+            self._pub.publish(msg)
+        with self._counters.lock:
+            self._counters.published += len(accel)
+            self._counters.saturated += int(np.count_nonzero(sat))
+            self._counters.last_sample_wall = time.monotonic()
+
+    # ------------------------------------------------------------------ simulated source
+    def _start_simulation(self) -> None:
+        self._rig = VirtualRig(self._robot, rig_config_from_params(params.values(self, SIM_PARAMS)), self._sensor)
+        follow = self.get_parameter("sim.follow").value
+        if follow == "planned_trajectory":
+            qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, qos)
+        elif follow == "joint_trajectory":
+            self._stream_buf: list = []
+            self._stream_last = None
+            self.create_subscription(JointTrajectory, "joint_trajectory", self._on_setpoint,
+                                     QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        else:
+            raise ValueError(f"sim.follow must be planned_trajectory or joint_trajectory, got {follow!r}")
+        self._period_ns = round(1e9 / self.get_parameter("rate_hz").value)
+        self._next_ns = (time.time_ns() // self._period_ns) * self._period_ns
+        self.create_timer(SIM_PERIOD_S, self._simulate)
+        self._detail = (f"(k = {self._rig.config.natural_frequency:.5g} rad/s, zeta = "
+                        f"{self._rig.config.damping_ratio:g}, following {follow})")
+
+    def _on_planned(self, msg: JointTrajectory) -> None:
+        if not msg.points:
+            return
+        t, pos, vel, acc = convert.trajectory_arrays(msg)
+        if pos.shape[1:] != (3,) or vel.shape != pos.shape or acc.shape != pos.shape:
+            self.get_logger().warning("planned_trajectory without 3 positions, velocities and accelerations; ignored")
+            return
+        with self._lock:
+            self._rig.add_move(convert.to_ns(msg.header.stamp), t, pos, vel, acc)
+
+    def _on_setpoint(self, msg: JointTrajectory) -> None:
+        if len(msg.points) != 1:
+            return
+        p = msg.points[0]
+        if len(p.positions) != 3 or len(p.velocities) != 3 or len(p.accelerations) != 3:
+            return
+        self._stream_buf.append((convert.to_ns(msg.header.stamp), list(p.positions), list(p.velocities),
+                                 list(p.accelerations)))
+
+    def _flush_stream(self) -> None:
+        """Setpoints of the stream received so far become one commanded segment, joined to the
+        previous one through its last setpoint so that the commanded acceleration has no holes."""
+        buf, self._stream_buf = self._stream_buf, []
+        if not buf:
+            return
+        if self._stream_last is not None and self._stream_last[0] < buf[0][0]:
+            buf.insert(0, self._stream_last)
+        self._stream_last = buf[-1]
+        t_ns = np.array([b[0] for b in buf], dtype=np.int64)
+        start = int(t_ns[0])
+        self._rig.add_move(start, (t_ns - start) * 1e-9, np.array([b[1] for b in buf]),
+                           np.array([b[2] for b in buf]), np.array([b[3] for b in buf]))
+
+    def _simulate(self) -> None:
+        upto = time.time_ns() - round(SIM_LAG_S * 1e9)
+        if upto < self._next_ns:
+            return
+        t_ns = np.arange(self._next_ns, upto + 1, self._period_ns, dtype=np.int64)
+        self._next_ns = int(t_ns[-1]) + self._period_ns
+        with self._lock:
+            if hasattr(self, "_stream_buf"):
+                self._flush_stream()
+            _, volts, _ = self._rig.samples(t_ns)
+        self._publish_samples(t_ns, volts)
+
+    # ------------------------------------------------------------------ UDP source
+    def _start_udp(self) -> None:
+        addr = self.get_parameter("udp.bind_address").value
+        port = self.get_parameter("udp.port").value
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        self._sock.bind((addr, port))
+        self._sock.settimeout(0.2)
+        self._detail = f"on udp://{addr}:{self._sock.getsockname()[1]}"
+        self._spawn(self._udp_loop)
+
+    def _udp_loop(self) -> None:
+        c = self._counters
+        while not self._stop.is_set():
+            try:
+                data, (sender, _port) = self._sock.recvfrom(fa101.MAX_DATAGRAM + 1)
+            except socket.timeout:
+                continue
+            except OSError:
+                break
+            allowed = self._allowed_sender
+            if allowed and sender != allowed:
+                with c.lock:
+                    c.rejected_sender += 1
+                    c.dropped += 1
+                continue
+            try:
+                packet = fa101.decode(data)
+            except fa101.DatagramError as exc:
+                with c.lock:
+                    c.malformed[exc.kind] = c.malformed.get(exc.kind, 0) + 1
+                    c.dropped += 1
+                continue
+            if not self._tracker.accept(packet):
+                with c.lock:
+                    c.out_of_order += 1
+                    c.dropped += 1
+                continue
+            self._publish_samples(packet.times_ns(), packet.volts.astype(float))
+
+    # ------------------------------------------------------------------ CSV source
+    def _start_csv(self) -> None:
+        path = self.get_parameter("csv.path").value
+        t, values, unit = fa101.read_csv(path)
+        self._csv = (t, values if unit == "V" else self._sensor.to_volts(values))
+        self._detail = (f"replaying {path} ({t.size} samples, {t[-1] - t[0]:.3f} s, {unit}) once a subscriber "
+                        "is there")
+        self._spawn(self._csv_loop)
+
+    def _csv_loop(self) -> None:
+        t, volts = self._csv
+        rel_ns = np.round((t - t[0]) * 1e9).astype(np.int64)
+        # a replay nobody hears is lost: start it when the first subscriber is there
+        while self._pub.get_subscription_count() == 0 and not self._stop.wait(0.05):
+            pass
+        while not self._stop.is_set():
+            start_ns = time.time_ns() + 100_000_000
+            i = 0
+            while i < t.size and not self._stop.is_set():
+                now = time.time_ns()
+                due = np.searchsorted(rel_ns, now - start_ns, side="right")
+                if due > i:
+                    self._publish_samples(start_ns + rel_ns[i:due], volts[i:due])
+                    i = due
+                if i < t.size:
+                    time.sleep(max(0.0, min(0.005, (start_ns + rel_ns[i] - time.time_ns()) * 1e-9)))
+            if not self.get_parameter("csv.loop").value:
+                self._detail += ", replay finished"
+                break
+
+    # ------------------------------------------------------------------ common
+    def _spawn(self, target) -> None:
+        th = threading.Thread(target=target, daemon=True, name=f"accelerometer-{self._source}")
+        th.start()
+        self._threads.append(th)
+
+    def _publish_diagnostics(self) -> None:
+        c = self._counters
+        stale_after = self.get_parameter("stale_after_s").value
+        with c.lock:
+            last = c.last_sample_wall
+            saturated = c.saturated
+        age = None if last is None else time.monotonic() - last
+        status = DiagnosticStatus(name=f"{self.get_name()}: samples", hardware_id=self.get_fully_qualified_name())
+        if age is None or age > stale_after:
+            status.level = DiagnosticStatus.ERROR
+            status.message = ("stale: no sample yet" if age is None else f"stale: no sample for {age:.2f} s") + \
+                f" (source {self._source})"
+        elif saturated:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"{saturated} saturated samples (source {self._source})"
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = f"source {self._source}"
+        status.values = [KeyValue(key="source", value=self._source)] + c.as_values(self._tracker.gaps)
+        self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+
+    def shutdown(self) -> None:
+        self._stop.set()
+        if hasattr(self, "_sock"):
+            self._sock.close()
+        for th in self._threads:
+            th.join(timeout=2.0)
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = AccelerometerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, OSError, RuntimeError) as exc:  # a configuration that cannot work
+        print(f"accelerometer: error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

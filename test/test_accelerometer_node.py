@@ -1,0 +1,205 @@
+"""The accelerometer node over real DDS: the simulated rig, UDP ingestion, CSV replay."""
+
+import socket
+import struct
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from nav_msgs.srv import GetPlan
+from sensor_msgs.msg import Imu
+
+from flexmove_ros.core.profiles import SineProfile
+from flexmove_ros.core.sensor import SensorModel
+from flexmove_ros.io import fa101
+from rosutil import NodeProcess, Probe, isolate
+
+pytestmark = pytest.mark.timeout(300)
+SENSOR = SensorModel(sensitivity_v_per_g=1.0)
+
+
+@pytest.fixture(scope="module")
+def probe():
+    isolate()
+    rclpy.init()
+    node = Probe()
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def samples(msgs):
+    t = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
+    a = np.array([m.linear_acceleration.x for m in msgs])
+    return t, a
+
+
+def accel_status(diags):
+    for arr in reversed(diags):
+        for st in arr.status:
+            if st.name.startswith("accelerometer"):
+                return st, {kv.key: kv.value for kv in st.values}
+    return None, {}
+
+
+@pytest.mark.parametrize("ratio,noise", [(1.1, 0.001), (1.0, 0.002)])
+def test_simulated_tip_oscillation_matches_the_closed_form(probe, tmp_path, ratio, noise):
+    k_plan = 5.78
+    k_true = k_plan * ratio
+    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.205, 0.0, 0.0]",
+                                                         "-p", f"natural_frequency:={k_plan}"],
+                          log_path=tmp_path / "planner.log")
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
+        "-p", f"sim.natural_frequency:={k_true}", "-p", "sim.damping_ratio:=0.0", "-p", f"sim.noise_std:={noise}"],
+        log_path=tmp_path / "accel.log")
+    try:
+        box = []
+        sub = probe.create_subscription(Imu, "accel", box.append, 5000)
+        assert probe.spin_until(lambda: len(box) > 100, 30), accel.log()
+        req = GetPlan.Request()
+        req.goal.pose.position.x = 0.205
+        resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+        assert resp.plan.poses, planner.log()
+        start = resp.plan.poses[0].header.stamp
+        start_ns = start.sec * 10**9 + start.nanosec
+        prof = SineProfile(0.41, k_plan, 2)
+        end_ns = start_ns + round(prof.duration * 1e9)
+        period = 2 * np.pi / k_true
+        assert probe.spin_until(lambda: samples(box[-1:])[0][0] > end_ns + 2.2 * period * 1e9, 30)
+        t, a = samples(box)
+        # one message per sample, on a 1.5 kHz grid
+        assert np.all(np.diff(t) == round(1e9 / 1500))
+        window = (t > end_ns) & (t <= end_ns + 2 * period * 1e9)
+        rest = t < start_ns
+        assert np.std(a[rest]) == pytest.approx(noise, rel=0.25)
+        amplitude = np.max(np.abs(a[window])) / k_true**2
+        expected = prof.residual(k_true)
+        if ratio == 1.0:
+            assert np.max(np.abs(a[window])) < 6 * noise  # nothing but noise
+        else:
+            assert amplitude == pytest.approx(expected, rel=0.02)
+        # during the move the sensor reads the base acceleration plus the swing
+        moving = (t > start_ns) & (t < end_ns)
+        assert np.max(np.abs(a[moving])) > 0.5 * prof.peak_acceleration
+        probe.destroy_subscription(sub)
+    finally:
+        planner.stop()
+        accel.stop()
+    assert accel.proc.returncode == 0, accel.log()
+
+
+def test_sim_parameters_reconfigure_the_plant(probe, tmp_path):
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "sim.noise_std:=0.0"],
+                        log_path=tmp_path / "accel.log")
+    try:
+        box = []
+        probe.create_subscription(Imu, "accel", box.append, 100)
+        assert probe.spin_until(lambda: len(box) > 10, 30), accel.log()
+        (ok,) = probe.set_params("accelerometer", **{"sim.tip_mass": 0.02})
+        assert ok.successful
+        for name, value in [("sim.damping_ratio", 1.5), ("sim.direction", [0.0, 0.0, 0.0]),
+                            ("sim.noise_std", -1.0), ("sensitivity_v_per_g", 0.0), ("axis", "w")]:
+            (res,) = probe.set_params("accelerometer", **{name: value})
+            assert not res.successful and res.reason, name
+        probe.spin_for(0.3)
+        assert "reconfigured" in accel.log()
+    finally:
+        accel.stop()
+
+
+def test_udp_counts_valid_samples_and_drops_every_malformed_kind(probe, tmp_path):
+    port = free_port()
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
+        "-p", "source:=udp", "-p", f"udp.port:={port}", "-p", "udp.allowed_sender:=127.0.0.1",
+        "-p", "diagnostics_period:=0.2", "-p", "range_g:=2.0",
+        "-p", "stale_after_s:=1.5"], log_path=tmp_path / "accel.log")
+    try:
+        box, diags = [], []
+        probe.create_subscription(Imu, "accel", box.append, 5000)
+        probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
+        assert probe.spin_until(lambda: accel_status(diags)[0] is not None, 30), accel.log()
+        assert "stale" in accel_status(diags)[0].message
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        dest = ("127.0.0.1", port)
+        t0 = time.time_ns()
+        period = 666_667
+        valid = 0
+        volts_sent = []
+        for seq in range(10):
+            v = np.full(20, 0.01 * seq, dtype=np.float32)
+            if seq == 3:
+                v[5] = 9.99  # beyond the 2 g range: saturated, still published
+            sock.sendto(fa101.encode(seq, t0 + seq * 20 * period, period, v), dest)
+            valid += v.size
+            volts_sent.append(v)
+        hdr = struct.pack("<4sBBHIQI", fa101.MAGIC, 1, 0, 2, 20, t0, period)
+        bad = [
+            b"FA1",                                                   # truncated
+            b"\x00" * (fa101.MAX_DATAGRAM + 8),                        # oversized
+            b"XXXX" + hdr[4:] + b"\x00" * 8,                           # wrong magic
+            hdr + b"\x00" * 4,                                         # wrong count
+            hdr + struct.pack("<ff", 1.0, float("nan")),               # NaN
+            fa101.encode(4, t0, period, np.zeros(5, np.float32)),      # out of order (after 9)
+        ]
+        for data in bad:
+            sock.sendto(data, dest)
+        # a gap: sequence 12 after 9 (two missing), still valid
+        sock.sendto(fa101.encode(12, t0 + 300 * period, period, np.ones(4, np.float32) * 0.5), dest)
+        valid += 4
+        other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        other.bind(("127.0.0.2", 0))
+        other.sendto(fa101.encode(13, t0 + 400 * period, period, np.ones(3, np.float32)), dest)
+        assert probe.spin_until(lambda: len(box) >= valid, 10)
+        diags.clear()
+        probe.spin_for(0.5)
+        assert len(box) == valid
+        t, a = samples(box)
+        expected_v = np.concatenate(volts_sent + [np.ones(4, np.float32) * 0.5]).astype(float)
+        assert np.allclose(a, SENSOR.to_accel(expected_v), atol=1e-5)
+        assert t[0] == t0 and t[1] - t[0] == period
+        status, values = accel_status(diags)
+        assert values["published"] == str(valid)
+        assert values["malformed"] == "5" and values["out_of_order"] == "1" and values["rejected_sender"] == "1"
+        assert values["dropped"] == "7" and values["sequence_gaps"] == "2" and values["saturated"] == "1"
+        for kind in ("truncated", "oversized", "magic", "count", "nonfinite"):
+            assert values[f"malformed.{kind}"] == "1", kind
+        assert status.level == DiagnosticStatus.WARN and "saturated" in status.message
+        assert accel.alive()
+        # stale after silence
+        assert probe.spin_until(lambda: "stale" in (accel_status(diags)[0].message or ""), 5)
+        sock.close()
+        other.close()
+    finally:
+        accel.stop()
+    assert accel.proc.returncode == 0, accel.log()
+
+
+def test_csv_replay_publishes_every_row_with_recorded_timing(probe, tmp_path):
+    path = tmp_path / "rec.csv"
+    t = np.arange(400) / 1000.0 + 12.5
+    volts = 0.1 * np.sin(2 * np.pi * 3 * t)
+    path.write_text("time [s],volts\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(t, volts)))
+    box = []
+    arrivals = []
+    probe.create_subscription(Imu, "accel", lambda m: (box.append(m), arrivals.append(time.monotonic())), 5000)
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=csv", "-p", f"csv.path:={path}"],
+                        log_path=tmp_path / "accel.log")
+    try:
+        assert probe.spin_until(lambda: len(box) >= 400, 30), accel.log()
+        probe.spin_for(0.3)
+        assert len(box) == 400
+        st, a = samples(box)
+        assert np.allclose(np.diff(st) * 1e-9, np.diff(t), atol=1e-9)
+        assert np.allclose(a, SENSOR.to_accel(volts), atol=1e-9)
+        # replayed at recorded speed: 0.4 s of data take about 0.4 s to arrive
+        assert 0.3 < arrivals[-1] - arrivals[0] < 1.5
+    finally:
+        accel.stop()

@@ -1,0 +1,60 @@
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from flexmove_ros.io import fa101
+
+
+def test_round_trip():
+    volts = np.array([0.1, -0.2, 3.5], dtype=np.float32)
+    pkt = fa101.decode(fa101.encode(7, 1_700_000_000_000_000_000, 666_667, volts))
+    assert pkt.sequence == 7 and pkt.t0_ns == 1_700_000_000_000_000_000 and pkt.period_ns == 666_667
+    assert np.array_equal(pkt.volts, volts)
+    assert pkt.times_ns().tolist() == [1_700_000_000_000_000_000 + i * 666_667 for i in range(3)]
+
+
+def _header(magic=fa101.MAGIC, version=1, count=2, seq=1, t0=0, period=1000):
+    return struct.pack("<4sBBHIQI", magic, version, 0, count, seq, t0, period)
+
+
+@pytest.mark.parametrize("data,kind", [
+    (b"FA1D\x01", "truncated"),
+    (_header() + b"\x00" * 4, "count"),                       # says 2, carries 1
+    (_header(count=1) + b"\x00" * 8, "count"),                # says 1, carries 2
+    (_header(magic=b"XXXX") + b"\x00" * 8, "magic"),
+    (_header(version=2) + b"\x00" * 8, "version"),
+    (_header(period=0) + b"\x00" * 8, "period"),
+    (_header(count=0), "count"),
+    (_header() + struct.pack("<ff", 1.0, math.nan), "nonfinite"),
+    (_header(count=2000) + b"\x00" * 8000, "oversized"),
+])
+def test_malformed_rejected_with_kind(data, kind):
+    with pytest.raises(fa101.DatagramError) as exc:
+        fa101.decode(data)
+    assert exc.value.kind == kind
+
+
+def test_sequence_tracker_gaps_and_out_of_order():
+    tr = fa101.SequenceTracker()
+    mk = lambda s: fa101.Packet(s, 0, 1, np.zeros(1, np.float32))  # noqa: E731
+    assert tr.accept(mk(10)) and tr.accept(mk(11))
+    assert tr.accept(mk(14)) and tr.gaps == 2
+    assert not tr.accept(mk(12)) and not tr.accept(mk(14))
+    assert tr.accept(mk(15)) and tr.gaps == 2
+    wrap = fa101.SequenceTracker()
+    assert wrap.accept(mk(0xFFFFFFFF)) and wrap.accept(mk(0)) and wrap.gaps == 0
+
+
+def test_read_csv(tmp_path):
+    p = tmp_path / "a.csv"
+    p.write_text("time [s],volts\n0.0,0.1\n0.001,0.2\n\n0.002,0.3\n")
+    t, v, unit = fa101.read_csv(p)
+    assert unit == "V" and t.tolist() == [0.0, 0.001, 0.002] and v.tolist() == [0.1, 0.2, 0.3]
+    p.write_text("t,accel [m/s^2]\n0,1\n1,2\n")
+    assert fa101.read_csv(p)[2] == "m/s^2"
+    for bad in ("t,foo\n0,1\n", "t,volts\n0,1\n0,2\n", "t,volts\n0,x\n", "t,volts\n"):
+        p.write_text(bad)
+        with pytest.raises(ValueError):
+            fa101.read_csv(p)

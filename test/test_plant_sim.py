@@ -1,0 +1,99 @@
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from flexmove_ros.core.planning import plan_sine
+from flexmove_ros.core.plant import SingleModePlant
+from flexmove_ros.core.sensor import STANDARD_GRAVITY, SensorModel
+from flexmove_ros.core.simulation import RigConfig, VirtualRig, platform_motion
+
+START = 1_800_000_000 * 10**9
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.05])
+def test_plant_is_exact_for_piecewise_linear_input(zeta):
+    k = 6.0
+    plant = SingleModePlant(k, zeta)
+    h = 0.01
+    t = np.arange(0, 1.0 + h / 2, h)
+    u = np.sin(7 * t) + 0.3 * t
+    states, tip = plant.simulate(u, h)
+
+    def rhs(tt, y):
+        return [y[1], -np.interp(tt, t, u) - 2 * zeta * k * y[1] - k * k * y[0]]
+
+    y = np.zeros(2)
+    for i in range(1, t.size):
+        y = solve_ivp(rhs, (t[i - 1], t[i]), y, method="DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
+        assert np.allclose(states[i], y, rtol=1e-8, atol=1e-13)
+    assert tip[-1] == pytest.approx(-(k * k * y[0] + 2 * zeta * k * y[1]), rel=1e-8)
+    # step() and simulate() agree
+    p2 = SingleModePlant(k, zeta)
+    for i in range(1, t.size):
+        p2.step(u[i - 1], u[i], h)
+    assert np.allclose(p2.state, states[-1], rtol=1e-12)
+
+
+def test_sensor_model_round_trip_saturation_and_quantisation():
+    s = SensorModel(sensitivity_v_per_g=1.0, offset_v=0.1, range_g=5.0)
+    a = np.array([-3.0, 0.0, 9.80665])
+    assert np.allclose(s.to_accel(s.to_volts(a)), a)
+    assert s.to_volts(STANDARD_GRAVITY) == pytest.approx(1.1)
+    assert s.saturated([0.1, 5.2, 6.0, 9.9999, -10.0]).tolist() == [False, True, True, True, True]
+    q = s.quantize(np.array([0.123456, 12.0]))
+    assert abs(q[0] - 0.123456) <= s.lsb_v / 2 and q[1] < 10.0
+    with pytest.raises(ValueError):
+        SensorModel(sensitivity_v_per_g=0.0)
+
+
+def test_platform_motion_inverts_the_actuator_motion(robot, limits):
+    traj = plan_sine(robot, limits, [-0.1, 0.05, -0.02], [0.15, -0.05, 0.1], 5.78)
+    p, pd, pdd = platform_motion(robot, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    assert np.allclose(p, traj.position, atol=1e-13)
+    assert np.allclose(pd, traj.velocity, atol=1e-12)
+    assert np.allclose(pdd, traj.acceleration, atol=1e-11)
+
+
+@pytest.mark.parametrize("ratio", [0.9, 1.0, 1.03, 1.1])
+def test_rig_residual_matches_closed_form(robot, limits, ratio):
+    traj = plan_sine(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78)
+    k_true = 5.78 * ratio
+    rig = VirtualRig(robot, RigConfig(natural_frequency=k_true, damping_ratio=0.0))
+    rig.add_move(START, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    grid = START + 333_333 + np.arange(0, 6 * 1500) * 666_667  # another clock's grid
+    measured, volts, true = rig.samples(grid)
+    assert np.array_equal(measured, true)  # no noise, no bias
+    after = grid > START + traj.t[-1] * 1e9
+    amplitude = np.max(np.abs(true[after])) / k_true**2
+    expected = traj.profile.residual(k_true)
+    if ratio == 1.0:
+        assert amplitude < 1e-6
+    else:
+        assert amplitude == pytest.approx(expected, rel=0.005)
+    # before the move the object is at rest and the sensor reads nothing
+    assert np.all(true[grid < START] == 0.0)
+
+
+def test_rig_noise_bias_reset_and_direction(robot, limits):
+    traj = plan_sine(robot, limits, [0, -0.2, 0], [0, 0.2, 0], 5.78)
+    cfg = RigConfig(natural_frequency=6.3, damping_ratio=0.0, direction=(0.0, 1.0, 0.0), noise_std=0.01,
+                    bias=0.05, seed=3)
+    rig = VirtualRig(robot, cfg)
+    rig.add_move(START, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    grid = START + np.arange(-1500, 4 * 1500) * 666_667
+    measured, _, true = rig.samples(grid)
+    rest = grid < START
+    assert np.mean(measured[rest]) == pytest.approx(0.05, abs=0.002)
+    assert np.std(measured[rest]) == pytest.approx(0.01, rel=0.1)
+    assert np.max(np.abs(true[grid > START + traj.t[-1] * 1e9])) > 0.1
+    rig.reconfigure(cfg)
+    later = grid[-1] + np.arange(1, 100) * 666_667
+    _, _, true2 = rig.samples(later)
+    assert np.all(true2 == 0.0)  # back at rest, the move is over
+    # an object whose flexible axis is across the move does not swing
+    across = VirtualRig(robot, RigConfig(natural_frequency=6.3, direction=(1.0, 0.0, 0.0)))
+    across.add_move(START, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    _, _, t3 = across.samples(grid)
+    assert np.max(np.abs(t3)) < 1e-9
