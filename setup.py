@@ -51,6 +51,7 @@ setup(
             "flexmove = flexmove_ros.cli:main",
             "planner = flexmove_ros.nodes.planner:main",
             "accelerometer = flexmove_ros.nodes.accelerometer:main",
+            "monitor = flexmove_ros.nodes.monitor:main",
         ],
     },
 )

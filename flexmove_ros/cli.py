@@ -204,6 +204,9 @@ def add_bench_parser(sub) -> None:
     s.add_argument("--seconds", type=positive, default=10.0, help="per rate (s)")
     s.add_argument("--rates-hz", type=positive, nargs="+", default=[1500.0, 3000.0, 6000.0])
     s.set_defaults(func=lambda a: _bench().bench_accel(a.rates_hz, a.seconds))
+    s = bsub.add_parser("monitor", help="the monitor's filter and metrics, in process and live")
+    s.add_argument("--seconds", type=positive, default=10.0, help="live run per rate (s)")
+    s.set_defaults(func=lambda a: _bench().bench_monitor(a.seconds))
 
 
 def _bench():

@@ -45,3 +45,26 @@ def test_joint_trajectory_message_round_trip():
     t, pos, vel, acc = convert.trajectory_arrays(deserialize_message(serialize_message(msg), JointTrajectory))
     assert np.allclose(t, T - T[0], atol=1e-9)
     assert np.array_equal(pos, POS) and np.array_equal(vel, VEL) and np.array_equal(acc, ACC)
+
+
+def test_imu_wire_matches_rclpy_serialization():
+    from sensor_msgs.msg import Imu
+
+    for frame in ("", "accelerometer", "a", "tip_mass_sensor_frame"):
+        wire = convert.ImuWire(frame)
+        raw = wire.encode(START, (0.25, -1.5, 9.81))
+        msg = deserialize_message(raw, Imu)
+        assert msg.header.frame_id == frame
+        assert msg.header.stamp.sec == START // 10**9 and msg.header.stamp.nanosec == START % 10**9
+        assert (msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z) == (0.25, -1.5, 9.81)
+        assert msg.orientation_covariance[0] == -1.0 and msg.angular_velocity_covariance[0] == -1.0
+        assert msg.orientation.w == 1.0 and msg.linear_acceleration_covariance.tolist() == [0.0] * 9
+        ref = Imu()
+        ref.header.frame_id = frame
+        ref.header.stamp = Time(sec=START // 10**9, nanosec=START % 10**9)
+        ref.linear_acceleration.x, ref.linear_acceleration.y, ref.linear_acceleration.z = 0.25, -1.5, 9.81
+        ref.orientation_covariance[0] = -1.0
+        ref.angular_velocity_covariance[0] = -1.0
+        ser = serialize_message(ref)
+        assert len(ser) == len(raw)
+        assert convert.ImuWire.decode(ser) == (START, (0.25, -1.5, 9.81), frame)

@@ -86,6 +86,10 @@ class VirtualRig:
                                       pdd @ self.direction)
         return u
 
+    def simulated_until(self) -> int:
+        """Time (ns) of the last sample produced; commands before it come too late to count."""
+        return self._last_ns if self._last_ns is not None else -(2**62)
+
     def forget_before(self, t_ns: int) -> None:
         self._moves = [m for m in self._moves if m[1][-1] >= t_ns]
 

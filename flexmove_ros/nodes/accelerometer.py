@@ -27,7 +27,7 @@ from . import convert, params
 SOURCES = ("simulated", "udp", "csv")
 AXES = {"x": 0, "y": 1, "z": 2}
 SIM_PERIOD_S = 0.005  # how often the simulated source publishes its batch of samples
-SIM_LAG_S = 0.02  # how far behind the clock the simulation runs, so commands have arrived
+SIM_LAG_S = 0.25  # how far behind the clock the simulation runs, so that commands have arrived
 SIM_PARAMS = ("sim.natural_frequency", "sim.tip_mass", "sim.beam.length", "sim.beam.width", "sim.beam.thickness",
               "sim.beam.youngs_modulus", "sim.beam.density", "sim.damping_ratio", "sim.direction",
               "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed")
@@ -114,9 +114,7 @@ class AccelerometerNode(Node):
         self._axis = AXES[self.get_parameter("axis").value]
         self._frame = self.get_parameter("frame_id").value
         self._allowed_sender = self.get_parameter("udp.allowed_sender").value
-        self._msg = Imu()
-        self._msg.orientation_covariance[0] = -1.0
-        self._msg.angular_velocity_covariance[0] = -1.0
+        self._wire = convert.ImuWire(self._frame)  # serialized Imu messages, see convert.ImuWire
         self._pub = self.create_publisher(Imu, "accel", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._lock = threading.Lock()
@@ -158,6 +156,7 @@ class AccelerometerNode(Node):
             self._axis = AXES[self.get_parameter("axis").value]
         if "frame_id" in names:
             self._frame = self.get_parameter("frame_id").value
+            self._wire = convert.ImuWire(self._frame)
         if "udp.allowed_sender" in names:
             self._allowed_sender = self.get_parameter("udp.allowed_sender").value
         if self._source == "simulated" and any(n.startswith("sim.") for n in names):
@@ -171,14 +170,11 @@ class AccelerometerNode(Node):
     def _publish_samples(self, t_ns, volts) -> None:
         accel = self._sensor.to_accel(volts)
         sat = self._sensor.saturated(volts)
-        msg, axis, frame = self._msg, self._axis, self._frame
-        la = msg.linear_acceleration
+        wire, axis, publish = self._wire, self._axis, self._pub.publish
+        vec = [0.0, 0.0, 0.0]
         for ns, a in zip(t_ns.tolist(), accel.tolist()):
-            msg.header.stamp = convert.stamp(ns)
-            msg.header.frame_id = frame
-            la.x = la.y = la.z = 0.0
-            setattr(la, "xyz"[axis], a)
-            self._pub.publish(msg)
+            vec[axis] = a
+            publish(wire.encode(ns, vec))
         with self._counters.lock:
             self._counters.published += len(accel)
             self._counters.saturated += int(np.count_nonzero(sat))
@@ -211,8 +207,13 @@ class AccelerometerNode(Node):
         if pos.shape[1:] != (3,) or vel.shape != pos.shape or acc.shape != pos.shape:
             self.get_logger().warning("planned_trajectory without 3 positions, velocities and accelerations; ignored")
             return
+        start_ns = convert.to_ns(msg.header.stamp)
         with self._lock:
-            self._rig.add_move(convert.to_ns(msg.header.stamp), t, pos, vel, acc)
+            late = self._rig.simulated_until() - start_ns
+            self._rig.add_move(start_ns, t, pos, vel, acc)
+        if late > 0:
+            self.get_logger().warning(f"a move arrived {late * 1e-6:.0f} ms after its start had been simulated: "
+                                      "the simulated object missed that part of it")
 
     def _on_setpoint(self, msg: JointTrajectory) -> None:
         if len(msg.points) != 1:
@@ -234,6 +235,8 @@ class AccelerometerNode(Node):
         self._stream_last = buf[-1]
         t_ns = np.array([b[0] for b in buf], dtype=np.int64)
         start = int(t_ns[0])
+        if self._rig.simulated_until() > start:
+            self.get_logger().warning("setpoints arrived after their time had been simulated", throttle_duration_sec=5.0)
         self._rig.add_move(start, (t_ns - start) * 1e-9, np.array([b[1] for b in buf]),
                            np.array([b[2] for b in buf]), np.array([b[3] for b in buf]))
 

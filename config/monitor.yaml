@@ -1,0 +1,13 @@
+# Parameters of the monitor node:  monitor --ros-args --params-file config/monitor.yaml
+monitor:
+  ros__parameters:
+    axis: x                    # component of the Imu's linear_acceleration
+    filter:
+      order: 4                 # Butterworth order (the paper's)
+      cutoff_hz: 20.0          # Hz (the paper's)
+    natural_frequency: 5.78    # rad/s, used when identification fails (and for the default window)
+    window_s: 0.0              # s after each move's end; 0 = window_periods natural periods
+    window_periods: 3.0
+    threshold_mm: 0.5          # mm; amplitude above it is WARN
+    min_fit_quality: 0.8       # R^2 of the damped-sinusoid fit below which k and zeta are NaN
+    stale_after_s: 1.0         # s past a window's end to wait for its samples before reporting ERROR

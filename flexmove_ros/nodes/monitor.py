@@ -1,0 +1,251 @@
+"""The monitor node: Butterworth-filtered tip acceleration and residual-oscillation metrics per move."""
+
+from __future__ import annotations
+
+import math
+import struct
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+from std_msgs.msg import Header
+from trajectory_msgs.msg import JointTrajectory
+
+from ..core.signal import SampleRing, StreamingFilter, butter_lowpass, residual_metrics
+from ..io.config import default_params
+from . import convert, params
+
+AXES = {"x": 0, "y": 1, "z": 2}
+BATCH_PERIOD_S = 0.02  # filtering runs on batches this often
+BUFFER_S = 120.0  # filtered history kept for evaluation
+
+
+@dataclass
+class Move:
+    start_ns: int
+    end_ns: int
+    received_wall: float
+
+    @property
+    def name(self) -> str:
+        return f"move {self.start_ns // 1_000_000_000}.{self.start_ns % 1_000_000_000:09d}"
+
+
+class MonitorNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("monitor", **kwargs)
+        d = default_params("monitor", ("monitor.yaml",))
+        D = params.declare
+        D(self, "axis", d["axis"], "component of the Imu's linear_acceleration to use: x | y | z")
+        D(self, "filter.order", int(d["filter.order"]), "Butterworth order", lo=1, hi=16)
+        D(self, "filter.cutoff_hz", float(d["filter.cutoff_hz"]), "Butterworth cut-off (Hz)", lo=0.01, hi=1e5)
+        D(self, "natural_frequency", float(d["natural_frequency"]),
+          "k (rad/s) used when identification fails", lo=1e-3, hi=1e4)
+        D(self, "window_s", float(d["window_s"]),
+          "evaluation window after each move (s); 0 = window_periods natural periods", lo=0.0, hi=600.0)
+        D(self, "window_periods", float(d["window_periods"]), "window length in natural periods when window_s is 0",
+          lo=1.0, hi=1000.0)
+        D(self, "threshold_mm", float(d["threshold_mm"]), "amplitude above which a move is WARN (mm)", lo=0.0, hi=1e4)
+        D(self, "min_fit_quality", float(d["min_fit_quality"]), "R^2 below which identification gives NaN",
+          lo=0.0, hi=1.0)
+        D(self, "stale_after_s", float(d["stale_after_s"]),
+          "wait this long past a window's end for its samples before reporting missing data (s)", lo=0.01, hi=600.0)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+
+        self._axis = AXES[self.get_parameter("axis").value]
+        self._frame = ""
+        self._wire = convert.ImuWire("")
+        self._malformed = 0
+        self._pending: list = []  # (stamp ns, value) not yet filtered
+        self._filter: StreamingFilter | None = None
+        self._fs: float | None = None
+        self._last_raw_ns: int | None = None
+        self._ring: SampleRing | None = None
+        self._moves: dict[int, Move] = {}
+        self._done: set[int] = set()
+        reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._filtered_pub = self.create_publisher(Imu, "accel_filtered", reliable)
+        self._status_pub = self.create_publisher(DiagnosticStatus, "residual_oscillation", QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # raw: the samples are decoded straight from their bytes (see convert.ImuWire)
+        self.create_subscription(Imu, "accel", self._on_accel, reliable, raw=True)
+        self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, latched)
+        self.create_timer(BATCH_PERIOD_S, self._process)
+        self.get_logger().info(
+            f"monitor ready: {self.resolve_topic_name('accel')} -> {self.resolve_topic_name('residual_oscillation')}")
+
+    # ------------------------------------------------------------------ parameters
+    def _validate(self, changes):
+        new = params.merged(self, ("axis", "filter.order", "filter.cutoff_hz", "natural_frequency"), changes)
+        if new["axis"] not in AXES:
+            return params.refuse(f"axis must be x, y or z, got {new['axis']!r}")
+        if not params.positive(new["natural_frequency"]):
+            return params.refuse("natural_frequency must be > 0 rad/s")
+        if self._fs is not None:
+            try:
+                butter_lowpass(new["filter.order"], new["filter.cutoff_hz"], self._fs)
+            except ValueError as exc:
+                return params.refuse(str(exc))
+        return params.accept()
+
+    def _apply(self, changes) -> None:
+        names = {p.name for p in changes}
+        if "axis" in names:
+            self._axis = AXES[self.get_parameter("axis").value]
+        if names & {"filter.order", "filter.cutoff_hz"}:
+            self._filter = None  # rebuilt, from the next batch, with the new design
+
+    # ------------------------------------------------------------------ samples
+    def _on_accel(self, data: bytes) -> None:
+        try:
+            ns, accel, frame = convert.ImuWire.decode(data)
+        except (struct.error, IndexError):
+            self._malformed += 1
+            return
+        if frame != self._frame:
+            self._frame, self._wire = frame, convert.ImuWire(frame)
+        self._pending.append((ns, accel[self._axis]))
+
+    def _process(self) -> None:
+        batch, self._pending = self._pending, []
+        if self._fs is None and len(batch) < 2:  # the sample rate needs two samples
+            self._pending = batch + self._pending
+            batch = []
+        if batch:
+            t = np.fromiter((b[0] for b in batch), dtype=np.int64, count=len(batch))
+            x = np.fromiter((b[1] for b in batch), dtype=float, count=len(batch))
+            keep = np.isfinite(x)
+            if self._last_raw_ns is not None:
+                keep &= t > self._last_raw_ns  # drop repeats and reordering
+            keep &= np.concatenate([[True], np.diff(t) > 0])
+            t, x = t[keep], x[keep]
+            if t.size:
+                self._filter_and_publish(t, x)
+        self._evaluate_due()
+
+    def _filter_and_publish(self, t, x) -> None:
+        if self._fs is None:
+            if t.size < 2:
+                return
+            self._fs = 1e9 / float(np.median(np.diff(t)))
+            self._ring = SampleRing(int(BUFFER_S * self._fs) + 1)
+            self.get_logger().info(f"accelerometer at {self._fs:.1f} Hz")
+        if self._filter is None:
+            sos = butter_lowpass(self.get_parameter("filter.order").value,
+                                 self.get_parameter("filter.cutoff_hz").value, self._fs)
+            self._filter = StreamingFilter(sos)
+        y = self._filter.process(x)
+        self._ring.extend(t, x, y)
+        self._last_raw_ns = int(t[-1])
+        wire, axis, publish = self._wire, self._axis, self._filtered_pub.publish
+        vec = [0.0, 0.0, 0.0]
+        for ns, v in zip(t.tolist(), y.tolist()):
+            vec[axis] = v
+            publish(wire.encode(ns, vec))
+
+    # ------------------------------------------------------------------ moves
+    def _on_planned(self, msg: JointTrajectory) -> None:
+        if not msg.points:
+            return
+        start = convert.to_ns(msg.header.stamp)
+        end = start + convert.to_ns(msg.points[-1].time_from_start)
+        if start in self._done:
+            return
+        self._moves[start] = Move(start, end, time.monotonic())  # a republished move replaces its first plan
+
+    def _window_s(self) -> float:
+        w = self.get_parameter("window_s").value
+        if w > 0:
+            return w
+        return self.get_parameter("window_periods").value * 2 * math.pi / self.get_parameter("natural_frequency").value
+
+    def _evaluate_due(self) -> None:
+        if not self._moves:
+            return
+        window_ns = round(self._window_s() * 1e9)
+        last = self._ring.last_stamp() if self._ring is not None else None
+        now_ns = time.time_ns()
+        stale_ns = round(self.get_parameter("stale_after_s").value * 1e9)
+        for start, move in sorted(self._moves.items()):
+            w_end = move.end_ns + window_ns
+            if (last is not None and last >= w_end) or now_ns > w_end + stale_ns:
+                del self._moves[start]
+                self._done.add(start)
+                self._report(move, move.end_ns, w_end)
+
+    def _report(self, move: Move, t_from: int, t_to: int) -> None:
+        status = DiagnosticStatus(name=move.name, hardware_id=self.get_fully_qualified_name())
+        duration = (move.end_ns - move.start_ns) * 1e-9
+        values = {"move_duration_s": duration, "window_s": (t_to - t_from) * 1e-9}
+        if self._ring is None:
+            t = np.zeros(0, dtype=np.int64)
+            filt = np.zeros(0)
+        else:
+            t, _, filt = self._ring.window(t_from, t_to)
+        expected = (t_to - t_from) * 1e-9 * (self._fs or 0.0)
+        problem = None
+        if t.size == 0:
+            problem = "no accelerometer samples in the evaluation window (accelerometer silent or stale)"
+        elif t.size < 0.9 * expected:
+            problem = f"data missing: {t.size} of about {expected:.0f} samples in the evaluation window"
+        if problem is None:
+            try:
+                m = residual_metrics(t * 1e-9, filt, self.get_parameter("natural_frequency").value,
+                                     min_r2=self.get_parameter("min_fit_quality").value)
+            except ValueError as exc:
+                problem = f"evaluation failed: {exc}"
+        if problem is not None:
+            status.level = DiagnosticStatus.ERROR
+            status.message = problem
+            values.update(samples=int(t.size), amplitude_mm=float("nan"))
+            self.get_logger().error(f"{move.name}: {problem}")
+        else:
+            values.update(m.as_dict())
+            threshold = self.get_parameter("threshold_mm").value
+            status.level = DiagnosticStatus.OK if m.amplitude_mm <= threshold else DiagnosticStatus.WARN
+            status.message = (f"residual ±{m.amplitude_mm:.3f} mm "
+                              f"({'at rest' if status.level == DiagnosticStatus.OK else 'above'} "
+                              f"threshold {threshold:g} mm), "
+                              + (f"{m.frequency_hz:.4f} Hz, zeta {m.damping_ratio:.4f}"
+                                 if math.isfinite(m.frequency_hz) else "frequency not identified (below noise)"))
+            self.get_logger().info(f"{move.name} ({duration:.3f} s): {status.message}")
+        status.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+        self._status_pub.publish(status)
+        self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return f"{float(v):.6g}" if math.isfinite(float(v)) else "nan"
+
+
+def main(args=None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = MonitorNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, OSError, RuntimeError) as exc:  # a configuration that cannot work
+        print(f"monitor: error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,150 @@
+"""Planner + simulated accelerometer + monitor over real DDS: the residual reported for every move."""
+
+import math
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from nav_msgs.srv import GetPlan
+from sensor_msgs.msg import Imu
+
+from flexmove_ros.core.planning import plan_rigid
+from flexmove_ros.core.profiles import SineProfile
+from flexmove_ros.core.residual import residual_vibration
+from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+from rosutil import LATCHED, NodeProcess, Probe, isolate
+
+pytestmark = pytest.mark.timeout(400)
+K_PLAN = 5.78
+ZETA = 0.005
+A, B = [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0]
+
+
+@pytest.fixture(scope="module")
+def rig(tmp_path_factory):
+    isolate()
+    rclpy.init()
+    logs = tmp_path_factory.mktemp("e2e")
+    procs = {
+        "planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", f"home:={A}", "-p", f"natural_frequency:={K_PLAN}"],
+                               log_path=logs / "planner.log"),
+        "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", [
+            "-p", f"sim.natural_frequency:={K_PLAN}", "-p", f"sim.damping_ratio:={ZETA}", "-p", "sim.noise_std:=0.001"],
+            log_path=logs / "accel.log"),
+        "monitor": NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K_PLAN}",
+                                                             "-p", "stale_after_s:=0.5"],
+                               log_path=logs / "monitor.log"),
+    }
+    probe = Probe()
+    statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
+    filtered = probe.record(Imu, "accel_filtered")
+    assert probe.spin_until(lambda: len(filtered) > 50, 30), procs["accelerometer"].log() + procs["monitor"].log()
+    state = {"at": A, "logs": logs, "procs": procs}
+    yield probe, statuses, state
+    probe.destroy_node()
+    rclpy.shutdown()
+    for p in procs.values():
+        p.stop()
+    for name, p in procs.items():
+        assert p.proc.returncode == 0, name + p.log()[-2000:]
+
+
+def move(rig):
+    """Move to the other end; return (status of that move, planned path length)."""
+    probe, statuses, state = rig
+    goal = B if state["at"] == A else A
+    req = GetPlan.Request()
+    req.goal.pose.position.x = goal[0]
+    resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+    assert resp.plan.poses, state["procs"]["planner"].log()[-2000:]
+    state["at"] = goal
+    stamp = resp.plan.poses[0].header.stamp
+    name = f"move {stamp.sec}.{stamp.nanosec:09d}"
+    assert probe.spin_until(lambda: any(s.name == name for s in statuses), 40), state["procs"]["monitor"].log()
+    status = next(s for s in statuses if s.name == name)
+    return status, {kv.key: kv.value for kv in status.values}
+
+
+def set_plant(rig, k_true, zeta=ZETA):
+    probe = rig[0]
+    results = probe.set_params("accelerometer", **{"sim.natural_frequency": float(k_true),
+                                                   "sim.damping_ratio": float(zeta)})
+    assert all(r.successful for r in results)
+
+
+def test_matched_frequency_leaves_no_oscillation(rig):
+    set_plant(rig, K_PLAN, zeta=0.0)  # the paper's model: no damping
+    status, v = move(rig)
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert float(v["amplitude_mm"]) < 0.1
+    assert float(v["move_duration_s"]) == pytest.approx(SineProfile(0.41, K_PLAN, 2).duration, abs=2e-3)
+    assert int(v["samples"]) > 1000
+
+
+def test_matched_frequency_with_damping_leaves_what_damping_predicts(rig):
+    # integer n cancels the residual of an undamped object only: 0.5 % damping leaves ~0.66 mm
+    set_plant(rig, K_PLAN, zeta=ZETA)
+    status, v = move(rig)
+    expected_mm = SineProfile(0.41, K_PLAN, 2).residual(K_PLAN, ZETA) * 1e3
+    assert expected_mm > 0.3
+    assert float(v["amplitude_mm"]) == pytest.approx(expected_mm, rel=0.10)
+
+
+@pytest.mark.parametrize("error", [0.03, -0.10])
+def test_frequency_error_gives_the_predicted_residual(rig, error):
+    k_true = K_PLAN * (1 + error)
+    set_plant(rig, k_true)
+    status, v = move(rig)
+    expected_mm = SineProfile(0.41, K_PLAN, 2).residual(k_true, ZETA) * 1e3
+    assert float(v["amplitude_mm"]) == pytest.approx(expected_mm, rel=0.10)
+    assert float(v["frequency_hz"]) == pytest.approx(k_true / (2 * math.pi), rel=0.01)
+    assert float(v["damping_ratio"]) == pytest.approx(ZETA, abs=0.003)
+    assert status.level == (DiagnosticStatus.WARN if expected_mm > 0.5 else DiagnosticStatus.OK)
+
+
+def test_rigid_and_non_integer_moves_swing_as_physics_predicts(rig):
+    probe = rig[0]
+    set_plant(rig, K_PLAN)
+    params = default_params("planner")
+    robot, limits = robot_from_params(params), limits_from_params(params)
+    assert probe.set_params("planner", profile="rigid")[0].successful
+    try:
+        start = rig[2]["at"]
+        status, v = move(rig)
+        traj = plan_rigid(robot, limits, start, rig[2]["at"])
+        d = (traj.goal - traj.start) / np.linalg.norm(traj.goal - traj.start)
+        expected = residual_vibration(traj.acceleration @ d, traj.t, K_PLAN, ZETA) * 1e3
+        assert expected > 5.0  # the rigid move leaves mm of swing
+        assert float(v["amplitude_mm"]) == pytest.approx(expected, rel=0.10)
+        assert status.level == DiagnosticStatus.WARN
+    finally:
+        assert probe.set_params("planner", profile="sine")[0].successful
+    assert probe.set_params("planner", periods=2.5)[0].successful
+    set_plant(rig, K_PLAN)  # the rigid move's swing decays slowly: start the next one from rest
+    try:
+        status, v = move(rig)
+        expected = SineProfile(0.41, K_PLAN, 2.5).residual(K_PLAN, ZETA) * 1e3
+        assert float(v["amplitude_mm"]) == pytest.approx(expected, rel=0.10)
+        assert float(v["amplitude_mm"]) > 5 * 0.1
+    finally:
+        assert probe.set_params("planner", periods=0.0)[0].successful
+
+
+def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
+    probe, statuses, state = rig
+    state["procs"]["accelerometer"].stop()
+    status, v = move(rig)
+    assert status.level == DiagnosticStatus.ERROR
+    assert "no accelerometer samples" in status.message or "data missing" in status.message
+    assert state["procs"]["monitor"].alive()
+    state["procs"]["accelerometer"] = NodeProcess("flexmove_ros.nodes.accelerometer", [
+        "-p", f"sim.natural_frequency:={K_PLAN}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.001"],
+        log_path=state["logs"] / "accel2.log")
+    box = []
+    sub = probe.create_subscription(Imu, "accel", box.append, 100)
+    assert probe.spin_until(lambda: len(box) > 50, 30)
+    probe.destroy_subscription(sub)
+    status, v = move(rig)
+    assert status.level == DiagnosticStatus.OK, status.message
+    assert float(v["amplitude_mm"]) < 0.1
