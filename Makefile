@@ -4,6 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip --disable-pip-version-check -q
 PYTEST_ARGS ?=
+DEMO_ARGS ?=
 
 .PHONY: demo test venv clean
 
@@ -22,7 +23,7 @@ $(VENV)/.test: $(VENV)/.runtime
 venv: $(VENV)/.runtime
 
 demo: $(VENV)/.runtime
-	$(VENV)/bin/flexmove plan --distance 0.41 --frequency 5.78 --plot flexmove_plan.png
+	$(VENV)/bin/flexmove demo $(DEMO_ARGS)
 
 test: $(VENV)/.test
 	$(PY) -m pytest $(PYTEST_ARGS)

@@ -52,6 +52,7 @@ setup(
             "planner = flexmove_ros.nodes.planner:main",
             "accelerometer = flexmove_ros.nodes.accelerometer:main",
             "monitor = flexmove_ros.nodes.monitor:main",
+            "recorder = flexmove_ros.nodes.recorder:main",
         ],
     },
 )

@@ -86,31 +86,31 @@ def _role(*args) -> list:
 # --------------------------------------------------------------------------- helper roles
 def role_subscribe(topic: str, seconds: float, kind: str = "joint_trajectory") -> None:
     """Count messages on ``topic`` (JointTrajectory or Imu) for ``seconds``; print JSON."""
+    import struct
+
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu
     from trajectory_msgs.msg import JointTrajectory
 
+    from .nodes.tap import RawTap
+
     rclpy.init()
-    node = rclpy.create_node("bench_subscriber")
+    tap = RawTap("bench_subscriber")
     stamps = []
     recv_ns = []
 
-    import struct
-
-    def on_msg(data: bytes):  # raw: the header's stamp is the first field of both types
-        recv_ns.append(time.time_ns())
+    def on_msg(_topic, data: bytes, info):  # the header's stamp is the first field of both types
+        recv_ns.append(info.get("received_timestamp") or time.time_ns())
         sec, nanosec = struct.unpack_from("<iI", data, 4)
         stamps.append(sec * 1_000_000_000 + nanosec)
 
     msg_type = Imu if kind == "imu" else JointTrajectory
-    node.create_subscription(msg_type, topic, on_msg, QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
-                             raw=True)
+    tap.subscribe(msg_type, tap.node.resolve_topic_name(topic),
+                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE), on_msg)
     print(json.dumps({"ready": True}), flush=True)
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    node.destroy_node()
+    time.sleep(seconds)
+    tap.close()
     rclpy.try_shutdown()
     s = np.array(stamps, dtype=np.int64)
     r = np.array(recv_ns, dtype=np.int64)

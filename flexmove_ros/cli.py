@@ -187,6 +187,93 @@ def cmd_send_fa101(args) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------------------- demo
+def add_demo_parser(sub) -> None:
+    p = sub.add_parser("demo", help="re-run the paper's experiment on the simulated Orthoglide (real nodes, DDS)")
+    p.add_argument("--masses", type=positive, nargs="+", default=[0.02, 0.06, 0.075, 0.09], metavar="KG",
+                   help="tip masses (kg), default the paper's 0.02 0.06 0.075 0.09")
+    p.add_argument("--k-error", type=finite, default=0.0,
+                   help="relative error of the planner's k against the plant's, e.g. 0.03 (default 0)")
+    p.add_argument("--profiles", default="sine",
+                   help="comma list: sine (tied to the period and regardless of it), rigid; default sine")
+    p.add_argument("--distance", type=positive, default=0.41, help="travel (m), default 0.41")
+    p.add_argument("--damping", type=finite, default=0.005, help="the simulated object's damping ratio")
+    p.add_argument("--noise", type=finite, default=0.002, help="the simulated sensor's noise (m/s^2)")
+    p.add_argument("--out", help="session folder, default flexmove_session/<time>")
+    p.add_argument("--no-report", action="store_true", help="skip the report's figures at the end")
+    p.set_defaults(func=cmd_demo)
+
+
+def cmd_demo(args) -> int:
+    from . import demo
+
+    profiles = []
+    for name in (x.strip() for x in args.profiles.split(",") if x.strip()):
+        if name == "sine":
+            profiles += ["tied", "regardless"]
+        elif name in ("tied", "regardless", "rigid"):
+            profiles.append(name)
+        else:
+            print(f"flexmove demo: error: unknown profile {name!r} (sine, rigid)", file=sys.stderr)
+            return 2
+    if not (0 <= args.damping < 1) or args.noise < 0 or abs(args.k_error) >= 0.5:
+        print("flexmove demo: error: need 0 <= --damping < 1, --noise >= 0 and |--k-error| < 0.5", file=sys.stderr)
+        return 2
+    try:
+        demo.run(masses=args.masses, k_error=args.k_error, profiles=profiles, out=args.out, distance=args.distance,
+                 damping=args.damping, noise=args.noise, report=not args.no_report)
+    except demo.DemoError as exc:
+        print(f"\nflexmove demo: error: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+# ---------------------------------------------------------------------------------------- report
+def add_report_parser(sub) -> None:
+    p = sub.add_parser("report", help="analyse a recorded session: table and the paper's figures per move")
+    p.add_argument("bag", nargs="?", help="bag folder (or its .mcap / .db3 file)")
+    p.add_argument("--compare", nargs=2, metavar=("BAG_A", "BAG_B"), help="two sessions side by side")
+    p.add_argument("--out", help="folder for summary.csv/.md and the PNGs, default <bag>/../report")
+    p.add_argument("--axis", choices=sorted(AXES), default="x", help="accelerometer axis (default x)")
+    p.add_argument("--params-file", help="the robot's parameter file, if not the packaged defaults")
+    p.add_argument("--no-plots", action="store_true")
+    p.set_defaults(func=cmd_report)
+
+
+def cmd_report(args) -> int:
+    from .io.bags import BagError
+    from .report import compare, report_bag
+
+    try:
+        if args.compare:
+            compare(*args.compare, axis=args.axis, params_file=args.params_file)
+        elif args.bag:
+            report_bag(args.bag, args.out, axis=args.axis, params_file=args.params_file, plots=not args.no_plots)
+        else:
+            print("flexmove report: error: give a BAG or --compare BAG_A BAG_B", file=sys.stderr)
+            return 2
+    except BagError as exc:
+        print(f"flexmove report: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+# ---------------------------------------------------------------------------------------- record
+def add_record_parser(sub) -> None:
+    p = sub.add_parser("record", help="record the session's topics into a rosbag2 bag (MCAP) until Ctrl-C")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC",
+                   help="default: joint_trajectory planned_trajectory accel accel_filtered residual_oscillation "
+                        "/diagnostics")
+    p.add_argument("--out", required=True, help="bag folder to create")
+    p.set_defaults(func=lambda a: _recorder().record_cli(a.topics, a.out))
+
+
+def _recorder():
+    from .nodes import recorder
+
+    return recorder
+
+
 # ---------------------------------------------------------------------------------------- bench
 def add_bench_parser(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks, each beside its baseline in the same run")
@@ -221,7 +308,10 @@ def build_parser() -> argparse.ArgumentParser:
                                                          "on an Orthoglide (flexmove_ros).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     add_plan_parser(sub)
+    add_demo_parser(sub)
+    add_report_parser(sub)
     add_send_parser(sub)
+    add_record_parser(sub)
     add_bench_parser(sub)
     return parser
 

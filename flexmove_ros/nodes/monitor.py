@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import struct
 import sys
+import threading
 import time
 from dataclasses import dataclass
 
@@ -21,6 +22,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core.signal import SampleRing, StreamingFilter, butter_lowpass, residual_metrics
 from ..io.config import default_params
 from . import convert, params
+from .tap import RawTap
 
 AXES = {"x": 0, "y": 1, "z": 2}
 BATCH_PERIOD_S = 0.02  # filtering runs on batches this often
@@ -65,6 +67,7 @@ class MonitorNode(Node):
         self._wire = convert.ImuWire("")
         self._malformed = 0
         self._pending: list = []  # (stamp ns, value) not yet filtered
+        self._pending_lock = threading.Lock()
         self._filter: StreamingFilter | None = None
         self._fs: float | None = None
         self._last_raw_ns: int | None = None
@@ -77,8 +80,10 @@ class MonitorNode(Node):
         self._status_pub = self.create_publisher(DiagnosticStatus, "residual_oscillation", QoSProfile(
             depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # raw: the samples are decoded straight from their bytes (see convert.ImuWire)
-        self.create_subscription(Imu, "accel", self._on_accel, reliable, raw=True)
+        # raw, drained in batches outside the executor, decoded straight from the bytes (see
+        # convert.ImuWire and tap.RawTap): at kHz rates the per-message executor cost dominates
+        self._tap = RawTap(self.get_name() + "_tap", self.get_namespace())
+        self._tap.subscribe(Imu, self.resolve_topic_name("accel"), reliable, self._on_accel)
         self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, latched)
         self.create_timer(BATCH_PERIOD_S, self._process)
         self.get_logger().info(
@@ -106,7 +111,7 @@ class MonitorNode(Node):
             self._filter = None  # rebuilt, from the next batch, with the new design
 
     # ------------------------------------------------------------------ samples
-    def _on_accel(self, data: bytes) -> None:
+    def _on_accel(self, _topic: str, data: bytes, _info: dict) -> None:
         try:
             ns, accel, frame = convert.ImuWire.decode(data)
         except (struct.error, IndexError):
@@ -114,13 +119,15 @@ class MonitorNode(Node):
             return
         if frame != self._frame:
             self._frame, self._wire = frame, convert.ImuWire(frame)
-        self._pending.append((ns, accel[self._axis]))
+        with self._pending_lock:
+            self._pending.append((ns, accel[self._axis]))
 
     def _process(self) -> None:
-        batch, self._pending = self._pending, []
-        if self._fs is None and len(batch) < 2:  # the sample rate needs two samples
-            self._pending = batch + self._pending
-            batch = []
+        with self._pending_lock:
+            batch, self._pending = self._pending, []
+            if self._fs is None and len(batch) < 2:  # the sample rate needs two samples
+                self._pending = batch
+                batch = []
         if batch:
             t = np.fromiter((b[0] for b in batch), dtype=np.int64, count=len(batch))
             x = np.fromiter((b[1] for b in batch), dtype=float, count=len(batch))
@@ -183,6 +190,9 @@ class MonitorNode(Node):
                 self._done.add(start)
                 self._report(move, move.end_ns, w_end)
 
+    def close(self) -> None:
+        self._tap.close()
+
     def _report(self, move: Move, t_from: int, t_to: int) -> None:
         status = DiagnosticStatus(name=move.name, hardware_id=self.get_fully_qualified_name())
         duration = (move.end_ns - move.start_ns) * 1e-9
@@ -243,6 +253,7 @@ def main(args=None) -> None:
         raise SystemExit(1) from None
     finally:
         if node is not None:
+            node.close()
             node.destroy_node()
         rclpy.try_shutdown()
 

@@ -255,11 +255,24 @@ class PlannerNode(Node):
         if self.get_parameter("auto_execute").value:
             self._execute_last(start_ns)
         self.get_logger().info(f"plan_move: {desc}")
+        self._publish_diagnostics()
         stride = self.get_parameter("path_stride").value
         keep = np.unique(np.r_[np.arange(0, traj.t.size, stride), traj.t.size - 1])
         response.plan = convert.path_message(frame, start_ns, traj.t[keep], traj.position[keep],
                                              t0=traj.t[0])
         return response
+
+    def _plan_details(self, plan: dict) -> dict:
+        """What a bag needs to tell the moves apart: matched to planned_trajectory by move_start."""
+        traj, ns = plan["traj"], plan["start_ns"]
+        prof = traj.profile
+        sine = hasattr(prof, "periods")
+        return {"move_start": f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}",
+                "executed": str(plan["executed"]).lower(),
+                "profile": "sine" if sine else "rigid", "periods": f"{prof.periods:g}" if sine else "",
+                "natural_frequency": f"{prof.natural_frequency:.9g}" if sine else
+                f"{self.get_parameter('natural_frequency').value:.9g}",
+                "duration_s": f"{prof.duration:.9g}", "distance_m": f"{prof.distance:.9g}"}
 
     def _describe(self, traj: Trajectory) -> str:
         prof = traj.profile
@@ -360,6 +373,8 @@ class PlannerNode(Node):
         plan = DiagnosticStatus(name=f"{self.get_name()}: last plan", hardware_id=self.get_fully_qualified_name(),
                                 level=level, message=f"{result}: {text}" if result != "OK" else text)
         plan.values = [KeyValue(key="result", value=result), KeyValue(key="reason", value=text)]
+        if result == "OK" and self._last_plan is not None:
+            plan.values += [KeyValue(key=k, value=v) for k, v in self._plan_details(self._last_plan).items()]
         self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()),
                                                status=[stream, plan]))
 

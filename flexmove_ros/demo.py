@@ -1,0 +1,275 @@
+"""``flexmove demo``: the paper's experiment re-run on the simulated Orthoglide, over real DDS.
+
+Each node runs in a process of its own, as it would on a robot: planner (with its stream process),
+accelerometer (simulated rig), monitor and recorder.  This process is the experimenter: it sets the
+object and the planner's parameters through the normal parameter services, asks plan_move for each
+move, and collects the monitor's residual_oscillation statuses into the session table.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .core.beam import CantileverBeam
+from .core.planning import PlanningError, plan_sine
+from .io.config import default_params, limits_from_params, robot_from_params
+
+# The paper's Table 1: amplitude of the tip's oscillation after the move (mm)
+PAPER = {0.02: ("± 7 ÷ 9", "± 2 ÷ 3"), 0.06: ("± 6 ÷ 8", "± 1"), 0.075: ("± 5 ÷ 6", "± 0.5"),
+         0.09: ("± 3 ÷ 4", "0.0")}
+CASES = {"tied": "tied to the period", "regardless": "regardless of the period", "rigid": "rigid (ruckig)"}
+
+
+class DemoError(RuntimeError):
+    pass
+
+
+@dataclass
+class Row:
+    mass: float
+    k_plant: float
+    k_plan: float
+    case: str
+    periods: str
+    duration_s: float
+    amplitude_mm: float
+    frequency_hz: float
+    damping_ratio: float
+    level: str
+    message: str
+
+
+class Nodes:
+    """The session's node processes, on a private local ROS domain."""
+
+    def __init__(self, out: Path, distance: float, damping: float, noise: float):
+        self.env = dict(os.environ)
+        self.env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
+        self.env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.env.pop("ROS_LOCALHOST_ONLY", None)
+        os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        self.logs = out / "logs"
+        self.logs.mkdir(parents=True, exist_ok=True)
+        self.procs: dict[str, subprocess.Popen] = {}
+        half = distance / 2
+        self._start("planner", "flexmove_ros.nodes.planner", [f"home:=[{-half}, 0.0, 0.0]"])
+        self._start("accelerometer", "flexmove_ros.nodes.accelerometer",
+                    [f"sim.damping_ratio:={damping}", f"sim.noise_std:={noise}"])
+        self._start("monitor", "flexmove_ros.nodes.monitor", ["threshold_mm:=0.5"])
+        self._start("recorder", "flexmove_ros.nodes.recorder", [f"out:={out / 'bag'}"])
+
+    def _start(self, name, module, params) -> None:
+        args = [sys.executable, "-m", module, "--ros-args"]
+        for p in params:
+            args += ["-p", p]
+        log = open(self.logs / f"{name}.log", "w")
+        self.procs[name] = subprocess.Popen(args, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                            start_new_session=True)
+
+    def check(self) -> None:
+        for name, p in self.procs.items():
+            if p.poll() is not None:
+                tail = (self.logs / f"{name}.log").read_text()[-1500:]
+                raise DemoError(f"the {name} node ended (exit {p.returncode}); its log ends with:\n{tail}")
+
+    def stop(self, name: str, timeout: float = 10.0) -> int | None:
+        p = self.procs.get(name)
+        if p is None:
+            return None
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                pass
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        p.wait()
+        return p.returncode
+
+    def stop_all(self) -> None:
+        for name in ("recorder", "monitor", "accelerometer", "planner"):
+            self.stop(name)
+
+
+def plan_cases(masses, k_error: float, profiles, distance: float):
+    """(mass, k_plant, k_plan, case, periods, expected duration) of every move, in order."""
+    params = default_params("planner")
+    robot, limits = robot_from_params(params), limits_from_params(params)
+    a, b = [-distance / 2, 0.0, 0.0], [distance / 2, 0.0, 0.0]
+    out = []
+    for m in masses:
+        k_plant = CantileverBeam(tip_mass=m).natural_frequency
+        k_plan = k_plant * (1.0 + k_error)
+        try:
+            n = plan_sine(robot, limits, a, b, k_plan).profile.periods
+        except PlanningError as exc:
+            raise DemoError(f"mass {m} kg: {exc}") from None
+        for case in profiles:
+            periods = {"tied": float(n), "regardless": n + 0.5, "rigid": None}[case]
+            duration = 2 * math.pi * periods / k_plan if periods else 1.0
+            out.append((m, k_plant, k_plan, case, periods, duration))
+    return out
+
+
+def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied", "regardless"),
+        out=None, distance: float = 0.41, damping: float = 0.005, noise: float = 0.002,
+        window_periods: float = 3.0, report: bool = True, quiet: bool = False) -> tuple[list[Row], Path]:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from nav_msgs.srv import GetPlan
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    out = Path(out or time.strftime("flexmove_session/%Y%m%d-%H%M%S"))
+    if (out / "bag").exists():
+        raise DemoError(f"{out / 'bag'} exists already: choose another --out")
+    cases = plan_cases(masses, k_error, profiles, distance)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.monotonic()
+    nodes = Nodes(out, distance, damping, noise)
+    rclpy.init()
+    node = rclpy.create_node("flexmove_demo")
+    statuses: dict[str, DiagnosticStatus] = {}
+    node.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    rows: list[Row] = []
+
+    def echo(text="", end="\n"):
+        if not quiet:
+            print(text, end=end, flush=True)
+
+    def spin_until(pred, timeout, what):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if pred():
+                return
+            rclpy.spin_once(node, timeout_sec=0.05)
+            nodes.check()
+        raise DemoError(f"timed out waiting for {what}")
+
+    def call(srv, name, req, timeout=20.0):
+        cli = node.create_client(srv, name)
+        try:
+            spin_until(cli.service_is_ready, 30.0, f"service {name}")
+            fut = cli.call_async(req)
+            spin_until(fut.done, timeout, f"{name} to answer")
+            return fut.result()
+        finally:
+            node.destroy_client(cli)
+
+    def set_params(target, **values):
+        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        res = call(SetParameters, f"/{target}/set_parameters", req)
+        bad = [r.reason for r in res.results if not r.successful]
+        if bad:
+            raise DemoError(f"{target} refused parameters {values}: {'; '.join(bad)}")
+
+    try:
+        echo(f"flexmove demo: {len(cases)} moves of {distance:g} m, masses {', '.join(f'{m:g}' for m in masses)} kg, "
+             f"k error {k_error:+.1%}, plant damping {damping:g}; session in {out}")
+        spin_until(lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
+                   60.0, "the nodes to come up")
+        at = -distance / 2
+        remaining = [(d + (window_periods + 1.5) * 2 * math.pi / kp + 1.5) for _, _, kp, _, _, d in cases]
+        for i, (m, k_plant, k_plan, case, periods, _) in enumerate(cases):
+            left = sum(remaining[i:])
+            label = f"m = {m:g} kg, {CASES[case]}" + (f" (n = {periods:g})" if periods else "")
+            echo(f"[{i + 1}/{len(cases)}] {label}: k = {k_plant:.4g} rad/s, planner k = {k_plan:.4g} rad/s, "
+                 f"about {left:.0f} s left ...", end="")
+            set_params("accelerometer", **{"sim.tip_mass": float(m), "sim.natural_frequency": 0.0})  # at rest
+            set_params("monitor", natural_frequency=float(k_plan), window_periods=float(window_periods))
+            if case == "rigid":
+                set_params("planner", profile="rigid", natural_frequency=float(k_plan))
+            else:
+                set_params("planner", profile="sine", natural_frequency=float(k_plan), periods=float(periods))
+            req = GetPlan.Request()
+            at = -at
+            req.goal.pose.position.x = at
+            resp = call(GetPlan, "plan_move", req)
+            if not resp.plan.poses:
+                raise DemoError(f"plan_move refused the move ({label}); see {nodes.logs / 'planner.log'}")
+            st = resp.plan.poses[0].header.stamp
+            name = f"move {st.sec}.{st.nanosec:09d}"
+            spin_until(lambda: name in statuses, 60.0, f"the monitor's report of {name}")
+            s = statuses[name]
+            v = {kv.key: kv.value for kv in s.values}
+            level = {0: "OK", 1: "WARN", 2: "ERROR"}.get(s.level[0] if isinstance(s.level, bytes) else s.level, "?")
+            row = Row(m, k_plant, k_plan, case, f"{periods:g}" if periods else "", float(v["move_duration_s"]),
+                      float(v["amplitude_mm"]), float(v.get("frequency_hz", "nan")),
+                      float(v.get("damping_ratio", "nan")), level, s.message)
+            rows.append(row)
+            echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s)")
+            if level == "ERROR":
+                raise DemoError(f"the monitor reports an error for {label}: {s.message}")
+        set_params("planner", profile="sine", periods=0.0)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        rec = nodes.stop("recorder")
+        nodes.stop_all()
+    if rec not in (0, None):
+        raise DemoError(f"the recorder ended with {rec}; see {nodes.logs / 'recorder.log'}")
+    write_tables(rows, out)
+    echo()
+    echo(markdown_table(rows))
+    if report:
+        from .report import report_bag
+
+        report_bag(out / "bag", out / "report", echo=lambda *a, **k: None)
+    echo(f"\nsession: {out} (bag/, table.csv, table.md" + (", report/" if report else "") +
+         f"); {time.monotonic() - t_start:.0f} s")
+    return rows, out
+
+
+def _ratio_by_mass(rows):
+    by = {}
+    for r in rows:
+        by.setdefault(r.mass, {})[r.case] = r
+    return by
+
+
+def markdown_table(rows) -> str:
+    lines = ["| m [kg] | k plant [rad/s] | k planner [rad/s] | case | n | duration [s] | measured [±mm] | "
+             "paper [±mm] | frequency [Hz] |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        paper = PAPER.get(r.mass, ("", ""))
+        paper_text = {"regardless": paper[0], "tied": paper[1]}.get(r.case, "")
+        lines.append(f"| {r.mass:g} | {r.k_plant:.4g} | {r.k_plan:.4g} | {CASES[r.case]} | {r.periods} | "
+                     f"{r.duration_s:.3f} | {r.amplitude_mm:.3f} | {paper_text} | {r.frequency_hz:.4g} |")
+    ratios = []
+    for m, cases in _ratio_by_mass(rows).items():
+        if "tied" in cases and "regardless" in cases and cases["tied"].amplitude_mm > 0:
+            ratios.append(f"m = {m:g} kg: {cases['regardless'].amplitude_mm / cases['tied'].amplitude_mm:.1f}x")
+    if ratios:
+        lines.append("")
+        lines.append("Residual regardless of the period / tied to the period: " + ", ".join(ratios)
+                     + " (the paper: about 3 to 10 times)")
+    return "\n".join(lines)
+
+
+def write_tables(rows, out: Path) -> None:
+    with open(out / "table.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["mass_kg", "k_plant", "k_planner", "case", "periods", "duration_s", "amplitude_mm",
+                    "paper_mm", "frequency_hz", "damping_ratio", "level"])
+        for r in rows:
+            paper = PAPER.get(r.mass, ("", ""))
+            w.writerow([r.mass, f"{r.k_plant:.6g}", f"{r.k_plan:.6g}", r.case, r.periods, f"{r.duration_s:.6g}",
+                        f"{r.amplitude_mm:.6g}", {"regardless": paper[0], "tied": paper[1]}.get(r.case, ""),
+                        f"{r.frequency_hz:.6g}", f"{r.damping_ratio:.6g}", r.level])
+    (out / "table.md").write_text(markdown_table(rows) + "\n", encoding="utf-8")

@@ -1,0 +1,217 @@
+"""rosbag2 bags through rosbags: writing (MCAP) and reading (MCAP or sqlite3, ours or ``ros2 bag``'s).
+
+A bag cut short by a crash (an MCAP file without its footer and no ``metadata.yaml``) is still
+read up to its last complete record; anything else unreadable raises ``BagError`` with one line.
+"""
+
+from __future__ import annotations
+
+import shutil
+import struct
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class BagError(Exception):
+    """A path that is not a readable bag, or a bag without what is asked of it."""
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """Offered QoS of a recorded topic, with rclpy's enum values (1 = keep last / reliable / transient local)."""
+
+    history: int = 1
+    depth: int = 10
+    reliability: int = 1
+    durability: int = 2
+    liveliness: int = 1
+
+
+def _rosbags_qos(q: QosSpec):
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    zero = QosTime(0, 0)
+    return Qos(QosHistory(q.history), q.depth, QosReliability(q.reliability), QosDurability(q.durability), zero,
+               zero, QosLiveliness(q.liveliness), zero, False)
+
+
+class BagWriter:
+    """A rosbag2 bag in MCAP (version 9, as Jazzy's ``ros2 bag`` writes) of serialized messages."""
+
+    def __init__(self, path):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f"{self.path} exists already; choose a new bag folder")
+        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._connections: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+
+    def add_topic(self, topic: str, msgtype: str, qos: list | tuple = ()) -> None:
+        """``msgtype`` as ``pkg/msg/Type``; ``qos``: the publishers' offered ``QosSpec``s."""
+        if topic in self._connections:
+            return
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self._typestore, offered_qos_profiles=[_rosbags_qos(q) for q in qos])
+        self.counts[topic] = 0
+
+    def has_topic(self, topic: str) -> bool:
+        return topic in self._connections
+
+    def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
+        self._writer.write(self._connections[topic], int(timestamp_ns), data)
+        self.counts[topic] += 1
+
+    def close(self) -> None:
+        self._writer.close()
+
+
+# ------------------------------------------------------------------------------------------ reading
+def _last_complete_record(data: bytes) -> int:
+    """Offset just past the last complete top-level MCAP record of a file cut short."""
+    pos = len(MCAP_MAGIC)
+    end = pos
+    while pos + 9 <= len(data):
+        (length,) = struct.unpack_from("<Q", data, pos + 1)
+        nxt = pos + 9 + length
+        if nxt > len(data):
+            break
+        if data[pos] == 0x02:  # a footer: the file is complete after all
+            return nxt
+        end = pos = nxt
+    return end
+
+
+def recover_mcap(path: Path, out: Path) -> int:
+    """Copy an MCAP file cut short into ``out``, closed after its last complete record with an
+    empty footer; returns the bytes kept."""
+    data = path.read_bytes()
+    if not data.startswith(MCAP_MAGIC):
+        raise BagError(f"{path}: not an MCAP file")
+    keep = _last_complete_record(data)
+    if keep <= len(MCAP_MAGIC):
+        raise BagError(f"{path}: truncated before its first record")
+    footer = bytes([0x02]) + struct.pack("<Q", 20) + struct.pack("<QQI", 0, 0, 0)
+    out.write_bytes(data[:keep] + footer + MCAP_MAGIC)
+    return keep
+
+
+@dataclass
+class Message:
+    topic: str
+    msgtype: str
+    timestamp: int  # ns, when it was recorded
+    data: bytes  # CDR
+
+
+class BagReader:
+    """Messages of a bag folder (or of one ``.mcap``/``.db3`` file in it), deserialized on demand."""
+
+    def __init__(self, path):
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path = Path(path)
+        self.warning: str | None = None
+        self._tmp: str | None = None
+        self._typestore = get_typestore(Stores.ROS2_JAZZY)
+        if not self.path.exists():
+            raise BagError(f"{self.path}: no such file or folder")
+        folder = self.path if self.path.is_dir() else self.path.parent
+        if (folder / "metadata.yaml").is_file():
+            self._open_rosbag2(folder)
+        else:
+            self._open_bare(folder)
+
+    def _open_rosbag2(self, folder: Path) -> None:
+        from rosbags.rosbag2 import Reader
+
+        try:
+            self._reader = Reader(folder)
+            self._reader.open()
+        except Exception as exc:  # rosbags raises several kinds for damaged bags
+            raise BagError(f"{folder}: not a readable rosbag2 bag ({_one_line(exc)})") from None
+        self.topics = {c.topic: c.msgtype for c in self._reader.connections}
+        self._iter = lambda topics: ((c.topic, c.msgtype, t, d) for c, t, d in self._reader.messages(
+            connections=[c for c in self._reader.connections if topics is None or c.topic in topics]))
+
+    def _open_bare(self, folder: Path) -> None:
+        """A folder whose metadata.yaml is missing: a bag cut short while being recorded."""
+        from rosbags.rosbag2.storage_mcap import McapReader
+
+        files = sorted(folder.glob("*.mcap")) if self.path.is_dir() else [self.path]
+        if not files or files[0].suffix != ".mcap":
+            raise BagError(f"{self.path}: not a bag (no metadata.yaml and no .mcap file)")
+        src = files[0]
+        self._tmp = tempfile.mkdtemp(prefix="flexmove-recovered-")
+        fixed = Path(self._tmp) / src.name
+        data = src.read_bytes()
+        complete = data.endswith(MCAP_MAGIC) and len(data) > 2 * len(MCAP_MAGIC)
+        if complete:
+            shutil.copyfile(src, fixed)
+        else:
+            kept = recover_mcap(src, fixed)
+            self.warning = (f"{src} was cut short (no footer, no metadata.yaml): reading the "
+                            f"{kept} of {len(data)} bytes up to its last complete record")
+        try:
+            self._reader = McapReader(fixed)
+            self._reader.open()
+        except Exception as exc:
+            raise BagError(f"{src}: not a readable MCAP bag ({_one_line(exc)})") from None
+        self.topics = {c.topic: c.msgtype for c in self._reader.connections}
+        self._iter = lambda topics: ((c.topic, c.msgtype, t, d) for c, t, d in self._reader.messages(
+            [c for c in self._reader.connections if topics is None or c.topic in topics]))
+
+    def messages(self, topics=None):
+        """``Message``s in recorded order, of ``topics`` (all when None)."""
+        try:
+            for topic, msgtype, t, data in self._iter(None if topics is None else set(topics)):
+                yield Message(topic, msgtype, t, bytes(data))
+        except BagError:
+            raise
+        except Exception as exc:
+            raise BagError(f"{self.path}: damaged while reading ({_one_line(exc)})") from None
+
+    def deserialize(self, msg: Message):
+        return self._typestore.deserialize_cdr(msg.data, msg.msgtype)
+
+    def close(self) -> None:
+        try:
+            self._reader.close()
+        finally:
+            if self._tmp:
+                shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def find_topic(topics, name: str) -> str | None:
+    """The recorded topic that is ``name`` (absolute) or ends in ``/name`` (a namespaced session)."""
+    if name in topics:
+        return name
+    matches = sorted(t for t in topics if t.endswith("/" + name.lstrip("/")))
+    return matches[0] if matches else None
+
+
+def bag_size(path) -> int:
+    path = Path(path)
+    if path.is_file():
+        return path.stat().st_size
+    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+
+
+__all__ = ["BagError", "BagReader", "BagWriter", "QosSpec", "find_topic", "recover_mcap", "bag_size"]

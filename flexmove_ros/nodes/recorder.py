@@ -1,0 +1,151 @@
+"""The recorder node: the session's topics, serialized as they arrive, into a rosbag2 bag (MCAP)."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Header
+
+from ..io.bags import BagError, BagWriter, QosSpec
+from . import params
+from .tap import RawTap, SequenceGaps
+
+DEFAULT_TOPICS = ["joint_trajectory", "planned_trajectory", "accel", "accel_filtered", "residual_oscillation",
+                  "/diagnostics"]
+
+
+def message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type``."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def default_out() -> str:
+    return time.strftime("flexmove_session/%Y%m%d-%H%M%S/bag")
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        params.declare(self, "topics", list(DEFAULT_TOPICS), "topics to record (relative names resolve in the "
+                       "recorder's namespace)", read_only=True)
+        params.declare(self, "out", "", "bag folder to create; '' = flexmove_session/<time>/bag", read_only=True)
+        out = self.get_parameter("out").value or default_out()
+        self._writer = BagWriter(out)
+        self.out = out
+        self._wanted = {self.resolve_topic_name(t): t for t in self.get_parameter("topics").value}
+        self._subs: dict = {}
+        self._gaps: dict[str, SequenceGaps] = {}
+        self._single: dict[str, bool] = {}
+        self._tap = RawTap(self.get_name() + "_tap", self.get_namespace())
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(0.25, self._discover)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._discover()
+        self.get_logger().info(f"recording {', '.join(sorted(self._wanted))} into {out} (MCAP)")
+
+    def _discover(self) -> None:
+        """Subscribe to each wanted topic once its type is known, with QoS matching its publishers."""
+        types = dict(self.get_topic_names_and_types())
+        for topic in self._wanted:
+            if topic in self._subs or topic not in types:
+                continue
+            type_name = types[topic][0]
+            try:
+                cls = message_class(type_name)
+            except (ImportError, AttributeError, ValueError):
+                self.get_logger().warning(f"{topic}: type {type_name} is not available here; not recorded")
+                self._subs[topic] = None
+                continue
+            pubs = self.get_publishers_info_by_topic(topic)
+            offered = [QosSpec(history=int(p.qos_profile.history), depth=int(p.qos_profile.depth),
+                               reliability=int(p.qos_profile.reliability), durability=int(p.qos_profile.durability),
+                               liveliness=int(p.qos_profile.liveliness)) for p in pubs]
+            latched = bool(offered) and all(q.durability == int(DurabilityPolicy.TRANSIENT_LOCAL) for q in offered)
+            reliable = bool(offered) and all(q.reliability == int(ReliabilityPolicy.RELIABLE) for q in offered)
+            qos = QoSProfile(depth=1000 if not latched else 100,
+                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            self._writer.add_topic(topic, type_name, offered)
+            self._gaps[topic] = SequenceGaps()
+            self._single[topic] = len(pubs) == 1
+            self._tap.subscribe(cls, topic, qos, self._on_message)
+            self._subs[topic] = type_name
+            self.get_logger().info(f"recording {topic} ({type_name})")
+        for topic in self._subs:  # gaps in sequence numbers mean loss only with one publisher
+            self._single[topic] = self.count_publishers(topic) == 1
+
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        self._writer.write(topic, info.get("received_timestamp") or time.time_ns(), data)
+        self._gaps[topic].add(info, self._single[topic])
+
+    @property
+    def _lost(self) -> dict:
+        return {t: g.missing for t, g in self._gaps.items()}
+
+    def summary(self) -> str:
+        parts = [f"{t}: {n}" + (f" ({self._lost.get(t, 0)} lost)" if self._lost.get(t) else "")
+                 for t, n in sorted(self._writer.counts.items())]
+        missing = sorted(t for t in self._wanted if t not in self._subs)
+        text = ", ".join(parts) or "nothing recorded"
+        if missing:
+            text += "; never published: " + ", ".join(missing)
+        return text
+
+    def _publish_diagnostics(self) -> None:
+        lost = sum(self._lost.values())
+        st = DiagnosticStatus(name=f"{self.get_name()}: bag", hardware_id=self.get_fully_qualified_name(),
+                              level=DiagnosticStatus.WARN if lost else DiagnosticStatus.OK,
+                              message=f"{self.out}: {lost} messages lost" if lost else self.out)
+        st.values = [KeyValue(key=t, value=str(n)) for t, n in sorted(self._writer.counts.items())] + \
+                    [KeyValue(key=f"lost {t}", value=str(n)) for t, n in sorted(self._lost.items()) if n]
+        self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[st]))
+
+    def close(self) -> None:
+        self._tap.close()
+        self._writer.close()
+        # printed, not logged: after Ctrl-C the context (and with it /rosout) is already gone
+        print(f"[recorder] bag closed: {self.out} ({self.summary()})", file=sys.stderr, flush=True)
+
+
+def run(args=None, overrides=None) -> int:
+    """Record until Ctrl-C (or an external shutdown); the bag is closed in every case."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = RecorderNode(parameter_overrides=overrides or [])
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (BagError, ValueError, OSError) as exc:
+        print(f"recorder: error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(args=None) -> None:
+    raise SystemExit(run(args))
+
+
+def record_cli(topics, out) -> int:
+    overrides = [Parameter("out", value=str(out))]
+    if topics:
+        overrides.append(Parameter("topics", value=list(topics)))
+    return run(None, overrides)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,160 @@
+"""Experiment sessions: the demo end to end, recording, and the offline report."""
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexmove_ros.io.bags import BagReader
+from flexmove_ros.report import analyse, load_session, report_bag
+from flexmove_ros.io.config import default_params, robot_from_params
+
+pytestmark = pytest.mark.timeout(600)
+
+
+def flexmove(*args, timeout=300, env=None):
+    return subprocess.run([sys.executable, "-m", "flexmove_ros.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, env=env)
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo") / "session"
+    proc = flexmove("demo", "--masses", "0.09", "--out", out)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return out, proc.stdout
+
+
+def test_demo_table_shows_the_period_tied_move_far_quieter(session):
+    out, stdout = session
+    import csv
+
+    rows = list(csv.DictReader(open(out / "table.csv")))
+    by_case = {r["case"]: r for r in rows}
+    tied, regardless = float(by_case["tied"]["amplitude_mm"]), float(by_case["regardless"]["amplitude_mm"])
+    assert regardless >= 5 * tied
+    assert by_case["tied"]["periods"] == "2" and by_case["regardless"]["periods"] == "2.5"
+    assert "[1/2]" in stdout and "[2/2]" in stdout and "left" in stdout  # progress
+    assert "± 3 ÷ 4" in (out / "table.md").read_text()  # the paper's value beside ours
+    assert (out / "bag" / "metadata.yaml").is_file()
+    assert len(list((out / "report").glob("move_*.png"))) == 2
+
+
+def test_report_of_the_recorded_session_reproduces_the_monitor(session, tmp_path):
+    out, _ = session
+    reports = report_bag(out / "bag", tmp_path / "rep", plots=False, echo=lambda *a: None)
+    assert len(reports) == 2
+    for r in reports:
+        assert np.isfinite(r.monitor_mm) and r.amplitude_mm == pytest.approx(r.monitor_mm, rel=0.05)
+        assert r.energy > 0
+    assert (tmp_path / "rep" / "summary.csv").is_file() and (tmp_path / "rep" / "summary.md").is_file()
+    proc = flexmove("report", out / "bag", "--out", tmp_path / "cli", "--no-plots")
+    assert proc.returncode == 0, proc.stderr
+    assert "amplitude" in proc.stdout and len(proc.stdout.strip().splitlines()) >= 4
+
+
+def test_report_reads_sqlite3_bags_like_ros2_bag_record(session, tmp_path):
+    """Rewrite the session with the other storage plugin, as `ros2 bag record -s sqlite3` would."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    out, _ = session
+    store = get_typestore(Stores.ROS2_JAZZY)
+    dest = tmp_path / "sqlite_bag"
+    with BagReader(out / "bag") as src:
+        writer = Writer(dest, version=8, storage_plugin=StoragePlugin.SQLITE3)
+        writer.open()
+        conns = {}
+        for msg in src.messages(["/accel", "/planned_trajectory"]):
+            if msg.topic not in conns:
+                conns[msg.topic] = writer.add_connection(msg.topic, msg.msgtype, typestore=store)
+            writer.write(conns[msg.topic], msg.timestamp, msg.data)
+        writer.close()
+    assert list(dest.glob("*.db3"))
+    a = analyse(load_session(out / "bag"), robot_from_params(default_params("planner")))
+    b = analyse(load_session(dest), robot_from_params(default_params("planner")))
+    # only accel and planned_trajectory: the window is the default 3 periods, not the monitor's own
+    assert [r.amplitude_mm for r in a] == pytest.approx([r.amplitude_mm for r in b], rel=2e-3)
+    proc = flexmove("report", "--compare", out / "bag", dest)
+    assert proc.returncode == 0 and "B / A" in proc.stdout
+
+
+def test_report_refuses_bad_inputs_with_one_line(session, tmp_path):
+    out, _ = session
+    (tmp_path / "notabag.txt").write_text("hello")
+    empty = tmp_path / "empty_dir"
+    empty.mkdir()
+    # a bag without accel/planned_trajectory
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    other = tmp_path / "other_bag"
+    w = Writer(other, version=9, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    c = w.add_connection("/chatter", "std_msgs/msg/String", typestore=get_typestore(Stores.ROS2_JAZZY))
+    w.write(c, 1, get_typestore(Stores.ROS2_JAZZY).serialize_cdr(
+        get_typestore(Stores.ROS2_JAZZY).types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
+    w.close()
+    # an MCAP file cut inside its first record
+    cut = tmp_path / "cut_bag"
+    cut.mkdir()
+    src = next((out / "bag").glob("*.mcap"))
+    (cut / "cut_bag.mcap").write_bytes(src.read_bytes()[:20])
+    for bad, why in [(tmp_path / "missing", "no such"), (tmp_path / "notabag.txt", "not a bag"),
+                     (empty, "not a bag"), (other, "no accel"), (cut, "truncated")]:
+        proc = flexmove("report", bad, "--out", tmp_path / "x", "--no-plots")
+        assert proc.returncode != 0, bad
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and "error" in lines[0] and why in lines[0], proc.stderr
+
+
+def test_a_bag_cut_by_a_crash_is_read_up_to_its_last_chunk(session, tmp_path):
+    out, _ = session
+    src = next((out / "bag").glob("*.mcap"))
+    data = src.read_bytes()
+    crashed = tmp_path / "crashed"
+    crashed.mkdir()
+    (crashed / src.name).write_bytes(data[: int(len(data) * 0.8)])  # no footer, no metadata.yaml
+    with BagReader(crashed) as bag:
+        assert bag.warning and "cut short" in bag.warning
+        n_cut = sum(1 for _ in bag.messages(["/accel"]))
+    with BagReader(out / "bag") as bag:
+        n_all = sum(1 for _ in bag.messages(["/accel"]))
+    assert 0.5 * n_all < n_cut < n_all
+
+
+def test_recorder_closes_the_bag_on_ctrl_c_and_survives_a_kill(tmp_path):
+    import rclpy
+    from rosutil import NodeProcess, Probe, isolate  # noqa: F401
+
+    isolate()
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", [], log_path=tmp_path / "accel.log")
+    try:
+        for name, sig in (("clean", signal.SIGINT), ("killed", signal.SIGKILL)):
+            bag = tmp_path / name
+            rec = subprocess.Popen([sys.executable, "-m", "flexmove_ros.cli", "record", "--out", str(bag),
+                                    "--topics", "accel"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                   start_new_session=True)
+            time.sleep(6.0)
+            rec.send_signal(sig)
+            _, err = rec.communicate(timeout=30)
+            if sig == signal.SIGINT:
+                assert rec.returncode == 0, err
+                assert (bag / "metadata.yaml").is_file() and "bag closed" in err
+                with BagReader(bag) as r:
+                    assert r.warning is None
+                    n = sum(1 for _ in r.messages())
+                assert n > 1000
+            else:
+                assert not (bag / "metadata.yaml").exists()
+                with BagReader(bag) as r:
+                    assert r.warning
+                    assert sum(1 for _ in r.messages()) > 500
+    finally:
+        accel.stop()
