@@ -3,8 +3,12 @@
 planner:
   ros__parameters:
     frame_id: world              # frame of plan_move's start/goal and of the returned path
-    profile: sine                # sine (the paper's profile) | rigid (time-optimal, ignores flexibility)
+    profile: sine                # sine (the paper's) | rigid (time-optimal, ignores flexibility) |
+                                 # zv | mzv | zvd | ei | 2hump_ei (rigid move + input shaper) | auto
     natural_frequency: 5.78      # rad/s, the object's first natural frequency k
+    damping_ratio: 0.0           # the object's damping, used by the shapers and auto
+    frequency_uncertainty: 0.05  # auto: the true k lies anywhere in k (1 +- this)
+    residual_tolerance_mm: 1.0   # auto: largest residual accepted over that band
     periods: 0.0                 # n; 0 = smallest n >= 2 within every limit; non-integer: comparison runs
     rate_hz: 1500.0              # Hz, control rate of the setpoint stream
     auto_execute: true           # start streaming as soon as a plan succeeds

@@ -467,6 +467,40 @@ def bench_monitor(seconds: float) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- bench profiles
+def bench_profiles(cases, uncertainty: float, tolerance_mm: float, damping: float) -> int:
+    from .core.autoselect import plan_auto
+    from .core.planning import PlanningError
+    from .io.config import default_params, limits_from_params, robot_from_params
+
+    params = default_params("planner")
+    robot, limits = robot_from_params(params), limits_from_params(params)
+    print(f"flexmove bench profiles: worst-case residual over k (1 ± {uncertainty:g}), damping {damping:g}, "
+          f"tolerance {tolerance_mm:g} mm; baseline: the shortest integer-n sine profile within the same bound")
+    for distance, k in cases:
+        start, goal = np.array([-distance / 2, 0, 0]), np.array([distance / 2, 0, 0])
+        print(f"\nL = {distance:g} m, k = {k:g} rad/s ({k / (2 * np.pi):.3f} Hz)")
+        t0 = time.perf_counter()
+        try:
+            choice = plan_auto(robot, limits, start, goal, k, damping, uncertainty, tolerance_mm * 1e-3)
+        except PlanningError as exc:
+            print(f"  auto refuses: {exc}")
+            continue
+        elapsed = time.perf_counter() - t0
+        rows = []
+        for c in sorted(choice.candidates, key=lambda c: c.duration):
+            rows.append([("-> " if c.chosen else "   ") + c.name, f"{c.duration:.3f}", f"{c.peak_acceleration:.3f}",
+                         f"{c.worst_residual * 1e3:.3f}", "yes" if c.feasible else "", c.note[:60]])
+        _print_table(["candidate", "duration s", "peak accel m/s²", "worst residual mm", "within", "note"], rows)
+        sine = choice.shortest_sine()
+        ratio = choice.candidate.duration / sine.duration if sine else float("nan")
+        print(f"  auto: {choice.candidate.name}, {choice.candidate.duration:.3f} s, worst case "
+              f"{choice.candidate.worst_residual * 1e3:.3f} mm; shortest sine within the bound: "
+              f"{sine.name if sine else 'none'} {sine.duration if sine else float('nan'):.3f} s; "
+              f"ratio auto / sine = {ratio:.3f} (target <= 0.5 for the paper's case); chosen in {elapsed * 1e3:.0f} ms")
+    return 0
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m flexmove_ros.bench")
     sub = p.add_subparsers(dest="role", required=True)

@@ -195,7 +195,8 @@ def add_demo_parser(sub) -> None:
     p.add_argument("--k-error", type=finite, default=0.0,
                    help="relative error of the planner's k against the plant's, e.g. 0.03 (default 0)")
     p.add_argument("--profiles", default="sine",
-                   help="comma list: sine (tied to the period and regardless of it), rigid; default sine")
+                   help="comma list: sine (tied to the period and regardless of it), rigid, zv, mzv, zvd, ei, "
+                        "2hump_ei, auto; default sine")
     p.add_argument("--distance", type=positive, default=0.41, help="travel (m), default 0.41")
     p.add_argument("--damping", type=finite, default=0.005, help="the simulated object's damping ratio")
     p.add_argument("--noise", type=finite, default=0.002, help="the simulated sensor's noise (m/s^2)")
@@ -211,10 +212,11 @@ def cmd_demo(args) -> int:
     for name in (x.strip() for x in args.profiles.split(",") if x.strip()):
         if name == "sine":
             profiles += ["tied", "regardless"]
-        elif name in ("tied", "regardless", "rigid"):
+        elif name in demo.CASES:
             profiles.append(name)
         else:
-            print(f"flexmove demo: error: unknown profile {name!r} (sine, rigid)", file=sys.stderr)
+            print(f"flexmove demo: error: unknown profile {name!r} (sine, rigid, zv, mzv, zvd, ei, 2hump_ei, auto)",
+                  file=sys.stderr)
             return 2
     if not (0 <= args.damping < 1) or args.noise < 0 or abs(args.k_error) >= 0.5:
         print("flexmove demo: error: need 0 <= --damping < 1, --noise >= 0 and |--k-error| < 0.5", file=sys.stderr)
@@ -291,6 +293,14 @@ def add_bench_parser(sub) -> None:
     s.add_argument("--seconds", type=positive, default=10.0, help="per rate (s)")
     s.add_argument("--rates-hz", type=positive, nargs="+", default=[1500.0, 3000.0, 6000.0])
     s.set_defaults(func=lambda a: _bench().bench_accel(a.rates_hz, a.seconds))
+    s = bsub.add_parser("profiles", help="every candidate profile's duration and worst-case residual; auto's pick")
+    s.add_argument("--distance", type=positive, help="travel (m); with --frequency replaces the paper's case")
+    s.add_argument("--frequency", type=positive, help="natural frequency k (rad/s)")
+    s.add_argument("--uncertainty", type=finite, default=0.05, help="relative uncertainty of k, default 0.05")
+    s.add_argument("--tolerance", type=positive, default=1.0, help="residual tolerance (mm), default 1")
+    s.add_argument("--damping", type=finite, default=0.005, help="damping ratio, default 0.005")
+    s.set_defaults(func=lambda a: _bench().bench_profiles(
+        [(a.distance or 0.41, a.frequency or 5.78), (0.2, 12.0), (0.3, 3.0)], a.uncertainty, a.tolerance, a.damping))
     s = bsub.add_parser("monitor", help="the monitor's filter and metrics, in process and live")
     s.add_argument("--seconds", type=positive, default=10.0, help="live run per rate (s)")
     s.set_defaults(func=lambda a: _bench().bench_monitor(a.seconds))

@@ -26,7 +26,9 @@ from .io.config import default_params, limits_from_params, robot_from_params
 # The paper's Table 1: amplitude of the tip's oscillation after the move (mm)
 PAPER = {0.02: ("± 7 ÷ 9", "± 2 ÷ 3"), 0.06: ("± 6 ÷ 8", "± 1"), 0.075: ("± 5 ÷ 6", "± 0.5"),
          0.09: ("± 3 ÷ 4", "0.0")}
-CASES = {"tied": "tied to the period", "regardless": "regardless of the period", "rigid": "rigid (ruckig)"}
+CASES = {"tied": "tied to the period", "regardless": "regardless of the period", "rigid": "rigid (ruckig)",
+         "zv": "ZV shaper", "mzv": "MZV shaper", "zvd": "ZVD shaper", "ei": "EI shaper",
+         "2hump_ei": "2-hump EI shaper", "auto": "auto"}
 
 
 class DemoError(RuntimeError):
@@ -117,7 +119,7 @@ def plan_cases(masses, k_error: float, profiles, distance: float):
         except PlanningError as exc:
             raise DemoError(f"mass {m} kg: {exc}") from None
         for case in profiles:
-            periods = {"tied": float(n), "regardless": n + 0.5, "rigid": None}[case]
+            periods = {"tied": float(n), "regardless": n + 0.5}.get(case)
             duration = 2 * math.pi * periods / k_plan if periods else 1.0
             out.append((m, k_plant, k_plan, case, periods, duration))
     return out
@@ -192,8 +194,8 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                  f"about {left:.0f} s left ...", end="")
             set_params("accelerometer", **{"sim.tip_mass": float(m), "sim.natural_frequency": 0.0})  # at rest
             set_params("monitor", natural_frequency=float(k_plan), window_periods=float(window_periods))
-            if case == "rigid":
-                set_params("planner", profile="rigid", natural_frequency=float(k_plan))
+            if periods is None:  # rigid, a shaper or auto
+                set_params("planner", profile=case, natural_frequency=float(k_plan), damping_ratio=float(damping))
             else:
                 set_params("planner", profile="sine", natural_frequency=float(k_plan), periods=float(periods))
             req = GetPlan.Request()
@@ -208,7 +210,11 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             s = statuses[name]
             v = {kv.key: kv.value for kv in s.values}
             level = {0: "OK", 1: "WARN", 2: "ERROR"}.get(s.level[0] if isinstance(s.level, bytes) else s.level, "?")
-            row = Row(m, k_plant, k_plan, case, f"{periods:g}" if periods else "", float(v["move_duration_s"]),
+            case_name = case
+            if case == "auto":
+                details = plan_details(node, spin_until)
+                case_name = details.get("profile", "auto")
+            row = Row(m, k_plant, k_plan, case_name, f"{periods:g}" if periods else "", float(v["move_duration_s"]),
                       float(v["amplitude_mm"]), float(v.get("frequency_hz", "nan")),
                       float(v.get("damping_ratio", "nan")), level, s.message)
             rows.append(row)
@@ -235,6 +241,25 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     return rows, out
 
 
+def plan_details(node, spin_until) -> dict:
+    """The planner's description of its last plan (from its diagnostics), e.g. auto's choice."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    got = {}
+
+    def on_diag(arr):
+        for st in arr.status:
+            if st.name.endswith("last plan"):
+                got.update({kv.key: kv.value for kv in st.values})
+
+    sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    try:
+        spin_until(lambda: "profile" in got, 5.0, "the planner's diagnostics")
+    finally:
+        node.destroy_subscription(sub)
+    return got
+
+
 def _ratio_by_mass(rows):
     by = {}
     for r in rows:
@@ -249,7 +274,7 @@ def markdown_table(rows) -> str:
     for r in rows:
         paper = PAPER.get(r.mass, ("", ""))
         paper_text = {"regardless": paper[0], "tied": paper[1]}.get(r.case, "")
-        lines.append(f"| {r.mass:g} | {r.k_plant:.4g} | {r.k_plan:.4g} | {CASES[r.case]} | {r.periods} | "
+        lines.append(f"| {r.mass:g} | {r.k_plant:.4g} | {r.k_plan:.4g} | {CASES.get(r.case, r.case)} | {r.periods} | "
                      f"{r.duration_s:.3f} | {r.amplitude_mm:.3f} | {paper_text} | {r.frequency_hz:.4g} |")
     ratios = []
     for m, cases in _ratio_by_mass(rows).items():

@@ -63,6 +63,8 @@ def move(rig):
     name = f"move {stamp.sec}.{stamp.nanosec:09d}"
     assert probe.spin_until(lambda: any(s.name == name for s in statuses), 40), state["procs"]["monitor"].log()
     status = next(s for s in statuses if s.name == name)
+    late = [line for line in state["procs"]["accelerometer"].log().splitlines() if "arrived" in line]
+    assert not late, "the simulated rig missed part of a move: " + "; ".join(late)
     return status, {kv.key: kv.value for kv in status.values}
 
 
@@ -148,3 +150,20 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
     status, v = move(rig)
     assert status.level == DiagnosticStatus.OK, status.message
     assert float(v["amplitude_mm"]) < 0.1
+
+
+@pytest.mark.parametrize("edge", [1.05, 0.95])
+def test_auto_keeps_the_residual_within_tolerance_at_the_band_edge(rig, edge):
+    probe = rig[0]
+    assert probe.set_params("planner", profile="auto", damping_ratio=ZETA, frequency_uncertainty=0.05,
+                            residual_tolerance_mm=1.0)[0].successful
+    try:
+        set_plant(rig, K_PLAN * edge)
+        status, v = move(rig)
+        assert float(v["amplitude_mm"]) <= 1.0, status.message
+        # and much quicker than the paper's profile would be for the same guarantee (n = 5: 5.4 s)
+        assert float(v["move_duration_s"]) < 0.5 * SineProfile(0.41, K_PLAN, 5).duration
+        # the same move with the paper's n = 2 leaves several times the tolerance
+        assert SineProfile(0.41, K_PLAN, 2).residual(K_PLAN * edge, ZETA) > 3e-3
+    finally:
+        assert probe.set_params("planner", profile="sine")[0].successful

@@ -277,3 +277,36 @@ class RigidProfile:
         out[0, end] = self.distance
         out[1:, end] = 0.0
         return out[0], out[1], out[2]
+
+
+class ShapedProfile:
+    """A scalar move convolved with an input shaper's impulses ``(A, T)``: ``s(t) = sum A_i
+    s0(t - T_i)``.  With ``A_i >= 0`` summing to 1, the shaped velocity, acceleration and jerk stay
+    within the base move's limits; the move lasts the shaper's duration longer."""
+
+    def __init__(self, base, amplitudes, times, name: str = "shaped"):
+        self.base = base
+        self.amplitudes = np.asarray(amplitudes, dtype=float)
+        self.times = np.asarray(times, dtype=float)
+        if np.any(self.amplitudes < 0) or not np.isclose(self.amplitudes.sum(), 1.0):
+            raise ValueError("shaper amplitudes must be >= 0 and sum to 1")
+        self.name = name
+        self.distance = float(base.distance)
+        self.duration = float(base.duration + self.times[-1])
+
+    def sample(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        s = np.zeros(t.size)
+        v = np.zeros(t.size)
+        a = np.zeros(t.size)
+        for amp, delay in zip(self.amplitudes, self.times):
+            si, vi, ai = self.base.sample(t - delay)
+            si = np.where(t - delay < 0, 0.0, si)
+            s += amp * si
+            v += amp * np.where(t - delay < 0, 0.0, vi)
+            a += amp * np.where(t - delay < 0, 0.0, ai)
+        after = t >= self.duration
+        s[after] = self.distance
+        v[after] = 0.0
+        a[after] = 0.0
+        return s, v, a

@@ -23,43 +23,67 @@ def _check_oscillator(natural_frequency: float, damping_ratio: float) -> None:
         raise ValueError(f"damping_ratio must lie in [0, 1), got {damping_ratio!r}")
 
 
-def end_state(accel, t, natural_frequency: float, damping_ratio: float = 0.0) -> tuple[float, float]:
-    """Relative state ``(x, x')`` at the last sample time, starting from rest at ``t[0]``.
-
-    ``accel`` is taken as piecewise linear between its samples (first-order hold); the result is the
-    exact solution for that input, not a quadrature: on each segment the Duhamel integral of a linear
-    function against the oscillator's impulse response is evaluated in closed form.
-    """
-    _check_oscillator(natural_frequency, damping_ratio)
+def _check_samples(accel, t):
     u = np.asarray(accel, dtype=float).ravel()
     t = np.asarray(t, dtype=float).ravel()
     if u.shape != t.shape:
         raise ValueError(f"accel and t must have the same length, got {u.size} and {t.size}")
-    if u.size < 2:
-        return 0.0, 0.0
     if not (np.all(np.isfinite(u)) and np.all(np.isfinite(t))):
         raise ValueError("accel and t must be finite")
-    h = np.diff(t)
-    if np.any(h <= 0.0):
+    if u.size >= 2 and np.any(np.diff(t) <= 0.0):
         raise ValueError("t must be strictly increasing")
+    return u, t
 
-    k, zeta = natural_frequency, damping_ratio
+
+def _end_states(u, t, k, zeta):
+    """Relative states at t[-1] for the natural frequencies ``k`` (array), one damping ratio.
+
+    On each segment the Duhamel integral of a linear function against the impulse response is
+    evaluated in closed form: with lam = -zeta k + i wd and F(tau) = exp(lam (T - tau)), |F| <= 1,
+    sum [ -F u / lam - slope F / lam^2 ]_a^b over the segments, whose first part telescopes.
+    """
+    k = np.asarray(k, dtype=float)[:, None]
     wd = k * math.sqrt(1.0 - zeta * zeta)
-    lam = complex(-zeta * k, wd)
+    lam = -zeta * k + 1j * wd
+    h = np.diff(t)
     big_t = t[-1]
-    # F(tau) = exp(lam (T - tau)); |F| <= 1 since Re(lam) <= 0 and tau <= T.
-    f_start = np.exp(lam * (big_t - t[:-1]))
     slope = np.diff(u) / h
-    # integral over [t0, T] of F(tau) u(tau) dtau, u piecewise linear, summed by segments:
-    #   sum [ -F u / lam - slope F / lam^2 ]_a^b ; the first part telescopes.
+    f_start = np.exp(lam * (big_t - t[:-1]))
     boundary = (np.exp(lam * (big_t - t[0])) * u[0] - u[-1]) / lam
-    # F(b) - F(a) = F(a) (exp(-lam h) - 1), with expm1 for accuracy on short segments.
-    ramp = -np.sum(slope * f_start * np.expm1(-lam * h)) / (lam * lam)
+    # F(b) - F(a) = F(a) (exp(-lam h) - 1), with expm1 for accuracy on short segments
+    ramp = -np.sum(slope * f_start * np.expm1(-lam * h), axis=1, keepdims=True) / (lam * lam)
     integral = boundary + ramp
     # impulse response of x to the forcing -u: -exp(-zeta k s) sin(wd s) / wd = Im(-exp(lam s) / wd)
-    x = float(np.imag(-integral / wd))
-    v = float(np.imag(-lam * integral / wd))
+    x = np.imag(-integral / wd)[:, 0]
+    v = np.imag(-lam * integral / wd)[:, 0]
     return x, v
+
+
+def end_state(accel, t, natural_frequency: float, damping_ratio: float = 0.0) -> tuple[float, float]:
+    """Relative state ``(x, x')`` at the last sample time, starting from rest at ``t[0]``.
+
+    ``accel`` is taken as piecewise linear between its samples (first-order hold); the result is the
+    exact solution for that input, not a quadrature.
+    """
+    _check_oscillator(natural_frequency, damping_ratio)
+    u, t = _check_samples(accel, t)
+    if u.size < 2:
+        return 0.0, 0.0
+    x, v = _end_states(u, t, [natural_frequency], damping_ratio)
+    return float(x[0]), float(v[0])
+
+
+def residual_band(accel, t, frequencies, damping_ratio: float = 0.0) -> np.ndarray:
+    """``residual_vibration`` at each of the natural ``frequencies`` (rad/s) at once."""
+    freqs = np.atleast_1d(np.asarray(frequencies, dtype=float))
+    for k in freqs:
+        _check_oscillator(float(k), damping_ratio)
+    u, t = _check_samples(accel, t)
+    if u.size < 2:
+        return np.zeros(freqs.size)
+    x, v = _end_states(u, t, freqs, damping_ratio)
+    wd = freqs * math.sqrt(1.0 - damping_ratio**2)
+    return np.hypot(x, (v + damping_ratio * freqs * x) / wd)
 
 
 def free_amplitude(x: float, v: float, natural_frequency: float, damping_ratio: float = 0.0) -> float:

@@ -27,7 +27,7 @@ from . import convert, params
 SOURCES = ("simulated", "udp", "csv")
 AXES = {"x": 0, "y": 1, "z": 2}
 SIM_PERIOD_S = 0.005  # how often the simulated source publishes its batch of samples
-SIM_LAG_S = 0.25  # how far behind the clock the simulation runs, so that commands have arrived
+SIM_LAG_S = 0.5  # how far behind the clock the simulation runs, so that commands have arrived
 SIM_PARAMS = ("sim.natural_frequency", "sim.tip_mass", "sim.beam.length", "sim.beam.width", "sim.beam.thickness",
               "sim.beam.youngs_modulus", "sim.beam.density", "sim.damping_ratio", "sim.direction",
               "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed")

@@ -26,13 +26,16 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core.deadlines import LatenessStats
+from ..core.profiles import SineProfile
+from ..core.autoselect import plan_auto, plan_shaped
 from ..core.planning import PlanningError, Trajectory, plan_rigid, plan_sine, plan_stop
+from ..core.shapers import SHAPERS
 from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
 from . import convert, params, streamer
 
-PROFILES = ("sine", "rigid")
+PROFILES = ("sine", "rigid", *SHAPERS, "auto")
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
 
 
@@ -51,6 +54,12 @@ class PlannerNode(Node):
           "first natural frequency k of the carried object (rad/s)", lo=1e-3, hi=1e4)
         D(self, "periods", float(d["periods"]),
           "n of the sine profile: 0 = smallest integer n >= 2 within the limits, else n >= 2", lo=0.0, hi=1e4)
+        D(self, "damping_ratio", float(d["damping_ratio"]),
+          "damping ratio of the object, used by the shapers and auto", lo=0.0, hi=0.99)
+        D(self, "frequency_uncertainty", float(d["frequency_uncertainty"]),
+          "auto: the true k may lie anywhere in k (1 +- this)", lo=0.0, hi=0.9)
+        D(self, "residual_tolerance_mm", float(d["residual_tolerance_mm"]),
+          "auto: largest residual accepted over that band (mm)", lo=1e-6, hi=1e4)
         D(self, "rate_hz", float(d["rate_hz"]), "control rate of the setpoint stream (Hz)", lo=1.0, hi=20000.0)
         D(self, "auto_execute", bool(d["auto_execute"]), "start streaming as soon as a plan succeeds")
         D(self, "start_tolerance", float(d["start_tolerance"]),
@@ -195,7 +204,7 @@ class PlannerNode(Node):
         if np.all(np.isfinite(p)):
             self._measured = p
 
-    def _plan(self, request) -> Trajectory:
+    def _plan(self, request) -> tuple[Trajectory, dict]:
         if self._active is not None:
             raise Refused(f"move {self._active['id']} is streaming; call stop or wait for it to end "
                           "(requests are not queued)")
@@ -224,15 +233,31 @@ class PlannerNode(Node):
         limits = limits_from_params(params.values(self, LIMIT_PARAMS))
         rate = self.get_parameter("rate_hz").value
         profile = self.get_parameter("profile").value
+        k = self.get_parameter("natural_frequency").value
+        zeta = self.get_parameter("damping_ratio").value
+        info = {"profile": profile, "periods": "", "natural_frequency": f"{k:.9g}", "damping_ratio": f"{zeta:g}"}
         if profile == "rigid":
-            return plan_rigid(self._robot, limits, current, goal, rate)
-        return plan_sine(self._robot, limits, current, goal, self.get_parameter("natural_frequency").value,
-                         self.get_parameter("periods").value, rate)
+            return plan_rigid(self._robot, limits, current, goal, rate), info
+        if profile in SHAPERS:
+            return plan_shaped(self._robot, limits, current, goal, k, profile, zeta, 1.0, rate), info
+        if profile == "auto":
+            u = self.get_parameter("frequency_uncertainty").value
+            tol = self.get_parameter("residual_tolerance_mm").value
+            choice = plan_auto(self._robot, limits, current, goal, k, zeta, u, tol * 1e-3, rate)
+            c = choice.candidate
+            if isinstance(c.profile, SineProfile):
+                info["periods"] = f"{c.profile.periods:g}"
+            info.update(profile=f"auto: {c.name}", worst_residual_mm=f"{c.worst_residual * 1e3:.4g}",
+                        band=f"{k * (1 - u):.5g}..{k * (1 + u):.5g} rad/s", tolerance_mm=f"{tol:g}")
+            return choice.trajectory, info
+        traj = plan_sine(self._robot, limits, current, goal, k, self.get_parameter("periods").value, rate)
+        info["periods"] = f"{traj.profile.periods:g}"
+        return traj, info
 
     def _on_plan_move(self, request, response):
         frame = self.get_parameter("frame_id").value
         try:
-            traj = self._plan(request)
+            traj, info = self._plan(request)
         except (Refused, PlanningError, ValueError) as exc:
             reason = str(exc)
             self.get_logger().warning(f"plan_move refused: {reason}")
@@ -241,7 +266,7 @@ class PlannerNode(Node):
             response.plan = Path(header=Header(frame_id=frame, stamp=self.get_clock().now().to_msg()))
             return response
         prof = traj.profile
-        desc = self._describe(traj)
+        desc = self._describe(traj, info)
         level = DiagnosticStatus.OK
         if getattr(prof, "is_period_tied", True) is False:
             self.get_logger().warning(f"periods = {prof.periods:g} is not an integer: residual oscillation "
@@ -250,7 +275,7 @@ class PlannerNode(Node):
             level = DiagnosticStatus.WARN
             desc += "; non-integer n: residual oscillation expected"
         start_ns = time.time_ns() + round(self.get_parameter("start_delay").value * 1e9)
-        self._last_plan = {"traj": traj, "start_ns": start_ns, "executed": False}
+        self._last_plan = {"traj": traj, "start_ns": start_ns, "executed": False, "info": info}
         self._last_result = ("OK", desc, level)
         if self.get_parameter("auto_execute").value:
             self._execute_last(start_ns)
@@ -265,20 +290,18 @@ class PlannerNode(Node):
     def _plan_details(self, plan: dict) -> dict:
         """What a bag needs to tell the moves apart: matched to planned_trajectory by move_start."""
         traj, ns = plan["traj"], plan["start_ns"]
-        prof = traj.profile
-        sine = hasattr(prof, "periods")
         return {"move_start": f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}",
-                "executed": str(plan["executed"]).lower(),
-                "profile": "sine" if sine else "rigid", "periods": f"{prof.periods:g}" if sine else "",
-                "natural_frequency": f"{prof.natural_frequency:.9g}" if sine else
-                f"{self.get_parameter('natural_frequency').value:.9g}",
-                "duration_s": f"{prof.duration:.9g}", "distance_m": f"{prof.distance:.9g}"}
+                "executed": str(plan["executed"]).lower(), **plan["info"],
+                "duration_s": f"{traj.profile.duration:.9g}", "distance_m": f"{traj.profile.distance:.9g}"}
 
-    def _describe(self, traj: Trajectory) -> str:
-        prof = traj.profile
-        name = f"sine n = {prof.periods:g}" if hasattr(prof, "periods") else "rigid"
-        return (f"{name}, {prof.duration:.4f} s, {traj.t.size} setpoints, "
+    def _describe(self, traj: Trajectory, info: dict) -> str:
+        name = info["profile"] + (f" n = {info['periods']}" if info.get("periods") else "")
+        text = (f"{name}, {traj.profile.duration:.4f} s, {traj.t.size} setpoints, "
                 f"{_fmt(traj.start)} -> {_fmt(traj.goal)} m")
+        if "worst_residual_mm" in info:
+            text += (f", worst-case residual {info['worst_residual_mm']} mm over k = {info['band']} "
+                     f"(tolerance {info['tolerance_mm']} mm)")
+        return text
 
     def _execute_last(self, start_ns: int) -> None:
         plan = self._last_plan
@@ -314,7 +337,7 @@ class PlannerNode(Node):
             else:
                 start_ns = time.time_ns() + round(self.get_parameter("start_delay").value * 1e9)
                 self._execute_last(start_ns)
-                response.success, response.message = True, f"move {self._move_id} starts: {self._describe(self._last_plan['traj'])}"
+                response.success, response.message = True, f"move {self._move_id} starts: {self._describe(self._last_plan['traj'], self._last_plan['info'])}"
         self.get_logger().info(f"execute: {response.message}")
         return response
 

@@ -1,0 +1,174 @@
+"""Choosing the fastest move whose residual stays within a tolerance over a band of frequencies.
+
+The user states how sure they are of k (``uncertainty``: the true k may lie anywhere in k(1 +- u))
+and how much residual they accept; the candidates are the paper's sine profile for n = n_min, n_min
++ 1, ..., and every input shaper applied to the time-optimal rigid move, at full and at reduced
+acceleration and jerk (a gentler base move leaves less for the shaper to cancel).  Each candidate's
+worst case is its residual (``residual_vibration``, with the configured damping) maximised over the
+band sampled densely; the fastest within the tolerance that the robot can also follow wins.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .orthoglide import Orthoglide
+from .planning import Limits, PlanningError, Trajectory, _check_endpoints, _line, _rigid_on_line, check_trajectory
+from .planning import plan_sine, sample_line
+from .profiles import RigidProfile, ShapedProfile, SineProfile
+from .residual import residual_band
+from .shapers import SHAPERS, residual_ratio
+
+BAND_SAMPLES = 81
+SCREEN_RATE_HZ = 500.0  # sampling of a candidate's acceleration for its residual over the band
+SCALES = tuple(float(f"{0.7 ** i:.3g}") for i in range(18))  # 1 ... 0.0023 of acceleration and jerk
+EXTRA_SINE_PERIODS = 14
+
+
+def band(natural_frequency: float, uncertainty: float, count: int = BAND_SAMPLES) -> np.ndarray:
+    if not (math.isfinite(uncertainty) and 0 <= uncertainty < 1):
+        raise ValueError(f"frequency_uncertainty must lie in [0, 1), got {uncertainty!r}")
+    return natural_frequency * np.linspace(1 - uncertainty, 1 + uncertainty, count if uncertainty else 1)
+
+
+def worst_residual(profile, frequencies, damping_ratio: float = 0.0, rate_hz: float = SCREEN_RATE_HZ) -> float:
+    """Largest residual (m) of a scalar ``profile`` over ``frequencies`` (rad/s)."""
+    if isinstance(profile, SineProfile):
+        return max(profile.residual(float(k), damping_ratio) for k in frequencies)
+    n = max(8, math.ceil(profile.duration * rate_hz))
+    t = np.linspace(0.0, profile.duration, n + 1)
+    return float(np.max(residual_band(profile.sample(t)[2], t, frequencies, damping_ratio)))
+
+
+@dataclass
+class Candidate:
+    name: str
+    profile: object
+    worst_residual: float  # m, over the band
+    feasible: bool = False  # within the tolerance
+    chosen: bool = False
+    note: str = ""
+
+    @property
+    def duration(self) -> float:
+        return float(self.profile.duration)
+
+    @property
+    def peak_acceleration(self) -> float:
+        if isinstance(self.profile, SineProfile):
+            return self.profile.peak_acceleration
+        t = np.linspace(0.0, self.profile.duration, 2000)
+        return float(np.max(np.abs(self.profile.sample(t)[2])))
+
+
+@dataclass
+class Choice:
+    trajectory: Trajectory
+    candidate: Candidate
+    candidates: list = field(default_factory=list)
+
+    def shortest_sine(self) -> Candidate | None:
+        """The quickest integer-n sine profile that meets the same bound (the paper's answer)."""
+        sines = [c for c in self.candidates if c.feasible and isinstance(c.profile, SineProfile)]
+        return min(sines, key=lambda c: c.duration) if sines else None
+
+
+def _shaped(length, limits: Limits, scale: float, shaper, k, zeta):
+    base = RigidProfile.move(length, limits.max_velocity, scale * limits.max_acceleration, scale * limits.max_jerk)
+    amps, times = SHAPERS[shaper](k / (2 * math.pi), zeta)
+    return ShapedProfile(base, amps, times, name=shaper)
+
+
+def plan_shaped(robot: Orthoglide, limits: Limits, start, goal, natural_frequency: float, shaper: str,
+                damping_ratio: float = 0.0, scale: float = 1.0, rate_hz: float = 1500.0) -> Trajectory:
+    """The time-optimal rigid move convolved with ``shaper`` tuned to k and the damping, along the line,
+    within the Cartesian limits (acceleration and jerk times ``scale``) and the actuator limits."""
+    if shaper not in SHAPERS:
+        raise PlanningError(f"unknown shaper {shaper!r}; one of {', '.join(SHAPERS)}")
+    start, goal, length = _line(start, goal)
+    _check_endpoints(robot, start, goal)
+    k = float(natural_frequency)
+    if not (math.isfinite(k) and k > 0):
+        raise PlanningError(f"natural_frequency must be > 0 rad/s, got {natural_frequency!r}")
+
+    def make(s):
+        return _shaped(length, Limits(**{**limits.__dict__, "max_velocity": s * limits.max_velocity}),
+                       scale * s, shaper, k, damping_ratio)
+
+    return _rigid_on_line(robot, limits, start, goal, make, rate_hz)
+
+
+def screen(length: float, limits: Limits, natural_frequency: float, damping_ratio: float, uncertainty: float,
+           tolerance_m: float, n_min: int) -> list[Candidate]:
+    """Every candidate's worst-case residual over the band, from its scalar profile alone."""
+    k = float(natural_frequency)
+    freqs = band(k, uncertainty)
+    out = []
+    for n in range(n_min, n_min + EXTRA_SINE_PERIODS + 1):
+        prof = SineProfile(length, k, n)
+        out.append(Candidate(f"sine n={n}", prof, worst_residual(prof, freqs, damping_ratio)))
+    for s in SCALES:
+        # superposition: a shaped move leaves the shaper's residual ratio times the base move's
+        base = RigidProfile.move(length, limits.max_velocity, s * limits.max_acceleration, s * limits.max_jerk)
+        n = max(8, math.ceil(base.duration * SCREEN_RATE_HZ))
+        t = np.linspace(0.0, base.duration, n + 1)
+        base_res = residual_band(base.sample(t)[2], t, freqs, damping_ratio)
+        for shaper, design in SHAPERS.items():
+            amps, times = design(k / (2 * math.pi), damping_ratio)
+            ratio = residual_ratio(amps, times, freqs / (2 * math.pi), damping_ratio)
+            name = shaper if s == 1.0 else f"{shaper} a,j x{s:g}"
+            out.append(Candidate(name, ShapedProfile(base, amps, times, name=shaper), float(np.max(base_res * ratio))))
+    for c in out:
+        c.feasible = c.worst_residual <= tolerance_m
+    return out
+
+
+def plan_auto(robot: Orthoglide, limits: Limits, start, goal, natural_frequency: float, damping_ratio: float,
+              uncertainty: float, tolerance_m: float, rate_hz: float = 1500.0) -> Choice:
+    """The fastest candidate whose worst-case residual over k(1 +- uncertainty) is within
+    ``tolerance_m`` and that the robot can follow; ``PlanningError`` saying why when none is."""
+    start, goal, length = _line(start, goal)
+    _check_endpoints(robot, start, goal)
+    if not (math.isfinite(tolerance_m) and tolerance_m > 0):
+        raise PlanningError(f"residual tolerance must be > 0, got {tolerance_m!r}")
+    try:
+        freqs = band(float(natural_frequency), uncertainty)
+    except ValueError as exc:
+        raise PlanningError(str(exc)) from None
+    n_min = int(plan_sine(robot, limits, start, goal, natural_frequency, 0.0, rate_hz).profile.periods)
+    cands = screen(length, limits, natural_frequency, damping_ratio, uncertainty, tolerance_m, n_min)
+    for cand in sorted((c for c in cands if c.feasible), key=lambda c: c.duration):
+        if isinstance(cand.profile, SineProfile):
+            traj = sample_line(robot, start, goal, cand.profile, rate_hz)
+            violation = check_trajectory(robot, limits, traj)
+            if violation is not None:
+                cand.note = str(violation)
+                continue
+        else:
+            shaper, scale = cand.profile.name, _scale_of(cand.name)
+            try:
+                traj = plan_shaped(robot, limits, start, goal, natural_frequency, shaper, damping_ratio, scale,
+                                   rate_hz)
+            except PlanningError as exc:
+                cand.note = str(exc)
+                continue
+            if traj.profile.duration > cand.duration * (1 + 1e-9):  # slowed for the actuators
+                cand.profile = traj.profile
+                cand.worst_residual = worst_residual(traj.profile, freqs, damping_ratio)
+                if cand.worst_residual > tolerance_m:
+                    cand.feasible = False
+                    cand.note = "slowed for the actuator limits, then above the tolerance"
+                    continue
+        cand.chosen = True
+        return Choice(traj, cand, cands)
+    best = min(cands, key=lambda c: c.worst_residual)
+    raise PlanningError(
+        f"no candidate keeps the residual within {tolerance_m * 1e3:g} mm over k = {natural_frequency:.4g} rad/s "
+        f"± {100 * uncertainty:g} %; the best is {best.name} with {best.worst_residual * 1e3:.3g} mm")
+
+
+def _scale_of(name: str) -> float:
+    return float(name.rsplit("x", 1)[1]) if " a,j x" in name else 1.0
