@@ -10,6 +10,11 @@ planner:
     frequency_uncertainty: 0.05  # auto: the true k lies anywhere in k (1 +- this)
     residual_tolerance_mm: 1.0   # auto: largest residual accepted over that band
     periods: 0.0                 # n; 0 = smallest n >= 2 within every limit; non-integer: comparison runs
+    auto_tune: false             # step k and zeta towards what the monitor identifies after each move
+    tune:                        # how auto_tune weighs the evidence
+      min_fit_quality: 0.9       # R^2 of the monitor's fit needed to act
+      min_amplitude_mm: 0.05     # residual needed to identify from
+      max_step: 0.1              # at most 10 % change per move
     rate_hz: 1500.0              # Hz, control rate of the setpoint stream
     auto_execute: true           # start streaming as soon as a plan succeeds
     start_tolerance: 0.001       # m, how far request.start may be from the current position

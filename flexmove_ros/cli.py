@@ -202,6 +202,10 @@ def add_demo_parser(sub) -> None:
     p.add_argument("--noise", type=finite, default=0.002, help="the simulated sensor's noise (m/s^2)")
     p.add_argument("--out", help="session folder, default flexmove_session/<time>")
     p.add_argument("--no-report", action="store_true", help="skip the report's figures at the end")
+    p.add_argument("--auto-tune", action="store_true",
+                   help="instead of the profiles: period-tied moves with the planner's auto_tune learning k")
+    p.add_argument("--tune-moves", type=int, default=4, choices=range(1, 51), metavar="N",
+                   help="moves per mass with --auto-tune (default 4)")
     p.set_defaults(func=cmd_demo)
 
 
@@ -223,7 +227,8 @@ def cmd_demo(args) -> int:
         return 2
     try:
         demo.run(masses=args.masses, k_error=args.k_error, profiles=profiles, out=args.out, distance=args.distance,
-                 damping=args.damping, noise=args.noise, report=not args.no_report)
+                 damping=args.damping, noise=args.noise, report=not args.no_report,
+                 tune_moves=args.tune_moves if args.auto_tune else 0)
     except demo.DemoError as exc:
         print(f"\nflexmove demo: error: {exc}", file=sys.stderr)
         return 1
@@ -257,6 +262,37 @@ def cmd_report(args) -> int:
     except BagError as exc:
         print(f"flexmove report: error: {exc}", file=sys.stderr)
         return 2
+    return 0
+
+
+# ---------------------------------------------------------------------------------------- calibrate
+def add_calibrate_parser(sub) -> None:
+    p = sub.add_parser("calibrate", help="identify the object's k and damping with a few moves, write a params file")
+    p.add_argument("--axis", choices=sorted(AXES), default="x", help="axis of the moves (default x)")
+    p.add_argument("--travel", type=positive, default=0.2, help="travel of each move (m), default 0.2")
+    p.add_argument("--moves", type=int, default=4, choices=range(2, 101), metavar="N", help="default 4")
+    p.add_argument("--periods", type=finite, default=2.5,
+                   help="n of the exciting sine moves, not an integer on purpose (default 2.5)")
+    p.add_argument("--max-spread", type=positive, default=0.005,
+                   help="largest relative spread of k over the moves to trust the result (default 0.005)")
+    p.add_argument("--min-fit-quality", type=positive, default=0.9, help="smallest R^2 of each fit (default 0.9)")
+    p.add_argument("--out", help="folder for calibration.yaml and fits.png, default flexmove_calibration/<time>")
+    p.set_defaults(func=cmd_calibrate)
+
+
+def cmd_calibrate(args) -> int:
+    from . import calibrate
+
+    if args.periods < 2 or float(args.periods).is_integer():
+        print("flexmove calibrate: error: --periods must be >= 2 and not an integer (the move must excite the "
+              "object)", file=sys.stderr)
+        return 2
+    try:
+        calibrate.run(axis=args.axis, travel=args.travel, moves=args.moves, periods=args.periods, out=args.out,
+                      max_k_spread=args.max_spread, min_r2=args.min_fit_quality)
+    except calibrate.CalibrationError as exc:
+        print(f"flexmove calibrate: error: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -320,6 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_plan_parser(sub)
     add_demo_parser(sub)
     add_report_parser(sub)
+    add_calibrate_parser(sub)
     add_send_parser(sub)
     add_record_parser(sub)
     add_bench_parser(sub)

@@ -28,7 +28,7 @@ PAPER = {0.02: ("± 7 ÷ 9", "± 2 ÷ 3"), 0.06: ("± 6 ÷ 8", "± 1"), 0.075: (
          0.09: ("± 3 ÷ 4", "0.0")}
 CASES = {"tied": "tied to the period", "regardless": "regardless of the period", "rigid": "rigid (ruckig)",
          "zv": "ZV shaper", "mzv": "MZV shaper", "zvd": "ZVD shaper", "ei": "EI shaper",
-         "2hump_ei": "2-hump EI shaper", "auto": "auto"}
+         "2hump_ei": "2-hump EI shaper", "auto": "auto", "tune": "tied, auto_tune"}
 
 
 class DemoError(RuntimeError):
@@ -105,8 +105,9 @@ class Nodes:
             self.stop(name)
 
 
-def plan_cases(masses, k_error: float, profiles, distance: float):
-    """(mass, k_plant, k_plan, case, periods, expected duration) of every move, in order."""
+def plan_cases(masses, k_error: float, profiles, distance: float, tune_moves: int = 0):
+    """(mass, k_plant, k_plan, case, periods, expected duration) of every move, in order; with
+    ``tune_moves`` the planner's auto_tune learns k over that many period-tied moves per mass."""
     params = default_params("planner")
     robot, limits = robot_from_params(params), limits_from_params(params)
     a, b = [-distance / 2, 0.0, 0.0], [distance / 2, 0.0, 0.0]
@@ -118,6 +119,9 @@ def plan_cases(masses, k_error: float, profiles, distance: float):
             n = plan_sine(robot, limits, a, b, k_plan).profile.periods
         except PlanningError as exc:
             raise DemoError(f"mass {m} kg: {exc}") from None
+        if tune_moves:
+            out += [(m, k_plant, k_plan, "tune", 0.0, 2 * math.pi * n / k_plan) for _ in range(tune_moves)]
+            continue
         for case in profiles:
             periods = {"tied": float(n), "regardless": n + 0.5}.get(case)
             duration = 2 * math.pi * periods / k_plan if periods else 1.0
@@ -127,7 +131,8 @@ def plan_cases(masses, k_error: float, profiles, distance: float):
 
 def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied", "regardless"),
         out=None, distance: float = 0.41, damping: float = 0.005, noise: float = 0.002,
-        window_periods: float = 3.0, report: bool = True, quiet: bool = False) -> tuple[list[Row], Path]:
+        window_periods: float = 3.0, report: bool = True, quiet: bool = False,
+        tune_moves: int = 0) -> tuple[list[Row], Path]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from nav_msgs.srv import GetPlan
@@ -138,7 +143,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     out = Path(out or time.strftime("flexmove_session/%Y%m%d-%H%M%S"))
     if (out / "bag").exists():
         raise DemoError(f"{out / 'bag'} exists already: choose another --out")
-    cases = plan_cases(masses, k_error, profiles, distance)
+    cases = plan_cases(masses, k_error, profiles, distance, tune_moves)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.monotonic()
     nodes = Nodes(out, distance, damping, noise)
@@ -173,6 +178,13 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         finally:
             node.destroy_client(cli)
 
+    def get_param(target, name):
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        res = call(GetParameters, f"/{target}/get_parameters", GetParameters.Request(names=[name]))
+        return parameter_value_to_python(res.values[0])
+
     def set_params(target, **values):
         req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
         res = call(SetParameters, f"/{target}/set_parameters", req)
@@ -186,15 +198,23 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         spin_until(lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
                    60.0, "the nodes to come up")
         at = -distance / 2
+        if tune_moves:
+            set_params("planner", auto_tune=True, damping_ratio=0.0)
         remaining = [(d + (window_periods + 1.5) * 2 * math.pi / kp + 1.5) for _, _, kp, _, _, d in cases]
         for i, (m, k_plant, k_plan, case, periods, _) in enumerate(cases):
             left = sum(remaining[i:])
+            first_of_mass = i == 0 or cases[i - 1][0] != m
+            if case == "tune" and not first_of_mass:
+                k_plan = get_param("planner", "natural_frequency")  # what auto_tune has learnt so far
             label = f"m = {m:g} kg, {CASES[case]}" + (f" (n = {periods:g})" if periods else "")
             echo(f"[{i + 1}/{len(cases)}] {label}: k = {k_plant:.4g} rad/s, planner k = {k_plan:.4g} rad/s, "
                  f"about {left:.0f} s left ...", end="")
             set_params("accelerometer", **{"sim.tip_mass": float(m), "sim.natural_frequency": 0.0})  # at rest
             set_params("monitor", natural_frequency=float(k_plan), window_periods=float(window_periods))
-            if periods is None:  # rigid, a shaper or auto
+            if case == "tune":
+                if first_of_mass:
+                    set_params("planner", profile="sine", periods=0.0, natural_frequency=float(k_plan))
+            elif periods is None:  # rigid, a shaper or auto
                 set_params("planner", profile=case, natural_frequency=float(k_plan), damping_ratio=float(damping))
             else:
                 set_params("planner", profile="sine", natural_frequency=float(k_plan), periods=float(periods))
@@ -211,6 +231,10 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             v = {kv.key: kv.value for kv in s.values}
             level = {0: "OK", 1: "WARN", 2: "ERROR"}.get(s.level[0] if isinstance(s.level, bytes) else s.level, "?")
             case_name = case
+            if case == "tune":  # give auto_tune its moment to apply what the monitor reported
+                end = time.monotonic() + 2.0
+                while time.monotonic() < end and get_param("planner", "natural_frequency") == k_plan:
+                    rclpy.spin_once(node, timeout_sec=0.1)
             if case == "auto":
                 details = plan_details(node, spin_until)
                 case_name = details.get("profile", "auto")
@@ -221,7 +245,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s)")
             if level == "ERROR":
                 raise DemoError(f"the monitor reports an error for {label}: {s.message}")
-        set_params("planner", profile="sine", periods=0.0)
+        set_params("planner", profile="sine", periods=0.0, auto_tune=False)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -72,8 +72,16 @@ class Probe(Node):
 
     def record(self, msg_type, topic, qos=RELIABLE):
         box = self.received.setdefault(topic, [])
-        self.create_subscription(msg_type, topic, box.append, qos)
+        self._subs = getattr(self, "_subs", {})
+        self._subs[topic] = self.create_subscription(msg_type, topic, box.append, qos)
         return box
+
+    def forget(self, topic) -> None:
+        """Stop recording ``topic``: a kHz stream left running crowds this node's executor, and a
+        large service response that is not acknowledged in time is dropped by the middleware."""
+        sub = getattr(self, "_subs", {}).pop(topic, None)
+        if sub is not None:
+            self.destroy_subscription(sub)
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds

@@ -40,6 +40,7 @@ def rig(tmp_path_factory):
     statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
     filtered = probe.record(Imu, "accel_filtered")
     assert probe.spin_until(lambda: len(filtered) > 50, 30), procs["accelerometer"].log() + procs["monitor"].log()
+    probe.forget("accel_filtered")
     state = {"at": A, "logs": logs, "procs": procs}
     yield probe, statuses, state
     probe.destroy_node()

@@ -19,12 +19,14 @@ from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from ..core.calibration import bounded_step
 from ..core.deadlines import LatenessStats
 from ..core.profiles import SineProfile
 from ..core.autoselect import plan_auto, plan_shaped
@@ -69,6 +71,14 @@ class PlannerNode(Node):
         D(self, "path_stride", int(d["path_stride"]),
           "plan_move's path keeps every path_stride-th setpoint (and the last); 1 = every setpoint",
           lo=1, hi=100000)
+        D(self, "auto_tune", bool(d["auto_tune"]),
+          "move natural_frequency and damping_ratio towards what the monitor identifies after each move")
+        D(self, "tune.min_fit_quality", float(d["tune.min_fit_quality"]),
+          "auto_tune: smallest R^2 of the monitor's fit to act on", lo=0.0, hi=1.0)
+        D(self, "tune.min_amplitude_mm", float(d["tune.min_amplitude_mm"]),
+          "auto_tune: smallest residual (mm) worth identifying from", lo=0.0, hi=1e4)
+        D(self, "tune.max_step", float(d["tune.max_step"]),
+          "auto_tune: largest relative change per move", lo=1e-4, hi=1.0)
         D(self, "joint_names", list(d["joint_names"]), "names of the three actuators, x, y, z", read_only=True)
         D(self, "home", [float(x) for x in d["home"]],
           "platform position (m) assumed before any joint_states or move", read_only=True)
@@ -93,6 +103,10 @@ class PlannerNode(Node):
         self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", latched)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
+        self.create_subscription(DiagnosticStatus, "residual_oscillation", self._on_residual, QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._my_moves: set[str] = set()  # residual_oscillation names of the moves this planner streamed
+        self._tune_pending: list = []  # identifications waiting for the robot to be idle
         self.create_service(GetPlan, "plan_move", self._on_plan_move)
         self.create_service(Trigger, "stop", self._on_stop)
         self.create_service(Trigger, "execute", self._on_execute)
@@ -154,6 +168,7 @@ class PlannerNode(Node):
                     f"move {move_id} done: {summary['published']} setpoints, {summary['overruns']} overruns, "
                     f"lateness p99 {summary['lateness_p99'] * 1e6:.0f} us")
                 self._active = None
+                self._apply_tuning()
         elif kind == "log":
             getattr(self.get_logger(), msg[1])(msg[2])
         elif kind == "replaced":
@@ -307,6 +322,7 @@ class PlannerNode(Node):
         plan = self._last_plan
         plan["executed"] = True
         plan["start_ns"] = start_ns
+        self._my_moves.add(f"move {start_ns // 1_000_000_000}.{start_ns % 1_000_000_000:09d}")
         self._send_move(plan["traj"], start_ns)
         self._pending_planned = plan
         self._planned_timer.reset()  # publish the whole trajectory right after this callback
@@ -381,6 +397,58 @@ class PlannerNode(Node):
         self.get_logger().info(f"stop: {response.message}")
         return response
 
+    # ------------------------------------------------------------------ auto_tune
+    def _on_residual(self, status: DiagnosticStatus) -> None:
+        """The monitor's report of a move: evidence for auto_tune, if it is one of ours and good."""
+        if not self.get_parameter("auto_tune").value or status.name not in self._my_moves:
+            return
+        self._my_moves.discard(status.name)
+        v = {kv.key: kv.value for kv in status.values}
+        why = None
+        try:
+            freq, zeta = float(v.get("frequency_hz", "nan")), float(v.get("damping_ratio", "nan"))
+            r2, amp = float(v.get("fit_r2", "nan")), float(v.get("amplitude_mm", "nan"))
+        except ValueError:
+            freq = zeta = r2 = amp = float("nan")
+        if _level(status.level) == _level(DiagnosticStatus.ERROR):
+            why = f"the monitor reports an error ({status.message})"
+        elif not (math.isfinite(freq) and freq > 0):
+            why = "the frequency was not identified (residual below the noise)"
+        elif not (math.isfinite(r2) and r2 >= self.get_parameter("tune.min_fit_quality").value):
+            why = f"the fit's quality R^2 = {r2:.3f} is too low"
+        elif not (math.isfinite(amp) and amp >= self.get_parameter("tune.min_amplitude_mm").value):
+            why = f"the residual ±{amp:.3g} mm is too small to identify from"
+        if why is not None:
+            self.get_logger().info(f"auto_tune: {status.name}: no update, {why}")
+            return
+        self._tune_pending.append((status.name, 2 * math.pi * freq, zeta, r2, amp))
+        if self._active is None:
+            self._apply_tuning()
+        else:
+            self.get_logger().info(f"auto_tune: {status.name}: update waits for the running move to end")
+
+    def _apply_tuning(self) -> None:
+        """Step natural_frequency and damping_ratio towards the latest good identification, through
+        the parameter services' own path (so set_parameters callbacks, ros2 param and bags see it)."""
+        if not self._tune_pending or self._active is not None:
+            return
+        name, k_id, zeta_id, r2, amp = self._tune_pending[-1]
+        self._tune_pending.clear()
+        step = self.get_parameter("tune.max_step").value
+        k_old = self.get_parameter("natural_frequency").value
+        z_old = self.get_parameter("damping_ratio").value
+        k_new = bounded_step(k_old, k_id, step)
+        z_new = max(0.0, bounded_step(z_old, zeta_id, step, floor=0.01)) if math.isfinite(zeta_id) else z_old
+        results = self.set_parameters([Parameter("natural_frequency", value=float(k_new)),
+                                       Parameter("damping_ratio", value=float(min(z_new, 0.99)))])
+        if all(r.successful for r in results):
+            self.get_logger().info(
+                f"auto_tune: natural_frequency {k_old:.6g} -> {k_new:.6g} rad/s, damping_ratio {z_old:.4g} -> "
+                f"{z_new:.4g} (evidence: {name} identified k = {k_id:.6g} rad/s, zeta = {zeta_id:.4g}, "
+                f"R^2 = {r2:.4f}, residual ±{amp:.3g} mm; step bound {100 * step:g} %)")
+        else:
+            self.get_logger().warning(f"auto_tune: update refused: {'; '.join(r.reason for r in results)}")
+
     # ------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:
         s = self._stats.summary()
@@ -418,6 +486,11 @@ def _joined(traj: Trajectory, index: int, tail: Trajectory) -> Trajectory:
               "joint_acceleration")
     parts = {f: np.concatenate([getattr(traj, f)[:index], getattr(tail, f)]) for f in fields}
     return Trajectory(**{**traj.__dict__, **parts, "goal": tail.position[-1].copy()})
+
+
+def _level(value) -> int:
+    """A DiagnosticStatus level as an int (rclpy gives its byte field as bytes)."""
+    return value[0] if isinstance(value, (bytes, bytearray)) else int(value)
 
 
 def _fmt(v) -> str:

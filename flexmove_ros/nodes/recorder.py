@@ -19,7 +19,7 @@ from . import params
 from .tap import RawTap, SequenceGaps
 
 DEFAULT_TOPICS = ["joint_trajectory", "planned_trajectory", "accel", "accel_filtered", "residual_oscillation",
-                  "/diagnostics"]
+                  "/diagnostics", "/parameter_events"]
 
 
 def message_class(type_name: str):
