@@ -79,6 +79,14 @@ class Proc:
             pass
 
 
+def free_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def _role(*args) -> list:
     return [sys.executable, "-m", "flexmove_ros.bench", *map(str, args)]
 
@@ -350,9 +358,7 @@ def bench_accel(rates_hz, seconds: float) -> int:
     rows = []
     for rate in rates_hz:
         env = isolated_env()
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-            probe.bind(("127.0.0.1", 0))
-            port = probe.getsockname()[1]
+        port = free_udp_port()
         node = Proc([sys.executable, "-m", "flexmove_ros.nodes.accelerometer", "--ros-args", "-p", "source:=udp",
                      "-p", f"udp.port:={port}"], env, capture=False)
         sub = Proc(_role("subscribe", "accel", seconds + 6.0, "imu"), env)
@@ -432,9 +438,7 @@ def bench_monitor(seconds: float) -> int:
     rows = []
     for rate in (1500.0, 3000.0):
         env = isolated_env()
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
+        port = free_udp_port()
         accel = Proc([sys.executable, "-m", "flexmove_ros.nodes.accelerometer", "--ros-args", "-p", "source:=udp",
                       "-p", f"udp.port:={port}"], env, capture=False)
         mon = Proc([sys.executable, "-m", "flexmove_ros.nodes.monitor"], env, capture=False)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .client import NodeClient
 from .core.calibration import CalibrationResult, combine
 from .core.signal import Identification, StreamingFilter, butter_lowpass, identify_free_oscillation
 from .io.config import ROBOT_KEYS, robot_from_params
@@ -32,8 +33,6 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
         min_r2: float = 0.9, settle_s: float = 60.0, quiet: bool = False):
     import rclpy
     from nav_msgs.srv import GetPlan
-    from rcl_interfaces.srv import GetParameters, SetParameters
-    from rclpy.parameter import Parameter, parameter_value_to_python
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu
 
@@ -56,35 +55,8 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
 
     tap.subscribe(Imu, "/accel", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE), on_accel)
 
-    def spin_until(pred, timeout, what):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if pred():
-                return
-            rclpy.spin_once(node, timeout_sec=0.05)
-        raise CalibrationError(f"timed out waiting for {what}")
-
-    def call(srv, name, req, timeout=20.0):
-        cli = node.create_client(srv, name)
-        try:
-            if not cli.wait_for_service(timeout_sec=10.0):
-                raise CalibrationError(f"service {name} is not available: is the node running?")
-            fut = cli.call_async(req)
-            spin_until(fut.done, timeout, f"{name} to answer")
-            return fut.result()
-        finally:
-            node.destroy_client(cli)
-
-    def get(target, names):
-        res = call(GetParameters, f"/{target}/get_parameters", GetParameters.Request(names=list(names)))
-        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
-
-    def set_(target, **values):
-        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        res = call(SetParameters, f"/{target}/set_parameters", req).results
-        bad = [r.reason for r in res if not r.successful]
-        if bad:
-            raise CalibrationError(f"{target} refused {values}: {'; '.join(bad)}")
+    client = NodeClient(node, error=CalibrationError)
+    spin_until, call, get, set_ = client.spin_until, client.call, client.get_params, client.set_params
 
     fits: list[Identification] = []
     windows = []
@@ -92,7 +64,7 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
     try:
         saved = get(planner, ["profile", "periods", "natural_frequency", "auto_execute", "home"])
         k_guess = float(saved["natural_frequency"])
-        simulated = _is_simulated(call, accelerometer)
+        simulated = _is_simulated(client, accelerometer)
         position = _current_position(node, spin_until, robot_from_params(get(planner, ROBOT_KEYS)),
                                      np.array(saved["home"], dtype=float))
         direction = np.zeros(3)
@@ -181,15 +153,11 @@ def _current_position(node, spin_until, robot, home):
     return home
 
 
-def _is_simulated(call, accelerometer) -> bool:
-    from rcl_interfaces.srv import GetParameters
-
+def _is_simulated(client, accelerometer) -> bool:
     try:
-        res = call(GetParameters, f"/{accelerometer}/get_parameters", GetParameters.Request(names=["source"]),
-                   timeout=5.0)
+        return client.get_param(accelerometer, "source", wait=5.0) == "simulated"
     except CalibrationError:
         return False
-    return bool(res.values) and res.values[0].string_value == "simulated"
 
 
 def _window(samples, t0: int, t1: int):

@@ -19,6 +19,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .client import NodeClient
 from .core.beam import CantileverBeam
 from .core.planning import PlanningError, plan_sine
 from .io.config import default_params, limits_from_params, robot_from_params
@@ -136,8 +137,6 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from nav_msgs.srv import GetPlan
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.parameter import Parameter
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     out = Path(out or time.strftime("flexmove_session/%Y%m%d-%H%M%S"))
@@ -159,44 +158,18 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         if not quiet:
             print(text, end=end, flush=True)
 
-    def spin_until(pred, timeout, what):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if pred():
-                return
-            rclpy.spin_once(node, timeout_sec=0.05)
-            nodes.check()
-        raise DemoError(f"timed out waiting for {what}")
-
-    def call(srv, name, req, timeout=20.0):
-        cli = node.create_client(srv, name)
-        try:
-            spin_until(cli.service_is_ready, 30.0, f"service {name}")
-            fut = cli.call_async(req)
-            spin_until(fut.done, timeout, f"{name} to answer")
-            return fut.result()
-        finally:
-            node.destroy_client(cli)
-
-    def get_param(target, name):
-        from rcl_interfaces.srv import GetParameters
-        from rclpy.parameter import parameter_value_to_python
-
-        res = call(GetParameters, f"/{target}/get_parameters", GetParameters.Request(names=[name]))
-        return parameter_value_to_python(res.values[0])
-
-    def set_params(target, **values):
-        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
-        res = call(SetParameters, f"/{target}/set_parameters", req)
-        bad = [r.reason for r in res.results if not r.successful]
-        if bad:
-            raise DemoError(f"{target} refused parameters {values}: {'; '.join(bad)}")
+    client = NodeClient(node, check=nodes.check, error=DemoError)
+    spin_until, call, get_param, set_params = client.spin_until, client.call, client.get_param, client.set_params
 
     try:
         echo(f"flexmove demo: {len(cases)} moves of {distance:g} m, masses {', '.join(f'{m:g}' for m in masses)} kg, "
              f"k error {k_error:+.1%}, plant damping {damping:g}; session in {out}")
         spin_until(lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
                    60.0, "the nodes to come up")
+        # a move planned before the nodes have discovered each other reaches them late
+        seen = planner_subscribers(node, spin_until, 3)
+        if seen < 3:
+            raise DemoError(f"the planner sees {seen} of 3 subscribers of planned_trajectory after 30 s")
         at = -distance / 2
         if tune_moves:
             set_params("planner", auto_tune=True, damping_ratio=0.0)
@@ -263,6 +236,27 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     echo(f"\nsession: {out} (bag/, table.csv, table.md" + (", report/" if report else "") +
          f"); {time.monotonic() - t_start:.0f} s")
     return rows, out
+
+
+def planner_subscribers(node, spin_until, wanted: int) -> int:
+    """Matched subscriptions of the planner's planned_trajectory, from its diagnostics (up to 30 s)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    seen = {"n": -1}
+
+    def on_diag(arr):
+        for st in arr.status:
+            if st.name.endswith(": stream"):
+                seen["n"] = int({kv.key: kv.value for kv in st.values}.get("planned_trajectory_subscribers", -1))
+
+    sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    try:
+        spin_until(lambda: seen["n"] >= wanted, 30.0, "the planner to discover the other nodes")
+    except DemoError:
+        pass
+    finally:
+        node.destroy_subscription(sub)
+    return seen["n"]
 
 
 def plan_details(node, spin_until) -> dict:

@@ -11,3 +11,17 @@ def robot():
 @pytest.fixture(scope="session")
 def limits():
     return limits_from_params(default_params("planner"))
+
+
+@pytest.fixture(scope="module")
+def probe():
+    """A test-side node on a random local ROS domain, for one test module."""
+    import rclpy
+    from rosutil import Probe, isolate
+
+    isolate()
+    rclpy.init()
+    node = Probe()
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()

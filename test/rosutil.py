@@ -119,3 +119,25 @@ class Probe(Node):
 
         res = self.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=[name]))
         return parameter_value_to_python(res.values[0])
+
+
+def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0) -> None:
+    """Until the planner's planned_trajectory has ``subscribers`` matched subscriptions (from its
+    diagnostics): a move planned before discovery has finished reaches late joiners late."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    seen = {"n": -1}
+
+    def on_diag(arr):
+        for st in arr.status:
+            if st.name.endswith(": stream"):
+                for kv in st.values:
+                    if kv.key == "planned_trajectory_subscribers":
+                        seen["n"] = int(kv.value)
+
+    sub = probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    try:
+        assert probe.spin_until(lambda: seen["n"] >= subscribers, timeout), \
+            f"the planner sees {seen['n']} planned_trajectory subscribers, not {subscribers}"
+    finally:
+        probe.destroy_subscription(sub)

@@ -6,7 +6,6 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from sensor_msgs.msg import Imu
@@ -14,20 +13,10 @@ from sensor_msgs.msg import Imu
 from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.sensor import SensorModel
 from flexmove_ros.io import fa101
-from rosutil import NodeProcess, Probe, isolate
+from rosutil import NodeProcess, wait_planner_sees
 
 pytestmark = pytest.mark.timeout(300)
 SENSOR = SensorModel(sensitivity_v_per_g=1.0)
-
-
-@pytest.fixture(scope="module")
-def probe():
-    isolate()
-    rclpy.init()
-    node = Probe()
-    yield node
-    node.destroy_node()
-    rclpy.shutdown()
 
 
 def free_port() -> int:
@@ -64,6 +53,7 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, tmp_path, rati
         box = []
         sub = probe.create_subscription(Imu, "accel", box.append, 5000)
         assert probe.spin_until(lambda: len(box) > 100, 30), accel.log()
+        wait_planner_sees(probe, 1)
         req = GetPlan.Request()
         req.goal.pose.position.x = 0.205
         resp = probe.call(GetPlan, "plan_move", req, timeout=30)

@@ -33,7 +33,8 @@ def test_colcon_build_installs_runnable_executables(tmp_path):
     assert (share / "config" / "orthoglide.yaml").is_file()
     assert (ws / "install" / "flexmove_ros" / "share" / "ament_index" / "resource_index" / "packages"
             / "flexmove_ros").is_file()
-    assert (lib / "planner").is_file()
+    for exe_name in ("planner", "accelerometer", "monitor", "recorder"):
+        assert (lib / exe_name).is_file(), exe_name
     exe = lib / "flexmove"
     assert exe.is_file() and os.access(exe, os.X_OK)
     # run it the way `ros2 run` would, after sourcing the install's setup

@@ -13,7 +13,7 @@ from flexmove_ros.core.planning import plan_rigid
 from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.residual import residual_vibration
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
-from rosutil import LATCHED, NodeProcess, Probe, isolate
+from rosutil import LATCHED, NodeProcess, Probe, isolate, wait_planner_sees
 
 pytestmark = pytest.mark.timeout(400)
 K_PLAN = 5.78
@@ -41,6 +41,7 @@ def rig(tmp_path_factory):
     filtered = probe.record(Imu, "accel_filtered")
     assert probe.spin_until(lambda: len(filtered) > 50, 30), procs["accelerometer"].log() + procs["monitor"].log()
     probe.forget("accel_filtered")
+    wait_planner_sees(probe, 2)  # accelerometer and monitor
     state = {"at": A, "logs": logs, "procs": procs}
     yield probe, statuses, state
     probe.destroy_node()
@@ -148,6 +149,7 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
     sub = probe.create_subscription(Imu, "accel", box.append, 100)
     assert probe.spin_until(lambda: len(box) > 50, 30)
     probe.destroy_subscription(sub)
+    wait_planner_sees(probe, 2)
     status, v = move(rig)
     assert status.level == DiagnosticStatus.OK, status.message
     assert float(v["amplitude_mm"]) < 0.1

@@ -1,12 +1,9 @@
 """Experiment sessions: the demo end to end, recording, and the offline report."""
 
-import os
-import shutil
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -130,8 +127,7 @@ def test_a_bag_cut_by_a_crash_is_read_up_to_its_last_chunk(session, tmp_path):
 
 
 def test_recorder_closes_the_bag_on_ctrl_c_and_survives_a_kill(tmp_path):
-    import rclpy
-    from rosutil import NodeProcess, Probe, isolate  # noqa: F401
+    from rosutil import NodeProcess, isolate
 
     isolate()
     accel = NodeProcess("flexmove_ros.nodes.accelerometer", [], log_path=tmp_path / "accel.log")

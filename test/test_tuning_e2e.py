@@ -5,27 +5,16 @@ import subprocess
 import sys
 
 import pytest
-import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from sensor_msgs.msg import Imu
 
 from flexmove_ros.core.beam import CantileverBeam
-from rosutil import LATCHED, NodeProcess, Probe, isolate
+from rosutil import LATCHED, NodeProcess, wait_planner_sees
 
 pytestmark = pytest.mark.timeout(600)
 K0 = 5.78
-
-
-@pytest.fixture(scope="module")
-def probe():
-    isolate()
-    rclpy.init()
-    node = Probe()
-    yield node
-    node.destroy_node()
-    rclpy.shutdown()
 
 
 def start(tmp_path, planner_args=(), accel_args=(), monitor=True):
@@ -53,6 +42,7 @@ def wait_for_samples(probe, procs):
         assert probe.spin_until(lambda: len(box) > 20, 30), procs["accelerometer"].log()
     finally:
         probe.destroy_subscription(sub)
+    wait_planner_sees(probe, len(procs) - 1)  # the accelerometer, and the monitor if there is one
 
 
 def move_and_report(probe, statuses, goal_x):

@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import socket
-import sys
 import threading
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
@@ -208,12 +205,16 @@ class AccelerometerNode(Node):
             self.get_logger().warning("planned_trajectory without 3 positions, velocities and accelerations; ignored")
             return
         start_ns = convert.to_ns(msg.header.stamp)
+        end_ns = start_ns + round(float(t[-1]) * 1e9)
         with self._lock:
-            late = self._rig.simulated_until() - start_ns
+            simulated = self._rig.simulated_until()
+            if end_ns < simulated:  # e.g. the latched move of a session before this node started
+                self.get_logger().debug(f"ignoring a move that ended {(simulated - end_ns) * 1e-6:.0f} ms ago")
+                return
             self._rig.add_move(start_ns, t, pos, vel, acc)
-        if late > 0:
-            self.get_logger().warning(f"a move arrived {late * 1e-6:.0f} ms after its start had been simulated: "
-                                      "the simulated object missed that part of it")
+        if simulated > start_ns:
+            self.get_logger().warning(f"a move arrived {(simulated - start_ns) * 1e-6:.0f} ms after its start had "
+                                      "been simulated: the simulated object missed that part of it")
 
     def _on_setpoint(self, msg: JointTrajectory) -> None:
         if len(msg.points) != 1:
@@ -349,7 +350,7 @@ class AccelerometerNode(Node):
         status.values = [KeyValue(key="source", value=self._source)] + c.as_values(self._tracker.gaps)
         self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 
-    def shutdown(self) -> None:
+    def close(self) -> None:
         self._stop.set()
         if hasattr(self, "_sock"):
             self._sock.close()
@@ -358,21 +359,7 @@ class AccelerometerNode(Node):
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = AccelerometerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError, RuntimeError) as exc:  # a configuration that cannot work
-        print(f"accelerometer: error: {exc}", file=sys.stderr)
-        raise SystemExit(1) from None
-    finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    params.run_node(AccelerometerNode, "accelerometer", args)
 
 
 if __name__ == "__main__":

@@ -54,3 +54,28 @@ def declare_robot(node, defaults: dict, read_only: bool) -> None:
         declare(node, name, [float(x) for x in value] if isinstance(value, list) else float(value),
                 "Orthoglide geometry (m; transmission bounds unitless), see config/orthoglide.yaml",
                 read_only=read_only)
+
+
+def run_node(factory, name: str, args=None) -> None:
+    """``main()`` of a node: init, spin until Ctrl-C or an external shutdown, then the node's own
+    ``close()`` and shutdown; a configuration that cannot work exits 1 with a one-line reason."""
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, OSError, RuntimeError) as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()

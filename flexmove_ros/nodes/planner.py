@@ -9,15 +9,12 @@ from __future__ import annotations
 
 import math
 import multiprocessing
-import sys
 import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -455,7 +452,9 @@ class PlannerNode(Node):
         stream = DiagnosticStatus(name=f"{self.get_name()}: stream", hardware_id=self.get_fully_qualified_name())
         stream.level = DiagnosticStatus.OK
         stream.message = f"streaming move {self._active['id']}" if self._active else "idle"
-        stream.values = [KeyValue(key="streaming", value=str(self._active is not None).lower())] + [
+        stream.values = [KeyValue(key="streaming", value=str(self._active is not None).lower()),
+                         KeyValue(key="planned_trajectory_subscribers",
+                                  value=str(self._planned_pub.get_subscription_count()))] + [
             KeyValue(key=key, value=_num(s.get(key)))
             for key in ("rate_hz", "published", "overruns")
         ] + [KeyValue(key=f"{key}_us", value=_num(s.get(key), 1e6))
@@ -469,7 +468,7 @@ class PlannerNode(Node):
         self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()),
                                                status=[stream, plan]))
 
-    def shutdown(self) -> None:
+    def close(self) -> None:
         try:
             self._conn.send(("quit",))
         except (OSError, ValueError):
@@ -506,21 +505,7 @@ def _num(value, scale: float = 1.0) -> str:
 
 
 def main(args=None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, OSError, RuntimeError) as exc:  # a configuration that cannot work
-        print(f"planner: error: {exc}", file=sys.stderr)
-        raise SystemExit(1) from None
-    finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    params.run_node(PlannerNode, "planner", args)
 
 
 if __name__ == "__main__":

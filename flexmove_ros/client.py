@@ -1,0 +1,64 @@
+"""A small synchronous client of the flexmove nodes, for the tools that drive them (demo, calibrate)."""
+
+from __future__ import annotations
+
+import time
+
+
+class ClientError(RuntimeError):
+    """A node that does not answer, or refuses what it is asked."""
+
+
+class NodeClient:
+    """Calls services and sets or gets parameters of other nodes, spinning its own node meanwhile.
+
+    ``check`` (optional) is called while waiting, e.g. to notice that a node process has ended.
+    """
+
+    def __init__(self, node, check=None, error=ClientError):
+        self.node = node
+        self._check = check
+        self._error = error
+
+    def spin_until(self, predicate, timeout: float, what: str) -> None:
+        import rclpy
+
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+            if self._check is not None:
+                self._check()
+        if not predicate():
+            raise self._error(f"timed out waiting for {what}")
+
+    def call(self, srv_type, name: str, request, timeout: float = 20.0, wait: float = 30.0):
+        cli = self.node.create_client(srv_type, name)
+        try:
+            self.spin_until(cli.service_is_ready, wait, f"service {name} (is the node running?)")
+            fut = cli.call_async(request)
+            self.spin_until(fut.done, timeout, f"{name} to answer")
+            return fut.result()
+        finally:
+            self.node.destroy_client(cli)
+
+    def get_params(self, target: str, names, wait: float = 30.0) -> dict:
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        names = list(names)
+        res = self.call(GetParameters, f"/{target}/get_parameters", GetParameters.Request(names=names), wait=wait)
+        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+
+    def get_param(self, target: str, name: str, wait: float = 30.0):
+        return self.get_params(target, [name], wait)[name]
+
+    def set_params(self, target: str, **values) -> None:
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        bad = [r.reason for r in self.call(SetParameters, f"/{target}/set_parameters", req).results if not r.successful]
+        if bad:
+            raise self._error(f"{target} refused {values}: {'; '.join(bad)}")
