@@ -87,6 +87,39 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+def received_between(sub_result: dict, t0_ns: int, t1_ns: int) -> int:
+    """How many distinct samples stamped in [t0, t1) the subscriber role received."""
+    stamps = np.load(sub_result["stamps"])
+    os.unlink(sub_result["stamps"])
+    return int(np.unique(stamps[(stamps >= t0_ns) & (stamps < t1_ns)]).size)
+
+
+def send_measured(port: int, rate: float, seconds: float, warmup_s: float = 1.5):
+    """A warm-up burst (so that every subscription has matched), then the measured signal; returns
+    (t0_ns, t1_ns, count) of the measured part."""
+    import socket
+
+    from .core.sensor import SensorModel
+    from .io import fa101
+
+    period_ns = round(1e9 / rate)
+    per = max(1, round(rate / 100))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        n_w = round(warmup_s * rate)
+        seq = fa101.send_stream(sock, ("127.0.0.1", port), time.time_ns() + 50_000_000, period_ns,
+                                np.zeros(n_w), per)
+        time.sleep(1.0)
+        n = round(seconds * rate)
+        t = np.arange(n) * period_ns * 1e-9
+        volts = SensorModel().to_volts(0.3 * np.sin(2 * np.pi * 0.9 * t))
+        t0 = time.time_ns() + 100_000_000
+        fa101.send_stream(sock, ("127.0.0.1", port), t0, period_ns, volts, per, sequence=seq)
+    finally:
+        sock.close()
+    return t0, t0 + n * period_ns, n
+
+
 def _role(*args) -> list:
     return [sys.executable, "-m", "flexmove_ros.bench", *map(str, args)]
 
@@ -123,7 +156,11 @@ def role_subscribe(topic: str, seconds: float, kind: str = "joint_trajectory") -
     s = np.array(stamps, dtype=np.int64)
     r = np.array(recv_ns, dtype=np.int64)
     lat = (r - s) * 1e-9 if s.size else np.zeros(0)
-    print(json.dumps({"received": int(s.size), "unique": int(np.unique(s).size),
+    import tempfile
+
+    path = tempfile.NamedTemporaryFile(prefix="flexmove-stamps-", suffix=".npy", delete=False).name
+    np.save(path, s)
+    print(json.dumps({"received": int(s.size), "unique": int(np.unique(s).size), "stamps": path,
                       "latency_p50": float(np.percentile(lat, 50)) if lat.size else None,
                       "latency_p99": float(np.percentile(lat, 99)) if lat.size else None}), flush=True)
 
@@ -261,6 +298,8 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
     base = Proc(_role("timer-publisher", rate, duration, 1.0), env_b)
     base_out = json.loads(base.finish(timeout=duration + 60).strip().splitlines()[-1])
     base_sub = json.loads(sub.finish(timeout=duration + 60).strip().splitlines()[-1])
+    for result in (ours_sub, base_sub):
+        os.unlink(result.pop("stamps"))
 
     header = ["publisher", "rate Hz", "p50 us", "p99 us", "p99.9 us", "max us", "overruns", "CPU", "received"]
     rows = [_stream_row("flexmove stream", ours, n, cpu, ours_sub),
@@ -348,10 +387,7 @@ def _bench_plan_once(calls: int, stride: int):
 
 # --------------------------------------------------------------------------- bench accel
 def bench_accel(rates_hz, seconds: float) -> int:
-    import socket
 
-    from .core.sensor import SensorModel
-    from .io import fa101
 
     print(f"flexmove bench accel: UDP source, {seconds:g} s per rate, 100 datagrams/s, subscriber in another "
           "process; baseline: the samples sent")
@@ -361,22 +397,16 @@ def bench_accel(rates_hz, seconds: float) -> int:
         port = free_udp_port()
         node = Proc([sys.executable, "-m", "flexmove_ros.nodes.accelerometer", "--ros-args", "-p", "source:=udp",
                      "-p", f"udp.port:={port}"], env, capture=False)
-        sub = Proc(_role("subscribe", "accel", seconds + 6.0, "imu"), env)
+        sub = Proc(_role("subscribe", "accel", seconds + 9.0, "imu"), env)
         try:
             sub.p.stdout.readline()
-            time.sleep(3.0)  # node up and matched
-            per = max(1, round(rate / 100))
-            period_ns = round(1e9 / rate)
-            n = round(seconds * rate)
-            t = np.arange(n) * period_ns * 1e-9
-            volts = SensorModel().to_volts(0.3 * np.sin(2 * np.pi * 0.9 * t))
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            time.sleep(2.0)  # node up
             cpu0, wall0 = cpu_seconds(node.p.pid), time.perf_counter()
-            fa101.send_stream(sock, ("127.0.0.1", port), time.time_ns() + 100_000_000, period_ns, volts, per)
+            t0, t1, n = send_measured(port, rate, seconds)
             time.sleep(0.5)
             cpu = (cpu_seconds(node.p.pid) - cpu0) / (time.perf_counter() - wall0)
-            sock.close()
             got = json.loads(sub.finish(timeout=seconds + 30).strip().splitlines()[-1])
+            got["received"] = received_between(got, t0, t1)
         finally:
             node.end()
             sub.end()
@@ -430,10 +460,7 @@ def bench_monitor(seconds: float) -> int:
                   ["one sosfilt call per sample (baseline)", f"{rate_base:,.0f}", f"{rate_base / fs:,.0f}"]])
     print(f"ratio batched / per-sample: {rate_ours / rate_base:.1f}")
 
-    import socket
 
-    from .core.sensor import SensorModel
-    from .io import fa101
 
     rows = []
     for rate in (1500.0, 3000.0):
@@ -442,24 +469,18 @@ def bench_monitor(seconds: float) -> int:
         accel = Proc([sys.executable, "-m", "flexmove_ros.nodes.accelerometer", "--ros-args", "-p", "source:=udp",
                       "-p", f"udp.port:={port}"], env, capture=False)
         mon = Proc([sys.executable, "-m", "flexmove_ros.nodes.monitor"], env, capture=False)
-        sub = Proc(_role("subscribe", "accel_filtered", seconds + 6.0, "imu"), env)
+        sub = Proc(_role("subscribe", "accel_filtered", seconds + 9.0, "imu"), env)
         try:
             sub.p.stdout.readline()
-            time.sleep(3.0)
-            count = round(seconds * rate)
-            period_ns = round(1e9 / rate)
-            tt = np.arange(count) * period_ns * 1e-9
-            volts = SensorModel().to_volts(0.3 * np.sin(2 * np.pi * 0.9 * tt))
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            time.sleep(2.0)
             cpu0, cpu_a0, wall0 = cpu_seconds(mon.p.pid), cpu_seconds(accel.p.pid), time.perf_counter()
-            fa101.send_stream(sock, ("127.0.0.1", port), time.time_ns() + 100_000_000, period_ns, volts,
-                              max(1, round(rate / 100)))
+            t0, t1, count = send_measured(port, rate, seconds)
             time.sleep(0.5)
             wall = time.perf_counter() - wall0
             cpu = (cpu_seconds(mon.p.pid) - cpu0) / wall
             cpu_a = (cpu_seconds(accel.p.pid) - cpu_a0) / wall
-            sock.close()
             got = json.loads(sub.finish(timeout=seconds + 30).strip().splitlines()[-1])
+            got["received"] = received_between(got, t0, t1)
         finally:
             for p in (accel, mon, sub):
                 p.end()

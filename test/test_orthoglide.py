@@ -110,3 +110,9 @@ def test_bad_geometry_refused(kwargs):
                 stroke_min=(0.1,) * 3, stroke_max=(0.8,) * 3)
     with pytest.raises(ValueError):
         Orthoglide(**(base | kwargs))
+
+
+def test_transmission_factors_are_inverse_singular_values(robot):
+    pts = _inside(robot, 200, seed=5)
+    expected = np.sort(1.0 / np.linalg.svd(robot.jacobian(pts), compute_uv=False), axis=-1)
+    assert np.allclose(robot.transmission_factors(pts), expected, rtol=1e-10)

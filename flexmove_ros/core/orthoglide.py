@@ -130,10 +130,15 @@ class Orthoglide:
         return rho, d1, d2
 
     def transmission_factors(self, p):
-        """Singular values of J^-1 (ascending), i.e. 1 / singular values of J."""
-        s = np.linalg.svd(self.jacobian(p), compute_uv=False)
+        """Singular values of J^-1 (ascending), i.e. 1 / singular values of J.
+
+        From the eigenvalues of the symmetric J^T J, which batch faster than an SVD; the bounds
+        checked (0.5..2 by default) are far from the loss of precision near a singular J.
+        """
+        jac = self.jacobian(p)
+        eig = np.linalg.eigvalsh(np.einsum("...ji,...jk->...ik", jac, jac))
         with np.errstate(divide="ignore"):
-            return np.sort(1.0 / s, axis=-1)
+            return np.sort(1.0 / np.sqrt(np.maximum(eig, 0.0)), axis=-1)
 
     # ------------------------------------------------------------------ checks
     def check(self, points) -> Violation | None:
