@@ -63,6 +63,48 @@ RELIABLE = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+class RawBox:
+    """Messages taken in serialized form by a RawTap (fast enough for kHz streams even on a loaded
+    machine) and deserialized only when the test looks at them."""
+
+    def __init__(self, msg_type):
+        import threading
+
+        self._type = msg_type
+        self._raw: list = []
+        self._lock = threading.Lock()
+
+    def sink(self, _topic, data, _info) -> None:
+        with self._lock:
+            self._raw.append(data)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._raw.clear()
+
+    def __len__(self) -> int:
+        return len(self._raw)
+
+    def messages(self) -> list:
+        from rclpy.serialization import deserialize_message
+
+        with self._lock:
+            raw = list(self._raw)
+        return [deserialize_message(r, self._type) for r in raw]
+
+    def __iter__(self):
+        return iter(self.messages())
+
+    def __getitem__(self, i):
+        from rclpy.serialization import deserialize_message
+
+        with self._lock:
+            return deserialize_message(self._raw[i], self._type)
+
+    def __eq__(self, other):
+        return self.messages() == list(other)
+
+
 class Probe(Node):
     """A test-side node: record topics, call services, set parameters."""
 
@@ -75,6 +117,22 @@ class Probe(Node):
         self._subs = getattr(self, "_subs", {})
         self._subs[topic] = self.create_subscription(msg_type, topic, box.append, qos)
         return box
+
+    def record_raw(self, msg_type, topic, qos=RELIABLE) -> RawBox:
+        """Record a kHz topic through a RawTap (see flexmove_ros.nodes.tap)."""
+        from flexmove_ros.nodes.tap import RawTap
+
+        if getattr(self, "_tap", None) is None:
+            self._tap = RawTap(self.get_name() + "_tap")
+        box = RawBox(msg_type)
+        self._tap.subscribe(msg_type, self.resolve_topic_name(topic), qos, box.sink)
+        return box
+
+    def destroy_node(self):
+        if getattr(self, "_tap", None) is not None:
+            self._tap.close()
+            self._tap = None
+        return super().destroy_node()
 
     def forget(self, topic) -> None:
         """Stop recording ``topic``: a kHz stream left running crowds this node's executor, and a

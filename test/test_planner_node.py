@@ -29,7 +29,7 @@ def ros(tmp_path_factory):
     planner = NodeProcess("flexmove_ros.nodes.planner", [
         "-p", f"home:={HOME}", "-p", "realtime_priority:=10"], log_path=log)
     probe = Probe()
-    stream = probe.record(JointTrajectory, "joint_trajectory")
+    stream = probe.record_raw(JointTrajectory, "joint_trajectory")
     planned = probe.record(JointTrajectory, "planned_trajectory", LATCHED)
     diags = probe.record(DiagnosticArray, "/diagnostics")
     client = probe.create_client(GetPlan, "plan_move")

@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import gc
 import os
+import queue
 import signal
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -40,7 +42,7 @@ class StreamerConfig:
     topic: str  # fully qualified, already remapped by the planner
     joint_names: list = field(default_factory=list)
     realtime_priority: int = 0
-    qos_depth: int = 100
+    qos_depth: int = 1000  # about 0.7 s of setpoints for a subscriber that falls behind
 
 
 def set_realtime_priority(priority: int) -> str | None:
@@ -76,9 +78,39 @@ class _Move:
             del self.ready[key]
 
 
+class _Outbox:
+    """Messages to the planner, sent by a helper thread: a planner slow to read (a busy machine)
+    fills the pipe, and a blocking send must never hold up the tick loop."""
+
+    def __init__(self, conn):
+        self._conn = conn
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="stream-outbox")
+        self._thread.start()
+
+    def send(self, msg) -> None:
+        self._queue.put(msg)
+
+    def _run(self) -> None:
+        while True:
+            msg = self._queue.get()
+            if msg is None:
+                return
+            try:
+                self._conn.send(msg)
+            except (OSError, ValueError):
+                return
+
+    def close(self) -> None:
+        self._queue.put(None)
+        self._thread.join(timeout=2.0)
+
+
 def run(conn, config: StreamerConfig) -> None:
     """Entry point of the streaming process (``multiprocessing`` target)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the planner decides when this process ends
+    pipe = conn
+    conn = _Outbox(pipe)  # sends go through the helper thread; polls and receives use the pipe
     import rclpy
     from builtin_interfaces.msg import Duration, Time
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -139,8 +171,8 @@ def run(conn, config: StreamerConfig) -> None:
                     move.ready[j] = build(move, j)
                     built += 1
                 j += 1
-            if conn.poll():
-                cmd = conn.recv()
+            if pipe.poll():
+                cmd = pipe.recv()
                 if cmd[0] == "replace":
                     _, move_id, from_tick, pos, vel, acc = cmd
                     if move_id != move.move_id:
@@ -168,11 +200,11 @@ def run(conn, config: StreamerConfig) -> None:
     gc.freeze()
     try:
         while True:
-            if not conn.poll(0.2):
+            if not pipe.poll(0.2):
                 if os.getppid() == 1:  # the planner is gone
                     break
                 continue
-            cmd = conn.recv()
+            cmd = pipe.recv()
             if cmd[0] == "quit":
                 break
             if cmd[0] == "move":
@@ -189,5 +221,6 @@ def run(conn, config: StreamerConfig) -> None:
     except (EOFError, BrokenPipeError, KeyboardInterrupt):
         pass
     finally:
+        conn.close()
         node.destroy_node()
         rclpy.try_shutdown()
