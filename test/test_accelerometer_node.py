@@ -39,21 +39,26 @@ def accel_status(diags):
     return None, {}
 
 
-@pytest.mark.parametrize("ratio,noise", [(1.1, 0.001), (1.0, 0.002)])
-def test_simulated_tip_oscillation_matches_the_closed_form(probe, tmp_path, ratio, noise):
+@pytest.mark.parametrize("ratio,noise,follow", [(1.1, 0.001, "planned_trajectory"), (1.0, 0.002, "planned_trajectory"),
+                                                (1.1, 0.001, "joint_trajectory")])
+def test_simulated_tip_oscillation_matches_the_closed_form(probe, tmp_path, ratio, noise, follow):
     k_plan = 5.78
     k_true = k_plan * ratio
     planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.205, 0.0, 0.0]",
                                                          "-p", f"natural_frequency:={k_plan}"],
                           log_path=tmp_path / "planner.log")
     accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
-        "-p", f"sim.natural_frequency:={k_true}", "-p", "sim.damping_ratio:=0.0", "-p", f"sim.noise_std:={noise}"],
-        log_path=tmp_path / "accel.log")
+        "-p", f"sim.natural_frequency:={k_true}", "-p", "sim.damping_ratio:=0.0", "-p", f"sim.noise_std:={noise}",
+        "-p", f"sim.follow:={follow}"], log_path=tmp_path / "accel.log")
     try:
         box = []
         sub = probe.create_subscription(Imu, "accel", box.append, 5000)
         assert probe.spin_until(lambda: len(box) > 100, 30), accel.log()
-        wait_planner_sees(probe, 1)
+        if follow == "planned_trajectory":
+            wait_planner_sees(probe, 1)
+        else:  # the stream itself: wait until the rig's subscription is known, then a little more
+            assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= 1, 30)
+            probe.spin_for(1.0)
         req = GetPlan.Request()
         req.goal.pose.position.x = 0.205
         resp = probe.call(GetPlan, "plan_move", req, timeout=30)

@@ -5,7 +5,8 @@ and the absolute start time) to this process over a pipe.  Here one thread does 
 ticks to absolute deadlines and publish one prepared one-point ``JointTrajectory`` per tick: no
 executor, no callbacks, no other Python code competing for the GIL, garbage collection off during a
 move, and optionally SCHED_FIFO.  Messages are built a few dozen ticks ahead in the slack after each
-publish, so a tick only publishes.
+publish, so a tick only publishes; its reports to the planner leave through a helper thread, so that
+a planner slow to read them can never block a tick.
 
 Pipe protocol (tuples), parent -> child:
   ("move", move_id, start_ns, rate_hz, positions, velocities, accelerations)   N x 3 float arrays
