@@ -207,11 +207,4 @@ def find_topic(topics, name: str) -> str | None:
     return matches[0] if matches else None
 
 
-def bag_size(path) -> int:
-    path = Path(path)
-    if path.is_file():
-        return path.stat().st_size
-    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
-
-
-__all__ = ["BagError", "BagReader", "BagWriter", "QosSpec", "find_topic", "recover_mcap", "bag_size"]
+__all__ = ["BagError", "BagReader", "BagWriter", "QosSpec", "find_topic", "recover_mcap"]

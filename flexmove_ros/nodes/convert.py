@@ -27,11 +27,6 @@ def to_ns(t) -> int:
     return int(t.sec) * NS + int(t.nanosec)
 
 
-def duration(ns: int) -> Duration:
-    ns = int(ns)
-    return Duration(sec=ns // NS, nanosec=ns % NS)
-
-
 def _fast(cls):
     """A constructor for ``cls`` that fills its slots directly.
 
