@@ -46,3 +46,17 @@ def test_plan_stop_continues_the_state_and_stops_early(robot, limits):
     assert np.allclose(stop.velocity[-1], 0) and np.allclose(stop.acceleration[-1], 0)
     assert stop.position[-1][0] < GOAL[0] and stop.t[-1] < traj.t[-1]
     assert np.max(stop.actuator_peaks()[1]) <= limits.actuator_max_acceleration
+
+
+def test_joined_and_remainder_keep_every_sample_array(robot, limits):
+    from flexmove_ros.core.planning import SAMPLE_FIELDS, joined, remainder
+
+    traj = plan_sine(robot, limits, START, GOAL, 5.78)
+    i = traj.t.size // 2
+    stop = plan_stop(robot, limits, traj, i)
+    whole = joined(traj, i, stop)
+    rest = remainder(traj, i)
+    for f in SAMPLE_FIELDS:
+        assert np.array_equal(getattr(whole, f), np.concatenate([getattr(traj, f)[:i], getattr(stop, f)]))
+        assert np.array_equal(getattr(rest, f), getattr(traj, f)[i:])
+    assert np.array_equal(whole.goal, stop.position[-1]) and np.array_equal(rest.goal, traj.goal)

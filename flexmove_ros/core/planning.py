@@ -249,12 +249,16 @@ def plan_stop(robot: Orthoglide, limits: Limits, traj: Trajectory, index: int) -
         return remainder(traj, index)
 
 
+SAMPLE_FIELDS = ("t", "position", "velocity", "acceleration", "joint_position", "joint_velocity",
+                 "joint_acceleration")  # the per-sample arrays of a Trajectory
+
+
 def remainder(traj: Trajectory, index: int) -> Trajectory:
     """The samples of ``traj`` from ``index`` on."""
-    sl = slice(int(index), None)
-    return Trajectory(
-        profile=traj.profile, start=traj.start, goal=traj.goal, rate_hz=traj.rate_hz, t=traj.t[sl],
-        position=traj.position[sl], velocity=traj.velocity[sl], acceleration=traj.acceleration[sl],
-        joint_position=traj.joint_position[sl], joint_velocity=traj.joint_velocity[sl],
-        joint_acceleration=traj.joint_acceleration[sl],
-    )
+    return Trajectory(**{**traj.__dict__, **{f: getattr(traj, f)[int(index):] for f in SAMPLE_FIELDS}})
+
+
+def joined(traj: Trajectory, index: int, tail: Trajectory) -> Trajectory:
+    """``traj`` up to (not including) sample ``index``, then ``tail``; it ends where ``tail`` ends."""
+    parts = {f: np.concatenate([getattr(traj, f)[:index], getattr(tail, f)]) for f in SAMPLE_FIELDS}
+    return Trajectory(**{**traj.__dict__, **parts, "goal": tail.position[-1].copy()})

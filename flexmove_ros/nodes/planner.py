@@ -27,7 +27,7 @@ from ..core.calibration import bounded_step
 from ..core.deadlines import LatenessStats
 from ..core.profiles import SineProfile
 from ..core.autoselect import plan_auto, plan_shaped
-from ..core.planning import PlanningError, Trajectory, plan_rigid, plan_sine, plan_stop
+from ..core.planning import PlanningError, Trajectory, joined, plan_rigid, plan_sine, plan_stop
 from ..core.shapers import SHAPERS
 from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
@@ -380,7 +380,7 @@ class PlannerNode(Node):
         else:
             _, _, ok, _, why = self._replies.pop()
             if ok and self._active is not None:
-                self._active["traj"] = _joined(traj, index, stop)
+                self._active["traj"] = joined(traj, index, stop)
                 # the move changed: publish it again, same start stamp, for the nodes and bags
                 self._pending_planned = {"traj": self._active["traj"], "start_ns": active["start_ns"]}
                 self._planned_timer.reset()
@@ -477,14 +477,6 @@ class PlannerNode(Node):
         if self._proc.is_alive():
             self._proc.terminate()
             self._proc.join(timeout=2.0)
-
-
-def _joined(traj: Trajectory, index: int, tail: Trajectory) -> Trajectory:
-    """``traj`` up to (not including) sample ``index``, then ``tail``."""
-    fields = ("t", "position", "velocity", "acceleration", "joint_position", "joint_velocity",
-              "joint_acceleration")
-    parts = {f: np.concatenate([getattr(traj, f)[:index], getattr(tail, f)]) for f in fields}
-    return Trajectory(**{**traj.__dict__, **parts, "goal": tail.position[-1].copy()})
 
 
 def _level(value) -> int:
