@@ -15,7 +15,7 @@ from pathlib import Path
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
-class BagError(Exception):
+class BagError(RuntimeError):
     """A path that is not a readable bag, or a bag without what is asked of it."""
 
 

@@ -6,15 +6,13 @@ import importlib
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 
-from ..io.bags import BagError, BagWriter, QosSpec
+from ..io.bags import BagWriter, QosSpec
 from . import params
 from .tap import RawTap, SequenceGaps
 
@@ -116,35 +114,17 @@ class RecorderNode(Node):
         print(f"[recorder] bag closed: {self.out} ({self.summary()})", file=sys.stderr, flush=True)
 
 
-def run(args=None, overrides=None) -> int:
-    """Record until Ctrl-C (or an external shutdown); the bag is closed in every case."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = RecorderNode(parameter_overrides=overrides or [])
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BagError, ValueError, OSError) as exc:
-        print(f"recorder: error: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
 def main(args=None) -> None:
-    raise SystemExit(run(args))
+    """Record until Ctrl-C (or an external shutdown); the bag is closed in every case."""
+    params.run_node(RecorderNode, "recorder", args)
 
 
 def record_cli(topics, out) -> int:
     overrides = [Parameter("out", value=str(out))]
     if topics:
         overrides.append(Parameter("topics", value=list(topics)))
-    return run(None, overrides)
+    params.run_node(lambda: RecorderNode(parameter_overrides=overrides), "recorder")
+    return 0
 
 
 if __name__ == "__main__":
