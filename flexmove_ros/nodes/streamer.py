@@ -47,7 +47,8 @@ class StreamerConfig:
 
 
 def set_realtime_priority(priority: int) -> str | None:
-    """Ask for SCHED_FIFO at ``priority`` for the calling thread; the reason when refused."""
+    """Ask for SCHED_FIFO at ``priority`` for the calling thread (and the threads it starts later);
+    the reason when refused."""
     if priority <= 0:
         return None
     try:
@@ -110,6 +111,11 @@ class _Outbox:
 def run(conn, config: StreamerConfig) -> None:
     """Entry point of the streaming process (``multiprocessing`` target)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the planner decides when this process ends
+    parent = os.getppid()
+    # before any thread exists, so that every thread of this process inherits the policy: the
+    # tick thread shares the GIL with the outbox thread and middleware locks with the DDS threads,
+    # and any of them preempted at normal priority while holding one would stall the tick
+    refused = set_realtime_priority(config.realtime_priority)
     pipe = conn
     conn = _Outbox(pipe)  # sends go through the helper thread; polls and receives use the pipe
     import rclpy
@@ -125,7 +131,6 @@ def run(conn, config: StreamerConfig) -> None:
                      reliability=ReliabilityPolicy.RELIABLE)
     pub = node.create_publisher(JointTrajectory, config.topic, qos)
     names = list(config.joint_names)
-    refused = set_realtime_priority(config.realtime_priority)
     if refused:
         conn.send(("log", "warn", refused))
     elif config.realtime_priority > 0:
@@ -202,7 +207,7 @@ def run(conn, config: StreamerConfig) -> None:
     try:
         while True:
             if not pipe.poll(0.2):
-                if os.getppid() == 1:  # the planner is gone
+                if os.getppid() != parent:  # the planner is gone (re-parented to init or a subreaper)
                     break
                 continue
             cmd = pipe.recv()

@@ -1,0 +1,90 @@
+"""The planner's stream process: real-time threads when asked, and gone when the planner is."""
+
+import os
+import signal
+import time
+
+import pytest
+
+from rosutil import NodeProcess, isolate
+
+pytestmark = pytest.mark.timeout(120)
+
+
+def children(pid: int) -> list[int]:
+    kids = []
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{tid}/children") as fh:
+                kids += [int(k) for k in fh.read().split()]
+        except FileNotFoundError:
+            pass
+    return kids
+
+
+def cmdline(pid: int) -> bytes:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return fh.read()
+    except FileNotFoundError:
+        return b""
+
+
+def comm(pid: int, tid) -> str:
+    with open(f"/proc/{pid}/task/{tid}/comm") as fh:
+        return fh.read().strip()
+
+
+def wait_for(predicate, timeout: float):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.05)
+    return predicate()
+
+
+def start_planner(tmp_path, *args):
+    isolate()
+    node = NodeProcess("flexmove_ros.nodes.planner", list(args), log_path=tmp_path / "planner.log")
+    assert wait_for(lambda: "planner ready" in node.log(), 60), node.log()
+    kids = [k for k in children(node.proc.pid) if b"spawn_main" in cmdline(k)]
+    assert len(kids) == 1, kids  # the stream process (multiprocessing also starts its resource tracker)
+    return node, kids[0]
+
+
+def test_the_tick_and_middleware_threads_are_real_time(tmp_path):
+    node, stream = start_planner(tmp_path, "-p", "realtime_priority:=10")
+    try:
+        if "refused" in node.log():
+            pytest.skip("SCHED_FIFO is not permitted here: " + node.log())
+        threads = {int(t): comm(stream, t) for t in os.listdir(f"/proc/{stream}/task")}
+        # the tick thread (the process's main thread) and the middleware's threads, whose locks
+        # the tick takes on every publish (numpy's BLAS pool predates the request and stays idle)
+        tick_side = [t for t, name in threads.items() if t == stream or name.startswith("dds.")]
+        assert len(tick_side) > 3, threads
+        policies = {threads[t]: os.sched_getscheduler(t) for t in tick_side}
+        assert all(p == os.SCHED_FIFO for p in policies.values()), policies
+        # the planner itself (services, diagnostics) stays at normal priority
+        assert os.sched_getscheduler(node.proc.pid) == os.SCHED_OTHER
+    finally:
+        node.stop()
+
+
+def test_the_stream_process_ends_when_the_planner_is_killed(tmp_path):
+    node, stream = start_planner(tmp_path)
+    try:
+        os.kill(node.proc.pid, signal.SIGKILL)  # the planner only, not its process group
+        node.proc.wait(10)
+
+        def gone():
+            try:
+                with open(f"/proc/{stream}/stat") as fh:
+                    return fh.read().split(")")[-1].split()[0] == "Z"  # exited, not yet reaped
+            except FileNotFoundError:
+                return True
+
+        assert wait_for(gone, 5.0), f"stream process {stream} outlived the planner"
+    finally:
+        node.stop()
