@@ -3,6 +3,15 @@ import pytest
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _end_node_processes():
+    """After each module, every node process it started is ended, whatever its fixtures did."""
+    yield
+    import rosutil
+
+    rosutil.stop_all()
+
+
 @pytest.fixture(scope="session")
 def robot():
     return robot_from_params(default_params("planner"))

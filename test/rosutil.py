@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import os
 import random
 import signal
@@ -23,6 +24,19 @@ def isolate() -> int:
     return domain
 
 
+_STARTED: list = []  # every NodeProcess of this test run, for stop_all()
+
+
+def stop_all() -> None:
+    """End every NodeProcess still running: a fixture whose teardown failed half-way must not
+    leave its nodes (and their stream processes) running for the rest of the run."""
+    for node in _STARTED:
+        node.stop()
+
+
+atexit.register(stop_all)
+
+
 class NodeProcess:
     """A node run as ``python -m module --ros-args ...``; ended with SIGINT, then SIGKILL."""
 
@@ -31,6 +45,8 @@ class NodeProcess:
         self.log_path = log_path
         self._log = open(log_path, "w") if log_path else subprocess.DEVNULL
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
+        self._stopped = False
+        _STARTED.append(self)
 
     def log(self) -> str:
         if not self.log_path:
@@ -42,6 +58,9 @@ class NodeProcess:
         return self.proc.poll() is None
 
     def stop(self, timeout: float = 10.0) -> int:
+        if self._stopped:
+            return self.proc.returncode
+        self._stopped = True
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
