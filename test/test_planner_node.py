@@ -75,11 +75,13 @@ def last_plan_status(ros):
     return None
 
 
-def stream_overruns(ros):
+def stream_stats(ros):
+    """The planner's own count of the last move: setpoints published, ticks overrun."""
     for arr in reversed(ros["diags"]):
         for st in arr.status:
             if st.name.endswith("stream"):
-                return int({kv.key: kv.value for kv in st.values}["overruns"])
+                values = {kv.key: kv.value for kv in st.values}
+                return {key: int(values[key]) for key in ("published", "overruns")}
     raise AssertionError("no stream diagnostics")
 
 
@@ -117,12 +119,15 @@ def test_01_paper_move_streams_the_planned_setpoints(ros):
     assert stamps([whole])[0] == pose_ns[0]
 
     wait_idle(ros)
-    overruns = stream_overruns(ros)
+    stats = stream_stats(ros)
     msgs = list(stream)
-    # every tick is either published or counted as an overrun (a late tick skips to the current
-    # setpoint); how often ticks run late depends on the machine's load and is benchmarked
-    # (flexmove bench stream), not asserted here
-    assert msgs and len(msgs) + overruns == n
+    # every tick of the move is either published or, when the loop woke after its successor was
+    # due, counted as an overrun (a late tick skips to the current setpoint); how often that
+    # happens, and whether a subscriber starved by a loaded machine misses any, is measured by
+    # flexmove bench stream rather than asserted here
+    print("stream:", stats, "received", len(msgs))
+    assert stats["published"] + stats["overruns"] == n
+    assert 0 < len(msgs) <= stats["published"]
     ns = stamps(msgs)
     assert np.all(np.diff(ns) > 0)
     ticks = (ns - pose_ns[0]) * RATE / 1e9
@@ -222,7 +227,8 @@ def test_05_execute_waits_for_the_call_and_rigid_is_faster(ros):
     res = probe.call(Trigger, "execute", Trigger.Request())
     assert res.success, res.message
     wait_idle(ros)
-    assert len(ros["stream"]) + stream_overruns(ros) == n
+    stats = stream_stats(ros)
+    assert stats["published"] + stats["overruns"] == n and 0 < len(ros["stream"]) <= stats["published"]
     again = probe.call(Trigger, "execute", Trigger.Request())
     assert not again.success
     assert probe.set_params("planner", auto_execute=True, profile="sine")[0].successful
