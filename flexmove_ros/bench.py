@@ -50,6 +50,16 @@ def cpu_seconds(pid: int) -> float:
     return total
 
 
+def stolen_seconds() -> float:
+    """CPU time the hypervisor gave to other guests so far (all CPUs; 0 on bare metal), /proc/stat."""
+    try:
+        with open("/proc/stat") as fh:
+            fields = fh.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
 class Proc:
     def __init__(self, args, env, capture=True):
         self.p = subprocess.Popen(args, env=env, stdout=subprocess.PIPE if capture else subprocess.DEVNULL,
@@ -221,8 +231,9 @@ def role_timer_publisher(rate: float, seconds: float, delay: float) -> None:
 def _stream_row(name, summary, expected, cpu, sub) -> list:
     us = lambda k: f"{summary.get(k, float('nan')) * 1e6:.0f}"  # noqa: E731
     return [name, f"{summary['rate_hz']:.2f}", us("lateness_p50"), us("lateness_p99"), us("lateness_p999"),
-            us("lateness_max"), str(summary["overruns"]), f"{100 * cpu:.0f}%",
-            f"{sub['received']}/{expected}"]
+            us("lateness_max"), str(summary["overruns"]),
+            f"{summary['stalls']} / {1e3 * summary['longest_stall'] / float(summary['rate_nominal']):.1f}",
+            f"{100 * cpu:.0f}%", f"{sub['received']}/{expected}"]
 
 
 def _print_table(header, rows) -> None:
@@ -274,7 +285,7 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
         sub = Proc(_role("subscribe", "joint_trajectory", duration + 3.0), env)
         sub.p.stdout.readline()
         time.sleep(1.0)
-        cpu0, wall0 = cpu_seconds(planner.p.pid), time.perf_counter()
+        cpu0, wall0, steal0 = cpu_seconds(planner.p.pid), time.perf_counter(), stolen_seconds()
         fut = cli.call_async(_plan_request([0.2, 0.0, 0.0]))
         rclpy.spin_until_future_complete(node, fut, timeout_sec=30)
         n = len(fut.result().plan.poses)
@@ -282,8 +293,11 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
         cpu = (cpu_seconds(planner.p.pid) - cpu0) / (time.perf_counter() - wall0)
+        steal = stolen_seconds() - steal0
         ours_sub = json.loads(sub.finish().strip().splitlines()[-1])
         ours = {"rate_hz": float(last.get("rate_hz", "nan")), "overruns": int(last.get("overruns", -1)),
+                "stalls": int(last.get("stalls", -1)), "longest_stall": int(last.get("longest_stall", -1)),
+                "rate_nominal": rate,
                 **{key: float(last.get(f"{key}_us", "nan")) * 1e-6
                    for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")}}
     finally:
@@ -295,13 +309,17 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
     env_b = isolated_env()
     sub = Proc(_role("subscribe", "joint_trajectory", duration + 4.0), env_b)
     sub.p.stdout.readline()
+    steal0 = stolen_seconds()
     base = Proc(_role("timer-publisher", rate, duration, 1.0), env_b)
     base_out = json.loads(base.finish(timeout=duration + 60).strip().splitlines()[-1])
+    base_out["rate_nominal"] = rate
+    base_steal = stolen_seconds() - steal0
     base_sub = json.loads(sub.finish(timeout=duration + 60).strip().splitlines()[-1])
     for result in (ours_sub, base_sub):
         os.unlink(result.pop("stamps"))
 
-    header = ["publisher", "rate Hz", "p50 us", "p99 us", "p99.9 us", "max us", "overruns", "CPU", "received"]
+    header = ["publisher", "rate Hz", "p50 us", "p99 us", "p99.9 us", "max us", "overruns",
+              "stalls / longest ms", "CPU", "received"]
     rows = [_stream_row("flexmove stream", ours, n, cpu, ours_sub),
             _stream_row("rclpy timer", base_out, base_out["expected"], base_out["cpu"], base_sub)]
     _print_table(header, rows)
@@ -312,6 +330,8 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
           f"{lost} published setpoints lost in transport (target 0)")
     print(f"ratio to baseline: rate {ours['rate_hz'] / base_out['rate_hz']:.4f}, p99 lateness "
           f"{ours['lateness_p99'] / base_out['lateness_p99']:.3f}, overruns {ours['overruns']} vs {base_out['overruns']}")
+    print(f"CPU time the hypervisor gave to other guests meanwhile: {1e3 * steal:.0f} ms (flexmove run), "
+          f"{1e3 * base_steal:.0f} ms (baseline run); a stall of the whole machine costs both alike")
     return 0
 
 

@@ -22,8 +22,17 @@ def test_stats_count_skipped_ticks_and_rate():
     st.add(ticks[3:], [4e-5, 5e-5, 6e-5], [0.005, 0.006, 0.009])
     s = st.summary()
     assert s["published"] == 6 and s["overruns"] == 4
+    assert s["stalls"] == 2 and s["longest_stall"] == 2  # ticks 3-4 and 7-8
     assert s["rate_hz"] == pytest.approx(5 / 0.009)
     assert s["lateness_max"] == pytest.approx(6e-5)
+
+
+def test_a_stall_across_chunks_and_at_the_start_counts_once():
+    st = LatenessStats()
+    st.add([3, 4], [0.0, 0.0], [0.0, 0.001])  # ticks 0-2 missed before the first publish
+    st.add([10], [0.0], [0.007])  # 5-9 missed, across the chunk boundary
+    s = st.summary()
+    assert (s["overruns"], s["stalls"], s["longest_stall"]) == (8, 2, 5)
 
 
 def test_ticklog_grows_and_hands_out_chunks():

@@ -47,13 +47,17 @@ class LatenessStats:
     """Statistics of a stream from chunks of (tick, lateness s, publish time s) records.
 
     Overruns are ticks that were never published because the loop woke after their successor was
-    due; the achieved rate is published ticks over the span of their publish times.
+    due; a stall is one such run of consecutive overruns (``longest_stall`` ticks at most), so that
+    one long preemption reads differently from many short ones.  The achieved rate is published
+    ticks over the span of their publish times.
     """
 
     def __init__(self):
         self._late: list[np.ndarray] = []
         self.published = 0
         self.overruns = 0
+        self.stalls = 0
+        self.longest_stall = 0
         self._last_tick = -1
         self.first_time: float | None = None
         self.last_time: float | None = None
@@ -63,7 +67,11 @@ class LatenessStats:
         if ticks.size == 0:
             return
         gaps = np.diff(np.concatenate([[self._last_tick], ticks])) - 1
-        self.overruns += int(np.sum(gaps[gaps > 0]))
+        skipped = gaps[gaps > 0]
+        self.overruns += int(np.sum(skipped))
+        self.stalls += int(skipped.size)
+        if skipped.size:
+            self.longest_stall = max(self.longest_stall, int(skipped.max()))
         self._last_tick = int(ticks[-1])
         self._late.append(np.asarray(lateness, dtype=float))
         self.published += int(ticks.size)
@@ -77,6 +85,8 @@ class LatenessStats:
         out = {
             "published": self.published,
             "overruns": self.overruns,
+            "stalls": self.stalls,
+            "longest_stall": self.longest_stall,
             "rate_hz": (self.published - 1) / span if span > 0 else float("nan"),
         }
         keys = ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")

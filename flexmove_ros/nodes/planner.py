@@ -456,7 +456,7 @@ class PlannerNode(Node):
                          KeyValue(key="planned_trajectory_subscribers",
                                   value=str(self._planned_pub.get_subscription_count()))] + [
             KeyValue(key=key, value=_num(s.get(key)))
-            for key in ("rate_hz", "published", "overruns")
+            for key in ("rate_hz", "published", "overruns", "stalls", "longest_stall")
         ] + [KeyValue(key=f"{key}_us", value=_num(s.get(key), 1e6))
              for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")]
         result, text, level = self._last_result
