@@ -88,3 +88,45 @@ def test_the_stream_process_ends_when_the_planner_is_killed(tmp_path):
         assert wait_for(gone, 5.0), f"stream process {stream} outlived the planner"
     finally:
         node.stop()
+
+
+def test_a_move_that_starts_late_skips_to_the_current_tick_and_says_so():
+    import multiprocessing
+
+    import numpy as np
+
+    from flexmove_ros.nodes import streamer
+
+    isolate()
+    ctx = multiprocessing.get_context("spawn")
+    conn, child = ctx.Pipe()
+    proc = ctx.Process(target=streamer.run, args=(child, streamer.StreamerConfig(
+        node_name="late_stream", namespace="/", topic="/joint_trajectory", joint_names=["a", "b", "c"])),
+        daemon=True)
+    proc.start()
+    child.close()
+    try:
+        assert conn.poll(60) and conn.recv()[0] == "ready"
+        n, rate = 200, 1000.0
+        rows = np.zeros((n, 3))
+        rows[:, 0] = np.arange(n)
+        start_ns = time.time_ns() - 30_000_000  # 30 ms ago: ticks 0..29 are already past
+        conn.send(("move", 1, start_ns, rate, rows, rows, rows))
+        got, ticks = [], []
+        while conn.poll(10):
+            msg = conn.recv()
+            got.append(msg)
+            if msg[0] == "ticks":
+                ticks += list(msg[2])
+            if msg[0] == "done":
+                break
+        assert got[-1] == ("done", 1, n - 1)
+        assert ticks[0] >= 30 and ticks[-1] == n - 1 and np.all(np.diff(ticks) > 0)
+        warnings = [m[2] for m in got if m[0] == "log" and m[1] == "warn"]
+        assert any(f"first {ticks[0]} setpoints were skipped" in w for w in warnings), got
+    finally:
+        conn.send(("quit",))
+        proc.join(10)
+        if proc.is_alive():
+            proc.kill()
+    assert proc.exitcode == 0

@@ -165,6 +165,10 @@ def run(conn, config: StreamerConfig) -> None:
             now = time.perf_counter()
             skipped = tick - i
             log.add(tick, late, now)
+            if i == 0 and tick > 0:
+                conn.send(("log", "warn", f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
+                           f"late: its first {tick} setpoints were skipped; a longer start_delay or "
+                           "realtime_priority gives the stream the time it needs"))
             i = tick + 1
             # slack: drop what a late tick skipped, build the next messages, answer the planner
             if skipped:
