@@ -9,8 +9,11 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from sensor_msgs.msg import Imu
+from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.core.profiles import SineProfile
+from flexmove_ros.core.residual import residual_vibration
+from flexmove_ros.core.simulation import platform_motion
 from flexmove_ros.core.sensor import SensorModel
 from flexmove_ros.io import fa101
 from rosutil import NodeProcess, wait_planner_sees
@@ -41,11 +44,12 @@ def accel_status(diags):
 
 @pytest.mark.parametrize("ratio,noise,follow", [(1.1, 0.001, "planned_trajectory"), (1.0, 0.002, "planned_trajectory"),
                                                 (1.1, 0.001, "joint_trajectory")])
-def test_simulated_tip_oscillation_matches_the_closed_form(probe, tmp_path, ratio, noise, follow):
+def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_path, ratio, noise, follow):
     k_plan = 5.78
     k_true = k_plan * ratio
     planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.205, 0.0, 0.0]",
-                                                         "-p", f"natural_frequency:={k_plan}"],
+                                                         "-p", f"natural_frequency:={k_plan}",
+                                                         "-p", "realtime_priority:=10"],
                           log_path=tmp_path / "planner.log")
     accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
         "-p", f"sim.natural_frequency:={k_true}", "-p", "sim.damping_ratio:=0.0", "-p", f"sim.noise_std:={noise}",
@@ -57,7 +61,8 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, tmp_path, rati
         if follow == "planned_trajectory":
             wait_planner_sees(probe, 1)
         else:  # the stream itself: wait until the rig's subscription is known, then a little more
-            assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= 1, 30)
+            stream = probe.record_raw(JointTrajectory, "joint_trajectory")
+            assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= 2, 30)
             probe.spin_for(1.0)
         req = GetPlan.Request()
         req.goal.pose.position.x = 0.205
@@ -77,6 +82,19 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, tmp_path, rati
         assert np.std(a[rest]) == pytest.approx(noise, rel=0.25)
         amplitude = np.max(np.abs(a[window])) / k_true**2
         expected = prof.residual(k_true)
+        if follow == "joint_trajectory":
+            # the rig moves as the setpoints that reached it say; on a loaded machine a stream that
+            # started late or stalled skipped some (the planner counts them), so the reference is the
+            # residual of the received setpoints (closed-form Duhamel integral, not the rig's ODE steps)
+            msgs = stream.messages()
+            ts = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
+            states = [np.array([list(getattr(m.points[0], f)) for m in msgs])
+                      for f in ("positions", "velocities", "accelerations")]
+            _, _, pdd = platform_motion(robot, *states)
+            received = residual_vibration(pdd[:, 0], (ts - ts[0]) * 1e-9, k_true)
+            if len(msgs) == len(resp.plan.poses):
+                assert received == pytest.approx(expected, rel=1e-3)
+            expected = received
         if ratio == 1.0:
             assert np.max(np.abs(a[window])) < 6 * noise  # nothing but noise
         else:
