@@ -227,6 +227,32 @@ def role_timer_publisher(rate: float, seconds: float, delay: float) -> None:
     print(json.dumps({**st.summary(), "cpu": cpu, "expected": count}), flush=True)
 
 
+def role_bare_loop(rate: float, seconds: float, realtime_priority: int) -> None:
+    """The machine's floor: the stream's deadline loop with nothing to publish, no ROS, no other
+    thread, at the same rate, length and priority.  Whatever it skips, any publisher here skips."""
+    import gc
+
+    from .core.deadlines import DeadlineClock, TickLog
+    from .nodes.streamer import set_realtime_priority
+
+    refused = set_realtime_priority(realtime_priority)
+    count = int(round(seconds * rate)) + 1
+    log = TickLog(count)
+    clock = DeadlineClock(time.perf_counter() + 0.2, rate)
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    gc.disable()
+    i = 0
+    while i < count:
+        tick, late = clock.wait(i)
+        log.add(tick, late, time.perf_counter())
+        i = tick + 1
+    gc.enable()
+    cpu = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
+    st = LatenessStats()
+    st.add(*log.take())
+    print(json.dumps({**st.summary(), "cpu": cpu, "expected": count, "refused": refused}), flush=True)
+
+
 # --------------------------------------------------------------------------- bench stream
 def _stream_row(name, summary, expected, cpu, sub) -> list:
     us = lambda k: f"{summary.get(k, float('nan')) * 1e6:.0f}"  # noqa: E731
@@ -317,11 +343,16 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
     base_sub = json.loads(sub.finish(timeout=duration + 60).strip().splitlines()[-1])
     for result in (ours_sub, base_sub):
         os.unlink(result.pop("stamps"))
+    floor = Proc(_role("bare-loop", rate, duration, realtime_priority), env_b)
+    floor_out = json.loads(floor.finish(timeout=duration + 60).strip().splitlines()[-1])
+    floor_out["rate_nominal"] = rate
 
     header = ["publisher", "rate Hz", "p50 us", "p99 us", "p99.9 us", "max us", "overruns",
               "stalls / longest ms", "CPU", "received"]
     rows = [_stream_row("flexmove stream", ours, n, cpu, ours_sub),
-            _stream_row("rclpy timer", base_out, base_out["expected"], base_out["cpu"], base_sub)]
+            _stream_row("rclpy timer", base_out, base_out["expected"], base_out["cpu"], base_sub),
+            _stream_row("bare loop, no ROS", floor_out, floor_out["expected"], floor_out["cpu"],
+                        {"received": "-"})]
     _print_table(header, rows)
     err = abs(ours["rate_hz"] - rate) / rate
     lost = n - ours["overruns"] - ours_sub["received"]
@@ -330,6 +361,9 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
           f"{lost} published setpoints lost in transport (target 0)")
     print(f"ratio to baseline: rate {ours['rate_hz'] / base_out['rate_hz']:.4f}, p99 lateness "
           f"{ours['lateness_p99'] / base_out['lateness_p99']:.3f}, overruns {ours['overruns']} vs {base_out['overruns']}")
+    floor_err = abs(floor_out["rate_hz"] - rate) / rate
+    print(f"machine floor: the bare deadline loop skipped {floor_out['overruns']} ticks "
+          f"(rate error {100 * floor_err:.4f} %); a publisher here cannot expect fewer")
     print(f"CPU time the hypervisor gave to other guests meanwhile: {1e3 * steal:.0f} ms (flexmove run), "
           f"{1e3 * base_steal:.0f} ms (baseline run); a stall of the whole machine costs both alike")
     return 0
@@ -557,9 +591,15 @@ def main(argv=None) -> None:
     t.add_argument("rate", type=float)
     t.add_argument("seconds", type=float)
     t.add_argument("delay", type=float)
+    b = sub.add_parser("bare-loop")
+    b.add_argument("rate", type=float)
+    b.add_argument("seconds", type=float)
+    b.add_argument("realtime_priority", type=int)
     args = p.parse_args(argv)
     if args.role == "subscribe":
         role_subscribe(args.topic, args.seconds, args.kind)
+    elif args.role == "bare-loop":
+        role_bare_loop(args.rate, args.seconds, args.realtime_priority)
     else:
         role_timer_publisher(args.rate, args.seconds, args.delay)
 
