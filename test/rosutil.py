@@ -198,6 +198,15 @@ class Probe(Node):
         return parameter_value_to_python(res.values[0])
 
 
+def latest_status(arrays, matches):
+    """The newest DiagnosticStatus among recorded DiagnosticArrays whose name ``matches(name)``."""
+    for arr in reversed(arrays):
+        for st in arr.status:
+            if matches(st.name):
+                return st
+    return None
+
+
 def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0) -> None:
     """Until the planner's planned_trajectory has ``subscribers`` matched subscriptions (from its
     diagnostics): a move planned before discovery has finished reaches late joiners late."""

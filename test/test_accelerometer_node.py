@@ -16,7 +16,7 @@ from flexmove_ros.core.residual import residual_vibration
 from flexmove_ros.core.simulation import platform_motion
 from flexmove_ros.core.sensor import SensorModel
 from flexmove_ros.io import fa101
-from rosutil import NodeProcess, wait_planner_sees
+from rosutil import NodeProcess, latest_status, wait_planner_sees
 
 pytestmark = pytest.mark.timeout(300)
 SENSOR = SensorModel(sensitivity_v_per_g=1.0)
@@ -35,11 +35,8 @@ def samples(msgs):
 
 
 def accel_status(diags):
-    for arr in reversed(diags):
-        for st in arr.status:
-            if st.name.startswith("accelerometer"):
-                return st, {kv.key: kv.value for kv in st.values}
-    return None, {}
+    st = latest_status(diags, lambda name: name.startswith("accelerometer"))
+    return (st, {kv.key: kv.value for kv in st.values}) if st is not None else (None, {})
 
 
 @pytest.mark.parametrize("ratio,noise,follow", [(1.1, 0.001, "planned_trajectory"), (1.0, 0.002, "planned_trajectory"),

@@ -12,7 +12,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.core.planning import plan_sine
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
-from rosutil import LATCHED, NodeProcess, Probe, isolate
+from rosutil import LATCHED, NodeProcess, Probe, isolate, latest_status
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -57,32 +57,28 @@ def wait_idle(ros, timeout=20.0):
     probe = ros["probe"]
 
     def idle():
-        for arr in reversed(ros["diags"]):
-            for st in arr.status:
-                if st.name.endswith("stream"):
-                    return st.message == "idle"
-        return False
+        st = stream_status(ros)
+        return st is not None and st.message == "idle"
 
     ros["diags"].clear()
     assert probe.spin_until(idle, timeout)
 
 
+def stream_status(ros):
+    return latest_status(ros["diags"], lambda name: name.endswith("stream"))
+
+
 def last_plan_status(ros):
-    for arr in reversed(ros["diags"]):
-        for st in arr.status:
-            if st.name.endswith("last plan"):
-                return st
-    return None
+    return latest_status(ros["diags"], lambda name: name.endswith("last plan"))
 
 
 def stream_stats(ros):
     """The planner's own count of the last move: setpoints published, ticks overrun."""
-    for arr in reversed(ros["diags"]):
-        for st in arr.status:
-            if st.name.endswith("stream"):
-                values = {kv.key: kv.value for kv in st.values}
-                return {key: int(values[key]) for key in ("published", "overruns")}
-    raise AssertionError("no stream diagnostics")
+    st = stream_status(ros)
+    if st is None:
+        raise AssertionError("no stream diagnostics")
+    values = {kv.key: kv.value for kv in st.values}
+    return {key: int(values[key]) for key in ("published", "overruns")}
 
 
 def stamps(msgs):
