@@ -90,12 +90,13 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
             _, _, pdd = platform_motion(robot, *states)
             received = residual_vibration(pdd[:, 0], (ts - ts[0]) * 1e-9, k_true)
             if len(msgs) == len(resp.plan.poses):
-                assert received == pytest.approx(expected, rel=1e-3)
+                assert received == pytest.approx(expected, rel=1e-3), planner.log()[-600:]
             expected = received
         if ratio == 1.0:
             assert np.max(np.abs(a[window])) < 6 * noise  # nothing but noise
         else:
-            assert amplitude == pytest.approx(expected, rel=0.02)
+            assert amplitude == pytest.approx(expected, rel=0.02), (
+                f"closed form {prof.residual(k_true):.6g} m; " + planner.log()[-600:] + accel.log()[-600:])
         # during the move the sensor reads the base acceleration plus the swing
         moving = (t > start_ns) & (t < end_ns)
         assert np.max(np.abs(a[moving])) > 0.5 * prof.peak_acceleration
