@@ -370,58 +370,85 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
 
 
 # --------------------------------------------------------------------------- bench plan
+PLAN_GOAL = (0.205, 0.0, 0.0)
+
+
 def bench_plan(calls: int) -> int:
-    """plan_move round trips at path_stride 1 (every setpoint) and 15 (100 Hz path), beside an empty
-    service call (stop with nothing moving) on the same planner."""
-    rows = []
-    for stride in (1, 15):
-        result = _bench_plan_once(calls, stride)
+    """plan_move round trips from another process, to the planner's C service and to its rclpy
+    service (``c_plan_service:=false``), each called by a C client (the response taken into C, as a
+    C++ client would) and by an rclpy client, beside an empty service call (stop, nothing moving)."""
+    rows, decode = [], None
+    for c_service in (True, False):
+        result = _bench_plan_once(calls, c_service)
         if result is None:
             return 1
-        rows.append(result)
-    print(f"flexmove bench plan: {calls} plan_move calls per row for the 0.41 m move (sine n = 2, 2.17 s), "
-          "client in another process")
-    _print_table(["call", "poses", "p50 ms", "p99 ms", "max ms", "client decode ms", "ratio p50 to empty"],
-                 [r for pair in rows for r in pair])
-    print("target: plan_move p99 < 20 ms; 'client decode' is the time rclpy takes in the client to turn the "
-          "response's bytes into Python messages")
+        rows += result[0]
+        decode = result[1]
+    empty_p50 = float(rows[-1][3])
+    for r in rows:
+        r.append(f"{float(r[3]) / empty_p50:.1f}")
+    print(f"flexmove bench plan: {calls} calls per row for the 0.41 m move (sine n = 2, 2.17 s), clients in "
+          "another process, the calls of one planner interleaved")
+    _print_table(["service", "client", "poses", "p50 ms", "p99 ms", "max ms", "ratio p50 to empty"], rows)
+    print(f"target: plan_move p99 < 20 ms.  An rclpy client spends {decode:.0f} ms of its round trip turning the "
+          "response's bytes into Python messages (deserialize_message of that response, in this process)")
     return 0
 
 
-def _bench_plan_once(calls: int, stride: int):
+def _percentiles(ms) -> list:
+    v = np.asarray(ms)
+    return [f"{np.percentile(v, 50):.2f}", f"{np.percentile(v, 99):.2f}", f"{v.max():.2f}"]
+
+
+def _bench_plan_once(calls: int, c_service: bool):
     import rclpy
     from nav_msgs.srv import GetPlan
+    from std_srvs.srv import Trigger
+
+    from .nodes import cplan
 
     env = isolated_env()
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     planner = Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args", "-p", "auto_execute:=false",
-                    "-p", "home:=[-0.205, 0.0, 0.0]", "-p", f"path_stride:={stride}"], env, capture=False)
+                    "-p", "home:=[-0.205, 0.0, 0.0]", "-p", f"c_plan_service:={str(c_service).lower()}"],
+                   env, capture=False)
     rclpy.init()
     node = rclpy.create_node("bench_plan_client")
+    c_client = cplan.PlanClient(node, "plan_move")
     try:
         cli = node.create_client(GetPlan, "plan_move")
-        if not cli.wait_for_service(30):
+        trig = node.create_client(Trigger, "stop")
+        if not (cli.wait_for_service(30) and trig.wait_for_service(10)):
             print("flexmove bench plan: error: the planner did not come up", file=sys.stderr)
             return None
-        from std_srvs.srv import Trigger
 
-        trig = node.create_client(Trigger, "stop")
-        trig.wait_for_service(10)
-        rtt, rtt_trigger, poses = [], [], 0
+        def call(client, request):
+            fut = client.call_async(request)
+            rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
+            if not fut.done():
+                raise RuntimeError("a call to the planner timed out")
+            return fut.result()
+
+        times = {"c": [], "rclpy": [], "empty": []}
+        poses = {}
         for i in range(calls + 3):
             t = time.perf_counter()
-            fut = cli.call_async(_plan_request([0.205, 0.0, 0.0]))
-            rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
-            dt = time.perf_counter() - t
-            response = fut.result()
-            poses = len(response.plan.poses)
+            reply = c_client.call(PLAN_GOAL, frame_id="world")
+            dt_c = time.perf_counter() - t
             t = time.perf_counter()
-            fut = trig.call_async(Trigger.Request())
-            rclpy.spin_until_future_complete(node, fut, timeout_sec=10)
+            response = call(cli, _plan_request(PLAN_GOAL))
+            dt_py = time.perf_counter() - t
+            t = time.perf_counter()
+            call(trig, Trigger.Request())
+            dt_empty = time.perf_counter() - t
+            if reply is None:
+                raise RuntimeError("the C client's call timed out")
+            poses = {"c": len(reply), "rclpy": len(response.plan.poses)}
             if i >= 3:  # the first calls warm up both sides
-                rtt.append(dt)
-                rtt_trigger.append(time.perf_counter() - t)
+                for key, dt in (("c", dt_c), ("rclpy", dt_py), ("empty", dt_empty)):
+                    times[key].append(dt * 1e3)
     finally:
+        c_client.close()
         node.destroy_node()
         rclpy.try_shutdown()
         planner.end()
@@ -431,12 +458,13 @@ def _bench_plan_once(calls: int, stride: int):
     t = time.perf_counter()
     deserialize_message(raw, GetPlan.Response)
     decode = (time.perf_counter() - t) * 1e3
-    rtt, rtt_trigger = np.array(rtt) * 1e3, np.array(rtt_trigger) * 1e3
-    ratio = np.percentile(rtt, 50) / np.percentile(rtt_trigger, 50)
-    return ([f"plan_move (path_stride {stride})", str(poses), f"{np.percentile(rtt, 50):.2f}",
-             f"{np.percentile(rtt, 99):.2f}", f"{rtt.max():.2f}", f"{decode:.1f}", f"{ratio:.1f}"],
-            ["stop, nothing moving (empty baseline)", "-", f"{np.percentile(rtt_trigger, 50):.2f}",
-             f"{np.percentile(rtt_trigger, 99):.2f}", f"{rtt_trigger.max():.2f}", "-", "1.0"])
+    service = "C (default)" if c_service else "rclpy (c_plan_service false)"
+    rows = []
+    for key, client in (("c", "C (rcl)"), ("rclpy", "rclpy")):
+        rows.append([f"plan_move, {service}", client, str(poses[key]), *_percentiles(times[key])])
+    if not c_service:
+        rows.append(["stop, nothing moving (empty)", "rclpy", "-", *_percentiles(times["empty"])])
+    return rows, decode
 
 
 # --------------------------------------------------------------------------- bench accel

@@ -228,3 +228,35 @@ def test_05_execute_waits_for_the_call_and_rigid_is_faster(ros):
     again = probe.call(Trigger, "execute", Trigger.Request())
     assert not again.success
     assert probe.set_params("planner", auto_execute=True, profile="sine")[0].successful
+
+
+def test_06_c_and_rclpy_services_answer_the_same_path(ros, tmp_path):
+    """plan_move through rcl's C API (the default) and through rclpy (c_plan_service false) give the
+    same path, to an rclpy client and to a C one."""
+    from flexmove_ros.nodes.cplan import PlanClient
+
+    probe = ros["probe"]
+    common = ["-p", f"home:={HOME}", "-p", "auto_execute:=false"]
+    planners = {ns: NodeProcess("flexmove_ros.nodes.planner", ["-r", f"__ns:=/{ns}", *common, *extra],
+                                log_path=tmp_path / f"{ns}.log")
+                for ns, extra in (("c", []), ("py", ["-p", "c_plan_service:=false"]))}
+    c_client = PlanClient(probe, "/c/plan_move")
+    try:
+        paths = {}
+        for ns, planner in planners.items():
+            resp = probe.call(GetPlan, f"/{ns}/plan_move", request(GOAL, start=HOME), timeout=30)
+            assert len(resp.plan.poses) > 3000, planner.log()
+            paths[ns] = (np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                                   for p in resp.plan.poses]), stamps(resp.plan.poses))
+        assert np.array_equal(paths["c"][0], paths["py"][0])
+        assert np.array_equal(np.diff(paths["c"][1]), np.diff(paths["py"][1]))
+        reply = c_client.call(GOAL, start=HOME, frame_id="world")
+        assert np.array_equal(reply.positions, paths["c"][0])
+        assert np.array_equal(np.diff(reply.stamps_ns), np.diff(paths["c"][1]))
+        assert "(rclpy service)" in planners["py"].log()
+        assert "(C service)" in planners["c"].log()
+    finally:
+        c_client.close()
+        for planner in planners.values():
+            planner.stop()
+    assert all(p.proc.returncode == 0 for p in planners.values()), [p.log()[-2000:] for p in planners.values()]

@@ -53,18 +53,31 @@ _time, _header, _pose_stamped = _fast(Time), _fast(Header), _fast(PoseStamped)
 _duration, _jt_point = _fast(Duration), _fast(JointTrajectoryPoint)
 
 
+def stamps_ns(start_ns: int, t, t0: float) -> np.ndarray:
+    """Absolute stamps (ns, int64) of samples at times ``t`` of a move whose time ``t0`` is ``start_ns``."""
+    return int(start_ns) + np.round((np.asarray(t, dtype=float) - t0) * 1e9).astype(np.int64)
+
+
 def path_message(frame_id: str, start_ns: int, t, positions, t0: float | None = None) -> Path:
     """One PoseStamped per sample, stamped with its absolute time ``start_ns + t - t0`` (``t0``: the
     time of the move's first sample, default ``t[0]``), identity orientation."""
     t0 = t[0] if t0 is None else t0
-    stamps = (int(start_ns) + np.round((np.asarray(t) - t0) * 1e9).astype(np.int64)).tolist()
+    return _path(frame_id, int(start_ns), stamps_ns(start_ns, t, t0), positions)
+
+
+def path_from_reply(reply) -> Path:
+    """The ``nav_msgs/Path`` of a ``cplan.PathReply``."""
+    return _path(reply.frame_id, reply.stamp_ns, reply.stamps_ns, reply.positions)
+
+
+def _path(frame_id: str, header_ns: int, stamps, positions) -> Path:
     poses = [
         _pose_stamped(
             header=_header(stamp=_time(sec=ns // NS, nanosec=ns % NS), frame_id=frame_id),
             pose=_pose(position=_point(x=x, y=y, z=z), orientation=_quat(x=0.0, y=0.0, z=0.0, w=1.0)))
-        for ns, (x, y, z) in zip(stamps, np.asarray(positions, dtype=float).tolist())
+        for ns, (x, y, z) in zip(np.asarray(stamps).tolist(), np.asarray(positions, dtype=float).tolist())
     ]
-    return Path(header=Header(frame_id=frame_id, stamp=stamp(start_ns)), poses=poses)
+    return Path(header=Header(frame_id=frame_id, stamp=stamp(header_ns)), poses=poses)
 
 
 def joint_trajectory_message(joint_names, start_ns: int, t, positions, velocities, accelerations) -> JointTrajectory:

@@ -13,7 +13,6 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -32,7 +31,7 @@ from ..core.shapers import SHAPERS
 from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
-from . import convert, params, streamer
+from . import convert, cplan, params, streamer
 
 PROFILES = ("sine", "rigid", *SHAPERS, "auto")
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
@@ -81,6 +80,9 @@ class PlannerNode(Node):
           "platform position (m) assumed before any joint_states or move", read_only=True)
         D(self, "realtime_priority", int(d["realtime_priority"]),
           "SCHED_FIFO priority of the stream, 0 = off", lo=0, hi=99, read_only=True)
+        D(self, "c_plan_service", bool(d["c_plan_service"]),
+          "serve plan_move through rcl's C API, the path filled from arrays (false: an rclpy service)",
+          read_only=True)
         D(self, "diagnostics_period", float(d["diagnostics_period"]), "period of /diagnostics (s)",
           lo=0.05, hi=60.0, read_only=True)
         params.declare_robot(self, d, read_only=False)
@@ -104,7 +106,7 @@ class PlannerNode(Node):
             depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._my_moves: set[str] = set()  # residual_oscillation names of the moves this planner streamed
         self._tune_pending: list = []  # identifications waiting for the robot to be idle
-        self.create_service(GetPlan, "plan_move", self._on_plan_move)
+        self._plan_service = self._create_plan_service()
         self.create_service(Trigger, "stop", self._on_stop)
         self.create_service(Trigger, "execute", self._on_execute)
 
@@ -119,11 +121,26 @@ class PlannerNode(Node):
         self._start_stream_process()
         self.create_timer(0.02, self._drain)
         self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
-        self._planned_timer = self.create_timer(0.001, self._publish_pending_planned)
-        self._planned_timer.cancel()
+        # planned_trajectory is published from this guard condition, after the reply that started it
+        self._planned_wake = self.create_guard_condition(self._publish_pending_planned)
         self.get_logger().info(
-            f"planner ready: plan_move on {self.resolve_service_name('plan_move')}, stream on "
+            f"planner ready: plan_move on {self.resolve_service_name('plan_move')} "
+            f"({'C' if self._plan_service is not None else 'rclpy'} service), stream on "
             f"{self.resolve_topic_name('joint_trajectory')} at {self.get_parameter('rate_hz').value:g} Hz")
+
+    def _create_plan_service(self):
+        """plan_move through rcl's C API (the path filled from arrays), else through rclpy."""
+        if self.get_parameter("c_plan_service").value:
+            why = cplan.available()
+            if why is None:
+                try:
+                    return cplan.PlanService(self, "plan_move", self._answer_plan,
+                                             after_reply=lambda reply: self._planned_wake.trigger())
+                except cplan.RclError as exc:
+                    why = str(exc)
+            self.get_logger().warning(f"plan_move served through rclpy, slower for long paths: {why}")
+        self.create_service(GetPlan, "plan_move", self._on_plan_move)
+        return None
 
     # ------------------------------------------------------------------ stream process
     def _start_stream_process(self) -> None:
@@ -267,6 +284,13 @@ class PlannerNode(Node):
         return traj, info
 
     def _on_plan_move(self, request, response):
+        """plan_move through rclpy (when the C service is off or unavailable)."""
+        response.plan = convert.path_from_reply(self._answer_plan(request))
+        self._planned_wake.trigger()  # runs after the executor has sent this response
+        return response
+
+    def _answer_plan(self, request) -> cplan.PathReply:
+        """Plan (and with auto_execute start) a move; its path, empty when refused."""
         frame = self.get_parameter("frame_id").value
         try:
             traj, info = self._plan(request)
@@ -275,8 +299,7 @@ class PlannerNode(Node):
             self.get_logger().warning(f"plan_move refused: {reason}")
             self._last_result = ("refused", reason, DiagnosticStatus.WARN)
             self._publish_diagnostics()
-            response.plan = Path(header=Header(frame_id=frame, stamp=self.get_clock().now().to_msg()))
-            return response
+            return cplan.PathReply.empty(frame, time.time_ns())
         prof = traj.profile
         desc = self._describe(traj, info)
         level = DiagnosticStatus.OK
@@ -290,14 +313,13 @@ class PlannerNode(Node):
         self._last_plan = {"traj": traj, "start_ns": start_ns, "executed": False, "info": info}
         self._last_result = ("OK", desc, level)
         if self.get_parameter("auto_execute").value:
-            self._execute_last(start_ns)
+            self._execute_last(start_ns, publish=False)  # planned_trajectory follows the reply
         self.get_logger().info(f"plan_move: {desc}")
         self._publish_diagnostics()
         stride = self.get_parameter("path_stride").value
         keep = np.unique(np.r_[np.arange(0, traj.t.size, stride), traj.t.size - 1])
-        response.plan = convert.path_message(frame, start_ns, traj.t[keep], traj.position[keep],
-                                             t0=traj.t[0])
-        return response
+        return cplan.PathReply(frame, start_ns, convert.stamps_ns(start_ns, traj.t[keep], traj.t[0]),
+                               traj.position[keep])
 
     def _plan_details(self, plan: dict) -> dict:
         """What a bag needs to tell the moves apart: matched to planned_trajectory by move_start."""
@@ -315,17 +337,17 @@ class PlannerNode(Node):
                      f"(tolerance {info['tolerance_mm']} mm)")
         return text
 
-    def _execute_last(self, start_ns: int) -> None:
+    def _execute_last(self, start_ns: int, publish: bool = True) -> None:
         plan = self._last_plan
         plan["executed"] = True
         plan["start_ns"] = start_ns
         self._my_moves.add(f"move {start_ns // 1_000_000_000}.{start_ns % 1_000_000_000:09d}")
         self._send_move(plan["traj"], start_ns)
         self._pending_planned = plan
-        self._planned_timer.reset()  # publish the whole trajectory right after this callback
+        if publish:
+            self._planned_wake.trigger()  # the whole trajectory, right after this callback
 
     def _publish_pending_planned(self) -> None:
-        self._planned_timer.cancel()
         plan, self._pending_planned = self._pending_planned, None
         if plan is None:
             return
@@ -383,7 +405,7 @@ class PlannerNode(Node):
                 self._active["traj"] = joined(traj, index, stop)
                 # the move changed: publish it again, same start stamp, for the nodes and bags
                 self._pending_planned = {"traj": self._active["traj"], "start_ns": active["start_ns"]}
-                self._planned_timer.reset()
+                self._planned_wake.trigger()
                 response.success = True
                 response.message = (f"stopping at {_fmt(stop.position[-1])} m within "
                                     f"{stop.t[-1] - stop.t[0]:.3f} s")
@@ -469,6 +491,9 @@ class PlannerNode(Node):
                                                status=[stream, plan]))
 
     def close(self) -> None:
+        if self._plan_service is not None:
+            self._plan_service.close()
+            self._plan_service = None
         try:
             self._conn.send(("quit",))
         except (OSError, ValueError):
