@@ -13,3 +13,14 @@ def test_bare_loop_accounts_for_every_tick():
     assert result["published"] + result["overruns"] == 301
     assert result["stalls"] <= result["overruns"] and result["refused"] is None
     assert 0.0 <= result["lateness_p50"] < 1e-3  # every published tick within its period
+
+
+def test_bench_plan_runs_both_services_and_both_clients():
+    out = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "bench", "plan", "--calls", "3"],
+                         capture_output=True, text=True, timeout=240, check=True).stdout
+    rows = [line.split() for line in out.splitlines() if line.lstrip().startswith(("plan_move", "stop"))]
+    plan_rows = [r for r in rows if r[0] == "plan_move,"]
+    assert len(plan_rows) == 4 and len(rows) == 5, out
+    # every client got the whole path (one pose per setpoint of the 2.17 s move) from both services
+    assert {r[-5] for r in plan_rows} == {"3263"}, out
+    assert "target: plan_move p99 < 20 ms" in out

@@ -394,8 +394,8 @@ class PlanService:
                     continue
                 self._take_all()
             except RclError as exc:
-                if self._closing.is_set():
-                    return
+                if self._closing.is_set() or not self._node.context.ok():
+                    return  # closing, or rclpy shut down under it
                 log.error(f"plan_move service: {exc}")
                 self._closing.wait(0.1)
 
