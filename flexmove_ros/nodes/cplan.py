@@ -278,7 +278,8 @@ class _FilledResponse:
         try:
             path = self.ptr.contents.plan
             frame = reply.frame_id.encode()
-            L.rosidl_runtime_c__String__assign(C.byref(path.header.frame_id), frame)
+            if not L.rosidl_runtime_c__String__assign(C.byref(path.header.frame_id), frame):
+                raise MemoryError("String__assign failed")
             path.header.stamp.sec, path.header.stamp.nanosec = divmod(int(reply.stamp_ns), NS)
             n = len(reply)
             if n and not L.geometry_msgs__msg__PoseStamped__Sequence__init(C.byref(path.poses), n):
@@ -352,6 +353,18 @@ class _WaitSet:
             self.ws = None
 
 
+def _endpoint(L: _Libs, kind: str, node, name: str):
+    """A GetPlan rcl ``kind`` ("service" or "client") called ``name`` on an rclpy node, default
+    options (rmw's services QoS, as rclpy's); its handle and the node's pointer."""
+    handle = getattr(L, f"rcl_get_zero_initialized_{kind}")()
+    options = getattr(L, f"rcl_{kind}_get_default_options")()
+    node_ptr = C.c_void_p(node.handle.pointer)
+    init = getattr(L, f"rcl_{kind}_init")
+    L.check(init(C.byref(handle), node_ptr, C.c_void_p(L.type_support), name.encode(), C.byref(options)),
+            f"rcl_{kind}_init({name!r})")
+    return handle, node_ptr
+
+
 class PlanService:
     """``GetPlan`` service ``name`` on an rclpy ``node``: ``handler(request)`` (an rclpy
     ``GetPlan.Request``) runs in the node's executor and returns a ``PathReply``; ``after_reply(reply)``
@@ -361,11 +374,7 @@ class PlanService:
     def __init__(self, node, name: str, handler, after_reply=None):
         L = self._libs = libs()
         self._node, self._handler, self._after_reply = node, handler, after_reply
-        self._node_ptr = C.c_void_p(node.handle.pointer)
-        self._srv = L.rcl_get_zero_initialized_service()
-        options = L.rcl_service_get_default_options()
-        L.check(L.rcl_service_init(C.byref(self._srv), self._node_ptr, C.c_void_p(L.type_support),
-                                   name.encode(), C.byref(options)), f"rcl_service_init({name!r})")
+        self._srv, self._node_ptr = _endpoint(L, "service", node, name)
         self._waits = _WaitSet(node, services=1)
         self._pending: queue.SimpleQueue = queue.SimpleQueue()
         self._wake = node.create_guard_condition(self._serve)
@@ -421,14 +430,18 @@ class PlanService:
             self.send(rid, job["reply"])
 
     def send(self, rid: RequestId, reply: PathReply) -> None:
-        response = _FilledResponse(reply)
+        """Answer request ``rid``; ``after_reply`` runs even when sending failed (the planner's move
+        may already be streaming, and its planned_trajectory must follow)."""
         try:
-            self._libs.check(self._libs.rcl_send_response(C.byref(self._srv), C.byref(rid), response.ptr),
-                             "rcl_send_response")
+            response = _FilledResponse(reply)
+            try:
+                self._libs.check(self._libs.rcl_send_response(C.byref(self._srv), C.byref(rid), response.ptr),
+                                 "rcl_send_response")
+            finally:
+                response.close()
         finally:
-            response.close()
-        if self._after_reply is not None:
-            self._after_reply(reply)
+            if self._after_reply is not None:
+                self._after_reply(reply)
 
     def close(self) -> None:
         if self._thread is None:
@@ -448,11 +461,7 @@ class PlanClient:
 
     def __init__(self, node, name: str):
         L = self._libs = libs()
-        self._node_ptr = C.c_void_p(node.handle.pointer)
-        self._cli = L.rcl_get_zero_initialized_client()
-        options = L.rcl_client_get_default_options()
-        L.check(L.rcl_client_init(C.byref(self._cli), self._node_ptr, C.c_void_p(L.type_support),
-                                  name.encode(), C.byref(options)), f"rcl_client_init({name!r})")
+        self._cli, self._node_ptr = _endpoint(L, "client", node, name)
         self._waits = _WaitSet(node, clients=1)
 
     def service_is_ready(self) -> bool:
