@@ -391,7 +391,7 @@ def bench_plan(calls: int) -> int:
           "another process, the calls of one planner interleaved")
     _print_table(["service", "client", "poses", "p50 ms", "p99 ms", "max ms", "ratio p50 to empty"], rows)
     print(f"target: plan_move p99 < 20 ms.  An rclpy client spends {decode:.0f} ms of its round trip turning the "
-          "response's bytes into Python messages (deserialize_message of that response, in this process)")
+          "response's bytes into Python messages (median of 5 deserialize_message calls on it, in this process)")
     return 0
 
 
@@ -455,9 +455,12 @@ def _bench_plan_once(calls: int, c_service: bool):
     from rclpy.serialization import deserialize_message, serialize_message
 
     raw = serialize_message(response)
-    t = time.perf_counter()
-    deserialize_message(raw, GetPlan.Response)
-    decode = (time.perf_counter() - t) * 1e3
+    decodes = []
+    for _ in range(5):
+        t = time.perf_counter()
+        deserialize_message(raw, GetPlan.Response)
+        decodes.append((time.perf_counter() - t) * 1e3)
+    decode = float(np.median(decodes))
     service = "C (default)" if c_service else "rclpy (c_plan_service false)"
     rows = []
     for key, client in (("c", "C (rcl)"), ("rclpy", "rclpy")):
