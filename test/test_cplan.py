@@ -187,7 +187,7 @@ def test_handler_runs_in_the_executor_not_the_service_thread(dds):
     server = dds["server"]
     server.reply, server.threads = a_reply(2), set()
     dds["c"].call([0.0, 0.0, 0.0])
-    assert server.threads and "plan_move" not in server.threads
+    assert server.threads and not any(name.startswith("service ") for name in server.threads)
 
 
 def test_a_failing_handler_answers_an_empty_path_and_the_service_goes_on(dds):

@@ -368,18 +368,19 @@ def _endpoint(L: _Libs, kind: str, node, name: str):
 class PlanService:
     """``GetPlan`` service ``name`` on an rclpy ``node``: ``handler(request)`` (an rclpy
     ``GetPlan.Request``) runs in the node's executor and returns a ``PathReply``; ``after_reply(reply)``
-    runs in the service's thread once the response is sent.  ``close()`` before the node is destroyed.
+    runs in the service's thread once the response is sent (or sending failed).  ``close()`` before the
+    node is destroyed.
     """
 
     def __init__(self, node, name: str, handler, after_reply=None):
         L = self._libs = libs()
-        self._node, self._handler, self._after_reply = node, handler, after_reply
+        self._node, self._name, self._handler, self._after_reply = node, name, handler, after_reply
         self._srv, self._node_ptr = _endpoint(L, "service", node, name)
         self._waits = _WaitSet(node, services=1)
         self._pending: queue.SimpleQueue = queue.SimpleQueue()
         self._wake = node.create_guard_condition(self._serve)
         self._closing = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="plan_move", daemon=True)
+        self._thread = threading.Thread(target=self._run, name=f"service {name}", daemon=True)
         self._thread.start()
 
     def _serve(self) -> None:  # in the executor
@@ -391,7 +392,7 @@ class PlanService:
             try:
                 job["reply"] = self._handler(job["request"])
             except Exception as exc:  # the handler refuses by replying; this is a bug, but answer
-                self._node.get_logger().error(f"plan_move failed: {exc!r}; answering an empty path")
+                self._node.get_logger().error(f"{self._name} failed: {exc!r}; answering an empty path")
                 job["reply"] = PathReply.empty("", time.time_ns())
             job["done"].set()
 
@@ -405,7 +406,7 @@ class PlanService:
             except RclError as exc:
                 if self._closing.is_set() or not self._node.context.ok():
                     return  # closing, or rclpy shut down under it
-                log.error(f"plan_move service: {exc}")
+                log.error(f"service {self._name}: {exc}")
                 self._closing.wait(0.1)
 
     def _take_all(self) -> None:

@@ -106,6 +106,8 @@ class PlannerNode(Node):
             depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._my_moves: set[str] = set()  # residual_oscillation names of the moves this planner streamed
         self._tune_pending: list = []  # identifications waiting for the robot to be idle
+        # planned_trajectory is published from this guard condition, after the reply that started it
+        self._planned_wake = self.create_guard_condition(self._publish_pending_planned)
         self._plan_service = self._create_plan_service()
         self.create_service(Trigger, "stop", self._on_stop)
         self.create_service(Trigger, "execute", self._on_execute)
@@ -121,8 +123,6 @@ class PlannerNode(Node):
         self._start_stream_process()
         self.create_timer(0.02, self._drain)
         self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
-        # planned_trajectory is published from this guard condition, after the reply that started it
-        self._planned_wake = self.create_guard_condition(self._publish_pending_planned)
         self.get_logger().info(
             f"planner ready: plan_move on {self.resolve_service_name('plan_move')} "
             f"({'C' if self._plan_service is not None else 'rclpy'} service), stream on "
@@ -299,7 +299,7 @@ class PlannerNode(Node):
             self.get_logger().warning(f"plan_move refused: {reason}")
             self._last_result = ("refused", reason, DiagnosticStatus.WARN)
             self._publish_diagnostics()
-            return cplan.PathReply.empty(frame, time.time_ns())
+            return cplan.PathReply.empty(frame, self.get_clock().now().nanoseconds)
         prof = traj.profile
         desc = self._describe(traj, info)
         level = DiagnosticStatus.OK
