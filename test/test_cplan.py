@@ -197,6 +197,13 @@ def test_a_failing_handler_answers_an_empty_path_and_the_service_goes_on(dds):
     assert got is not None and len(got) == 0
     server.reply = a_reply(5)
     assert len(dds["c"].call([0.0, 0.0, 0.0])) == 5
+    # so is a reply that cannot be written (stamps and positions of different lengths)
+    bad = a_reply(4)
+    server.reply = cplan.PathReply(bad.frame_id, bad.stamp_ns, bad.stamps_ns[:2], bad.positions)
+    got = dds["c"].call([0.0, 0.0, 0.0], timeout=5)
+    assert got is not None and len(got) == 0
+    server.reply = a_reply(6)
+    assert len(dds["c"].call([0.0, 0.0, 0.0])) == 6
 
 
 def test_many_long_replies_in_a_row(dds):

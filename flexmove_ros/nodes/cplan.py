@@ -403,10 +403,10 @@ class PlanService:
                 if not self._waits.wait(L.rcl_wait_set_add_service, self._srv, 0.1):
                     continue
                 self._take_all()
-            except RclError as exc:
+            except Exception as exc:  # an rcl error, or a reply that does not fit: log, serve on
                 if self._closing.is_set() or not self._node.context.ok():
                     return  # closing, or rclpy shut down under it
-                log.error(f"service {self._name}: {exc}")
+                log.error(f"service {self._name}: {exc!r}")
                 self._closing.wait(0.1)
 
     def _take_all(self) -> None:
@@ -434,7 +434,11 @@ class PlanService:
         """Answer request ``rid``; ``after_reply`` runs even when sending failed (the planner's move
         may already be streaming, and its planned_trajectory must follow)."""
         try:
-            response = _FilledResponse(reply)
+            try:
+                response = _FilledResponse(reply)
+            except (ValueError, TypeError, AttributeError) as exc:  # a reply that does not fit: a bug
+                self._node.get_logger().error(f"{self._name}: reply refused ({exc!r}); answering an empty path")
+                response = _FilledResponse(PathReply.empty("", time.time_ns()))
             try:
                 self._libs.check(self._libs.rcl_send_response(C.byref(self._srv), C.byref(rid), response.ptr),
                                  "rcl_send_response")
