@@ -384,9 +384,6 @@ def bench_plan(calls: int) -> int:
             return 1
         rows += result[0]
         decode = result[1]
-    empty_p50 = float(rows[-1][3])
-    for r in rows:
-        r.append(f"{float(r[3]) / empty_p50:.1f}")
     print(f"flexmove bench plan: {calls} calls per row for the 0.41 m move (sine n = 2, 2.17 s), clients in "
           "another process, the calls of one planner interleaved")
     _print_table(["service", "client", "poses", "p50 ms", "p99 ms", "max ms", "ratio p50 to empty"], rows)
@@ -462,11 +459,12 @@ def _bench_plan_once(calls: int, c_service: bool):
         decodes.append((time.perf_counter() - t) * 1e3)
     decode = float(np.median(decodes))
     service = "C (default)" if c_service else "rclpy (c_plan_service false)"
-    rows = []
-    for key, client in (("c", "C (rcl)"), ("rclpy", "rclpy")):
-        rows.append([f"plan_move, {service}", client, str(poses[key]), *_percentiles(times[key])])
-    if not c_service:
-        rows.append(["stop, nothing moving (empty)", "rclpy", "-", *_percentiles(times["empty"])])
+    # each planner's rows against the empty call interleaved with them, on that same planner
+    empty_p50 = float(np.percentile(times["empty"], 50))
+    rows = [[f"plan_move, {service}", client, str(poses[key]), *_percentiles(times[key]),
+             f"{np.percentile(times[key], 50) / empty_p50:.1f}"]
+            for key, client in (("c", "C (rcl)"), ("rclpy", "rclpy"))]
+    rows.append([f"stop (empty), {service}", "rclpy", "-", *_percentiles(times["empty"]), "1.0"])
     return rows, decode
 
 

@@ -20,7 +20,9 @@ def test_bench_plan_runs_both_services_and_both_clients():
                          capture_output=True, text=True, timeout=240, check=True).stdout
     rows = [line.split() for line in out.splitlines() if line.lstrip().startswith(("plan_move", "stop"))]
     plan_rows = [r for r in rows if r[0] == "plan_move,"]
-    assert len(plan_rows) == 4 and len(rows) == 5, out
+    empty_rows = [r for r in rows if r[0] == "stop"]
+    assert len(plan_rows) == 4 and len(empty_rows) == 2 and len(rows) == 6, out
+    assert all(r[-1] == "1.0" for r in empty_rows), out  # each planner's own baseline
     # every client got the whole path (one pose per setpoint of the 2.17 s move) from both services
     assert {r[-5] for r in plan_rows} == {"3263"}, out
     assert "target: plan_move p99 < 20 ms" in out
