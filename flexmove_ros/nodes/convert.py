@@ -58,31 +58,23 @@ def stamps_ns(start_ns: int, t, t0: float) -> np.ndarray:
     return int(start_ns) + np.round((np.asarray(t, dtype=float) - t0) * 1e9).astype(np.int64)
 
 
-def path_message(frame_id: str, start_ns: int, t, positions, t0: float | None = None) -> Path:
-    """One PoseStamped per sample, stamped with its absolute time ``start_ns + t - t0`` (``t0``: the
-    time of the move's first sample, default ``t[0]``), identity orientation."""
-    t0 = t[0] if t0 is None else t0
-    return _path(frame_id, int(start_ns), stamps_ns(start_ns, t, t0), positions)
-
-
 def path_from_reply(reply) -> Path:
-    """The ``nav_msgs/Path`` of a ``cplan.PathReply``."""
-    return _path(reply.frame_id, reply.stamp_ns, reply.stamps_ns, reply.positions)
-
-
-def _path(frame_id: str, header_ns: int, stamps, positions) -> Path:
+    """The ``nav_msgs/Path`` of a ``cplan.PathReply``: one PoseStamped per stamp and position,
+    identity orientation."""
+    frame_id = reply.frame_id
     poses = [
         _pose_stamped(
             header=_header(stamp=_time(sec=ns // NS, nanosec=ns % NS), frame_id=frame_id),
             pose=_pose(position=_point(x=x, y=y, z=z), orientation=_quat(x=0.0, y=0.0, z=0.0, w=1.0)))
-        for ns, (x, y, z) in zip(np.asarray(stamps).tolist(), np.asarray(positions, dtype=float).tolist())
+        for ns, (x, y, z) in zip(np.asarray(reply.stamps_ns).tolist(),
+                                 np.asarray(reply.positions, dtype=float).tolist())
     ]
-    return Path(header=Header(frame_id=frame_id, stamp=stamp(header_ns)), poses=poses)
+    return Path(header=Header(frame_id=frame_id, stamp=stamp(reply.stamp_ns)), poses=poses)
 
 
 def joint_trajectory_message(joint_names, start_ns: int, t, positions, velocities, accelerations) -> JointTrajectory:
     """The whole move: one point per sample, ``time_from_start`` from the first sample."""
-    offsets = np.round((np.asarray(t) - t[0]) * 1e9).astype(np.int64).tolist()
+    offsets = stamps_ns(0, t, t[0]).tolist()
     empty = array("d")
     points = [
         _jt_point(positions=array("d", p), velocities=array("d", v), accelerations=array("d", a),
