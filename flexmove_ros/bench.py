@@ -11,7 +11,6 @@ import argparse
 import json
 import math
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -19,15 +18,13 @@ import time
 
 import numpy as np
 
+from .client import isolated_env as _isolated_env
 from .core.deadlines import LatenessStats
 
 
-def isolated_env() -> dict:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(101, 200))
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    return env
+def isolated_env(join: bool = False) -> dict:
+    """A private local domain for one benchmark (above the tests' and the demo's 1..100)."""
+    return _isolated_env(101, 200, join)
 
 
 def cpu_seconds(pid: int) -> float:
@@ -282,8 +279,7 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.srv import GetPlan
 
-    env = isolated_env()
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    env = isolated_env(join=True)
     k = 5.78
     periods = max(2, round(seconds * k / (2 * math.pi)))
     duration = 2 * math.pi * periods / k
@@ -404,8 +400,7 @@ def _bench_plan_once(calls: int, c_service: bool):
 
     from .nodes import cplan
 
-    env = isolated_env()
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    env = isolated_env(join=True)
     planner = Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args", "-p", "auto_execute:=false",
                     "-p", "home:=[-0.205, 0.0, 0.0]", "-p", f"c_plan_service:={str(c_service).lower()}"],
                    env, capture=False)

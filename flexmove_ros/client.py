@@ -2,7 +2,24 @@
 
 from __future__ import annotations
 
+import os
+import random
 import time
+
+ISOLATION_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")
+
+
+def isolated_env(lo: int, hi: int, join: bool = False) -> dict:
+    """A copy of the environment on a random ROS domain in [lo, hi], discovery kept on this machine,
+    for the node processes a tool starts; ``join``: this process uses that domain too (before
+    ``rclpy.init``)."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(lo, hi))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    if join:
+        os.environ.update({k: env[k] for k in ISOLATION_KEYS})
+    return env
 
 
 class ClientError(RuntimeError):

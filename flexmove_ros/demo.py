@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -19,7 +18,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .client import NodeClient
+from .client import NodeClient, isolated_env
 from .core.beam import CantileverBeam
 from .core.planning import PlanningError, plan_sine
 from .io.config import default_params, limits_from_params, robot_from_params
@@ -55,11 +54,7 @@ class Nodes:
     """The session's node processes, on a private local ROS domain."""
 
     def __init__(self, out: Path, distance: float, damping: float, noise: float):
-        self.env = dict(os.environ)
-        self.env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
-        self.env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        self.env.pop("ROS_LOCALHOST_ONLY", None)
-        os.environ.update({k: self.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        self.env = isolated_env(1, 100, join=True)
         self.logs = out / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
         self.procs: dict[str, subprocess.Popen] = {}
