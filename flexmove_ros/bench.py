@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from .client import isolated_env as _isolated_env
+from .client import isolated_env as _isolated_env, plan_request
 from .core.deadlines import LatenessStats
 
 
@@ -265,15 +265,6 @@ def _print_table(header, rows) -> None:
         print("  ".join(str(c).rjust(w) for c, w in zip(r, widths)))
 
 
-def _plan_request(goal):
-    from nav_msgs.srv import GetPlan
-
-    req = GetPlan.Request()
-    req.goal.header.frame_id = "world"
-    req.goal.pose.position.x, req.goal.pose.position.y, req.goal.pose.position.z = map(float, goal)
-    return req
-
-
 def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -308,7 +299,7 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
         sub.p.stdout.readline()
         time.sleep(1.0)
         cpu0, wall0, steal0 = cpu_seconds(planner.p.pid), time.perf_counter(), stolen_seconds()
-        fut = cli.call_async(_plan_request([0.2, 0.0, 0.0]))
+        fut = cli.call_async(plan_request([0.2, 0.0, 0.0], "world"))
         rclpy.spin_until_future_complete(node, fut, timeout_sec=30)
         n = len(fut.result().plan.poses)
         end = time.monotonic() + duration + 2.0
@@ -428,7 +419,7 @@ def _bench_plan_once(calls: int, c_service: bool):
             reply = c_client.call(PLAN_GOAL, frame_id="world")
             dt_c = time.perf_counter() - t
             t = time.perf_counter()
-            response = call(cli, _plan_request(PLAN_GOAL))
+            response = call(cli, plan_request(PLAN_GOAL, "world"))
             dt_py = time.perf_counter() - t
             t = time.perf_counter()
             call(trig, Trigger.Request())

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .client import NodeClient
+from .client import NodeClient, plan_request
 from .core.calibration import CalibrationResult, combine
 from .core.signal import Identification, StreamingFilter, butter_lowpass, identify_free_oscillation
 from .io.config import ROBOT_KEYS, robot_from_params
@@ -80,11 +80,9 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
             else:
                 _wait_settled(samples, spin_until, settle_s)
             set_(planner, periods=float(periods), natural_frequency=float(k_guess))
-            req = GetPlan.Request()
             sign = 1.0 if i % 2 == 0 else -1.0
             goal = position + sign * travel * direction
-            req.goal.pose.position.x, req.goal.pose.position.y, req.goal.pose.position.z = map(float, goal)
-            resp = call(GetPlan, "/plan_move", req)
+            resp = call(GetPlan, "/plan_move", plan_request(goal))
             if not resp.plan.poses:
                 raise CalibrationError(f"plan_move refused move {i + 1} to {goal.tolist()} (see the planner's log); "
                                        "choose another --travel or --axis")

@@ -22,6 +22,17 @@ def isolated_env(lo: int, hi: int, join: bool = False) -> dict:
     return env
 
 
+def plan_request(goal, frame_id: str = ""):
+    """A plan_move request to ``goal`` (m) from the current position (an empty frame_id: the
+    planner's own frame)."""
+    from nav_msgs.srv import GetPlan
+
+    req = GetPlan.Request()
+    req.goal.header.frame_id = frame_id
+    req.goal.pose.position.x, req.goal.pose.position.y, req.goal.pose.position.z = map(float, goal)
+    return req
+
+
 class ClientError(RuntimeError):
     """A node that does not answer, or refuses what it is asked."""
 

@@ -18,7 +18,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .client import NodeClient, isolated_env
+from .client import NodeClient, isolated_env, plan_request
 from .core.beam import CantileverBeam
 from .core.planning import PlanningError, plan_sine
 from .io.config import default_params, limits_from_params, robot_from_params
@@ -186,10 +186,8 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                 set_params("planner", profile=case, natural_frequency=float(k_plan), damping_ratio=float(damping))
             else:
                 set_params("planner", profile="sine", natural_frequency=float(k_plan), periods=float(periods))
-            req = GetPlan.Request()
             at = -at
-            req.goal.pose.position.x = at
-            resp = call(GetPlan, "plan_move", req)
+            resp = call(GetPlan, "plan_move", plan_request([at, 0.0, 0.0]))
             if not resp.plan.poses:
                 raise DemoError(f"plan_move refused the move ({label}); see {nodes.logs / 'planner.log'}")
             st = resp.plan.poses[0].header.stamp
