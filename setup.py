@@ -26,11 +26,13 @@ setup(
         "PyYAML",
         "matplotlib",
         "rosbags",
+        "mcap",  # the MCAP project's reader: every bag is read back by it as well as by rosbags
     ],
     extras_require={
         "test": [
             "pytest",
             "pytest-timeout",
+            "mcap-ros2-support",
             "colcon-core",
             "colcon-ros",
             "colcon-python-setup-py",

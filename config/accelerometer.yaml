@@ -19,7 +19,11 @@ accelerometer:
       path: ""                   # time [s] + volts or m/s^2, header line
       loop: false
     sim:
-      follow: planned_trajectory # planned_trajectory | joint_trajectory: what the virtual robot follows
+      follow: joint_trajectory   # what the virtual robot obeys: joint_trajectory (the setpoint stream) |
+                                 # planned_trajectory (whole moves, for a machine that cannot stream)
+      servo_bandwidth_hz: 50.0   # Hz, -3 dB of each actuator's position loop (critically damped)
+      feed_forward: false        # true: the setpoints' velocities and accelerations feed the loops too
+      joint_names: [actuator_x, actuator_y, actuator_z]  # the actuators x, y, z in the setpoints
       natural_frequency: 0.0     # rad/s; 0 = from the beam model below
       tip_mass: 0.09             # kg
       beam:

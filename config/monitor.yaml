@@ -5,7 +5,8 @@ monitor:
     filter:
       order: 4                 # Butterworth order (the paper's)
       cutoff_hz: 20.0          # Hz (the paper's)
-    natural_frequency: 5.78    # rad/s, used when identification fails (and for the default window)
+    natural_frequency: 5.78    # rad/s, k of a move without a planned_move record (else the move's own k)
+    sensor_direction: [1.0, 0.0, 0.0]  # the sensor axis' direction in the robot frame (motion check)
     window_s: 0.0              # s after each move's end; 0 = window_periods natural periods
     window_periods: 3.0
     threshold_mm: 0.5          # mm; amplitude above it is WARN

@@ -23,5 +23,5 @@ planner:
     c_plan_service: true         # plan_move through rcl's C API (path filled from arrays); false: rclpy
     joint_names: [actuator_x, actuator_y, actuator_z]
     home: [0.0, 0.0, 0.0]        # m, platform position assumed before any joint_states or move
-    realtime_priority: 0         # SCHED_FIFO priority of the stream (0 = off)
+    realtime_priority: 10        # SCHED_FIFO priority of the stream (0 = off; refused = logged, runs without)
     diagnostics_period: 1.0      # s

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from .client import NodeClient, plan_request
+from .core import window as post_move
 from .core.calibration import CalibrationResult, combine
-from .core.signal import Identification, StreamingFilter, butter_lowpass, identify_free_oscillation
+from .core.signal import NAN_ID, Identification, StreamingFilter, butter_lowpass
 from .io.config import ROBOT_KEYS, robot_from_params
 from .io.imu_cdr import ImuWire
 
@@ -88,19 +89,21 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
                                        "choose another --travel or --axis")
             end = resp.plan.poses[-1].header.stamp
             end_ns = end.sec * NS + end.nanosec
-            window_ns = round(window_periods * 2 * math.pi / k_guess * NS)
-            spin_until(lambda: time.time_ns() > end_ns + window_ns + 1.5 * NS, 120.0, f"move {i + 1} to settle")
+            w_from, w_to = post_move.window_bounds(end_ns, k_guess, window_periods=window_periods)
+            spin_until(lambda: time.time_ns() > w_to + 1.5 * NS, 120.0, f"move {i + 1} to settle")
             position = goal
-            t, _ = _window(samples, end_ns, end_ns + window_ns)
-            if t.size < 32:
-                fit = Identification(float("nan"), float("nan"), float("nan"), float("nan"), float("nan"), False)
-                say(f"  move {i + 1}: no accelerometer samples in the window")
-            else:
-                fs = 1e9 / float(np.median(np.diff(t)))
-                allt, alla = _window(samples, end_ns - 3 * NS, end_ns + window_ns)
+            allt, alla = _window(samples, end_ns - 3 * NS, w_to)
+            fs = 1e9 / float(np.median(np.diff(allt))) if allt.size > 1 else float("nan")
+            result = None
+            if math.isfinite(fs):
                 filt = StreamingFilter(butter_lowpass(4, min(20.0, 0.45 * fs), fs)).process(alla)
-                sel = allt >= end_ns
-                fit = identify_free_oscillation(allt[sel] * 1e-9, filt[sel], min_r2=min_r2)
+                result = post_move.evaluate(allt, filt, w_from, w_to, fs, k_guess, min_r2=min_r2)
+            if result is None or result.metrics is None:
+                fit = NAN_ID
+                say(f"  move {i + 1}: " + (result.problem if result else "no accelerometer samples in the window"))
+            else:
+                fit = result.metrics.identification
+                sel = (allt >= w_from) & (allt <= w_to)
                 windows.append((allt[sel] - end_ns, filt[sel], fit))
                 say(f"  move {i + 1}: k = {fit.natural_frequency:.5g} rad/s, zeta = {fit.damping_ratio:.4g}, "
                     f"R^2 = {fit.r2:.4f}, amplitude {fit.amplitude:.3g} m/s^2" if fit.valid else

@@ -3,7 +3,10 @@
 Each node runs in a process of its own, as it would on a robot: planner (with its stream process),
 accelerometer (simulated rig), monitor and recorder.  This process is the experimenter: it sets the
 object and the planner's parameters through the normal parameter services, asks plan_move for each
-move, and collects the monitor's residual_oscillation statuses into the session table.
+move, and collects the monitor's residual_oscillation statuses into the session table.  The
+simulated robot obeys the setpoint stream (the accelerometer's ``sim.follow`` default), and the table
+says how many of each move's setpoints it received.  Before the table is printed, the session's bag is
+read back whole by rosbags and by the mcap reader.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from .client import NodeClient, isolated_env, plan_request
 from .core.beam import CantileverBeam
 from .core.planning import PlanningError, plan_sine
 from .io.config import default_params, limits_from_params, robot_from_params
+from .io.move_info import MoveInfo, move_name
 
 # The paper's Table 1: amplitude of the tip's oscillation after the move (mm)
 PAPER = {0.02: ("± 7 ÷ 9", "± 2 ÷ 3"), 0.06: ("± 6 ÷ 8", "± 1"), 0.075: ("± 5 ÷ 6", "± 0.5"),
@@ -48,6 +52,8 @@ class Row:
     damping_ratio: float
     level: str
     message: str
+    setpoints_received: int = -1  # by the simulated robot during the move (-1: unknown)
+    setpoints_planned: int = -1
 
 
 class Nodes:
@@ -130,7 +136,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         window_periods: float = 3.0, report: bool = True, quiet: bool = False,
         tune_moves: int = 0) -> tuple[list[Row], Path]:
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticStatus
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from nav_msgs.srv import GetPlan
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -147,6 +153,26 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     node.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                                         durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    latched = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    planned: dict[str, MoveInfo] = {}
+
+    def on_planned_move(st):
+        try:
+            planned[st.name] = MoveInfo.from_values({kv.key: kv.value for kv in st.values})
+        except ValueError:
+            pass
+
+    node.create_subscription(DiagnosticStatus, "planned_move", on_planned_move, latched)
+    rig = {"stamp": 0, "received": None}  # the simulated robot's setpoint counter, from its diagnostics
+
+    def on_diag(arr):
+        for st in arr.status:
+            v = {kv.key: kv.value for kv in st.values}
+            if st.name.startswith("accelerometer") and "setpoints_received" in v:
+                rig.update(stamp=arr.header.stamp.sec * 1_000_000_000 + arr.header.stamp.nanosec,
+                           received=int(v["setpoints_received"]))
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     rows: list[Row] = []
 
     def echo(text="", end="\n"):
@@ -162,9 +188,13 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         spin_until(lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
                    60.0, "the nodes to come up")
         # a move planned before the nodes have discovered each other reaches them late
-        seen = planner_subscribers(node, spin_until, 3)
-        if seen < 3:
-            raise DemoError(f"the planner sees {seen} of 3 subscribers of planned_trajectory after 30 s")
+        seen = planner_subscribers(node, spin_until, 2)  # the monitor and the recorder
+        if seen < 2:
+            raise DemoError(f"the planner sees {seen} of 2 subscribers of planned_trajectory after 30 s")
+        spin_until(lambda: node.count_subscribers("/joint_trajectory") >= 2, 30.0,
+                   "the simulated robot and the recorder to subscribe to the stream")
+        spin_until(lambda: rig["received"] is not None, 10.0, "the simulated robot's diagnostics")
+        received_before = rig["received"]
         at = -distance / 2
         if tune_moves:
             set_params("planner", auto_tune=True, damping_ratio=0.0)
@@ -191,8 +221,12 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             if not resp.plan.poses:
                 raise DemoError(f"plan_move refused the move ({label}); see {nodes.logs / 'planner.log'}")
             st = resp.plan.poses[0].header.stamp
-            name = f"move {st.sec}.{st.nanosec:09d}"
+            name = move_name(st.sec * 1_000_000_000 + st.nanosec)
             spin_until(lambda: name in statuses, 60.0, f"the monitor's report of {name}")
+            spin_until(lambda: name in planned, 5.0, f"the planner's planned_move record of {name}")
+            info = planned[name]
+            spin_until(lambda: rig["stamp"] > info.end_ns + 200_000_000, 10.0, "the simulated robot's diagnostics")
+            received, received_before = rig["received"] - received_before, rig["received"]
             s = statuses[name]
             v = {kv.key: kv.value for kv in s.values}
             level = {0: "OK", 1: "WARN", 2: "ERROR"}.get(s.level[0] if isinstance(s.level, bytes) else s.level, "?")
@@ -206,9 +240,9 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                 case_name = details.get("profile", "auto")
             row = Row(m, k_plant, k_plan, case_name, f"{periods:g}" if periods else "", float(v["move_duration_s"]),
                       float(v["amplitude_mm"]), float(v.get("frequency_hz", "nan")),
-                      float(v.get("damping_ratio", "nan")), level, s.message)
+                      float(v.get("damping_ratio", "nan")), level, s.message, received, info.setpoints)
             rows.append(row)
-            echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s)")
+            echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{info.setpoints} setpoints)")
             if level == "ERROR":
                 raise DemoError(f"the monitor reports an error for {label}: {s.message}")
         set_params("planner", profile="sine", periods=0.0, auto_tune=False)
@@ -219,6 +253,14 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         nodes.stop_all()
     if rec not in (0, None):
         raise DemoError(f"the recorder ended with {rec}; see {nodes.logs / 'recorder.log'}")
+    from .io.bags import BagError, verify_bag
+
+    try:
+        counts = verify_bag(out / "bag")
+    except BagError as exc:
+        raise DemoError(f"the session's bag does not read back: {exc}") from None
+    echo(f"bag checked: {sum(counts.values())} messages on {len(counts)} topics read back whole by rosbags and by "
+         "the mcap reader (CRCs checked), the same counts as the recorder's")
     write_tables(rows, out)
     echo()
     echo(markdown_table(rows))
@@ -280,13 +322,14 @@ def _ratio_by_mass(rows):
 
 def markdown_table(rows) -> str:
     lines = ["| m [kg] | k plant [rad/s] | k planner [rad/s] | case | n | duration [s] | measured [±mm] | "
-             "paper [±mm] | frequency [Hz] |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "paper [±mm] | frequency [Hz] | setpoints received |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         paper = PAPER.get(r.mass, ("", ""))
         paper_text = {"regardless": paper[0], "tied": paper[1]}.get(r.case, "")
         lines.append(f"| {r.mass:g} | {r.k_plant:.4g} | {r.k_plan:.4g} | {CASES.get(r.case, r.case)} | {r.periods} | "
-                     f"{r.duration_s:.3f} | {r.amplitude_mm:.3f} | {paper_text} | {r.frequency_hz:.4g} |")
+                     f"{r.duration_s:.3f} | {r.amplitude_mm:.3f} | {paper_text} | {r.frequency_hz:.4g} | "
+                     f"{_setpoints(r)} |")
     ratios = []
     for m, cases in _ratio_by_mass(rows).items():
         if "tied" in cases and "regardless" in cases and cases["tied"].amplitude_mm > 0:
@@ -298,14 +341,22 @@ def markdown_table(rows) -> str:
     return "\n".join(lines)
 
 
+def _setpoints(r: Row) -> str:
+    if r.setpoints_planned < 0:
+        return ""
+    text = f"{r.setpoints_received}/{r.setpoints_planned}"
+    return text if r.setpoints_received >= r.setpoints_planned else f"**{text}** (short)"
+
+
 def write_tables(rows, out: Path) -> None:
     with open(out / "table.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["mass_kg", "k_plant", "k_planner", "case", "periods", "duration_s", "amplitude_mm",
-                    "paper_mm", "frequency_hz", "damping_ratio", "level"])
+                    "paper_mm", "frequency_hz", "damping_ratio", "level", "setpoints_received", "setpoints_planned"])
         for r in rows:
             paper = PAPER.get(r.mass, ("", ""))
             w.writerow([r.mass, f"{r.k_plant:.6g}", f"{r.k_plan:.6g}", r.case, r.periods, f"{r.duration_s:.6g}",
                         f"{r.amplitude_mm:.6g}", {"regardless": paper[0], "tied": paper[1]}.get(r.case, ""),
-                        f"{r.frequency_hz:.6g}", f"{r.damping_ratio:.6g}", r.level])
+                        f"{r.frequency_hz:.6g}", f"{r.damping_ratio:.6g}", r.level, r.setpoints_received,
+                        r.setpoints_planned])
     (out / "table.md").write_text(markdown_table(rows) + "\n", encoding="utf-8")

@@ -1,8 +1,9 @@
 """``flexmove report BAG``: offline analysis of a recorded session, with the paper's figures.
 
 Works on any rosbag2 bag (ours or ``ros2 bag record``'s, MCAP or sqlite3) that holds ``accel`` and
-``planned_trajectory``; ``residual_oscillation`` and the planner's ``/diagnostics`` add the monitor's
-numbers and each move's profile when present.
+``planned_trajectory``; ``planned_move`` (or, in older bags, the planner's ``/diagnostics``) gives each
+move's k and profile, ``residual_oscillation`` the monitor's numbers.  Each move's window and metrics
+are the monitor's own (``core.window``).
 """
 
 from __future__ import annotations
@@ -15,12 +16,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .core import window as post_move
 from .core.plant import SingleModePlant
-from .core.signal import StreamingFilter, butter_lowpass, residual_metrics, zero_phase
+from .core.signal import StreamingFilter, butter_lowpass, zero_phase
 from .core.simulation import platform_motion
 from .io.bags import BagError, BagReader, find_topic
 from .io.config import default_params, read_params, robot_from_params
 from .io.imu_cdr import ImuWire
+from .io.move_info import move_id, move_name
 
 NS = 1_000_000_000
 
@@ -41,7 +44,7 @@ class Move:
 
     @property
     def name(self) -> str:
-        return f"move {self.start_ns // NS}.{self.start_ns % NS:09d}"
+        return move_name(self.start_ns)
 
 
 @dataclass
@@ -79,7 +82,9 @@ def load_session(path, axis: str = "x") -> Session:
                            f"{', '.join(sorted(bag.topics)) or 'nothing'})")
         status_topic = find_topic(bag.topics, "residual_oscillation")
         diag_topic = find_topic(bag.topics, "/diagnostics")
-        wanted = [t for t in (accel_topic, plan_topic, status_topic, diag_topic) if t]
+        info_topic = find_topic(bag.topics, "planned_move")
+        wanted = [t for t in (accel_topic, plan_topic, status_topic, diag_topic, info_topic) if t]
+        planned: dict[str, dict] = {}
         total = getattr(getattr(bag, "_reader", None), "message_count", 0) or 0
         moves: dict[int, Move] = {}
         details: dict[str, dict] = {}
@@ -103,6 +108,10 @@ def load_session(path, axis: str = "x") -> Session:
                     np.array([p.positions for p in pts], dtype=float),
                     np.array([p.velocities for p in pts], dtype=float),
                     np.array([p.accelerations for p in pts], dtype=float))
+            elif msg.topic == info_topic:
+                v = _kv(bag.deserialize(msg))
+                if "move_start" in v:
+                    planned[v["move_start"]] = v  # a republished move (after a stop) replaces its record
             elif msg.topic == status_topic:
                 s = bag.deserialize(msg)
                 monitor[s.name] = {**_kv(s), "level": int(s.level), "message": s.message}
@@ -121,8 +130,8 @@ def load_session(path, axis: str = "x") -> Session:
     out = []
     for start in sorted(moves):
         mv = moves[start]
-        key = f"{start // NS}.{start % NS:09d}"
-        mv.details = details.get(key, {})
+        key = move_id(start)
+        mv.details = {**details.get(key, {}), **planned.get(key, {})}
         mv.monitor = monitor.get(mv.name, {})
         out.append(mv)
     return Session(out, np.array(at, dtype=np.int64)[order], np.array(av)[order], warning)
@@ -154,16 +163,16 @@ def analyse(session: Session, robot, fallback_k: float = 5.78, window_periods: f
     causal = StreamingFilter(sos).process(a)  # as the monitor filtered them
     reports = []
     for i, mv in enumerate(session.moves, start=1):
-        k = float(mv.details.get("natural_frequency", fallback_k) or fallback_k)
+        try:
+            k = float(mv.details.get("natural_frequency", fallback_k) or fallback_k)
+        except ValueError:
+            k = fallback_k
+        if not (math.isfinite(k) and k > 0):
+            k = fallback_k
         window = float(mv.monitor.get("window_s", "nan"))
-        if not math.isfinite(window):
-            window = window_periods * 2 * math.pi / k
-        w0, w1 = mv.end_ns, mv.end_ns + round(window * NS)
-        sel = (t_ns >= w0) & (t_ns <= w1)
-        if np.count_nonzero(sel) < 16:
-            metrics = None
-        else:
-            metrics = residual_metrics(t_ns[sel] * 1e-9, causal[sel], k)
+        w0, w1 = post_move.window_bounds(mv.end_ns, k, window if math.isfinite(window) else 0.0, window_periods)
+        window = (w1 - w0) / NS
+        metrics = post_move.evaluate(t_ns, causal, w0, w1, fs, k).metrics
         p, pd, pdd = platform_motion(robot, mv.rho, mv.rho_dot, mv.rho_ddot)
         d = p[-1] - p[0]
         d = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else np.array([1.0, 0.0, 0.0])

@@ -1,3 +1,4 @@
+import pytest
 """The fast message builders produce exactly what the generated constructors do."""
 
 import numpy as np
@@ -69,3 +70,40 @@ def test_imu_wire_matches_rclpy_serialization():
         ser = serialize_message(ref)
         assert len(ser) == len(raw)
         assert convert.ImuWire.decode(ser) == (START, (0.25, -1.5, 9.81), frame)
+
+
+def test_trajectory_cdr_decodes_what_rclpy_serializes():
+    from rclpy.serialization import serialize_message
+
+    from flexmove_ros.io import trajectory_cdr
+
+    rng = np.random.default_rng(5)
+    cases = [JointTrajectory(), JointTrajectory(joint_names=["a"] * 0)]
+    for npts, names in [(1, ["actuator_x", "actuator_y", "actuator_z"]), (4, ["j"]), (2, ["", "a_much_longer_name"])]:
+        msg = JointTrajectory(joint_names=names, points=[
+            JointTrajectoryPoint(positions=rng.normal(size=len(names)).tolist(),
+                                 velocities=rng.normal(size=len(names) if i % 2 else 0).tolist(),
+                                 accelerations=rng.normal(size=len(names)).tolist(), effort=[1.5] * i,
+                                 time_from_start=Duration(sec=i, nanosec=7 * i)) for i in range(npts)])
+        msg.header.stamp = Time(sec=1_800_000_000 + npts, nanosec=999_999_999)
+        msg.header.frame_id = "w" * npts
+        cases.append(msg)
+    for msg in cases:
+        data = serialize_message(msg)
+        got = trajectory_cdr.decode(data)
+        assert got.stamp_ns == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        assert got.frame_id == msg.header.frame_id and got.joint_names == tuple(msg.joint_names)
+        assert len(got.points) == len(msg.points)
+        for p, q in zip(got.points, msg.points):
+            assert p.positions == tuple(q.positions) and p.velocities == tuple(q.velocities)
+            assert p.accelerations == tuple(q.accelerations) and p.effort == tuple(q.effort)
+            assert p.time_from_start_ns == q.time_from_start.sec * 10**9 + q.time_from_start.nanosec
+        # anything cut short, or not a message at all, is an error of its own kind, never another one
+        for cut in range(0, len(data) - 1, 3):
+            try:
+                trajectory_cdr.decode(data[:cut])
+            except trajectory_cdr.TrajectoryDecodeError:
+                pass
+    for junk in (b"", b"\x00\x01\x00\x00" + b"\xff" * 40, bytes(rng.integers(0, 256, 300, dtype=np.uint8))):
+        with pytest.raises(trajectory_cdr.TrajectoryDecodeError):
+            trajectory_cdr.decode(junk)

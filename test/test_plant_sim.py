@@ -90,9 +90,12 @@ def test_rig_noise_bias_reset_and_direction(robot, limits):
     rig.reconfigure(cfg)
     later = grid[-1] + np.arange(1, 100) * 666_667
     _, _, true2 = rig.samples(later)
-    assert np.all(true2 == 0.0)  # back at rest, the move is over
+    # back at rest, the move is over; what is left is the servos' exponential settling (~1e-13 m/s^2)
+    assert np.max(np.abs(true2)) < 1e-9
     # an object whose flexible axis is across the move does not swing
     across = VirtualRig(robot, RigConfig(natural_frequency=6.3, direction=(1.0, 0.0, 0.0)))
     across.add_move(START, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
     _, _, t3 = across.samples(grid)
-    assert np.max(np.abs(t3)) < 1e-9
+    # all that reaches it is the servos' contouring error: actuator x follows the leg geometry of a
+    # y move about 2/w = 4 ms late, a platform error along x below 0.1 mm
+    assert np.max(np.abs(t3)) < 1e-3 * np.max(np.abs(true))

@@ -1,13 +1,23 @@
 """A virtual Orthoglide carrying a flexible object with an accelerometer on its tip.
 
-The rig follows commanded actuator trajectories exactly, maps them to platform motion by the forward
-kinematics, drives the single-mode plant with the platform's acceleration along the object's
-flexible axis, and reads the tip through the sensor model (noise, bias, ADC quantisation).
+The rig is driven as a real robot is, by actuator setpoints.  Each actuator is a position servo
+(``servo.ServoAxes``) that tracks the latest setpoint it received and holds it when none arrives.
+The platform's motion comes from the actuators' actual positions and velocities through the forward
+kinematics.  The single-mode plant is driven by the platform's acceleration along the object's
+flexible axis, and the tip is read through the sensor model (noise, bias, ADC quantisation).
+
+Between two output samples ``h`` apart, the plant sees the base acceleration that varies linearly
+over the interval and moves the base exactly as the servo did: the same change of velocity and the
+same change of position along the flexible axis (``u0 + u1 = 2 dv/h``,
+``u0/3 + u1/6 = (dp - v0 h)/h^2``).  The plant's response to an interval depends on the
+acceleration's moments; the first two are exact, so the error is of order ``(k h)^2`` (about 1e-5
+at 1.5 kHz for k = 6 rad/s) however sharp the servo's transients between samples.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,8 +25,10 @@ import numpy as np
 from .orthoglide import Orthoglide
 from .plant import SingleModePlant
 from .sensor import SensorModel
+from .servo import ServoAxes
 
 NS = 1_000_000_000
+DEFAULT_SERVO_BANDWIDTH_HZ = 50.0
 
 
 @dataclass(frozen=True)
@@ -28,6 +40,8 @@ class RigConfig:
     bias: float = 0.0  # m/s^2
     quantize: bool = False  # through the ADC model
     seed: int = 0
+    servo_bandwidth_hz: float = DEFAULT_SERVO_BANDWIDTH_HZ  # -3 dB of each actuator's position loop
+    feed_forward: bool = False  # the setpoints' velocities and accelerations feed the loops too
 
 
 def platform_motion(robot: Orthoglide, rho, rho_dot, rho_ddot):
@@ -36,78 +50,160 @@ def platform_motion(robot: Orthoglide, rho, rho_dot, rho_ddot):
     ``p = forward(rho)``, ``p' = J^-1 rho'``, ``p'' = J^-1 (rho'' - p'^T H p')``, where the last term is
     the curvature of the legs, ``d^2 rho / ds^2`` along the direction ``p'`` (``path_derivatives``).
     """
-    p = robot.forward(rho)
+    p, pd = platform_velocity(robot, rho, rho_dot)
     jac = robot.jacobian(p)
-    pd = np.linalg.solve(jac, np.asarray(rho_dot, dtype=float)[..., None])[..., 0]
     _, _, curvature = robot.path_derivatives(p, pd)
     pdd = np.linalg.solve(jac, (np.asarray(rho_ddot, dtype=float) - curvature)[..., None])[..., 0]
     return p, pd, pdd
 
 
+def platform_velocity(robot: Orthoglide, rho, rho_dot):
+    """Platform position and velocity (N x 3) from actuator ones: ``forward(rho)``, ``J^-1 rho'``."""
+    p = robot.forward(np.asarray(rho, dtype=float))
+    pd = np.linalg.solve(robot.jacobian(p), np.asarray(rho_dot, dtype=float)[..., None])[..., 0]
+    return p, pd
+
+
 class VirtualRig:
-    """Feed it moves (``add_move``), ask it for samples on any time grid (``samples``)."""
+    """Send it setpoints (``command``), ask it for samples on any time grid (``samples``).
+
+    Setpoints take effect at the times given with them (for a robot on the network: when they
+    arrive).  A batch of setpoints replaces every queued setpoint at or after its first time, as a
+    new trajectory replaces the rest of the old one in a trajectory controller.  A setpoint whose
+    time has already been simulated takes effect at once and is counted in ``late``.
+    """
 
     def __init__(self, robot: Orthoglide, config: RigConfig, sensor: SensorModel | None = None):
         self.robot = robot
-        self._moves: list[tuple[int, np.ndarray, np.ndarray]] = []  # (start_ns, t_ns, platform accel N x 3)
+        self._queue: deque = deque()  # (t_ns, r, v, a), increasing t
         self._last_ns: int | None = None
+        self.received = 0  # setpoints accepted
+        self.rejected = 0  # setpoints refused (not finite, or outside the robot's reach)
+        self.late = 0  # setpoints that arrived after their time had been simulated
+        self.servo: ServoAxes | None = None
         self.reconfigure(config, sensor)
 
     def reconfigure(self, config: RigConfig, sensor: SensorModel | None = None) -> None:
-        """A new object (or sensor) on the rig, at rest; the commanded moves are kept."""
+        """A new object (or sensor, or servo tuning) on the rig, at rest; the actuators stay where they are."""
         d = np.asarray(config.direction, dtype=float)
         if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
             raise ValueError(f"direction must be a non-zero 3-vector, got {config.direction!r}")
         if not (math.isfinite(config.noise_std) and config.noise_std >= 0):
             raise ValueError(f"noise_std must be >= 0, got {config.noise_std!r}")
         plant = SingleModePlant(config.natural_frequency, config.damping_ratio)
-        self.config, self.plant, self.direction = config, plant, d / np.linalg.norm(d)
+        servo = ServoAxes(config.servo_bandwidth_hz, config.feed_forward)
+        old = self.servo
+        if old is not None and old.engaged:
+            servo.reset(old.position)
+            servo.command(old.setpoint)
+        self.config, self.plant, self.direction, self.servo = config, plant, d / np.linalg.norm(d), servo
         self.sensor = sensor or SensorModel()
         self._rng = np.random.default_rng(config.seed)
-        self._last_u = 0.0
+        if not hasattr(self, "_last_vb"):
+            self._last_pb: float | None = None  # base position along the flexible axis at the last sample
+            self._last_vb = 0.0
 
-    def add_move(self, start_ns: int, t, rho, rho_dot, rho_ddot) -> None:
-        """A commanded move: sample times ``t`` (s, from ``start_ns``) and actuator states (N x 3).
-        A move with the start stamp of a known one replaces it (a stopped move is republished)."""
-        _, _, pdd = platform_motion(self.robot, np.asarray(rho, dtype=float), rho_dot, rho_ddot)
+    def command(self, t_ns, positions, velocities=None, accelerations=None) -> int:
+        """Setpoints (N x 3 actuator positions, optionally velocities and accelerations) taking effect
+        at the increasing times ``t_ns``; returns how many were accepted."""
+        t_ns = np.asarray(t_ns, dtype=np.int64).reshape(-1)
+        pos = np.asarray(positions, dtype=float).reshape(-1, 3)
+        n = t_ns.size
+        vel = np.zeros((n, 3)) if velocities is None else np.asarray(velocities, dtype=float).reshape(-1, 3)
+        acc = np.zeros((n, 3)) if accelerations is None else np.asarray(accelerations, dtype=float).reshape(-1, 3)
+        if not (pos.shape[0] == vel.shape[0] == acc.shape[0] == n):
+            raise ValueError("setpoint times, positions, velocities and accelerations differ in length")
+        if n == 0:
+            return 0
+        with np.errstate(invalid="ignore"):
+            ok = (np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(vel), axis=1)
+                  & np.all(np.isfinite(acc), axis=1))
+            ok &= np.all(np.isfinite(self.robot.forward(np.where(ok[:, None], pos, 0.0))), axis=1)
+        self.rejected += int(n - np.count_nonzero(ok))
+        if not np.all(ok):
+            t_ns, pos, vel, acc = t_ns[ok], pos[ok], vel[ok], acc[ok]
+        if t_ns.size == 0:
+            return 0
+        first = int(t_ns[0])
+        while self._queue and self._queue[-1][0] >= first:
+            self._queue.pop()
+        now = self.simulated_until()
+        self.late += int(np.count_nonzero(t_ns <= now))
+        t_list = np.maximum(t_ns, now + 1).tolist()
+        for t, r, v, a in zip(t_list, pos, vel, acc):
+            self._queue.append((t, r, v, a))
+        self.received += t_ns.size
+        return t_ns.size
+
+    def add_move(self, start_ns: int, t, rho, rho_dot, rho_ddot) -> int:
+        """A whole planned move as setpoints at ``start_ns + t`` (t in s); a move republished with
+        the same start (after a stop) replaces what is left of it."""
         t_ns = int(start_ns) + np.round(np.asarray(t, dtype=float) * NS).astype(np.int64)
-        self._moves = [m for m in self._moves if m[0] != int(start_ns)]
-        self._moves.append((int(start_ns), t_ns, pdd))
-        self._moves.sort(key=lambda m: m[0])
+        ahead = t_ns > self.simulated_until()  # what has been simulated already happened as planned
+        if not np.any(ahead):
+            return 0
+        return self.command(t_ns[ahead], np.asarray(rho)[ahead], np.asarray(rho_dot)[ahead],
+                            np.asarray(rho_ddot)[ahead])
 
-    def base_acceleration(self, t_ns) -> np.ndarray:
-        """Base acceleration along the flexible axis at ``t_ns`` (piecewise linear in each move, 0 at rest)."""
-        t_ns = np.asarray(t_ns, dtype=np.int64)
-        u = np.zeros(t_ns.shape)
-        for _, mt, pdd in self._moves:
-            inside = (t_ns >= mt[0]) & (t_ns <= mt[-1])
-            if np.any(inside):
-                u[inside] = np.interp((t_ns[inside] - mt[0]).astype(float), (mt - mt[0]).astype(float),
-                                      pdd @ self.direction)
-        return u
+    @property
+    def actual_positions(self) -> np.ndarray | None:
+        """The actuators' actual positions (m), None before the first setpoint."""
+        return self.servo.position.copy() if self.servo.engaged else None
 
     def simulated_until(self) -> int:
         """Time (ns) of the last sample produced; commands before it come too late to count."""
         return self._last_ns if self._last_ns is not None else -(2**62)
 
-    def forget_before(self, t_ns: int) -> None:
-        self._moves = [m for m in self._moves if m[1][-1] >= t_ns]
+    def _actuators(self, t_ns: np.ndarray):
+        """Servo positions and velocities (N x 3) at the sample times, applying queued setpoints on
+        the way; rows before the drive is engaged are NaN."""
+        servo, queue = self.servo, self._queue
+        rho = np.full((t_ns.size, 3), np.nan)
+        rho_dot = np.full((t_ns.size, 3), np.nan)
+        now = self._last_ns
+        for i, tg in enumerate(t_ns.tolist()):
+            while queue and queue[0][0] <= tg:
+                t, r, v, a = queue.popleft()
+                if now is not None:
+                    servo.advance(t - now)
+                servo.command(r, v, a)
+                now = t
+            if now is not None:
+                servo.advance(tg - now)
+            now = tg
+            if servo.engaged:
+                rho[i] = servo.position
+                rho_dot[i] = servo.velocity
+        return rho, rho_dot
 
     def samples(self, t_ns):
         """Tip accelerometer readings at the increasing times ``t_ns`` (int ns), continuing from the
         previous call.  Returns ``(accel m/s^2 as the sensor reports it, volts, true tip accel)``."""
         t_ns = np.asarray(t_ns, dtype=np.int64)
-        u = self.base_acceleration(t_ns)
+        rho, rho_dot = self._actuators(t_ns)
+        engaged = np.all(np.isfinite(rho), axis=1)
+        # base position and velocity along the flexible axis (NaN position: the drive not engaged yet)
+        pb = np.full(t_ns.size, np.nan if self._last_pb is None else self._last_pb)
+        vb = np.zeros(t_ns.size)
+        if np.any(engaged):
+            p, pd = platform_velocity(self.robot, rho[engaged], rho_dot[engaged])
+            pb[engaged], vb[engaged] = p @ self.direction, pd @ self.direction
+            if self._last_pb is None:  # engaged now: at rest there
+                self._last_pb = float(pb[engaged][0])
+            pb[~engaged] = self._last_pb
         true = np.empty(t_ns.size)
-        prev_ns, prev_u = self._last_ns, self._last_u
+        prev_ns, prev_pb, prev_vb = self._last_ns, self._last_pb, self._last_vb
         for i in range(t_ns.size):
-            if prev_ns is not None:
+            if prev_ns is not None and prev_pb is not None and not math.isnan(pb[i]):
                 h = (int(t_ns[i]) - prev_ns) * 1e-9
                 if h > 0:
-                    self.plant.step(prev_u, u[i], h)
+                    dv = (vb[i] - prev_vb) / h
+                    dp = (pb[i] - prev_pb - prev_vb * h) / (h * h)
+                    self.plant.step(6.0 * dp - 2.0 * dv, 4.0 * dv - 6.0 * dp, h)
             true[i] = self.plant.tip_acceleration()
-            prev_ns, prev_u = int(t_ns[i]), float(u[i])
-        self._last_ns, self._last_u = prev_ns, prev_u
+            prev_ns, prev_vb = int(t_ns[i]), float(vb[i])
+            prev_pb = None if math.isnan(pb[i]) else float(pb[i])
+        self._last_ns, self._last_pb, self._last_vb = prev_ns, prev_pb, prev_vb
         cfg = self.config
         measured = true + cfg.bias
         if cfg.noise_std > 0:
@@ -116,10 +212,8 @@ class VirtualRig:
         if cfg.quantize:
             volts = self.sensor.quantize(volts)
             measured = self.sensor.to_accel(volts)
-        if t_ns.size:
-            self.forget_before(int(t_ns[-1]))
         return measured, volts, true
 
     def reset(self) -> None:
-        """The object at rest again (a new experiment); commanded moves are kept."""
+        """The object at rest again (a new experiment); the actuators stay where they are."""
         self.plant.reset()

@@ -2,6 +2,11 @@
 
 A bag cut short by a crash (an MCAP file without its footer and no ``metadata.yaml``) is still
 read up to its last complete record; anything else unreadable raises ``BagError`` with one line.
+
+Every write goes through one lock (rosbags' ``Writer`` is not thread-safe: a connection added while
+another thread writes a message corrupts the chunk being built), and log times never go backwards
+(a message received before the last one written is logged at that one's time), so the records of
+a bag cut short are in time order and every reader can take them linearly.
 """
 
 from __future__ import annotations
@@ -9,6 +14,7 @@ from __future__ import annotations
 import shutil
 import struct
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,26 +57,40 @@ class BagWriter:
         self._typestore = get_typestore(Stores.ROS2_JAZZY)
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
+        self._lock = threading.Lock()  # every use of self._writer holds it
         self._connections: dict[str, object] = {}
+        self._last_ns = 0
         self.counts: dict[str, int] = {}
+        self.closed = False
 
     def add_topic(self, topic: str, msgtype: str, qos: list | tuple = ()) -> None:
         """``msgtype`` as ``pkg/msg/Type``; ``qos``: the publishers' offered ``QosSpec``s."""
-        if topic in self._connections:
-            return
-        self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self._typestore, offered_qos_profiles=[_rosbags_qos(q) for q in qos])
-        self.counts[topic] = 0
+        with self._lock:
+            if topic in self._connections:
+                return
+            self._connections[topic] = self._writer.add_connection(
+                topic, msgtype, typestore=self._typestore, offered_qos_profiles=[_rosbags_qos(q) for q in qos])
+            self.counts[topic] = 0
 
     def has_topic(self, topic: str) -> bool:
-        return topic in self._connections
+        with self._lock:
+            return topic in self._connections
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
-        self._writer.write(self._connections[topic], int(timestamp_ns), data)
-        self.counts[topic] += 1
+        """One message, logged at ``timestamp_ns`` or, if that is earlier, at the last log time."""
+        with self._lock:
+            if self.closed:
+                raise BagError(f"{self.path}: the bag is closed")
+            t = max(int(timestamp_ns), self._last_ns)
+            self._writer.write(self._connections[topic], t, data)
+            self._last_ns = t
+            self.counts[topic] += 1
 
     def close(self) -> None:
-        self._writer.close()
+        with self._lock:
+            if not self.closed:
+                self.closed = True
+                self._writer.close()
 
 
 # ------------------------------------------------------------------------------------------ reading
@@ -132,6 +152,7 @@ class BagReader:
     def _open_rosbag2(self, folder: Path) -> None:
         from rosbags.rosbag2 import Reader
 
+        self.file = next(iter(sorted(folder.glob("*.mcap")) or sorted(folder.glob("*.db3"))), None)
         try:
             self._reader = Reader(folder)
             self._reader.open()
@@ -159,6 +180,7 @@ class BagReader:
             kept = recover_mcap(src, fixed)
             self.warning = (f"{src} was cut short (no footer, no metadata.yaml): reading the "
                             f"{kept} of {len(data)} bytes up to its last complete record")
+        self.file = fixed
         try:
             self._reader = McapReader(fixed)
             self._reader.open()
@@ -167,6 +189,15 @@ class BagReader:
         self.topics = {c.topic: c.msgtype for c in self._reader.connections}
         self._iter = lambda topics: ((c.topic, c.msgtype, t, d) for c, t, d in self._reader.messages(
             [c for c in self._reader.connections if topics is None or c.topic in topics]))
+
+    def written_counts(self) -> dict[str, int] | None:
+        """Messages per topic as the writer counted them (``metadata.yaml``); None for a bag cut short."""
+        if self.warning is not None or not hasattr(self._reader, "metadata"):
+            return None
+        counts: dict[str, int] = {}
+        for c in self._reader.connections:
+            counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
+        return counts
 
     def messages(self, topics=None):
         """``Message``s in recorded order, of ``topics`` (all when None)."""
@@ -195,6 +226,52 @@ class BagReader:
         self.close()
 
 
+def mcap_counts(path) -> dict[str, int]:
+    """Messages per topic of an MCAP file read linearly by the MCAP project's own reader (``mcap``),
+    every CRC checked where the writer wrote one (rosbags writes none: 0 means none; ``ros2 bag
+    record`` does); log times must not go backwards.  ``BagError`` when it cannot."""
+    from mcap.reader import NonSeekingReader
+
+    counts: dict[str, int] = {}
+    last = None
+    try:
+        with open(path, "rb") as fh:
+            for _schema, channel, message in NonSeekingReader(fh, validate_crcs=True).iter_messages(
+                    log_time_order=False):
+                if last is not None and message.log_time < last:
+                    raise BagError(f"{path}: log times go backwards ({message.log_time} after {last})")
+                last = message.log_time
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    except BagError:
+        raise
+    except Exception as exc:  # the mcap reader raises several kinds for damaged files
+        raise BagError(f"{path}: the mcap reader cannot read it ({_one_line(exc)})") from None
+    return counts
+
+
+def verify_bag(path, expected: dict | None = None) -> dict[str, int]:
+    """Read every message of a bag with rosbags and with the mcap reader (CRCs checked); both must
+    give the same count per topic, and ``expected`` (e.g. the recorder's own counts) where given.
+    A bag cut short is checked as recovered.  Returns the counts; ``BagError`` says what is wrong."""
+    with BagReader(path) as bag:
+        by_rosbags: dict[str, int] = {}
+        for msg in bag.messages():
+            by_rosbags[msg.topic] = by_rosbags.get(msg.topic, 0) + 1
+        if bag.file is None or bag.file.suffix != ".mcap":
+            raise BagError(f"{path}: not an MCAP bag")
+        by_mcap = mcap_counts(bag.file)
+        written = bag.written_counts()
+    if by_rosbags != by_mcap:
+        raise BagError(f"{path}: rosbags reads {by_rosbags}, the mcap reader {by_mcap}")
+    if written is not None and {t: n for t, n in written.items() if n} != by_rosbags:
+        raise BagError(f"{path}: holds {by_rosbags}, its metadata.yaml says {written}")
+    if expected is not None:
+        want = {t: n for t, n in expected.items() if n}
+        if by_rosbags != want:
+            raise BagError(f"{path}: holds {by_rosbags}, the recorder wrote {want}")
+    return by_rosbags
+
+
 def _one_line(exc: Exception) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
@@ -207,4 +284,4 @@ def find_topic(topics, name: str) -> str | None:
     return matches[0] if matches else None
 
 
-__all__ = ["BagError", "BagReader", "BagWriter", "QosSpec", "find_topic", "recover_mcap"]
+__all__ = ["BagError", "BagReader", "BagWriter", "QosSpec", "find_topic", "mcap_counts", "recover_mcap", "verify_bag"]

@@ -17,9 +17,10 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core.beam import CantileverBeam
 from ..core.sensor import SensorModel
 from ..core.simulation import RigConfig, VirtualRig
-from ..io import fa101
+from ..io import fa101, trajectory_cdr
 from ..io.config import ROBOT_KEYS, default_params, robot_from_params
 from . import convert, params
+from .tap import RawTap
 
 SOURCES = ("simulated", "udp", "csv")
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -27,7 +28,8 @@ SIM_PERIOD_S = 0.005  # how often the simulated source publishes its batch of sa
 SIM_LAG_S = 0.5  # how far behind the clock the simulation runs, so that commands have arrived
 SIM_PARAMS = ("sim.natural_frequency", "sim.tip_mass", "sim.beam.length", "sim.beam.width", "sim.beam.thickness",
               "sim.beam.youngs_modulus", "sim.beam.density", "sim.damping_ratio", "sim.direction",
-              "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed")
+              "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed", "sim.servo_bandwidth_hz", "sim.feed_forward")
+FOLLOW = ("joint_trajectory", "planned_trajectory")
 SENSOR_PARAMS = ("sensitivity_v_per_g", "offset_v", "range_g")
 
 
@@ -36,6 +38,7 @@ class Counters:
         self.lock = threading.Lock()
         self.published = 0
         self.dropped = 0
+        self.setpoints_malformed = 0  # stream messages that are not one point of the rig's 3 joints
         self.malformed: dict[str, int] = {}
         self.rejected_sender = 0
         self.out_of_order = 0
@@ -59,7 +62,8 @@ def rig_config_from_params(p: dict) -> RigConfig:
                            tip_mass=p["sim.tip_mass"]).natural_frequency
     return RigConfig(natural_frequency=k, damping_ratio=float(p["sim.damping_ratio"]),
                      direction=tuple(float(x) for x in p["sim.direction"]), noise_std=float(p["sim.noise_std"]),
-                     bias=float(p["sim.bias"]), quantize=bool(p["sim.quantize"]), seed=int(p["sim.seed"]))
+                     bias=float(p["sim.bias"]), quantize=bool(p["sim.quantize"]), seed=int(p["sim.seed"]),
+                     servo_bandwidth_hz=float(p["sim.servo_bandwidth_hz"]), feed_forward=bool(p["sim.feed_forward"]))
 
 
 def sensor_from_params(p: dict) -> SensorModel:
@@ -89,7 +93,14 @@ class AccelerometerNode(Node):
         D(self, "udp.allowed_sender", d["udp.allowed_sender"], "only datagrams from this address ('' = any)")
         D(self, "csv.path", d["csv.path"], "CSV file to replay", read_only=True)
         D(self, "csv.loop", bool(d["csv.loop"]), "replay the CSV file over and over", read_only=True)
-        D(self, "sim.follow", d["sim.follow"], "planned_trajectory | joint_trajectory", read_only=True)
+        D(self, "sim.follow", d["sim.follow"], "what the simulated robot obeys: joint_trajectory (the setpoint "
+          "stream) | planned_trajectory (whole moves, for a machine that cannot stream)", read_only=True)
+        D(self, "sim.servo_bandwidth_hz", float(d["sim.servo_bandwidth_hz"]),
+          "-3 dB bandwidth of each simulated actuator's position loop (Hz)", lo=0.1, hi=5000.0)
+        D(self, "sim.feed_forward", bool(d["sim.feed_forward"]),
+          "the setpoints' velocities and accelerations feed the simulated servo loops too")
+        D(self, "sim.joint_names", list(d["sim.joint_names"]), "the simulated actuators x, y, z in the setpoints",
+          read_only=True)
         D(self, "sim.natural_frequency", float(d["sim.natural_frequency"]),
           "true k of the simulated object (rad/s); 0 = from the beam model", lo=0.0, hi=1e4)
         D(self, "sim.tip_mass", float(d["sim.tip_mass"]), "tip mass (kg)", lo=0.0, hi=1e3)
@@ -181,21 +192,28 @@ class AccelerometerNode(Node):
     def _start_simulation(self) -> None:
         self._rig = VirtualRig(self._robot, rig_config_from_params(params.values(self, SIM_PARAMS)), self._sensor)
         follow = self.get_parameter("sim.follow").value
+        self._joints = list(self.get_parameter("sim.joint_names").value)
+        if len(self._joints) != 3 or len(set(self._joints)) != 3:
+            raise ValueError(f"sim.joint_names must name 3 different actuators, got {self._joints}")
+        self._stream_buf: list = []  # (arrival ns, positions, velocities, accelerations) not yet simulated
         if follow == "planned_trajectory":
             qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, qos)
         elif follow == "joint_trajectory":
-            self._stream_buf: list = []
-            self._stream_last = None
-            self.create_subscription(JointTrajectory, "joint_trajectory", self._on_setpoint,
-                                     QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+            # raw, drained by a thread outside the executor: an executor callback cannot keep up with
+            # a 1.5 kHz stream here (see tap.RawTap)
+            self._stream_tap = RawTap(self.get_name() + "_servo", self.get_namespace())
+            self._stream_tap.subscribe(JointTrajectory, self.resolve_topic_name("joint_trajectory"),
+                                       QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+                                       self._on_setpoint)
         else:
-            raise ValueError(f"sim.follow must be planned_trajectory or joint_trajectory, got {follow!r}")
+            raise ValueError(f"sim.follow must be one of {', '.join(FOLLOW)}, got {follow!r}")
         self._period_ns = round(1e9 / self.get_parameter("rate_hz").value)
         self._next_ns = (time.time_ns() // self._period_ns) * self._period_ns
         self.create_timer(SIM_PERIOD_S, self._simulate)
         self._detail = (f"(k = {self._rig.config.natural_frequency:.5g} rad/s, zeta = "
-                        f"{self._rig.config.damping_ratio:g}, following {follow})")
+                        f"{self._rig.config.damping_ratio:g}, servos {self._rig.config.servo_bandwidth_hz:g} Hz"
+                        f"{' with feed-forward' if self._rig.config.feed_forward else ''}, following {follow})")
 
     def _on_planned(self, msg: JointTrajectory) -> None:
         if not msg.points:
@@ -216,30 +234,34 @@ class AccelerometerNode(Node):
             self.get_logger().warning(f"a move arrived {(simulated - start_ns) * 1e-6:.0f} ms after its start had "
                                       "been simulated: the simulated object missed that part of it")
 
-    def _on_setpoint(self, msg: JointTrajectory) -> None:
-        if len(msg.points) != 1:
+    def _on_setpoint(self, _topic: str, data: bytes, info: dict) -> None:
+        """A setpoint of the stream takes effect when it arrives, as on a drive on the network."""
+        arrived = info.get("received_timestamp") or time.time_ns()
+        try:
+            msg = trajectory_cdr.decode(data)
+            order = [msg.joint_names.index(n) for n in self._joints]
+            point = msg.points[0] if len(msg.points) == 1 else None
+            if point is None or len(point.positions) != len(msg.joint_names):
+                raise ValueError("not one point with a position per joint")
+            pick = lambda values: [values[i] for i in order] if len(values) == len(msg.joint_names) else None
+            setpoint = (int(arrived), pick(point.positions), pick(point.velocities), pick(point.accelerations))
+        except (trajectory_cdr.TrajectoryDecodeError, ValueError, IndexError):
+            with self._counters.lock:
+                self._counters.setpoints_malformed += 1
             return
-        p = msg.points[0]
-        if len(p.positions) != 3 or len(p.velocities) != 3 or len(p.accelerations) != 3:
-            return
-        self._stream_buf.append((convert.to_ns(msg.header.stamp), list(p.positions), list(p.velocities),
-                                 list(p.accelerations)))
+        with self._lock:
+            self._stream_buf.append(setpoint)
 
     def _flush_stream(self) -> None:
-        """Setpoints of the stream received so far become one commanded segment, joined to the
-        previous one through its last setpoint so that the commanded acceleration has no holes."""
+        """Setpoints received so far go to the rig's servos (called with the lock held)."""
         buf, self._stream_buf = self._stream_buf, []
         if not buf:
             return
-        if self._stream_last is not None and self._stream_last[0] < buf[0][0]:
-            buf.insert(0, self._stream_last)
-        self._stream_last = buf[-1]
-        t_ns = np.array([b[0] for b in buf], dtype=np.int64)
-        start = int(t_ns[0])
-        if self._rig.simulated_until() > start:
+        if self._rig.simulated_until() >= buf[0][0]:
             self.get_logger().warning("setpoints arrived after their time had been simulated", throttle_duration_sec=5.0)
-        self._rig.add_move(start, (t_ns - start) * 1e-9, np.array([b[1] for b in buf]),
-                           np.array([b[2] for b in buf]), np.array([b[3] for b in buf]))
+        zeros = [0.0, 0.0, 0.0]
+        self._rig.command([b[0] for b in buf], [b[1] for b in buf], [b[2] or zeros for b in buf],
+                          [b[3] or zeros for b in buf])
 
     def _simulate(self) -> None:
         upto = time.time_ns() - round(SIM_LAG_S * 1e9)
@@ -248,8 +270,7 @@ class AccelerometerNode(Node):
         t_ns = np.arange(self._next_ns, upto + 1, self._period_ns, dtype=np.int64)
         self._next_ns = int(t_ns[-1]) + self._period_ns
         with self._lock:
-            if hasattr(self, "_stream_buf"):
-                self._flush_stream()
+            self._flush_stream()
             _, volts, _ = self._rig.samples(t_ns)
         self._publish_samples(t_ns, volts)
 
@@ -348,10 +369,23 @@ class AccelerometerNode(Node):
             status.level = DiagnosticStatus.OK
             status.message = f"source {self._source}"
         status.values = [KeyValue(key="source", value=self._source)] + c.as_values(self._tracker.gaps)
+        if self._source == "simulated":
+            with self._lock:
+                rig = self._rig
+                actual = rig.actual_positions
+                status.values += [KeyValue(key="setpoints_received", value=str(rig.received)),
+                                  KeyValue(key="setpoints_rejected", value=str(rig.rejected)),
+                                  KeyValue(key="setpoints_late", value=str(rig.late)),
+                                  KeyValue(key="actuator_positions",
+                                           value="" if actual is None else " ".join(f"{x:.9g}" for x in actual))]
+            with c.lock:
+                status.values.append(KeyValue(key="setpoints_malformed", value=str(c.setpoints_malformed)))
         self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 
     def close(self) -> None:
         self._stop.set()
+        if hasattr(self, "_stream_tap"):
+            self._stream_tap.close()
         if hasattr(self, "_sock"):
             self._sock.close()
         for th in self._threads:

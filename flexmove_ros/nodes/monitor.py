@@ -16,8 +16,10 @@ from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory
 
-from ..core.signal import SampleRing, StreamingFilter, butter_lowpass, residual_metrics
+from ..core import window
+from ..core.signal import SampleRing, StreamingFilter, butter_lowpass
 from ..io.config import default_params
+from ..io.move_info import MoveInfo, move_name
 from . import convert, params
 from .tap import RawTap
 
@@ -34,7 +36,7 @@ class Move:
 
     @property
     def name(self) -> str:
-        return f"move {self.start_ns // 1_000_000_000}.{self.start_ns % 1_000_000_000:09d}"
+        return move_name(self.start_ns)
 
 
 class MonitorNode(Node):
@@ -46,7 +48,10 @@ class MonitorNode(Node):
         D(self, "filter.order", int(d["filter.order"]), "Butterworth order", lo=1, hi=16)
         D(self, "filter.cutoff_hz", float(d["filter.cutoff_hz"]), "Butterworth cut-off (Hz)", lo=0.01, hi=1e5)
         D(self, "natural_frequency", float(d["natural_frequency"]),
-          "k (rad/s) used when identification fails", lo=1e-3, hi=1e4)
+          "k (rad/s) for a move whose planned_move record is unknown (else the move's own k is used), and "
+          "when identification fails", lo=1e-3, hi=1e4)
+        D(self, "sensor_direction", [float(x) for x in d["sensor_direction"]],
+          "direction in the robot frame along which the sensor's axis measures (for the motion check)")
         D(self, "window_s", float(d["window_s"]),
           "evaluation window after each move (s); 0 = window_periods natural periods", lo=0.0, hi=600.0)
         D(self, "window_periods", float(d["window_periods"]), "window length in natural periods when window_s is 0",
@@ -70,6 +75,7 @@ class MonitorNode(Node):
         self._last_raw_ns: int | None = None
         self._ring: SampleRing | None = None
         self._moves: dict[int, Move] = {}
+        self._infos: dict[int, MoveInfo] = {}  # planned_move records by start stamp
         self._done: set[int] = set()
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -82,15 +88,21 @@ class MonitorNode(Node):
         self._tap = RawTap(self.get_name() + "_tap", self.get_namespace())
         self._tap.subscribe(Imu, self.resolve_topic_name("accel"), reliable, self._on_accel)
         self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, latched)
+        self.create_subscription(DiagnosticStatus, "planned_move", self._on_move_info, QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.create_timer(BATCH_PERIOD_S, self._process)
         self.get_logger().info(
             f"monitor ready: {self.resolve_topic_name('accel')} -> {self.resolve_topic_name('residual_oscillation')}")
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, changes):
-        new = params.merged(self, ("axis", "filter.order", "filter.cutoff_hz", "natural_frequency"), changes)
+        new = params.merged(self, ("axis", "filter.order", "filter.cutoff_hz", "natural_frequency",
+                                   "sensor_direction"), changes)
         if new["axis"] not in AXES:
             return params.refuse(f"axis must be x, y or z, got {new['axis']!r}")
+        d = new["sensor_direction"]
+        if not (len(d) == 3 and all(math.isfinite(x) for x in d) and any(x != 0 for x in d)):
+            return params.refuse(f"sensor_direction must be a non-zero 3-vector, got {list(d)!r}")
         if not params.positive(new["natural_frequency"]):
             return params.refuse("natural_frequency must be > 0 rad/s")
         if self._fs is not None:
@@ -167,25 +179,39 @@ class MonitorNode(Node):
             return
         self._moves[start] = Move(start, end, time.monotonic())  # a republished move replaces its first plan
 
-    def _window_s(self) -> float:
-        w = self.get_parameter("window_s").value
-        if w > 0:
-            return w
-        return self.get_parameter("window_periods").value * 2 * math.pi / self.get_parameter("natural_frequency").value
+    def _on_move_info(self, status: DiagnosticStatus) -> None:
+        try:
+            info = MoveInfo.from_values({kv.key: kv.value for kv in status.values})
+        except ValueError as exc:
+            self.get_logger().warning(f"planned_move {status.name!r} ignored: {exc}")
+            return
+        self._infos[info.start_ns] = info  # a republished move (after a stop) replaces its record
+        while len(self._infos) > 1000:
+            del self._infos[min(self._infos)]
+
+    def _move_k(self, move: Move) -> tuple[float, str]:
+        """The k the move was planned with, else the parameter; and which it is."""
+        info = self._infos.get(move.start_ns)
+        if info is not None:
+            return info.natural_frequency, "planned_move"
+        return self.get_parameter("natural_frequency").value, "parameter"
+
+    def _bounds(self, move: Move) -> tuple[int, int]:
+        return window.window_bounds(move.end_ns, self._move_k(move)[0], self.get_parameter("window_s").value,
+                                    self.get_parameter("window_periods").value)
 
     def _evaluate_due(self) -> None:
         if not self._moves:
             return
-        window_ns = round(self._window_s() * 1e9)
         last = self._ring.last_stamp() if self._ring is not None else None
         now_ns = time.time_ns()
         stale_ns = round(self.get_parameter("stale_after_s").value * 1e9)
         for start, move in sorted(self._moves.items()):
-            w_end = move.end_ns + window_ns
+            w_from, w_end = self._bounds(move)
             if (last is not None and last >= w_end) or now_ns > w_end + stale_ns:
                 del self._moves[start]
                 self._done.add(start)
-                self._report(move, move.end_ns, w_end)
+                self._report(move, w_from, w_end)
 
     def close(self) -> None:
         self._tap.close()
@@ -193,30 +219,29 @@ class MonitorNode(Node):
     def _report(self, move: Move, t_from: int, t_to: int) -> None:
         status = DiagnosticStatus(name=move.name, hardware_id=self.get_fully_qualified_name())
         duration = (move.end_ns - move.start_ns) * 1e-9
-        values = {"move_duration_s": duration, "window_s": (t_to - t_from) * 1e-9}
+        k, k_source = self._move_k(move)
+        values = {"move_duration_s": duration, "window_s": (t_to - t_from) * 1e-9, "k_planned": k}
         if self._ring is None:
             t = np.zeros(0, dtype=np.int64)
             filt = np.zeros(0)
         else:
-            t, _, filt = self._ring.window(t_from, t_to)
-        expected = (t_to - t_from) * 1e-9 * (self._fs or 0.0)
-        problem = None
-        if t.size == 0:
-            problem = "no accelerometer samples in the evaluation window (accelerometer silent or stale)"
-        elif t.size < 0.9 * expected:
-            problem = f"data missing: {t.size} of about {expected:.0f} samples in the evaluation window"
-        if problem is None:
-            try:
-                m = residual_metrics(t * 1e-9, filt, self.get_parameter("natural_frequency").value,
-                                     min_r2=self.get_parameter("min_fit_quality").value)
-            except ValueError as exc:
-                problem = f"evaluation failed: {exc}"
+            t, _, filt = self._ring.window(min(t_from, move.start_ns), t_to)
+        result = window.evaluate(t, filt, t_from, t_to, self._fs or float("nan"), k,
+                                 min_r2=self.get_parameter("min_fit_quality").value)
+        problem = result.problem
+        info = self._infos.get(move.start_ns)
+        if problem is None and info is not None:
+            expected = window.expected_motion(info.peak_acceleration, info.direction,
+                                              self.get_parameter("sensor_direction").value)
+            problem, motion = window.motion_problem(t, filt, move.start_ns, move.end_ns, expected)
+            values.update(motion_accel=motion, expected_motion_accel=expected)
         if problem is not None:
             status.level = DiagnosticStatus.ERROR
             status.message = problem
-            values.update(samples=int(t.size), amplitude_mm=float("nan"))
+            values.update(samples=result.samples, amplitude_mm=float("nan"))
             self.get_logger().error(f"{move.name}: {problem}")
         else:
+            m = result.metrics
             values.update(m.as_dict())
             threshold = self.get_parameter("threshold_mm").value
             status.level = DiagnosticStatus.OK if m.amplitude_mm <= threshold else DiagnosticStatus.WARN
@@ -227,6 +252,7 @@ class MonitorNode(Node):
                                  if math.isfinite(m.frequency_hz) else "frequency not identified (below noise)"))
             self.get_logger().info(f"{move.name} ({duration:.3f} s): {status.message}")
         status.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+        status.values.append(KeyValue(key="k_source", value=k_source))
         self._status_pub.publish(status)
         self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
 

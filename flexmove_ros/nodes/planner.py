@@ -31,6 +31,7 @@ from ..core.shapers import SHAPERS
 from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
+from ..io.move_info import MoveInfo, move_name
 from . import convert, cplan, params, streamer
 
 PROFILES = ("sine", "rigid", *SHAPERS, "auto")
@@ -100,6 +101,9 @@ class PlannerNode(Node):
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", latched)
+        # what each move was planned with (k, zeta, profile, duration, ...), once per move, for every node
+        self._move_pub = self.create_publisher(DiagnosticStatus, "planned_move", QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
         self.create_subscription(DiagnosticStatus, "residual_oscillation", self._on_residual, QoSProfile(
@@ -341,7 +345,7 @@ class PlannerNode(Node):
         plan = self._last_plan
         plan["executed"] = True
         plan["start_ns"] = start_ns
-        self._my_moves.add(f"move {start_ns // 1_000_000_000}.{start_ns % 1_000_000_000:09d}")
+        self._my_moves.add(move_name(start_ns))
         self._send_move(plan["traj"], start_ns)
         self._pending_planned = plan
         if publish:
@@ -355,6 +359,26 @@ class PlannerNode(Node):
         self._planned_pub.publish(convert.joint_trajectory_message(
             self._joint_names, plan["start_ns"], traj.t, traj.joint_position, traj.joint_velocity,
             traj.joint_acceleration))
+        info = self._move_info(plan)
+        self._move_pub.publish(DiagnosticStatus(
+            name=info.name, hardware_id=self.get_fully_qualified_name(), level=DiagnosticStatus.OK,
+            message=f"{info.profile}, {info.duration_s:.4f} s, k = {info.natural_frequency:.6g} rad/s"
+                    + (" (stopped)" if info.stopped else ""),
+            values=[KeyValue(key=k, value=v) for k, v in info.to_values().items()]))
+
+    def _move_info(self, plan: dict) -> MoveInfo:
+        """The record of a move as it streams (``planned_move``)."""
+        traj, info = plan["traj"], plan.get("info", {})
+        line = np.asarray(traj.goal, dtype=float) - np.asarray(traj.start, dtype=float)
+        length = float(np.linalg.norm(line))
+        direction = line / length if length > 0 else np.full(3, np.nan)
+        peak = float(np.max(np.abs(traj.acceleration @ direction))) if length > 0 else 0.0
+        return MoveInfo(start_ns=plan["start_ns"], duration_s=float(traj.t[-1] - traj.t[0]),
+                        natural_frequency=float(info.get("natural_frequency", "nan")),
+                        damping_ratio=float(info.get("damping_ratio", "nan")), profile=info.get("profile", ""),
+                        periods=info.get("periods", ""), distance_m=length, direction=tuple(direction.tolist()),
+                        peak_acceleration=peak, setpoints=int(traj.t.size), rate_hz=float(traj.rate_hz),
+                        stopped=bool(plan.get("stopped", False)))
 
     def _on_execute(self, request, response):
         if self.get_parameter("auto_execute").value:
@@ -404,7 +428,10 @@ class PlannerNode(Node):
             if ok and self._active is not None:
                 self._active["traj"] = joined(traj, index, stop)
                 # the move changed: publish it again, same start stamp, for the nodes and bags
-                self._pending_planned = {"traj": self._active["traj"], "start_ns": active["start_ns"]}
+                last = self._last_plan or {}
+                self._pending_planned = {"traj": self._active["traj"], "start_ns": active["start_ns"],
+                                         "info": last.get("info", {}) if last.get("start_ns") == active["start_ns"]
+                                         else {}, "stopped": True}
                 self._planned_wake.trigger()
                 response.success = True
                 response.message = (f"stopping at {_fmt(stop.position[-1])} m within "

@@ -1,0 +1,82 @@
+"""What a move was planned with, as the planner publishes it once per move (``planned_move``).
+
+The record travels as the key/value pairs of a ``diagnostic_msgs/DiagnosticStatus`` named
+``move <sec>.<nanosec>`` (the move's start stamp), so that every node, ``ros2 topic echo`` and bags
+can read it with standard interfaces.  The monitor evaluates each move with the k it was planned
+with, the report and calibrate read the same record from a bag or live.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+NS = 1_000_000_000
+
+
+def move_id(start_ns: int) -> str:
+    """``<sec>.<nanosec>`` of a move's start stamp: how every node names a move."""
+    start_ns = int(start_ns)
+    return f"{start_ns // NS}.{start_ns % NS:09d}"
+
+
+def move_name(start_ns: int) -> str:
+    """The name of a move's records (``planned_move``, ``residual_oscillation``)."""
+    return f"move {move_id(start_ns)}"
+
+
+@dataclass(frozen=True)
+class MoveInfo:
+    start_ns: int  # the first setpoint's time (system clock)
+    duration_s: float
+    natural_frequency: float  # rad/s, the k the move was planned with
+    damping_ratio: float
+    profile: str
+    periods: str = ""  # n of a sine profile, "" otherwise
+    distance_m: float = float("nan")
+    direction: tuple = (float("nan"),) * 3  # unit vector of the straight line, robot frame
+    peak_acceleration: float = float("nan")  # m/s^2, largest |base acceleration| along the line
+    setpoints: int = 0  # how many setpoints the move streams
+    rate_hz: float = float("nan")
+    stopped: bool = False  # republished after a stop: duration is the shortened one
+    extra: dict = field(default_factory=dict)  # anything else the planner says of the move
+
+    @property
+    def name(self) -> str:
+        return move_name(self.start_ns)
+
+    @property
+    def end_ns(self) -> int:
+        return self.start_ns + round(self.duration_s * NS)
+
+    def to_values(self) -> dict:
+        values = {"move_start": move_id(self.start_ns), "duration_s": f"{self.duration_s:.9g}",
+                  "natural_frequency": f"{self.natural_frequency:.9g}", "damping_ratio": f"{self.damping_ratio:.9g}",
+                  "profile": self.profile, "periods": self.periods, "distance_m": f"{self.distance_m:.9g}",
+                  "direction": " ".join(f"{x:.9g}" for x in self.direction),
+                  "peak_acceleration": f"{self.peak_acceleration:.9g}", "setpoints": str(int(self.setpoints)),
+                  "rate_hz": f"{self.rate_hz:.9g}", "stopped": str(bool(self.stopped)).lower()}
+        values.update({k: str(v) for k, v in self.extra.items() if k not in values})
+        return values
+
+    @classmethod
+    def from_values(cls, values: dict) -> "MoveInfo":
+        """The record of a ``planned_move`` status's values; ``ValueError`` if it is not one."""
+        try:
+            sec, nsec = values["move_start"].split(".")
+            start = int(sec) * NS + int(nsec)
+            k = float(values["natural_frequency"])
+            duration = float(values["duration_s"])
+            direction = tuple(float(x) for x in values.get("direction", "nan nan nan").split())
+            info = cls(start_ns=start, duration_s=duration, natural_frequency=k,
+                       damping_ratio=float(values.get("damping_ratio", "nan")), profile=values.get("profile", ""),
+                       periods=values.get("periods", ""), distance_m=float(values.get("distance_m", "nan")),
+                       direction=direction if len(direction) == 3 else (float("nan"),) * 3,
+                       peak_acceleration=float(values.get("peak_acceleration", "nan")),
+                       setpoints=int(values.get("setpoints", "0")), rate_hz=float(values.get("rate_hz", "nan")),
+                       stopped=values.get("stopped", "false") == "true")
+        except (KeyError, ValueError, AttributeError) as exc:
+            raise ValueError(f"not a planned_move record: {exc}") from None
+        if not (math.isfinite(k) and k > 0 and math.isfinite(duration) and duration >= 0):
+            raise ValueError(f"not a planned_move record: k {k!r}, duration {duration!r}")
+        return info

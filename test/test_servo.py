@@ -1,0 +1,166 @@
+"""The simulated robot's position servos, and the rig that obeys setpoints, against closed forms and an
+independent discretisation."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+from scipy.signal import cont2discrete
+
+from flexmove_ros.core.planning import plan_sine
+from flexmove_ros.core.servo import ServoAxes, loop_frequency
+from flexmove_ros.core.simulation import RigConfig, VirtualRig
+
+START = 1_800_000_000 * 10**9
+
+
+def test_bandwidth_is_the_minus_3_db_frequency():
+    for f in (5.0, 50.0, 400.0):
+        w = loop_frequency(f)
+        s = 2j * math.pi * f
+        assert abs(w * w / (s + w) ** 2) == pytest.approx(1 / math.sqrt(2), rel=1e-12)
+    with pytest.raises(ValueError):
+        loop_frequency(0.0)
+
+
+@pytest.mark.parametrize("h", [1e-7, 3.3e-4, 6.67e-4, 0.01, 0.2])
+def test_closed_form_step_is_the_matrix_exponential(h):
+    servo = ServoAxes(50.0)
+    m = np.zeros((3, 3))
+    m[:2, :2] = servo.a
+    m[1, 2] = 1.0
+    e = expm(m * h)
+    phi, gamma = servo.transition(h)
+    assert np.allclose(phi, e[:2, :2], rtol=1e-10, atol=1e-14)
+    assert np.allclose(gamma, e[:2, 2], rtol=1e-10, atol=1e-18)
+
+
+def test_step_response_is_critically_damped_and_holds_between_setpoints():
+    servo = ServoAxes(30.0, n=3)
+    servo.reset([0.0, 0.1, -0.2])
+    servo.command([0.01, 0.1, -0.2])
+    w = servo.w
+    t = 0.0
+    for h_ns in [100_000, 250_000, 1_000_000, 3_000_000, 20_000_000]:
+        servo.advance(h_ns)
+        t += h_ns * 1e-9
+        expected = 0.01 * (1 - (1 + w * t) * math.exp(-w * t))  # no overshoot
+        assert servo.position[0] == pytest.approx(expected, rel=1e-9, abs=1e-15)
+        assert servo.velocity[0] == pytest.approx(0.01 * w * w * t * math.exp(-w * t), rel=1e-9, abs=1e-15)
+        assert servo.position[1:] == pytest.approx([0.1, -0.2], abs=1e-15)  # the others hold theirs
+
+
+def test_feed_forward_tracks_a_ramp_without_lag():
+    """With velocity feed-forward a ramp is followed exactly once the start transient has gone; without
+    it, the loop lags by 2/w."""
+    for ff, lag in ((True, 0.0), (False, None)):
+        servo = ServoAxes(50.0, feed_forward=ff, n=1)
+        servo.reset([0.0])
+        v = 0.3
+        h = 100_000
+        for i in range(1, 4001):  # 0.4 s of a ramp, setpoints every 0.1 ms
+            servo.command([v * i * h * 1e-9], [v], [0.0])
+            servo.advance(h)
+        t = 4001 * h * 1e-9
+        error = v * (t - h * 1e-9) - servo.position[0]
+        if ff:
+            assert abs(error) < v * h * 1e-9  # within one setpoint step of the held setpoint
+        else:
+            assert error == pytest.approx(v * 2 / servo.w, rel=0.05)
+
+
+def test_rig_along_x_matches_an_independent_zoh_discretisation(robot, limits):
+    """Along x through the isotropic point, the x actuator drives the platform's x one to one, so the
+    chain setpoint -> servo -> base acceleration -> object is the linear system (rho, rho', x, x')
+    under a zero-order hold; scipy's cont2discrete discretises it independently of the rig's code."""
+    k, zeta, bw = 6.3, 0.01, 20.0
+    traj = plan_sine(robot, limits, [-0.2, 0, 0], [0.2, 0, 0], 5.78)
+    rig = VirtualRig(robot, RigConfig(natural_frequency=k, damping_ratio=zeta, servo_bandwidth_hz=bw))
+    period = 666_667
+    t_ns = START + np.arange(traj.t.size) * period
+    rig.command(t_ns, traj.joint_position)
+    grid = START + np.arange(traj.t.size + 3000) * period
+    _, _, tip = rig.samples(grid)
+    w = loop_frequency(bw)
+    # state (rho, rho', x, x'): rho'' = w^2 (r - rho) - 2 w rho', x'' = -rho'' - 2 zeta k x' - k^2 x
+    a = np.array([[0, 1, 0, 0], [-w * w, -2 * w, 0, 0], [0, 0, 0, 1], [w * w, 2 * w, -k * k, -2 * zeta * k]])
+    b = np.array([[0], [w * w], [0], [-w * w]])
+    ad, bd, *_ = cont2discrete((a, b, np.eye(4), np.zeros((4, 1))), period * 1e-9, method="zoh")
+    r = traj.joint_position[:, 0] - traj.joint_position[0, 0]
+    r = np.concatenate([r, np.full(3000, r[-1])])
+    s = np.zeros(4)
+    ref = np.empty(grid.size)
+    for i in range(grid.size):
+        ref[i] = -(k * k * s[2] + 2 * zeta * k * s[3])
+        s = ad @ s + bd[:, 0] * r[i]
+    assert np.max(np.abs(tip - ref)) < 2e-3 * np.max(np.abs(ref))
+    after = grid > t_ns[-1] + 50_000_000
+    assert np.max(np.abs(tip[after])) == pytest.approx(np.max(np.abs(ref[after])), rel=2e-3)
+
+
+def _residual(robot, traj, k_true, keep=None, **command):
+    rig = VirtualRig(robot, RigConfig(natural_frequency=k_true, damping_ratio=0.0, **command.pop("config", {})))
+    t_ns = START + np.round(traj.t * 1e9).astype(np.int64)
+    keep = np.ones(t_ns.size, bool) if keep is None else keep
+    rig.command(t_ns[keep], traj.joint_position[keep], **{k: v[keep] for k, v in command.items()})
+    grid = START - 10**8 + np.arange(0, int((traj.t[-1] + 1.0) * 1500)) * 666_667
+    rig.samples(grid)
+    x, xd = rig.plant.state
+    return math.hypot(x, xd / k_true)
+
+
+def test_the_rig_obeys_positions_not_the_feed_forward_fields(robot, limits):
+    traj = plan_sine(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78)
+    k = 5.78 * 1.1
+    closed = traj.profile.residual(k)
+    honest = _residual(robot, traj, k, velocities=traj.joint_velocity, accelerations=traj.joint_acceleration)
+    zeros = _residual(robot, traj, k, velocities=0 * traj.joint_velocity, accelerations=0 * traj.joint_acceleration)
+    assert zeros == pytest.approx(honest, rel=1e-12)
+    # the servo keeps the move's spectral zero and changes the rest by |H(ik)| = 1 / (1 + (k/w)^2)
+    w = loop_frequency(50.0)
+    assert honest == pytest.approx(closed / (1 + (k / w) ** 2), rel=1e-4)
+    assert _residual(robot, traj, 5.78) < 1e-3 * closed
+    # with feed-forward the rig follows the fields too
+    ff = _residual(robot, traj, k, velocities=traj.joint_velocity, accelerations=traj.joint_acceleration,
+                   config={"feed_forward": True})
+    assert ff == pytest.approx(closed, rel=1e-3)
+
+
+def test_skipped_setpoints_are_held(robot, limits):
+    """A skipped setpoint is a held one.  Every 20th skipped is a delay of 1/20 of a tick on average
+    and keeps the move's spectral zero; 5 % skipped in one block is a stall followed by a jump."""
+    traj = plan_sine(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78)
+    k = 5.78 * 1.1
+    honest = _residual(robot, traj, k)
+    every = np.ones(traj.t.size, bool)
+    every[19::20] = False
+    assert _residual(robot, traj, k, keep=every) == pytest.approx(honest, rel=1e-3)
+    assert _residual(robot, traj, 5.78, keep=every) < 1e-3 * honest
+    block = np.ones(traj.t.size, bool)
+    n = traj.t.size
+    block[n // 2:n // 2 + n // 20] = False
+    # the stall (0.11 s held) and the jump at its end (43 mm at 0.38 m/s) leave the object swinging
+    assert _residual(robot, traj, 5.78, keep=block) > 5e-3
+
+
+def test_a_command_replaces_the_queued_future_and_late_ones_count(robot, limits):
+    traj = plan_sine(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78)
+    rig = VirtualRig(robot, RigConfig(natural_frequency=5.78, damping_ratio=0.0))
+    t_ns = START + np.round(traj.t * 1e9).astype(np.int64)
+    assert rig.command(t_ns, traj.joint_position) == traj.t.size
+    # a new command from half-way: the rest of the old one is dropped
+    half = traj.t.size // 2
+    hold = np.repeat(traj.joint_position[half:half + 1], 10, axis=0)
+    rig.command(t_ns[half:half + 10], hold)
+    rig.samples(START + np.arange(0, 4 * 1500) * 666_667)
+    assert rig.actual_positions == pytest.approx(traj.joint_position[half], abs=1e-9)
+    assert rig.late == 0
+    rig.command([START], [traj.joint_position[0]])  # long simulated: takes effect now, counted late
+    assert rig.late == 1
+    # nonsense is refused and counted, the rest taken
+    bad = traj.joint_position[:3].copy()
+    bad[1, 0] = np.nan
+    bad[2] = [5.0, 5.0, 5.0]  # out of reach
+    assert rig.command(START + 10**10 + np.arange(3), bad) == 1
+    assert rig.rejected == 2
