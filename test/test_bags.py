@@ -93,10 +93,8 @@ def test_verify_bag_says_what_is_wrong(tmp_path):
     pos = 8
     while data[pos] != 0x06:  # walk the top-level records to the first chunk
         pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
-    (clen,) = struct.unpack_from("<I", data, pos + 9 + 28)
-    inner = pos + 9 + 32 + clen + 8  # the chunk's first record
-    struct.pack_into("<Q", data, inner + 1, 2**40)  # its length now runs past the chunk
-    src.write_bytes(bytes(data))
-    assert sum(mcap_counts(src).values()) < 10
+    end = pos + 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+    src.write_bytes(bytes(data[:pos] + data[end:]))  # the chunk with the messages is gone
+    assert sum(mcap_counts(src).values()) == 0
     with pytest.raises(BagError):
         verify_bag(damaged)

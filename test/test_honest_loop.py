@@ -1,0 +1,174 @@
+"""The honest loop: the simulated robot obeys the setpoint stream it is sent, and the monitor reports
+what that stream did to the object.
+
+Here the test itself is the stream (its setpoints built with the planner's own core, sent at 1.5 kHz
+with absolute deadlines from a thread), so that it can send a doctored one: zero accelerations, every
+20th setpoint skipped, 5 % skipped in one block.  The reference for each is the offline model of the
+rig (``core.simulation.VirtualRig``: the same servos, kinematics and plant) fed the setpoints at the
+times they were really sent.
+"""
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from nav_msgs.srv import GetPlan
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from flexmove_ros.core.planning import plan_sine
+from flexmove_ros.core.simulation import RigConfig, VirtualRig
+from flexmove_ros.io.move_info import MoveInfo, move_name
+from flexmove_ros.nodes import convert
+from rosutil import NodeProcess
+
+K_PLAN = 5.78
+K_TRUE = K_PLAN * 1.1  # a plant 10 % stiffer than planned: about 9 mm left by an honest stream
+NAMES = ["actuator_x", "actuator_y", "actuator_z"]
+LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@pytest.fixture(scope="module")
+def loop(probe, tmp_path_factory):
+    logs = tmp_path_factory.mktemp("honest")
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
+        "-p", f"sim.natural_frequency:={K_TRUE}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.001"],
+        log_path=logs / "accel.log")
+    monitor = NodeProcess("flexmove_ros.nodes.monitor", ["-p", "natural_frequency:=1.0"],  # never the fallback
+                          log_path=logs / "monitor.log")
+    statuses = {}
+    probe.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
+                              LATCHED)
+    pubs = {"planned": probe.create_publisher(JointTrajectory, "planned_trajectory", QoSProfile(
+                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)),
+            "info": probe.create_publisher(DiagnosticStatus, "planned_move", LATCHED),
+            "stream": probe.create_publisher(JointTrajectory, "joint_trajectory",
+                                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))}
+    assert probe.spin_until(lambda: pubs["stream"].get_subscription_count() >= 1
+                            and pubs["planned"].get_subscription_count() >= 1
+                            and pubs["info"].get_subscription_count() >= 1, 30), accel.log() + monitor.log()
+    probe.spin_for(1.0)
+    yield probe, pubs, statuses, accel, monitor
+    monitor.stop()
+    accel.stop()
+
+
+def _stream(pub, messages, stamps_ns):
+    """Publish serialized setpoints at their stamps (absolute deadlines); the times they went out."""
+    sent = np.zeros(len(messages), dtype=np.int64)
+    for i, (data, due) in enumerate(zip(messages, stamps_ns.tolist())):
+        while True:
+            left = due - time.time_ns()
+            if left <= 0:
+                break
+            time.sleep(min(left * 1e-9, 0.0005) if left > 300_000 else 0)
+        pub.publish(data)
+        sent[i] = time.time_ns()
+    return sent
+
+
+def _move(loop, robot, limits, start, goal, keep=None, zero_fields=False):
+    """One move streamed by the test; returns (the monitor's status values, the model's residual m)."""
+    probe, pubs, statuses, _, _ = loop
+    assert probe.set_params("accelerometer", **{"sim.seed": 0})[0].successful  # the object at rest
+    traj = plan_sine(robot, limits, start, goal, K_PLAN)
+    start_ns = time.time_ns() + 600_000_000  # after the reset in the rig's time, which lags by 0.5 s
+    stamps = convert.stamps_ns(start_ns, traj.t, traj.t[0])
+    keep = np.ones(traj.t.size, bool) if keep is None else keep
+    vel = 0 * traj.joint_velocity if zero_fields else traj.joint_velocity
+    acc = 0 * traj.joint_acceleration if zero_fields else traj.joint_acceleration
+    msgs = []
+    for i in np.flatnonzero(keep):
+        m = JointTrajectory(joint_names=NAMES, points=[JointTrajectoryPoint(
+            positions=traj.joint_position[i].tolist(), velocities=vel[i].tolist(), accelerations=acc[i].tolist())])
+        m.header.stamp = convert.stamp(int(stamps[i]))
+        msgs.append(serialize_message(m))
+    pubs["planned"].publish(convert.joint_trajectory_message(NAMES, start_ns, traj.t, traj.joint_position,
+                                                              traj.joint_velocity, traj.joint_acceleration))
+    line = np.asarray(goal, float) - np.asarray(start, float)
+    info = MoveInfo(start_ns=start_ns, duration_s=float(traj.t[-1]), natural_frequency=K_PLAN, damping_ratio=0.0,
+                    profile="sine", periods="2", distance_m=float(np.linalg.norm(line)),
+                    direction=tuple(line / np.linalg.norm(line)),
+                    peak_acceleration=float(np.max(np.abs(traj.acceleration @ (line / np.linalg.norm(line))))),
+                    setpoints=int(traj.t.size), rate_hz=traj.rate_hz)
+    pubs["info"].publish(DiagnosticStatus(name=info.name, values=[KeyValue(key=k, value=v)
+                                                                  for k, v in info.to_values().items()]))
+    out = {}
+    th = threading.Thread(target=lambda: out.setdefault("sent", _stream(pubs["stream"], msgs, stamps[keep])))
+    th.start()
+    while th.is_alive():
+        probe.spin_for(0.05)
+    th.join()
+    name = move_name(start_ns)
+    assert probe.spin_until(lambda: name in statuses, 30), loop[4].log()[-2000:]
+    v = {kv.key: kv.value for kv in statuses[name].values}
+    # the model: the rig's own servos, kinematics and plant, fed what was sent when it was sent, from rest
+    rig = VirtualRig(robot, RigConfig(natural_frequency=K_TRUE, damping_ratio=0.0))
+    rig.samples(np.array([start_ns - 10_000_000]))
+    rig.command([start_ns - 5_000_000], [traj.joint_position[0]])  # where the previous move left it
+    rig.command(out["sent"], traj.joint_position[keep], vel[keep], acc[keep])
+    rig.samples(start_ns + np.arange(0, int((traj.t[-1] + 0.5) * 1500)) * 666_667)
+    x, xd = rig.plant.state
+    return statuses[name], v, math.hypot(x, xd / K_TRUE)
+
+
+def test_the_monitor_reports_what_the_stream_did(loop, robot, limits):
+    a, b = [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0]
+    n = 3263
+    every = np.ones(n, bool)
+    every[19::20] = False
+    block = np.ones(n, bool)
+    block[n // 2:n // 2 + n // 20] = False
+    results = {}
+    for case, (start, goal, keep, zero) in {"honest": (a, b, None, False), "zero_fields": (b, a, None, True),
+                                            "every_20th": (a, b, every, False), "block": (b, a, block, False)}.items():
+        status, values, model = _move(loop, robot, limits, start, goal, keep, zero)
+        assert values["k_source"] == "planned_move" and float(values["k_planned"]) == pytest.approx(K_PLAN)
+        results[case] = (float(values["amplitude_mm"]), model * 1e3, status.message)
+    log = "; ".join(f"{c}: monitor {m:.4g} mm, model {r:.4g} mm" for c, (m, r, _) in results.items())
+    honest = results["honest"][0]
+    assert results["honest"][1] == pytest.approx(9.08, rel=0.01), log  # the plant's mismatch, as the closed form says
+    for case, (measured, model, _) in results.items():
+        assert measured == pytest.approx(model, rel=0.03, abs=0.05), log
+    # (a) a position-controlled robot ignores the fields: zero accelerations move it the same
+    assert results["zero_fields"][0] == pytest.approx(honest, rel=0.02), log
+    # (b) the residual changes by what the model says.  Every 20th setpoint held a tick longer is a
+    # 33 us delay, so the model gives no change but that of this thread's own send jitter (exact
+    # times: test_servo); 5 % held in one block is a 0.11 s stall and a jump, which doubles it
+    def change(case):
+        return results[case][0] - honest, results[case][1] - results["honest"][1]
+
+    measured, model = change("every_20th")
+    assert abs(model) < 0.02 * results["honest"][1] and abs(measured - model) < 0.1, log
+    measured, model = change("block")
+    assert model > 0.5 * results["honest"][1], log
+    assert measured == pytest.approx(model, rel=0.05), log
+
+
+def test_a_stream_that_reaches_no_one_leaves_the_object_still(loop, tmp_path):
+    probe, _, statuses, accel, monitor = loop
+    assert probe.set_params("accelerometer", **{"sim.seed": 0})[0].successful
+    planner = NodeProcess("flexmove_ros.nodes.planner", [
+        "-p", "home:=[-0.1, 0.0, 0.0]", "-p", f"natural_frequency:={K_PLAN}", "-r", "joint_trajectory:=/nowhere/joint_trajectory"],
+        log_path=tmp_path / "planner.log")
+    try:
+        assert probe.spin_until(lambda: probe.count_publishers("/planned_move") >= 2, 30), planner.log()
+        probe.spin_for(1.0)
+        req = GetPlan.Request()
+        req.goal.pose.position.x = 0.1
+        resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+        assert resp.plan.poses, planner.log()
+        st = resp.plan.poses[0].header.stamp
+        name = move_name(st.sec * 10**9 + st.nanosec)
+        assert probe.spin_until(lambda: name in statuses, 30), monitor.log()[-2000:]
+        s = statuses[name]
+        v = {kv.key: kv.value for kv in s.values}
+        assert s.level == DiagnosticStatus.ERROR and s.message.startswith("no motion"), s.message
+        assert v["amplitude_mm"] == "nan"
+        assert float(v["motion_accel"]) < 0.05 * float(v["expected_motion_accel"])
+    finally:
+        planner.stop()
