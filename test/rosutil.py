@@ -207,9 +207,11 @@ def latest_status(arrays, matches):
     return None
 
 
-def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0) -> None:
+def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: int = 0) -> None:
     """Until the planner's planned_trajectory has ``subscribers`` matched subscriptions (from its
-    diagnostics): a move planned before discovery has finished reaches late joiners late."""
+    diagnostics), and its joint_trajectory stream ``stream`` subscribers besides this probe's (the
+    simulated robot obeys the stream): a move planned before discovery has finished reaches late
+    joiners late."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     seen = {"n": -1}
@@ -225,5 +227,9 @@ def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0) -> None:
     try:
         assert probe.spin_until(lambda: seen["n"] >= subscribers, timeout), \
             f"the planner sees {seen['n']} planned_trajectory subscribers, not {subscribers}"
+        if stream:
+            assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= stream, timeout), \
+                f"{probe.count_subscribers('/joint_trajectory')} joint_trajectory subscribers, not {stream}"
+            probe.spin_for(1.0)  # the graph shows a subscription a little before the stream has matched it
     finally:
         probe.destroy_subscription(sub)

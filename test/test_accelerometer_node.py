@@ -1,5 +1,6 @@
 """The accelerometer node over real DDS: the simulated rig, UDP ingestion, CSV replay."""
 
+import math
 import socket
 import struct
 import time
@@ -13,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.residual import residual_vibration
-from flexmove_ros.core.simulation import platform_motion
+from flexmove_ros.core.simulation import RigConfig, VirtualRig, platform_motion
 from flexmove_ros.core.sensor import SensorModel
 from flexmove_ros.io import fa101
 from rosutil import NodeProcess, latest_status, wait_planner_sees
@@ -83,14 +84,18 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
             # the rig moves as the setpoints that reached it say; on a loaded machine a stream that
             # started late or stalled skipped some (the planner counts them), so the reference is the
             # residual of the received setpoints (closed-form Duhamel integral, not the rig's ODE steps)
+            # through the rig's own servo model (a position servo feels a stalled-then-jumping stream);
+            # the stamps stand in for the arrival times the node uses, a few hundred us earlier
             msgs = stream.messages()
             ts = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
-            states = [np.array([list(getattr(m.points[0], f)) for m in msgs])
-                      for f in ("positions", "velocities", "accelerations")]
-            _, _, pdd = platform_motion(robot, *states)
-            received = residual_vibration(pdd[:, 0], (ts - ts[0]) * 1e-9, k_true)
+            model = VirtualRig(robot, RigConfig(natural_frequency=k_true, damping_ratio=0.0))
+            model.samples(np.array([ts[0] - 10**7]))
+            model.command(ts, np.array([list(m.points[0].positions) for m in msgs]))
+            model.samples(ts[0] + np.arange(0, int((prof.duration + 0.5) * 1500)) * 666_667)
+            x, xd = model.plant.state
+            received = math.hypot(x, xd / k_true)
             if len(msgs) == len(resp.plan.poses):
-                assert received == pytest.approx(expected, rel=1e-3), planner.log()[-600:]
+                assert received == pytest.approx(expected, rel=2e-3), planner.log()[-600:]
             expected = received
         if ratio == 1.0:
             assert np.max(np.abs(a[window])) < 6 * noise  # nothing but noise

@@ -41,7 +41,7 @@ def rig(tmp_path_factory):
     filtered = probe.record(Imu, "accel_filtered")
     assert probe.spin_until(lambda: len(filtered) > 50, 30), procs["accelerometer"].log() + procs["monitor"].log()
     probe.forget("accel_filtered")
-    wait_planner_sees(probe, 2)  # accelerometer and monitor
+    wait_planner_sees(probe, 1, stream=1)  # the monitor; the simulated robot on the stream
     state = {"at": A, "logs": logs, "procs": procs}
     yield probe, statuses, state
     probe.destroy_node()
@@ -149,7 +149,7 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
     sub = probe.create_subscription(Imu, "accel", box.append, 100)
     assert probe.spin_until(lambda: len(box) > 50, 30)
     probe.destroy_subscription(sub)
-    wait_planner_sees(probe, 2)
+    wait_planner_sees(probe, 1, stream=1)
     status, v = move(rig)
     assert status.level == DiagnosticStatus.OK, status.message
     assert float(v["amplitude_mm"]) < 0.1

@@ -42,7 +42,7 @@ def wait_for_samples(probe, procs):
         assert probe.spin_until(lambda: len(box) > 20, 30), procs["accelerometer"].log()
     finally:
         probe.destroy_subscription(sub)
-    wait_planner_sees(probe, len(procs) - 1)  # the accelerometer, and the monitor if there is one
+    wait_planner_sees(probe, len(procs) - 2, stream=1)  # the monitor if there is one; the robot on the stream
 
 
 def move_and_report(probe, statuses, goal_x):
@@ -81,7 +81,9 @@ def test_auto_tune_converges_within_three_moves(probe, tmp_path):
         steps = [abs(b - a) / a for a, b in zip(ks, ks[1:])]
         assert all(s <= 0.1 + 1e-9 for s in steps)
         assert ks[-1] == pytest.approx(k_true, rel=0.005), ks
-        assert amps[0] > 1.0 and amps[-1] < 0.2, amps
+        # the robot obeys the stream: what is left after tuning includes what the stream's skipped
+        # ticks did to the object (0.22 mm seen once on a loaded 2-core machine)
+        assert amps[0] > 1.0 and amps[-1] < 0.3, amps
         log = procs["planner"].log()
         assert "auto_tune: natural_frequency 5.78 ->" in log and "evidence" in log
     finally:

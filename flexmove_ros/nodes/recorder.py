@@ -16,7 +16,7 @@ from ..io.bags import BagWriter, QosSpec
 from . import params
 from .tap import RawTap, SequenceGaps
 
-DEFAULT_TOPICS = ["joint_trajectory", "planned_trajectory", "accel", "accel_filtered", "residual_oscillation",
+DEFAULT_TOPICS = ["joint_trajectory", "planned_trajectory", "planned_move", "accel", "accel_filtered", "residual_oscillation",
                   "/diagnostics", "/parameter_events"]
 
 
