@@ -91,15 +91,25 @@ class RawBox:
 
         self._type = msg_type
         self._raw: list = []
+        self._sent: list = []  # each message's DDS source timestamp (ns): when its publisher wrote it
         self._lock = threading.Lock()
 
-    def sink(self, _topic, data, _info) -> None:
+    def sink(self, _topic, data, info) -> None:
         with self._lock:
             self._raw.append(data)
+            self._sent.append(info.get("source_timestamp") or 0)
 
     def clear(self) -> None:
         with self._lock:
             self._raw.clear()
+            self._sent.clear()
+
+    def sent_ns(self):
+        """When each message was published (DDS source timestamps, ns), as an int64 array."""
+        import numpy as np
+
+        with self._lock:
+            return np.array(self._sent, dtype=np.int64)
 
     def __len__(self) -> int:
         return len(self._raw)

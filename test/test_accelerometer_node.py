@@ -84,10 +84,11 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
             # the rig moves as the setpoints that reached it say; on a loaded machine a stream that
             # started late or stalled skipped some (the planner counts them), so the reference is the
             # residual of the received setpoints (closed-form Duhamel integral, not the rig's ODE steps)
-            # through the rig's own servo model (a position servo feels a stalled-then-jumping stream);
-            # the stamps stand in for the arrival times the node uses, a few hundred us earlier
+            # through the rig's own servo model (a position servo feels a stalled-then-jumping stream),
+            # each setpoint at the time it was sent, as the node applies it
             msgs = stream.messages()
-            ts = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
+            ts = stream.sent_ns()
+            assert ts.size == len(msgs) and np.all(ts > 0)
             model = VirtualRig(robot, RigConfig(natural_frequency=k_true, damping_ratio=0.0))
             model.samples(np.array([ts[0] - 10**7]))
             model.command(ts, np.array([list(m.points[0].positions) for m in msgs]))

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from flexmove_ros.io.bags import BagReader
+from flexmove_ros.io.bags import BagReader, verify_bag
 from flexmove_ros.report import analyse, load_session, report_bag
 from flexmove_ros.io.config import default_params, robot_from_params
 
@@ -134,8 +134,10 @@ def test_recorder_closes_the_bag_on_ctrl_c_and_survives_a_kill(tmp_path):
     try:
         for name, sig in (("clean", signal.SIGINT), ("killed", signal.SIGKILL)):
             bag = tmp_path / name
+            # a kilohertz topic and slower ones, drained in batches: their receive stamps interleave
             rec = subprocess.Popen([sys.executable, "-m", "flexmove_ros.cli", "record", "--out", str(bag),
-                                    "--topics", "accel"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                    "--topics", "accel", "/diagnostics", "/parameter_events", "/rosout"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                    start_new_session=True)
             time.sleep(6.0)
             rec.send_signal(sig)
@@ -147,10 +149,15 @@ def test_recorder_closes_the_bag_on_ctrl_c_and_survives_a_kill(tmp_path):
                     assert r.warning is None
                     n = sum(1 for _ in r.messages())
                 assert n > 1000
+                counts = verify_bag(bag)  # rosbags, the mcap reader and metadata.yaml agree
+                assert sum(counts.values()) == n and len(counts) >= 2
             else:
                 assert not (bag / "metadata.yaml").exists()
                 with BagReader(bag) as r:
                     assert r.warning
-                    assert sum(1 for _ in r.messages()) > 500
+                    stamps = [m.timestamp for m in r.messages()]
+                assert len(stamps) > 500 and stamps == sorted(stamps)
+                # what was recovered reads whole, in time order, with both readers
+                assert sum(verify_bag(bag).values()) == len(stamps)
     finally:
         accel.stop()

@@ -96,9 +96,11 @@ def test_auto_tune_ignores_a_silent_accelerometer_and_pure_noise(probe, tmp_path
     try:
         statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
         wait_for_samples(probe, procs)
-        # matched plant: the residual is below the noise, nothing to identify
-        s, v = move_and_report(probe, statuses, 0.1)
-        assert math.isnan(float(v["frequency_hz"]))
+        # matched plant: the residual is below the noise, nothing to identify.  The robot obeys the
+        # stream, so a stall of T s at speed v leaves about k v T^2 / 2 (0.1 mm for 10 ms of a 0.2 m
+        # move): a 2 cm move keeps that well below the noise whatever this machine does
+        s, v = move_and_report(probe, statuses, -0.08)
+        assert math.isnan(float(v["frequency_hz"])), v
         procs["accelerometer"].stop()
         s, v = move_and_report(probe, statuses, -0.1)
         assert s.level == DiagnosticStatus.ERROR

@@ -47,34 +47,44 @@ class ServoAxes:
         self.feed_forward = bool(feed_forward)
         self.n = int(n)
         w = self.w
-        # state (rho, rho'), input c = w^2 r + 2 w v_ff + a_ff entering rho''
+        # state (rho, rho'), input c = w^2 r + 2 w v_ff + a_ff entering rho''.  The state is kept in
+        # plain floats: the rig steps it thousands of times a second, a few axes at a time, where
+        # numpy's per-call cost is most of the work
         self.a = np.array([[0.0, 1.0], [-w * w, -2.0 * w]])
-        self._s = np.zeros((2, self.n))  # rows: position, velocity
-        self._c = np.zeros(self.n)
-        self.setpoint = np.zeros(self.n)
+        self._p = [0.0] * self.n
+        self._v = [0.0] * self.n
+        self._c = [0.0] * self.n
+        self._r = [0.0] * self.n
         self.engaged = False  # False until the first setpoint: the drive holds where it is
 
     def reset(self, position) -> None:
         """At rest at ``position``, holding it."""
-        p = np.asarray(position, dtype=float).reshape(self.n)
-        self._s = np.vstack([p, np.zeros(self.n)])
-        self.setpoint = p.copy()
-        self._c = self.w * self.w * p
+        p = [float(x) for x in np.asarray(position, dtype=float).reshape(self.n)]
+        self._p, self._v, self._r = p, [0.0] * self.n, list(p)
+        w2 = self.w * self.w
+        self._c = [w2 * x for x in p]
         self.engaged = True
 
     def command(self, position, velocity=None, acceleration=None) -> None:
         """Hold this setpoint from now on (the first one engages the drive, at rest, where it points)."""
-        r = np.asarray(position, dtype=float).reshape(self.n)
+        r = [float(x) for x in position]
+        if len(r) != self.n:
+            raise ValueError(f"a setpoint of {self.n} positions, got {len(r)}")
         if not self.engaged:
             self.reset(r)
         w = self.w
-        c = w * w * r
+        w2 = w * w
+        c = [w2 * x for x in r]
         if self.feed_forward:
             if velocity is not None:
-                c = c + 2.0 * w * np.asarray(velocity, dtype=float).reshape(self.n)
+                c = [ci + 2.0 * w * float(vi) for ci, vi in zip(c, velocity)]
             if acceleration is not None:
-                c = c + np.asarray(acceleration, dtype=float).reshape(self.n)
-        self.setpoint, self._c = r, c
+                c = [ci + float(ai) for ci, ai in zip(c, acceleration)]
+        self._r, self._c = r, c
+
+    @property
+    def setpoint(self) -> np.ndarray:
+        return np.array(self._r)
 
     def transition(self, h: float):
         """``(phi, gamma)`` of one step of ``h`` s: state' = phi state + gamma c, in closed form.
@@ -90,27 +100,32 @@ class ServoAxes:
         return phi, gamma
 
     def advance(self, h_ns: int) -> None:
-        """Move on by ``h_ns`` nanoseconds with the held setpoint (exact)."""
+        """Move on by ``h_ns`` nanoseconds with the held setpoint (exact, ``transition`` written out)."""
         if h_ns <= 0 or not self.engaged:
             return
         h = h_ns * 1e-9
         w = self.w
         wh = w * h
         e = math.exp(-wh)
-        p, v, c = self._s[0], self._s[1], self._c
-        g0 = (1.0 - e * (1.0 + wh)) / (w * w)
-        self._s = np.array([e * (1.0 + wh) * p + e * h * v + g0 * c,
-                            -w * w * h * e * p + e * (1.0 - wh) * v + h * e * c])
+        a00, a01, a10, a11 = e * (1.0 + wh), e * h, -w * w * h * e, e * (1.0 - wh)
+        g0, g1 = (1.0 - e * (1.0 + wh)) / (w * w), h * e
+        p, v, c = self._p, self._v, self._c
+        self._p = [a00 * pi + a01 * vi + g0 * ci for pi, vi, ci in zip(p, v, c)]
+        self._v = [a10 * pi + a11 * vi + g1 * ci for pi, vi, ci in zip(p, v, c)]
 
     @property
     def position(self) -> np.ndarray:
-        return self._s[0]
+        return np.array(self._p)
 
     @property
     def velocity(self) -> np.ndarray:
-        return self._s[1]
+        return np.array(self._v)
 
     @property
     def acceleration(self) -> np.ndarray:
         w = self.w
-        return self._c - w * w * self.position - 2.0 * w * self.velocity
+        return np.array([c - w * w * p - 2.0 * w * v for p, v, c in zip(self._p, self._v, self._c)])
+
+    def state(self) -> tuple[list, list]:
+        """Positions and velocities as plain lists (no copy into numpy)."""
+        return self._p, self._v

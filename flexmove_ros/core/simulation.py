@@ -130,7 +130,7 @@ class VirtualRig:
         now = self.simulated_until()
         self.late += int(np.count_nonzero(t_ns <= now))
         t_list = np.maximum(t_ns, now + 1).tolist()
-        for t, r, v, a in zip(t_list, pos, vel, acc):
+        for t, r, v, a in zip(t_list, pos.tolist(), vel.tolist(), acc.tolist()):
             self._queue.append((t, r, v, a))
         self.received += t_ns.size
         return t_ns.size
@@ -158,10 +158,10 @@ class VirtualRig:
         """Servo positions and velocities (N x 3) at the sample times, applying queued setpoints on
         the way; rows before the drive is engaged are NaN."""
         servo, queue = self.servo, self._queue
-        rho = np.full((t_ns.size, 3), np.nan)
-        rho_dot = np.full((t_ns.size, 3), np.nan)
+        nan3 = [math.nan] * 3
+        rho, rho_dot = [], []
         now = self._last_ns
-        for i, tg in enumerate(t_ns.tolist()):
+        for tg in t_ns.tolist():
             while queue and queue[0][0] <= tg:
                 t, r, v, a = queue.popleft()
                 if now is not None:
@@ -172,9 +172,13 @@ class VirtualRig:
                 servo.advance(tg - now)
             now = tg
             if servo.engaged:
-                rho[i] = servo.position
-                rho_dot[i] = servo.velocity
-        return rho, rho_dot
+                p, v = servo.state()
+                rho.append(p)
+                rho_dot.append(v)
+            else:
+                rho.append(nan3)
+                rho_dot.append(nan3)
+        return np.array(rho, dtype=float).reshape(-1, 3), np.array(rho_dot, dtype=float).reshape(-1, 3)
 
     def samples(self, t_ns):
         """Tip accelerometer readings at the increasing times ``t_ns`` (int ns), continuing from the

@@ -195,7 +195,7 @@ class AccelerometerNode(Node):
         self._joints = list(self.get_parameter("sim.joint_names").value)
         if len(self._joints) != 3 or len(set(self._joints)) != 3:
             raise ValueError(f"sim.joint_names must name 3 different actuators, got {self._joints}")
-        self._stream_buf: list = []  # (arrival ns, positions, velocities, accelerations) not yet simulated
+        self._stream_buf: list = []  # (sent ns, positions, velocities, accelerations) not yet simulated
         if follow == "planned_trajectory":
             qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
             self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, qos)
@@ -235,8 +235,10 @@ class AccelerometerNode(Node):
                                       "been simulated: the simulated object missed that part of it")
 
     def _on_setpoint(self, _topic: str, data: bytes, info: dict) -> None:
-        """A setpoint of the stream takes effect when it arrives, as on a drive on the network."""
-        arrived = info.get("received_timestamp") or time.time_ns()
+        """A setpoint of the stream takes effect when it was sent (its DDS source timestamp): the robot
+        feels every late or skipped tick of the stream, not this host's own delays in receiving it
+        (a real drive has a CPU of its own)."""
+        arrived = info.get("source_timestamp") or info.get("received_timestamp") or time.time_ns()
         try:
             msg = trajectory_cdr.decode(data)
             order = [msg.joint_names.index(n) for n in self._joints]

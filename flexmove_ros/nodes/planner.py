@@ -31,7 +31,7 @@ from ..core.shapers import SHAPERS
 from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
-from ..io.move_info import MoveInfo, move_name
+from ..io.move_info import MoveInfo, move_id, move_name
 from . import convert, cplan, params, streamer
 
 PROFILES = ("sine", "rigid", *SHAPERS, "auto")
@@ -328,7 +328,7 @@ class PlannerNode(Node):
     def _plan_details(self, plan: dict) -> dict:
         """What a bag needs to tell the moves apart: matched to planned_trajectory by move_start."""
         traj, ns = plan["traj"], plan["start_ns"]
-        return {"move_start": f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}",
+        return {"move_start": move_id(ns),
                 "executed": str(plan["executed"]).lower(), **plan["info"],
                 "duration_s": f"{traj.profile.duration:.9g}", "distance_m": f"{traj.profile.distance:.9g}"}
 
