@@ -38,11 +38,33 @@ def finite(text: str) -> float:
     return value
 
 
+def in_range(lo: float, hi: float, unit: str = ""):
+    """An argument type: a finite number in ``[lo, hi]``, checked before anything is planned or allocated."""
+    def parse(text: str) -> float:
+        value = finite(text)
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{text!r} must lie in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}")
+        return value
+
+    return parse
+
+
 def periods_arg(text: str) -> float:
     value = finite(text)
-    if value != 0 and value < 2:
-        raise argparse.ArgumentTypeError(f"{text!r}: periods must be 0 (smallest allowed) or >= 2")
+    if value != 0 and not 2 <= value <= 1000:
+        raise argparse.ArgumentTypeError(f"{text!r}: periods must be 0 (smallest allowed) or in [2, 1000]")
     return value
+
+
+def read_params_or_exit(path, node: str, command: str) -> dict:
+    """A parameter file's values, or one line and exit 2 (a missing file, bad YAML, not a parameter file)."""
+    from .io.config import read_params
+
+    try:
+        return read_params(path, node)
+    except (OSError, ValueError) as exc:
+        print(f"flexmove {command}: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 # ---------------------------------------------------------------------------------------- plan
@@ -50,21 +72,23 @@ def add_plan_parser(sub) -> None:
     p = sub.add_parser("plan", help="plan one move offline and print its figures",
                        description="Plan the oscillation-free sine move offline: n, duration, peaks, "
                                    "actuator peaks through the Orthoglide inverse kinematics.")
-    p.add_argument("--distance", type=positive, required=True, help="travel L (m)")
-    p.add_argument("--frequency", type=positive, required=True, help="natural frequency k of the object (rad/s)")
+    p.add_argument("--distance", type=in_range(1e-6, 10.0, "m"), required=True, help="travel L (m)")
+    p.add_argument("--frequency", type=in_range(0.01, 1e4, "rad/s"), required=True,
+                   help="natural frequency k of the object (rad/s)")
     p.add_argument("--periods", type=periods_arg, default=0.0,
                    help="n; 0 (default) picks the smallest integer n >= 2 within every limit")
     p.add_argument("--axis", choices=sorted(AXES), default="x", help="direction of the move (default x)")
     p.add_argument("--start", type=finite, nargs=3, metavar=("X", "Y", "Z"),
                    help="start point (m); default: centred on the isotropic point")
-    p.add_argument("--true-frequency", type=positive,
+    p.add_argument("--true-frequency", type=in_range(0.01, 1e4, "rad/s"),
                    help="the object's actual frequency (rad/s) for the relative motion; default k")
     p.add_argument("--max-velocity", type=positive, help="platform limit (m/s)")
     p.add_argument("--max-acceleration", type=positive, help="platform limit (m/s^2)")
     p.add_argument("--max-jerk", type=positive, help="platform limit (m/s^3)")
     p.add_argument("--actuator-max-velocity", type=positive, help="per-actuator limit (m/s)")
     p.add_argument("--actuator-max-acceleration", type=positive, help="per-actuator limit (m/s^2)")
-    p.add_argument("--rate-hz", type=positive, default=1500.0, help="sampling rate (Hz), default 1500")
+    p.add_argument("--rate-hz", type=in_range(10.0, 20000.0, "Hz"), default=1500.0,
+                   help="sampling rate (Hz), default 1500")
     p.add_argument("--params-file", help="a ROS 2 parameter file overriding config/orthoglide.yaml")
     p.add_argument("--csv", metavar="FILE", help="write the sampled move as CSV")
     p.add_argument("--plot", metavar="FILE", help="write the paper's Fig. 1 and Fig. 2 curves as PNG")
@@ -74,11 +98,11 @@ def add_plan_parser(sub) -> None:
 def cmd_plan(args) -> int:
     from .core.planning import Limits, PlanningError, plan_sine
     from .core.profiles import relative_motion
-    from .io.config import default_params, limits_from_params, read_params, robot_from_params
+    from .io.config import default_params, limits_from_params, robot_from_params
 
     params = default_params("planner")
     if args.params_file:
-        params.update(read_params(args.params_file, "planner"))
+        params.update(read_params_or_exit(args.params_file, "planner", "plan"))
     robot = robot_from_params(params)
     limits = limits_from_params(params)
     overrides = {name: getattr(args, name) for name in Limits.__dataclass_fields__
@@ -190,16 +214,18 @@ def cmd_send_fa101(args) -> int:
 # ---------------------------------------------------------------------------------------- demo
 def add_demo_parser(sub) -> None:
     p = sub.add_parser("demo", help="re-run the paper's experiment on the simulated Orthoglide (real nodes, DDS)")
-    p.add_argument("--masses", type=positive, nargs="+", default=[0.02, 0.06, 0.075, 0.09], metavar="KG",
+    p.add_argument("--masses", type=in_range(1e-4, 10.0, "kg"), nargs="+", default=[0.02, 0.06, 0.075, 0.09],
+                   metavar="KG",
                    help="tip masses (kg), default the paper's 0.02 0.06 0.075 0.09")
     p.add_argument("--k-error", type=finite, default=0.0,
                    help="relative error of the planner's k against the plant's, e.g. 0.03 (default 0)")
     p.add_argument("--profiles", default="sine",
                    help="comma list: sine (tied to the period and regardless of it), rigid, zv, mzv, zvd, ei, "
                         "2hump_ei, auto; default sine")
-    p.add_argument("--distance", type=positive, default=0.41, help="travel (m), default 0.41")
-    p.add_argument("--damping", type=finite, default=0.005, help="the simulated object's damping ratio")
-    p.add_argument("--noise", type=finite, default=0.002, help="the simulated sensor's noise (m/s^2)")
+    p.add_argument("--distance", type=in_range(1e-3, 0.5, "m"), default=0.41, help="travel (m), default 0.41")
+    p.add_argument("--damping", type=in_range(0.0, 0.99), default=0.005, help="the simulated object's damping ratio")
+    p.add_argument("--noise", type=in_range(0.0, 10.0, "m/s^2"), default=0.002,
+                   help="the simulated sensor's noise (m/s^2)")
     p.add_argument("--out", help="session folder, default flexmove_session/<time>")
     p.add_argument("--no-report", action="store_true", help="skip the report's figures at the end")
     p.add_argument("--auto-tune", action="store_true",
@@ -222,6 +248,9 @@ def cmd_demo(args) -> int:
             print(f"flexmove demo: error: unknown profile {name!r} (sine, rigid, zv, mzv, zvd, ei, 2hump_ei, auto)",
                   file=sys.stderr)
             return 2
+    if not profiles and not args.auto_tune:
+        print(f"flexmove demo: error: --profiles {args.profiles!r} selects no profile", file=sys.stderr)
+        return 2
     if not (0 <= args.damping < 1) or args.noise < 0 or abs(args.k_error) >= 0.5:
         print("flexmove demo: error: need 0 <= --damping < 1, --noise >= 0 and |--k-error| < 0.5", file=sys.stderr)
         return 2

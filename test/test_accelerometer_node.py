@@ -98,6 +98,11 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
             if len(msgs) == len(resp.plan.poses):
                 assert received == pytest.approx(expected, rel=2e-3), planner.log()[-600:]
             expected = received
+            # a stall beyond max_skip shifts the rest of the move: the free swing starts at its last setpoint
+            assert probe.spin_until(lambda: samples(box[-1:])[0][0] > ts[-1] + 2.2 * period * 1e9, 30)
+            t, a = samples(box)
+            window = (t > ts[-1]) & (t <= ts[-1] + 2 * period * 1e9)
+            amplitude = np.max(np.abs(a[window])) / k_true**2
         if ratio == 1.0:
             assert np.max(np.abs(a[window])) < 6 * noise  # nothing but noise
         else:

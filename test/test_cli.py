@@ -1,6 +1,7 @@
 import csv
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -51,3 +52,37 @@ def test_unplannable_move_exits_nonzero(capsys):
     assert main(["plan", "--distance", "0.9", "--frequency", "5.78"]) == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "workspace" in err
+
+
+@pytest.mark.parametrize("command,args,why", [
+    ("plan", ["--distance", "0.41", "--frequency", "1e308"], "--frequency"),
+    ("plan", ["--distance", "0.41", "--frequency", "5.78", "--periods", "1e9"], "--periods"),
+    ("plan", ["--distance", "0.41", "--frequency", "5.78", "--rate-hz", "1e12"], "--rate-hz"),
+    ("plan", ["--distance", "0.41", "--frequency", "5.78", "--rate-hz", "1e-9"], "--rate-hz"),
+    ("plan", ["--distance", "0.41", "--frequency", "5.78", "--params-file", "BAD_YAML"], "not valid YAML"),
+    ("demo", ["--masses", "1e9"], "--masses"),
+    ("demo", ["--profiles", ""], "selects no profile"),
+    ("demo", ["--profiles", " , "], "selects no profile"),
+])
+def test_the_cli_refuses_what_it_cannot_do_in_one_line_before_any_work(tmp_path, command, args, why):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("planner:\n  ros__parameters:\n    a: [1, 2\n")
+    args = [str(bad) if a == "BAD_YAML" else a for a in args]
+    t0 = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", command, *args],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "error" in lines[0] and why in lines[0], proc.stderr
+    assert time.monotonic() - t0 < 30  # refused, not attempted
+
+
+def test_a_plan_too_long_to_sample_is_refused_before_it_is_sampled():
+    from flexmove_ros.core.planning import MAX_SAMPLES, PlanningError, plan_sine, sample_count
+    from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+
+    with pytest.raises(PlanningError, match="samples"):
+        sample_count(MAX_SAMPLES / 1500.0, 1500.0)
+    d = default_params("planner")
+    with pytest.raises(PlanningError, match="samples"):  # k = 1e-3 rad/s: a 3.5 h move
+        plan_sine(robot_from_params(d), limits_from_params(d), [-0.1, 0, 0], [0.1, 0, 0], 1e-3, 0.0, 1500.0)

@@ -3,7 +3,7 @@ import time
 import numpy as np
 import pytest
 
-from flexmove_ros.core.deadlines import DeadlineClock, LatenessStats, TickLog
+from flexmove_ros.core.deadlines import DeadlineClock, LatenessStats, StallGuard, TickLog
 
 
 def test_wait_reaches_each_deadline_and_catches_up_when_late():
@@ -44,3 +44,22 @@ def test_ticklog_grows_and_hands_out_chunks():
     t2, _, _ = log.take()
     assert t1.tolist() == [0, 1, 2, 3, 4] and t2.tolist() == [7]
     assert l1[3] == pytest.approx(3e-6)
+
+
+def test_stall_guard_skips_a_little_shifts_a_stall_and_ends_a_long_one():
+    g = StallGuard(max_skip=2, max_stall_ticks=100)
+    assert g.choose(5, 5) == 5 and g.choose(6, 8) == 8  # on time; two skipped, allowed
+    assert g.choose(9, 60) == 9  # 51 late: no jump, resume at 9, the rest 51 ticks later
+    assert g.shift == 51 and g.stalls == [(9, 51)] and not g.ended
+    assert g.choose(10, 10) == 10  # in the shifted numbering it is on time again
+    assert g.choose(11, 70) == 11 and g.shift == 110 and g.ended  # 51 + 59 > 100: the move ends
+    # a stream published through it never steps by more than 1 + max_skip setpoints
+    rng = np.random.default_rng(2)
+    g = StallGuard(max_skip=3, max_stall_ticks=10**9)
+    published, i = [], 0
+    for _ in range(5000):
+        lateness = int(rng.choice([0, 0, 0, 1, 2, 4, 30, 700], p=[.5, .2, .1, .08, .05, .04, .02, .01]))
+        got = g.choose(i, i + lateness)
+        published.append(got)
+        i = got + 1
+    assert np.max(np.diff(published)) <= 4 and np.min(np.diff(published)) == 1

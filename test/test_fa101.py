@@ -58,3 +58,47 @@ def test_read_csv(tmp_path):
         p.write_text(bad)
         with pytest.raises(ValueError):
             fa101.read_csv(p)
+
+
+def test_every_header_field_at_its_extremes_decodes_or_is_malformed():
+    """The receive path's contract: a datagram decodes, with sample times a ROS stamp can hold, or
+    raises DatagramError; nothing else, whatever the header says."""
+    import itertools
+    import struct
+
+    from flexmove_ros.io.fa101 import HEADER, MAX_TIME_NS, DatagramError, Packet, decode
+
+    u8, u16, u32, u64 = (0, 1, 2, 255), (0, 1, 2, 1024, 1025, 65535), (0, 1, 2**31, 2**32 - 1), \
+        (0, 1, MAX_TIME_NS, MAX_TIME_NS + 1, 3 * 10**18, 2**63 - 1, 2**64 - 1)
+    decoded = refused = 0
+    for version, flags, count, seq, t0, period in itertools.product((1, 0, 255), u8[:2], u16, u32[:2] + u32[3:],
+                                                                    u64, u32):
+        for n in {max(0, min(count, 1024)), 3}:
+            data = HEADER.pack(b"FA1D", version, flags, count, seq, t0, period) + struct.pack(f"<{n}f", *([0.1] * n))
+            try:
+                p = decode(data)
+            except DatagramError:
+                refused += 1
+                continue
+            assert isinstance(p, Packet)
+            times = p.times_ns()
+            assert times[-1] <= MAX_TIME_NS and times.dtype == np.int64 and np.all(np.diff(times) > 0)
+            decoded += 1
+    assert decoded > 100 and refused > 1000
+
+
+def test_a_sender_that_restarts_starts_a_new_session():
+    from flexmove_ros.io.fa101 import REORDER_WINDOW, Packet, SequenceTracker
+
+    def pkt(seq):
+        return Packet(seq, 10**18, 1000, np.zeros(1, dtype=np.float32))
+
+    tr = SequenceTracker()
+    assert all(tr.accept(pkt(s)) for s in range(1000))
+    assert not tr.accept(pkt(999)) and not tr.accept(pkt(1000 - REORDER_WINDOW))  # a duplicate, a late one
+    assert tr.accept(pkt(0)) and tr.restarts == 1  # far behind: the sender started over
+    assert all(tr.accept(pkt(s)) for s in range(1, 50)) and tr.gaps == 0
+    assert tr.accept(pkt(60)) and tr.gaps == 10  # a gap in the new session
+    # wrap-around is still in order, not a restart
+    tr = SequenceTracker()
+    assert tr.accept(pkt(2**32 - 1)) and tr.accept(pkt(0)) and tr.restarts == 0

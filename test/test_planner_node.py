@@ -58,7 +58,7 @@ def wait_idle(ros, timeout=20.0):
 
     def idle():
         st = stream_status(ros)
-        return st is not None and st.message == "idle"
+        return st is not None and st.message.startswith("idle")
 
     ros["diags"].clear()
     assert probe.spin_until(idle, timeout)

@@ -90,7 +90,7 @@ def test_the_stream_process_ends_when_the_planner_is_killed(tmp_path):
         node.stop()
 
 
-def test_a_move_that_starts_late_skips_to_the_current_tick_and_says_so():
+def test_a_late_move_skips_at_most_max_skip_and_is_otherwise_shifted_or_ended():
     import multiprocessing
 
     import numpy as np
@@ -110,20 +110,40 @@ def test_a_move_that_starts_late_skips_to_the_current_tick_and_says_so():
         n, rate = 200, 1000.0
         rows = np.zeros((n, 3))
         rows[:, 0] = np.arange(n)
-        start_ns = time.time_ns() - 30_000_000  # 30 ms ago: ticks 0..29 are already past
-        conn.send(("move", 1, start_ns, rate, rows, rows, rows))
-        got, ticks = [], []
-        while conn.poll(10):
-            msg = conn.recv()
-            got.append(msg)
-            if msg[0] == "ticks":
-                ticks += list(msg[2])
-            if msg[0] == "done":
-                break
-        assert got[-1] == ("done", 1, n - 1)
+
+        def late_move(move_id, max_skip, max_stall_ticks):
+            """A move whose first 30 ticks are already past when it arrives."""
+            conn.send(("move", move_id, time.time_ns() - 30_000_000, rate, rows, rows, rows, max_skip,
+                       max_stall_ticks))
+            got, ticks = [], []
+            while conn.poll(10):
+                msg = conn.recv()
+                got.append(msg)
+                if msg[0] == "ticks":
+                    ticks += list(msg[2])
+                if msg[0] == "done":
+                    return got, np.array(ticks)
+            raise AssertionError(f"move {move_id} never ended: {got}")
+
+        # a late tick may skip up to max_skip setpoints: with 100, the first ~30 are skipped, as before
+        got, ticks = late_move(1, 100, 1000)
+        assert got[-1][:2] == ("done", 1) and got[-1][2] == n - 1 and got[-1][3:] == ([], False)
         assert ticks[0] >= 30 and ticks[-1] == n - 1 and np.all(np.diff(ticks) > 0)
         warnings = [m[2] for m in got if m[0] == "log" and m[1] == "warn"]
         assert any(f"first {ticks[0]} setpoints were skipped" in w for w in warnings), got
+        # beyond max_skip the move is not jumped into: with max_skip 0 it starts at its first
+        # setpoint and every one is published, the rest of the move later by each stall
+        got, ticks = late_move(2, 0, 1000)
+        _, _, last, stalls, ended = got[-1]
+        assert last == n - 1 and not ended and stalls[0][0] == 0 and stalls[0][1] >= 30
+        assert ticks.size == n  # every setpoint, none skipped
+        assert np.sum(np.diff(ticks) - 1) == sum(t for _, t in stalls[1:])  # the clock's gaps are the stalls
+        # stalls beyond max_stall end the move where it is, holding
+        got, ticks = late_move(3, 2, 10)
+        _, _, last, stalls, ended = got[-1]
+        assert ended and last == 0 and ticks.size == 1
+        errors = [m[2] for m in got if m[0] == "log" and m[1] == "error"]
+        assert any("ends at setpoint 0 of 200, held" in e for e in errors), got
     finally:
         conn.send(("quit",))
         proc.join(10)

@@ -17,7 +17,7 @@ import numpy as np
 
 from .orthoglide import Orthoglide
 from .planning import Limits, PlanningError, Trajectory, _check_endpoints, _line, _rigid_on_line, check_trajectory
-from .planning import plan_sine, sample_line
+from .planning import plan_sine, sample_count, sample_line
 from .profiles import RigidProfile, ShapedProfile, SineProfile
 from .residual import residual_band
 from .shapers import SHAPERS, residual_ratio
@@ -38,7 +38,7 @@ def worst_residual(profile, frequencies, damping_ratio: float = 0.0, rate_hz: fl
     """Largest residual (m) of a scalar ``profile`` over ``frequencies`` (rad/s)."""
     if isinstance(profile, SineProfile):
         return max(profile.residual(float(k), damping_ratio) for k in frequencies)
-    n = max(8, math.ceil(profile.duration * rate_hz))
+    n = max(8, sample_count(profile.duration, rate_hz))
     t = np.linspace(0.0, profile.duration, n + 1)
     return float(np.max(residual_band(profile.sample(t)[2], t, frequencies, damping_ratio)))
 
@@ -113,7 +113,7 @@ def screen(length: float, limits: Limits, natural_frequency: float, damping_rati
     for s in SCALES:
         # superposition: a shaped move leaves the shaper's residual ratio times the base move's
         base = RigidProfile.move(length, limits.max_velocity, s * limits.max_acceleration, s * limits.max_jerk)
-        n = max(8, math.ceil(base.duration * SCREEN_RATE_HZ))
+        n = max(8, sample_count(base.duration, SCREEN_RATE_HZ))
         t = np.linspace(0.0, base.duration, n + 1)
         base_res = residual_band(base.sample(t)[2], t, freqs, damping_ratio)
         for shaper, design in SHAPERS.items():

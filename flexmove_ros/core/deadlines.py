@@ -121,3 +121,33 @@ class TickLog:
         sl = slice(self._sent, self.n)
         self._sent = self.n
         return self.ticks[sl].copy(), self.lateness[sl].copy(), self.times[sl].copy()
+
+
+class StallGuard:
+    """Which setpoint a tick of a move publishes, so that the stream never jumps.
+
+    A tick that wakes late may skip at most ``max_skip`` setpoints (what a few hundred microseconds of
+    lateness costs).  A longer stall does not jump to the setpoint the clock says is due: the stream
+    resumes from the next unpublished setpoint and the rest of the move is shifted in time by the
+    stall.  Once the shifts of one move add up to more than ``max_stall_ticks``, the move ends where
+    it is (``ended``): the robot has been holding its last setpoint all that time.
+    """
+
+    def __init__(self, max_skip: int, max_stall_ticks: int):
+        self.max_skip = max(0, int(max_skip))
+        self.max_stall_ticks = max(0, int(max_stall_ticks))
+        self.shift = 0  # ticks the rest of the move is behind its plan
+        self.stalls: list[tuple[int, int]] = []  # (setpoint index resumed at, ticks shifted)
+        self.ended = False
+
+    def choose(self, expected: int, due: int) -> int:
+        """The setpoint to publish when the loop expected setpoint ``expected`` and the clock says
+        setpoint ``due`` (>= expected, both in the move's own, shifted, numbering) is current."""
+        skipped = due - expected
+        if skipped <= self.max_skip:
+            return due
+        self.shift += skipped
+        self.stalls.append((expected, skipped))
+        if self.shift > self.max_stall_ticks:
+            self.ended = True
+        return expected

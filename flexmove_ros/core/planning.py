@@ -63,12 +63,26 @@ class Trajectory:
         return np.max(np.abs(self.joint_velocity), axis=0), np.max(np.abs(self.joint_acceleration), axis=0)
 
 
-def tick_times(duration: float, rate_hz: float) -> np.ndarray:
-    """Control ticks 0, 1/rate, ... up to the first tick at or after ``duration``."""
+MAX_SAMPLES = 200_000  # samples of one move (2.2 min at 1.5 kHz): beyond, a plan is refused before it is sampled
+
+
+def sample_count(duration: float, rate_hz: float) -> int:
+    """Ticks of a move of ``duration`` s at ``rate_hz``; ``PlanningError`` beyond ``MAX_SAMPLES``, so
+    that no request, however odd its numbers, makes a plan allocate without bound."""
     if not (math.isfinite(rate_hz) and rate_hz > 0):
         raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
+    if not (math.isfinite(duration) and duration >= 0):
+        raise PlanningError(f"the move's duration {duration!r} s is not a finite number")
     count = math.ceil(duration * rate_hz - 1e-9)
-    return np.arange(count + 1) / rate_hz
+    if count + 1 > MAX_SAMPLES:
+        raise PlanningError(f"a move of {duration:.4g} s at {rate_hz:g} Hz would take {count + 1:.3g} samples, "
+                            f"more than {MAX_SAMPLES}")
+    return count
+
+
+def tick_times(duration: float, rate_hz: float) -> np.ndarray:
+    """Control ticks 0, 1/rate, ... up to the first tick at or after ``duration``."""
+    return np.arange(sample_count(duration, rate_hz) + 1) / rate_hz
 
 
 def _point(name: str, value) -> np.ndarray:

@@ -61,7 +61,13 @@ def read_params(path, node_name: str) -> dict:
     """Flat ``{"robot.leg_length": 0.5, ...}`` parameters for ``node_name`` from a params file:
     the ``/**`` section, then the node's own section (which wins)."""
     with open(path, encoding="utf-8") as fh:
-        doc = yaml.safe_load(fh) or {}
+        try:
+            doc = yaml.safe_load(fh) or {}
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+            problem = getattr(exc, "problem", None) or type(exc).__name__
+            raise ValueError(f"{path}: not valid YAML ({problem}{where})") from None
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: not a ROS 2 parameter file")
     params = {}

@@ -12,8 +12,9 @@ Datagram (little endian), 24-byte header then ``count`` float32 samples in volts
     20      4     period_ns    uint32, sample period, > 0
     24      4*count  volts     float32
 
-A datagram of any other size, magic, version or count, with a zero period or a non-finite sample is
-rejected whole.
+A datagram of any other size, magic, version or count, with a zero period, a non-finite sample or
+sample times that a ROS stamp cannot hold (seconds beyond int32, i.e. past 2038-01-19) is rejected
+whole.  Every field at every value decodes or raises ``DatagramError``; nothing else.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ VERSION = 1
 HEADER = struct.Struct("<4sBBHIQI")
 MAX_SAMPLES = 1024
 MAX_DATAGRAM = HEADER.size + 4 * MAX_SAMPLES
+MAX_TIME_NS = (2**31 - 1) * 1_000_000_000  # the last second a builtin_interfaces/Time (int32 sec) holds
+REORDER_WINDOW = 64  # a sequence this far behind the last one is a late duplicate; further: a new session
 
 
 class DatagramError(ValueError):
@@ -76,6 +79,9 @@ def decode(data: bytes) -> Packet:
         raise DatagramError("count", f"count {count} does not match the {len(data) - HEADER.size} payload bytes")
     if period_ns == 0:
         raise DatagramError("period", "sample period is zero")
+    last_ns = t0_ns + period_ns * (count - 1)  # Python ints: no overflow
+    if last_ns > MAX_TIME_NS:
+        raise DatagramError("time", f"sample times up to {last_ns} ns are beyond what a ROS stamp holds")
     volts = np.frombuffer(data, dtype="<f4", count=count, offset=HEADER.size)
     if not np.all(np.isfinite(volts)):
         raise DatagramError("nonfinite", "a sample is NaN or infinite")
@@ -83,18 +89,26 @@ def decode(data: bytes) -> Packet:
 
 
 class SequenceTracker:
-    """Classifies packets by sequence number: in order, after a gap (kept), or out of order (dropped)."""
+    """Classifies packets by sequence number: in order, after a gap (kept), a duplicate or a small
+    reorder (dropped), or far behind the last one: a sender that restarted, which starts a new
+    session (kept, counted in ``restarts``) instead of being locked out until it catches up."""
 
-    def __init__(self):
+    def __init__(self, reorder_window: int = REORDER_WINDOW):
         self.expected: int | None = None
         self.gaps = 0  # datagrams missing between accepted ones
+        self.restarts = 0
+        self.reorder_window = int(reorder_window)
 
     def accept(self, packet: Packet) -> bool:
         if self.expected is not None:
             ahead = (packet.sequence - self.expected) & 0xFFFFFFFF
-            if ahead >= 0x80000000:  # behind what was already accepted: duplicate or reordered
-                return False
-            self.gaps += ahead
+            if ahead >= 0x80000000:  # behind what was already accepted
+                behind = 0x100000000 - ahead  # 1 = the last accepted one again
+                if behind <= self.reorder_window:
+                    return False  # a duplicate or a reordered datagram
+                self.restarts += 1  # the sender started over
+            else:
+                self.gaps += ahead
         self.expected = (packet.sequence + 1) & 0xFFFFFFFF
         return True
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ipaddress
 import socket
 import threading
 import time
@@ -30,6 +31,7 @@ SIM_PARAMS = ("sim.natural_frequency", "sim.tip_mass", "sim.beam.length", "sim.b
               "sim.beam.youngs_modulus", "sim.beam.density", "sim.damping_ratio", "sim.direction",
               "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed", "sim.servo_bandwidth_hz", "sim.feed_forward")
 FOLLOW = ("joint_trajectory", "planned_trajectory")
+FAILURE_SHOWN_S = 10.0  # how long diagnostics stay ERROR after a source loop failed and restarted
 SENSOR_PARAMS = ("sensitivity_v_per_g", "offset_v", "range_g")
 
 
@@ -43,13 +45,18 @@ class Counters:
         self.rejected_sender = 0
         self.out_of_order = 0
         self.saturated = 0
+        self.loop_failures = 0  # times a source loop failed and was restarted
+        self.last_failure = ""  # its cause, for diagnostics
+        self.last_failure_wall = -1e9  # time.monotonic() of the last failure
         self.last_sample_wall: float | None = None
 
-    def as_values(self, gaps: int) -> list:
+    def as_values(self, tracker) -> list:
         with self.lock:
             values = {"published": self.published, "dropped": self.dropped,
                       "malformed": sum(self.malformed.values()), "out_of_order": self.out_of_order,
-                      "rejected_sender": self.rejected_sender, "sequence_gaps": gaps, "saturated": self.saturated}
+                      "rejected_sender": self.rejected_sender, "sequence_gaps": tracker.gaps,
+                      "sender_restarts": tracker.restarts, "saturated": self.saturated,
+                      "loop_failures": self.loop_failures}
             values.update({f"malformed.{k}": v for k, v in sorted(self.malformed.items())})
         return [KeyValue(key=k, value=str(v)) for k, v in values.items()]
 
@@ -114,6 +121,9 @@ class AccelerometerNode(Node):
         D(self, "sim.seed", int(d["sim.seed"]), "noise seed", lo=0, hi=2**31 - 1)
         params.declare_robot(self, d, read_only=True)
         self._robot = robot_from_params(params.values(self, ROBOT_KEYS))
+        started = self._validate([])  # the values it starts with are held to the same rules
+        if not started.successful:
+            raise ValueError(started.reason)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
 
@@ -145,9 +155,15 @@ class AccelerometerNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, changes):
-        new = params.merged(self, SIM_PARAMS + SENSOR_PARAMS + ("axis",), changes)
+        new = params.merged(self, SIM_PARAMS + SENSOR_PARAMS + ("axis", "udp.allowed_sender"), changes)
         if new["axis"] not in AXES:
             return params.refuse(f"axis must be x, y or z, got {new['axis']!r}")
+        if new["udp.allowed_sender"]:
+            try:
+                ipaddress.ip_address(new["udp.allowed_sender"])
+            except ValueError:
+                return params.refuse(f"udp.allowed_sender must be an IP address (or ''), got "
+                                     f"{new['udp.allowed_sender']!r}")
         try:
             sensor_from_params(new)
             if any(p.name.startswith("sim.") for p in changes):
@@ -348,9 +364,25 @@ class AccelerometerNode(Node):
 
     # ------------------------------------------------------------------ common
     def _spawn(self, target) -> None:
-        th = threading.Thread(target=target, daemon=True, name=f"accelerometer-{self._source}")
+        th = threading.Thread(target=self._supervised, args=(target,), daemon=True,
+                              name=f"accelerometer-{self._source}")
         th.start()
         self._threads.append(th)
+
+    def _supervised(self, target) -> None:
+        """Run a source loop; if it ever fails, count and log the cause, and start it again."""
+        while not self._stop.is_set():
+            try:
+                target()
+                return
+            except Exception as exc:  # noqa: BLE001 - no input may silence the sensor for good
+                cause = f"{type(exc).__name__}: {exc}"
+                with self._counters.lock:
+                    self._counters.loop_failures += 1
+                    self._counters.last_failure = cause
+                    self._counters.last_failure_wall = time.monotonic()
+                self.get_logger().error(f"the {self._source} loop failed ({cause}); restarting it")
+                self._stop.wait(0.1)
 
     def _publish_diagnostics(self) -> None:
         c = self._counters
@@ -370,7 +402,12 @@ class AccelerometerNode(Node):
         else:
             status.level = DiagnosticStatus.OK
             status.message = f"source {self._source}"
-        status.values = [KeyValue(key="source", value=self._source)] + c.as_values(self._tracker.gaps)
+        with c.lock:
+            failures, failure, when = c.loop_failures, c.last_failure, c.last_failure_wall
+        if time.monotonic() - when < FAILURE_SHOWN_S:  # the source loop failed and was restarted
+            status.level = DiagnosticStatus.ERROR
+            status.message = f"{status.message}; the {self._source} loop failed {failures} times, last: {failure}"
+        status.values = [KeyValue(key="source", value=self._source)] + c.as_values(self._tracker)
         if self._source == "simulated":
             with self._lock:
                 rig = self._rig

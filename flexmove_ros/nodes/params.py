@@ -56,24 +56,104 @@ def declare_robot(node, defaults: dict, read_only: bool) -> None:
                 read_only=read_only)
 
 
+def _set_parameters(node, request, response):
+    """``set_parameters``, one result per parameter whatever the request holds: a value that is not a
+    parameter value (an unknown type, say) is refused with the reason instead of failing the call."""
+    from rclpy.exceptions import ParameterNotDeclaredException
+    from rclpy.parameter import Parameter
+
+    for msg in request.parameters:
+        try:
+            result = node.set_parameters_atomically([Parameter.from_parameter_msg(msg)])
+        except (ParameterNotDeclaredException, ValueError, TypeError) as exc:
+            result = SetParametersResult(successful=False, reason=f"{msg.name}: {exc}")
+        response.results.append(result)
+    return response
+
+
+def _set_parameters_atomically(node, request, response):
+    from rclpy.exceptions import ParameterNotDeclaredException
+    from rclpy.parameter import Parameter
+
+    try:
+        response.result = node.set_parameters_atomically([Parameter.from_parameter_msg(m) for m in request.parameters])
+    except (ParameterNotDeclaredException, ValueError, TypeError) as exc:
+        response.result = SetParametersResult(successful=False, reason=str(exc))
+    return response
+
+
+def guard_services(node) -> None:
+    """Every service of ``node`` answers every request.  The parameter services take malformed values
+    one by one (refused with the reason); any other callback that fails is logged with its cause and
+    answered with the service's empty response, which for this package's services is a refusal
+    (``GetPlan``: an empty path; ``Trigger``: ``success`` false, the cause in ``message``)."""
+    for srv in list(node.services):
+        name = srv.service_name
+        if name.endswith("/set_parameters"):
+            srv.callback = lambda req, resp, node=node: _set_parameters(node, req, resp)
+        elif name.endswith("/set_parameters_atomically"):
+            srv.callback = lambda req, resp, node=node: _set_parameters_atomically(node, req, resp)
+        srv.callback = _answering(node, srv, srv.callback)
+
+
+def _answering(node, srv, callback):
+    def call(request, response):
+        try:
+            return callback(request, response)
+        except Exception as exc:  # noqa: BLE001 - a failing request must not end the node
+            node.get_logger().error(f"{srv.service_name}: request failed and was refused: "
+                                    f"{type(exc).__name__}: {exc}")
+            fresh = srv.srv_type.Response()
+            if hasattr(fresh, "success"):
+                fresh.success = False
+            if hasattr(fresh, "message"):
+                fresh.message = f"refused: {type(exc).__name__}: {exc}"
+            return fresh
+
+    return call
+
+
+def spin_guarded(node, executor) -> None:
+    """Spin until shutdown; a callback that fails (a subscription, a timer) is logged with its cause
+    and the node goes on.  ``SystemExit`` (a node that decides it cannot go on) still ends it."""
+    while True:
+        try:
+            executor.spin_once(timeout_sec=0.5)
+        except Exception as exc:  # noqa: BLE001 - no input may kill a node
+            from rclpy.executors import ExternalShutdownException
+
+            if isinstance(exc, ExternalShutdownException):
+                raise
+            import rclpy
+
+            if not rclpy.ok():
+                return
+            node.get_logger().error(f"a callback failed and was dropped: {type(exc).__name__}: {exc}")
+
+
 def run_node(factory, name: str, args=None) -> None:
     """``main()`` of a node: init, spin until Ctrl-C or an external shutdown, then the node's own
-    ``close()`` and shutdown; a configuration that cannot work exits 1 with a one-line reason."""
+    ``close()`` and shutdown.  A configuration that cannot work exits 1 with a one-line reason at
+    start-up; after that no input ends the node (``guard_services``, ``spin_guarded``)."""
     import sys
 
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     rclpy.init(args=args)
     node = None
     try:
-        node = factory()
-        rclpy.spin(node)
+        try:
+            node = factory()
+        except (ValueError, OSError, RuntimeError) as exc:
+            print(f"{name}: error: {exc}", file=sys.stderr)
+            raise SystemExit(1) from None
+        guard_services(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin_guarded(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, OSError, RuntimeError) as exc:
-        print(f"{name}: error: {exc}", file=sys.stderr)
-        raise SystemExit(1) from None
     finally:
         if node is not None:
             node.close()

@@ -7,6 +7,7 @@ it), so the planner does not follow ``use_sim_time``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing
 import time
@@ -26,7 +27,7 @@ from ..core.calibration import bounded_step
 from ..core.deadlines import LatenessStats
 from ..core.profiles import SineProfile
 from ..core.autoselect import plan_auto, plan_shaped
-from ..core.planning import PlanningError, Trajectory, joined, plan_rigid, plan_sine, plan_stop
+from ..core.planning import SAMPLE_FIELDS, PlanningError, Trajectory, joined, plan_rigid, plan_sine, plan_stop
 from ..core.shapers import SHAPERS
 from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
@@ -50,17 +51,23 @@ class PlannerNode(Node):
         D(self, "frame_id", d["frame_id"], "frame of plan_move's start, goal and of the returned path")
         D(self, "profile", d["profile"], "motion profile: " + " | ".join(PROFILES))
         D(self, "natural_frequency", float(d["natural_frequency"]),
-          "first natural frequency k of the carried object (rad/s)", lo=1e-3, hi=1e4)
+          "first natural frequency k of the carried object (rad/s)", lo=0.05, hi=1e4)
         D(self, "periods", float(d["periods"]),
-          "n of the sine profile: 0 = smallest integer n >= 2 within the limits, else n >= 2", lo=0.0, hi=1e4)
+          "n of the sine profile: 0 = smallest integer n >= 2 within the limits, else n >= 2", lo=0.0, hi=1000.0)
         D(self, "damping_ratio", float(d["damping_ratio"]),
           "damping ratio of the object, used by the shapers and auto", lo=0.0, hi=0.99)
         D(self, "frequency_uncertainty", float(d["frequency_uncertainty"]),
           "auto: the true k may lie anywhere in k (1 +- this)", lo=0.0, hi=0.9)
         D(self, "residual_tolerance_mm", float(d["residual_tolerance_mm"]),
           "auto: largest residual accepted over that band (mm)", lo=1e-6, hi=1e4)
-        D(self, "rate_hz", float(d["rate_hz"]), "control rate of the setpoint stream (Hz)", lo=1.0, hi=20000.0)
+        D(self, "rate_hz", float(d["rate_hz"]), "control rate of the setpoint stream (Hz)", lo=10.0, hi=4000.0)
         D(self, "auto_execute", bool(d["auto_execute"]), "start streaming as soon as a plan succeeds")
+        D(self, "max_skip", int(d["max_skip"]),
+          "setpoints a late tick may skip; a longer stall resumes where it stopped, the rest shifted", lo=0, hi=100)
+        D(self, "max_duration", float(d["max_duration"]),
+          "longest move planned (s); a longer one is refused with the reason", lo=0.01, hi=130.0)
+        D(self, "max_stall", float(d["max_stall"]),
+          "stalls of one move adding up to more than this (s) end it, holding its last setpoint", lo=0.0, hi=10.0)
         D(self, "start_tolerance", float(d["start_tolerance"]),
           "largest distance of request.start from the current position (m)", lo=0.0, hi=1.0)
         D(self, "start_delay", float(d["start_delay"]), "time from a plan to its first setpoint (s)",
@@ -122,6 +129,7 @@ class PlannerNode(Node):
         self._last_plan: dict | None = None  # the last successful plan
         self._pending_planned: dict | None = None
         self._stats = LatenessStats()
+        self._stream_state = (DiagnosticStatus.OK, "")  # of the last move: OK, WARN (stalled), ERROR (ended)
         self._last_result = ("OK", "no plan yet", DiagnosticStatus.OK)
         self._replies: list = []
         self._start_stream_process()
@@ -177,14 +185,18 @@ class PlannerNode(Node):
             if self._active and self._active["id"] == msg[1]:
                 self._active["stats"].add(*msg[2:])
         elif kind == "done":
-            _, move_id, last_tick = msg
+            _, move_id, last_tick, stalls, ended = msg
             if self._active and self._active["id"] == move_id:
                 summary = self._active["stats"].summary()
                 traj = self._active["traj"]
                 self._position = traj.position[min(last_tick, traj.t.size - 1)].copy()
-                self.get_logger().info(
-                    f"move {move_id} done: {summary['published']} setpoints, {summary['overruns']} overruns, "
-                    f"lateness p99 {summary['lateness_p99'] * 1e6:.0f} us")
+                text = (f"move {move_id} done: {summary['published']} setpoints, {summary['overruns']} overruns, "
+                        f"lateness p99 {summary['lateness_p99'] * 1e6:.0f} us")
+                if stalls or ended:
+                    self._report_stalls(text, traj, last_tick, stalls, ended)
+                else:
+                    self._stream_state = (DiagnosticStatus.OK, "")
+                    self.get_logger().info(text)
                 self._active = None
                 self._apply_tuning()
         elif kind == "log":
@@ -200,9 +212,44 @@ class PlannerNode(Node):
         self._move_id += 1
         self._stats = LatenessStats()  # of the move streaming now, or of the last one
         self._active = {"id": self._move_id, "traj": traj, "start_ns": start_ns, "stats": self._stats}
+        max_stall_ticks = round(self.get_parameter("max_stall").value * traj.rate_hz)
         self._conn.send(("move", self._move_id, start_ns, traj.rate_hz, traj.joint_position,
-                         traj.joint_velocity, traj.joint_acceleration))
+                         traj.joint_velocity, traj.joint_acceleration, int(self.get_parameter("max_skip").value),
+                         max_stall_ticks))
         return self._move_id
+
+    def _report_stalls(self, text: str, traj: Trajectory, last_tick: int, stalls, ended: bool) -> None:
+        """A move that stalled: say so (log and stream status), and publish it again as it really
+        went, its setpoints after each stall later by that stall, so that the monitor's window and
+        the bags follow the move's actual end."""
+        rate = traj.rate_hz
+        total = sum(ticks for _, ticks in stalls)
+        longest = max((ticks for _, ticks in stalls), default=0)
+        text += (f"; the stream stalled {len(stalls)} times, {1e3 * total / rate:.0f} ms in all (longest "
+                 f"{1e3 * longest / rate:.0f} ms)")
+        shift = np.zeros(traj.t.size)
+        for index, ticks in stalls:
+            shift[min(index, traj.t.size - 1):] += ticks / rate
+        actual = dataclasses.replace(traj, t=traj.t + shift)
+        if ended:
+            end = min(last_tick, traj.t.size - 1)
+            cut = {f: getattr(actual, f)[:end + 1].copy() for f in SAMPLE_FIELDS}
+            for f in ("velocity", "acceleration", "joint_velocity", "joint_acceleration"):
+                cut[f][-1] = 0.0  # the move ends holding its last setpoint
+            actual = dataclasses.replace(actual, goal=cut["position"][-1].copy(), **cut)
+            text += (f"; beyond max_stall {self.get_parameter('max_stall').value:g} s the move ended at "
+                     f"setpoint {end} of {traj.t.size}, held at {_fmt(actual.position[-1])} m")
+            self._stream_state = (DiagnosticStatus.ERROR, text)
+            self.get_logger().error(text)
+        else:
+            text += "; resumed from where it stopped, the rest of the move later by the stall"
+            self._stream_state = (DiagnosticStatus.WARN, text)
+            self.get_logger().warning(text)
+        last = self._last_plan or {}
+        info = last.get("info", {}) if last.get("start_ns") == self._active["start_ns"] else {}
+        self._pending_planned = {"traj": actual, "start_ns": self._active["start_ns"], "info": info,
+                                 "stopped": ended}
+        self._planned_wake.trigger()
 
     # ------------------------------------------------------------------ parameters
     def _validate_parameters(self, changes):
@@ -219,9 +266,15 @@ class PlannerNode(Node):
             return params.refuse(f"periods must be 0 (smallest allowed) or >= 2, got {n!r}")
         if any(name in ROBOT_PARAMS for name in names):
             try:
-                self._robot = robot_from_params(new)
+                robot = robot_from_params(new)
             except (ValueError, TypeError, KeyError) as exc:
                 return params.refuse(f"robot geometry refused: {exc}")
+            where = self._current_position()
+            violation = robot.check(where)
+            if violation is not None:  # the robot is there: a geometry that cannot hold it is wrong
+                return params.refuse(f"robot geometry refused: the current position {_fmt(where)} m would not be "
+                                     f"allowed ({violation})")
+            self._robot = robot
         return params.accept()
 
     # ------------------------------------------------------------------ planning
@@ -298,6 +351,10 @@ class PlannerNode(Node):
         frame = self.get_parameter("frame_id").value
         try:
             traj, info = self._plan(request)
+            longest = self.get_parameter("max_duration").value
+            if traj.t[-1] - traj.t[0] > longest:
+                raise Refused(f"the move would take {traj.t[-1] - traj.t[0]:.4g} s, longer than max_duration "
+                              f"{longest:g} s")
         except (Refused, PlanningError, ValueError) as exc:
             reason = str(exc)
             self.get_logger().warning(f"plan_move refused: {reason}")
@@ -499,8 +556,10 @@ class PlannerNode(Node):
     def _publish_diagnostics(self) -> None:
         s = self._stats.summary()
         stream = DiagnosticStatus(name=f"{self.get_name()}: stream", hardware_id=self.get_fully_qualified_name())
-        stream.level = DiagnosticStatus.OK
-        stream.message = f"streaming move {self._active['id']}" if self._active else "idle"
+        level, problem = self._stream_state
+        stream.level = level
+        stream.message = (f"streaming move {self._active['id']}" if self._active else "idle") + \
+            (f"; last move: {problem}" if problem else "")
         stream.values = [KeyValue(key="streaming", value=str(self._active is not None).lower()),
                          KeyValue(key="planned_trajectory_subscribers",
                                   value=str(self._planned_pub.get_subscription_count()))] + [

@@ -8,14 +8,20 @@ move, and optionally SCHED_FIFO.  Messages are built a few dozen ticks ahead in 
 publish, so a tick only publishes; its reports to the planner leave through a helper thread, so that
 a planner slow to read them can never block a tick.
 
+A tick that wakes late skips at most ``max_skip`` setpoints; a longer stall resumes from the next
+unpublished setpoint with the rest of the move shifted in time, and stalls adding up to more than
+``max_stall_ticks`` end the move holding its last published setpoint (``core.deadlines.StallGuard``):
+consecutive setpoints never differ by more than ``1 + max_skip`` ticks of the move.
+
 Pipe protocol (tuples), parent -> child:
-  ("move", move_id, start_ns, rate_hz, positions, velocities, accelerations)   N x 3 float arrays
+  ("move", move_id, start_ns, rate_hz, positions, velocities, accelerations, max_skip, max_stall_ticks)
   ("replace", move_id, from_tick, positions, velocities, accelerations)         new tail of the move
   ("quit",)
 child -> parent:
   ("ready", info) ("started", move_id) ("replaced", move_id, ok, from_tick, reason)
   ("ticks", move_id, ticks, lateness, times)   records of published ticks, every STATS_PERIOD_S
-  ("done", move_id, last_tick) ("log", level, text)
+  ("done", move_id, last_tick, stalls, ended)   stalls: [(setpoint index resumed at, ticks shifted)]
+  ("log", level, text)
 Statistics are the planner's job: this process only measures.
 """
 
@@ -29,7 +35,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from ..core.deadlines import DeadlineClock, TickLog
+from ..core.deadlines import DeadlineClock, StallGuard, TickLog
 
 PREPARE_AHEAD = 48  # ticks of messages kept built ahead of the stream
 PREPARE_PER_TICK = 6  # how many of them one tick's slack may build
@@ -61,12 +67,13 @@ def set_realtime_priority(priority: int) -> str | None:
 class _Move:
     """The move being streamed: sample arrays as row lists, and the messages built ahead."""
 
-    def __init__(self, move_id, start_ns, rate_hz, pos, vel, acc):
+    def __init__(self, move_id, start_ns, rate_hz, pos, vel, acc, max_skip=8, max_stall_ticks=375):
         self.move_id = move_id
         self.start_ns = int(start_ns)
         self.rate_hz = float(rate_hz)
         self.pos, self.vel, self.acc = pos.tolist(), vel.tolist(), acc.tolist()
         self.ready: dict = {}
+        self.guard = StallGuard(max_skip, max_stall_ticks)
 
     @property
     def count(self) -> int:
@@ -137,8 +144,14 @@ def run(conn, config: StreamerConfig) -> None:
         conn.send(("log", "info", f"streaming with SCHED_FIFO priority {config.realtime_priority}"))
     zero = Duration()
 
-    def build(move: _Move, i: int):
-        stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
+    def build(move: _Move, i: int, hold: bool = False):
+        stamp_ns = move.start_ns + round((i + move.guard.shift) * 1e9 / move.rate_hz)
+        if hold:  # the move ends here: the last published position, at rest
+            return JointTrajectory(
+                header=Header(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)),
+                joint_names=names, points=[JointTrajectoryPoint(
+                    positions=move.pos[i], velocities=[0.0] * len(move.pos[i]),
+                    accelerations=[0.0] * len(move.pos[i]), time_from_start=zero)])
         return JointTrajectory(
             header=Header(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)),
             joint_names=names,
@@ -157,14 +170,28 @@ def run(conn, config: StreamerConfig) -> None:
         next_stats = time.perf_counter() + STATS_PERIOD_S
         i = 0
         keep_going = True
+        guard = move.guard
         while i < move.count:
-            tick, late = clock.wait(i)
+            due, late = clock.wait(i + guard.shift)
+            shift = guard.shift
+            tick = guard.choose(i, due - shift)  # never a jump: a stall shifts the rest of the move
+            if guard.shift != shift:
+                move.ready.clear()  # their stamps are the unshifted ones
+                late = time.perf_counter() - clock.deadline(i + guard.shift)
+            if guard.ended:  # stalled too long: the move ends where the robot has been holding
+                pub.publish(build(move, max(i - 1, 0), hold=True))
+                log.add(tick + guard.shift, late, time.perf_counter())
+                conn.send(("log", "error", f"move {move.move_id}: the stream stalled "
+                           f"{1e3 * guard.shift / move.rate_hz:.0f} ms in all; the move ends at setpoint "
+                           f"{max(i - 1, 0)} of {move.count}, held"))
+                i = max(i - 1, 0) + 1
+                break
             tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
             msg = move.ready.pop(tick, None) or build(move, tick)
             pub.publish(msg)
             now = time.perf_counter()
             skipped = tick - i
-            log.add(tick, late, now)
+            log.add(tick + guard.shift, late, now)
             if i == 0 and tick > 0:
                 conn.send(("log", "warn", f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
                            f"late: its first {tick} setpoints were skipped; a longer start_delay or "
@@ -202,7 +229,7 @@ def run(conn, config: StreamerConfig) -> None:
                 conn.send(("ticks", move.move_id, *log.take()))
                 next_stats = now + STATS_PERIOD_S
         conn.send(("ticks", move.move_id, *log.take()))
-        conn.send(("done", move.move_id, i - 1))
+        conn.send(("done", move.move_id, i - 1, list(guard.stalls), guard.ended))
         return keep_going
 
     conn.send(("ready", {"pid": os.getpid()}))
@@ -218,10 +245,10 @@ def run(conn, config: StreamerConfig) -> None:
             if cmd[0] == "quit":
                 break
             if cmd[0] == "move":
-                _, move_id, start_ns, rate_hz, pos, vel, acc = cmd
+                _, move_id, start_ns, rate_hz, pos, vel, acc, max_skip, max_stall_ticks = cmd
                 gc.disable()
                 try:
-                    if not stream(_Move(move_id, start_ns, rate_hz, pos, vel, acc)):
+                    if not stream(_Move(move_id, start_ns, rate_hz, pos, vel, acc, max_skip, max_stall_ticks)):
                         break
                 finally:
                     gc.enable()

@@ -1,0 +1,162 @@
+"""Faults and hostile input against the live nodes: no node dies, the stream never jumps."""
+
+import os
+import re
+import signal
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.srv import GetPlan
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterValue
+from rcl_interfaces.srv import SetParameters
+from trajectory_msgs.msg import JointTrajectory
+
+from flexmove_ros.io.config import default_params
+from rosutil import NodeProcess, latest_status
+from test_stream_process import children, cmdline
+
+D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
+STEP_BOUND = (1 + D["max_skip"]) * D["limits.actuator_max_velocity"] / D["rate_hz"]  # m between two setpoints
+
+
+def _malformed(name="anything"):
+    return SetParameters.Request(parameters=[ParameterMsg(name=name, value=ParameterValue(type=99))])
+
+
+def _plan(probe, x):
+    req = GetPlan.Request()
+    req.goal.pose.position.x = x
+    resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+    assert resp.plan.poses
+    return resp
+
+
+def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
+    nodes = {"planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]"],
+                                    log_path=tmp_path / "planner.log"),
+             "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", [], log_path=tmp_path / "accel.log"),
+             "monitor": NodeProcess("flexmove_ros.nodes.monitor", [], log_path=tmp_path / "monitor.log"),
+             "recorder": NodeProcess("flexmove_ros.nodes.recorder", ["-p", f"out:={tmp_path / 'bag'}"],
+                                     log_path=tmp_path / "recorder.log")}
+    try:
+        for name in nodes:
+            client = probe.create_client(SetParameters, f"/{name}/set_parameters")
+            assert client.wait_for_service(30), nodes[name].log()
+            probe.destroy_client(client)
+        resp = _plan(probe, 0.1)  # the planner is mid-move while it is sent the request
+        for name, node in nodes.items():
+            res = probe.call(SetParameters, f"/{name}/set_parameters", _malformed("rate_hz"), timeout=10)
+            assert len(res.results) == 1 and not res.results[0].successful, name
+            assert "not a valid" in res.results[0].reason, res.results[0].reason
+        probe.spin_for(1.0)
+        assert all(n.alive() for n in nodes.values()), {k: n.log()[-500:] for k, n in nodes.items()}
+        end = resp.plan.poses[-1].header.stamp
+        while time.time_ns() < end.sec * 10**9 + end.nanosec + 500_000_000:
+            probe.spin_for(0.1)
+        log = nodes["planner"].log()
+        assert re.search(r"move 1 done: \d+ setpoints", log), log[-1500:]  # the move went on to its end
+        # still working: a valid parameter and a second move
+        ok = probe.set_params("planner", rate_hz=1500.0)
+        assert ok[0].successful
+        _plan(probe, -0.1)
+    finally:
+        for n in nodes.values():
+            n.stop()
+
+
+def _stream_pid(planner):
+    kids = [k for k in children(planner.proc.pid) if b"spawn_main" in cmdline(k)]
+    assert len(kids) == 1, kids
+    return kids[0]
+
+
+@pytest.mark.parametrize("stall_s,level", [(0.1, 1), (0.5, 2)])
+def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
+    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.205, 0.0, 0.0]"],
+                          log_path=tmp_path / "planner.log")
+    diags = []
+    sub = probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
+    try:
+        assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
+        stream = probe.record_raw(JointTrajectory, "joint_trajectory")
+        assert probe.spin_until(lambda: probe.count_publishers("/joint_trajectory") >= 1, 30)
+        probe.spin_for(1.0)
+        pid = _stream_pid(planner)
+        resp = _plan(probe, 0.205)
+        planned = len(resp.plan.poses)
+        st = resp.plan.poses[0].header.stamp
+        while time.time_ns() < st.sec * 10**9 + st.nanosec + 800_000_000:  # mid-move, at speed
+            probe.spin_for(0.02)
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(stall_s)
+        os.kill(pid, signal.SIGCONT)
+        assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()
+        probe.spin_for(1.5)  # a diagnostics period
+        msgs = stream.messages()
+        pos = np.array([list(m.points[0].positions) for m in msgs])
+        steps = np.max(np.abs(np.diff(pos, axis=0)), axis=1)
+        log = planner.log()
+        assert steps.max() <= STEP_BOUND * 1.001, (steps.max(), STEP_BOUND, log[-1500:])
+        # accounted for: every setpoint published but for a few skipped by late ticks, or (beyond
+        # max_stall) the move ended where it was, held
+        assert "the stream stalled" in log, log[-1500:]
+        status = latest_status(diags, lambda name: name.endswith(": stream"))
+        assert status is not None
+        got = status.level[0] if isinstance(status.level, bytes) else int(status.level)
+        assert got == level, (got, status.message)
+        assert "stalled" in status.message
+        if level == 1:
+            assert planned - len(msgs) <= 20 and "resumed" in log, (planned, len(msgs), log[-1500:])
+            assert np.allclose(pos[-1], msgs[-1].points[0].positions) and np.allclose(
+                list(msgs[-1].points[0].velocities), 0.0)
+        else:
+            assert "the move ended at setpoint" in log and len(msgs) < planned - 300
+            assert np.allclose(list(msgs[-1].points[0].velocities), 0.0)  # held
+            assert np.allclose(pos[-1], pos[-2])  # where the robot was holding
+    finally:
+        probe.destroy_subscription(sub)
+        planner.stop()
+
+
+def test_settings_that_cannot_work_are_refused_with_the_reason(probe, tmp_path):
+    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]"],
+                          log_path=tmp_path / "planner.log")
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", "udp.port:=0"],
+                        log_path=tmp_path / "accel.log")
+    bad_start = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", "udp.port:=0",
+                                                                "-p", "udp.allowed_sender:=not an address"],
+                            log_path=tmp_path / "bad.log")
+    try:
+        assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
+        refused = {
+            "robot.leg_length": 1e-6,  # no leg reaches the robot where it is
+            "robot.workspace_min": [0.0, -0.25, -0.25],  # a box that leaves the robot (x = -0.1) outside
+            "rate_hz": 20000.0,  # beyond what a stream can hold
+            "natural_frequency": 1e-3,
+            "periods": 1e4,
+        }
+        for name, value in refused.items():
+            (res,) = probe.set_params("planner", **{name: value})
+            assert not res.successful and res.reason, (name, res)
+        (res,) = probe.set_params("planner", **{"robot.leg_length": 1e-6})
+        assert "current position" in res.reason or "leg" in res.reason, res.reason
+        # a move longer than max_duration is refused before anything streams
+        assert probe.set_params("planner", natural_frequency=0.2)[0].successful  # n = 2: 63 s
+        req = GetPlan.Request()
+        req.goal.pose.position.x = 0.1
+        resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+        assert not resp.plan.poses
+        assert probe.spin_until(lambda: "max_duration" in planner.log(), 5), planner.log()[-800:]
+        # the accelerometer: an allowed sender must be an address, at set time and at start-up
+        assert probe.spin_until(lambda: "accelerometer ready" in accel.log(), 60), accel.log()
+        (res,) = probe.set_params("accelerometer", **{"udp.allowed_sender": "not an address"})
+        assert not res.successful and "IP address" in res.reason
+        assert probe.set_params("accelerometer", **{"udp.allowed_sender": "127.0.0.1"})[0].successful
+        bad_start.proc.wait(60)
+        assert bad_start.proc.returncode == 1 and "IP address" in bad_start.log()
+    finally:
+        for n in (planner, accel, bad_start):
+            n.stop()
