@@ -20,6 +20,7 @@ from .core.calibration import CalibrationResult, combine
 from .core.signal import NAN_ID, Identification, StreamingFilter, butter_lowpass
 from .io.config import ROBOT_KEYS, robot_from_params
 from .io.imu_cdr import ImuWire
+from .io.move_info import MoveInfo, move_name
 
 NS = 1_000_000_000
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -34,7 +35,8 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
         min_r2: float = 0.9, settle_s: float = 60.0, quiet: bool = False):
     import rclpy
     from nav_msgs.srv import GetPlan
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu
 
     from .nodes.tap import RawTap
@@ -55,6 +57,16 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
         samples.append((ns, acc[axis_i]))
 
     tap.subscribe(Imu, "/accel", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE), on_accel)
+    records: dict[str, MoveInfo] = {}  # each move's planned_move record: the k it was planned with, its end
+
+    def on_record(status):
+        try:
+            records[status.name] = MoveInfo.from_values({kv.key: kv.value for kv in status.values})
+        except ValueError:
+            pass
+
+    node.create_subscription(DiagnosticStatus, "/planned_move", on_record, QoSProfile(
+        depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
 
     client = NodeClient(node, error=CalibrationError)
     spin_until, call, get, set_ = client.spin_until, client.call, client.get_params, client.set_params
@@ -87,9 +99,16 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
             if not resp.plan.poses:
                 raise CalibrationError(f"plan_move refused move {i + 1} to {goal.tolist()} (see the planner's log); "
                                        "choose another --travel or --axis")
+            first = resp.plan.poses[0].header.stamp
+            name = move_name(first.sec * NS + first.nanosec)
             end = resp.plan.poses[-1].header.stamp
-            end_ns = end.sec * NS + end.nanosec
-            w_from, w_to = post_move.window_bounds(end_ns, k_guess, window_periods=window_periods)
+            end_ns, k_move = end.sec * NS + end.nanosec, k_guess
+            try:  # the move's own record (a stalled stream republishes it with its real end)
+                spin_until(lambda: name in records and time.time_ns() > records[name].end_ns + 300_000_000, 60.0, "")
+                end_ns, k_move = records[name].end_ns, records[name].natural_frequency
+            except CalibrationError:
+                say(f"  move {i + 1}: no planned_move record from the planner; using its path and k = {k_guess:.5g}")
+            w_from, w_to = post_move.window_bounds(end_ns, k_move, window_periods=window_periods)
             spin_until(lambda: time.time_ns() > w_to + 1.5 * NS, 120.0, f"move {i + 1} to settle")
             position = goal
             allt, alla = _window(samples, end_ns - 3 * NS, w_to)
@@ -97,7 +116,7 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
             result = None
             if math.isfinite(fs):
                 filt = StreamingFilter(butter_lowpass(4, min(20.0, 0.45 * fs), fs)).process(alla)
-                result = post_move.evaluate(allt, filt, w_from, w_to, fs, k_guess, min_r2=min_r2)
+                result = post_move.evaluate(allt, filt, w_from, w_to, fs, k_move, min_r2=min_r2)
             if result is None or result.metrics is None:
                 fit = NAN_ID
                 say(f"  move {i + 1}: " + (result.problem if result else "no accelerometer samples in the window"))

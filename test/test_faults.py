@@ -160,3 +160,79 @@ def test_settings_that_cannot_work_are_refused_with_the_reason(probe, tmp_path):
     finally:
         for n in (planner, accel, bad_start):
             n.stop()
+
+
+def test_no_datagram_silences_the_accelerometer_and_a_restarted_sender_is_heard(probe, tmp_path):
+    import socket
+    import struct
+
+    from diagnostic_msgs.msg import DiagnosticArray as Arr
+    from sensor_msgs.msg import Imu
+
+    from flexmove_ros.io import fa101
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", f"udp.port:={port}",
+                                                             "-p", "diagnostics_period:=0.2"],
+                        log_path=tmp_path / "accel.log")
+    box, diags = [], []
+    sub = probe.create_subscription(Imu, "accel", box.append, 5000)
+    dsub = probe.create_subscription(Arr, "/diagnostics", diags.append, 50)
+    try:
+        assert probe.spin_until(lambda: latest_status(diags, lambda n: n.startswith("accelerometer")), 30), \
+            accel.log()
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        dest = ("127.0.0.1", port)
+        period, t0 = 666_667, time.time_ns()
+        # a session of 1000 datagrams, the header's time at its extremes, then the sender restarts at 0
+        for seq in range(1000):
+            sock.sendto(fa101.encode(seq, t0 + seq * period, period, [0.01]), dest)
+        for t_first in (3 * 10**18, 2**63 - 1, 2**64 - 1):
+            sock.sendto(struct.pack("<4sBBHIQI", fa101.MAGIC, 1, 0, 1, 1000, t_first, period)
+                        + struct.pack("<f", 0.5), dest)
+        for seq in range(100):
+            sock.sendto(fa101.encode(seq, t0 + (2000 + seq) * period, period, [0.02]), dest)
+        sock.close()
+        assert probe.spin_until(lambda: len(box) >= 1100, 10), (len(box), accel.log()[-800:])
+        probe.spin_for(0.5)
+        st = latest_status(diags, lambda n: n.startswith("accelerometer"))
+        v = {kv.key: kv.value for kv in st.values}
+        assert v["malformed.time"] == "3" and v["sender_restarts"] == "1" and v["loop_failures"] == "0", v
+        assert accel.alive()
+    finally:
+        probe.destroy_subscription(sub)
+        probe.destroy_subscription(dsub)
+        accel.stop()
+
+
+def test_a_source_loop_that_fails_is_restarted_and_said_so(probe):
+    from flexmove_ros.nodes.accelerometer import AccelerometerNode
+    from rclpy.parameter import Parameter
+
+    node = AccelerometerNode(parameter_overrides=[Parameter("source", value="udp"), Parameter("udp.port", value=0)])
+    try:
+        calls = []
+
+        def flaky():
+            calls.append(1)
+            if len(calls) < 3:
+                raise struct_error("unpack requires a buffer of 24 bytes")
+
+        node._supervised(flaky)  # fails twice, restarted each time, then ends
+        assert len(calls) == 3
+        c = node._counters
+        assert c.loop_failures == 2 and "unpack requires" in c.last_failure
+        got = []
+        node._diag_pub.publish = got.append  # what the next diagnostics say
+        node._publish_diagnostics()
+        (status,) = got[0].status
+        assert status.level in (2, b"\x02") and "failed 2 times" in status.message and "unpack requires" in status.message
+    finally:
+        node.close()
+        node.destroy_node()
+
+
+class struct_error(Exception):
+    pass

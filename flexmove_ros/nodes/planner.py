@@ -245,11 +245,14 @@ class PlannerNode(Node):
             text += "; resumed from where it stopped, the rest of the move later by the stall"
             self._stream_state = (DiagnosticStatus.WARN, text)
             self.get_logger().warning(text)
-        last = self._last_plan or {}
-        info = last.get("info", {}) if last.get("start_ns") == self._active["start_ns"] else {}
-        self._pending_planned = {"traj": actual, "start_ns": self._active["start_ns"], "info": info,
-                                 "stopped": ended}
+        self._pending_planned = {"traj": actual, "start_ns": self._active["start_ns"],
+                                 "info": self._active_info(), "stopped": ended}
         self._planned_wake.trigger()
+
+    def _active_info(self) -> dict:
+        """What the streaming move was planned with (its plan's info), for publishing it again."""
+        last = self._last_plan or {}
+        return last.get("info", {}) if self._active and last.get("start_ns") == self._active["start_ns"] else {}
 
     # ------------------------------------------------------------------ parameters
     def _validate_parameters(self, changes):
@@ -485,10 +488,8 @@ class PlannerNode(Node):
             if ok and self._active is not None:
                 self._active["traj"] = joined(traj, index, stop)
                 # the move changed: publish it again, same start stamp, for the nodes and bags
-                last = self._last_plan or {}
                 self._pending_planned = {"traj": self._active["traj"], "start_ns": active["start_ns"],
-                                         "info": last.get("info", {}) if last.get("start_ns") == active["start_ns"]
-                                         else {}, "stopped": True}
+                                         "info": self._active_info(), "stopped": True}
                 self._planned_wake.trigger()
                 response.success = True
                 response.message = (f"stopping at {_fmt(stop.position[-1])} m within "

@@ -145,18 +145,14 @@ def run(conn, config: StreamerConfig) -> None:
     zero = Duration()
 
     def build(move: _Move, i: int, hold: bool = False):
+        """Setpoint ``i``'s message, stamped with its (shifted) tick; ``hold``: at rest there."""
         stamp_ns = move.start_ns + round((i + move.guard.shift) * 1e9 / move.rate_hz)
-        if hold:  # the move ends here: the last published position, at rest
-            return JointTrajectory(
-                header=Header(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)),
-                joint_names=names, points=[JointTrajectoryPoint(
-                    positions=move.pos[i], velocities=[0.0] * len(move.pos[i]),
-                    accelerations=[0.0] * len(move.pos[i]), time_from_start=zero)])
+        rest = [0.0] * len(move.pos[i])
         return JointTrajectory(
             header=Header(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)),
             joint_names=names,
-            points=[JointTrajectoryPoint(positions=move.pos[i], velocities=move.vel[i],
-                                         accelerations=move.acc[i], time_from_start=zero)],
+            points=[JointTrajectoryPoint(positions=move.pos[i], velocities=rest if hold else move.vel[i],
+                                         accelerations=rest if hold else move.acc[i], time_from_start=zero)],
         )
 
     def stream(move: _Move) -> bool:
