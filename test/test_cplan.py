@@ -70,6 +70,8 @@ def test_c_layouts_match_the_installed_headers(tmp_path):
         lines.append(f'printf("fits {ctype} %d\\n", (int)(sizeof({ctype}) <= {len(cplan._Opaque().bytes)} '
                      f'&& sizeof({ctype}) > 16));')
         expected[f"fits {ctype}"] = 1
+    lines.append(f'printf("depth %zu\\n", offsetof(rcl_service_options_t, qos.depth));')
+    expected["depth"] = cplan.QOS_DEPTH_OFFSET
     lines.append("return 0; }")
     src = tmp_path / "layout.c"
     src.write_text("\n".join(lines))

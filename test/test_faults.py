@@ -108,8 +108,12 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
         got = status.level[0] if isinstance(status.level, bytes) else int(status.level)
         assert got == level, (got, status.message)
         assert "stalled" in status.message
+        done = re.search(r"move 1 done: (\d+) setpoints, (\d+) overruns", log)
+        published, overruns = int(done.group(1)), int(done.group(2))
+        assert published == len(msgs), (published, len(msgs))  # every one published was received
         if level == 1:
-            assert planned - len(msgs) <= 20 and "resumed" in log, (planned, len(msgs), log[-1500:])
+            # every setpoint was published or, skipped by a late tick (at most max_skip at once), counted
+            assert planned - published <= overruns and "resumed" in log, (planned, published, overruns, log[-1500:])
             assert np.allclose(pos[-1], msgs[-1].points[0].positions) and np.allclose(
                 list(msgs[-1].points[0].velocities), 0.0)
         else:
@@ -236,3 +240,4 @@ def test_a_source_loop_that_fails_is_restarted_and_said_so(probe):
 
 class struct_error(Exception):
     pass
+

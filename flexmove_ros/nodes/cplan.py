@@ -79,6 +79,12 @@ class RequestId(C.Structure):
     _fields_ = [("writer_guid", C.c_int8 * 16), ("sequence_number", C.c_int64)]
 
 
+# rcl_service_options_t begins with its rmw_qos_profile_t, whose second field is the queue depth (size_t)
+# after the history enum; test_cplan checks the offset against the installed headers
+QOS_DEPTH_OFFSET = 8
+SERVICE_QUEUE_DEPTH = 1000  # requests a burst may queue: none is dropped unanswered (rmw's default is 10)
+
+
 class _Opaque(C.Structure):
     """Room for an rcl struct of more than 16 bytes (returned through memory) that this module only
     passes by pointer: a wait set, service or client options."""
@@ -354,10 +360,12 @@ class _WaitSet:
 
 
 def _endpoint(L: _Libs, kind: str, node, name: str):
-    """A GetPlan rcl ``kind`` ("service" or "client") called ``name`` on an rclpy node, default
-    options (rmw's services QoS, as rclpy's); its handle and the node's pointer."""
+    """A GetPlan rcl ``kind`` ("service" or "client") called ``name`` on an rclpy node, with rmw's
+    services QoS (a service's queue ``SERVICE_QUEUE_DEPTH`` deep); its handle and the node's pointer."""
     handle = getattr(L, f"rcl_get_zero_initialized_{kind}")()
     options = getattr(L, f"rcl_{kind}_get_default_options")()
+    if kind == "service":  # a deep request queue, so that a burst of requests is answered, not dropped
+        C.c_size_t.from_buffer(options, QOS_DEPTH_OFFSET).value = SERVICE_QUEUE_DEPTH
     node_ptr = C.c_void_p(node.handle.pointer)
     init = getattr(L, f"rcl_{kind}_init")
     L.check(init(C.byref(handle), node_ptr, C.c_void_p(L.type_support), name.encode(), C.byref(options)),

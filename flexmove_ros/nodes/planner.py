@@ -37,6 +37,10 @@ from . import convert, cplan, params, streamer
 
 PROFILES = ("sine", "rigid", *SHAPERS, "auto")
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
+# services keep a deep request queue: a burst of requests is answered (one accepted, the rest refused as
+# busy without planning), not dropped by a full queue of rmw's default depth 10
+SERVICE_QOS = QoSProfile(depth=cplan.SERVICE_QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 
 
 class Refused(Exception):
@@ -120,8 +124,8 @@ class PlannerNode(Node):
         # planned_trajectory is published from this guard condition, after the reply that started it
         self._planned_wake = self.create_guard_condition(self._publish_pending_planned)
         self._plan_service = self._create_plan_service()
-        self.create_service(Trigger, "stop", self._on_stop)
-        self.create_service(Trigger, "execute", self._on_execute)
+        self.create_service(Trigger, "stop", self._on_stop, qos_profile=SERVICE_QOS)
+        self.create_service(Trigger, "execute", self._on_execute, qos_profile=SERVICE_QOS)
 
         # the stream's process
         self._move_id = 0
@@ -151,7 +155,7 @@ class PlannerNode(Node):
                 except cplan.RclError as exc:
                     why = str(exc)
             self.get_logger().warning(f"plan_move served through rclpy, slower for long paths: {why}")
-        self.create_service(GetPlan, "plan_move", self._on_plan_move)
+        self.create_service(GetPlan, "plan_move", self._on_plan_move, qos_profile=SERVICE_QOS)
         return None
 
     # ------------------------------------------------------------------ stream process
