@@ -35,7 +35,8 @@ class Move:
     rho: np.ndarray
     rho_dot: np.ndarray
     rho_ddot: np.ndarray
-    details: dict = field(default_factory=dict)  # from the planner's diagnostics
+    details: dict = field(default_factory=dict)  # from the planner's diagnostics and planned_move
+    record: dict | None = None  # the planned_move record's values
     monitor: dict = field(default_factory=dict)  # from residual_oscillation
 
     @property
@@ -132,6 +133,7 @@ def load_session(path, axis: str = "x") -> Session:
         mv = moves[start]
         key = move_id(start)
         mv.details = {**details.get(key, {}), **planned.get(key, {})}
+        mv.record = planned.get(key)  # the planner's planned_move record, when the bag has it
         mv.monitor = monitor.get(mv.name, {})
         out.append(mv)
     return Session(out, np.array(at, dtype=np.int64)[order], np.array(av)[order], warning)
@@ -170,7 +172,11 @@ def analyse(session: Session, robot, fallback_k: float = 5.78, window_periods: f
         if not (math.isfinite(k) and k > 0):
             k = fallback_k
         window = float(mv.monitor.get("window_s", "nan"))
-        w0, w1 = post_move.window_bounds(mv.end_ns, k, window if math.isfinite(window) else 0.0, window_periods)
+        try:  # the move's record gives its actual end (a stalled stream ends it later than planned)
+            end_ns = mv.start_ns + round(float(mv.record["duration_s"]) * NS)
+        except (TypeError, KeyError, ValueError):
+            end_ns = mv.end_ns
+        w0, w1 = post_move.window_bounds(end_ns, k, window if math.isfinite(window) else 0.0, window_periods)
         window = (w1 - w0) / NS
         metrics = post_move.evaluate(t_ns, causal, w0, w1, fs, k).metrics
         p, pd, pdd = platform_motion(robot, mv.rho, mv.rho_dot, mv.rho_ddot)

@@ -134,8 +134,11 @@ def test_the_monitor_reports_what_the_stream_did(loop, robot, limits):
     assert results["honest"][1] == pytest.approx(9.08, rel=0.01), log  # the plant's mismatch, as the closed form says
     for case, (measured, model, _) in results.items():
         assert measured == pytest.approx(model, rel=0.03, abs=0.05), log
-    # (a) a position-controlled robot ignores the fields: zero accelerations move it the same
-    assert results["zero_fields"][0] == pytest.approx(honest, rel=0.02), log
+    # (a) a position-controlled robot ignores the fields: it answers a stream with zero accelerations as it
+    # answers the honest one, each against the model of its own timing (this thread's sends jitter from
+    # move to move; with the same times the two are equal to the last digit: test_servo)
+    ratio = {case: measured / model for case, (measured, model, _) in results.items()}
+    assert ratio["zero_fields"] == pytest.approx(ratio["honest"], rel=0.02), log
     # (b) the residual changes by what the model says.  Every 20th setpoint held a tick longer is a
     # 33 us delay, so the model gives no change but that of this thread's own send jitter (exact
     # times: test_servo); 5 % held in one block is a 0.11 s stall and a jump, which doubles it

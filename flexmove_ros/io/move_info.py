@@ -39,6 +39,7 @@ class MoveInfo:
     setpoints: int = 0  # how many setpoints the move streams
     rate_hz: float = float("nan")
     stopped: bool = False  # republished after a stop: duration is the shortened one
+    stalled_s: float = 0.0  # republished after the stream stalled: duration includes this much delay
     extra: dict = field(default_factory=dict)  # anything else the planner says of the move
 
     @property
@@ -55,7 +56,8 @@ class MoveInfo:
                   "profile": self.profile, "periods": self.periods, "distance_m": f"{self.distance_m:.9g}",
                   "direction": " ".join(f"{x:.9g}" for x in self.direction),
                   "peak_acceleration": f"{self.peak_acceleration:.9g}", "setpoints": str(int(self.setpoints)),
-                  "rate_hz": f"{self.rate_hz:.9g}", "stopped": str(bool(self.stopped)).lower()}
+                  "rate_hz": f"{self.rate_hz:.9g}", "stopped": str(bool(self.stopped)).lower(),
+                  "stalled_s": f"{self.stalled_s:.9g}"}
         values.update({k: str(v) for k, v in self.extra.items() if k not in values})
         return values
 
@@ -74,7 +76,8 @@ class MoveInfo:
                        direction=direction if len(direction) == 3 else (float("nan"),) * 3,
                        peak_acceleration=float(values.get("peak_acceleration", "nan")),
                        setpoints=int(values.get("setpoints", "0")), rate_hz=float(values.get("rate_hz", "nan")),
-                       stopped=values.get("stopped", "false") == "true")
+                       stopped=values.get("stopped", "false") == "true",
+                       stalled_s=float(values.get("stalled_s", "0")))
         except (KeyError, ValueError, AttributeError) as exc:
             raise ValueError(f"not a planned_move record: {exc}") from None
         if not (math.isfinite(k) and k > 0 and math.isfinite(duration) and duration >= 0):

@@ -196,8 +196,13 @@ class MonitorNode(Node):
             return info.natural_frequency, "planned_move"
         return self.get_parameter("natural_frequency").value, "parameter"
 
+    def _end_ns(self, move: Move) -> int:
+        """The move's end: its latest planned_move record's (a stalled stream ends it later), else its plan's."""
+        info = self._infos.get(move.start_ns)
+        return info.end_ns if info is not None else move.end_ns
+
     def _bounds(self, move: Move) -> tuple[int, int]:
-        return window.window_bounds(move.end_ns, self._move_k(move)[0], self.get_parameter("window_s").value,
+        return window.window_bounds(self._end_ns(move), self._move_k(move)[0], self.get_parameter("window_s").value,
                                     self.get_parameter("window_periods").value)
 
     def _evaluate_due(self) -> None:
@@ -218,7 +223,8 @@ class MonitorNode(Node):
 
     def _report(self, move: Move, t_from: int, t_to: int) -> None:
         status = DiagnosticStatus(name=move.name, hardware_id=self.get_fully_qualified_name())
-        duration = (move.end_ns - move.start_ns) * 1e-9
+        end_ns = self._end_ns(move)
+        duration = (end_ns - move.start_ns) * 1e-9
         k, k_source = self._move_k(move)
         values = {"move_duration_s": duration, "window_s": (t_to - t_from) * 1e-9, "k_planned": k}
         if self._ring is None:
@@ -233,7 +239,7 @@ class MonitorNode(Node):
         if problem is None and info is not None:
             expected = window.expected_motion(info.peak_acceleration, info.direction,
                                               self.get_parameter("sensor_direction").value)
-            problem, motion = window.motion_problem(t, filt, move.start_ns, move.end_ns, expected)
+            problem, motion = window.motion_problem(t, filt, move.start_ns, end_ns, expected)
             values.update(motion_accel=motion, expected_motion_accel=expected)
         if problem is not None:
             status.level = DiagnosticStatus.ERROR

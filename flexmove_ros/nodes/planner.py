@@ -223,9 +223,10 @@ class PlannerNode(Node):
         return self._move_id
 
     def _report_stalls(self, text: str, traj: Trajectory, last_tick: int, stalls, ended: bool) -> None:
-        """A move that stalled: say so (log and stream status), and publish it again as it really
-        went, its setpoints after each stall later by that stall, so that the monitor's window and
-        the bags follow the move's actual end."""
+        """A move that stalled: say so (log and stream status), and publish its record (``planned_move``)
+        again as it really went, its setpoints after each stall later by that stall, so that the
+        monitor's window and the bags follow the move's actual end.  ``planned_trajectory`` keeps the
+        plan: a machine that follows it never felt the stream's stall."""
         rate = traj.rate_hz
         total = sum(ticks for _, ticks in stalls)
         longest = max((ticks for _, ticks in stalls), default=0)
@@ -249,8 +250,8 @@ class PlannerNode(Node):
             text += "; resumed from where it stopped, the rest of the move later by the stall"
             self._stream_state = (DiagnosticStatus.WARN, text)
             self.get_logger().warning(text)
-        self._pending_planned = {"traj": actual, "start_ns": self._active["start_ns"],
-                                 "info": self._active_info(), "stopped": ended}
+        self._pending_planned = {"traj": actual, "start_ns": self._active["start_ns"], "info": self._active_info(),
+                                 "stopped": ended, "stalled_s": total / rate, "record_only": True}
         self._planned_wake.trigger()
 
     def _active_info(self) -> dict:
@@ -420,9 +421,10 @@ class PlannerNode(Node):
         if plan is None:
             return
         traj = plan["traj"]
-        self._planned_pub.publish(convert.joint_trajectory_message(
-            self._joint_names, plan["start_ns"], traj.t, traj.joint_position, traj.joint_velocity,
-            traj.joint_acceleration))
+        if not plan.get("record_only"):
+            self._planned_pub.publish(convert.joint_trajectory_message(
+                self._joint_names, plan["start_ns"], traj.t, traj.joint_position, traj.joint_velocity,
+                traj.joint_acceleration))
         info = self._move_info(plan)
         self._move_pub.publish(DiagnosticStatus(
             name=info.name, hardware_id=self.get_fully_qualified_name(), level=DiagnosticStatus.OK,
@@ -442,7 +444,7 @@ class PlannerNode(Node):
                         damping_ratio=float(info.get("damping_ratio", "nan")), profile=info.get("profile", ""),
                         periods=info.get("periods", ""), distance_m=length, direction=tuple(direction.tolist()),
                         peak_acceleration=peak, setpoints=int(traj.t.size), rate_hz=float(traj.rate_hz),
-                        stopped=bool(plan.get("stopped", False)))
+                        stopped=bool(plan.get("stopped", False)), stalled_s=float(plan.get("stalled_s", 0.0)))
 
     def _on_execute(self, request, response):
         if self.get_parameter("auto_execute").value:
