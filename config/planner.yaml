@@ -18,8 +18,8 @@ planner:
     rate_hz: 1500.0              # Hz, control rate of the setpoint stream
     auto_execute: true           # start streaming as soon as a plan succeeds
     max_duration: 60.0           # s; a longer move is refused
-    max_skip: 8                  # setpoints a late tick may skip (catches up); a longer stall resumes where it stopped
-    max_stall: 0.25              # s; stalls of one move adding up to more end it, holding its last setpoint
+    max_skip: 2                  # setpoints a tick may skip to catch up after a stall (steps <= 1 + max_skip ticks)
+    max_stall: 0.25              # s; a move whose stream falls more behind ends, holding its last setpoint
     start_tolerance: 0.001       # m, how far request.start may be from the current position
     start_delay: 0.05            # s, from the plan to the first setpoint
     path_stride: 1               # plan_move's path: every path_stride-th setpoint (and the last)

@@ -46,20 +46,29 @@ def test_ticklog_grows_and_hands_out_chunks():
     assert l1[3] == pytest.approx(3e-6)
 
 
-def test_stall_guard_skips_a_little_shifts_a_stall_and_ends_a_long_one():
+def test_stall_guard_catches_up_in_bounded_steps_and_ends_a_long_stall():
     g = StallGuard(max_skip=2, max_stall_ticks=100)
-    assert g.choose(5, 5) == 5 and g.choose(6, 8) == 8  # on time; two skipped, allowed
-    assert g.choose(9, 60) == 9  # 51 late: no jump, resume at 9, the rest 51 ticks later
-    assert g.shift == 51 and g.stalls == [(9, 51)] and not g.ended
-    assert g.choose(10, 10) == 10  # in the shifted numbering it is on time again
-    assert g.choose(11, 70) == 11 and g.shift == 110 and g.ended  # 51 + 59 > 100: the move ends
-    # a stream published through it never steps by more than 1 + max_skip setpoints
+    assert g.choose(5, 5) == 5 and g.choose(6, 8) == 8  # on time; two behind: skipped at once
+    # 51 behind: no jump, at most 2 beyond the next one each tick, until caught up
+    i, due, published = 9, 60, []
+    while True:
+        got = g.choose(i, due)
+        published.append(got)
+        i, due = got + 1, due + 1
+        if got == due - 1:
+            break
+    assert np.max(np.diff([8] + published)) == 3 and g.stalls == [(9, 51)] and not g.ended
+    assert published[-1] == due - 1 and len(published) < 30  # caught up: on time again
+    assert g.choose(i, i + 101) == i and g.ended  # more than max_stall behind: the move ends
+    # a stream published through it never steps by more than 1 + max_skip setpoints and keeps up
     rng = np.random.default_rng(2)
-    g = StallGuard(max_skip=3, max_stall_ticks=10**9)
-    published, i = [], 0
-    for _ in range(5000):
-        lateness = int(rng.choice([0, 0, 0, 1, 2, 4, 30, 700], p=[.5, .2, .1, .08, .05, .04, .02, .01]))
-        got = g.choose(i, i + lateness)
+    g = StallGuard(max_skip=2, max_stall_ticks=10**9)
+    published, i, wall = [], 0, 0
+    for _ in range(20000):
+        wall += 1 + int(rng.choice([0, 0, 0, 1, 2, 4, 30], p=[.6, .2, .1, .05, .02, .02, .01]))
+        got = g.choose(i, wall)
         published.append(got)
         i = got + 1
-    assert np.max(np.diff(published)) <= 4 and np.min(np.diff(published)) == 1
+    steps = np.diff(published)
+    assert steps.max() <= 3 and steps.min() == 1
+    assert wall - published[-1] < 200  # it keeps up with the clock

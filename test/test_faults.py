@@ -14,6 +14,7 @@ from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import SetParameters
 from trajectory_msgs.msg import JointTrajectory
 
+from flexmove_ros.io.bags import verify_bag
 from flexmove_ros.io.config import default_params
 from rosutil import NodeProcess, latest_status
 from test_stream_process import children, cmdline
@@ -65,6 +66,8 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
     finally:
         for n in nodes.values():
             n.stop()
+    counts = verify_bag(tmp_path / "bag")  # what the recorder wrote meanwhile reads back whole, with both readers
+    assert counts.get("/joint_trajectory", 0) > 1000
 
 
 def _stream_pid(planner):
@@ -113,7 +116,7 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
         assert published == len(msgs), (published, len(msgs))  # every one published was received
         if level == 1:
             # every setpoint was published or, skipped by a late tick (at most max_skip at once), counted
-            assert planned - published <= overruns and "resumed" in log, (planned, published, overruns, log[-1500:])
+            assert planned - published <= overruns and "caught up" in log, (planned, published, overruns, log[-1500:])
             assert np.allclose(pos[-1], msgs[-1].points[0].positions) and np.allclose(
                 list(msgs[-1].points[0].velocities), 0.0)
         else:

@@ -121,9 +121,8 @@ def test_matched_frequency_leaves_no_oscillation(rig):
     assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref)
     if not stalled:
         assert status.level == DiagnosticStatus.OK, status.message
-        assert float(v["move_duration_s"]) == pytest.approx(SineProfile(0.41, K_PLAN, 2).duration, abs=2e-3)
-    else:  # the monitor's window followed the move's actual, later end
-        assert float(v["move_duration_s"]) > SineProfile(0.41, K_PLAN, 2).duration
+    # a stream that fell behind catches up: the move ends on time either way
+    assert float(v["move_duration_s"]) == pytest.approx(SineProfile(0.41, K_PLAN, 2).duration, abs=2e-3)
     assert int(v["samples"]) > 1000
 
 

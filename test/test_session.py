@@ -98,6 +98,7 @@ def test_report_refuses_bad_inputs_with_one_line(session, tmp_path):
     w.write(c, 1, get_typestore(Stores.ROS2_JAZZY).serialize_cdr(
         get_typestore(Stores.ROS2_JAZZY).types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
     w.close()
+    assert verify_bag(other) == {"/chatter": 1}  # a sound bag, just not a session
     # an MCAP file cut inside its first record
     cut = tmp_path / "cut_bag"
     cut.mkdir()

@@ -90,7 +90,7 @@ def test_the_stream_process_ends_when_the_planner_is_killed(tmp_path):
         node.stop()
 
 
-def test_a_late_move_skips_at_most_max_skip_and_is_otherwise_shifted_or_ended():
+def test_a_late_move_skips_at_most_max_skip_a_tick_or_ends_held():
     import multiprocessing
 
     import numpy as np
@@ -131,13 +131,12 @@ def test_a_late_move_skips_at_most_max_skip_and_is_otherwise_shifted_or_ended():
         assert ticks[0] >= 30 and ticks[-1] == n - 1 and np.all(np.diff(ticks) > 0)
         warnings = [m[2] for m in got if m[0] == "log" and m[1] == "warn"]
         assert any(f"first {ticks[0]} setpoints were skipped" in w for w in warnings), got
-        # beyond max_skip the move is not jumped into: with max_skip 0 it starts at its first
-        # setpoint and every one is published, the rest of the move later by each stall
-        got, ticks = late_move(2, 0, 1000)
+        # beyond max_skip the move is not jumped into: it starts at its first setpoint and catches up
+        # at most max_skip setpoints a tick
+        got, ticks = late_move(2, 2, 1000)
         _, _, last, stalls, ended = got[-1]
         assert last == n - 1 and not ended and stalls[0][0] == 0 and stalls[0][1] >= 30
-        assert ticks.size == n  # every setpoint, none skipped
-        assert np.sum(np.diff(ticks) - 1) == sum(t for _, t in stalls[1:])  # the clock's gaps are the stalls
+        assert ticks[0] <= 2 and np.diff(ticks).max() <= 3  # the published setpoints: steps of at most 1 + max_skip
         # stalls beyond max_stall end the move where it is, holding
         got, ticks = late_move(3, 2, 10)
         _, _, last, stalls, ended = got[-1]

@@ -126,28 +126,34 @@ class TickLog:
 class StallGuard:
     """Which setpoint a tick of a move publishes, so that the stream never jumps.
 
-    A tick that wakes late may skip at most ``max_skip`` setpoints (what a few hundred microseconds of
-    lateness costs).  A longer stall does not jump to the setpoint the clock says is due: the stream
-    resumes from the next unpublished setpoint and the rest of the move is shifted in time by the
-    stall.  Once the shifts of one move add up to more than ``max_stall_ticks``, the move ends where
-    it is (``ended``): the robot has been holding its last setpoint all that time.
+    Each wall-clock tick publishes one setpoint.  When the loop wakes behind the move (a stall), it
+    does not jump to the setpoint the clock says is due: each tick publishes at most ``max_skip``
+    setpoints beyond the next unpublished one, so the move catches up within bounded steps and still
+    ends on time.  (A hold of T s followed by that catch-up leaves a swinging object about k v T^2,
+    second order; holding and shifting the rest of the move instead would leave about v T.)  Once the
+    move lags by more than ``max_stall_ticks``, it ends where it is (``ended``): the robot has been
+    holding its last setpoint all that time.
     """
 
     def __init__(self, max_skip: int, max_stall_ticks: int):
         self.max_skip = max(0, int(max_skip))
         self.max_stall_ticks = max(0, int(max_stall_ticks))
-        self.shift = 0  # ticks the rest of the move is behind its plan
-        self.stalls: list[tuple[int, int]] = []  # (setpoint index resumed at, ticks shifted)
+        self.stalls: list[tuple[int, int]] = []  # (setpoint index where the loop fell behind, ticks behind)
         self.ended = False
+        self._behind = False
 
     def choose(self, expected: int, due: int) -> int:
-        """The setpoint to publish when the loop expected setpoint ``expected`` and the clock says
-        setpoint ``due`` (>= expected, both in the move's own, shifted, numbering) is current."""
-        skipped = due - expected
-        if skipped <= self.max_skip:
-            return due
-        self.shift += skipped
-        self.stalls.append((expected, skipped))
-        if self.shift > self.max_stall_ticks:
+        """The setpoint to publish when the next unpublished one is ``expected`` and the clock says
+        setpoint ``due`` (>= expected) is current."""
+        lag = due - expected
+        if lag > self.max_stall_ticks:
             self.ended = True
-        return expected
+            self.stalls.append((expected, lag))
+            return expected
+        if lag > self.max_skip:
+            if not self._behind:
+                self.stalls.append((expected, lag))
+            self._behind = True
+            return expected + self.max_skip
+        self._behind = False
+        return due

@@ -67,11 +67,11 @@ class PlannerNode(Node):
         D(self, "rate_hz", float(d["rate_hz"]), "control rate of the setpoint stream (Hz)", lo=10.0, hi=4000.0)
         D(self, "auto_execute", bool(d["auto_execute"]), "start streaming as soon as a plan succeeds")
         D(self, "max_skip", int(d["max_skip"]),
-          "setpoints a late tick may skip; a longer stall resumes where it stopped, the rest shifted", lo=0, hi=100)
+          "setpoints a tick may skip to catch up after a stall (a step is at most 1 + max_skip ticks)", lo=0, hi=100)
         D(self, "max_duration", float(d["max_duration"]),
           "longest move planned (s); a longer one is refused with the reason", lo=0.01, hi=130.0)
         D(self, "max_stall", float(d["max_stall"]),
-          "stalls of one move adding up to more than this (s) end it, holding its last setpoint", lo=0.0, hi=10.0)
+          "a move whose stream falls more than this behind (s) ends, holding its last setpoint", lo=0.0, hi=10.0)
         D(self, "start_tolerance", float(d["start_tolerance"]),
           "largest distance of request.start from the current position (m)", lo=0.0, hi=1.0)
         D(self, "start_delay", float(d["start_delay"]), "time from a plan to its first setpoint (s)",
@@ -223,35 +223,29 @@ class PlannerNode(Node):
         return self._move_id
 
     def _report_stalls(self, text: str, traj: Trajectory, last_tick: int, stalls, ended: bool) -> None:
-        """A move that stalled: say so (log and stream status), and publish its record (``planned_move``)
-        again as it really went, its setpoints after each stall later by that stall, so that the
-        monitor's window and the bags follow the move's actual end.  ``planned_trajectory`` keeps the
-        plan: a machine that follows it never felt the stream's stall."""
+        """A move whose stream fell behind: say so (log and stream status).  It caught up within
+        ``max_skip`` setpoints a tick, or, beyond ``max_stall``, it ended holding: then its record
+        (``planned_move``) is published again with the real, earlier end for the monitor's window and
+        the bags (``planned_trajectory`` keeps the plan)."""
         rate = traj.rate_hz
-        total = sum(ticks for _, ticks in stalls)
         longest = max((ticks for _, ticks in stalls), default=0)
-        text += (f"; the stream stalled {len(stalls)} times, {1e3 * total / rate:.0f} ms in all (longest "
-                 f"{1e3 * longest / rate:.0f} ms)")
-        shift = np.zeros(traj.t.size)
-        for index, ticks in stalls:
-            shift[min(index, traj.t.size - 1):] += ticks / rate
-        actual = dataclasses.replace(traj, t=traj.t + shift)
-        if ended:
-            end = min(last_tick, traj.t.size - 1)
-            cut = {f: getattr(actual, f)[:end + 1].copy() for f in SAMPLE_FIELDS}
-            for f in ("velocity", "acceleration", "joint_velocity", "joint_acceleration"):
-                cut[f][-1] = 0.0  # the move ends holding its last setpoint
-            actual = dataclasses.replace(actual, goal=cut["position"][-1].copy(), **cut)
-            text += (f"; beyond max_stall {self.get_parameter('max_stall').value:g} s the move ended at "
-                     f"setpoint {end} of {traj.t.size}, held at {_fmt(actual.position[-1])} m")
-            self._stream_state = (DiagnosticStatus.ERROR, text)
-            self.get_logger().error(text)
-        else:
-            text += "; resumed from where it stopped, the rest of the move later by the stall"
+        text += f"; the stream stalled {len(stalls)} times, the longest {1e3 * longest / rate:.0f} ms"
+        if not ended:
+            text += f", and caught up at most {self.get_parameter('max_skip').value} setpoints a tick"
             self._stream_state = (DiagnosticStatus.WARN, text)
             self.get_logger().warning(text)
+            return
+        end = min(last_tick, traj.t.size - 1)
+        cut = {f: getattr(traj, f)[:end + 1].copy() for f in SAMPLE_FIELDS}
+        for f in ("velocity", "acceleration", "joint_velocity", "joint_acceleration"):
+            cut[f][-1] = 0.0  # the move ends holding its last setpoint
+        actual = dataclasses.replace(traj, goal=cut["position"][-1].copy(), **cut)
+        text += (f"; beyond max_stall {self.get_parameter('max_stall').value:g} s the move ended at "
+                 f"setpoint {end} of {traj.t.size}, held at {_fmt(actual.position[-1])} m")
+        self._stream_state = (DiagnosticStatus.ERROR, text)
+        self.get_logger().error(text)
         self._pending_planned = {"traj": actual, "start_ns": self._active["start_ns"], "info": self._active_info(),
-                                 "stopped": ended, "stalled_s": total / rate, "record_only": True}
+                                 "stopped": True, "stalled_s": longest / rate, "record_only": True}
         self._planned_wake.trigger()
 
     def _active_info(self) -> dict:

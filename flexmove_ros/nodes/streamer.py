@@ -8,10 +8,10 @@ move, and optionally SCHED_FIFO.  Messages are built a few dozen ticks ahead in 
 publish, so a tick only publishes; its reports to the planner leave through a helper thread, so that
 a planner slow to read them can never block a tick.
 
-A tick that wakes late skips at most ``max_skip`` setpoints; a longer stall resumes from the next
-unpublished setpoint with the rest of the move shifted in time, and stalls adding up to more than
-``max_stall_ticks`` end the move holding its last published setpoint (``core.deadlines.StallGuard``):
-consecutive setpoints never differ by more than ``1 + max_skip`` ticks of the move.
+Each tick publishes one setpoint, at most ``max_skip`` beyond the next unpublished one: after a stall the
+move catches up in bounded steps and still ends on time; a move that lags by more than
+``max_stall_ticks`` ends holding its last published setpoint (``core.deadlines.StallGuard``).
+Consecutive setpoints never differ by more than ``1 + max_skip`` ticks of the move.
 
 Pipe protocol (tuples), parent -> child:
   ("move", move_id, start_ns, rate_hz, positions, velocities, accelerations, max_skip, max_stall_ticks)
@@ -20,7 +20,7 @@ Pipe protocol (tuples), parent -> child:
 child -> parent:
   ("ready", info) ("started", move_id) ("replaced", move_id, ok, from_tick, reason)
   ("ticks", move_id, ticks, lateness, times)   records of published ticks, every STATS_PERIOD_S
-  ("done", move_id, last_tick, stalls, ended)   stalls: [(setpoint index resumed at, ticks shifted)]
+  ("done", move_id, last_tick, stalls, ended)   stalls: [(setpoint index where it fell behind, ticks behind)]
   ("log", level, text)
 Statistics are the planner's job: this process only measures.
 """
@@ -67,7 +67,7 @@ def set_realtime_priority(priority: int) -> str | None:
 class _Move:
     """The move being streamed: sample arrays as row lists, and the messages built ahead."""
 
-    def __init__(self, move_id, start_ns, rate_hz, pos, vel, acc, max_skip=8, max_stall_ticks=375):
+    def __init__(self, move_id, start_ns, rate_hz, pos, vel, acc, max_skip=2, max_stall_ticks=375):
         self.move_id = move_id
         self.start_ns = int(start_ns)
         self.rate_hz = float(rate_hz)
@@ -145,8 +145,8 @@ def run(conn, config: StreamerConfig) -> None:
     zero = Duration()
 
     def build(move: _Move, i: int, hold: bool = False):
-        """Setpoint ``i``'s message, stamped with its (shifted) tick; ``hold``: at rest there."""
-        stamp_ns = move.start_ns + round((i + move.guard.shift) * 1e9 / move.rate_hz)
+        """Setpoint ``i``'s message, stamped with its tick; ``hold``: at rest there."""
+        stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
         rest = [0.0] * len(move.pos[i])
         return JointTrajectory(
             header=Header(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)),
@@ -167,19 +167,16 @@ def run(conn, config: StreamerConfig) -> None:
         i = 0
         keep_going = True
         guard = move.guard
+        wall = 0  # the next wall-clock tick: one setpoint is published per tick
         while i < move.count:
-            due, late = clock.wait(i + guard.shift)
-            shift = guard.shift
-            tick = guard.choose(i, due - shift)  # never a jump: a stall shifts the rest of the move
-            if guard.shift != shift:
-                move.ready.clear()  # their stamps are the unshifted ones
-                late = time.perf_counter() - clock.deadline(i + guard.shift)
+            due, late = clock.wait(wall)
+            wall = due + 1
+            tick = guard.choose(i, due)  # never a jump: at most max_skip beyond the next unpublished one
             if guard.ended:  # stalled too long: the move ends where the robot has been holding
                 pub.publish(build(move, max(i - 1, 0), hold=True))
-                log.add(tick + guard.shift, late, time.perf_counter())
-                conn.send(("log", "error", f"move {move.move_id}: the stream stalled "
-                           f"{1e3 * guard.shift / move.rate_hz:.0f} ms in all; the move ends at setpoint "
-                           f"{max(i - 1, 0)} of {move.count}, held"))
+                log.add(max(i - 1, 0), late, time.perf_counter())
+                conn.send(("log", "error", f"move {move.move_id}: the stream fell {1e3 * (due - i) / move.rate_hz:.0f}"
+                           f" ms behind; the move ends at setpoint {max(i - 1, 0)} of {move.count}, held"))
                 i = max(i - 1, 0) + 1
                 break
             tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
@@ -187,8 +184,8 @@ def run(conn, config: StreamerConfig) -> None:
             pub.publish(msg)
             now = time.perf_counter()
             skipped = tick - i
-            log.add(tick + guard.shift, late, now)
-            if i == 0 and tick > 0:
+            log.add(tick, late, now)
+            if i == 0 and tick > 0 and tick == due:
                 conn.send(("log", "warn", f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
                            f"late: its first {tick} setpoints were skipped; a longer start_delay or "
                            "realtime_priority gives the stream the time it needs"))
