@@ -77,6 +77,8 @@ class VirtualRig:
         self.robot = robot
         self._queue: deque = deque()  # (t_ns, r, v, a), increasing t
         self._last_ns: int | None = None
+        self._last_pb: float | None = None  # base position along the flexible axis at the last sample
+        self._last_vb = 0.0  # and its velocity: the platform's motion goes on through a reconfigure
         self.received = 0  # setpoints accepted
         self.rejected = 0  # setpoints refused (not finite, or outside the robot's reach)
         self.late = 0  # setpoints that arrived after their time had been simulated
@@ -99,9 +101,6 @@ class VirtualRig:
         self.config, self.plant, self.direction, self.servo = config, plant, d / np.linalg.norm(d), servo
         self.sensor = sensor or SensorModel()
         self._rng = np.random.default_rng(config.seed)
-        if not hasattr(self, "_last_vb"):
-            self._last_pb: float | None = None  # base position along the flexible axis at the last sample
-            self._last_vb = 0.0
 
     def command(self, t_ns, positions, velocities=None, accelerations=None) -> int:
         """Setpoints (N x 3 actuator positions, optionally velocities and accelerations) taking effect
