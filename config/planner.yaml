@@ -22,8 +22,7 @@ planner:
     max_stall: 0.25              # s; a move whose stream falls more behind ends, holding its last setpoint
     start_tolerance: 0.001       # m, how far request.start may be from the current position
     start_delay: 0.05            # s, from the plan to the first setpoint
-    path_stride: 1               # plan_move's path: every path_stride-th setpoint (and the last)
-    c_plan_service: true         # plan_move through rcl's C API (path filled from arrays); false: rclpy
+    path_rate_hz: 100.0          # Hz, plan_move's path: setpoints at this rate and the last (>= rate_hz: all)
     joint_names: [actuator_x, actuator_y, actuator_z]
     home: [0.0, 0.0, 0.0]        # m, platform position assumed before any joint_states or move
     realtime_priority: 10        # SCHED_FIFO priority of the stream (0 = off; refused = logged, runs without)

@@ -361,49 +361,29 @@ PLAN_GOAL = (0.205, 0.0, 0.0)
 
 
 def bench_plan(calls: int) -> int:
-    """plan_move round trips from another process, to the planner's C service and to its rclpy
-    service (``c_plan_service:=false``), each called by a C client (the response taken into C, as a
-    C++ client would) and by an rclpy client, beside an empty service call (stop, nothing moving)."""
-    rows, decode = [], None
-    for c_service in (True, False):
-        result = _bench_plan_once(calls, c_service)
-        if result is None:
-            return 1
-        rows += result[0]
-        decode = result[1]
-    print(f"flexmove bench plan: {calls} calls per row for the 0.41 m move (sine n = 2, 2.17 s), clients in "
-          "another process, the calls of one planner interleaved")
-    _print_table(["service", "client", "poses", "p50 ms", "p99 ms", "max ms", "ratio p50 to empty"], rows)
-    print(f"target: plan_move p99 < 20 ms.  An rclpy client spends {decode:.0f} ms of its round trip turning the "
-          "response's bytes into Python messages (median of 5 deserialize_message calls on it, in this process)")
-    return 0
-
-
-def _percentiles(ms) -> list:
-    v = np.asarray(ms)
-    return [f"{np.percentile(v, 50):.2f}", f"{np.percentile(v, 99):.2f}", f"{v.max():.2f}"]
-
-
-def _bench_plan_once(calls: int, c_service: bool):
+    """plan_move round trips from an rclpy client in another process: the default path (setpoints at
+    ``path_rate_hz``) against the baseline of a path with every setpoint (``path_rate_hz`` = the
+    control rate), two planners of the same run with their calls interleaved, beside an empty service
+    call (stop, nothing moving) on the first."""
     import rclpy
     from nav_msgs.srv import GetPlan
     from std_srvs.srv import Trigger
 
-    from .nodes import cplan
-
     env = isolated_env(join=True)
-    planner = Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args", "-p", "auto_execute:=false",
-                    "-p", "home:=[-0.205, 0.0, 0.0]", "-p", f"c_plan_service:={str(c_service).lower()}"],
-                   env, capture=False)
+    common = ["-p", "auto_execute:=false", "-p", "home:=[-0.205, 0.0, 0.0]"]
+    planners = {"default": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",
+                                 "-r", "__ns:=/sampled", *common], env, capture=False),
+                "every": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",
+                               "-r", "__ns:=/every", *common, "-p", "path_rate_hz:=4000.0"], env, capture=False)}
     rclpy.init()
     node = rclpy.create_node("bench_plan_client")
-    c_client = cplan.PlanClient(node, "plan_move")
     try:
-        cli = node.create_client(GetPlan, "plan_move")
-        trig = node.create_client(Trigger, "stop")
-        if not (cli.wait_for_service(30) and trig.wait_for_service(10)):
-            print("flexmove bench plan: error: the planner did not come up", file=sys.stderr)
-            return None
+        clients = {"default": node.create_client(GetPlan, "/sampled/plan_move"),
+                   "every": node.create_client(GetPlan, "/every/plan_move")}
+        trig = node.create_client(Trigger, "/sampled/stop")
+        if not (all(c.wait_for_service(30) for c in clients.values()) and trig.wait_for_service(10)):
+            print("flexmove bench plan: error: the planners did not come up", file=sys.stderr)
+            return 1
 
         def call(client, request):
             fut = client.call_async(request)
@@ -412,46 +392,51 @@ def _bench_plan_once(calls: int, c_service: bool):
                 raise RuntimeError("a call to the planner timed out")
             return fut.result()
 
-        times = {"c": [], "rclpy": [], "empty": []}
-        poses = {}
+        times = {"default": [], "every": [], "empty": []}
+        poses, response = {}, None
         for i in range(calls + 3):
-            t = time.perf_counter()
-            reply = c_client.call(PLAN_GOAL, frame_id="world")
-            dt_c = time.perf_counter() - t
-            t = time.perf_counter()
-            response = call(cli, plan_request(PLAN_GOAL, "world"))
-            dt_py = time.perf_counter() - t
+            for key in ("default", "every"):
+                t = time.perf_counter()
+                response = call(clients[key], plan_request(PLAN_GOAL, "world"))
+                dt = time.perf_counter() - t
+                poses[key] = len(response.plan.poses)
+                if i >= 3:  # the first calls warm up both sides
+                    times[key].append(dt * 1e3)
             t = time.perf_counter()
             call(trig, Trigger.Request())
-            dt_empty = time.perf_counter() - t
-            if reply is None:
-                raise RuntimeError("the C client's call timed out")
-            poses = {"c": len(reply), "rclpy": len(response.plan.poses)}
-            if i >= 3:  # the first calls warm up both sides
-                for key, dt in (("c", dt_c), ("rclpy", dt_py), ("empty", dt_empty)):
-                    times[key].append(dt * 1e3)
+            if i >= 3:
+                times["empty"].append((time.perf_counter() - t) * 1e3)
     finally:
-        c_client.close()
         node.destroy_node()
         rclpy.try_shutdown()
-        planner.end()
+        for proc in planners.values():
+            proc.end()
     from rclpy.serialization import deserialize_message, serialize_message
 
-    raw = serialize_message(response)
+    raw = serialize_message(response)  # the last reply, of every setpoint
     decodes = []
     for _ in range(5):
         t = time.perf_counter()
         deserialize_message(raw, GetPlan.Response)
         decodes.append((time.perf_counter() - t) * 1e3)
-    decode = float(np.median(decodes))
-    service = "C (default)" if c_service else "rclpy (c_plan_service false)"
-    # each planner's rows against the empty call interleaved with them, on that same planner
-    empty_p50 = float(np.percentile(times["empty"], 50))
-    rows = [[f"plan_move, {service}", client, str(poses[key]), *_percentiles(times[key]),
-             f"{np.percentile(times[key], 50) / empty_p50:.1f}"]
-            for key, client in (("c", "C (rcl)"), ("rclpy", "rclpy"))]
-    rows.append([f"stop (empty), {service}", "rclpy", "-", *_percentiles(times["empty"]), "1.0"])
-    return rows, decode
+    base_p99 = float(np.percentile(times["every"], 99))
+    rows = [[label, str(poses.get(key, "-")), *_percentiles(times[key]),
+             f"{np.percentile(times[key], 99) / base_p99:.3f}"]
+            for key, label in (("default", "plan_move, path_rate_hz default"),
+                               ("every", "plan_move, every setpoint (baseline)"),
+                               ("empty", "stop (empty call)"))]
+    print(f"flexmove bench plan: {calls} calls per row for the 0.41 m move (sine n = 2, 2.17 s), an rclpy client "
+          "in another process, the calls of both planners interleaved")
+    _print_table(["call", "poses", "p50 ms", "p99 ms", "max ms", "p99 / baseline p99"], rows)
+    print(f"target: plan_move p99 < 20 ms.  The rclpy client spends {float(np.median(decodes)):.1f} ms of the "
+          "baseline's round trip turning its bytes into Python messages (median of 5 deserialize_message calls, "
+          "in this process)")
+    return 0
+
+
+def _percentiles(ms) -> list:
+    v = np.asarray(ms)
+    return [f"{np.percentile(v, 50):.2f}", f"{np.percentile(v, 99):.2f}", f"{v.max():.2f}"]
 
 
 # --------------------------------------------------------------------------- bench accel

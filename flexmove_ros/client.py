@@ -33,6 +33,19 @@ def plan_request(goal, frame_id: str = ""):
     return req
 
 
+def stamp_ns(stamp) -> int:
+    """Nanoseconds of a builtin_interfaces Time."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def path_setpoints(path, rate_hz: float) -> int:
+    """How many setpoints the move of a plan_move path streams at ``rate_hz``: the path is sampled
+    (``path_rate_hz``) but keeps the first and the last setpoint, so its stamps span the move."""
+    if not path.poses:
+        return 0
+    return round((stamp_ns(path.poses[-1].header.stamp) - stamp_ns(path.poses[0].header.stamp)) * 1e-9 * rate_hz) + 1
+
+
 class ClientError(RuntimeError):
     """A node that does not answer, or refuses what it is asked."""
 

@@ -12,6 +12,7 @@ from nav_msgs.srv import GetPlan
 from sensor_msgs.msg import Imu
 from trajectory_msgs.msg import JointTrajectory
 
+from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.residual import residual_vibration
 from flexmove_ros.core.simulation import RigConfig, VirtualRig, platform_motion
@@ -95,7 +96,7 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
             model.samples(ts[0] + np.arange(0, int((prof.duration + 0.5) * 1500)) * 666_667)
             x, xd = model.plant.state
             received = math.hypot(x, xd / k_true)
-            if len(msgs) == len(resp.plan.poses):
+            if len(msgs) == path_setpoints(resp.plan, 1500.0):
                 assert received == pytest.approx(expected, rel=2e-3), planner.log()[-600:]
             expected = received
             # a stall beyond max_skip shifts the rest of the move: the free swing starts at its last setpoint

@@ -15,14 +15,15 @@ def test_bare_loop_accounts_for_every_tick():
     assert 0.0 <= result["lateness_p50"] < 1e-3  # every published tick within its period
 
 
-def test_bench_plan_runs_both_services_and_both_clients():
+def test_bench_plan_compares_the_sampled_path_with_every_setpoint():
     out = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "bench", "plan", "--calls", "3"],
                          capture_output=True, text=True, timeout=240, check=True).stdout
-    rows = [line.split() for line in out.splitlines() if line.lstrip().startswith(("plan_move", "stop"))]
-    plan_rows = [r for r in rows if r[0] == "plan_move,"]
-    empty_rows = [r for r in rows if r[0] == "stop"]
-    assert len(plan_rows) == 4 and len(empty_rows) == 2 and len(rows) == 6, out
-    assert all(r[-1] == "1.0" for r in empty_rows), out  # each planner's own baseline
-    # every client got the whole path (one pose per setpoint of the 2.17 s move) from both services
-    assert {r[-5] for r in plan_rows} == {"3263"}, out
+    rows = {line.rsplit(None, 5)[0].strip(): line.rsplit(None, 5)[1:] for line in out.splitlines()
+            if line.lstrip().startswith(("plan_move", "stop"))}
+    assert set(rows) == {"plan_move, path_rate_hz default", "plan_move, every setpoint (baseline)",
+                         "stop (empty call)"}, out
+    # the 2.17 s move: 219 poses at 100 Hz (the last kept), 3263 at every setpoint
+    assert rows["plan_move, path_rate_hz default"][0] == "219", out
+    assert rows["plan_move, every setpoint (baseline)"][0] == "3263", out
+    assert rows["plan_move, every setpoint (baseline)"][-1] == "1.000", out
     assert "target: plan_move p99 < 20 ms" in out

@@ -10,7 +10,6 @@ from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from flexmove_ros.nodes import convert
-from flexmove_ros.nodes.cplan import PathReply
 
 RNG = np.random.default_rng(0)
 T = np.arange(7) / 1500.0 + 0.25
@@ -19,7 +18,7 @@ START = 1_797_000_000_123_456_789
 
 
 def test_path_message_bytes_match_generated_constructors():
-    fast = convert.path_from_reply(PathReply("world", START, convert.stamps_ns(START, T, T[0]), POS))
+    fast = convert.path_message("world", START, convert.stamps_ns(START, T, T[0]), POS)
     slow = Path(header=Header(frame_id="world", stamp=Time(sec=START // 10**9, nanosec=START % 10**9)))
     for t, p in zip(T, POS):
         ns = START + round((t - T[0]) * 1e9)

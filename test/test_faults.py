@@ -1,8 +1,11 @@
 """Faults and hostile input against the live nodes: no node dies, the stream never jumps."""
 
+import json
 import os
 import re
 import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -14,9 +17,10 @@ from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import SetParameters
 from trajectory_msgs.msg import JointTrajectory
 
+from flexmove_ros.client import path_setpoints
 from flexmove_ros.io.bags import verify_bag
 from flexmove_ros.io.config import default_params
-from rosutil import NodeProcess, latest_status
+from rosutil import NodeProcess, latest_status, wait_planner_sees
 from test_stream_process import children, cmdline
 
 D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
@@ -47,6 +51,11 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
             client = probe.create_client(SetParameters, f"/{name}/set_parameters")
             assert client.wait_for_service(30), nodes[name].log()
             probe.destroy_client(client)
+        # the recorder subscribes to a topic when its discovery timer sees it: a move sent before
+        # then is recorded only from that point on
+        assert probe.spin_until(lambda: "recording /joint_trajectory" in nodes["recorder"].log(), 30), \
+            nodes["recorder"].log()
+        wait_planner_sees(probe, 0, stream=2)  # the simulated robot and the recorder
         resp = _plan(probe, 0.1)  # the planner is mid-move while it is sent the request
         for name, node in nodes.items():
             res = probe.call(SetParameters, f"/{name}/set_parameters", _malformed("rate_hz"), timeout=10)
@@ -89,7 +98,7 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
         probe.spin_for(1.0)
         pid = _stream_pid(planner)
         resp = _plan(probe, 0.205)
-        planned = len(resp.plan.poses)
+        planned = path_setpoints(resp.plan, D["rate_hz"])
         st = resp.plan.poses[0].header.stamp
         while time.time_ns() < st.sec * 10**9 + st.nanosec + 800_000_000:  # mid-move, at speed
             probe.spin_for(0.02)
@@ -244,3 +253,56 @@ def test_a_source_loop_that_fails_is_restarted_and_said_so(probe):
 class struct_error(Exception):
     pass
 
+
+
+def _burst(service, kind, calls=100, processes=4):
+    """``calls`` concurrent calls of ``service`` from ``processes`` client processes at once: each
+    call's outcome."""
+    at = time.time() + 6.0  # every client has found the service by then
+    helper = os.path.join(os.path.dirname(__file__), "burst_client.py")
+    procs = [subprocess.Popen([sys.executable, helper, service, kind, str(calls // processes), str(at)],
+                              stdout=subprocess.PIPE, text=True) for _ in range(processes)]
+    try:
+        outs = [p.communicate(timeout=60)[0] for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    results = []
+    for out in outs:
+        got = json.loads(out.strip().splitlines()[-1])
+        assert isinstance(got, list), got
+        results += got
+    return results
+
+
+def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
+    # n = 12: a 13 s move, still streaming when the burst of stops comes
+    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "periods:=12.0"],
+                          log_path=tmp_path / "planner.log")
+    try:
+        assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
+        # 100 plan_move at once: every one answered within 5 s, exactly one move accepted (it streams),
+        # the others refused as busy, without planning
+        plans = _burst("/plan_move", "plan")
+        assert len(plans) == 100 and all(r["answered"] for r in plans), \
+            (sum(r["answered"] for r in plans), planner.log()[-1500:])
+        assert sum(r["success"] for r in plans) == 1, planner.log()[-1500:]
+        assert planner.log().count("is streaming; call stop") == 99
+        # 100 stop while that move streams: every one answered; the first that reaches it stops the move
+        stops = _burst("/stop", "trigger")
+        assert all(r["answered"] for r in stops), sum(r["answered"] for r in stops)
+        assert any(r["success"] and r["message"].startswith("stopping") for r in stops), stops[:3]
+        assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
+        # 100 execute of one waiting plan: every one answered, exactly one starts it
+        assert probe.set_params("planner", auto_execute=False, periods=2.0)[0].successful
+        _plan(probe, -0.1)
+        runs = _burst("/execute", "trigger")
+        assert all(r["answered"] for r in runs), sum(r["answered"] for r in runs)
+        assert sum(r["success"] for r in runs) == 1, [r["message"] for r in runs if r["success"]]
+        assert probe.spin_until(lambda: "move 2 done" in planner.log(), 20), planner.log()[-1500:]
+        print("round trips (s): plan_move max", max(r["s"] for r in plans), "stop max", max(r["s"] for r in stops),
+              "execute max", max(r["s"] for r in runs))
+    finally:
+        planner.stop()
+    assert planner.proc.returncode == 0, planner.log()[-1500:]

@@ -10,8 +10,10 @@ from nav_msgs.srv import GetPlan
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.planning import plan_sine
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+from flexmove_ros.nodes.planner import path_samples
 from rosutil import LATCHED, NodeProcess, Probe, isolate, latest_status
 
 pytestmark = pytest.mark.timeout(300)
@@ -96,12 +98,17 @@ def test_01_paper_move_streams_the_planned_setpoints(ros):
     n = expected.t.size
     assert n == math.ceil(expected.profile.duration * RATE) + 1
     poses = resp.plan.poses
-    assert len(poses) == n
+    # the path: setpoints at path_rate_hz (100 Hz), the first and the exact end point
+    keep = path_samples(n, RATE, 100.0)
+    assert len(poses) == keep.size == math.ceil(expected.profile.duration * 100.0) + 1
+    assert path_setpoints(resp.plan, RATE) == n
     got = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in poses])
-    assert np.allclose(got, expected.position, atol=1e-12)
+    assert np.allclose(got, expected.position[keep], atol=1e-12)
+    assert np.array_equal(got[-1], GOAL)
     pose_ns = stamps(poses)
     assert np.all(np.diff(pose_ns) > 0)
     assert abs((pose_ns[-1] - pose_ns[0]) * 1e-9 - (n - 1) / RATE) < 1e-6
+    assert np.allclose((pose_ns[:-1] - pose_ns[0]) * 1e-9, np.arange(len(poses) - 1) * 0.01, atol=0.5 / RATE)
 
     # a second request while the move streams is refused, not queued
     busy = probe.call(GetPlan, "plan_move", request([0.0, 0.0, 0.0]))
@@ -163,7 +170,7 @@ def test_03_stop_brings_the_move_smoothly_to_rest(ros):
     probe, stream = ros["probe"], ros["stream"]
     stream.clear()
     resp = probe.call(GetPlan, "plan_move", request(HOME))  # back from GOAL, 2.17 s
-    n_planned = len(resp.plan.poses)
+    n_planned = path_setpoints(resp.plan, RATE)
     assert n_planned > 3000
     probe.spin_for(0.7)
     res = probe.call(Trigger, "stop", Trigger.Request())
@@ -198,7 +205,7 @@ def test_04_parameters_refused_or_used_by_the_next_plan(ros):
     here = platform_position(ros)
     target = [0.1, 0.0, 0.0] if here[0] < 0.05 else [-0.1, 0.0, 0.0]
     resp = probe.call(GetPlan, "plan_move", request(target))
-    assert len(resp.plan.poses) == math.ceil(2 * math.pi * 2 / 2.89 * RATE) + 1
+    assert path_setpoints(resp.plan, RATE) == math.ceil(2 * math.pi * 2 / 2.89 * RATE) + 1
     wait_idle(ros)
     probe.set_params("planner", natural_frequency=5.78)
 
@@ -216,7 +223,7 @@ def test_05_execute_waits_for_the_call_and_rigid_is_faster(ros):
     target = [here[0], 0.1, 0.0]
     ros["stream"].clear()
     resp = probe.call(GetPlan, "plan_move", request(target))
-    n = len(resp.plan.poses)
+    n = path_setpoints(resp.plan, RATE)
     assert 0 < n < 0.5 * math.ceil(2 * math.pi * 2 / 5.78 * RATE)
     probe.spin_for(0.3)
     assert ros["stream"] == []
@@ -230,33 +237,27 @@ def test_05_execute_waits_for_the_call_and_rigid_is_faster(ros):
     assert probe.set_params("planner", auto_execute=True, profile="sine")[0].successful
 
 
-def test_06_c_and_rclpy_services_answer_the_same_path(ros, tmp_path):
-    """plan_move through rcl's C API (the default) and through rclpy (c_plan_service false) give the
-    same path, to an rclpy client and to a C one."""
-    from flexmove_ros.nodes.cplan import PlanClient
-
+def test_06_path_rate_hz_samples_the_path_of_the_same_move(ros):
+    """path_rate_hz >= rate_hz gives every setpoint; a lower one a path on its grid, first and last kept."""
     probe = ros["probe"]
-    common = ["-p", f"home:={HOME}", "-p", "auto_execute:=false"]
-    planners = {ns: NodeProcess("flexmove_ros.nodes.planner", ["-r", f"__ns:=/{ns}", *common, *extra],
-                                log_path=tmp_path / f"{ns}.log")
-                for ns, extra in (("c", []), ("py", ["-p", "c_plan_service:=false"]))}
-    c_client = PlanClient(probe, "/c/plan_move")
+    here = platform_position(ros)
+    target = [here[0], here[1] + (0.1 if here[1] < 0.05 else -0.1), 0.0]
+    assert probe.set_params("planner", auto_execute=False, path_rate_hz=RATE)[0].successful
     try:
         paths = {}
-        for ns, planner in planners.items():
-            resp = probe.call(GetPlan, f"/{ns}/plan_move", request(GOAL, start=HOME), timeout=30)
-            assert len(resp.plan.poses) > 3000, planner.log()
-            paths[ns] = (np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
-                                   for p in resp.plan.poses]), stamps(resp.plan.poses))
-        assert np.array_equal(paths["c"][0], paths["py"][0])
-        assert np.array_equal(np.diff(paths["c"][1]), np.diff(paths["py"][1]))
-        reply = c_client.call(GOAL, start=HOME, frame_id="world")
-        assert np.array_equal(reply.positions, paths["c"][0])
-        assert np.array_equal(np.diff(reply.stamps_ns), np.diff(paths["c"][1]))
-        assert "(rclpy service)" in planners["py"].log()
-        assert "(C service)" in planners["c"].log()
+        for path_rate in (RATE, 7.3):
+            assert probe.set_params("planner", path_rate_hz=path_rate)[0].successful
+            resp = probe.call(GetPlan, "plan_move", request(target))
+            paths[path_rate] = (np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                                          for p in resp.plan.poses]), stamps(resp.plan.poses))
+        full, ns_full = paths[RATE]
+        n = full.shape[0]
+        assert n > 1000 and np.allclose(np.diff(ns_full) * 1e-9, 1 / RATE, atol=1e-6)
+        sampled, ns = paths[7.3]
+        keep = path_samples(n, RATE, 7.3)
+        assert np.array_equal(sampled, full[keep]) and np.array_equal(sampled[-1], full[-1])
+        assert np.array_equal(ns - ns[0], ns_full[keep] - ns_full[0])
+        grid = np.arange(ns.size - 1) / 7.3  # each kept setpoint is the one nearest its grid time
+        assert np.all(np.abs((ns[:-1] - ns[0]) * 1e-9 - grid) <= 0.5 / RATE + 1e-9)
     finally:
-        c_client.close()
-        for planner in planners.values():
-            planner.stop()
-    assert all(p.proc.returncode == 0 for p in planners.values()), [p.log()[-2000:] for p in planners.values()]
+        probe.set_params("planner", auto_execute=True, path_rate_hz=100.0)

@@ -58,18 +58,16 @@ def stamps_ns(start_ns: int, t, t0: float) -> np.ndarray:
     return int(start_ns) + np.round((np.asarray(t, dtype=float) - t0) * 1e9).astype(np.int64)
 
 
-def path_from_reply(reply) -> Path:
-    """The ``nav_msgs/Path`` of a ``cplan.PathReply``: one PoseStamped per stamp and position,
-    identity orientation."""
-    frame_id = reply.frame_id
+def path_message(frame_id: str, stamp_ns: int, stamps, positions) -> Path:
+    """A ``nav_msgs/Path``: one PoseStamped per stamp (ns) and position (m), identity orientation."""
     poses = [
         _pose_stamped(
             header=_header(stamp=_time(sec=ns // NS, nanosec=ns % NS), frame_id=frame_id),
             pose=_pose(position=_point(x=x, y=y, z=z), orientation=_quat(x=0.0, y=0.0, z=0.0, w=1.0)))
-        for ns, (x, y, z) in zip(np.asarray(reply.stamps_ns).tolist(),
-                                 np.asarray(reply.positions, dtype=float).tolist())
+        for ns, (x, y, z) in zip(np.asarray(stamps, dtype=np.int64).tolist(),
+                                 np.asarray(positions, dtype=float).reshape(-1, 3).tolist())
     ]
-    return Path(header=Header(frame_id=frame_id, stamp=stamp(reply.stamp_ns)), poses=poses)
+    return Path(header=Header(frame_id=frame_id, stamp=stamp(stamp_ns)), poses=poses)
 
 
 def joint_trajectory_message(joint_names, start_ns: int, t, positions, velocities, accelerations) -> JointTrajectory:

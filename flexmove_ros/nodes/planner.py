@@ -33,13 +33,14 @@ from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
 from ..io.move_info import MoveInfo, move_id, move_name
-from . import convert, cplan, params, streamer
+from . import convert, params, streamer
 
 PROFILES = ("sine", "rigid", *SHAPERS, "auto")
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
 # services keep a deep request queue: a burst of requests is answered (one accepted, the rest refused as
 # busy without planning), not dropped by a full queue of rmw's default depth 10
-SERVICE_QOS = QoSProfile(depth=cplan.SERVICE_QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+SERVICE_QUEUE_DEPTH = 1000
+SERVICE_QOS = QoSProfile(depth=SERVICE_QUEUE_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 
 
@@ -76,9 +77,9 @@ class PlannerNode(Node):
           "largest distance of request.start from the current position (m)", lo=0.0, hi=1.0)
         D(self, "start_delay", float(d["start_delay"]), "time from a plan to its first setpoint (s)",
           lo=0.005, hi=10.0)
-        D(self, "path_stride", int(d["path_stride"]),
-          "plan_move's path keeps every path_stride-th setpoint (and the last); 1 = every setpoint",
-          lo=1, hi=100000)
+        D(self, "path_rate_hz", float(d["path_rate_hz"]),
+          "plan_move's path: setpoints sampled at this rate (Hz), and the last; >= rate_hz: every setpoint",
+          lo=0.1, hi=4000.0)
         D(self, "auto_tune", bool(d["auto_tune"]),
           "move natural_frequency and damping_ratio towards what the monitor identifies after each move")
         D(self, "tune.min_fit_quality", float(d["tune.min_fit_quality"]),
@@ -92,9 +93,6 @@ class PlannerNode(Node):
           "platform position (m) assumed before any joint_states or move", read_only=True)
         D(self, "realtime_priority", int(d["realtime_priority"]),
           "SCHED_FIFO priority of the stream, 0 = off", lo=0, hi=99, read_only=True)
-        D(self, "c_plan_service", bool(d["c_plan_service"]),
-          "serve plan_move through rcl's C API, the path filled from arrays (false: an rclpy service)",
-          read_only=True)
         D(self, "diagnostics_period", float(d["diagnostics_period"]), "period of /diagnostics (s)",
           lo=0.05, hi=60.0, read_only=True)
         params.declare_robot(self, d, read_only=False)
@@ -123,7 +121,7 @@ class PlannerNode(Node):
         self._tune_pending: list = []  # identifications waiting for the robot to be idle
         # planned_trajectory is published from this guard condition, after the reply that started it
         self._planned_wake = self.create_guard_condition(self._publish_pending_planned)
-        self._plan_service = self._create_plan_service()
+        self.create_service(GetPlan, "plan_move", self._on_plan_move, qos_profile=SERVICE_QOS)
         self.create_service(Trigger, "stop", self._on_stop, qos_profile=SERVICE_QOS)
         self.create_service(Trigger, "execute", self._on_execute, qos_profile=SERVICE_QOS)
 
@@ -140,23 +138,8 @@ class PlannerNode(Node):
         self.create_timer(0.02, self._drain)
         self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
         self.get_logger().info(
-            f"planner ready: plan_move on {self.resolve_service_name('plan_move')} "
-            f"({'C' if self._plan_service is not None else 'rclpy'} service), stream on "
+            f"planner ready: plan_move on {self.resolve_service_name('plan_move')}, stream on "
             f"{self.resolve_topic_name('joint_trajectory')} at {self.get_parameter('rate_hz').value:g} Hz")
-
-    def _create_plan_service(self):
-        """plan_move through rcl's C API (the path filled from arrays), else through rclpy."""
-        if self.get_parameter("c_plan_service").value:
-            why = cplan.available()
-            if why is None:
-                try:
-                    return cplan.PlanService(self, "plan_move", self._answer_plan,
-                                             after_reply=lambda reply: self._planned_wake.trigger())
-                except cplan.RclError as exc:
-                    why = str(exc)
-            self.get_logger().warning(f"plan_move served through rclpy, slower for long paths: {why}")
-        self.create_service(GetPlan, "plan_move", self._on_plan_move, qos_profile=SERVICE_QOS)
-        return None
 
     # ------------------------------------------------------------------ stream process
     def _start_stream_process(self) -> None:
@@ -343,13 +326,12 @@ class PlannerNode(Node):
         return traj, info
 
     def _on_plan_move(self, request, response):
-        """plan_move through rclpy (when the C service is off or unavailable)."""
-        response.plan = convert.path_from_reply(self._answer_plan(request))
+        """Plan (and with auto_execute start) a move; its path, empty when refused."""
+        response.plan = self._answer_plan(request)
         self._planned_wake.trigger()  # runs after the executor has sent this response
         return response
 
-    def _answer_plan(self, request) -> cplan.PathReply:
-        """Plan (and with auto_execute start) a move; its path, empty when refused."""
+    def _answer_plan(self, request):
         frame = self.get_parameter("frame_id").value
         try:
             traj, info = self._plan(request)
@@ -362,7 +344,7 @@ class PlannerNode(Node):
             self.get_logger().warning(f"plan_move refused: {reason}")
             self._last_result = ("refused", reason, DiagnosticStatus.WARN)
             self._publish_diagnostics()
-            return cplan.PathReply.empty(frame, self.get_clock().now().nanoseconds)
+            return convert.path_message(frame, self.get_clock().now().nanoseconds, [], np.empty((0, 3)))
         prof = traj.profile
         desc = self._describe(traj, info)
         level = DiagnosticStatus.OK
@@ -379,10 +361,9 @@ class PlannerNode(Node):
             self._execute_last(start_ns, publish=False)  # planned_trajectory follows the reply
         self.get_logger().info(f"plan_move: {desc}")
         self._publish_diagnostics()
-        stride = self.get_parameter("path_stride").value
-        keep = np.unique(np.r_[np.arange(0, traj.t.size, stride), traj.t.size - 1])
-        return cplan.PathReply(frame, start_ns, convert.stamps_ns(start_ns, traj.t[keep], traj.t[0]),
-                               traj.position[keep])
+        keep = path_samples(traj.t.size, traj.rate_hz, self.get_parameter("path_rate_hz").value)
+        return convert.path_message(frame, start_ns, convert.stamps_ns(start_ns, traj.t[keep], traj.t[0]),
+                                    traj.position[keep])
 
     def _plan_details(self, plan: dict) -> dict:
         """What a bag needs to tell the moves apart: matched to planned_trajectory by move_start."""
@@ -578,9 +559,6 @@ class PlannerNode(Node):
                                                status=[stream, plan]))
 
     def close(self) -> None:
-        if self._plan_service is not None:
-            self._plan_service.close()
-            self._plan_service = None
         try:
             self._conn.send(("quit",))
         except (OSError, ValueError):
@@ -589,6 +567,15 @@ class PlannerNode(Node):
         if self._proc.is_alive():
             self._proc.terminate()
             self._proc.join(timeout=2.0)
+
+
+def path_samples(size: int, rate_hz: float, path_rate_hz: float) -> np.ndarray:
+    """Indices of the setpoints plan_move's path keeps: the ones nearest to a ``path_rate_hz`` grid
+    from the first, and always the last (the exact end point)."""
+    if path_rate_hz >= rate_hz:
+        return np.arange(size)
+    grid = np.round(np.arange(0.0, (size - 1) / rate_hz, 1.0 / path_rate_hz) * rate_hz).astype(np.int64)
+    return np.unique(np.r_[grid[grid < size - 1], size - 1])
 
 
 def _level(value) -> int:
