@@ -24,6 +24,8 @@ accelerometer:
       servo_bandwidth_hz: 50.0   # Hz, -3 dB of each actuator's position loop (critically damped)
       feed_forward: false        # true: the setpoints' velocities and accelerations feed the loops too
       joint_names: [actuator_x, actuator_y, actuator_z]  # the actuators x, y, z in the setpoints
+      home: [0.0, 0.0, 0.0]      # m, platform position the simulated robot is at when the node starts
+      joint_states_rate_hz: 50.0 # Hz, the simulated drive's joint_states (its actual positions); 0 = none
       natural_frequency: 0.0     # rad/s; 0 = from the beam model below
       tip_mass: 0.09             # kg
       beam:

@@ -164,3 +164,46 @@ def test_a_command_replaces_the_queued_future_and_late_ones_count(robot, limits)
     bad[2] = [5.0, 5.0, 5.0]  # out of reach
     assert rig.command(START + 10**10 + np.arange(3), bad) == 1
     assert rig.rejected == 2
+
+
+def test_actuators_at_looks_ahead_as_the_simulation_then_goes(robot, limits):
+    """What the rig reports now (``actuators_at``, ahead of its samples) is where its samples then
+    find the actuators, through a move, a replacing batch and a re-sync; the looking ahead changes
+    nothing in the simulation."""
+    traj = plan_sine(robot, limits, [-0.1, 0.0, 0.0], [0.1, 0.0, 0.0], 5.78, 2, 1500.0)
+    t_ns = 10**9 + np.round(traj.t * 1e9).astype(np.int64)
+    home = [-0.1, 0.0, 0.0]
+    rig = VirtualRig(robot, RigConfig(natural_frequency=6.0), home=home)
+    twin = VirtualRig(robot, RigConfig(natural_frequency=6.0), home=home)
+    p0, v0 = rig.actuators_at(0)
+    assert np.allclose(p0, robot.inverse(np.array(home))) and np.all(v0 == 0.0)
+    for r in (rig, twin):
+        r.command(t_ns, traj.joint_position)
+    grid = np.arange(0, 4 * 10**9, 666_667, dtype=np.int64)
+    looked, stopped = [], False
+    for i, upto in enumerate(range(0, grid.size, 750)):  # 0.5 s of samples a call, looking 0.3 s ahead
+        chunk = grid[upto:upto + 750]
+        if i == 2:  # a batch replaces the rest of the move: a stop where the robot is
+            stop_at = int(chunk[0]) + 100_000_000
+            for r in (rig, twin):
+                r.command([stop_at], [traj.joint_position[traj.t.size // 2]])
+            stopped = True
+        if chunk.size == 0:
+            break
+        ahead = int(chunk[-1]) + 300_000_000
+        got = rig.actuators_at(ahead)
+        looked.append((ahead, stopped, got[0].copy(), got[1].copy()))
+        rig.samples(chunk)
+        twin.samples(chunk)
+    a_true = twin.samples(np.array([grid[-1] + 10**6]))[2]
+    assert np.array_equal(rig.samples(np.array([grid[-1] + 10**6]))[2], a_true)  # unchanged by looking
+    # each look ahead against a fresh rig simulated up to that time with the setpoints it then had
+    assert len(looked) == 8
+    for ahead, with_stop, pos, vel in looked:
+        check = VirtualRig(robot, RigConfig(natural_frequency=6.0), home=home)
+        check.command(t_ns, traj.joint_position)
+        if with_stop:
+            check.command([stop_at], [traj.joint_position[traj.t.size // 2]])
+        check.samples(np.r_[grid[grid < ahead], ahead])
+        assert np.allclose(pos, check.servo.position, atol=1e-12), ahead
+        assert np.allclose(vel, check.servo.velocity, atol=1e-9), ahead

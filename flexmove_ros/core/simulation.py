@@ -73,7 +73,9 @@ class VirtualRig:
     time has already been simulated takes effect at once and is counted in ``late``.
     """
 
-    def __init__(self, robot: Orthoglide, config: RigConfig, sensor: SensorModel | None = None):
+    def __init__(self, robot: Orthoglide, config: RigConfig, sensor: SensorModel | None = None, home=None):
+        """``home``: the platform position (m) the actuators hold at start-up; None: the drive is
+        engaged by its first setpoint, at rest where it points."""
         self.robot = robot
         self._queue: deque = deque()  # (t_ns, r, v, a), increasing t
         self._last_ns: int | None = None
@@ -83,7 +85,13 @@ class VirtualRig:
         self.rejected = 0  # setpoints refused (not finite, or outside the robot's reach)
         self.late = 0  # setpoints that arrived after their time had been simulated
         self.servo: ServoAxes | None = None
+        self._ahead: tuple | None = None  # (servo copy, its time ns) for actuators_at
         self.reconfigure(config, sensor)
+        if home is not None:
+            rho = robot.inverse(np.asarray(home, dtype=float))
+            if not np.all(np.isfinite(rho)):
+                raise ValueError(f"home {list(home)} is out of the robot's reach")
+            self.servo.reset(rho)
 
     def reconfigure(self, config: RigConfig, sensor: SensorModel | None = None) -> None:
         """A new object (or sensor, or servo tuning) on the rig, at rest; the actuators stay where they are."""
@@ -99,6 +107,7 @@ class VirtualRig:
             servo.reset(old.position)
             servo.command(old.setpoint)
         self.config, self.plant, self.direction, self.servo = config, plant, d / np.linalg.norm(d), servo
+        self._ahead = None
         self.sensor = sensor or SensorModel()
         self._rng = np.random.default_rng(config.seed)
 
@@ -124,6 +133,8 @@ class VirtualRig:
         if t_ns.size == 0:
             return 0
         first = int(t_ns[0])
+        if self._ahead is not None and first <= self._ahead[1]:
+            self._ahead = None  # it looked ahead through setpoints this batch replaces
         while self._queue and self._queue[-1][0] >= first:
             self._queue.pop()
         now = self.simulated_until()
@@ -148,6 +159,39 @@ class VirtualRig:
     def actual_positions(self) -> np.ndarray | None:
         """The actuators' actual positions (m), None before the first setpoint."""
         return self.servo.position.copy() if self.servo.engaged else None
+
+    def actuators_at(self, t_ns: int):
+        """The actuators' positions and velocities (m, m/s) at ``t_ns``, from the setpoints queued so
+        far, without moving the simulation on (what a drive reports now, while the simulation runs
+        behind the clock); None before the drive is engaged.  Incremental: a copy of the servo is
+        kept ahead and moved on through the setpoints queued since, unless a batch replaced some it
+        had used or the simulation has passed it."""
+        t_ns = int(t_ns)
+        now = self.simulated_until()
+        ahead = self._ahead
+        if ahead is None or ahead[1] < now or ahead[1] > t_ns:
+            if self._last_ns is None and not self.servo.engaged and not self._queue:
+                return None
+            ahead = (self.servo.copy(), self._last_ns)
+        servo, at = ahead
+        new = []
+        for entry in reversed(self._queue):
+            if at is not None and entry[0] <= at:
+                break
+            new.append(entry)
+        for t, r, v, a in reversed(new):
+            if t > t_ns:
+                break
+            if at is not None:  # (before any sample the drive holds still: time starts at its first setpoint)
+                servo.advance(t - at)
+            servo.command(r, v, a)
+            at = t
+        if not servo.engaged:
+            return None
+        if at is not None:
+            servo.advance(t_ns - at)
+        self._ahead = (servo, t_ns)
+        return servo.position, servo.velocity
 
     def simulated_until(self) -> int:
         """Time (ns) of the last sample produced; commands before it come too late to count."""

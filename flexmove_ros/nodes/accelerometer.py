@@ -11,7 +11,7 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import Imu
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory
 
@@ -27,6 +27,8 @@ SOURCES = ("simulated", "udp", "csv")
 AXES = {"x": 0, "y": 1, "z": 2}
 SIM_PERIOD_S = 0.005  # how often the simulated source publishes its batch of samples
 SIM_LAG_S = 0.5  # how far behind the clock the simulation runs, so that commands have arrived
+JOINT_STATES_LAG_S = 0.02  # joint_states tell where the actuators were this long ago: setpoints sent
+# before then have arrived, so the look ahead of the simulation is seldom redone
 SIM_PARAMS = ("sim.natural_frequency", "sim.tip_mass", "sim.beam.length", "sim.beam.width", "sim.beam.thickness",
               "sim.beam.youngs_modulus", "sim.beam.density", "sim.damping_ratio", "sim.direction",
               "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed", "sim.servo_bandwidth_hz", "sim.feed_forward")
@@ -108,6 +110,11 @@ class AccelerometerNode(Node):
           "the setpoints' velocities and accelerations feed the simulated servo loops too")
         D(self, "sim.joint_names", list(d["sim.joint_names"]), "the simulated actuators x, y, z in the setpoints",
           read_only=True)
+        D(self, "sim.home", [float(x) for x in d["sim.home"]],
+          "platform position (m) of the simulated robot when the node starts", read_only=True)
+        D(self, "sim.joint_states_rate_hz", float(d["sim.joint_states_rate_hz"]),
+          "rate of the simulated drive's joint_states (Hz), its actuators' actual positions; 0 = none",
+          lo=0.0, hi=1000.0, read_only=True)
         D(self, "sim.natural_frequency", float(d["sim.natural_frequency"]),
           "true k of the simulated object (rad/s); 0 = from the beam model", lo=0.0, hi=1e4)
         D(self, "sim.tip_mass", float(d["sim.tip_mass"]), "tip mass (kg)", lo=0.0, hi=1e3)
@@ -206,11 +213,23 @@ class AccelerometerNode(Node):
 
     # ------------------------------------------------------------------ simulated source
     def _start_simulation(self) -> None:
-        self._rig = VirtualRig(self._robot, rig_config_from_params(params.values(self, SIM_PARAMS)), self._sensor)
+        home = list(self.get_parameter("sim.home").value)
+        if len(home) != 3:
+            raise ValueError(f"sim.home must be a platform position x, y, z (m), got {home}")
+        violation = self._robot.check(np.asarray(home, dtype=float))
+        if violation is not None:
+            raise ValueError(f"sim.home {home} is not a position the robot can be at: {violation}")
+        self._rig = VirtualRig(self._robot, rig_config_from_params(params.values(self, SIM_PARAMS)), self._sensor,
+                               home=home)
         follow = self.get_parameter("sim.follow").value
         self._joints = list(self.get_parameter("sim.joint_names").value)
         if len(self._joints) != 3 or len(set(self._joints)) != 3:
             raise ValueError(f"sim.joint_names must name 3 different actuators, got {self._joints}")
+        rate = self.get_parameter("sim.joint_states_rate_hz").value
+        if rate > 0:
+            # as a robot driver does: reliable, a short queue, on the node's relative joint_states
+            self._joint_pub = self.create_publisher(JointState, "joint_states", 10)
+            self.create_timer(1.0 / rate, self._publish_joint_states)
         self._stream_buf: list = []  # (sent ns, positions, velocities, accelerations) not yet simulated
         if follow == "planned_trajectory":
             qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -280,6 +299,20 @@ class AccelerometerNode(Node):
         zeros = [0.0, 0.0, 0.0]
         self._rig.command([b[0] for b in buf], [b[1] for b in buf], [b[2] or zeros for b in buf],
                           [b[3] or zeros for b in buf])
+
+    def _publish_joint_states(self) -> None:
+        """The actuators' actual positions and velocities JOINT_STATES_LAG_S ago, stamped with that time
+        (the simulation itself runs SIM_LAG_S behind, so the rig looks ahead through the setpoints
+        it has received)."""
+        at = time.time_ns() - round(JOINT_STATES_LAG_S * 1e9)
+        with self._lock:
+            self._flush_stream()
+            state = self._rig.actuators_at(at)
+        if state is None:
+            return
+        pos, vel = state
+        self._joint_pub.publish(JointState(header=Header(stamp=convert.stamp(at)), name=self._joints,
+                                           position=pos.tolist(), velocity=vel.tolist()))
 
     def _simulate(self) -> None:
         upto = time.time_ns() - round(SIM_LAG_S * 1e9)
