@@ -20,10 +20,13 @@ planner:
     max_duration: 60.0           # s; a longer move is refused
     max_skip: 2                  # setpoints a tick may skip to catch up after a stall (steps <= 1 + max_skip ticks)
     max_stall: 0.25              # s; a move whose stream falls more behind ends, holding its last setpoint
-    start_tolerance: 0.001       # m, how far request.start may be from the current position
+    start_tolerance: 0.001       # m, how far a move's first setpoint may be from the measured position
+    min_distance: 1.0e-6         # m; a goal closer to the start is refused (nothing to move)
+    joint_states_timeout: 0.5    # s; older joint_states do not tell where the robot is
     start_delay: 0.05            # s, from the plan to the first setpoint
     path_rate_hz: 100.0          # Hz, plan_move's path: setpoints at this rate and the last (>= rate_hz: all)
     joint_names: [actuator_x, actuator_y, actuator_z]
-    home: [0.0, 0.0, 0.0]        # m, platform position assumed before any joint_states or move
+    home: [0.0, 0.0, 0.0]        # m, the robot's position at start-up, used only with start_at_home
+    start_at_home: false         # true: until the first joint_states or move, plans start at home
     realtime_priority: 10        # SCHED_FIFO priority of the stream (0 = off; refused = logged, runs without)
     diagnostics_period: 1.0      # s

@@ -279,7 +279,8 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
 
     planner = Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args", "-p", f"periods:={float(periods)}",
                     "-p", f"rate_hz:={float(rate)}", "-p", f"realtime_priority:={realtime_priority}",
-                    "-p", "home:=[-0.2, 0.0, 0.0]", "-p", "start_delay:=0.5"], env, capture=False)
+                    "-p", "home:=[-0.2, 0.0, 0.0]", "-p", "start_at_home:=true", "-p", "start_delay:=0.5"], env,
+                   capture=False)
     rclpy.init()
     node = rclpy.create_node("bench_stream_client")
     last = {}
@@ -370,7 +371,7 @@ def bench_plan(calls: int) -> int:
     from std_srvs.srv import Trigger
 
     env = isolated_env(join=True)
-    common = ["-p", "auto_execute:=false", "-p", "home:=[-0.205, 0.0, 0.0]"]
+    common = ["-p", "auto_execute:=false", "-p", "home:=[-0.205, 0.0, 0.0]", "-p", "start_at_home:=true"]
     planners = {"default": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",
                                  "-r", "__ns:=/sampled", *common], env, capture=False),
                 "every": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",

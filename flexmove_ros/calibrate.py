@@ -75,11 +75,11 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
     windows = []
     saved = None
     try:
-        saved = get(planner, ["profile", "periods", "natural_frequency", "auto_execute", "home"])
+        saved = get(planner, ["profile", "periods", "natural_frequency", "auto_execute", "home", "joint_names"])
         k_guess = float(saved["natural_frequency"])
         simulated = _is_simulated(client, accelerometer)
         position = _current_position(node, spin_until, robot_from_params(get(planner, ROBOT_KEYS)),
-                                     np.array(saved["home"], dtype=float))
+                                     np.array(saved["home"], dtype=float), list(saved["joint_names"]))
         direction = np.zeros(3)
         direction[axis_i] = 1.0
         say(f"flexmove calibrate: {moves} moves of {travel:g} m along {axis} (sine n = {periods:g}, not tied to "
@@ -153,11 +153,28 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
     return result, out
 
 
-def _current_position(node, spin_until, robot, home):
-    """Where the last planned move ended (the planner's latched planned_trajectory), else home."""
+def _current_position(node, spin_until, robot, home, joint_names):
+    """Where the robot is (its joint_states), else where the last planned move ended (the planner's
+    latched planned_trajectory), else home."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
 
+    states = []
+    sub = node.create_subscription(JointState, "/joint_states", states.append, 10)
+    try:
+        spin_until(lambda: bool(states), 1.5, "")
+    except CalibrationError:
+        pass
+    node.destroy_subscription(sub)
+    if states:
+        try:
+            rho = [states[-1].position[list(states[-1].name).index(n)] for n in joint_names]
+            p = robot.forward(np.array(rho, dtype=float))
+            if np.all(np.isfinite(p)):
+                return p
+        except (ValueError, IndexError):
+            pass
     got = []
     sub = node.create_subscription(JointTrajectory, "/planned_trajectory", got.append, QoSProfile(
         depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))

@@ -67,7 +67,7 @@ class Nodes:
         half = distance / 2
         self._start("planner", "flexmove_ros.nodes.planner", [f"home:=[{-half}, 0.0, 0.0]"])
         self._start("accelerometer", "flexmove_ros.nodes.accelerometer",
-                    [f"sim.damping_ratio:={damping}", f"sim.noise_std:={noise}"])
+                    [f"sim.damping_ratio:={damping}", f"sim.noise_std:={noise}", f"sim.home:=[{-half}, 0.0, 0.0]"])
         self._start("monitor", "flexmove_ros.nodes.monitor", ["threshold_mm:=0.5"])
         self._start("recorder", "flexmove_ros.nodes.recorder", [f"out:={out / 'bag'}"])
 
@@ -188,9 +188,11 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         spin_until(lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
                    60.0, "the nodes to come up")
         # a move planned before the nodes have discovered each other reaches them late
-        seen = planner_subscribers(node, spin_until, 2)  # the monitor and the recorder
+        seen, measured = planner_subscribers(node, spin_until, 2)  # the monitor and the recorder
         if seen < 2:
             raise DemoError(f"the planner sees {seen} of 2 subscribers of planned_trajectory after 30 s")
+        if not measured:
+            raise DemoError("the planner has no joint_states from the simulated robot after 30 s")
         spin_until(lambda: node.count_subscribers("/joint_trajectory") >= 2, 30.0,
                    "the simulated robot and the recorder to subscribe to the stream")
         spin_until(lambda: rig["received"] is not None, 10.0, "the simulated robot's diagnostics")
@@ -273,25 +275,28 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     return rows, out
 
 
-def planner_subscribers(node, spin_until, wanted: int) -> int:
-    """Matched subscriptions of the planner's planned_trajectory, from its diagnostics (up to 30 s)."""
+def planner_subscribers(node, spin_until, wanted: int) -> tuple[int, bool]:
+    """Matched subscriptions of the planner's planned_trajectory, and whether it has fresh
+    joint_states (it knows where the robot is), from its diagnostics (up to 30 s)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    seen = {"n": -1}
+    seen = {"n": -1, "fresh": False}
 
     def on_diag(arr):
         for st in arr.status:
             if st.name.endswith(": stream"):
-                seen["n"] = int({kv.key: kv.value for kv in st.values}.get("planned_trajectory_subscribers", -1))
+                values = {kv.key: kv.value for kv in st.values}
+                seen["n"] = int(values.get("planned_trajectory_subscribers", -1))
+                seen["fresh"] = values.get("joint_states_fresh") == "true"
 
     sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
-        spin_until(lambda: seen["n"] >= wanted, 30.0, "the planner to discover the other nodes")
+        spin_until(lambda: seen["n"] >= wanted and seen["fresh"], 30.0, "the planner to discover the other nodes")
     except DemoError:
         pass
     finally:
         node.destroy_subscription(sub)
-    return seen["n"]
+    return seen["n"], seen["fresh"]
 
 
 def plan_details(node, spin_until) -> dict:

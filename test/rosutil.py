@@ -217,14 +217,14 @@ def latest_status(arrays, matches):
     return None
 
 
-def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: int = 0) -> None:
+def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: int = 0, measured: bool = True) -> None:
     """Until the planner's planned_trajectory has ``subscribers`` matched subscriptions (from its
     diagnostics), and its joint_trajectory stream ``stream`` subscribers besides this probe's (the
     simulated robot obeys the stream): a move planned before discovery has finished reaches late
-    joiners late."""
+    joiners late.  ``measured``: and the planner has fresh joint_states (it knows where the robot is)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    seen = {"n": -1}
+    seen = {"n": -1, "fresh": False}
 
     def on_diag(arr):
         for st in arr.status:
@@ -232,14 +232,71 @@ def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: in
                 for kv in st.values:
                     if kv.key == "planned_trajectory_subscribers":
                         seen["n"] = int(kv.value)
+                    elif kv.key == "joint_states_fresh":
+                        seen["fresh"] = kv.value == "true"
 
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
-        assert probe.spin_until(lambda: seen["n"] >= subscribers, timeout), \
-            f"the planner sees {seen['n']} planned_trajectory subscribers, not {subscribers}"
+        assert probe.spin_until(lambda: seen["n"] >= subscribers and (seen["fresh"] or not measured), timeout), \
+            f"the planner sees {seen['n']} planned_trajectory subscribers, not {subscribers}" + (
+                "" if seen["fresh"] or not measured else ", and no fresh joint_states")
         if stream:
             assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= stream, timeout), \
                 f"{probe.count_subscribers('/joint_trajectory')} joint_trajectory subscribers, not {stream}"
             probe.spin_for(1.0)  # the graph shows a subscription a little before the stream has matched it
     finally:
         probe.destroy_subscription(sub)
+
+
+class Driver:
+    """A stand-in robot driver for tests that run the planner without a simulated robot: it
+    publishes ``joint_states`` (50 Hz, from its own thread) at the last setpoint the stream sent, as
+    a drive that follows perfectly would, and at ``home`` before any."""
+
+    def __init__(self, robot, home, joint_names=("actuator_x", "actuator_y", "actuator_z"), topic="/joint_states",
+                 stream="/joint_trajectory"):
+        import threading
+
+        import numpy as np
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Header
+        from trajectory_msgs.msg import JointTrajectory
+
+        from flexmove_ros.io import trajectory_cdr
+        from flexmove_ros.nodes.tap import RawTap
+
+        self._names = list(joint_names)
+        self._position = [float(x) for x in robot.inverse(np.asarray(home, dtype=float))]
+        self._last = None
+        self._lock = threading.Lock()
+        self._decode = trajectory_cdr.decode
+        self.node = rclpy.create_node("test_driver")
+        self._pub = self.node.create_publisher(JointState, topic, 10)
+        self._msg, self._header = JointState, Header
+        self._tap = RawTap("test_driver_tap")
+        self._tap.subscribe(JointTrajectory, stream, RELIABLE, self._sink)
+        self.node.create_timer(0.02, self._publish)
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._thread.start()
+
+    def _sink(self, _topic, data, _info) -> None:
+        with self._lock:
+            self._last = data
+
+    def _publish(self) -> None:
+        with self._lock:
+            data, self._last = self._last, None
+        if data is not None:
+            msg = self._decode(data)
+            order = [msg.joint_names.index(n) for n in self._names]
+            self._position = [msg.points[0].positions[i] for i in order]
+        self._pub.publish(self._msg(header=self._header(stamp=self.node.get_clock().now().to_msg()), name=self._names,
+                                    position=list(self._position)))
+
+    def close(self) -> None:
+        self._tap.close()
+        self._executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()

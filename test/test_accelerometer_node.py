@@ -52,7 +52,7 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
                           log_path=tmp_path / "planner.log")
     accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
         "-p", f"sim.natural_frequency:={k_true}", "-p", "sim.damping_ratio:=0.0", "-p", f"sim.noise_std:={noise}",
-        "-p", f"sim.follow:={follow}"], log_path=tmp_path / "accel.log")
+        "-p", f"sim.follow:={follow}", "-p", "sim.home:=[-0.205, 0.0, 0.0]"], log_path=tmp_path / "accel.log")
     try:
         box = []
         sub = probe.create_subscription(Imu, "accel", box.append, 5000)
@@ -61,8 +61,7 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
             wait_planner_sees(probe, 1)
         else:  # the stream itself: wait until the rig's subscription is known, then a little more
             stream = probe.record_raw(JointTrajectory, "joint_trajectory")
-            assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= 2, 30)
-            probe.spin_for(1.0)
+            wait_planner_sees(probe, 0, stream=2)
         req = GetPlan.Request()
         req.goal.pose.position.x = 0.205
         resp = probe.call(GetPlan, "plan_move", req, timeout=30)

@@ -19,8 +19,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.client import path_setpoints
 from flexmove_ros.io.bags import verify_bag
-from flexmove_ros.io.config import default_params
-from rosutil import NodeProcess, latest_status, wait_planner_sees
+from flexmove_ros.io.config import default_params, robot_from_params
+from rosutil import Driver, NodeProcess, latest_status, wait_planner_sees
 from test_stream_process import children, cmdline
 
 D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
@@ -42,7 +42,8 @@ def _plan(probe, x):
 def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
     nodes = {"planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]"],
                                     log_path=tmp_path / "planner.log"),
-             "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", [], log_path=tmp_path / "accel.log"),
+             "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "sim.home:=[-0.1, 0.0, 0.0]"],
+                                          log_path=tmp_path / "accel.log"),
              "monitor": NodeProcess("flexmove_ros.nodes.monitor", [], log_path=tmp_path / "monitor.log"),
              "recorder": NodeProcess("flexmove_ros.nodes.recorder", ["-p", f"out:={tmp_path / 'bag'}"],
                                      log_path=tmp_path / "recorder.log")}
@@ -87,7 +88,7 @@ def _stream_pid(planner):
 
 @pytest.mark.parametrize("stall_s,level", [(0.1, 1), (0.5, 2)])
 def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
-    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.205, 0.0, 0.0]"],
+    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.205, 0.0, 0.0]", "-p", "start_at_home:=true"],
                           log_path=tmp_path / "planner.log")
     diags = []
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
@@ -138,7 +139,7 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
 
 
 def test_settings_that_cannot_work_are_refused_with_the_reason(probe, tmp_path):
-    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]"],
+    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "start_at_home:=true"],
                           log_path=tmp_path / "planner.log")
     accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", "udp.port:=0"],
                         log_path=tmp_path / "accel.log")
@@ -166,6 +167,10 @@ def test_settings_that_cannot_work_are_refused_with_the_reason(probe, tmp_path):
         resp = probe.call(GetPlan, "plan_move", req, timeout=30)
         assert not resp.plan.poses
         assert probe.spin_until(lambda: "max_duration" in planner.log(), 5), planner.log()[-800:]
+        # and a move too short to be one (1e-12 m streamed 3263 setpoints once)
+        req.goal.pose.position.x = -0.1 + 1e-12
+        assert not probe.call(GetPlan, "plan_move", req, timeout=30).plan.poses
+        assert probe.spin_until(lambda: "zero-length move" in planner.log(), 5), planner.log()[-800:]
         # the accelerometer: an allowed sender must be an address, at set time and at start-up
         assert probe.spin_until(lambda: "accelerometer ready" in accel.log(), 60), accel.log()
         (res,) = probe.set_params("accelerometer", **{"udp.allowed_sender": "not an address"})
@@ -278,10 +283,12 @@ def _burst(service, kind, calls=100, processes=4):
 
 def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
     # n = 12: a 13 s move, still streaming when the burst of stops comes
-    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "periods:=12.0"],
+    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "periods:=12.0",
+                                                         "-p", "max_stall:=5.0"],  # a loaded machine does not end it
                           log_path=tmp_path / "planner.log")
+    driver = Driver(robot_from_params(D), [-0.1, 0.0, 0.0])  # the robot's joint_states
     try:
-        assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
+        wait_planner_sees(probe, 0)  # it has the driver's joint_states
         # 100 plan_move at once: every one answered within 5 s, exactly one move accepted (it streams),
         # the others refused as busy, without planning
         plans = _burst("/plan_move", "plan")
@@ -304,5 +311,76 @@ def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
         print("round trips (s): plan_move max", max(r["s"] for r in plans), "stop max", max(r["s"] for r in stops),
               "execute max", max(r["s"] for r in runs))
     finally:
+        driver.close()
         planner.stop()
     assert planner.proc.returncode == 0, planner.log()[-1500:]
+
+
+def _first_pose(resp):
+    p = resp.plan.poses[0].pose.position
+    return np.array([p.x, p.y, p.z])
+
+
+def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
+    """The simulated robot publishes joint_states and the planner plans from them: a planner started
+    with a wrong home, or restarted after a move, streams from where the robot is; without fresh
+    joint_states it plans only from request.start (or from home right after start-up if told so)."""
+    robot = robot_from_params(D)
+    rig_home = [0.05, 0.02, 0.0]
+    args = ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "periods:=2.0"]  # the planner's home is not where the robot is
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={rig_home}"],
+                        log_path=tmp_path / "accel.log")
+    planner = NodeProcess("flexmove_ros.nodes.planner", args, log_path=tmp_path / "planner.log")
+    stream = probe.record_raw(JointTrajectory, "joint_trajectory")
+    try:
+        assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
+        wait_planner_sees(probe, 0, stream=2)  # the simulated robot and this probe; fresh joint_states
+        resp = _plan(probe, 0.15)
+        assert np.allclose(_first_pose(resp), rig_home, atol=1e-9), _first_pose(resp)
+        assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
+        before = np.array(list(stream[-1].points[0].positions))
+        # a restarted planner (its home still wrong) goes on from where the robot is
+        planner.stop()
+        planner = NodeProcess("flexmove_ros.nodes.planner", args, log_path=tmp_path / "planner2.log")
+        assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
+        wait_planner_sees(probe, 0, stream=2)
+        count = len(stream)
+        resp = _plan(probe, -0.05)
+        assert probe.spin_until(lambda: len(stream) > count + 10, 10)
+        first = np.array(list(stream[count].points[0].positions))
+        gap = float(np.linalg.norm(robot.forward(first) - robot.forward(before)))
+        assert gap <= D["start_tolerance"], gap  # (from home it would be 0.15 m)
+        assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
+        # no fresh joint_states: refused with the reason, unless request.start says where the robot is
+        accel.stop()
+        probe.spin_for(D["joint_states_timeout"] + 0.3)
+        count = len(stream)
+        assert not _plan_or_none(probe, 0.1)
+        assert "where the robot is is not known" in planner.log()
+        req = GetPlan.Request()
+        req.goal.pose.position.x = 0.1
+        req.start.header.frame_id = "world"
+        req.start.pose.position.x = -0.05
+        resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+        assert resp.plan.poses and np.allclose(_first_pose(resp), [-0.05, 0.0, 0.0])
+    finally:
+        planner.stop()
+        accel.stop()
+    # start_at_home: the first move (and only it) may start from home without joint_states
+    planner = NodeProcess("flexmove_ros.nodes.planner", [*args, "-p", "start_at_home:=true", "-p", "periods:=0.0"],
+                          log_path=tmp_path / "planner3.log")
+    try:
+        assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
+        resp = _plan(probe, 0.0)
+        assert np.allclose(_first_pose(resp), [-0.1, 0.0, 0.0])
+        assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
+        assert not _plan_or_none(probe, 0.1)
+        assert "where the robot is is not known" in planner.log()
+    finally:
+        planner.stop()
+
+
+def _plan_or_none(probe, x):
+    req = GetPlan.Request()
+    req.goal.pose.position.x = x
+    return probe.call(GetPlan, "plan_move", req, timeout=30).plan.poses

@@ -24,7 +24,7 @@ from flexmove_ros.core.planning import plan_sine
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
 from flexmove_ros.io.move_info import MoveInfo, move_name
 from flexmove_ros.nodes import convert
-from rosutil import NodeProcess
+from rosutil import NodeProcess, wait_planner_sees
 
 K_PLAN = 5.78
 K_TRUE = K_PLAN * 1.1  # a plant 10 % stiffer than planned: about 9 mm left by an honest stream
@@ -36,7 +36,8 @@ LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durabili
 def loop(probe, tmp_path_factory):
     logs = tmp_path_factory.mktemp("honest")
     accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
-        "-p", f"sim.natural_frequency:={K_TRUE}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.001"],
+        "-p", f"sim.natural_frequency:={K_TRUE}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.001",
+        "-p", "sim.home:=[-0.205, 0.0, 0.0]"],  # where the first streamed move starts
         log_path=logs / "accel.log")
     monitor = NodeProcess("flexmove_ros.nodes.monitor", ["-p", "natural_frequency:=1.0"],  # never the fallback
                           log_path=logs / "monitor.log")
@@ -160,7 +161,7 @@ def test_a_stream_that_reaches_no_one_leaves_the_object_still(loop, tmp_path):
         log_path=tmp_path / "planner.log")
     try:
         assert probe.spin_until(lambda: probe.count_publishers("/planned_move") >= 2, 30), planner.log()
-        probe.spin_for(1.0)
+        wait_planner_sees(probe, 0)  # it has the robot's joint_states: it plans from where the robot is
         req = GetPlan.Request()
         req.goal.pose.position.x = 0.1
         resp = probe.call(GetPlan, "plan_move", req, timeout=30)

@@ -14,7 +14,7 @@ from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.planning import plan_sine
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
 from flexmove_ros.nodes.planner import path_samples
-from rosutil import LATCHED, NodeProcess, Probe, isolate, latest_status
+from rosutil import LATCHED, Driver, NodeProcess, Probe, isolate, latest_status
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -31,13 +31,17 @@ def ros(tmp_path_factory):
     planner = NodeProcess("flexmove_ros.nodes.planner", [
         "-p", f"home:={HOME}", "-p", "realtime_priority:=10"], log_path=log)
     probe = Probe()
+    driver = Driver(robot_from_params(default_params("planner")), HOME)  # the robot's joint_states
     stream = probe.record_raw(JointTrajectory, "joint_trajectory")
     planned = probe.record(JointTrajectory, "planned_trajectory", LATCHED)
     diags = probe.record(DiagnosticArray, "/diagnostics")
     client = probe.create_client(GetPlan, "plan_move")
     assert client.wait_for_service(30), planner.log()
     probe.spin_for(0.5)  # let the subscriptions match
+    assert probe.spin_until(lambda: (stream_status({"diags": diags}) is not None and {
+        kv.key: kv.value for kv in stream_status({"diags": diags}).values}.get("joint_states_fresh") == "true"), 30)
     yield {"probe": probe, "stream": stream, "planned": planned, "diags": diags, "planner": planner}
+    driver.close()
     probe.destroy_node()
     rclpy.shutdown()
     planner.stop()

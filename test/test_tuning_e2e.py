@@ -20,7 +20,8 @@ K0 = 5.78
 def start(tmp_path, planner_args=(), accel_args=(), monitor=True):
     procs = {"planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]", *planner_args],
                                     log_path=tmp_path / "planner.log"),
-             "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", list(accel_args),
+             "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "sim.home:=[-0.1, 0.0, 0.0]",
+                                                                              *accel_args],
                                           log_path=tmp_path / "accel.log")}
     if monitor:
         procs["monitor"] = NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K0}"],

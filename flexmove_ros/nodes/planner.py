@@ -74,7 +74,11 @@ class PlannerNode(Node):
         D(self, "max_stall", float(d["max_stall"]),
           "a move whose stream falls more than this behind (s) ends, holding its last setpoint", lo=0.0, hi=10.0)
         D(self, "start_tolerance", float(d["start_tolerance"]),
-          "largest distance of request.start from the current position (m)", lo=0.0, hi=1.0)
+          "largest distance of a move's first setpoint from the measured position (m)", lo=0.0, hi=1.0)
+        D(self, "min_distance", float(d["min_distance"]),
+          "a goal closer than this to the start (m) is refused: nothing to move", lo=0.0, hi=1.0)
+        D(self, "joint_states_timeout", float(d["joint_states_timeout"]),
+          "joint_states older than this (s) do not tell where the robot is", lo=0.001, hi=3600.0)
         D(self, "start_delay", float(d["start_delay"]), "time from a plan to its first setpoint (s)",
           lo=0.005, hi=10.0)
         D(self, "path_rate_hz", float(d["path_rate_hz"]),
@@ -90,7 +94,10 @@ class PlannerNode(Node):
           "auto_tune: largest relative change per move", lo=1e-4, hi=1.0)
         D(self, "joint_names", list(d["joint_names"]), "names of the three actuators, x, y, z", read_only=True)
         D(self, "home", [float(x) for x in d["home"]],
-          "platform position (m) assumed before any joint_states or move", read_only=True)
+          "platform position (m) of the robot at start-up, used only with start_at_home", read_only=True)
+        D(self, "start_at_home", bool(d["start_at_home"]),
+          "the robot is at home when the planner starts: until its first joint_states or move, a plan "
+          "without request.start starts there", read_only=True)
         D(self, "realtime_priority", int(d["realtime_priority"]),
           "SCHED_FIFO priority of the stream, 0 = off", lo=0, hi=99, read_only=True)
         D(self, "diagnostics_period", float(d["diagnostics_period"]), "period of /diagnostics (s)",
@@ -103,8 +110,13 @@ class PlannerNode(Node):
         self._joint_names = list(self.get_parameter("joint_names").value)
         if len(self._joint_names) != 3:
             raise ValueError(f"joint_names must name 3 actuators, got {self._joint_names}")
-        self._position = np.array(self.get_parameter("home").value, dtype=float)
-        self._measured: np.ndarray | None = None
+        self._home = np.array(self.get_parameter("home").value, dtype=float)
+        if self._home.shape != (3,) or not np.all(np.isfinite(self._home)):
+            raise ValueError(f"home must be a finite position x, y, z (m), got {self._home.tolist()}")
+        self._position = self._home.copy()  # where the last move streamed left the robot
+        self._moved = False  # a move has streamed since start-up
+        self._measured: np.ndarray | None = None  # platform position from the last joint_states
+        self._measured_at = -math.inf  # time.monotonic() it arrived
         self._robot = robot_from_params(params.values(self, ROBOT_PARAMS))
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -187,7 +199,16 @@ class PlannerNode(Node):
                 self._active = None
                 self._apply_tuning()
         elif kind == "log":
-            getattr(self.get_logger(), msg[1])(msg[2])
+            # one call site per severity: rclpy refuses a call site that changes its severity
+            level, text, log = msg[1], msg[2], self.get_logger()
+            if level == "error":
+                log.error(text)
+            elif level == "warn":
+                log.warning(text)
+            elif level == "debug":
+                log.debug(text)
+            else:
+                log.info(text)
         elif kind == "replaced":
             self._replies.append(msg)
         elif kind == "started":
@@ -197,6 +218,7 @@ class PlannerNode(Node):
 
     def _send_move(self, traj: Trajectory, start_ns: int) -> int:
         self._move_id += 1
+        self._moved = True
         self._stats = LatenessStats()  # of the move streaming now, or of the last one
         self._active = {"id": self._move_id, "traj": traj, "start_ns": start_ns, "stats": self._stats}
         max_stall_ticks = round(self.get_parameter("max_stall").value * traj.rate_hz)
@@ -264,7 +286,61 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ planning
     def _current_position(self) -> np.ndarray:
+        """The best knowledge of where the robot is (for checking a geometry): measured, else where
+        the last move left it, else home."""
         return self._measured if self._measured is not None else self._position
+
+    def _fresh_measurement(self) -> np.ndarray | None:
+        """The platform position from joint_states, if they are fresh."""
+        if self._measured is None:
+            return None
+        if time.monotonic() - self._measured_at > self.get_parameter("joint_states_timeout").value:
+            return None
+        return self._measured
+
+    def _no_position(self) -> str:
+        """Why the planner does not know where the robot is."""
+        if self._measured is None:
+            seen = f"no joint_states received on {self.resolve_topic_name('joint_states')}"
+        else:
+            seen = (f"the last joint_states arrived {time.monotonic() - self._measured_at:.3g} s ago "
+                    f"(joint_states_timeout {self.get_parameter('joint_states_timeout').value:g} s)")
+        home = " or restart with start_at_home:=true if the robot is at home" if not self._moved else ""
+        return f"where the robot is is not known: {seen}; give request.start{home}"
+
+    def _start_of(self, start: np.ndarray | None) -> tuple[np.ndarray, str]:
+        """Where a move starts and how that is known; Refused when it is not."""
+        measured = self._fresh_measurement()
+        tol = self.get_parameter("start_tolerance").value
+        if measured is not None:
+            if start is None:
+                return measured.copy(), "joint_states"
+            gap = float(np.linalg.norm(start - measured))
+            if gap > tol:
+                raise Refused(f"start {start.tolist()} is {gap:.4g} m from the measured position "
+                              f"{measured.tolist()} (start_tolerance {tol:g} m)")
+            return start, "request.start"
+        if start is not None:
+            return start, "request.start"
+        if self.get_parameter("start_at_home").value and not self._moved and self._measured is None:
+            return self._home.copy(), "home"
+        raise Refused(self._no_position())
+
+    def _may_stream(self, plan: dict) -> str | None:
+        """Why the waiting plan may not start now (None: it may): its first setpoint must be within
+        start_tolerance of the measured position, or, without fresh joint_states, it started from
+        the caller's word or from home right after start-up."""
+        first = plan["traj"].position[0]
+        measured = self._fresh_measurement()
+        if measured is not None:
+            gap = float(np.linalg.norm(first - measured))
+            tol = self.get_parameter("start_tolerance").value
+            return None if gap <= tol else (f"the robot is {gap:.4g} m from the plan's start (start_tolerance "
+                                             f"{tol:g} m); plan again")
+        if plan["origin"] == "request.start" or (plan["origin"] == "home" and not self._moved
+                                                   and self._measured is None):
+            return None
+        return self._no_position()
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
@@ -274,6 +350,7 @@ class PlannerNode(Node):
         p = self._robot.forward(np.array(rho, dtype=float))
         if np.all(np.isfinite(p)):
             self._measured = p
+            self._measured_at = time.monotonic()
 
     def _plan(self, request) -> tuple[Trajectory, dict]:
         if self._active is not None:
@@ -286,7 +363,7 @@ class PlannerNode(Node):
             raise Refused(f"goal is not finite: {goal.tolist()}")
         if goal_msg.header.frame_id not in ("", frame):
             raise Refused(f"goal frame_id {goal_msg.header.frame_id!r} is not the planner's frame {frame!r}")
-        current = self._current_position()
+        start = None
         if request.start.header.frame_id:
             if request.start.header.frame_id != frame:
                 raise Refused(f"start frame_id {request.start.header.frame_id!r} is not the planner's frame {frame!r}")
@@ -294,11 +371,12 @@ class PlannerNode(Node):
             start = np.array([sp.x, sp.y, sp.z])
             if not np.all(np.isfinite(start)):
                 raise Refused(f"start is not finite: {start.tolist()}")
-            tol = self.get_parameter("start_tolerance").value
-            gap = float(np.linalg.norm(start - current))
-            if gap > tol:
-                raise Refused(f"start {start.tolist()} is {gap:.4g} m from the current position "
-                              f"{current.tolist()} (start_tolerance {tol:g} m)")
+        current, origin = self._start_of(start)
+        length = float(np.linalg.norm(goal - current))
+        shortest = self.get_parameter("min_distance").value
+        if length < shortest:
+            raise Refused(f"zero-length move: the goal is {length:.3g} m from the start {_fmt(current)} m "
+                          f"(min_distance {shortest:g} m)")
         if not (math.isfinite(request.tolerance)):
             raise Refused("tolerance is not finite")
         limits = limits_from_params(params.values(self, LIMIT_PARAMS))
@@ -306,7 +384,8 @@ class PlannerNode(Node):
         profile = self.get_parameter("profile").value
         k = self.get_parameter("natural_frequency").value
         zeta = self.get_parameter("damping_ratio").value
-        info = {"profile": profile, "periods": "", "natural_frequency": f"{k:.9g}", "damping_ratio": f"{zeta:g}"}
+        info = {"profile": profile, "periods": "", "natural_frequency": f"{k:.9g}", "damping_ratio": f"{zeta:g}",
+                "origin": origin}
         if profile == "rigid":
             return plan_rigid(self._robot, limits, current, goal, rate), info
         if profile in SHAPERS:
@@ -355,7 +434,8 @@ class PlannerNode(Node):
             level = DiagnosticStatus.WARN
             desc += "; non-integer n: residual oscillation expected"
         start_ns = time.time_ns() + round(self.get_parameter("start_delay").value * 1e9)
-        self._last_plan = {"traj": traj, "start_ns": start_ns, "executed": False, "info": info}
+        self._last_plan = {"traj": traj, "start_ns": start_ns, "executed": False, "info": info,
+                           "origin": info["origin"]}
         self._last_result = ("OK", desc, level)
         if self.get_parameter("auto_execute").value:
             self._execute_last(start_ns, publish=False)  # planned_trajectory follows the reply
@@ -429,11 +509,9 @@ class PlannerNode(Node):
         elif self._last_plan is None or self._last_plan["executed"]:
             response.success, response.message = False, "no plan waiting: call plan_move first"
         else:
-            gap = float(np.linalg.norm(self._last_plan["traj"].position[0] - self._current_position()))
-            tol = self.get_parameter("start_tolerance").value
-            if gap > tol:
-                response.success = False
-                response.message = f"the robot moved {gap:.4g} m since the plan was made; plan again"
+            why = self._may_stream(self._last_plan)
+            if why is not None:
+                response.success, response.message = False, why
             else:
                 start_ns = time.time_ns() + round(self.get_parameter("start_delay").value * 1e9)
                 self._execute_last(start_ns)
@@ -542,9 +620,12 @@ class PlannerNode(Node):
         stream.level = level
         stream.message = (f"streaming move {self._active['id']}" if self._active else "idle") + \
             (f"; last move: {problem}" if problem else "")
+        measured = self._fresh_measurement()
         stream.values = [KeyValue(key="streaming", value=str(self._active is not None).lower()),
                          KeyValue(key="planned_trajectory_subscribers",
-                                  value=str(self._planned_pub.get_subscription_count()))] + [
+                                  value=str(self._planned_pub.get_subscription_count())),
+                         KeyValue(key="joint_states_fresh", value=str(measured is not None).lower()),
+                         KeyValue(key="measured_position", value="" if measured is None else _fmt(measured))] + [
             KeyValue(key=key, value=_num(s.get(key)))
             for key in ("rate_hz", "published", "overruns", "stalls", "longest_stall")
         ] + [KeyValue(key=f"{key}_us", value=_num(s.get(key), 1e6))
