@@ -69,9 +69,13 @@ def read_params_or_exit(path, node: str, command: str) -> dict:
 
 # ---------------------------------------------------------------------------------------- plan
 def add_plan_parser(sub) -> None:
+    from .core.moves import PROFILES
+
     p = sub.add_parser("plan", help="plan one move offline and print its figures",
-                       description="Plan the oscillation-free sine move offline: n, duration, peaks, "
-                                   "actuator peaks through the Orthoglide inverse kinematics.")
+                       description="Plan one move offline, with any of the planner's profiles (the paper's "
+                                   "sine by default): duration, peaks, actuator peaks through the Orthoglide "
+                                   "inverse kinematics, residual oscillation.")
+    p.add_argument("--profile", choices=list(PROFILES), default="sine", help="motion profile (default sine)")
     p.add_argument("--distance", type=in_range(1e-6, 10.0, "m"), required=True, help="travel L (m)")
     p.add_argument("--frequency", type=in_range(0.01, 1e4, "rad/s"), required=True,
                    help="natural frequency k of the object (rad/s)")
@@ -82,6 +86,12 @@ def add_plan_parser(sub) -> None:
                    help="start point (m); default: centred on the isotropic point")
     p.add_argument("--true-frequency", type=in_range(0.01, 1e4, "rad/s"),
                    help="the object's actual frequency (rad/s) for the relative motion; default k")
+    p.add_argument("--damping", type=in_range(0.0, 0.99, ""), default=0.0,
+                   help="damping ratio of the object: the shapers and auto design for it, the residual includes it")
+    p.add_argument("--uncertainty", type=in_range(0.0, 0.9, ""), default=0.05,
+                   help="auto: the true k lies in k (1 +- this), default 0.05")
+    p.add_argument("--tolerance", type=in_range(1e-6, 1e4, "mm"), default=1.0,
+                   help="auto: largest residual over that band (mm), default 1")
     p.add_argument("--max-velocity", type=positive, help="platform limit (m/s)")
     p.add_argument("--max-acceleration", type=positive, help="platform limit (m/s^2)")
     p.add_argument("--max-jerk", type=positive, help="platform limit (m/s^3)")
@@ -96,9 +106,15 @@ def add_plan_parser(sub) -> None:
 
 
 def cmd_plan(args) -> int:
-    from .core.planning import Limits, PlanningError, plan_sine
+    from .core.moves import MoveSettings, plan_move
+    from .core.planning import Limits, PlanningError
     from .core.profiles import relative_motion
     from .io.config import default_params, limits_from_params, robot_from_params
+
+    sine = args.profile == "sine"
+    if args.plot and not sine:
+        print("flexmove plan: error: --plot draws the paper's figures, of the sine profile only", file=sys.stderr)
+        return 2
 
     params = default_params("planner")
     if args.params_file:
@@ -112,13 +128,19 @@ def cmd_plan(args) -> int:
     direction[AXES[args.axis]] = 1.0
     start = np.array(args.start) if args.start else -0.5 * args.distance * direction + 0.0
     goal = start + args.distance * direction
+    settings = MoveSettings(natural_frequency=args.frequency, periods=args.periods, damping_ratio=args.damping,
+                            frequency_uncertainty=args.uncertainty, residual_tolerance=args.tolerance * 1e-3,
+                            rate_hz=args.rate_hz)
     try:
-        traj = plan_sine(robot, limits, start, goal, args.frequency, args.periods, args.rate_hz)
+        move = plan_move(robot, limits, start, goal, args.profile, settings)
     except PlanningError as exc:
         print(f"flexmove plan: error: {exc}", file=sys.stderr)
         return 1
+    traj = move.trajectory
     prof = traj.profile
     true_k = args.true_frequency or args.frequency
+    if not sine:
+        return _print_other_move(args, move, start, goal, limits, true_k)
     chosen = "given" if args.periods else "smallest integer n >= 2 within the limits"
     print(f"profile            sine, n = {prof.periods:g} ({chosen})"
           + ("" if prof.is_period_tied else "  [non-integer n: residual oscillation expected]"))
@@ -131,7 +153,8 @@ def cmd_plan(args) -> int:
     for i, name in enumerate("xyz"):
         print(f"actuator {name}         travel {traj.joint_position[0, i]:.4f} -> {traj.joint_position[-1, i]:.4f} m, "
               f"peak |v| {vpeak[i]:.4g} m/s, peak |a| {apeak[i]:.4g} m/s^2")
-    print(f"residual at k_true {prof.residual(true_k) * 1e3:.4g} mm (k_true = {true_k:g} rad/s, undamped)")
+    print(f"residual at k_true {prof.residual(true_k, args.damping) * 1e3:.4g} mm (k_true = {true_k:g} rad/s, "
+          f"damping {args.damping:g})")
 
     if args.csv:
         from .io.tables import write_columns_csv
@@ -155,6 +178,45 @@ def cmd_plan(args) -> int:
         plot_profile(args.plot, t, *prof.sample(t), *relative_motion(prof, t, true_k),
                      title=f"L = {prof.distance:g} m, k = {prof.natural_frequency:g} rad/s, n = {prof.periods:g}")
         print(f"wrote {args.plot}")
+    return 0
+
+
+def _print_other_move(args, move, start, goal, limits, true_k) -> int:
+    """``flexmove plan`` for a profile other than the paper's: its figures from the sampled move."""
+    from .core.residual import residual_vibration
+
+    traj = move.trajectory
+    line = (goal - start) / np.linalg.norm(goal - start)
+    v, a = traj.velocity @ line, traj.acceleration @ line
+    jerk = np.diff(a) * args.rate_hz
+    extra = "".join(f", {key} {move.info[key]}" for key in ("worst_residual_mm", "band", "tolerance_mm")
+                    if key in move.info)
+    print(f"profile            {move.info['profile']}" + (f", n = {move.info['periods']}" if move.info['periods'] else "")
+          + extra)
+    print(f"move               {_vec(start)} -> {_vec(goal)} m, L = {traj.profile.distance:g} m, k = {args.frequency:g} rad/s")
+    print(f"duration           {traj.t[-1] - traj.t[0]:.6f} s ({traj.t.size} samples at {args.rate_hz:g} Hz)")
+    print(f"peak velocity      {np.max(np.abs(v)):.6g} m/s      (limit {limits.max_velocity:g})")
+    print(f"peak acceleration  {np.max(np.abs(a)):.6g} m/s^2    (limit {limits.max_acceleration:g})")
+    print(f"peak jerk          {np.max(np.abs(jerk), initial=0.0):.6g} m/s^3    (limit {limits.max_jerk:g}, "
+          "between samples)")
+    vpeak, apeak = traj.actuator_peaks()
+    for i, name in enumerate("xyz"):
+        print(f"actuator {name}         travel {traj.joint_position[0, i]:.4f} -> {traj.joint_position[-1, i]:.4f} m, "
+              f"peak |v| {vpeak[i]:.4g} m/s, peak |a| {apeak[i]:.4g} m/s^2")
+    left = residual_vibration(a, traj.t, true_k, args.damping)
+    print(f"residual at k_true {left * 1e3:.4g} mm (k_true = {true_k:g} rad/s, damping {args.damping:g})")
+    if args.csv:
+        from .io.tables import write_columns_csv
+
+        columns = {"t": traj.t, "s": (traj.position - start) @ line, "v": v, "u": a}
+        for i, name in enumerate("xyz"):
+            columns[f"p_{name}"] = traj.position[:, i]
+        for i, name in enumerate("xyz"):
+            columns[f"rho_{name}"] = traj.joint_position[:, i]
+            columns[f"rho_dot_{name}"] = traj.joint_velocity[:, i]
+            columns[f"rho_ddot_{name}"] = traj.joint_acceleration[:, i]
+        write_columns_csv(args.csv, columns)
+        print(f"wrote {args.csv}")
     return 0
 
 

@@ -20,6 +20,41 @@ def test_plan_prints_the_paper_case(capsys):
     assert out.count("actuator ") == 3
 
 
+@pytest.mark.parametrize("profile", ["rigid", "zvd", "ei", "auto"])
+def test_plan_plans_every_profile_of_the_planner(capsys, tmp_path, profile):
+    """flexmove plan goes through the planner's own pipeline: the same move, whatever the profile;
+    its residual is the object's free swing after it (independent ODE integration)."""
+    from scipy.integrate import solve_ivp
+
+    from flexmove_ros.core.moves import MoveSettings, plan_move
+    from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+
+    csv_path = tmp_path / "move.csv"
+    assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--profile", profile, "--damping", "0.005",
+                 "--csv", str(csv_path)]) == 0
+    out = capsys.readouterr().out
+    d = default_params("planner")
+    move = plan_move(robot_from_params(d), limits_from_params(d), [-0.205, 0, 0], [0.205, 0, 0], profile,
+                     MoveSettings(natural_frequency=5.78, damping_ratio=0.005))
+    assert f"{move.trajectory.t[-1]:.6f} s" in out and move.info["profile"] in out
+    with open(csv_path) as fh:
+        rows = list(csv.DictReader(fh))
+    t, u = np.array([float(r["t"]) for r in rows]), np.array([float(r["u"]) for r in rows])
+    k, zeta = 5.78, 0.005
+    f = lambda tt, y: [y[1], -np.interp(tt, t, u) - 2 * zeta * k * y[1] - k * k * y[0]]
+    end = solve_ivp(f, (t[0], t[-1]), [0.0, 0.0], max_step=1e-3, rtol=1e-10, atol=1e-13).y[:, -1]
+    swing_mm = 1e3 * np.hypot(end[0], (end[1] + zeta * k * end[0]) / (k * np.sqrt(1 - zeta**2)))
+    printed = float(out.split("residual at k_true ")[1].split()[0])
+    assert printed == pytest.approx(swing_mm, rel=0.02, abs=2e-3), (printed, swing_mm)
+    assert (printed > 100) == (profile == "rigid")  # the shapers and auto leave (almost) nothing
+
+
+def test_plan_draws_the_paper_figures_of_the_sine_only(tmp_path, capsys):
+    assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--profile", "zvd",
+                 "--plot", str(tmp_path / "x.png")]) == 2
+    assert "sine profile only" in capsys.readouterr().err
+
+
 def test_plan_writes_csv_and_png(tmp_path):
     csv_path, png = tmp_path / "move.csv", tmp_path / "move.png"
     assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--periods", "3",

@@ -1,22 +1,22 @@
-"""The math core imports neither rclpy nor ROS message packages."""
+"""The math core and the I/O modules import neither rclpy nor ROS message packages."""
 
 import subprocess
 import sys
 from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[1] / "flexmove_ros"
-PURE = sorted(p.stem for p in (PKG / "core").glob("*.py") if p.stem != "__init__")
+PURE = sorted(f"{pkg}.{p.stem}" for pkg in ("core", "io") for p in (PKG / pkg).glob("*.py") if p.stem != "__init__")
 
 
-def test_core_modules_do_not_pull_in_ros():
+def test_core_and_io_modules_do_not_pull_in_ros():
     code = (
         "import sys\n"
-        + "".join(f"import flexmove_ros.core.{name}\n" for name in PURE)
+        + "".join(f"import flexmove_ros.{name}\n" for name in PURE)
         + "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
           "('rclpy', 'rosidl_runtime_py', 'trajectory_msgs', 'sensor_msgs', 'nav_msgs', 'std_msgs', "
           "'geometry_msgs', 'diagnostic_msgs', 'builtin_interfaces', 'std_srvs'))\n"
         + "print(','.join(bad))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert len(PURE) >= 5
+    assert sum(n.startswith("core.") for n in PURE) >= 5 and sum(n.startswith("io.") for n in PURE) >= 5
     assert out.strip() == ""

@@ -25,17 +25,14 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core.calibration import bounded_step
 from ..core.deadlines import LatenessStats
-from ..core.profiles import SineProfile
-from ..core.autoselect import plan_auto, plan_shaped
-from ..core.planning import SAMPLE_FIELDS, PlanningError, Trajectory, joined, plan_rigid, plan_sine, plan_stop
-from ..core.shapers import SHAPERS
+from ..core.moves import PROFILES, MoveSettings, plan_move
+from ..core.planning import SAMPLE_FIELDS, PlanningError, Trajectory, joined, plan_stop
 from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
 from ..io.move_info import MoveInfo, move_id, move_name
 from . import convert, params, streamer
 
-PROFILES = ("sine", "rigid", *SHAPERS, "auto")
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
 # services keep a deep request queue: a burst of requests is answered (one accepted, the rest refused as
 # busy without planning), not dropped by a full queue of rmw's default depth 10
@@ -380,29 +377,13 @@ class PlannerNode(Node):
         if not (math.isfinite(request.tolerance)):
             raise Refused("tolerance is not finite")
         limits = limits_from_params(params.values(self, LIMIT_PARAMS))
-        rate = self.get_parameter("rate_hz").value
-        profile = self.get_parameter("profile").value
-        k = self.get_parameter("natural_frequency").value
-        zeta = self.get_parameter("damping_ratio").value
-        info = {"profile": profile, "periods": "", "natural_frequency": f"{k:.9g}", "damping_ratio": f"{zeta:g}",
-                "origin": origin}
-        if profile == "rigid":
-            return plan_rigid(self._robot, limits, current, goal, rate), info
-        if profile in SHAPERS:
-            return plan_shaped(self._robot, limits, current, goal, k, profile, zeta, 1.0, rate), info
-        if profile == "auto":
-            u = self.get_parameter("frequency_uncertainty").value
-            tol = self.get_parameter("residual_tolerance_mm").value
-            choice = plan_auto(self._robot, limits, current, goal, k, zeta, u, tol * 1e-3, rate)
-            c = choice.candidate
-            if isinstance(c.profile, SineProfile):
-                info["periods"] = f"{c.profile.periods:g}"
-            info.update(profile=f"auto: {c.name}", worst_residual_mm=f"{c.worst_residual * 1e3:.4g}",
-                        band=f"{k * (1 - u):.5g}..{k * (1 + u):.5g} rad/s", tolerance_mm=f"{tol:g}")
-            return choice.trajectory, info
-        traj = plan_sine(self._robot, limits, current, goal, k, self.get_parameter("periods").value, rate)
-        info["periods"] = f"{traj.profile.periods:g}"
-        return traj, info
+        g = self.get_parameter
+        settings = MoveSettings(
+            natural_frequency=g("natural_frequency").value, periods=g("periods").value,
+            damping_ratio=g("damping_ratio").value, frequency_uncertainty=g("frequency_uncertainty").value,
+            residual_tolerance=g("residual_tolerance_mm").value * 1e-3, rate_hz=g("rate_hz").value)
+        move = plan_move(self._robot, limits, current, goal, g("profile").value, settings)
+        return move.trajectory, {**move.info, "origin": origin}
 
     def _on_plan_move(self, request, response):
         """Plan (and with auto_execute start) a move; its path, empty when refused."""

@@ -1,0 +1,85 @@
+"""One move pipeline: (start, goal, profile name, settings, robot, limits) -> a checked, sampled move.
+
+Every profile is one entry of ``PROFILES``: a function ``(robot, limits, start, goal, settings) ->
+Move``.  The planner node, ``flexmove plan``, the demo and the benchmarks all plan through
+``plan_move``, so a profile added here is available to each of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .autoselect import plan_auto, plan_shaped
+from .orthoglide import Orthoglide
+from .planning import Limits, PlanningError, Trajectory, plan_rigid, plan_sine
+from .profiles import SineProfile
+from .shapers import SHAPERS
+
+
+@dataclass(frozen=True)
+class MoveSettings:
+    """What a move is planned with (SI units)."""
+
+    natural_frequency: float  # k of the carried object (rad/s)
+    periods: float = 0.0  # sine: n, 0 = the smallest integer >= 2 within the limits
+    damping_ratio: float = 0.0  # the shapers and auto design for it
+    frequency_uncertainty: float = 0.05  # auto: the true k lies in k (1 +- this)
+    residual_tolerance: float = 1e-3  # auto: largest residual accepted over that band (m)
+    rate_hz: float = 1500.0  # sampling of the move (the control rate)
+
+
+@dataclass(frozen=True)
+class Move:
+    """A planned move and how it was chosen: ``info`` is the text record that travels with it
+    (diagnostics, ``planned_move``): profile, periods, natural_frequency, damping_ratio and, for
+    auto, worst_residual_mm, band and tolerance_mm."""
+
+    trajectory: Trajectory
+    info: dict = field(default_factory=dict)
+
+
+def _info(profile: str, s: MoveSettings, periods: str = "") -> dict:
+    return {"profile": profile, "periods": periods, "natural_frequency": f"{s.natural_frequency:.9g}",
+            "damping_ratio": f"{s.damping_ratio:g}"}
+
+
+def _sine(robot, limits, start, goal, s: MoveSettings) -> Move:
+    traj = plan_sine(robot, limits, start, goal, s.natural_frequency, s.periods, s.rate_hz)
+    return Move(traj, _info("sine", s, f"{traj.profile.periods:g}"))
+
+
+def _rigid(robot, limits, start, goal, s: MoveSettings) -> Move:
+    return Move(plan_rigid(robot, limits, start, goal, s.rate_hz), _info("rigid", s))
+
+
+def _shaped(name: str):
+    def plan(robot, limits, start, goal, s: MoveSettings) -> Move:
+        traj = plan_shaped(robot, limits, start, goal, s.natural_frequency, name, s.damping_ratio, 1.0, s.rate_hz)
+        return Move(traj, _info(name, s))
+
+    plan.__doc__ = f"A time-optimal rigid move through the {name} input shaper."
+    return plan
+
+
+def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
+    choice = plan_auto(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
+                       s.residual_tolerance, s.rate_hz)
+    c, k, u = choice.candidate, s.natural_frequency, s.frequency_uncertainty
+    periods = f"{c.profile.periods:g}" if isinstance(c.profile, SineProfile) else ""
+    info = _info(f"auto: {c.name}", s, periods)
+    info.update(worst_residual_mm=f"{c.worst_residual * 1e3:.4g}", band=f"{k * (1 - u):.5g}..{k * (1 + u):.5g} rad/s",
+                tolerance_mm=f"{s.residual_tolerance * 1e3:g}")
+    return Move(choice.trajectory, info)
+
+
+PROFILES = {"sine": _sine, "rigid": _rigid, **{name: _shaped(name) for name in SHAPERS}, "auto": _auto}
+
+
+def plan_move(robot: Orthoglide, limits: Limits, start, goal, profile: str, settings: MoveSettings) -> Move:
+    """The move from ``start`` to ``goal`` (m) with the named profile, checked against the robot's
+    workspace and every limit; PlanningError (a ValueError) says why when there is none."""
+    try:
+        plan = PROFILES[profile]
+    except KeyError:
+        raise PlanningError(f"unknown profile {profile!r}: one of {', '.join(PROFILES)}") from None
+    return plan(robot, limits, start, goal, settings)
