@@ -33,3 +33,22 @@ def test_bounded_step():
     assert bounded_step(5.78, 7.0, 0.1) == pytest.approx(5.78 * 1.1)
     assert bounded_step(5.78, 5.0, 0.1) == pytest.approx(5.78 * 0.9)
     assert bounded_step(0.0, 0.005, 0.1, floor=0.01) == pytest.approx(0.001)
+
+
+def test_auto_tune_acts_only_on_good_evidence_and_in_bounded_steps():
+    from flexmove_ros.core.calibration import Evidence, tuned, tuning_evidence
+
+    good = {"frequency_hz": "1.0", "damping_ratio": "0.02", "fit_r2": "0.95", "amplitude_mm": "0.8"}
+    ev = tuning_evidence(good, False, "", min_fit_quality=0.9, min_amplitude_mm=0.05)
+    assert isinstance(ev, Evidence) and ev.natural_frequency == pytest.approx(2 * math.pi)
+    for change, why in [({}, None), ({"fit_r2": "0.5"}, "R^2 = 0.500"), ({"amplitude_mm": "0.01"}, "too small"),
+                        ({"frequency_hz": "nan"}, "not identified"), ({"frequency_hz": "x"}, "not identified")]:
+        got = tuning_evidence({**good, **change}, False, "", 0.9, 0.05)
+        assert (why is None and isinstance(got, Evidence)) or (why is not None and why in got), (change, got)
+    assert "error (no motion)" in tuning_evidence(good, True, "no motion", 0.9, 0.05)
+    # at most 10 % a move, towards the evidence; zeta can leave 0 (floor 0.01) and stays below 0.99
+    k, z = tuned(5.0, 0.0, ev, 0.1)
+    assert k == pytest.approx(5.5) and z == pytest.approx(0.001)
+    k, z = tuned(6.2, 0.98, Evidence(6.0, 5.0, 1.0, 1.0), 0.1)
+    assert k == pytest.approx(6.0) and z == 0.99
+    assert tuned(6.0, 0.3, Evidence(6.0, float("nan"), 1.0, 1.0), 0.1) == (6.0, 0.3)

@@ -95,6 +95,7 @@ def test_a_late_move_skips_at_most_max_skip_a_tick_or_ends_held():
 
     import numpy as np
 
+    from flexmove_ros.io.stream_link import Done, Log, Quit, Ready, StreamMove, Ticks
     from flexmove_ros.nodes import streamer
 
     isolate()
@@ -106,45 +107,45 @@ def test_a_late_move_skips_at_most_max_skip_a_tick_or_ends_held():
     proc.start()
     child.close()
     try:
-        assert conn.poll(60) and conn.recv()[0] == "ready"
+        assert conn.poll(60) and isinstance(conn.recv(), Ready)
         n, rate = 200, 1000.0
         rows = np.zeros((n, 3))
         rows[:, 0] = np.arange(n)
 
         def late_move(move_id, max_skip, max_stall_ticks):
             """A move whose first 30 ticks are already past when it arrives."""
-            conn.send(("move", move_id, time.time_ns() - 30_000_000, rate, rows, rows, rows, max_skip,
-                       max_stall_ticks))
+            conn.send(StreamMove(move_id, time.time_ns() - 30_000_000, rate, rows, rows, rows, max_skip,
+                                 max_stall_ticks))
             got, ticks = [], []
             while conn.poll(10):
                 msg = conn.recv()
                 got.append(msg)
-                if msg[0] == "ticks":
-                    ticks += list(msg[2])
-                if msg[0] == "done":
+                if isinstance(msg, Ticks):
+                    ticks += list(msg.ticks)
+                if isinstance(msg, Done):
                     return got, np.array(ticks)
             raise AssertionError(f"move {move_id} never ended: {got}")
 
         # a late tick may skip up to max_skip setpoints: with 100, the first ~30 are skipped, as before
         got, ticks = late_move(1, 100, 1000)
-        assert got[-1][:2] == ("done", 1) and got[-1][2] == n - 1 and got[-1][3:] == ([], False)
+        assert got[-1] == Done(1, n - 1, [], False)
         assert ticks[0] >= 30 and ticks[-1] == n - 1 and np.all(np.diff(ticks) > 0)
-        warnings = [m[2] for m in got if m[0] == "log" and m[1] == "warn"]
+        warnings = [m.text for m in got if isinstance(m, Log) and m.level == "warn"]
         assert any(f"first {ticks[0]} setpoints were skipped" in w for w in warnings), got
         # beyond max_skip the move is not jumped into: it starts at its first setpoint and catches up
         # at most max_skip setpoints a tick
         got, ticks = late_move(2, 2, 1000)
-        _, _, last, stalls, ended = got[-1]
+        last, stalls, ended = got[-1].last_tick, got[-1].stalls, got[-1].ended
         assert last == n - 1 and not ended and stalls[0][0] == 0 and stalls[0][1] >= 30
         assert ticks[0] <= 2 and np.diff(ticks).max() <= 3  # the published setpoints: steps of at most 1 + max_skip
         # stalls beyond max_stall end the move where it is, holding
         got, ticks = late_move(3, 2, 10)
-        _, _, last, stalls, ended = got[-1]
+        last, stalls, ended = got[-1].last_tick, got[-1].stalls, got[-1].ended
         assert ended and last == 0 and ticks.size == 1
-        errors = [m[2] for m in got if m[0] == "log" and m[1] == "error"]
+        errors = [m.text for m in got if isinstance(m, Log) and m.level == "error"]
         assert any("ends at setpoint 0 of 200, held" in e for e in errors), got
     finally:
-        conn.send(("quit",))
+        conn.send(Quit())
         proc.join(10)
         if proc.is_alive():
             proc.kill()

@@ -51,3 +51,45 @@ def bounded_step(current: float, target: float, max_step: float, floor: float = 
     """``current`` moved towards ``target`` by at most ``max_step`` of ``max(|current|, floor)``."""
     limit = max_step * max(abs(current), floor)
     return current + float(np.clip(target - current, -limit, limit))
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """What the monitor identified after one move: what ``auto_tune`` may step towards."""
+
+    natural_frequency: float  # rad/s
+    damping_ratio: float  # nan when not identified
+    r2: float
+    amplitude_mm: float
+
+
+def tuning_evidence(values: dict, is_error: bool, message: str, min_fit_quality: float,
+                    min_amplitude_mm: float) -> Evidence | str:
+    """The evidence in a monitor report (``residual_oscillation`` values as text), or why there is
+    none worth acting on."""
+    def number(key: str) -> float:
+        try:
+            return float(values.get(key, "nan"))
+        except (TypeError, ValueError):
+            return float("nan")
+
+    freq, zeta, r2, amp = (number(k) for k in ("frequency_hz", "damping_ratio", "fit_r2", "amplitude_mm"))
+    if is_error:
+        return f"the monitor reports an error ({message})"
+    if not (math.isfinite(freq) and freq > 0):
+        return "the frequency was not identified (residual below the noise)"
+    if not (math.isfinite(r2) and r2 >= min_fit_quality):
+        return f"the fit's quality R^2 = {r2:.3f} is too low"
+    if not (math.isfinite(amp) and amp >= min_amplitude_mm):
+        return f"the residual ±{amp:.3g} mm is too small to identify from"
+    return Evidence(2 * math.pi * freq, zeta, r2, amp)
+
+
+def tuned(k: float, zeta: float, evidence: Evidence, max_step: float) -> tuple[float, float]:
+    """k and zeta stepped towards the evidence, each by at most ``max_step`` of its value (zeta's
+    step at least ``max_step`` of 0.01, so that it can leave 0; it stays in [0, 0.99])."""
+    k_new = bounded_step(k, evidence.natural_frequency, max_step)
+    z_new = zeta
+    if math.isfinite(evidence.damping_ratio):
+        z_new = min(max(0.0, bounded_step(zeta, evidence.damping_ratio, max_step, floor=0.01)), 0.99)
+    return k_new, z_new

@@ -23,13 +23,15 @@ from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from ..core.calibration import bounded_step
+from ..core.calibration import tuned, tuning_evidence
 from ..core.deadlines import LatenessStats
 from ..core.moves import PROFILES, MoveSettings, plan_move
+from ..core.whereabouts import Whereabouts
 from ..core.planning import SAMPLE_FIELDS, PlanningError, Trajectory, joined, plan_stop
 from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
+from ..io import stream_link as link
 from ..io.move_info import MoveInfo, move_id, move_name
 from . import convert, params, streamer
 
@@ -107,13 +109,12 @@ class PlannerNode(Node):
         self._joint_names = list(self.get_parameter("joint_names").value)
         if len(self._joint_names) != 3:
             raise ValueError(f"joint_names must name 3 actuators, got {self._joint_names}")
-        self._home = np.array(self.get_parameter("home").value, dtype=float)
-        if self._home.shape != (3,) or not np.all(np.isfinite(self._home)):
-            raise ValueError(f"home must be a finite position x, y, z (m), got {self._home.tolist()}")
-        self._position = self._home.copy()  # where the last move streamed left the robot
-        self._moved = False  # a move has streamed since start-up
-        self._measured: np.ndarray | None = None  # platform position from the last joint_states
-        self._measured_at = -math.inf  # time.monotonic() it arrived
+        home = np.array(self.get_parameter("home").value, dtype=float)
+        if home.shape != (3,) or not np.all(np.isfinite(home)):
+            raise ValueError(f"home must be a finite position x, y, z (m), got {home.tolist()}")
+        self._position = home.copy()  # where the last move streamed left the robot
+        self._where = Whereabouts(home, bool(self.get_parameter("start_at_home").value))
+        self._where_params()
         self._robot = robot_from_params(params.values(self, ROBOT_PARAMS))
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -176,52 +177,48 @@ class PlannerNode(Node):
             raise SystemExit(1)
 
     def _handle(self, msg) -> None:
-        kind = msg[0]
-        if kind == "ticks":
-            if self._active and self._active["id"] == msg[1]:
-                self._active["stats"].add(*msg[2:])
-        elif kind == "done":
-            _, move_id, last_tick, stalls, ended = msg
-            if self._active and self._active["id"] == move_id:
+        if isinstance(msg, link.Ticks):
+            if self._active and self._active["id"] == msg.move_id:
+                self._active["stats"].add(msg.ticks, msg.lateness, msg.times)
+        elif isinstance(msg, link.Done):
+            if self._active and self._active["id"] == msg.move_id:
                 summary = self._active["stats"].summary()
                 traj = self._active["traj"]
-                self._position = traj.position[min(last_tick, traj.t.size - 1)].copy()
-                text = (f"move {move_id} done: {summary['published']} setpoints, {summary['overruns']} overruns, "
+                self._position = traj.position[min(msg.last_tick, traj.t.size - 1)].copy()
+                text = (f"move {msg.move_id} done: {summary['published']} setpoints, {summary['overruns']} overruns, "
                         f"lateness p99 {summary['lateness_p99'] * 1e6:.0f} us")
-                if stalls or ended:
-                    self._report_stalls(text, traj, last_tick, stalls, ended)
+                if msg.stalls or msg.ended:
+                    self._report_stalls(text, traj, msg.last_tick, msg.stalls, msg.ended)
                 else:
                     self._stream_state = (DiagnosticStatus.OK, "")
                     self.get_logger().info(text)
                 self._active = None
                 self._apply_tuning()
-        elif kind == "log":
+        elif isinstance(msg, link.Log):
             # one call site per severity: rclpy refuses a call site that changes its severity
-            level, text, log = msg[1], msg[2], self.get_logger()
-            if level == "error":
-                log.error(text)
-            elif level == "warn":
-                log.warning(text)
-            elif level == "debug":
-                log.debug(text)
+            log = self.get_logger()
+            if msg.level == "error":
+                log.error(msg.text)
+            elif msg.level == "warn":
+                log.warning(msg.text)
+            elif msg.level == "debug":
+                log.debug(msg.text)
             else:
-                log.info(text)
-        elif kind == "replaced":
+                log.info(msg.text)
+        elif isinstance(msg, link.Replaced):
             self._replies.append(msg)
-        elif kind == "started":
-            pass
-        elif kind == "ready":
-            self.get_logger().debug(f"stream process {msg[1]['pid']} ready")
+        elif isinstance(msg, link.Ready):
+            self.get_logger().debug(f"stream process {msg.pid} ready")
 
     def _send_move(self, traj: Trajectory, start_ns: int) -> int:
         self._move_id += 1
-        self._moved = True
+        self._where.moved = True
         self._stats = LatenessStats()  # of the move streaming now, or of the last one
         self._active = {"id": self._move_id, "traj": traj, "start_ns": start_ns, "stats": self._stats}
         max_stall_ticks = round(self.get_parameter("max_stall").value * traj.rate_hz)
-        self._conn.send(("move", self._move_id, start_ns, traj.rate_hz, traj.joint_position,
-                         traj.joint_velocity, traj.joint_acceleration, int(self.get_parameter("max_skip").value),
-                         max_stall_ticks))
+        self._conn.send(link.StreamMove(self._move_id, start_ns, traj.rate_hz, traj.joint_position,
+                                        traj.joint_velocity, traj.joint_acceleration,
+                                        int(self.get_parameter("max_skip").value), max_stall_ticks))
         return self._move_id
 
     def _report_stalls(self, text: str, traj: Trajectory, last_tick: int, stalls, ended: bool) -> None:
@@ -283,71 +280,18 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ planning
     def _current_position(self) -> np.ndarray:
-        """The best knowledge of where the robot is (for checking a geometry): measured, else where
-        the last move left it, else home."""
-        return self._measured if self._measured is not None else self._position
+        return self._where.best_guess(self._position)
 
-    def _fresh_measurement(self) -> np.ndarray | None:
-        """The platform position from joint_states, if they are fresh."""
-        if self._measured is None:
-            return None
-        if time.monotonic() - self._measured_at > self.get_parameter("joint_states_timeout").value:
-            return None
-        return self._measured
-
-    def _no_position(self) -> str:
-        """Why the planner does not know where the robot is."""
-        if self._measured is None:
-            seen = f"no joint_states received on {self.resolve_topic_name('joint_states')}"
-        else:
-            seen = (f"the last joint_states arrived {time.monotonic() - self._measured_at:.3g} s ago "
-                    f"(joint_states_timeout {self.get_parameter('joint_states_timeout').value:g} s)")
-        home = " or restart with start_at_home:=true if the robot is at home" if not self._moved else ""
-        return f"where the robot is is not known: {seen}; give request.start{home}"
-
-    def _start_of(self, start: np.ndarray | None) -> tuple[np.ndarray, str]:
-        """Where a move starts and how that is known; Refused when it is not."""
-        measured = self._fresh_measurement()
-        tol = self.get_parameter("start_tolerance").value
-        if measured is not None:
-            if start is None:
-                return measured.copy(), "joint_states"
-            gap = float(np.linalg.norm(start - measured))
-            if gap > tol:
-                raise Refused(f"start {start.tolist()} is {gap:.4g} m from the measured position "
-                              f"{measured.tolist()} (start_tolerance {tol:g} m)")
-            return start, "request.start"
-        if start is not None:
-            return start, "request.start"
-        if self.get_parameter("start_at_home").value and not self._moved and self._measured is None:
-            return self._home.copy(), "home"
-        raise Refused(self._no_position())
-
-    def _may_stream(self, plan: dict) -> str | None:
-        """Why the waiting plan may not start now (None: it may): its first setpoint must be within
-        start_tolerance of the measured position, or, without fresh joint_states, it started from
-        the caller's word or from home right after start-up."""
-        first = plan["traj"].position[0]
-        measured = self._fresh_measurement()
-        if measured is not None:
-            gap = float(np.linalg.norm(first - measured))
-            tol = self.get_parameter("start_tolerance").value
-            return None if gap <= tol else (f"the robot is {gap:.4g} m from the plan's start (start_tolerance "
-                                             f"{tol:g} m); plan again")
-        if plan["origin"] == "request.start" or (plan["origin"] == "home" and not self._moved
-                                                   and self._measured is None):
-            return None
-        return self._no_position()
+    def _where_params(self) -> None:
+        self._where.timeout = self.get_parameter("joint_states_timeout").value
+        self._where.tolerance = self.get_parameter("start_tolerance").value
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:
             rho = [msg.position[list(msg.name).index(n)] for n in self._joint_names]
         except (ValueError, IndexError):
             return  # not our joints, or no positions
-        p = self._robot.forward(np.array(rho, dtype=float))
-        if np.all(np.isfinite(p)):
-            self._measured = p
-            self._measured_at = time.monotonic()
+        self._where.measure(self._robot.forward(np.array(rho, dtype=float)), time.monotonic())
 
     def _plan(self, request) -> tuple[Trajectory, dict]:
         if self._active is not None:
@@ -368,7 +312,8 @@ class PlannerNode(Node):
             start = np.array([sp.x, sp.y, sp.z])
             if not np.all(np.isfinite(start)):
                 raise Refused(f"start is not finite: {start.tolist()}")
-        current, origin = self._start_of(start)
+        self._where_params()
+        current, origin = self._where.start_of(start, time.monotonic())
         length = float(np.linalg.norm(goal - current))
         shortest = self.get_parameter("min_distance").value
         if length < shortest:
@@ -399,7 +344,7 @@ class PlannerNode(Node):
             if traj.t[-1] - traj.t[0] > longest:
                 raise Refused(f"the move would take {traj.t[-1] - traj.t[0]:.4g} s, longer than max_duration "
                               f"{longest:g} s")
-        except (Refused, PlanningError, ValueError) as exc:
+        except (Refused, PlanningError, ValueError) as exc:  # (Unknown is a ValueError)
             reason = str(exc)
             self.get_logger().warning(f"plan_move refused: {reason}")
             self._last_result = ("refused", reason, DiagnosticStatus.WARN)
@@ -490,7 +435,9 @@ class PlannerNode(Node):
         elif self._last_plan is None or self._last_plan["executed"]:
             response.success, response.message = False, "no plan waiting: call plan_move first"
         else:
-            why = self._may_stream(self._last_plan)
+            self._where_params()
+            why = self._where.may_stream(self._last_plan["traj"].position[0], self._last_plan["origin"],
+                                         time.monotonic())
             if why is not None:
                 response.success, response.message = False, why
             else:
@@ -515,8 +462,8 @@ class PlannerNode(Node):
         limits = limits_from_params(params.values(self, LIMIT_PARAMS))
         stop = plan_stop(self._robot, limits, traj, index)
         self._replies.clear()
-        self._conn.send(("replace", active["id"], index, stop.joint_position, stop.joint_velocity,
-                         stop.joint_acceleration))
+        self._conn.send(link.ReplaceTail(active["id"], index, stop.joint_position, stop.joint_velocity,
+                                         stop.joint_acceleration))
         deadline = time.monotonic() + 2.0
         while not self._replies and time.monotonic() < deadline:
             if self._conn.poll(0.01):
@@ -524,7 +471,8 @@ class PlannerNode(Node):
         if not self._replies:
             response.success, response.message = False, "the stream did not answer"
         else:
-            _, _, ok, _, why = self._replies.pop()
+            reply = self._replies.pop()
+            ok, why = reply.ok, reply.reason
             if ok and self._active is not None:
                 self._active["traj"] = joined(traj, index, stop)
                 # the move changed: publish it again, same start stamp, for the nodes and bags
@@ -547,25 +495,14 @@ class PlannerNode(Node):
         if not self.get_parameter("auto_tune").value or status.name not in self._my_moves:
             return
         self._my_moves.discard(status.name)
-        v = {kv.key: kv.value for kv in status.values}
-        why = None
-        try:
-            freq, zeta = float(v.get("frequency_hz", "nan")), float(v.get("damping_ratio", "nan"))
-            r2, amp = float(v.get("fit_r2", "nan")), float(v.get("amplitude_mm", "nan"))
-        except ValueError:
-            freq = zeta = r2 = amp = float("nan")
-        if _level(status.level) == _level(DiagnosticStatus.ERROR):
-            why = f"the monitor reports an error ({status.message})"
-        elif not (math.isfinite(freq) and freq > 0):
-            why = "the frequency was not identified (residual below the noise)"
-        elif not (math.isfinite(r2) and r2 >= self.get_parameter("tune.min_fit_quality").value):
-            why = f"the fit's quality R^2 = {r2:.3f} is too low"
-        elif not (math.isfinite(amp) and amp >= self.get_parameter("tune.min_amplitude_mm").value):
-            why = f"the residual ±{amp:.3g} mm is too small to identify from"
-        if why is not None:
-            self.get_logger().info(f"auto_tune: {status.name}: no update, {why}")
+        g = self.get_parameter
+        evidence = tuning_evidence({kv.key: kv.value for kv in status.values},
+                                   _level(status.level) == _level(DiagnosticStatus.ERROR), status.message,
+                                   g("tune.min_fit_quality").value, g("tune.min_amplitude_mm").value)
+        if isinstance(evidence, str):
+            self.get_logger().info(f"auto_tune: {status.name}: no update, {evidence}")
             return
-        self._tune_pending.append((status.name, 2 * math.pi * freq, zeta, r2, amp))
+        self._tune_pending.append((status.name, evidence))
         if self._active is None:
             self._apply_tuning()
         else:
@@ -576,20 +513,20 @@ class PlannerNode(Node):
         the parameter services' own path (so set_parameters callbacks, ros2 param and bags see it)."""
         if not self._tune_pending or self._active is not None:
             return
-        name, k_id, zeta_id, r2, amp = self._tune_pending[-1]
+        name, ev = self._tune_pending[-1]
         self._tune_pending.clear()
         step = self.get_parameter("tune.max_step").value
         k_old = self.get_parameter("natural_frequency").value
         z_old = self.get_parameter("damping_ratio").value
-        k_new = bounded_step(k_old, k_id, step)
-        z_new = max(0.0, bounded_step(z_old, zeta_id, step, floor=0.01)) if math.isfinite(zeta_id) else z_old
+        k_new, z_new = tuned(k_old, z_old, ev, step)
         results = self.set_parameters([Parameter("natural_frequency", value=float(k_new)),
-                                       Parameter("damping_ratio", value=float(min(z_new, 0.99)))])
+                                       Parameter("damping_ratio", value=float(z_new))])
         if all(r.successful for r in results):
             self.get_logger().info(
                 f"auto_tune: natural_frequency {k_old:.6g} -> {k_new:.6g} rad/s, damping_ratio {z_old:.4g} -> "
-                f"{z_new:.4g} (evidence: {name} identified k = {k_id:.6g} rad/s, zeta = {zeta_id:.4g}, "
-                f"R^2 = {r2:.4f}, residual ±{amp:.3g} mm; step bound {100 * step:g} %)")
+                f"{z_new:.4g} (evidence: {name} identified k = {ev.natural_frequency:.6g} rad/s, zeta = "
+                f"{ev.damping_ratio:.4g}, R^2 = {ev.r2:.4f}, residual ±{ev.amplitude_mm:.3g} mm; step bound "
+                f"{100 * step:g} %)")
         else:
             self.get_logger().warning(f"auto_tune: update refused: {'; '.join(r.reason for r in results)}")
 
@@ -601,7 +538,7 @@ class PlannerNode(Node):
         stream.level = level
         stream.message = (f"streaming move {self._active['id']}" if self._active else "idle") + \
             (f"; last move: {problem}" if problem else "")
-        measured = self._fresh_measurement()
+        measured = self._where.fresh(time.monotonic())
         stream.values = [KeyValue(key="streaming", value=str(self._active is not None).lower()),
                          KeyValue(key="planned_trajectory_subscribers",
                                   value=str(self._planned_pub.get_subscription_count())),
@@ -622,7 +559,7 @@ class PlannerNode(Node):
 
     def close(self) -> None:
         try:
-            self._conn.send(("quit",))
+            self._conn.send(link.Quit())
         except (OSError, ValueError):
             pass
         self._proc.join(timeout=5.0)

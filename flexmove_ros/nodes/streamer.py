@@ -13,16 +13,9 @@ move catches up in bounded steps and still ends on time; a move that lags by mor
 ``max_stall_ticks`` ends holding its last published setpoint (``core.deadlines.StallGuard``).
 Consecutive setpoints never differ by more than ``1 + max_skip`` ticks of the move.
 
-Pipe protocol (tuples), parent -> child:
-  ("move", move_id, start_ns, rate_hz, positions, velocities, accelerations, max_skip, max_stall_ticks)
-  ("replace", move_id, from_tick, positions, velocities, accelerations)         new tail of the move
-  ("quit",)
-child -> parent:
-  ("ready", info) ("started", move_id) ("replaced", move_id, ok, from_tick, reason)
-  ("ticks", move_id, ticks, lateness, times)   records of published ticks, every STATS_PERIOD_S
-  ("done", move_id, last_tick, stalls, ended)   stalls: [(setpoint index where it fell behind, ticks behind)]
-  ("log", level, text)
-Statistics are the planner's job: this process only measures.
+The messages over the pipe are the dataclasses of ``io.stream_link`` (StreamMove, ReplaceTail, Quit
+in; Ready, Started, Replaced, Ticks every STATS_PERIOD_S, Done, Log out).  Statistics are the
+planner's job: this process only measures.
 """
 
 from __future__ import annotations
@@ -36,6 +29,7 @@ import time
 from dataclasses import dataclass, field
 
 from ..core.deadlines import DeadlineClock, StallGuard, TickLog
+from ..io.stream_link import Done, Log, Quit, Ready, ReplaceTail, Replaced, Started, StreamMove, Ticks
 
 PREPARE_AHEAD = 48  # ticks of messages kept built ahead of the stream
 PREPARE_PER_TICK = 6  # how many of them one tick's slack may build
@@ -67,13 +61,13 @@ def set_realtime_priority(priority: int) -> str | None:
 class _Move:
     """The move being streamed: sample arrays as row lists, and the messages built ahead."""
 
-    def __init__(self, move_id, start_ns, rate_hz, pos, vel, acc, max_skip=2, max_stall_ticks=375):
-        self.move_id = move_id
-        self.start_ns = int(start_ns)
-        self.rate_hz = float(rate_hz)
-        self.pos, self.vel, self.acc = pos.tolist(), vel.tolist(), acc.tolist()
+    def __init__(self, cmd: StreamMove):
+        self.move_id = cmd.move_id
+        self.start_ns = int(cmd.start_ns)
+        self.rate_hz = float(cmd.rate_hz)
+        self.pos, self.vel, self.acc = cmd.positions.tolist(), cmd.velocities.tolist(), cmd.accelerations.tolist()
         self.ready: dict = {}
-        self.guard = StallGuard(max_skip, max_stall_ticks)
+        self.guard = StallGuard(cmd.max_skip, cmd.max_stall_ticks)
 
     @property
     def count(self) -> int:
@@ -139,9 +133,9 @@ def run(conn, config: StreamerConfig) -> None:
     pub = node.create_publisher(JointTrajectory, config.topic, qos)
     names = list(config.joint_names)
     if refused:
-        conn.send(("log", "warn", refused))
+        conn.send(Log("warn", refused))
     elif config.realtime_priority > 0:
-        conn.send(("log", "info", f"streaming with SCHED_FIFO priority {config.realtime_priority}"))
+        conn.send(Log("info", f"streaming with SCHED_FIFO priority {config.realtime_priority}"))
     zero = Duration()
 
     def build(move: _Move, i: int, hold: bool = False):
@@ -162,7 +156,7 @@ def run(conn, config: StreamerConfig) -> None:
         log = TickLog(move.count)
         for i in range(min(PREPARE_AHEAD, move.count)):
             move.ready[i] = build(move, i)
-        conn.send(("started", move.move_id))
+        conn.send(Started(move.move_id))
         next_stats = time.perf_counter() + STATS_PERIOD_S
         i = 0
         keep_going = True
@@ -175,8 +169,8 @@ def run(conn, config: StreamerConfig) -> None:
             if guard.ended:  # stalled too long: the move ends where the robot has been holding
                 pub.publish(build(move, max(i - 1, 0), hold=True))
                 log.add(max(i - 1, 0), late, time.perf_counter())
-                conn.send(("log", "error", f"move {move.move_id}: the stream fell {1e3 * (due - i) / move.rate_hz:.0f}"
-                           f" ms behind; the move ends at setpoint {max(i - 1, 0)} of {move.count}, held"))
+                conn.send(Log("error", f"move {move.move_id}: the stream fell {1e3 * (due - i) / move.rate_hz:.0f}"
+                              f" ms behind; the move ends at setpoint {max(i - 1, 0)} of {move.count}, held"))
                 i = max(i - 1, 0) + 1
                 break
             tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
@@ -186,9 +180,9 @@ def run(conn, config: StreamerConfig) -> None:
             skipped = tick - i
             log.add(tick, late, now)
             if i == 0 and tick > 0 and tick == due:
-                conn.send(("log", "warn", f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
-                           f"late: its first {tick} setpoints were skipped; a longer start_delay or "
-                           "realtime_priority gives the stream the time it needs"))
+                conn.send(Log("warn", f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
+                              f"late: its first {tick} setpoints were skipped; a longer start_delay or "
+                              "realtime_priority gives the stream the time it needs"))
             i = tick + 1
             # slack: drop what a late tick skipped, build the next messages, answer the planner
             if skipped:
@@ -203,29 +197,28 @@ def run(conn, config: StreamerConfig) -> None:
                 j += 1
             if pipe.poll():
                 cmd = pipe.recv()
-                if cmd[0] == "replace":
-                    _, move_id, from_tick, pos, vel, acc = cmd
-                    if move_id != move.move_id:
-                        conn.send(("replaced", move_id, False, from_tick, "that move is not streaming"))
-                    elif from_tick < i:
-                        conn.send(("replaced", move_id, False, from_tick,
-                                   f"tick {from_tick} already published (at {i})"))
+                if isinstance(cmd, ReplaceTail):
+                    if cmd.move_id != move.move_id:
+                        conn.send(Replaced(cmd.move_id, False, cmd.from_tick, "that move is not streaming"))
+                    elif cmd.from_tick < i:
+                        conn.send(Replaced(cmd.move_id, False, cmd.from_tick,
+                                           f"tick {cmd.from_tick} already published (at {i})"))
                     else:
-                        move.replace(from_tick, pos, vel, acc)
-                        conn.send(("replaced", move_id, True, from_tick, ""))
-                elif cmd[0] == "quit":
+                        move.replace(cmd.from_tick, cmd.positions, cmd.velocities, cmd.accelerations)
+                        conn.send(Replaced(cmd.move_id, True, cmd.from_tick))
+                elif isinstance(cmd, Quit):
                     keep_going = False
                     break
-                elif cmd[0] == "move":
-                    conn.send(("log", "error", "a move arrived while another is streaming; ignored"))
+                elif isinstance(cmd, StreamMove):
+                    conn.send(Log("error", "a move arrived while another is streaming; ignored"))
             if now >= next_stats:
-                conn.send(("ticks", move.move_id, *log.take()))
+                conn.send(Ticks(move.move_id, *log.take()))
                 next_stats = now + STATS_PERIOD_S
-        conn.send(("ticks", move.move_id, *log.take()))
-        conn.send(("done", move.move_id, i - 1, list(guard.stalls), guard.ended))
+        conn.send(Ticks(move.move_id, *log.take()))
+        conn.send(Done(move.move_id, i - 1, list(guard.stalls), guard.ended))
         return keep_going
 
-    conn.send(("ready", {"pid": os.getpid()}))
+    conn.send(Ready(os.getpid()))
     gc.collect()
     gc.freeze()
     try:
@@ -235,19 +228,18 @@ def run(conn, config: StreamerConfig) -> None:
                     break
                 continue
             cmd = pipe.recv()
-            if cmd[0] == "quit":
+            if isinstance(cmd, Quit):
                 break
-            if cmd[0] == "move":
-                _, move_id, start_ns, rate_hz, pos, vel, acc, max_skip, max_stall_ticks = cmd
+            if isinstance(cmd, StreamMove):
                 gc.disable()
                 try:
-                    if not stream(_Move(move_id, start_ns, rate_hz, pos, vel, acc, max_skip, max_stall_ticks)):
+                    if not stream(_Move(cmd)):
                         break
                 finally:
                     gc.enable()
                     gc.collect()
-            elif cmd[0] == "replace":
-                conn.send(("replaced", cmd[1], False, cmd[2], "no move is streaming"))
+            elif isinstance(cmd, ReplaceTail):
+                conn.send(Replaced(cmd.move_id, False, cmd.from_tick, "no move is streaming"))
     except (EOFError, BrokenPipeError, KeyboardInterrupt):
         pass
     finally:

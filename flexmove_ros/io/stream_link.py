@@ -1,0 +1,92 @@
+"""The link between the planner and its stream process: the messages each side sends the other.
+
+Plain picklable dataclasses over a ``multiprocessing`` pipe; both sides import them from here, so a
+field added or renamed is one change.  Times are ns on the system clock, ticks are setpoint indices
+of the move (tick ``i`` is due at ``start_ns + i / rate_hz``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+# ---------------------------------------------------------------- planner -> stream
+@dataclass(frozen=True)
+class StreamMove:
+    """Stream this move: one setpoint per tick from ``start_ns``."""
+
+    move_id: int
+    start_ns: int
+    rate_hz: float
+    positions: np.ndarray  # (n, 3) actuator positions (m)
+    velocities: np.ndarray  # (n, 3) m/s
+    accelerations: np.ndarray  # (n, 3) m/s^2
+    max_skip: int = 2  # setpoints a late tick may skip
+    max_stall_ticks: int = 375  # beyond this lag the move ends, held
+
+
+@dataclass(frozen=True)
+class ReplaceTail:
+    """From tick ``from_tick`` on, the move ``move_id`` continues with these setpoints (a stop)."""
+
+    move_id: int
+    from_tick: int
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+
+
+@dataclass(frozen=True)
+class Quit:
+    """End the stream process."""
+
+
+# ---------------------------------------------------------------- stream -> planner
+@dataclass(frozen=True)
+class Ready:
+    pid: int
+
+
+@dataclass(frozen=True)
+class Started:
+    move_id: int
+
+
+@dataclass(frozen=True)
+class Replaced:
+    """The answer to a ReplaceTail: ``ok``, or why not."""
+
+    move_id: int
+    ok: bool
+    from_tick: int
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class Ticks:
+    """Records of published ticks since the last Ticks: index, lateness (s), publish time (s)."""
+
+    move_id: int
+    ticks: np.ndarray
+    lateness: np.ndarray
+    times: np.ndarray
+
+
+@dataclass(frozen=True)
+class Done:
+    """The move's stream ended at ``last_tick``; ``stalls``: (tick where it fell behind, ticks
+    behind) for each stall beyond ``max_skip``; ``ended``: a stall beyond ``max_stall_ticks`` ended
+    it, held at its last published setpoint."""
+
+    move_id: int
+    last_tick: int
+    stalls: list = field(default_factory=list)
+    ended: bool = False
+
+
+@dataclass(frozen=True)
+class Log:
+    level: str  # "debug" | "info" | "warn" | "error"
+    text: str

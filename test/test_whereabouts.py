@@ -1,0 +1,47 @@
+"""Where a move may start: measured, given, or home right after start-up; never a guess."""
+
+import numpy as np
+import pytest
+
+from flexmove_ros.core.whereabouts import Unknown, Whereabouts
+
+HOME = np.array([-0.1, 0.0, 0.0])
+
+
+def test_fresh_measurements_are_where_a_move_starts_and_what_a_start_is_checked_against():
+    w = Whereabouts(HOME, timeout=0.5, tolerance=1e-3)
+    assert w.measure([0.05, 0.02, 0.0], now=10.0)
+    start, origin = w.start_of(None, now=10.2)
+    assert np.array_equal(start, [0.05, 0.02, 0.0]) and origin == "joint_states"
+    start, origin = w.start_of([0.0505, 0.02, 0.0], now=10.2)  # within 1 mm: the caller's exact start
+    assert np.array_equal(start, [0.0505, 0.02, 0.0]) and origin == "request.start"
+    with pytest.raises(Unknown, match="from the measured position"):
+        w.start_of([0.06, 0.02, 0.0], now=10.2)
+    assert w.may_stream([0.0502, 0.02, 0.0], "joint_states", now=10.3) is None
+    assert "plan again" in w.may_stream([0.052, 0.02, 0.0], "joint_states", now=10.3)
+    assert not w.measure([np.nan, 0.0, 0.0], now=10.4)  # ignored: still the last finite one
+    assert np.array_equal(w.fresh(10.4), [0.05, 0.02, 0.0])
+
+
+def test_without_fresh_measurements_only_a_given_start_or_home_after_start_up():
+    w = Whereabouts(HOME, start_at_home=False, timeout=0.5)
+    with pytest.raises(Unknown, match="no joint_states received.*start_at_home"):
+        w.start_of(None, now=0.0)
+    assert w.start_of([0.1, 0.0, 0.0], now=0.0)[1] == "request.start"
+    assert w.may_stream([0.1, 0.0, 0.0], "request.start", now=1.0) is None
+
+    w = Whereabouts(HOME, start_at_home=True, timeout=0.5)
+    start, origin = w.start_of(None, now=0.0)
+    assert np.array_equal(start, HOME) and origin == "home"
+    assert w.may_stream(HOME, "home", now=1.0) is None
+    w.moved = True  # after a move, home is no longer where the robot is
+    with pytest.raises(Unknown, match="no joint_states received") as err:
+        w.start_of(None, now=1.0)
+    assert "start_at_home" not in str(err.value)
+    assert w.may_stream(HOME, "home", now=1.0) is not None
+
+    w = Whereabouts(HOME, start_at_home=True, timeout=0.5)
+    w.measure([0.0, 0.0, 0.0], now=0.0)  # once measured, home is not assumed again
+    with pytest.raises(Unknown, match="arrived 2 s ago"):
+        w.start_of(None, now=2.0)
+    assert np.array_equal(w.best_guess(HOME), [0.0, 0.0, 0.0])
