@@ -14,8 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.profiles import SineProfile
-from flexmove_ros.core.residual import residual_vibration
-from flexmove_ros.core.simulation import RigConfig, VirtualRig, platform_motion
+from flexmove_ros.core.simulation import RigConfig, VirtualRig
 from flexmove_ros.core.sensor import SensorModel
 from flexmove_ros.io import fa101
 from rosutil import NodeProcess, latest_status, wait_planner_sees

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 
@@ -18,6 +19,34 @@ def declare(node, name: str, default, description: str, *, lo=None, hi=None, rea
         elif isinstance(default, float):
             desc.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
     return node.declare_parameter(name, default, desc)
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One parameter of a node's table: ``kind`` is float, int, bool, str, list (of strings) or
+    "floats" (a list of floats); ``lo``/``hi`` an inclusive range for numbers."""
+
+    name: str
+    kind: object
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    read_only: bool = False
+
+    def default(self, value):
+        """The value of a parameter file as this parameter's type."""
+        if self.kind == "floats":
+            return [float(x) for x in value]
+        if self.kind is list:
+            return list(value)
+        return self.kind(value)
+
+
+def declare_table(node, defaults: dict, table) -> None:
+    """Declare every parameter of ``table`` (Specs) with its default from ``defaults``."""
+    for spec in table:
+        declare(node, spec.name, spec.default(defaults[spec.name]), spec.description, lo=spec.lo, hi=spec.hi,
+                read_only=spec.read_only)
 
 
 def values(node, names) -> dict:

@@ -33,7 +33,7 @@ from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
 from ..io import stream_link as link
 from ..io.move_info import MoveInfo, move_id, move_name
-from . import convert, params, streamer
+from . import convert, params, planner_params, streamer
 
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
 # services keep a deep request queue: a burst of requests is answered (one accepted, the rest refused as
@@ -51,59 +51,10 @@ class PlannerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("planner", **kwargs)
         d = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
-        D = params.declare
-        D(self, "frame_id", d["frame_id"], "frame of plan_move's start, goal and of the returned path")
-        D(self, "profile", d["profile"], "motion profile: " + " | ".join(PROFILES))
-        D(self, "natural_frequency", float(d["natural_frequency"]),
-          "first natural frequency k of the carried object (rad/s)", lo=0.05, hi=1e4)
-        D(self, "periods", float(d["periods"]),
-          "n of the sine profile: 0 = smallest integer n >= 2 within the limits, else n >= 2", lo=0.0, hi=1000.0)
-        D(self, "damping_ratio", float(d["damping_ratio"]),
-          "damping ratio of the object, used by the shapers and auto", lo=0.0, hi=0.99)
-        D(self, "frequency_uncertainty", float(d["frequency_uncertainty"]),
-          "auto: the true k may lie anywhere in k (1 +- this)", lo=0.0, hi=0.9)
-        D(self, "residual_tolerance_mm", float(d["residual_tolerance_mm"]),
-          "auto: largest residual accepted over that band (mm)", lo=1e-6, hi=1e4)
-        D(self, "rate_hz", float(d["rate_hz"]), "control rate of the setpoint stream (Hz)", lo=10.0, hi=4000.0)
-        D(self, "auto_execute", bool(d["auto_execute"]), "start streaming as soon as a plan succeeds")
-        D(self, "max_skip", int(d["max_skip"]),
-          "setpoints a tick may skip to catch up after a stall (a step is at most 1 + max_skip ticks)", lo=0, hi=100)
-        D(self, "max_duration", float(d["max_duration"]),
-          "longest move planned (s); a longer one is refused with the reason", lo=0.01, hi=130.0)
-        D(self, "max_stall", float(d["max_stall"]),
-          "a move whose stream falls more than this behind (s) ends, holding its last setpoint", lo=0.0, hi=10.0)
-        D(self, "start_tolerance", float(d["start_tolerance"]),
-          "largest distance of a move's first setpoint from the measured position (m)", lo=0.0, hi=1.0)
-        D(self, "min_distance", float(d["min_distance"]),
-          "a goal closer than this to the start (m) is refused: nothing to move", lo=0.0, hi=1.0)
-        D(self, "joint_states_timeout", float(d["joint_states_timeout"]),
-          "joint_states older than this (s) do not tell where the robot is", lo=0.001, hi=3600.0)
-        D(self, "start_delay", float(d["start_delay"]), "time from a plan to its first setpoint (s)",
-          lo=0.005, hi=10.0)
-        D(self, "path_rate_hz", float(d["path_rate_hz"]),
-          "plan_move's path: setpoints sampled at this rate (Hz), and the last; >= rate_hz: every setpoint",
-          lo=0.1, hi=4000.0)
-        D(self, "auto_tune", bool(d["auto_tune"]),
-          "move natural_frequency and damping_ratio towards what the monitor identifies after each move")
-        D(self, "tune.min_fit_quality", float(d["tune.min_fit_quality"]),
-          "auto_tune: smallest R^2 of the monitor's fit to act on", lo=0.0, hi=1.0)
-        D(self, "tune.min_amplitude_mm", float(d["tune.min_amplitude_mm"]),
-          "auto_tune: smallest residual (mm) worth identifying from", lo=0.0, hi=1e4)
-        D(self, "tune.max_step", float(d["tune.max_step"]),
-          "auto_tune: largest relative change per move", lo=1e-4, hi=1.0)
-        D(self, "joint_names", list(d["joint_names"]), "names of the three actuators, x, y, z", read_only=True)
-        D(self, "home", [float(x) for x in d["home"]],
-          "platform position (m) of the robot at start-up, used only with start_at_home", read_only=True)
-        D(self, "start_at_home", bool(d["start_at_home"]),
-          "the robot is at home when the planner starts: until its first joint_states or move, a plan "
-          "without request.start starts there", read_only=True)
-        D(self, "realtime_priority", int(d["realtime_priority"]),
-          "SCHED_FIFO priority of the stream, 0 = off", lo=0, hi=99, read_only=True)
-        D(self, "diagnostics_period", float(d["diagnostics_period"]), "period of /diagnostics (s)",
-          lo=0.05, hi=60.0, read_only=True)
+        params.declare_table(self, d, planner_params.TABLE)
         params.declare_robot(self, d, read_only=False)
         for name in LIMIT_PARAMS:
-            D(self, name, float(d[name]), "limit (m/s, m/s^2, m/s^3)", lo=1e-9, hi=1e6)
+            params.declare(self, name, float(d[name]), "limit (m/s, m/s^2, m/s^3)", lo=1e-9, hi=1e6)
         self.add_on_set_parameters_callback(self._validate_parameters)
 
         self._joint_names = list(self.get_parameter("joint_names").value)
