@@ -432,7 +432,37 @@ def bench_plan(calls: int) -> int:
     print(f"target: plan_move p99 < 20 ms.  The rclpy client spends {float(np.median(decodes)):.1f} ms of the "
           "baseline's round trip turning its bytes into Python messages (median of 5 deserialize_message calls, "
           "in this process)")
+    ours, theirs = _bench_trajectory_encoding()
+    print(f"planned_trajectory of that move (3263 points): encoded as bytes {ours:.2f} ms, built as rclpy messages "
+          f"and serialized (baseline) {theirs:.1f} ms: {theirs / ours:.0f}x (median of 9 each, in this process; "
+          "target >= 10x)")
     return 0
+
+
+def _bench_trajectory_encoding() -> tuple[float, float]:
+    """Median ms to turn the paper's move into planned_trajectory bytes: ``io.trajectory_cdr.encode``
+    against the rclpy messages the fast constructors build, serialized."""
+    from rclpy.serialization import serialize_message
+
+    from .core.planning import plan_sine
+    from .io import trajectory_cdr
+    from .io.config import default_params, limits_from_params, robot_from_params
+    from .nodes import convert
+
+    d = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
+    traj = plan_sine(robot_from_params(d), limits_from_params(d), [-0.205, 0.0, 0.0], list(PLAN_GOAL), 5.78)
+    names = list(d["joint_names"])
+    ours, theirs = [], []
+    for _ in range(9):
+        t = time.perf_counter()
+        trajectory_cdr.encode(0, names, convert.stamps_ns(0, traj.t, traj.t[0]), traj.joint_position,
+                              traj.joint_velocity, traj.joint_acceleration)
+        ours.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        serialize_message(convert.joint_trajectory_message(names, 0, traj.t, traj.joint_position, traj.joint_velocity,
+                                                           traj.joint_acceleration))
+        theirs.append(time.perf_counter() - t)
+    return float(np.median(ours)) * 1e3, float(np.median(theirs)) * 1e3
 
 
 def _percentiles(ms) -> list:

@@ -26,4 +26,5 @@ def test_bench_plan_compares_the_sampled_path_with_every_setpoint():
     assert rows["plan_move, path_rate_hz default"][0] == "219", out
     assert rows["plan_move, every setpoint (baseline)"][0] == "3263", out
     assert rows["plan_move, every setpoint (baseline)"][-1] == "1.000", out
+    assert "planned_trajectory of that move (3263 points): encoded as bytes" in out
     assert "target: plan_move p99 < 20 ms" in out

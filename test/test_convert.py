@@ -106,3 +106,41 @@ def test_trajectory_cdr_decodes_what_rclpy_serializes():
     for junk in (b"", b"\x00\x01\x00\x00" + b"\xff" * 40, bytes(rng.integers(0, 256, 300, dtype=np.uint8))):
         with pytest.raises(trajectory_cdr.TrajectoryDecodeError):
             trajectory_cdr.decode(junk)
+
+
+
+@pytest.mark.parametrize("names,frame,n", [(["actuator_x", "actuator_y", "actuator_z"], "", 3263),
+                                           (["a", "bb", "ccc"], "wörld", 5), (["ab", "c"], "w", 1),
+                                           (["x", "y", "z"], "", 0), (["x"], "abcd", 3)])
+def test_trajectory_bytes_are_what_rclpy_reads_as_the_message(names, frame, n):
+    """io.trajectory_cdr.encode, for every alignment of its header: rclpy deserializes it to the
+    message the generated constructors build, and our decoder reads it back.  (Bytes differ only
+    where rclpy's serializer leaves padding and a trailing word uninitialized.)"""
+    from flexmove_ros.io import trajectory_cdr
+
+    m = len(names)
+    pos, vel, acc = (RNG.normal(size=(n, m)) for _ in range(3))
+    tfs = np.round(np.arange(n) / 1500.0 * 1e9).astype(np.int64) + 2 * 10**9
+    ref = JointTrajectory(header=Header(stamp=Time(sec=START // 10**9, nanosec=START % 10**9), frame_id=frame),
+                          joint_names=names, points=[JointTrajectoryPoint(
+                              positions=list(pos[i]), velocities=list(vel[i]), accelerations=list(acc[i]),
+                              time_from_start=Duration(sec=int(tfs[i]) // 10**9, nanosec=int(tfs[i]) % 10**9))
+                              for i in range(n)])
+    data = trajectory_cdr.encode(START, names, tfs, pos, vel, acc, frame_id=frame)
+    assert deserialize_message(data, JointTrajectory) == ref
+    back = trajectory_cdr.decode(data)
+    assert back.joint_names == tuple(names) and back.frame_id == frame and back.stamp_ns == START
+    assert [p.time_from_start_ns for p in back.points] == tfs.tolist()
+    assert np.array_equal(np.array([p.accelerations for p in back.points]).reshape(n, m), acc)
+
+
+def test_setpoint_bytes_are_the_one_point_message():
+    from flexmove_ros.io.trajectory_cdr import SetpointWire
+
+    for names in (["actuator_x", "actuator_y", "actuator_z"], ["a", "b"], ["j"]):
+        wire = SetpointWire(names)
+        p, v, a = (RNG.normal(size=len(names)).tolist() for _ in range(3))
+        msg = deserialize_message(wire.encode(START, p, v, a), JointTrajectory)
+        assert msg == JointTrajectory(header=Header(stamp=Time(sec=START // 10**9, nanosec=START % 10**9)),
+                                      joint_names=names, points=[JointTrajectoryPoint(
+                                          positions=p, velocities=v, accelerations=a)])

@@ -1,6 +1,7 @@
 """The planner node over real DDS: plan_move, the stream, refusals, stop, execute, parameters."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -91,10 +92,26 @@ def stamps(msgs):
     return np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs], dtype=np.int64)
 
 
+def assert_a_trajectory_controller_would_take(traj, asked_ns):
+    """The checks ros2_control's joint_trajectory_controller applies to an incoming trajectory."""
+    names = list(traj.joint_names)
+    assert names and len(set(names)) == len(names), names  # joint names present and unique
+    for p in traj.points:  # one position (velocity, acceleration) per joint, no effort
+        assert len(p.positions) == len(names) and len(p.velocities) == len(names)
+        assert len(p.accelerations) == len(names) and len(p.effort) == 0
+    t = np.array([p.time_from_start.sec * 10**9 + p.time_from_start.nanosec for p in traj.points])
+    assert t[0] >= 0 and np.all(np.diff(t) > 0)  # time_from_start strictly increasing
+    last = traj.points[-1]
+    assert list(last.velocities) == [0.0] * len(names) and list(last.accelerations) == [0.0] * len(names)
+    # its start is not in the past: the planner stamps it start_delay (50 ms) after the request
+    assert stamps([traj])[0] >= asked_ns + 40_000_000
+
+
 def test_01_paper_move_streams_the_planned_setpoints(ros):
     probe, stream, planned = ros["probe"], ros["stream"], ros["planned"]
     stream.clear()
     planned.clear()
+    asked_ns = time.time_ns()
     resp = probe.call(GetPlan, "plan_move", request(GOAL, start=HOME))
     params = default_params("planner")
     robot, limits = robot_from_params(params), limits_from_params(params)
@@ -121,6 +138,7 @@ def test_01_paper_move_streams_the_planned_setpoints(ros):
     assert probe.spin_until(lambda: planned, 10)
     whole = planned[-1]
     assert len(whole.points) == n
+    assert_a_trajectory_controller_would_take(whole, asked_ns)
     pos = np.array([list(p.positions) for p in whole.points])
     assert np.allclose(pos, robot.inverse(expected.position), atol=1e-12)
     assert stamps([whole])[0] == pose_ns[0]

@@ -1,8 +1,10 @@
-"""``trajectory_msgs/JointTrajectory`` decoded from its serialized (CDR) form, without ROS.
+"""``trajectory_msgs/JointTrajectory`` to and from its serialized (CDR) form, without ROS.
 
 The simulated rig takes the 1.5 kHz setpoint stream in serialized form (raw subscription); rclpy's
-own deserialization costs about 45 us a message, this about a tenth of that.  ``test_convert``
-checks it against rclpy's serialization.
+own deserialization costs about 45 us a message, this about a tenth of that.  The planner publishes
+its whole moves (``planned_trajectory``) and the stream its setpoints as bytes built here with numpy
+(``encode``): building thousands of rclpy message objects costs far more.  ``test_convert`` checks
+both directions against rclpy's serialization.
 
 CDR (XCDR1, as rmw sends it): a 4-byte encapsulation header, then the fields in order, each
 primitive aligned to its size relative to the start of the payload; a string is a uint32 length
@@ -13,6 +15,8 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+
+import numpy as np
 
 NS = 1_000_000_000
 
@@ -95,3 +99,74 @@ def decode(data: bytes) -> DecodedTrajectory:
     except struct.error as exc:
         raise TrajectoryDecodeError(str(exc)) from None
     return DecodedTrajectory(sec * NS + nanosec, frame_id, names, tuple(points))
+
+
+def _point_dtype(m: int, padded: bool) -> np.dtype:
+    """One point of m joints (positions, velocities, accelerations, no effort, time_from_start)
+    starting at a payload offset that is 4 mod 8 (``padded``: 0 mod 8, so the positions' doubles
+    need 4 bytes of padding after their count).  Padding bytes are left zero."""
+    first = 8 if padded else 4
+    names = ["pc", "p", "vc", "v", "ac", "a", "ec", "sec", "nsec"]
+    formats = ["<u4", ("<f8", (m,)), "<u4", ("<f8", (m,)), "<u4", ("<f8", (m,)), "<u4", "<i4", "<u4"]
+    d = 8 * m
+    offsets = [0, first, first + d, first + d + 8, first + 2 * d + 8, first + 2 * d + 16, first + 3 * d + 16,
+               first + 3 * d + 20, first + 3 * d + 24]
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": first + 3 * d + 28})
+
+
+def _string(out: bytearray, text: str) -> None:
+    out += b"\0" * ((-(len(out) - 4)) % 4)
+    raw = text.encode("utf-8") + b"\0"
+    out += struct.pack("<I", len(raw)) + raw
+
+
+def encode(stamp_ns: int, joint_names, time_from_start_ns, positions, velocities, accelerations,
+           frame_id: str = "") -> bytes:
+    """A serialized JointTrajectory (little-endian CDR) of n points of m joints: ``time_from_start_ns``
+    (n,) int, ``positions``/``velocities``/``accelerations`` (n, m); effort empty."""
+    pos = np.asarray(positions, dtype=np.float64)
+    n, m = pos.shape
+    tfs = np.asarray(time_from_start_ns, dtype=np.int64).reshape(n)
+    out = bytearray(b"\x00\x01\x00\x00")
+    stamp_ns = int(stamp_ns)
+    out += struct.pack("<iI", stamp_ns // NS, stamp_ns % NS)
+    _string(out, frame_id)
+    out += b"\0" * ((-(len(out) - 4)) % 4)
+    out += struct.pack("<I", len(joint_names))
+    for name in joint_names:
+        _string(out, name)
+    out += b"\0" * ((-(len(out) - 4)) % 4)
+    out += struct.pack("<I", n)
+    if n == 0:
+        return bytes(out)
+    head = np.zeros(1, dtype=_point_dtype(m, padded=(len(out) - 4) % 8 == 0))
+    rest = np.zeros(n - 1, dtype=_point_dtype(m, padded=False))  # every later point starts at 4 mod 8
+    for arr, sl in ((head, slice(0, 1)), (rest, slice(1, n))):
+        arr["pc"] = arr["vc"] = arr["ac"] = m
+        arr["p"], arr["v"], arr["a"] = pos[sl], np.asarray(velocities, dtype=np.float64)[sl], \
+            np.asarray(accelerations, dtype=np.float64)[sl]
+        arr["sec"], arr["nsec"] = tfs[sl] // NS, tfs[sl] % NS
+    return bytes(out) + head.tobytes() + rest.tobytes()
+
+
+class SetpointWire:
+    """One-point JointTrajectory messages (a setpoint of the stream) as bytes: a template with the
+    stamp and the point's positions, velocities and accelerations written in place (about 2 us,
+    against tens for an rclpy message)."""
+
+    def __init__(self, joint_names, frame_id: str = ""):
+        self.m = m = len(joint_names)
+        zeros = np.zeros((1, m))
+        self._template = encode(0, list(joint_names), [0], zeros, zeros, zeros, frame_id)
+        head = len(encode(0, list(joint_names), [], np.zeros((0, m)), zeros[:0], zeros[:0], frame_id))
+        dt = _point_dtype(m, padded=(head - 4) % 8 == 0)
+        self._offsets = tuple(head + dt.fields[name][1] for name in ("p", "v", "a"))
+        self._fmt = f"<{m}d"
+
+    def encode(self, stamp_ns: int, positions, velocities, accelerations) -> bytes:
+        buf = bytearray(self._template)
+        struct.pack_into("<iI", buf, 4, stamp_ns // NS, stamp_ns % NS)
+        fmt = self._fmt
+        for off, values in zip(self._offsets, (positions, velocities, accelerations)):
+            struct.pack_into(fmt, buf, off, *values)
+        return bytes(buf)

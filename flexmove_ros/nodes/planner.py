@@ -32,6 +32,7 @@ from ..io.config import LIMIT_KEYS as LIMIT_PARAMS
 from ..io.config import ROBOT_KEYS as ROBOT_PARAMS
 from ..io.config import default_params, limits_from_params, robot_from_params
 from ..io import stream_link as link
+from ..io import trajectory_cdr
 from ..io.move_info import MoveInfo, move_id, move_name
 from . import convert, params, planner_params, streamer
 
@@ -354,9 +355,9 @@ class PlannerNode(Node):
             return
         traj = plan["traj"]
         if not plan.get("record_only"):
-            self._planned_pub.publish(convert.joint_trajectory_message(
-                self._joint_names, plan["start_ns"], traj.t, traj.joint_position, traj.joint_velocity,
-                traj.joint_acceleration))
+            self._planned_pub.publish(trajectory_cdr.encode(  # bytes: 60x faster than rclpy messages
+                plan["start_ns"], self._joint_names, convert.stamps_ns(0, traj.t, traj.t[0]), traj.joint_position,
+                traj.joint_velocity, traj.joint_acceleration))
         info = self._move_info(plan)
         self._move_pub.publish(DiagnosticStatus(
             name=info.name, hardware_id=self.get_fully_qualified_name(), level=DiagnosticStatus.OK,

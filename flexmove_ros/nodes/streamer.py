@@ -2,7 +2,7 @@
 
 The planner hands each planned move (actuator positions, velocities, accelerations per control tick
 and the absolute start time) to this process over a pipe.  Here one thread does nothing but pace the
-ticks to absolute deadlines and publish one prepared one-point ``JointTrajectory`` per tick: no
+ticks to absolute deadlines and publish one prepared one-point ``JointTrajectory`` per tick (its bytes, ``SetpointWire``): no
 executor, no callbacks, no other Python code competing for the GIL, garbage collection off during a
 move, and optionally SCHED_FIFO.  Messages are built a few dozen ticks ahead in the slack after each
 publish, so a tick only publishes; its reports to the planner leave through a helper thread, so that
@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass, field
 
 from ..core.deadlines import DeadlineClock, StallGuard, TickLog
+from ..io.trajectory_cdr import SetpointWire
 from ..io.stream_link import Done, Log, Quit, Ready, ReplaceTail, Replaced, Started, StreamMove, Ticks
 
 PREPARE_AHEAD = 48  # ticks of messages kept built ahead of the stream
@@ -120,11 +121,9 @@ def run(conn, config: StreamerConfig) -> None:
     pipe = conn
     conn = _Outbox(pipe)  # sends go through the helper thread; polls and receives use the pipe
     import rclpy
-    from builtin_interfaces.msg import Duration, Time
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
-    from std_msgs.msg import Header
-    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    from trajectory_msgs.msg import JointTrajectory
 
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(config.node_name, namespace=config.namespace or "/")
@@ -136,18 +135,13 @@ def run(conn, config: StreamerConfig) -> None:
         conn.send(Log("warn", refused))
     elif config.realtime_priority > 0:
         conn.send(Log("info", f"streaming with SCHED_FIFO priority {config.realtime_priority}"))
-    zero = Duration()
+    wire = SetpointWire(names)
+    rest = [0.0] * len(names)
 
-    def build(move: _Move, i: int, hold: bool = False):
-        """Setpoint ``i``'s message, stamped with its tick; ``hold``: at rest there."""
+    def build(move: _Move, i: int, hold: bool = False) -> bytes:
+        """Setpoint ``i``'s message (serialized), stamped with its tick; ``hold``: at rest there."""
         stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
-        rest = [0.0] * len(move.pos[i])
-        return JointTrajectory(
-            header=Header(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)),
-            joint_names=names,
-            points=[JointTrajectoryPoint(positions=move.pos[i], velocities=rest if hold else move.vel[i],
-                                         accelerations=rest if hold else move.acc[i], time_from_start=zero)],
-        )
+        return wire.encode(stamp_ns, move.pos[i], rest if hold else move.vel[i], rest if hold else move.acc[i])
 
     def stream(move: _Move) -> bool:
         """Publish the move tick by tick; False when told to quit."""
