@@ -8,6 +8,7 @@ it), so the planner does not follow ``use_sim_time``.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 import multiprocessing
 import time
@@ -99,6 +100,10 @@ class PlannerNode(Node):
         self._start_stream_process()
         self.create_timer(0.02, self._drain)
         self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
+        # what exists now lives as long as the node: out of the collector's way, so that a full
+        # collection during a plan (thousands of objects per path) does not walk it all
+        gc.collect()
+        gc.freeze()
         self.get_logger().info(
             f"planner ready: plan_move on {self.resolve_service_name('plan_move')}, stream on "
             f"{self.resolve_topic_name('joint_trajectory')} at {self.get_parameter('rate_hz').value:g} Hz")
