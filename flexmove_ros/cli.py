@@ -283,7 +283,7 @@ def add_demo_parser(sub) -> None:
                    help="relative error of the planner's k against the plant's, e.g. 0.03 (default 0)")
     p.add_argument("--profiles", default="sine",
                    help="comma list: sine (tied to the period and regardless of it), rigid, zv, mzv, zvd, ei, "
-                        "2hump_ei, auto; default sine")
+                        "2hump_ei, optimal, auto; default sine")
     p.add_argument("--distance", type=in_range(1e-3, 0.5, "m"), default=0.41, help="travel (m), default 0.41")
     p.add_argument("--damping", type=in_range(0.0, 0.99), default=0.005, help="the simulated object's damping ratio")
     p.add_argument("--noise", type=in_range(0.0, 10.0, "m/s^2"), default=0.002,
@@ -307,7 +307,7 @@ def cmd_demo(args) -> int:
         elif name in demo.CASES:
             profiles.append(name)
         else:
-            print(f"flexmove demo: error: unknown profile {name!r} (sine, rigid, zv, mzv, zvd, ei, 2hump_ei, auto)",
+            print(f"flexmove demo: error: unknown profile {name!r} (sine, rigid, zv, mzv, zvd, ei, 2hump_ei, optimal, auto)",
                   file=sys.stderr)
             return 2
     if not profiles and not args.auto_tune:

@@ -32,7 +32,7 @@ PAPER = {0.02: ("± 7 ÷ 9", "± 2 ÷ 3"), 0.06: ("± 6 ÷ 8", "± 1"), 0.075: (
          0.09: ("± 3 ÷ 4", "0.0")}
 CASES = {"tied": "tied to the period", "regardless": "regardless of the period", "rigid": "rigid (ruckig)",
          "zv": "ZV shaper", "mzv": "MZV shaper", "zvd": "ZVD shaper", "ei": "EI shaper",
-         "2hump_ei": "2-hump EI shaper", "auto": "auto", "tune": "tied, auto_tune"}
+         "2hump_ei": "2-hump EI shaper", "optimal": "optimal (LP)", "auto": "auto", "tune": "tied, auto_tune"}
 
 
 class DemoError(RuntimeError):

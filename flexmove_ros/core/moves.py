@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from .autoselect import plan_auto, plan_shaped
+from .optimal import plan_optimal
 from .orthoglide import Orthoglide
 from .planning import Limits, PlanningError, Trajectory, plan_rigid, plan_sine
 from .profiles import SineProfile
@@ -61,18 +62,43 @@ def _shaped(name: str):
     return plan
 
 
-def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
-    choice = plan_auto(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
-                       s.residual_tolerance, s.rate_hz)
-    c, k, u = choice.candidate, s.natural_frequency, s.frequency_uncertainty
-    periods = f"{c.profile.periods:g}" if isinstance(c.profile, SineProfile) else ""
-    info = _info(f"auto: {c.name}", s, periods)
-    info.update(worst_residual_mm=f"{c.worst_residual * 1e3:.4g}", band=f"{k * (1 - u):.5g}..{k * (1 + u):.5g} rad/s",
+def _robust_info(name: str, s: MoveSettings, periods: str, worst: float) -> dict:
+    k, u = s.natural_frequency, s.frequency_uncertainty
+    info = _info(name, s, periods)
+    info.update(worst_residual_mm=f"{worst * 1e3:.4g}", band=f"{k * (1 - u):.5g}..{k * (1 + u):.5g} rad/s",
                 tolerance_mm=f"{s.residual_tolerance * 1e3:g}")
-    return Move(choice.trajectory, info)
+    return info
 
 
-PROFILES = {"sine": _sine, "rigid": _rigid, **{name: _shaped(name) for name in SHAPERS}, "auto": _auto}
+def _optimal(robot, limits, start, goal, s: MoveSettings) -> Move:
+    traj = plan_optimal(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
+                        s.residual_tolerance, s.rate_hz)
+    return Move(traj, _robust_info("optimal", s, "", traj.profile.worst_residual))
+
+
+def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
+    """The fastest qualifying move: the optimal one, or the shortest sine or shaped candidate if
+    that is faster (or the optimal search fails)."""
+    try:
+        best = _optimal(robot, limits, start, goal, s)
+    except PlanningError:
+        best = None
+    try:
+        choice = plan_auto(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
+                           s.residual_tolerance, s.rate_hz)
+    except PlanningError:
+        if best is None:
+            raise
+        choice = None
+    if choice is not None and (best is None or choice.trajectory.t[-1] < best.trajectory.t[-1]):
+        c = choice.candidate
+        periods = f"{c.profile.periods:g}" if isinstance(c.profile, SineProfile) else ""
+        return Move(choice.trajectory, _robust_info(f"auto: {c.name}", s, periods, c.worst_residual))
+    return Move(best.trajectory, {**best.info, "profile": "auto: optimal"})
+
+
+PROFILES = {"sine": _sine, "rigid": _rigid, **{name: _shaped(name) for name in SHAPERS}, "optimal": _optimal,
+            "auto": _auto}
 
 
 def plan_move(robot: Orthoglide, limits: Limits, start, goal, profile: str, settings: MoveSettings) -> Move:

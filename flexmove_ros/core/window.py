@@ -24,7 +24,9 @@ NS = 1_000_000_000
 MIN_SAMPLES = 16  # fewer samples than this are no window
 MIN_COVERAGE = 0.9  # share of the expected samples that must be there
 MOTION_MIN_EXPECTED = 0.05  # m/s^2: planned acceleration along the axis below which motion is not checked
-MOTION_MIN_RATIO = 0.25  # measured swing during the move / planned peak acceleration below which nothing moved
+MOTION_MIN_RATIO = 0.1  # measured swing during the move / planned peak acceleration below which nothing moved
+# (a move of sharp acceleration pulses swings a soft object little: the optimal move on the paper's
+# object swings its tip 0.2 times its peak base acceleration, a stream that reaches no one 0.001)
 
 
 def window_bounds(end_ns: int, natural_frequency: float, window_s: float = 0.0,

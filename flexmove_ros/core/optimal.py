@@ -1,0 +1,281 @@
+"""The time-optimal robust move: the shortest rest-to-rest move along a line whose residual
+oscillation stays within a tolerance for every natural frequency of a band, within the limits.
+
+The base acceleration ``u`` is piecewise linear on knots ``h`` apart (``KnotProfile``), so that
+everything the move must satisfy is linear in the knot values:
+
+- rest to rest: ``u = 0`` at both ends, ``v(T) = 0``, ``s(T) = L``;
+- Cartesian limits: ``|u| <= a_max`` at the knots, ``|u_{i+1} - u_i| <= j_max h``, ``0 <= v <= v_max``
+  at the knots and, with a margin of the quadratic's bulge ``j_max h^2 / 32``, half-way between
+  them (the move never backs up, nor exceeds ``v_max`` between knots);
+- actuator limits along the line, bounded conservatively: with ``g1 = max |d rho / ds|`` and
+  ``g2 = max |d^2 rho / ds^2|`` over the line, ``v <= v_act / g1`` and ``g1 |u| + g2 v_max v <= a_act``
+  (``v^2 <= v_max v``); the sampled move is checked exactly afterwards;
+- the residual: for the damped single mode ``x'' + 2 zeta k x' + k^2 x = -u``, the free swing left
+  at ``T`` has amplitude ``|z(k)| / wd`` where ``z(k) = sum_i c_i(k) u_i`` is the closed-form Duhamel
+  integral of the piecewise-linear ``u`` (``residual._end_states``).  ``|z| <= r`` at a grid of
+  frequencies across the band is imposed as a regular polygon inside the circle of radius ``r``.
+
+For a given duration this is a linear feasibility problem (scipy's HiGHS); the shortest feasible
+duration is found by bisection between the rigid time-optimal move (a lower bound: the residual only
+adds constraints) and a feasible one.  The result is verified afterwards on the sampled trajectory
+with the exact residual over a fine grid of the band, never taken from the solver; if the check
+fails the tolerance given to the solver is tightened and the search repeated.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+KNOT_S = 0.02  # s, knot spacing of the acceleration (5 ms knots give the same durations within 0.2 %, 3x slower)
+POLYGON = 8  # sides of the polygon standing in for the residual's circle
+EXACT_TOLERANCE = 1e-5  # m: the residual at k when the frequency is known exactly
+MAX_SOLVE_S = 2.0  # s: a plan's search ends (refused) beyond this
+
+
+class OptimalError(ValueError):
+    """No robust move within the limits (or the search ran out of time); the message says why."""
+
+
+@dataclass(frozen=True)
+class Robustness:
+    natural_frequency: float  # rad/s, the nominal k
+    damping_ratio: float = 0.0
+    uncertainty: float = 0.05  # the true k lies in k (1 +- this)
+    tolerance: float = 1e-3  # m, largest residual allowed over the band
+
+    def grid(self, count: int) -> np.ndarray:
+        k, u = self.natural_frequency, self.uncertainty
+        return np.array([k]) if u == 0 else np.linspace(k * (1 - u), k * (1 + u), count)
+
+    @property
+    def allowed(self) -> float:
+        return min(self.tolerance, EXACT_TOLERANCE) if self.uncertainty == 0 else self.tolerance
+
+
+class KnotProfile:
+    """A scalar move whose acceleration is piecewise linear on knots ``h`` apart; ``sample(t)``
+    gives (s, v, a) exactly (piecewise cubic, quadratic, linear), the end state held after."""
+
+    name = "optimal"
+
+    def __init__(self, h: float, accel):
+        a = np.asarray(accel, dtype=float)
+        self.h, self.knots = float(h), a
+        self.duration = self.h * (a.size - 1)
+        h = self.h
+        self._v = np.concatenate([[0.0], np.cumsum(h * (a[:-1] + a[1:]) / 2)])
+        self._s = np.concatenate([[0.0], np.cumsum(h * self._v[:-1] + h * h * (2 * a[:-1] + a[1:]) / 6)])
+        self.distance = float(self._s[-1])
+        self.end_velocity = float(self._v[-1])
+
+    def sample(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        n = self.knots.size - 1
+        i = np.clip(np.floor(t / self.h).astype(np.int64), 0, n - 1)
+        tau = np.clip(t, 0.0, self.duration) - i * self.h
+        a0 = self.knots[i]
+        slope = (self.knots[i + 1] - a0) / self.h
+        a = a0 + slope * tau
+        v = self._v[i] + a0 * tau + slope * tau**2 / 2
+        s = self._s[i] + self._v[i] * tau + a0 * tau**2 / 2 + slope * tau**3 / 6
+        after = t >= self.duration
+        s[after], v[after], a[after] = self.distance, 0.0, 0.0
+        return s, v, a
+
+
+def residual_weights(n: int, h: float, frequencies, damping_ratio: float) -> np.ndarray:
+    """``c`` (len(frequencies) x n+1, complex): the Duhamel integral ``z(k) = c(k) . u`` at
+    ``T = n h`` of the piecewise-linear ``u`` on the knots; the residual is ``|z| / wd``."""
+    k = np.asarray(frequencies, dtype=float)[:, None]
+    wd = k * math.sqrt(1.0 - damping_ratio**2)
+    lam = -damping_ratio * k + 1j * wd
+    t = np.arange(n + 1) * h
+    f = np.exp(lam * (t[-1] - t))  # F_j
+    e = np.expm1(-lam * h)
+    ramp = -e / (h * lam * lam)  # times (u_{j+1} - u_j) F_j, summed over the segments
+    c = np.zeros((k.shape[0], n + 1), dtype=complex)
+    c[:, 1:] += ramp * f[:, :-1]  # u_{j+1} of segment j
+    c[:, :-1] -= ramp * f[:, :-1]  # u_j of segment j
+    c[:, 0] += f[:, 0] / lam[:, 0]  # boundary terms (u_0 = u_n = 0 in a rest-to-rest move)
+    c[:, -1] -= 1.0 / lam[:, 0]
+    return c
+
+
+def _least_residual(length: float, duration: float, v_max: float, a_max: float, j_max: float, actuator,
+                    spec: Robustness, knot_s: float):
+    """``(r, h, u)``: of the moves of ``duration`` within the limits, one whose largest residual
+    over the band's grid (in the polygon's measure) is least, ``r`` (m); None if none is within the
+    limits at all.
+
+    Variables: the knot accelerations ``u``, velocities ``v`` (2 (n+1)) and ``r``, the velocities
+    linked by the exact trapezoid ``v_{i+1} = v_i + h (u_i + u_{i+1}) / 2``, so that every constraint
+    but the end position and the residual is banded."""
+    from scipy.optimize import linprog
+    from scipy.sparse import bmat, csr_matrix, diags, eye
+
+    n = max(4, math.ceil(duration / knot_s - 1e-9))
+    h = duration / n
+    m = n + 1
+    g1, g2, v_act, a_act = actuator
+    # v is quadratic between knots, its curvature the jerk: beyond the knots and mid-points it
+    # bulges by at most j_max h^2 / 32
+    bulge = j_max * h * h / 32
+    v_top = min(v_max, v_act / g1) - bulge
+    zero = csr_matrix((n, m))
+    step = diags([np.full(n, -1.0), np.full(n, 1.0)], [0, 1], shape=(n, m))  # x_{i+1} - x_i
+    pair = diags([np.full(n, 0.5), np.full(n, 0.5)], [0, 1], shape=(n, m))  # (x_i + x_{i+1}) / 2
+    # equalities: the trapezoid links, v_n = 0 (a bound), s_n = L
+    link = bmat([[-h * pair, step]])
+    pos = np.concatenate([h * h / 6 * (2 * np.r_[np.ones(n), 0.0] + np.r_[0.0, np.ones(n)]),
+                          h * np.r_[np.ones(n), 0.0]])
+    a_eq = bmat([[link], [csr_matrix(pos[None, :])]]).tocsr()
+    a_eq = bmat([[a_eq, csr_matrix((n + 1, 1))]]).tocsr()
+    b_eq = np.r_[np.zeros(n), length]
+    # inequalities: jerk, mid-interval velocity, actuator acceleration, residual polygon
+    mid_u = diags([np.full(n, 3 * h / 8), np.full(n, h / 8)], [0, 1], shape=(n, m))
+    mid_v = diags([np.ones(n)], [0], shape=(n, m))
+    none = csr_matrix((n, 1))
+    blocks = [[step, zero, none], [-step, zero, none], [mid_u, mid_v, none], [-mid_u, -mid_v, none]]
+    rhs = [np.full(n, j_max * h), np.full(n, j_max * h), np.full(n, v_top), np.full(n, -bulge)]
+    if g2 > 0 or g1 * a_max > a_act:  # g1 |u| + g2 v_top v <= a_act at the knots
+        for sign in (1.0, -1.0):
+            blocks.append([sign * g1 * eye(m), g2 * v_top * eye(m), csr_matrix((m, 1))])
+            rhs.append(np.full(m, a_act))
+    freqs = spec.grid(max(9, math.ceil(40 * spec.uncertainty) + 1))
+    c = residual_weights(n, h, freqs, spec.damping_ratio)
+    wd = freqs * math.sqrt(1.0 - spec.damping_ratio**2)
+    theta = 2 * math.pi * np.arange(POLYGON) / POLYGON
+    # Re(e^{-i th} z(k)) / wd(k) <= r cos(pi / P): the residual (|z| / wd) within r at each k
+    poly = np.vstack([np.real(np.exp(-1j * th) * c) / wd[:, None] for th in theta])
+    scale = 1.0 / (length * duration)  # rows of order 1
+    blocks.append([csr_matrix(poly * scale), csr_matrix((poly.shape[0], m)),
+                   csr_matrix(np.full((poly.shape[0], 1), -math.cos(math.pi / POLYGON) * scale))])
+    rhs.append(np.zeros(poly.shape[0]))
+    a_ub = bmat(blocks).tocsr()
+    bounds = np.vstack([np.tile([-a_max, a_max], (m, 1)), np.tile([0.0, v_top], (m, 1)), [[0.0, np.inf]]])
+    bounds[0] = bounds[n] = 0.0  # u at rest at both ends
+    bounds[m] = bounds[2 * m - 1] = 0.0  # v at rest at both ends
+    cost = np.zeros(2 * m + 1)
+    cost[-1] = 1.0
+    res = linprog(cost, A_ub=a_ub, b_ub=np.concatenate(rhs), A_eq=a_eq, b_eq=b_eq, bounds=bounds,
+                  method="highs")
+    if res.status != 0:
+        return None
+    u = res.x[:m].copy()
+    u[0] = u[-1] = 0.0
+    return float(res.x[-1]), h, u
+
+
+def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float, spec: Robustness,
+                         lower_bound: float, actuator=(1.0, 0.0, math.inf, math.inf), knot_s: float = KNOT_S,
+                         resolution: float = 0.002, max_solve_s: float = MAX_SOLVE_S,
+                         allowed: float | None = None) -> KnotProfile:
+    """The shortest ``KnotProfile`` over ``length`` (m) within the limits whose residual over the
+    band's grid the solver keeps within ``allowed`` (default ``spec.allowed``; verified on the sampled
+    move by ``planning.plan_optimal``, not here).  ``lower_bound``: a duration no robust move can beat
+    (the rigid time-optimal one); ``actuator``: ``(g1, g2, v_act, a_act)``; the search stops within
+    ``resolution`` of the shortest duration (regula falsi on the log of the least residual, which
+    falls as the duration grows)."""
+    deadline = time.monotonic() + max_solve_s
+    allowed = spec.allowed if allowed is None else allowed
+
+    def excess(duration):
+        """log(least residual / allowed) (inf when no move of that duration is within the limits)."""
+        if time.monotonic() > deadline:
+            raise OptimalError(f"no optimal move found within {max_solve_s:g} s of search")
+        got = _least_residual(length, duration, v_max, a_max, j_max, actuator, spec, knot_s)
+        if got is None:
+            return math.inf, None
+        return math.log(max(got[0], 1e-300) / allowed), got[1:]
+
+    # the rigid bound is not evaluated (no robust move is shorter); one natural period more is a
+    # first guess of a robust duration, grown until it is one
+    lo, f_lo = max(lower_bound, 4 * knot_s), math.inf
+    hi = lo + 2 * math.pi / spec.natural_frequency
+    f_hi, best = excess(hi)
+    while f_hi > 0:
+        lo, f_lo = hi, f_hi
+        hi *= 1.6
+        if hi > 600.0:
+            raise OptimalError("no move within the limits keeps the residual within the tolerance over the band")
+        f_hi, best = excess(hi)
+    side = 0
+    while hi - lo > resolution * hi:
+        if math.isfinite(f_lo):  # regula falsi (Illinois), bisection while the low end is out of the limits
+            mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+            mid = min(max(mid, lo + 0.05 * (hi - lo)), hi - 0.05 * (hi - lo))
+        else:
+            mid = 0.5 * (lo + hi)
+        f_mid, got = excess(mid)
+        if f_mid <= 0:
+            hi, f_hi, best = mid, f_mid, got
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
+        else:
+            lo, f_lo = mid, f_mid
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
+    h, u = best
+    profile = KnotProfile(h, u)
+    # the solver's own tolerance leaves the end a hair off: scale onto the exact length
+    return KnotProfile(h, u * (length / profile.distance))
+
+
+VERIFY_BAND = 81  # frequencies across the band at which the sampled move's residual is verified
+ATTEMPTS = 4  # searches, each with the solver's tolerance tightened by what the last one missed
+
+
+def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_ratio: float, uncertainty: float,
+                 tolerance_m: float, rate_hz: float = 1500.0, max_solve_s: float = MAX_SOLVE_S):
+    """The time-optimal robust move along ``start -> goal`` (a ``planning.Trajectory`` whose profile is
+    a ``KnotProfile``), sampled at ``rate_hz`` and checked like every plan; its residual over
+    k (1 +- uncertainty) is verified on the samples with the exact residual (``residual_band`` at
+    ``VERIFY_BAND`` frequencies) and stored in ``profile.worst_residual``.  ``PlanningError`` says why
+    when there is none (limits, tolerance, or ``max_solve_s`` of search)."""
+    from .autoselect import band
+    from .planning import PlanningError, _check_endpoints, _line, check_trajectory, sample_line
+    from .profiles import RigidProfile
+    from .residual import residual_band
+
+    start, goal, length = _line(start, goal)
+    _check_endpoints(robot, start, goal)
+    if not (math.isfinite(tolerance_m) and tolerance_m > 0):
+        raise PlanningError(f"residual tolerance must be > 0, got {tolerance_m!r}")
+    try:
+        spec = Robustness(float(natural_frequency), float(damping_ratio), float(uncertainty), float(tolerance_m))
+        freqs = band(spec.natural_frequency, spec.uncertainty, VERIFY_BAND)
+    except ValueError as exc:
+        raise PlanningError(str(exc)) from None
+    d = (goal - start) / length
+    line = start + np.outer(np.linspace(0.0, length, 201), d)
+    _, d1, d2 = robot.path_derivatives(line, d)
+    actuator = (float(np.max(np.abs(d1))), float(np.max(np.abs(d2))), limits.actuator_max_velocity,
+                limits.actuator_max_acceleration)
+    lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
+    deadline = time.monotonic() + max_solve_s
+    allowed = spec.allowed
+    for _ in range(ATTEMPTS):
+        try:
+            profile = shortest_robust_move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk,
+                                           spec, lower, actuator, max_solve_s=max(0.0, deadline - time.monotonic()),
+                                           allowed=allowed)
+        except OptimalError as exc:
+            raise PlanningError(f"optimal: {exc}") from None
+        traj = sample_line(robot, start, goal, profile, rate_hz)
+        violation = check_trajectory(robot, limits, traj)
+        if violation is not None:
+            raise PlanningError(f"optimal: {violation}")
+        worst = float(np.max(residual_band(traj.acceleration @ d, traj.t, freqs, spec.damping_ratio)))
+        profile.worst_residual = worst
+        if worst <= spec.allowed:
+            return traj
+        allowed *= 0.97 * spec.allowed / worst
+    raise PlanningError(f"optimal: the sampled move leaves {worst * 1e3:.3g} mm over the band, above "
+                        f"{spec.allowed * 1e3:g} mm, after {ATTEMPTS} searches")
