@@ -207,22 +207,30 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
         assert status.level == DiagnosticStatus.OK, status.message
 
 
-@pytest.mark.parametrize("edge", [1.05, 0.95])
-def test_auto_keeps_the_residual_within_tolerance_at_the_band_edge(rig, edge):
+# the monitor's amplitude agrees with the physics within a few per cent (test_honest_loop): a move
+# planned to the tolerance's edge may read that much above it
+MEASURED = 1.02
+
+
+@pytest.mark.parametrize("profile,ratio", [("optimal", 0.95), ("optimal", 0.975), ("optimal", 1.0),
+                                           ("optimal", 1.025), ("optimal", 1.05), ("auto", 0.95)])
+def test_robust_profiles_keep_the_residual_within_tolerance_across_the_band(rig, profile, ratio):
     probe = rig[0]
-    assert probe.set_params("planner", profile="auto", damping_ratio=ZETA, frequency_uncertainty=0.05,
+    assert probe.set_params("planner", profile=profile, damping_ratio=ZETA, frequency_uncertainty=0.05,
                             residual_tolerance_mm=1.0)[0].successful
     try:
-        since = set_plant(rig, K_PLAN * edge)
+        since = set_plant(rig, K_PLAN * ratio)
         status, v = move(rig)
         model_mm, stalled = streamed(rig, since)
+        print(f"{profile} on k x {ratio}: monitor {v['amplitude_mm']} mm, model of the stream {model_mm:.4g} mm, "
+              f"{v['move_duration_s']} s" + (" (stalled)" if stalled else ""))
         if stalled:  # what the monitor saw is what the stream did
             assert float(v["amplitude_mm"]) == pytest.approx(model_mm, rel=0.1, abs=0.1), status.message
         else:
-            assert model_mm <= 1.0 and float(v["amplitude_mm"]) <= 1.0, status.message
-        # and much quicker than the paper's profile would be for the same guarantee (n = 5: 5.4 s)
-        assert float(v["move_duration_s"]) < 0.5 * SineProfile(0.41, K_PLAN, 5).duration
-        # the same move with the paper's n = 2 leaves several times the tolerance
-        assert SineProfile(0.41, K_PLAN, 2).residual(K_PLAN * edge, ZETA) > 3e-3
+            assert model_mm <= 1.0 and float(v["amplitude_mm"]) <= 1.0 * MEASURED, (model_mm, status.message)
+        # and much quicker than the paper's profile for the same guarantee (n = 5: 5.4 s), or ZVD's 2.3 s
+        assert float(v["move_duration_s"]) < 0.3 * SineProfile(0.41, K_PLAN, 5).duration
+        # the same move with the paper's n = 2 leaves several times the tolerance at the band's edges
+        assert SineProfile(0.41, K_PLAN, 2).residual(K_PLAN * 1.05, ZETA) > 3e-3
     finally:
         assert probe.set_params("planner", profile="sine")[0].successful

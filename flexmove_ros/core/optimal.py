@@ -63,14 +63,15 @@ class KnotProfile:
 
     name = "optimal"
 
-    def __init__(self, h: float, accel):
+    def __init__(self, h: float, accel, distance: float | None = None):
+        """``distance``: the length the knots cover up to rounding, held exactly at the end."""
         a = np.asarray(accel, dtype=float)
         self.h, self.knots = float(h), a
         self.duration = self.h * (a.size - 1)
         h = self.h
         self._v = np.concatenate([[0.0], np.cumsum(h * (a[:-1] + a[1:]) / 2)])
         self._s = np.concatenate([[0.0], np.cumsum(h * self._v[:-1] + h * h * (2 * a[:-1] + a[1:]) / 6)])
-        self.distance = float(self._s[-1])
+        self.distance = float(self._s[-1]) if distance is None else float(distance)
         self.end_velocity = float(self._v[-1])
 
     def sample(self, t):
@@ -225,7 +226,7 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
     h, u = best
     profile = KnotProfile(h, u)
     # the solver's own tolerance leaves the end a hair off: scale onto the exact length
-    return KnotProfile(h, u * (length / profile.distance))
+    return KnotProfile(h, u * (length / profile.distance), distance=length)
 
 
 VERIFY_BAND = 81  # frequencies across the band at which the sampled move's residual is verified

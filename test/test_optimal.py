@@ -1,0 +1,84 @@
+"""The time-optimal robust move: physics checked by an independent ODE integration of the damped
+mode on the sampled move, limits on the samples, and the duration against the other profiles."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from flexmove_ros.core.autoselect import plan_auto
+from flexmove_ros.core.optimal import KnotProfile, Robustness, plan_optimal, residual_weights
+from flexmove_ros.core.planning import PlanningError
+from flexmove_ros.core.residual import residual_vibration
+
+A, B = [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0]
+K, ZETA = 5.78, 0.005
+
+
+def ode_residual(t, u, k, zeta):
+    """Free-swing amplitude after the base acceleration u(t) (linear between samples), by solve_ivp."""
+    f = lambda tt, y: [y[1], -np.interp(tt, t, u) - 2 * zeta * k * y[1] - k * k * y[0]]
+    x, v = solve_ivp(f, (t[0], t[-1]), [0.0, 0.0], max_step=5e-4, rtol=1e-10, atol=1e-14).y[:, -1]
+    wd = k * math.sqrt(1 - zeta**2)
+    return math.hypot(x, (v + zeta * k * x) / wd)
+
+
+def test_the_residual_weights_are_the_duhamel_integral():
+    """|c(k) . u| / wd is the free swing of the damped mode, for any piecewise-linear u with rest ends."""
+    rng = np.random.default_rng(3)
+    n, h = 60, 0.02
+    u = np.r_[0.0, rng.normal(size=n - 1), 0.0]
+    t = np.arange(n + 1) * h
+    for k in (3.0, 5.78, 9.0):
+        c = residual_weights(n, h, [k], ZETA)[0]
+        ours = abs(c @ u) / (k * math.sqrt(1 - ZETA**2))
+        assert ours == pytest.approx(ode_residual(t, u, k, ZETA), rel=1e-6)
+
+
+def test_knot_profile_integrates_its_acceleration_exactly():
+    u = np.r_[0.0, 3.0, 3.0, -1.0, -5.0, 0.0]
+    p = KnotProfile(0.1, u)
+    t = np.linspace(0, p.duration, 2001)
+    s, v, a = p.sample(t)
+    assert np.allclose(a[::400], u)
+    assert np.allclose(np.gradient(s, t), v, atol=1e-3) and np.allclose(np.gradient(v, t), a, atol=0.2)
+    assert s[-1] == pytest.approx(p.distance) and p.sample([p.duration + 1])[0][0] == p.distance
+
+
+@pytest.mark.parametrize("uncertainty,tolerance,longest", [(0.05, 1e-3, 1.50), (0.0, 1e-3, 0.93), (0.10, 1e-3, 1.9)])
+def test_the_optimal_move_is_robust_within_the_limits_and_short(robot, limits, uncertainty, tolerance, longest):
+    traj = plan_optimal(robot, limits, A, B, K, ZETA, uncertainty, tolerance)
+    t, u = traj.t, traj.acceleration[:, 0]
+    allowed = 1e-5 if uncertainty == 0 else tolerance
+    # the residual across the band, by an independent integration of the sampled move
+    for k in np.linspace(K * (1 - uncertainty), K * (1 + uncertainty), 5 if uncertainty else 1):
+        assert ode_residual(t, u, k, ZETA) <= allowed * 1.02, k
+    assert traj.profile.worst_residual <= allowed
+    # rest to rest, within every limit (velocity between knots included)
+    assert np.array_equal(traj.position[-1], B) and np.allclose(traj.velocity[-1], 0) and u[-1] == 0
+    assert np.max(traj.velocity[:, 0]) <= limits.max_velocity * (1 + 1e-6)
+    assert np.min(traj.velocity[:, 0]) >= -1e-3  # it never backs up (beyond the solver's tolerance)
+    assert np.max(np.abs(u)) <= limits.max_acceleration * (1 + 1e-6)
+    assert np.max(np.abs(np.diff(u))) * traj.rate_hz <= limits.max_jerk * (1 + 1e-6)
+    vpeak, apeak = traj.actuator_peaks()
+    assert np.all(vpeak <= limits.actuator_max_velocity) and np.all(apeak <= limits.actuator_max_acceleration)
+    # and short: under the stated bound, and shorter than the best sine or shaped move that qualifies
+    assert traj.t[-1] <= longest
+    if uncertainty:
+        other = plan_auto(robot, limits, A, B, K, ZETA, uncertainty, tolerance)
+        assert traj.t[-1] < 0.7 * other.trajectory.t[-1]
+
+
+def test_a_problem_without_a_robust_move_is_refused_with_the_reason(robot, limits):
+    with pytest.raises(PlanningError, match="optimal: no optimal move found within"):
+        plan_optimal(robot, limits, A, B, K, ZETA, 0.5, 1e-7, max_solve_s=0.05)
+    with pytest.raises(PlanningError, match="tolerance must be > 0"):
+        plan_optimal(robot, limits, A, B, K, ZETA, 0.05, 0.0)
+
+
+def test_robustness_grid():
+    assert Robustness(6.0, 0.0, 0.0, 1e-3).grid(9).tolist() == [6.0]
+    assert Robustness(6.0, 0.0, 0.0, 1e-3).allowed == 1e-5
+    g = Robustness(6.0, 0.0, 0.1, 1e-3).grid(5)
+    assert g[0] == pytest.approx(5.4) and g[-1] == pytest.approx(6.6)
