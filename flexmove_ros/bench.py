@@ -608,7 +608,34 @@ def bench_profiles(cases, uncertainty: float, tolerance_mm: float, damping: floa
               f"{choice.candidate.worst_residual * 1e3:.3f} mm; shortest sine within the bound: "
               f"{sine.name if sine else 'none'} {sine.duration if sine else float('nan'):.3f} s; "
               f"ratio auto / sine = {ratio:.3f} (target <= 0.5 for the paper's case); chosen in {elapsed * 1e3:.0f} ms")
+        _bench_optimal(robot, limits, start, goal, k, damping, uncertainty, tolerance_mm, choice, sine)
     return 0
+
+
+def _bench_optimal(robot, limits, start, goal, k, damping, uncertainty, tolerance_mm, choice, sine,
+                   repeats: int = 11) -> None:
+    """The optimal move beside the screened candidates: its duration as ratios to them, and its
+    planning time (p50/p99 of ``repeats`` plans, the first one, warming up scipy, left out)."""
+    from .core.optimal import plan_optimal
+    from .core.planning import PlanningError
+
+    times = []
+    try:
+        for _ in range(repeats + 1):
+            t0 = time.perf_counter()
+            traj = plan_optimal(robot, limits, start, goal, k, damping, uncertainty, tolerance_mm * 1e-3)
+            times.append(time.perf_counter() - t0)
+    except PlanningError as exc:
+        print(f"  optimal refuses: {exc}")
+        return
+    ms = np.array(times[1:]) * 1e3
+    d = traj.t[-1]
+    best = min((c for c in choice.candidates if c.feasible), key=lambda c: c.duration)
+    print(f"  optimal: {d:.3f} s, worst case {traj.profile.worst_residual * 1e3:.3f} mm (verified on the samples at "
+          f"81 frequencies); each candidate's duration / optimal: fastest screened ({best.name}) "
+          f"{best.duration / d:.3f}, shortest sine {sine.duration / d if sine else float('nan'):.3f}; "
+          f"planned in p50 {np.percentile(ms, 50):.0f} ms, p99 {np.percentile(ms, 99):.0f} ms "
+          "(targets: 150 and 400 ms for the paper's case)")
 
 
 def main(argv=None) -> None:

@@ -10,7 +10,6 @@ from scipy.integrate import solve_ivp
 from flexmove_ros.core.autoselect import plan_auto
 from flexmove_ros.core.optimal import KnotProfile, Robustness, plan_optimal, residual_weights
 from flexmove_ros.core.planning import PlanningError
-from flexmove_ros.core.residual import residual_vibration
 
 A, B = [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0]
 K, ZETA = 5.78, 0.005
