@@ -28,3 +28,13 @@ def test_bench_plan_compares_the_sampled_path_with_every_setpoint():
     assert rows["plan_move, every setpoint (baseline)"][-1] == "1.000", out
     assert "planned_trajectory of that move (3263 points): encoded as bytes" in out
     assert "target: plan_move p99 < 20 ms" in out
+
+
+def test_bench_profiles_puts_the_optimal_move_beside_the_candidates():
+    out = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "bench", "profiles", "--distance", "0.41",
+                          "--frequency", "5.78"], capture_output=True, text=True, timeout=240, check=True).stdout
+    line = next(x for x in out.splitlines() if x.strip().startswith("optimal:"))
+    duration = float(line.split("optimal: ")[1].split(" s")[0])
+    screened = float(line.split("fastest screened (")[1].split(") ")[1].split(",")[0])
+    assert duration <= 1.5 and screened > 1.3, line  # shorter than ZVD's 2.3 s by far
+    assert "planned in p50" in line
