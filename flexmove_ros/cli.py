@@ -112,9 +112,6 @@ def cmd_plan(args) -> int:
     from .io.config import default_params, limits_from_params, robot_from_params
 
     sine = args.profile == "sine"
-    if args.plot and not sine:
-        print("flexmove plan: error: --plot draws the paper's figures, of the sine profile only", file=sys.stderr)
-        return 2
 
     params = default_params("planner")
     if args.params_file:
@@ -217,6 +214,18 @@ def _print_other_move(args, move, start, goal, limits, true_k) -> int:
             columns[f"rho_ddot_{name}"] = traj.joint_acceleration[:, i]
         write_columns_csv(args.csv, columns)
         print(f"wrote {args.csv}")
+    if args.plot:
+        from .core.plant import SingleModePlant
+        from .plots import plot_profile
+
+        # the relative motion by the exact discrete plant (the sine's has a closed form), two natural
+        # periods after the move
+        t = np.arange(0.0, traj.profile.duration + 2 * 2 * math.pi / true_k, 1.0 / args.rate_hz)
+        s_, v_, u_ = traj.profile.sample(t)
+        states, tip = SingleModePlant(true_k, args.damping).simulate(u_, 1.0 / args.rate_hz)
+        plot_profile(args.plot, t, s_, v_, u_, states[:, 0], states[:, 1], tip - u_,
+                     title=f"L = {traj.profile.distance:g} m, k = {args.frequency:g} rad/s, {move.info['profile']}")
+        print(f"wrote {args.plot}")
     return 0
 
 

@@ -49,10 +49,11 @@ def test_plan_plans_every_profile_of_the_planner(capsys, tmp_path, profile):
     assert (printed > 100) == (profile == "rigid")  # the shapers and auto leave (almost) nothing
 
 
-def test_plan_draws_the_paper_figures_of_the_sine_only(tmp_path, capsys):
-    assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--profile", "zvd",
-                 "--plot", str(tmp_path / "x.png")]) == 2
-    assert "sine profile only" in capsys.readouterr().err
+def test_plan_draws_the_paper_figures_of_any_profile(tmp_path):
+    png = tmp_path / "x.png"
+    assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--profile", "optimal", "--damping", "0.005",
+                 "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
 def test_plan_writes_csv_and_png(tmp_path):
