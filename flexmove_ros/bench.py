@@ -375,12 +375,16 @@ def bench_plan(calls: int) -> int:
     planners = {"default": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",
                                  "-r", "__ns:=/sampled", *common], env, capture=False),
                 "every": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",
-                               "-r", "__ns:=/every", *common, "-p", "path_rate_hz:=4000.0"], env, capture=False)}
+                               "-r", "__ns:=/every", *common, "-p", "path_rate_hz:=4000.0"], env, capture=False),
+                "optimal": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",
+                                 "-r", "__ns:=/optimal", *common, "-p", "profile:=optimal", "-p", "damping_ratio:=0.005"],
+                                env, capture=False)}
     rclpy.init()
     node = rclpy.create_node("bench_plan_client")
     try:
         clients = {"default": node.create_client(GetPlan, "/sampled/plan_move"),
-                   "every": node.create_client(GetPlan, "/every/plan_move")}
+                   "every": node.create_client(GetPlan, "/every/plan_move"),
+                   "optimal": node.create_client(GetPlan, "/optimal/plan_move")}
         trig = node.create_client(Trigger, "/sampled/stop")
         if not (all(c.wait_for_service(30) for c in clients.values()) and trig.wait_for_service(10)):
             print("flexmove bench plan: error: the planners did not come up", file=sys.stderr)
@@ -393,14 +397,15 @@ def bench_plan(calls: int) -> int:
                 raise RuntimeError("a call to the planner timed out")
             return fut.result()
 
-        times = {"default": [], "every": [], "empty": []}
+        times = {"default": [], "every": [], "optimal": [], "empty": []}
         poses, response = {}, None
         for i in range(calls + 3):
-            for key in ("default", "every"):
+            for key in ("default", "every", "optimal"):
                 t = time.perf_counter()
-                response = call(clients[key], plan_request(PLAN_GOAL, "world"))
+                reply = call(clients[key], plan_request(PLAN_GOAL, "world"))
+                response = reply if key == "every" else response
                 dt = time.perf_counter() - t
-                poses[key] = len(response.plan.poses)
+                poses[key] = len(reply.plan.poses)
                 if i >= 3:  # the first calls warm up both sides
                     times[key].append(dt * 1e3)
             t = time.perf_counter()
@@ -425,9 +430,10 @@ def bench_plan(calls: int) -> int:
              f"{np.percentile(times[key], 99) / base_p99:.3f}"]
             for key, label in (("default", "plan_move, path_rate_hz default"),
                                ("every", "plan_move, every setpoint (baseline)"),
+                               ("optimal", "plan_move, profile optimal"),
                                ("empty", "stop (empty call)"))]
-    print(f"flexmove bench plan: {calls} calls per row for the 0.41 m move (sine n = 2, 2.17 s), an rclpy client "
-          "in another process, the calls of both planners interleaved")
+    print(f"flexmove bench plan: {calls} calls per row for the 0.41 m move (sine n = 2, 2.17 s; optimal: +-5 %, "
+          "1 mm, zeta 0.005, 1.46 s), an rclpy client in another process, the calls of the planners interleaved")
     _print_table(["call", "poses", "p50 ms", "p99 ms", "max ms", "p99 / baseline p99"], rows)
     print(f"target: plan_move p99 < 20 ms.  The rclpy client spends {float(np.median(decodes)):.1f} ms of the "
           "baseline's round trip turning its bytes into Python messages (median of 5 deserialize_message calls, "

@@ -21,7 +21,7 @@ def test_bench_plan_compares_the_sampled_path_with_every_setpoint():
     rows = {line.rsplit(None, 5)[0].strip(): line.rsplit(None, 5)[1:] for line in out.splitlines()
             if line.lstrip().startswith(("plan_move", "stop"))}
     assert set(rows) == {"plan_move, path_rate_hz default", "plan_move, every setpoint (baseline)",
-                         "stop (empty call)"}, out
+                         "plan_move, profile optimal", "stop (empty call)"}, out
     # the 2.17 s move: 219 poses at 100 Hz (the last kept), 3263 at every setpoint
     assert rows["plan_move, path_rate_hz default"][0] == "219", out
     assert rows["plan_move, every setpoint (baseline)"][0] == "3263", out
