@@ -111,7 +111,7 @@ def cmd_plan(args) -> int:
     from .core.profiles import relative_motion
     from .io.config import default_params, limits_from_params, robot_from_params
 
-    sine = args.profile == "sine"
+    sine = args.profile == "sine" and args.damping == 0  # the paper's profile, in closed form
 
     params = default_params("planner")
     if args.params_file:

@@ -217,7 +217,9 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             elif periods is None:  # rigid, a shaper or auto
                 set_params("planner", profile=case, natural_frequency=float(k_plan), damping_ratio=float(damping))
             else:
-                set_params("planner", profile="sine", natural_frequency=float(k_plan), periods=float(periods))
+                # the paper's own profile: not corrected for the damping
+                set_params("planner", profile="sine", natural_frequency=float(k_plan), periods=float(periods),
+                           damping_ratio=0.0)
             at = -at
             resp = call(GetPlan, "plan_move", plan_request([at, 0.0, 0.0]))
             if not resp.plan.poses:

@@ -233,4 +233,4 @@ def test_robust_profiles_keep_the_residual_within_tolerance_across_the_band(rig,
         # the same move with the paper's n = 2 leaves several times the tolerance at the band's edges
         assert SineProfile(0.41, K_PLAN, 2).residual(K_PLAN * 1.05, ZETA) > 3e-3
     finally:
-        assert probe.set_params("planner", profile="sine")[0].successful
+        assert probe.set_params("planner", profile="sine", damping_ratio=0.0)[0].successful

@@ -203,3 +203,60 @@ def test_minimal_periods_refuses_bad_limits(limits):
 def test_minimal_periods_refuses_when_none_fits():
     with pytest.raises(ValueError, match="no n"):
         minimal_periods(0.41, 5.78, 1e-9, 1.0, max_periods=100)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5])
+def test_the_damped_sine_leaves_the_damped_mode_at_rest(n):
+    """Same duration as the paper's, rest to rest over L, both damped moment conditions met
+    (quadrature), and no residual by an independent ODE integration; the paper's leaves mm."""
+    from scipy.integrate import quad, solve_ivp
+
+    from flexmove_ros.core.profiles import DampedSineProfile
+
+    k, zeta, length = 5.78, 0.005, 0.41
+    paper, damped = SineProfile(length, k, n), DampedSineProfile(length, k, n, zeta)
+    assert damped.duration == paper.duration
+    t1 = damped.duration
+    u = lambda t: float(damped.sample(np.array([t]))[2][0])
+    assert quad(u, 0, t1, limit=200)[0] == pytest.approx(0.0, abs=1e-12)  # ends at rest
+    assert quad(lambda t: (t1 - t) * u(t), 0, t1, limit=200)[0] == pytest.approx(length, rel=1e-10)  # over L
+    s, v, a = damped.sample(np.array([0.0, t1]))
+    assert s[-1] == length and v[-1] == 0.0 and abs(a[0]) < 1e-12
+    wd = k * math.sqrt(1 - zeta**2)
+    for part in (math.cos, math.sin):  # int exp(-zeta k (t1 - t)) {cos, sin}(wd (t1 - t)) u(t) dt = 0
+        m = quad(lambda t: math.exp(-zeta * k * (t1 - t)) * part(wd * (t1 - t)) * u(t), 0, t1, limit=400)[0]
+        assert abs(m) < 1e-9, (part, m)
+
+    def swing(profile):
+        f = lambda t, y: [y[1], -float(profile.sample(np.array([t]))[2][0]) - 2 * zeta * k * y[1] - k * k * y[0]]
+        x, xd = solve_ivp(f, (0, t1), [0.0, 0.0], max_step=2e-3, rtol=1e-11, atol=1e-14).y[:, -1]
+        return math.hypot(x, (xd + zeta * k * x) / wd)
+
+    assert swing(damped) < 1e-8  # m: < 0.01 um
+    assert swing(paper) > 5e-5
+    assert damped.residual(k, zeta) < 1e-8
+    # the correction is small: the peaks move by about a per cent
+    assert damped.peak_acceleration == pytest.approx(paper.peak_acceleration, rel=0.02)
+
+
+def test_the_damped_sine_without_damping_is_the_papers():
+    from flexmove_ros.core.profiles import DampedSineProfile
+
+    t = np.linspace(0, 3, 999)
+    for n in (2, 2.5):
+        a, b = SineProfile(0.41, 5.78, n).sample(t), DampedSineProfile(0.41, 5.78, n, 0.0).sample(t)
+        assert all(np.allclose(x, y, atol=1e-15) for x, y in zip(a, b))
+    # a non-integer n is a comparison run: not corrected
+    assert len(DampedSineProfile(0.41, 5.78, 2.5, 0.01).terms) == 1
+
+
+def test_plan_sine_honours_the_damping(robot, limits):
+    from flexmove_ros.core.planning import plan_sine
+    from flexmove_ros.core.residual import residual_vibration
+
+    a, b = [-0.205, 0, 0], [0.205, 0, 0]
+    plain = plan_sine(robot, limits, a, b, 5.78)
+    corrected = plan_sine(robot, limits, a, b, 5.78, damping_ratio=0.005)
+    assert corrected.t.size == plain.t.size and np.array_equal(corrected.position[-1], b)
+    left = residual_vibration(corrected.acceleration[:, 0], corrected.t, 5.78, 0.005)
+    assert left < 1e-5 < residual_vibration(plain.acceleration[:, 0], plain.t, 5.78, 0.005)

@@ -45,7 +45,8 @@ def _info(profile: str, s: MoveSettings, periods: str = "") -> dict:
 
 
 def _sine(robot, limits, start, goal, s: MoveSettings) -> Move:
-    traj = plan_sine(robot, limits, start, goal, s.natural_frequency, s.periods, s.rate_hz)
+    traj = plan_sine(robot, limits, start, goal, s.natural_frequency, s.periods, s.rate_hz,
+                     damping_ratio=s.damping_ratio)
     return Move(traj, _info("sine", s, f"{traj.profile.periods:g}"))
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .orthoglide import Orthoglide, Violation
-from .profiles import RigidProfile, SineProfile, minimal_periods
+from .profiles import DampedSineProfile, RigidProfile, SineProfile, minimal_periods
 
 
 class PlanningError(ValueError):
@@ -154,12 +154,32 @@ def plan_sine(
     periods: float = 0.0,
     rate_hz: float = 1500.0,
     max_periods: int = 1000,
+    damping_ratio: float = 0.0,
 ) -> Trajectory:
     """The paper's profile along start -> goal.
 
     ``periods == 0``: the smallest integer n >= 2 within the Cartesian limits and, along the sampled
     path, the actuator limits.  ``periods >= 2``: that n (integer or not), or ``PlanningError``.
+    ``damping_ratio > 0`` with an integer n: the profile corrected to leave the damped mode at k at
+    rest (``DampedSineProfile``, same duration).
     """
+    zeta = float(damping_ratio)
+    if not (math.isfinite(zeta) and 0.0 <= zeta < 1.0):
+        raise PlanningError(f"damping_ratio must lie in [0, 1), got {damping_ratio!r}")
+
+    def make(n):
+        return DampedSineProfile(length, k, n, zeta) if zeta > 0 else SineProfile(length, k, n)
+
+    def over(profile):
+        for name, peak, limit in (
+            ("velocity", profile.peak_velocity, limits.max_velocity),
+            ("acceleration", profile.peak_acceleration, limits.max_acceleration),
+            ("jerk", profile.peak_jerk, limits.max_jerk),
+        ):
+            if peak > limit:
+                return f"n = {profile.periods:g} needs peak {name} {peak:.4g}, above the limit {limit:g}"
+        return None
+
     start, goal, length = _line(start, goal)
     _check_endpoints(robot, start, goal)
     k = float(natural_frequency)
@@ -170,14 +190,10 @@ def plan_sine(
         raise PlanningError(f"periods must be 0 (smallest allowed) or >= 2, got {periods!r}")
 
     if periods:
-        profile = SineProfile(length, k, periods)
-        for name, peak, limit in (
-            ("velocity", profile.peak_velocity, limits.max_velocity),
-            ("acceleration", profile.peak_acceleration, limits.max_acceleration),
-            ("jerk", profile.peak_jerk, limits.max_jerk),
-        ):
-            if peak > limit:
-                raise PlanningError(f"n = {periods:g} needs peak {name} {peak:.4g}, above the limit {limit:g}")
+        profile = make(periods)
+        why = over(profile)
+        if why is not None:
+            raise PlanningError(why)
         traj = sample_line(robot, start, goal, profile, rate_hz)
         violation = check_trajectory(robot, limits, traj)
         if violation is not None:
@@ -190,7 +206,11 @@ def plan_sine(
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
     while True:
-        traj = sample_line(robot, start, goal, SineProfile(length, k, n), rate_hz)
+        profile = make(n)
+        if over(profile) is not None and n < max_periods:  # the correction moved a peak over a limit
+            n += 1
+            continue
+        traj = sample_line(robot, start, goal, profile, rate_hz)
         violation = check_trajectory(robot, limits, traj)
         if violation is None:
             return traj

@@ -177,6 +177,104 @@ def relative_motion(profile: SineProfile, t, true_frequency: float, damping_rati
     return x, v, a
 
 
+@dataclass(frozen=True)
+class DampedSineProfile(SineProfile):
+    """The paper's profile corrected for a damped object: the same duration 2 pi n / k (integer n),
+    and a residual of exactly zero on the damped mode at k.
+
+    Two small terms at the resonant harmonic n are added to ``A sin(pt)``:
+    ``b (sin(n p t) - sin(p t) / n)`` and ``c (cos(n p t) - cos((n + 1) p t))``.  Each keeps
+    ``u(0) = u(t1) = 0``, ``int u = 0`` and ``int (t1 - t) u = 0``, so the move still ends at rest after
+    ``distance``.  With lam = -zeta k + i k sqrt(1 - zeta^2), the damped moment condition
+    ``int exp(lam (t1 - t)) u dt = 0`` is, for ``sin(w t)`` and ``cos(w t)`` with ``w`` a multiple of
+    p, ``(exp(lam t1) - 1)`` times ``w / (lam^2 + w^2)`` and ``lam / (lam^2 + w^2)``; its real and
+    imaginary parts give b and c.  Being resonant with k, the harmonic n moves the moment far with a
+    small coefficient (of order zeta).  zeta = 0, or a non-integer n, gives the paper's profile exactly.
+    """
+
+    damping_ratio: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        zeta = float(self.damping_ratio)
+        if not (math.isfinite(zeta) and 0.0 <= zeta < 1.0):
+            raise ValueError(f"damping_ratio must lie in [0, 1), got {self.damping_ratio!r}")
+        object.__setattr__(self, "damping_ratio", zeta)
+        # (sin or cos, harmonic j, coefficient) of the acceleration
+        terms = [("sin", 1, self.distance * self.p**2 / TWO_PI)]
+        if zeta > 0 and self.is_period_tied:
+            k, p, n = self.natural_frequency, self.p, int(self.periods)
+            lam = complex(-zeta * k, k * math.sqrt(1.0 - zeta * zeta))
+
+            def moment(kind, j):  # of sin / cos(j p t), without the common factor (exp(lam t1) - 1)
+                w = j * p
+                return (w if kind == "sin" else lam) / (lam * lam + w * w)
+
+            basis = [moment("sin", n) - moment("sin", 1) / n, moment("cos", n) - moment("cos", n + 1)]
+            rhs = -terms[0][2] * moment("sin", 1)
+            b, c = np.linalg.solve(np.array([[z.real for z in basis], [z.imag for z in basis]]),
+                                   np.array([rhs.real, rhs.imag]))
+            terms = [("sin", 1, terms[0][2] - float(b) / n), ("sin", n, float(b)), ("cos", n, float(c)),
+                     ("cos", n + 1, -float(c))]
+        object.__setattr__(self, "terms", tuple(terms))
+        # the peaks, sampled finely (the correction moves them a little off the paper's closed forms)
+        t = np.linspace(0.0, self.duration, 4097)
+        _, v, a = self.sample(t)
+        object.__setattr__(self, "_peaks", (float(np.max(np.abs(v))), float(np.max(np.abs(a))),
+                                            float(np.max(np.abs(self.jerk(t))))))
+
+    @property
+    def peak_velocity(self) -> float:
+        return self._peaks[0]
+
+    @property
+    def peak_acceleration(self) -> float:
+        return self._peaks[1]
+
+    @property
+    def peak_jerk(self) -> float:
+        return self._peaks[2]
+
+    def sample(self, t):
+        t = np.asarray(t, dtype=float)
+        tc = np.clip(t, 0.0, self.duration)
+        s = np.zeros_like(tc)
+        v = np.zeros_like(tc)
+        a = np.zeros_like(tc)
+        for kind, j, c in self.terms:
+            w = j * self.p
+            if kind == "sin":
+                a = a + c * np.sin(w * tc)
+                v = v + c * (1.0 - np.cos(w * tc)) / w
+                s = s + c * (tc / w - np.sin(w * tc) / (w * w))
+            else:
+                a = a + c * np.cos(w * tc)
+                v = v + c * np.sin(w * tc) / w
+                s = s + c * (1.0 - np.cos(w * tc)) / (w * w)
+        after = t >= self.duration
+        s = np.where(after, self.distance, s)
+        v = np.where(after | (t <= 0.0), 0.0, v)
+        a = np.where(after | (t <= 0.0), 0.0, a)
+        return s, v, a
+
+    def jerk(self, t):
+        t = np.asarray(t, dtype=float)
+        inside = (t >= 0.0) & (t <= self.duration)
+        total = np.zeros_like(t)
+        for kind, j, c in self.terms:
+            w = j * self.p
+            total = total + (c * w * np.cos(w * t) if kind == "sin" else -c * w * np.sin(w * t))
+        return np.where(inside, total, 0.0)
+
+    def residual(self, true_frequency: float, damping_ratio: float = 0.0) -> float:
+        """Residual amplitude (m) on an object of ``true_frequency`` and ``damping_ratio``: exact for
+        the profile sampled at 20 kHz and taken as linear between the samples."""
+        from .residual import residual_vibration
+
+        t = np.linspace(0.0, self.duration, max(2, math.ceil(self.duration * 20000)) + 1)
+        return residual_vibration(self.sample(t)[2], t, true_frequency, damping_ratio)
+
+
 def minimal_periods(
     distance: float,
     natural_frequency: float,

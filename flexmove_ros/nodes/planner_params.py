@@ -15,7 +15,8 @@ TABLE = (
     Spec("natural_frequency", float, "first natural frequency k of the carried object (rad/s)", 0.05, 1e4),
     Spec("periods", float, "n of the sine profile: 0 = smallest integer n >= 2 within the limits, else n >= 2",
          0.0, 1000.0),
-    Spec("damping_ratio", float, "damping ratio of the object, used by the shapers and auto", 0.0, 0.99),
+    Spec("damping_ratio", float, "damping ratio of the object: the sine (integer n) is corrected for it, the "
+         "shapers, optimal and auto design for it; 0 = the paper's profile", 0.0, 0.99),
     Spec("frequency_uncertainty", float, "auto: the true k may lie anywhere in k (1 +- this)", 0.0, 0.9),
     Spec("residual_tolerance_mm", float, "auto: largest residual accepted over that band (mm)", 1e-6, 1e4),
     Spec("rate_hz", float, "control rate of the setpoint stream (Hz)", 10.0, 4000.0),
