@@ -73,6 +73,7 @@ class KnotProfile:
         self._s = np.concatenate([[0.0], np.cumsum(h * self._v[:-1] + h * h * (2 * a[:-1] + a[1:]) / 6)])
         self.distance = float(self._s[-1]) if distance is None else float(distance)
         self.end_velocity = float(self._v[-1])
+        self.worst_residual = math.nan  # m over the band, once verified on a sampled move
 
     def sample(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -134,8 +135,7 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     link = bmat([[-h * pair, step]])
     pos = np.concatenate([h * h / 6 * (2 * np.r_[np.ones(n), 0.0] + np.r_[0.0, np.ones(n)]),
                           h * np.r_[np.ones(n), 0.0]])
-    a_eq = bmat([[link], [csr_matrix(pos[None, :])]]).tocsr()
-    a_eq = bmat([[a_eq, csr_matrix((n + 1, 1))]]).tocsr()
+    a_eq = bmat([[link, csr_matrix((n, 1))], [csr_matrix(pos[None, :]), csr_matrix((1, 1))]]).tocsr()
     b_eq = np.r_[np.zeros(n), length]
     # inequalities: jerk, mid-interval velocity, actuator acceleration, residual polygon
     mid_u = diags([np.full(n, 3 * h / 8), np.full(n, h / 8)], [0, 1], shape=(n, m))
