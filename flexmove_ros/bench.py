@@ -20,6 +20,7 @@ import numpy as np
 
 from .client import isolated_env as _isolated_env, plan_request
 from .core.deadlines import LatenessStats
+from .core.units import NS
 
 
 def isolated_env(join: bool = False) -> dict:
@@ -151,7 +152,7 @@ def role_subscribe(topic: str, seconds: float, kind: str = "joint_trajectory") -
     def on_msg(_topic, data: bytes, info):  # the header's stamp is the first field of both types
         recv_ns.append(info.get("received_timestamp") or time.time_ns())
         sec, nanosec = struct.unpack_from("<iI", data, 4)
-        stamps.append(sec * 1_000_000_000 + nanosec)
+        stamps.append(sec * NS + nanosec)
 
     msg_type = Imu if kind == "imu" else JointTrajectory
     tap.subscribe(msg_type, tap.node.resolve_topic_name(topic),
@@ -204,7 +205,7 @@ def role_timer_publisher(rate: float, seconds: float, delay: float) -> None:
         msg = JointTrajectory(joint_names=["a", "b", "c"],
                               points=[JointTrajectoryPoint(positions=[0.0, 0.0, 0.0], velocities=[0.0] * 3,
                                                            accelerations=[0.0] * 3)])
-        msg.header.stamp.sec, msg.header.stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+        msg.header.stamp.sec, msg.header.stamp.nanosec = ns // NS, ns % NS
         pub.publish(msg)
         stats["ticks"].append(i)
         stats["late"].append(now - (t0 + i * period))

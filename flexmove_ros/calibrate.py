@@ -18,12 +18,10 @@ from .client import NodeClient, plan_request
 from .core import window as post_move
 from .core.calibration import CalibrationResult, combine
 from .core.signal import NAN_ID, Identification, StreamingFilter, butter_lowpass
+from .core.units import AXES, NS, stamp_ns
 from .io.config import ROBOT_KEYS, robot_from_params
 from .io.imu_cdr import ImuWire
 from .io.move_info import MoveInfo, move_name
-
-NS = 1_000_000_000
-AXES = {"x": 0, "y": 1, "z": 2}
 
 
 class CalibrationError(RuntimeError):
@@ -100,9 +98,9 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
                 raise CalibrationError(f"plan_move refused move {i + 1} to {goal.tolist()} (see the planner's log); "
                                        "choose another --travel or --axis")
             first = resp.plan.poses[0].header.stamp
-            name = move_name(first.sec * NS + first.nanosec)
+            name = move_name(stamp_ns(first))
             end = resp.plan.poses[-1].header.stamp
-            end_ns, k_move = end.sec * NS + end.nanosec, k_guess
+            end_ns, k_move = stamp_ns(end), k_guess
             try:  # the move's own record (a stalled stream republishes it with its real end)
                 spin_until(lambda: name in records and time.time_ns() > records[name].end_ns + 300_000_000, 60.0, "")
                 end_ns, k_move = records[name].end_ns, records[name].natural_frequency

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-AXES = {"x": 0, "y": 1, "z": 2}
+from .core.units import AXES
 
 
 class OneLineParser(argparse.ArgumentParser):

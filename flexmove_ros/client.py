@@ -6,6 +6,8 @@ import os
 import random
 import time
 
+from .core.units import stamp_ns
+
 ISOLATION_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")
 
 
@@ -31,11 +33,6 @@ def plan_request(goal, frame_id: str = ""):
     req.goal.header.frame_id = frame_id
     req.goal.pose.position.x, req.goal.pose.position.y, req.goal.pose.position.z = map(float, goal)
     return req
-
-
-def stamp_ns(stamp) -> int:
-    """Nanoseconds of a builtin_interfaces Time."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def path_setpoints(path, rate_hz: float) -> int:

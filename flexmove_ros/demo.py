@@ -24,6 +24,7 @@ from pathlib import Path
 from .client import NodeClient, isolated_env, plan_request
 from .core.beam import CantileverBeam
 from .core.planning import PlanningError, plan_sine
+from .core.units import stamp_ns
 from .io.config import default_params, limits_from_params, robot_from_params
 from .io.move_info import MoveInfo, move_name
 
@@ -169,7 +170,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         for st in arr.status:
             v = {kv.key: kv.value for kv in st.values}
             if st.name.startswith("accelerometer") and "setpoints_received" in v:
-                rig.update(stamp=arr.header.stamp.sec * 1_000_000_000 + arr.header.stamp.nanosec,
+                rig.update(stamp=stamp_ns(arr.header.stamp),
                            received=int(v["setpoints_received"]))
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
@@ -225,7 +226,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             if not resp.plan.poses:
                 raise DemoError(f"plan_move refused the move ({label}); see {nodes.logs / 'planner.log'}")
             st = resp.plan.poses[0].header.stamp
-            name = move_name(st.sec * 1_000_000_000 + st.nanosec)
+            name = move_name(stamp_ns(st))
             spin_until(lambda: name in statuses, 60.0, f"the monitor's report of {name}")
             spin_until(lambda: name in planned, 5.0, f"the planner's planned_move record of {name}")
             info = planned[name]

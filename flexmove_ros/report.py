@@ -20,12 +20,11 @@ from .core import window as post_move
 from .core.plant import SingleModePlant
 from .core.signal import StreamingFilter, butter_lowpass, zero_phase
 from .core.simulation import platform_motion
+from .core.units import NS, stamp_ns
 from .io.bags import BagError, BagReader, find_topic
 from .io.config import default_params, read_params, robot_from_params
 from .io.imu_cdr import ImuWire
 from .io.move_info import move_id, move_name
-
-NS = 1_000_000_000
 
 
 @dataclass
@@ -102,7 +101,7 @@ def load_session(path, axis: str = "x") -> Session:
                 m = bag.deserialize(msg)
                 if not m.points:
                     continue
-                start = m.header.stamp.sec * NS + m.header.stamp.nanosec
+                start = stamp_ns(m.header.stamp)
                 pts = m.points
                 moves[start] = Move(
                     start, np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts]),

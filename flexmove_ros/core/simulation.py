@@ -26,8 +26,8 @@ from .orthoglide import Orthoglide
 from .plant import SingleModePlant
 from .sensor import SensorModel
 from .servo import ServoAxes
+from .units import NS
 
-NS = 1_000_000_000
 DEFAULT_SERVO_BANDWIDTH_HZ = 50.0
 
 

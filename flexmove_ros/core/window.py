@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .signal import ResidualMetrics, residual_metrics
+from .units import NS
 
-NS = 1_000_000_000
 MIN_SAMPLES = 16  # fewer samples than this are no window
 MIN_COVERAGE = 0.9  # share of the expected samples that must be there
 MOTION_MIN_EXPECTED = 0.05  # m/s^2: planned acceleration along the axis below which motion is not checked

@@ -26,12 +26,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.units import NS
+
 MAGIC = b"FA1D"
 VERSION = 1
 HEADER = struct.Struct("<4sBBHIQI")
 MAX_SAMPLES = 1024
 MAX_DATAGRAM = HEADER.size + 4 * MAX_SAMPLES
-MAX_TIME_NS = (2**31 - 1) * 1_000_000_000  # the last second a builtin_interfaces/Time (int32 sec) holds
+MAX_TIME_NS = (2**31 - 1) * NS  # the last second a builtin_interfaces/Time (int32 sec) holds
 REORDER_WINDOW = 64  # a sequence this far behind the last one is a late duplicate; further: a new session
 
 

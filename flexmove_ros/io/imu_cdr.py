@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import struct
 
-NS = 1_000_000_000
+from ..core.units import NS
 
 
 class ImuWire:

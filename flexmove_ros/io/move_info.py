@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-NS = 1_000_000_000
+from ..core.units import NS
 
 
 def move_id(start_ns: int) -> str:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NS = 1_000_000_000
+from ..core.units import NS
 
 
 class TrajectoryDecodeError(ValueError):

@@ -18,13 +18,13 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core.beam import CantileverBeam
 from ..core.sensor import SensorModel
 from ..core.simulation import RigConfig, VirtualRig
+from ..core.units import AXES
 from ..io import fa101, trajectory_cdr
 from ..io.config import ROBOT_KEYS, default_params, robot_from_params
 from . import convert, params
 from .tap import RawTap
 
 SOURCES = ("simulated", "udp", "csv")
-AXES = {"x": 0, "y": 1, "z": 2}
 SIM_PERIOD_S = 0.005  # how often the simulated source publishes its batch of samples
 SIM_LAG_S = 0.5  # how far behind the clock the simulation runs, so that commands have arrived
 JOINT_STATES_LAG_S = 0.02  # joint_states tell where the actuators were this long ago: setpoints sent

@@ -12,9 +12,8 @@ from nav_msgs.msg import Path
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from ..core.units import NS, stamp_ns
 from ..io.imu_cdr import ImuWire  # noqa: F401 (re-exported for the nodes)
-
-NS = 1_000_000_000
 
 
 def stamp(ns: int) -> Time:
@@ -22,9 +21,7 @@ def stamp(ns: int) -> Time:
     return Time(sec=ns // NS, nanosec=ns % NS)
 
 
-def to_ns(t) -> int:
-    """Nanoseconds of a builtin_interfaces Time or Duration."""
-    return int(t.sec) * NS + int(t.nanosec)
+to_ns = stamp_ns  # nanoseconds of a builtin_interfaces Time or Duration
 
 
 def _fast(cls):

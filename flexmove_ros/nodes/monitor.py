@@ -18,12 +18,12 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core import window
 from ..core.signal import SampleRing, StreamingFilter, butter_lowpass
+from ..core.units import AXES
 from ..io.config import default_params
 from ..io.move_info import MoveInfo, move_name
 from . import convert, params
 from .tap import RawTap
 
-AXES = {"x": 0, "y": 1, "z": 2}
 BATCH_PERIOD_S = 0.02  # filtering runs on batches this often
 BUFFER_S = 120.0  # filtered history kept for evaluation
 
