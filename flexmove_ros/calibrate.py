@@ -34,9 +34,9 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
     import rclpy
     from nav_msgs.srv import GetPlan
     from diagnostic_msgs.msg import DiagnosticStatus
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import Imu
 
+    from .nodes import qos
     from .nodes.tap import RawTap
 
     def say(text=""):
@@ -54,7 +54,7 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
         ns, acc, _ = ImuWire.decode(data)
         samples.append((ns, acc[axis_i]))
 
-    tap.subscribe(Imu, "/accel", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE), on_accel)
+    tap.subscribe(Imu, "/accel", qos.KHZ, on_accel)
     records: dict[str, MoveInfo] = {}  # each move's planned_move record: the k it was planned with, its end
 
     def on_record(status):
@@ -63,8 +63,7 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
         except ValueError:
             pass
 
-    node.create_subscription(DiagnosticStatus, "/planned_move", on_record, QoSProfile(
-        depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    node.create_subscription(DiagnosticStatus, "/planned_move", on_record, qos.RECORDS)
 
     client = NodeClient(node, error=CalibrationError)
     spin_until, call, get, set_ = client.spin_until, client.call, client.get_params, client.set_params
@@ -154,9 +153,10 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
 def _current_position(node, spin_until, robot, home, joint_names):
     """Where the robot is (its joint_states), else where the last planned move ended (the planner's
     latched planned_trajectory), else home."""
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
+
+    from .nodes import qos
 
     states = []
     sub = node.create_subscription(JointState, "/joint_states", states.append, 10)
@@ -174,8 +174,7 @@ def _current_position(node, spin_until, robot, home, joint_names):
         except (ValueError, IndexError):
             pass
     got = []
-    sub = node.create_subscription(JointTrajectory, "/planned_trajectory", got.append, QoSProfile(
-        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    sub = node.create_subscription(JointTrajectory, "/planned_trajectory", got.append, qos.TRAJECTORY)
     try:
         spin_until(lambda: bool(got), 1.5, "")
     except CalibrationError:

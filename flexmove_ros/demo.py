@@ -139,7 +139,8 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from nav_msgs.srv import GetPlan
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from .nodes import qos
 
     out = Path(out or time.strftime("flexmove_session/%Y%m%d-%H%M%S"))
     if (out / "bag").exists():
@@ -152,9 +153,8 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     node = rclpy.create_node("flexmove_demo")
     statuses: dict[str, DiagnosticStatus] = {}
     node.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
-                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    latched = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+                             qos.RECORDS)
+    latched = qos.RECORDS
     planned: dict[str, MoveInfo] = {}
 
     def on_planned_move(st):

@@ -10,7 +10,6 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory
@@ -22,6 +21,7 @@ from ..core.units import AXES
 from ..io import fa101, trajectory_cdr
 from ..io.config import ROBOT_KEYS, default_params, robot_from_params
 from . import convert, params
+from . import qos as qos_profiles  # (a local `qos` names a profile below)
 from .tap import RawTap
 
 SOURCES = ("simulated", "udp", "csv")
@@ -140,7 +140,7 @@ class AccelerometerNode(Node):
         self._frame = self.get_parameter("frame_id").value
         self._allowed_sender = self.get_parameter("udp.allowed_sender").value
         self._wire = convert.ImuWire(self._frame)  # serialized Imu messages, see convert.ImuWire
-        self._pub = self.create_publisher(Imu, "accel", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self._pub = self.create_publisher(Imu, "accel", qos_profiles.KHZ)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -232,14 +232,14 @@ class AccelerometerNode(Node):
             self.create_timer(1.0 / rate, self._publish_joint_states)
         self._stream_buf: list = []  # (sent ns, positions, velocities, accelerations) not yet simulated
         if follow == "planned_trajectory":
-            qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            qos = qos_profiles.TRAJECTORY
             self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, qos)
         elif follow == "joint_trajectory":
             # raw, drained by a thread outside the executor: an executor callback cannot keep up with
             # a 1.5 kHz stream here (see tap.RawTap)
             self._stream_tap = RawTap(self.get_name() + "_servo", self.get_namespace())
             self._stream_tap.subscribe(JointTrajectory, self.resolve_topic_name("joint_trajectory"),
-                                       QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+                                       qos_profiles.KHZ,
                                        self._on_setpoint)
         else:
             raise ValueError(f"sim.follow must be one of {', '.join(FOLLOW)}, got {follow!r}")

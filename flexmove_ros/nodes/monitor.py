@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory
@@ -21,7 +20,7 @@ from ..core.signal import SampleRing, StreamingFilter, butter_lowpass
 from ..core.units import AXES
 from ..io.config import default_params
 from ..io.move_info import MoveInfo, move_name
-from . import convert, params
+from . import convert, params, qos
 from .tap import RawTap
 
 BATCH_PERIOD_S = 0.02  # filtering runs on batches this often
@@ -77,19 +76,17 @@ class MonitorNode(Node):
         self._moves: dict[int, Move] = {}
         self._infos: dict[int, MoveInfo] = {}  # planned_move records by start stamp
         self._done: set[int] = set()
-        reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        reliable = qos.KHZ
+        latched = qos.TRAJECTORY
         self._filtered_pub = self.create_publisher(Imu, "accel_filtered", reliable)
-        self._status_pub = self.create_publisher(DiagnosticStatus, "residual_oscillation", QoSProfile(
-            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._status_pub = self.create_publisher(DiagnosticStatus, "residual_oscillation", qos.RECORDS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # raw, drained in batches outside the executor, decoded straight from the bytes (see
         # convert.ImuWire and tap.RawTap): at kHz rates the per-message executor cost dominates
         self._tap = RawTap(self.get_name() + "_tap", self.get_namespace())
         self._tap.subscribe(Imu, self.resolve_topic_name("accel"), reliable, self._on_accel)
         self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, latched)
-        self.create_subscription(DiagnosticStatus, "planned_move", self._on_move_info, QoSProfile(
-            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.create_subscription(DiagnosticStatus, "planned_move", self._on_move_info, qos.RECORDS)
         self.create_timer(BATCH_PERIOD_S, self._process)
         self.get_logger().info(
             f"monitor ready: {self.resolve_topic_name('accel')} -> {self.resolve_topic_name('residual_oscillation')}")

@@ -35,7 +35,7 @@ from ..io.config import default_params, limits_from_params, robot_from_params
 from ..io import stream_link as link
 from ..io import trajectory_cdr
 from ..io.move_info import MoveInfo, move_id, move_name
-from . import convert, params, planner_params, streamer
+from . import convert, params, planner_params, qos, streamer
 
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
 # services keep a deep request queue: a burst of requests is answered (one accepted, the rest refused as
@@ -70,16 +70,12 @@ class PlannerNode(Node):
         self._where_params()
         self._robot = robot_from_params(params.values(self, ROBOT_PARAMS))
 
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", latched)
+        self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", qos.TRAJECTORY)
         # what each move was planned with (k, zeta, profile, duration, ...), once per move, for every node
-        self._move_pub = self.create_publisher(DiagnosticStatus, "planned_move", QoSProfile(
-            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._move_pub = self.create_publisher(DiagnosticStatus, "planned_move", qos.RECORDS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
-        self.create_subscription(DiagnosticStatus, "residual_oscillation", self._on_residual, QoSProfile(
-            depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.create_subscription(DiagnosticStatus, "residual_oscillation", self._on_residual, qos.RECORDS)
         self._my_moves: set[str] = set()  # residual_oscillation names of the moves this planner streamed
         self._tune_pending: list = []  # identifications waiting for the robot to be idle
         # planned_trajectory is published from this guard condition, after the reply that started it
