@@ -158,14 +158,7 @@ def cmd_plan(args) -> int:
 
         s, v, u = prof.sample(traj.t)
         x_r, v_r, a_r = relative_motion(prof, traj.t, true_k)
-        columns = {"t": traj.t, "s": s, "v": v, "u": u, "x_r": x_r, "v_r": v_r, "a_r": a_r}
-        for i, name in enumerate("xyz"):
-            columns[f"p_{name}"] = traj.position[:, i]
-        for i, name in enumerate("xyz"):
-            columns[f"rho_{name}"] = traj.joint_position[:, i]
-            columns[f"rho_dot_{name}"] = traj.joint_velocity[:, i]
-            columns[f"rho_ddot_{name}"] = traj.joint_acceleration[:, i]
-        write_columns_csv(args.csv, columns)
+        write_columns_csv(args.csv, _columns(traj, {"s": s, "v": v, "u": u, "x_r": x_r, "v_r": v_r, "a_r": a_r}))
         print(f"wrote {args.csv}")
     if args.plot:
         from .plots import plot_profile
@@ -205,14 +198,7 @@ def _print_other_move(args, move, start, goal, limits, true_k) -> int:
     if args.csv:
         from .io.tables import write_columns_csv
 
-        columns = {"t": traj.t, "s": (traj.position - start) @ line, "v": v, "u": a}
-        for i, name in enumerate("xyz"):
-            columns[f"p_{name}"] = traj.position[:, i]
-        for i, name in enumerate("xyz"):
-            columns[f"rho_{name}"] = traj.joint_position[:, i]
-            columns[f"rho_dot_{name}"] = traj.joint_velocity[:, i]
-            columns[f"rho_ddot_{name}"] = traj.joint_acceleration[:, i]
-        write_columns_csv(args.csv, columns)
+        write_columns_csv(args.csv, _columns(traj, {"s": (traj.position - start) @ line, "v": v, "u": a}))
         print(f"wrote {args.csv}")
     if args.plot:
         from .core.plant import SingleModePlant
@@ -227,6 +213,19 @@ def _print_other_move(args, move, start, goal, limits, true_k) -> int:
                      title=f"L = {traj.profile.distance:g} m, k = {args.frequency:g} rad/s, {move.info['profile']}")
         print(f"wrote {args.plot}")
     return 0
+
+
+def _columns(traj, along: dict) -> dict:
+    """The CSV of a sampled move: t, the columns ``along`` the line, platform and actuator positions,
+    actuator velocities and accelerations."""
+    columns = {"t": traj.t, **along}
+    for i, name in enumerate("xyz"):
+        columns[f"p_{name}"] = traj.position[:, i]
+    for i, name in enumerate("xyz"):
+        columns[f"rho_{name}"] = traj.joint_position[:, i]
+        columns[f"rho_dot_{name}"] = traj.joint_velocity[:, i]
+        columns[f"rho_ddot_{name}"] = traj.joint_acceleration[:, i]
+    return columns
 
 
 def _vec(v) -> str:
