@@ -33,6 +33,13 @@ def _positive(name: str, value: float, unit: str) -> float:
     return value
 
 
+def _held(t, duration: float, distance: float, s, v, a):
+    """``(s, v, a)`` of a move sampled at ``t``, at rest before 0 and at ``distance`` from ``duration`` on."""
+    after = t >= duration
+    rest = after | (t <= 0.0)
+    return np.where(after, distance, s), np.where(rest, 0.0, v), np.where(rest, 0.0, a)
+
+
 @dataclass(frozen=True)
 class SineProfile:
     """The paper's profile for travel ``distance`` (m), natural frequency ``k`` (rad/s), ``periods`` n.
@@ -98,11 +105,7 @@ class SineProfile:
         s = gain * (phase - np.sin(phase))
         v = gain * self.p * (1.0 - np.cos(phase))
         a = gain * self.p**2 * np.sin(phase)
-        after = t >= self.duration
-        s = np.where(after, self.distance, s)
-        v = np.where(after | (t <= 0.0), 0.0, v)
-        a = np.where(after | (t <= 0.0), 0.0, a)
-        return s, v, a
+        return _held(t, self.duration, self.distance, s, v, a)
 
     def jerk(self, t):
         t = np.asarray(t, dtype=float)
@@ -251,11 +254,7 @@ class DampedSineProfile(SineProfile):
                 a = a + c * np.cos(w * tc)
                 v = v + c * np.sin(w * tc) / w
                 s = s + c * (1.0 - np.cos(w * tc)) / (w * w)
-        after = t >= self.duration
-        s = np.where(after, self.distance, s)
-        v = np.where(after | (t <= 0.0), 0.0, v)
-        a = np.where(after | (t <= 0.0), 0.0, a)
-        return s, v, a
+        return _held(t, self.duration, self.distance, s, v, a)
 
     def jerk(self, t):
         t = np.asarray(t, dtype=float)
