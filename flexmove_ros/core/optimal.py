@@ -72,7 +72,6 @@ class KnotProfile:
         self._v = np.concatenate([[0.0], np.cumsum(h * (a[:-1] + a[1:]) / 2)])
         self._s = np.concatenate([[0.0], np.cumsum(h * self._v[:-1] + h * h * (2 * a[:-1] + a[1:]) / 6)])
         self.distance = float(self._s[-1]) if distance is None else float(distance)
-        self.end_velocity = float(self._v[-1])
         self.worst_residual = math.nan  # m over the band, once verified on a sampled move
 
     def sample(self, t):
