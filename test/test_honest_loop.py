@@ -107,14 +107,18 @@ def _move(loop, robot, limits, start, goal, keep=None, zero_fields=False):
     name = move_name(start_ns)
     assert probe.spin_until(lambda: name in statuses, 30), loop[4].log()[-2000:]
     v = {kv.key: kv.value for kv in statuses[name].values}
-    # the model: the rig's own servos, kinematics and plant, fed what was sent when it was sent, from rest
-    rig = VirtualRig(robot, RigConfig(natural_frequency=K_TRUE, damping_ratio=0.0))
-    rig.samples(np.array([start_ns - 10_000_000]))
-    rig.command([start_ns - 5_000_000], [traj.joint_position[0]])  # where the previous move left it
-    rig.command(out["sent"], traj.joint_position[keep], vel[keep], acc[keep])
-    rig.samples(start_ns + np.arange(0, int((traj.t[-1] + 0.5) * 1500)) * 666_667)
-    x, xd = rig.plant.state
-    return statuses[name], v, math.hypot(x, xd / K_TRUE)
+    # the model: the rig's own servos, kinematics and plant, fed what was sent, from rest: at the times
+    # it was sent (what the rig felt), and at the planned times (what a stream without jitter would do)
+    models = []
+    for times in (out["sent"], stamps[keep]):
+        rig = VirtualRig(robot, RigConfig(natural_frequency=K_TRUE, damping_ratio=0.0))
+        rig.samples(np.array([start_ns - 10_000_000]))
+        rig.command([start_ns - 5_000_000], [traj.joint_position[0]])  # where the previous move left it
+        rig.command(times, traj.joint_position[keep], vel[keep], acc[keep])
+        rig.samples(start_ns + np.arange(0, int((traj.t[-1] + 0.5) * 1500)) * 666_667)
+        x, xd = rig.plant.state
+        models.append(math.hypot(x, xd / K_TRUE))
+    return statuses[name], v, models[0], models[1]
 
 
 def test_the_monitor_reports_what_the_stream_did(loop, robot, limits):
@@ -124,15 +128,18 @@ def test_the_monitor_reports_what_the_stream_did(loop, robot, limits):
     every[19::20] = False
     block = np.ones(n, bool)
     block[n // 2:n // 2 + n // 20] = False
-    results = {}
+    results, timely = {}, {}
     for case, (start, goal, keep, zero) in {"honest": (a, b, None, False), "zero_fields": (b, a, None, True),
                                             "every_20th": (a, b, every, False), "block": (b, a, block, False)}.items():
-        status, values, model = _move(loop, robot, limits, start, goal, keep, zero)
+        status, values, model, on_time = _move(loop, robot, limits, start, goal, keep, zero)
         assert values["k_source"] == "planned_move" and float(values["k_planned"]) == pytest.approx(K_PLAN)
         results[case] = (float(values["amplitude_mm"]), model * 1e3, status.message)
+        timely[case] = on_time * 1e3
     log = "; ".join(f"{c}: monitor {m:.4g} mm, model {r:.4g} mm" for c, (m, r, _) in results.items())
     honest = results["honest"][0]
-    assert results["honest"][1] == pytest.approx(9.08, rel=0.01), log  # the plant's mismatch, as the closed form says
+    # the plant's mismatch, as the closed form says, for the honest stream on its planned times (the
+    # test thread's own send times jitter on a loaded machine: once 8.99 mm against 9.08)
+    assert timely["honest"] == pytest.approx(9.08, rel=0.01), (timely, log)
     for case, (measured, model, _) in results.items():
         assert measured == pytest.approx(model, rel=0.03, abs=0.05), log
     # (a) a position-controlled robot ignores the fields: it answers a stream with zero accelerations as it
