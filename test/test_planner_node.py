@@ -230,6 +230,16 @@ def test_04_parameters_refused_or_used_by_the_next_plan(ros):
     assert path_setpoints(resp.plan, RATE) == math.ceil(2 * math.pi * 2 / 2.89 * RATE) + 1
     wait_idle(ros)
     probe.set_params("planner", natural_frequency=5.78)
+    # start_tolerance as set now: a start 0.5 mm from the measured position is refused at 0.1 mm
+    here = platform_position(ros)
+    assert probe.set_params("planner", start_tolerance=1e-4, auto_execute=False)[0].successful
+    try:
+        off = probe.call(GetPlan, "plan_move", request([0.0, 0.05, 0.0], start=here + [5e-4, 0.0, 0.0]))
+        assert len(off.plan.poses) == 0
+        refused = lambda: (st := last_plan_status(ros)) is not None and "start_tolerance 0.0001" in st.message
+        assert probe.spin_until(refused, 5)
+    finally:
+        assert probe.set_params("planner", start_tolerance=1e-3, auto_execute=True)[0].successful
 
 
 def platform_position(ros):

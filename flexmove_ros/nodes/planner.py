@@ -58,6 +58,7 @@ class PlannerNode(Node):
         for name in LIMIT_PARAMS:
             params.declare(self, name, float(d[name]), "limit (m/s, m/s^2, m/s^3)", lo=1e-9, hi=1e6)
         self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(lambda changes: self._where_params())
 
         self._joint_names = list(self.get_parameter("joint_names").value)
         if len(self._joint_names) != 3:
@@ -236,6 +237,7 @@ class PlannerNode(Node):
         return self._where.best_guess(self._position)
 
     def _where_params(self) -> None:
+        """The Whereabouts rules' numbers from the parameters (at start-up and after every set)."""
         self._where.timeout = self.get_parameter("joint_states_timeout").value
         self._where.tolerance = self.get_parameter("start_tolerance").value
 
@@ -265,7 +267,6 @@ class PlannerNode(Node):
             start = np.array([sp.x, sp.y, sp.z])
             if not np.all(np.isfinite(start)):
                 raise Refused(f"start is not finite: {start.tolist()}")
-        self._where_params()
         current, origin = self._where.start_of(start, time.monotonic())
         length = float(np.linalg.norm(goal - current))
         shortest = self.get_parameter("min_distance").value
@@ -313,8 +314,7 @@ class PlannerNode(Node):
             level = DiagnosticStatus.WARN
             desc += "; non-integer n: residual oscillation expected"
         start_ns = time.time_ns() + round(self.get_parameter("start_delay").value * 1e9)
-        self._last_plan = {"traj": traj, "start_ns": start_ns, "executed": False, "info": info,
-                           "origin": info["origin"]}
+        self._last_plan = {"traj": traj, "start_ns": start_ns, "executed": False, "info": info}
         self._last_result = ("OK", desc, level)
         if self.get_parameter("auto_execute").value:
             self._execute_last(start_ns, publish=False)  # planned_trajectory follows the reply
@@ -356,7 +356,7 @@ class PlannerNode(Node):
             return
         traj = plan["traj"]
         if not plan.get("record_only"):
-            self._planned_pub.publish(trajectory_cdr.encode(  # bytes: 60x faster than rclpy messages
+            self._planned_pub.publish(trajectory_cdr.encode(  # bytes: ~50x faster than rclpy messages
                 plan["start_ns"], self._joint_names, convert.stamps_ns(0, traj.t, traj.t[0]), traj.joint_position,
                 traj.joint_velocity, traj.joint_acceleration))
         info = self._move_info(plan)
@@ -388,8 +388,7 @@ class PlannerNode(Node):
         elif self._last_plan is None or self._last_plan["executed"]:
             response.success, response.message = False, "no plan waiting: call plan_move first"
         else:
-            self._where_params()
-            why = self._where.may_stream(self._last_plan["traj"].position[0], self._last_plan["origin"],
+            why = self._where.may_stream(self._last_plan["traj"].position[0], self._last_plan["info"]["origin"],
                                          time.monotonic())
             if why is not None:
                 response.success, response.message = False, why
