@@ -21,7 +21,7 @@ from .core.signal import NAN_ID, Identification, StreamingFilter, butter_lowpass
 from .core.units import AXES, NS, stamp_ns
 from .io.config import ROBOT_KEYS, robot_from_params
 from .io.imu_cdr import ImuWire
-from .io.move_info import MoveInfo, move_name
+from .io.move_info import MoveInfo, move_name, values_of
 
 
 class CalibrationError(RuntimeError):
@@ -59,7 +59,7 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
 
     def on_record(status):
         try:
-            records[status.name] = MoveInfo.from_values({kv.key: kv.value for kv in status.values})
+            records[status.name] = MoveInfo.from_values(values_of(status))
         except ValueError:
             pass
 

@@ -24,7 +24,7 @@ from .core.units import NS, stamp_ns
 from .io.bags import BagError, BagReader, find_topic
 from .io.config import default_params, read_params, robot_from_params
 from .io.imu_cdr import ImuWire
-from .io.move_info import move_id, move_name
+from .io.move_info import move_id, move_name, values_of
 
 
 @dataclass
@@ -66,10 +66,6 @@ def _progress(done: int, total: int, stream=sys.stderr) -> None:
     stream.flush()
 
 
-def _kv(status) -> dict:
-    return {kv.key: kv.value for kv in status.values}
-
-
 def load_session(path, axis: str = "x") -> Session:
     """Moves, accelerometer samples and recorded statuses of a bag; ``BagError`` when it lacks them."""
     axis_i = {"x": 0, "y": 1, "z": 2}[axis]
@@ -109,15 +105,15 @@ def load_session(path, axis: str = "x") -> Session:
                     np.array([p.velocities for p in pts], dtype=float),
                     np.array([p.accelerations for p in pts], dtype=float))
             elif msg.topic == info_topic:
-                v = _kv(bag.deserialize(msg))
+                v = values_of(bag.deserialize(msg))
                 if "move_start" in v:
                     planned[v["move_start"]] = v  # a republished move (after a stop) replaces its record
             elif msg.topic == status_topic:
                 s = bag.deserialize(msg)
-                monitor[s.name] = {**_kv(s), "level": int(s.level), "message": s.message}
+                monitor[s.name] = {**values_of(s), "level": int(s.level), "message": s.message}
             elif msg.topic == diag_topic:
                 for s in bag.deserialize(msg).status:
-                    v = _kv(s)
+                    v = values_of(s)
                     if s.name.endswith("last plan") and "move_start" in v:
                         details[v["move_start"]] = v
         _progress(total, total)

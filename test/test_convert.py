@@ -9,6 +9,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from flexmove_ros.io.imu_cdr import ImuWire
 from flexmove_ros.nodes import convert
 
 RNG = np.random.default_rng(0)
@@ -52,7 +53,7 @@ def test_imu_wire_matches_rclpy_serialization():
     from sensor_msgs.msg import Imu
 
     for frame in ("", "accelerometer", "a", "tip_mass_sensor_frame"):
-        wire = convert.ImuWire(frame)
+        wire = ImuWire(frame)
         raw = wire.encode(START, (0.25, -1.5, 9.81))
         msg = deserialize_message(raw, Imu)
         assert msg.header.frame_id == frame
@@ -68,7 +69,7 @@ def test_imu_wire_matches_rclpy_serialization():
         ref.angular_velocity_covariance[0] = -1.0
         ser = serialize_message(ref)
         assert len(ser) == len(raw)
-        assert convert.ImuWire.decode(ser) == (START, (0.25, -1.5, 9.81), frame)
+        assert ImuWire.decode(ser) == (START, (0.25, -1.5, 9.81), frame)
 
 
 def test_trajectory_cdr_decodes_what_rclpy_serializes():

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .units import fmt_point
+
 # the other two axes of each actuator: rows of a 3x2 index table
 _OTHERS = np.array([[1, 2], [0, 2], [0, 1]])
 
@@ -155,22 +157,22 @@ class Orthoglide:
             i = int(np.argmax(outside))
             return Violation(
                 "workspace", i,
-                f"point {_fmt(pts[i])} m is outside the workspace box "
-                f"{_fmt(self.workspace_min)}..{_fmt(self.workspace_max)} m",
+                f"point {fmt_point(pts[i])} m is outside the workspace box "
+                f"{fmt_point(self.workspace_min)}..{fmt_point(self.workspace_max)} m",
             )
         rho = self.inverse(pts)
         unreachable = ~np.all(np.isfinite(rho), axis=1)
         if np.any(unreachable):
             i = int(np.argmax(unreachable))
-            return Violation("singularity", i, f"point {_fmt(pts[i])} m is out of reach of the legs")
+            return Violation("singularity", i, f"point {fmt_point(pts[i])} m is out of reach of the legs")
         lo, hi = np.array(self.stroke_min), np.array(self.stroke_max)
         stroke = np.any((rho < lo - 1e-12) | (rho > hi + 1e-12), axis=1)
         if np.any(stroke):
             i = int(np.argmax(stroke))
             return Violation(
                 "stroke", i,
-                f"point {_fmt(pts[i])} m needs actuator positions {_fmt(rho[i])} m, outside the "
-                f"strokes {_fmt(self.stroke_min)}..{_fmt(self.stroke_max)} m",
+                f"point {fmt_point(pts[i])} m needs actuator positions {fmt_point(rho[i])} m, outside the "
+                f"strokes {fmt_point(self.stroke_min)}..{fmt_point(self.stroke_max)} m",
             )
         tf = self.transmission_factors(pts)
         poor = (tf[:, 0] < self.transmission_min) | (tf[:, -1] > self.transmission_max)
@@ -178,12 +180,8 @@ class Orthoglide:
             i = int(np.argmax(poor))
             return Violation(
                 "singularity", i,
-                f"point {_fmt(pts[i])} m is too close to a singularity: velocity transmission factors "
+                f"point {fmt_point(pts[i])} m is too close to a singularity: velocity transmission factors "
                 f"{tf[i, 0]:.3f}..{tf[i, -1]:.3f} outside "
                 f"[{self.transmission_min:g}, {self.transmission_max:g}]",
             )
         return None
-
-
-def _fmt(v) -> str:
-    return "(" + ", ".join(f"{x:.4g}" for x in np.asarray(v, dtype=float)) + ")"

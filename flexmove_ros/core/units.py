@@ -1,4 +1,7 @@
-"""Conventions shared by every layer: nanoseconds per second, and the names of the axes."""
+"""Conventions shared by every layer: nanoseconds per second, the names of the axes, how a positive
+quantity (a natural frequency, a distance, a limit) is checked, how a position is written."""
+
+import math
 
 NS = 1_000_000_000  # ns in a second: times are int ns on the system clock, durations float s
 AXES = {"x": 0, "y": 1, "z": 2}  # an axis name -> its index in a position (x, y, z)
@@ -7,3 +10,19 @@ AXES = {"x": 0, "y": 1, "z": 2}  # an axis name -> its index in a position (x, y
 def stamp_ns(stamp) -> int:
     """Nanoseconds of a builtin_interfaces Time or Duration (anything with ``sec`` and ``nanosec``)."""
     return int(stamp.sec) * NS + int(stamp.nanosec)
+
+
+def fmt_point(v) -> str:
+    """A position for a message: ``(x, y, z)`` to 4 significant digits."""
+    return "(" + ", ".join(f"{float(x):.4g}" for x in v) + ")"
+
+
+def positive(name: str, value, unit: str = "") -> float:
+    """``value`` as a float, if it is a finite number > 0; else ValueError naming ``name`` and ``unit``."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be a finite number > 0 {unit}".rstrip() + f", got {value!r}")
+    return value

@@ -11,7 +11,24 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..core.units import NS
+import numpy as np
+
+from ..core.units import NS, fmt_point
+
+
+def values_of(status) -> dict:
+    """A ``DiagnosticStatus``'s values as ``{key: text}`` (an rclpy message, or one read from a bag)."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+def level_of(value) -> int:
+    """A DiagnosticStatus level as an int (rclpy gives its byte field as bytes)."""
+    return value[0] if isinstance(value, (bytes, bytearray)) else int(value)
+
+
+def level_name(value) -> str:
+    """OK, WARN, ERROR or STALE."""
+    return {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}.get(level_of(value), "?")
 
 
 def move_id(start_ns: int) -> str:
@@ -83,3 +100,30 @@ class MoveInfo:
         if not (math.isfinite(k) and k > 0 and math.isfinite(duration) and duration >= 0):
             raise ValueError(f"not a planned_move record: k {k!r}, duration {duration!r}")
         return info
+
+
+def record(traj, start_ns: int, info: dict, stopped: bool = False, stalled_s: float = 0.0) -> MoveInfo:
+    """The record of a sampled move (``core.planning.Trajectory``) streamed from ``start_ns``, planned
+    with ``info`` (the plan's own description: profile, k, ...)."""
+    line = np.asarray(traj.goal, dtype=float) - np.asarray(traj.start, dtype=float)
+    length = float(np.linalg.norm(line))
+    direction = line / length if length > 0 else np.full(3, np.nan)
+    peak = float(np.max(np.abs(traj.acceleration @ direction))) if length > 0 else 0.0
+    return MoveInfo(start_ns=int(start_ns), duration_s=float(traj.t[-1] - traj.t[0]),
+                    natural_frequency=float(info.get("natural_frequency", "nan")),
+                    damping_ratio=float(info.get("damping_ratio", "nan")), profile=info.get("profile", ""),
+                    periods=info.get("periods", ""), distance_m=length, direction=tuple(direction.tolist()),
+                    peak_acceleration=peak, setpoints=int(traj.t.size), rate_hz=float(traj.rate_hz),
+                    stopped=bool(stopped), stalled_s=float(stalled_s))
+
+
+def describe(traj, info: dict) -> str:
+    """One line of a planned move: profile, duration, setpoints, start -> goal, worst-case residual."""
+    name = info["profile"] + (f" n = {info['periods']}" if info.get("periods") else "")
+    text = (f"{name}, {traj.profile.duration:.4f} s, {traj.t.size} setpoints, "
+            f"{fmt_point(traj.start)} -> {fmt_point(traj.goal)} m")
+    if "worst_residual_mm" in info:
+        text += (f", worst-case residual {info['worst_residual_mm']} mm over k = {info['band']} "
+                 f"(tolerance {info['tolerance_mm']} mm)")
+    return text
+

@@ -13,7 +13,6 @@ from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from ..core.units import NS, stamp_ns
-from ..io.imu_cdr import ImuWire  # noqa: F401 (re-exported for the nodes)
 
 
 def stamp(ns: int) -> Time:
@@ -88,3 +87,26 @@ def trajectory_arrays(msg: JointTrajectory):
     vel = np.array([list(p.velocities) for p in msg.points], dtype=float)
     acc = np.array([list(p.accelerations) for p in msg.points], dtype=float)
     return t, pos, vel, acc
+
+
+def plan_request_points(request, frame_id: str):
+    """(goal, start or None) of a ``nav_msgs/GetPlan`` request in ``frame_id`` (m); ``ValueError``
+    with the reason for a point that is not finite or in another frame.  The start is given when
+    its header names a frame."""
+    goal_msg = request.goal
+    if goal_msg.header.frame_id not in ("", frame_id):
+        raise ValueError(f"goal frame_id {goal_msg.header.frame_id!r} is not the planner's frame {frame_id!r}")
+    p = goal_msg.pose.position
+    goal = np.array([p.x, p.y, p.z], dtype=float)
+    if not np.all(np.isfinite(goal)):
+        raise ValueError(f"goal is not finite: {goal.tolist()}")
+    start = None
+    if request.start.header.frame_id:
+        if request.start.header.frame_id != frame_id:
+            raise ValueError(f"start frame_id {request.start.header.frame_id!r} is not the planner's frame "
+                             f"{frame_id!r}")
+        p = request.start.pose.position
+        start = np.array([p.x, p.y, p.z], dtype=float)
+        if not np.all(np.isfinite(start)):
+            raise ValueError(f"start is not finite: {start.tolist()}")
+    return goal, start

@@ -12,15 +12,16 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
-from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core import window
 from ..core.signal import SampleRing, StreamingFilter, butter_lowpass
 from ..core.units import AXES
 from ..io.config import default_params
-from ..io.move_info import MoveInfo, move_name
+from ..io.imu_cdr import ImuWire
+from ..io.move_info import MoveInfo, move_name, values_of
 from . import convert, params, qos
+from . import status as diag
 from .tap import RawTap
 
 BATCH_PERIOD_S = 0.02  # filtering runs on batches this often
@@ -65,7 +66,7 @@ class MonitorNode(Node):
 
         self._axis = AXES[self.get_parameter("axis").value]
         self._frame = ""
-        self._wire = convert.ImuWire("")
+        self._wire = ImuWire("")
         self._malformed = 0
         self._pending: list = []  # (stamp ns, value) not yet filtered
         self._pending_lock = threading.Lock()
@@ -82,7 +83,7 @@ class MonitorNode(Node):
         self._status_pub = self.create_publisher(DiagnosticStatus, "residual_oscillation", qos.RECORDS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # raw, drained in batches outside the executor, decoded straight from the bytes (see
-        # convert.ImuWire and tap.RawTap): at kHz rates the per-message executor cost dominates
+        # ImuWire and tap.RawTap): at kHz rates the per-message executor cost dominates
         self._tap = RawTap(self.get_name() + "_tap", self.get_namespace())
         self._tap.subscribe(Imu, self.resolve_topic_name("accel"), reliable, self._on_accel)
         self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, latched)
@@ -119,12 +120,12 @@ class MonitorNode(Node):
     # ------------------------------------------------------------------ samples
     def _on_accel(self, _topic: str, data: bytes, _info: dict) -> None:
         try:
-            ns, accel, frame = convert.ImuWire.decode(data)
+            ns, accel, frame = ImuWire.decode(data)
         except (struct.error, IndexError):
             self._malformed += 1
             return
         if frame != self._frame:
-            self._frame, self._wire = frame, convert.ImuWire(frame)
+            self._frame, self._wire = frame, ImuWire(frame)
         with self._pending_lock:
             self._pending.append((ns, accel[self._axis]))
 
@@ -178,7 +179,7 @@ class MonitorNode(Node):
 
     def _on_move_info(self, status: DiagnosticStatus) -> None:
         try:
-            info = MoveInfo.from_values({kv.key: kv.value for kv in status.values})
+            info = MoveInfo.from_values(values_of(status))
         except ValueError as exc:
             self.get_logger().warning(f"planned_move {status.name!r} ignored: {exc}")
             return
@@ -254,16 +255,10 @@ class MonitorNode(Node):
                               + (f"{m.frequency_hz:.4f} Hz, zeta {m.damping_ratio:.4f}"
                                  if math.isfinite(m.frequency_hz) else "frequency not identified (below noise)"))
             self.get_logger().info(f"{move.name} ({duration:.3f} s): {status.message}")
-        status.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+        status.values = [KeyValue(key=k, value=diag.number(v)) for k, v in values.items()]
         status.values.append(KeyValue(key="k_source", value=k_source))
         self._status_pub.publish(status)
-        self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
-
-
-def _fmt(v) -> str:
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    return f"{float(v):.6g}" if math.isfinite(float(v)) else "nan"
+        self._diag_pub.publish(diag.array(self, [status]))
 
 
 def main(args=None) -> None:

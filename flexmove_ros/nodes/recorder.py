@@ -6,14 +6,14 @@ import importlib
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Header
 
 from ..io.bags import BagWriter, QosSpec
 from . import params
+from . import status as diag
 from .tap import RawTap, SequenceGaps
 
 DEFAULT_TOPICS = ["joint_trajectory", "planned_trajectory", "planned_move", "accel", "accel_filtered", "residual_oscillation",
@@ -100,12 +100,11 @@ class RecorderNode(Node):
 
     def _publish_diagnostics(self) -> None:
         lost = sum(self._lost.values())
-        st = DiagnosticStatus(name=f"{self.get_name()}: bag", hardware_id=self.get_fully_qualified_name(),
-                              level=DiagnosticStatus.WARN if lost else DiagnosticStatus.OK,
-                              message=f"{self.out}: {lost} messages lost" if lost else self.out)
-        st.values = [KeyValue(key=t, value=str(n)) for t, n in sorted(self._writer.counts.items())] + \
-                    [KeyValue(key=f"lost {t}", value=str(n)) for t, n in sorted(self._lost.items()) if n]
-        self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[st]))
+        values = {**dict(sorted(self._writer.counts.items())),
+                  **{f"lost {t}": n for t, n in sorted(self._lost.items()) if n}}
+        self._diag_pub.publish(diag.array(self, [diag.status(
+            f"{self.get_name()}: bag", self.get_fully_qualified_name(), diag.WARN if lost else diag.OK,
+            f"{self.out}: {lost} messages lost" if lost else self.out, values)]))
 
     def close(self) -> None:
         self._tap.close()
