@@ -14,7 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.planning import plan_sine
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
-from flexmove_ros.nodes.planner import path_samples
+from flexmove_ros.core.planning import path_samples
 from rosutil import LATCHED, Driver, NodeProcess, Probe, isolate, latest_status
 
 pytestmark = pytest.mark.timeout(300)

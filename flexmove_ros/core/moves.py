@@ -38,6 +38,16 @@ class Move:
     trajectory: Trajectory
     info: dict = field(default_factory=dict)
 
+    @property
+    def caveat(self) -> str | None:
+        """What the user should know of this move before it runs: a sine move with a non-integer n
+        leaves a residual oscillation (how much at the nominal k)."""
+        prof = self.trajectory.profile
+        if getattr(prof, "is_period_tied", True) is not False:
+            return None
+        return (f"periods = {prof.periods:g} is not an integer: residual oscillation is expected "
+                f"({prof.residual(prof.natural_frequency) * 1e3:.3g} mm at the nominal k)")
+
 
 def _info(profile: str, s: MoveSettings, periods: str = "") -> dict:
     return {"profile": profile, "periods": periods, "natural_frequency": f"{s.natural_frequency:.9g}",

@@ -8,13 +8,15 @@ from the Orthoglide's path derivatives, ``rho' s_dot`` and ``rho'' s_dot^2 + rho
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .orthoglide import Orthoglide, Violation
-from .profiles import DampedSineProfile, RigidProfile, SineProfile, minimal_periods
+from .profiles import DampedSineProfile, SineProfile, minimal_periods
+from .rigid import RigidProfile
 
 
 class PlanningError(ValueError):
@@ -296,3 +298,22 @@ def joined(traj: Trajectory, index: int, tail: Trajectory) -> Trajectory:
     """``traj`` up to (not including) sample ``index``, then ``tail``; it ends where ``tail`` ends."""
     parts = {f: np.concatenate([getattr(traj, f)[:index], getattr(tail, f)]) for f in SAMPLE_FIELDS}
     return Trajectory(**{**traj.__dict__, **parts, "goal": tail.position[-1].copy()})
+
+
+def held_at(traj: Trajectory, index: int) -> Trajectory:
+    """``traj`` up to and including sample ``index``, where it ends holding: that sample's velocity
+    and acceleration are zero (a move whose stream ended there)."""
+    end = min(int(index), traj.t.size - 1)
+    cut = {f: getattr(traj, f)[:end + 1].copy() for f in SAMPLE_FIELDS}
+    for f in ("velocity", "acceleration", "joint_velocity", "joint_acceleration"):
+        cut[f][-1] = 0.0
+    return dataclasses.replace(traj, goal=cut["position"][-1].copy(), **cut)
+
+
+def path_samples(size: int, rate_hz: float, path_rate_hz: float) -> np.ndarray:
+    """Indices of the samples a coarser path keeps: the ones nearest to a ``path_rate_hz`` grid from
+    the first, and always the last (the exact end point)."""
+    if path_rate_hz >= rate_hz:
+        return np.arange(size)
+    grid = np.round(np.arange(0.0, (size - 1) / rate_hz, 1.0 / path_rate_hz) * rate_hz).astype(np.int64)
+    return np.unique(np.r_[grid[grid < size - 1], size - 1])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass
 
@@ -126,18 +127,29 @@ def guard_services(node) -> None:
 
 
 def _answering(node, srv, callback):
+    def refusal(exc):
+        node.get_logger().error(f"{srv.service_name}: request failed and was refused: {type(exc).__name__}: {exc}")
+        fresh = srv.srv_type.Response()
+        if hasattr(fresh, "success"):
+            fresh.success = False
+        if hasattr(fresh, "message"):
+            fresh.message = f"refused: {type(exc).__name__}: {exc}"
+        return fresh
+
+    if inspect.iscoroutinefunction(callback):  # answered when it is done; the executor goes on meanwhile
+        async def call_async(request, response):
+            try:
+                return await callback(request, response)
+            except Exception as exc:  # noqa: BLE001 - a failing request must not end the node
+                return refusal(exc)
+
+        return call_async
+
     def call(request, response):
         try:
             return callback(request, response)
         except Exception as exc:  # noqa: BLE001 - a failing request must not end the node
-            node.get_logger().error(f"{srv.service_name}: request failed and was refused: "
-                                    f"{type(exc).__name__}: {exc}")
-            fresh = srv.srv_type.Response()
-            if hasattr(fresh, "success"):
-                fresh.success = False
-            if hasattr(fresh, "message"):
-                fresh.message = f"refused: {type(exc).__name__}: {exc}"
-            return fresh
+            return refusal(exc)
 
     return call
 

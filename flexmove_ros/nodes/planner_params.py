@@ -4,8 +4,15 @@ Declared by ``params.declare_table`` with the defaults of ``config/planner.yaml`
 limits of ``config/orthoglide.yaml``); the README's planner table lists the same.
 """
 
-from ..core.moves import PROFILES
-from .params import Spec
+import math
+
+import numpy as np
+
+from ..core.moves import PROFILES, MoveSettings
+from ..core.units import fmt_point
+from ..io.config import LIMIT_KEYS, default_params, robot_from_params
+from . import params
+from .params import Spec, positive
 
 RO = {"read_only": True}
 
@@ -46,3 +53,60 @@ TABLE = (
     Spec("realtime_priority", int, "SCHED_FIFO priority of the stream, 0 = off", 0, 99, **RO),
     Spec("diagnostics_period", float, "period of /diagnostics (s)", 0.05, 60.0, **RO),
 )
+
+CHECKED = ("profile", "periods", "natural_frequency", "rate_hz") + LIMIT_KEYS  # what refusal() reads
+
+
+def refusal(new: dict) -> str | None:
+    """Why the planner's merged parameter values ``new`` are refused, or None (the checks the
+    descriptors' ranges cannot express; the robot's geometry is checked by the node)."""
+    if new["profile"] not in PROFILES:
+        return f"profile must be one of {', '.join(PROFILES)}, got {new['profile']!r}"
+    for name in ("natural_frequency", "rate_hz") + LIMIT_KEYS:
+        if not positive(new[name]):
+            return f"{name} must be a finite number > 0, got {new[name]!r}"
+    n = new["periods"]
+    if not (isinstance(n, float) and math.isfinite(n) and (n == 0.0 or n >= 2.0)):
+        return f"periods must be 0 (smallest allowed) or >= 2, got {n!r}"
+    return None
+
+
+def declare(node) -> None:
+    """Declare every planner parameter on ``node``: the table, the robot and the limits."""
+    d = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
+    params.declare_table(node, d, TABLE)
+    params.declare_robot(node, d, read_only=False)
+    for name in LIMIT_KEYS:
+        params.declare(node, name, float(d[name]), "limit (m/s, m/s^2, m/s^3)", lo=1e-9, hi=1e6)
+
+
+def joints_and_home(joint_names, home) -> tuple[list, np.ndarray]:
+    """The read-only ``joint_names`` and ``home``, checked; ValueError says what is wrong."""
+    names = list(joint_names)
+    if len(names) != 3:
+        raise ValueError(f"joint_names must name 3 actuators, got {names}")
+    point = np.array(home, dtype=float)
+    if point.shape != (3,) or not np.all(np.isfinite(point)):
+        raise ValueError(f"home must be a finite position x, y, z (m), got {point.tolist()}")
+    return names, point
+
+
+def robot_at(new: dict, where) -> tuple:
+    """(the robot of the merged values ``new``, None), or (None, why it is refused): a geometry must
+    hold the robot where it is now."""
+    try:
+        robot = robot_from_params(new)
+    except (ValueError, TypeError, KeyError) as exc:
+        return None, f"robot geometry refused: {exc}"
+    violation = robot.check(where)
+    if violation is not None:
+        return None, (f"robot geometry refused: the current position {fmt_point(where)} m would not be allowed "
+                      f"({violation})")
+    return robot, None
+
+
+def move_settings(value) -> MoveSettings:
+    """The settings a move is planned with, from the parameters (``value(name)``), in SI units."""
+    return MoveSettings(natural_frequency=value("natural_frequency"), periods=value("periods"),
+                        damping_ratio=value("damping_ratio"), frequency_uncertainty=value("frequency_uncertainty"),
+                        residual_tolerance=value("residual_tolerance_mm") * 1e-3, rate_hz=value("rate_hz"))

@@ -1,0 +1,174 @@
+"""The planner's side of its stream process (``streamer.py``): start it, hand it moves and new tails,
+read what it reports.
+
+Everything here runs in the planner's executor thread: ``drain`` (from a timer) reads the pipe, adds
+the tick records to the streaming move's statistics, relays the stream's log lines, resolves the
+futures of ``replace_tail`` and hands a finished move to ``on_done`` with its ``Outcome``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from dataclasses import dataclass, field
+
+from rclpy.task import Future
+
+from ..core.deadlines import LatenessStats
+from ..core.planning import Trajectory, held_at
+from ..core.units import fmt_point
+from ..io import stream_link as link
+from . import status, streamer
+
+REPLY_TIMEOUT_S = 2.0  # how long a replace_tail waits for the stream's answer
+
+
+@dataclass
+class ActiveMove:
+    """A move handed to the stream: what it streams, when, and how it is going."""
+
+    id: int
+    traj: Trajectory
+    start_ns: int
+    info: dict  # what it was planned with (the plan's info)
+    stats: LatenessStats = field(default_factory=LatenessStats)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a move's stream ended: ``level`` 0 (on time), 1 (stalled and caught up) or 2 (ended held at
+    ``held``, the trajectory as streamed); ``text`` says so."""
+
+    level: int
+    text: str
+    held: Trajectory | None = None
+    stalled_s: float = 0.0
+    last_tick: int = 0
+
+
+def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float) -> Outcome:
+    """What ``done`` says of ``move``: its summary line, and whether and how it stalled."""
+    s = move.stats.summary()
+    traj, rate = move.traj, move.traj.rate_hz
+    text = (f"move {done.move_id} done: {s['published']} setpoints, {s['overruns']} overruns, "
+            f"lateness p99 {s['lateness_p99'] * 1e6:.0f} us")
+    if not (done.stalls or done.ended):
+        return Outcome(0, text, last_tick=done.last_tick)
+    longest = max((ticks for _, ticks in done.stalls), default=0)
+    text += f"; the stream stalled {len(done.stalls)} times, the longest {1e3 * longest / rate:.0f} ms"
+    if not done.ended:
+        return Outcome(1, text + f", and caught up at most {max_skip} setpoints a tick", stalled_s=longest / rate,
+                       last_tick=done.last_tick)
+    held = held_at(traj, done.last_tick)
+    text += (f"; beyond max_stall {max_stall:g} s the move ended at setpoint {held.t.size - 1} of {traj.t.size}, "
+             f"held at {fmt_point(held.position[-1])} m")
+    return Outcome(2, text, held, longest / rate, done.last_tick)
+
+
+class StreamProcess:
+    """The stream's child process and the pipe to it.  ``logger`` gets the stream's log lines;
+    ``on_done(move, outcome)`` is called when the move it streamed has ended."""
+
+    def __init__(self, config: streamer.StreamerConfig, logger, on_done, start_timeout: float = 30.0):
+        self._logger, self._on_done = logger, on_done
+        self.active: ActiveMove | None = None
+        self.stats = LatenessStats()  # of the move streaming now, or of the last one
+        self.max_skip, self.max_stall = 2, 0.25
+        self._next_id = 0
+        self._reply: tuple[Future, float] | None = None  # a replace_tail waiting for its answer
+        ctx = multiprocessing.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(target=streamer.run, args=(child, config), name="flexmove-stream", daemon=True)
+        self._proc.start()
+        child.close()
+        if not self._conn.poll(start_timeout):
+            raise RuntimeError(f"the stream process did not start within {start_timeout:g} s")
+        self._handle(self._conn.recv())
+
+    @property
+    def last_id(self) -> int:
+        return self._next_id
+
+    def start(self, traj: Trajectory, start_ns: int, info: dict, max_skip: int, max_stall: float) -> ActiveMove:
+        """Stream ``traj`` from ``start_ns``; a stream that falls more than ``max_stall`` s behind ends."""
+        self._next_id += 1
+        self.max_skip, self.max_stall = int(max_skip), float(max_stall)
+        self.active = ActiveMove(self._next_id, traj, int(start_ns), info)
+        self.stats = self.active.stats
+        self._conn.send(link.StreamMove(self._next_id, int(start_ns), traj.rate_hz, traj.joint_position,
+                                        traj.joint_velocity, traj.joint_acceleration, self.max_skip,
+                                        round(self.max_stall * traj.rate_hz)))
+        return self.active
+
+    def replace_tail(self, from_tick: int, tail: Trajectory) -> Future:
+        """Ask the stream to continue the active move with ``tail`` from ``from_tick``; the future gets
+        the stream's ``Replaced``, or None when it did not answer within REPLY_TIMEOUT_S."""
+        future = Future()
+        if self._reply is not None:  # one at a time: an earlier request is answered as unanswered
+            self._reply[0].set_result(None)
+        self._reply = (future, time.monotonic() + REPLY_TIMEOUT_S)
+        self._conn.send(link.ReplaceTail(self.active.id, int(from_tick), tail.joint_position, tail.joint_velocity,
+                                         tail.joint_acceleration))
+        return future
+
+    def drain(self) -> None:
+        """Handle what the stream has sent; SystemExit when the process has ended."""
+        try:
+            while self._conn.poll():
+                self._handle(self._conn.recv())
+        except (EOFError, OSError):
+            self._logger.error("the stream process ended unexpectedly")
+            self.active = None
+            raise SystemExit(1)
+        if self._reply is not None and time.monotonic() > self._reply[1]:
+            self._reply[0].set_result(None)
+            self._reply = None
+
+    def _handle(self, msg) -> None:
+        active = self.active
+        if isinstance(msg, link.Ticks):
+            if active and active.id == msg.move_id:
+                active.stats.add(msg.ticks, msg.lateness, msg.times)
+        elif isinstance(msg, link.Done):
+            if active and active.id == msg.move_id:
+                self.active = None
+                self._on_done(active, outcome(active, msg, self.max_skip, self.max_stall))
+        elif isinstance(msg, link.Log):
+            self._relay(msg)
+        elif isinstance(msg, link.Replaced):
+            if self._reply is not None:
+                self._reply[0].set_result(msg)
+                self._reply = None
+        elif isinstance(msg, link.Ready):
+            self._logger.debug(f"stream process {msg.pid} ready")
+
+    def values(self) -> dict:
+        """The stream's numbers for diagnostics: streaming, and the statistics of the last move."""
+        s = self.stats.summary()
+        return {"streaming": str(self.active is not None).lower(),
+                **{key: status.number(s.get(key)) for key in ("rate_hz", "published", "overruns", "stalls",
+                                                              "longest_stall")},
+                **{f"{key}_us": status.number(s.get(key), 1e6)
+                   for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")}}
+
+    def _relay(self, msg: link.Log) -> None:
+        # one call site per severity: rclpy refuses a call site that changes its severity
+        if msg.level == "error":
+            self._logger.error(msg.text)
+        elif msg.level == "warn":
+            self._logger.warning(msg.text)
+        elif msg.level == "debug":
+            self._logger.debug(msg.text)
+        else:
+            self._logger.info(msg.text)
+
+    def close(self) -> None:
+        try:
+            self._conn.send(link.Quit())
+        except (OSError, ValueError):
+            pass
+        self._proc.join(timeout=5.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout=2.0)
+
