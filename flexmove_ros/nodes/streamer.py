@@ -15,7 +15,8 @@ Consecutive setpoints never differ by more than ``1 + max_skip`` ticks of the mo
 
 The messages over the pipe are the dataclasses of ``io.stream_link`` (StreamMove, ReplaceTail, Quit
 in; Ready, Started, Replaced, Ticks every STATS_PERIOD_S, Done, Log out).  Statistics are the
-planner's job: this process only measures.
+planner's job: this process only measures.  Commands are received, unpickled and turned into row
+lists by a helper thread (``_Inbox``), so a stop's new tail costs the tick loop one list splice.
 """
 
 from __future__ import annotations
@@ -74,12 +75,52 @@ class _Move:
     def count(self) -> int:
         return len(self.pos)
 
-    def replace(self, from_tick, pos, vel, acc) -> None:
-        self.pos[from_tick:] = pos.tolist()
-        self.vel[from_tick:] = vel.tolist()
-        self.acc[from_tick:] = acc.tolist()
-        for key in [k for k in self.ready if k >= from_tick]:
+    def replace(self, tail: "_Tail") -> None:
+        self.pos[tail.from_tick:], self.vel[tail.from_tick:], self.acc[tail.from_tick:] = tail.pos, tail.vel, tail.acc
+        for key in [k for k in self.ready if k >= tail.from_tick]:
             del self.ready[key]
+
+
+@dataclass
+class _Tail:
+    """A ReplaceTail as row lists, ready to splice into a ``_Move``."""
+
+    move_id: int
+    from_tick: int
+    pos: list
+    vel: list
+    acc: list
+
+
+_GONE = object()  # the inbox's word that the pipe has closed
+
+
+class _Inbox:
+    """Commands from the planner, received and unpickled by a helper thread; a ReplaceTail arrives
+    as a ``_Tail``.  ``get`` returns a command, None when there is none, ``_GONE`` when the pipe closed."""
+
+    def __init__(self, conn):
+        self._conn = conn
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        threading.Thread(target=self._run, daemon=True, name="stream-inbox").start()
+
+    def _run(self) -> None:
+        while True:
+            try:
+                cmd = self._conn.recv()
+            except (EOFError, OSError):
+                self._queue.put(_GONE)
+                return
+            if isinstance(cmd, ReplaceTail):
+                cmd = _Tail(cmd.move_id, cmd.from_tick, cmd.positions.tolist(), cmd.velocities.tolist(),
+                            cmd.accelerations.tolist())
+            self._queue.put(cmd)
+
+    def get(self, timeout: float | None = None):
+        try:
+            return self._queue.get(timeout=timeout) if timeout else self._queue.get_nowait()
+        except queue.Empty:
+            return None
 
 
 class _Outbox:
@@ -110,16 +151,126 @@ class _Outbox:
         self._thread.join(timeout=2.0)
 
 
+class _Streamer:
+    """The tick loop: one prepared setpoint published per tick of a move; commands answered in the
+    slack after each publish."""
+
+    def __init__(self, pub, joint_names, inbox: _Inbox, outbox: _Outbox):
+        self._pub, self._inbox, self._out = pub, inbox, outbox
+        self._wire = SetpointWire(list(joint_names))
+        self._rest = [0.0] * len(joint_names)
+
+    def build(self, move: _Move, i: int, hold: bool = False) -> bytes:
+        """Setpoint ``i``'s message (serialized), stamped with its tick; ``hold``: at rest there."""
+        stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
+        rest = self._rest
+        return self._wire.encode(stamp_ns, move.pos[i], rest if hold else move.vel[i], rest if hold else move.acc[i])
+
+    def _prepare(self, move: _Move, i: int) -> None:
+        """Build up to PREPARE_PER_TICK of the next PREPARE_AHEAD messages from tick ``i``."""
+        built, j = 0, i
+        while j < min(i + PREPARE_AHEAD, move.count) and built < PREPARE_PER_TICK:
+            if j not in move.ready:
+                move.ready[j] = self.build(move, j)
+                built += 1
+            j += 1
+
+    def _answer(self, move: _Move, next_tick: int) -> bool:
+        """Answer a command waiting in the inbox, if any; False when told to quit."""
+        cmd = self._inbox.get()
+        if cmd is None:
+            return True
+        if isinstance(cmd, _Tail):
+            if cmd.move_id != move.move_id:
+                self._out.send(Replaced(cmd.move_id, False, cmd.from_tick, "that move is not streaming"))
+            elif cmd.from_tick < next_tick:
+                self._out.send(Replaced(cmd.move_id, False, cmd.from_tick,
+                                        f"tick {cmd.from_tick} already published (at {next_tick})"))
+            else:
+                move.replace(cmd)
+                self._out.send(Replaced(cmd.move_id, True, cmd.from_tick))
+        elif isinstance(cmd, StreamMove):
+            self._out.send(Log("error", "a move arrived while another is streaming; ignored"))
+        return not (cmd is _GONE or isinstance(cmd, Quit))
+
+    def stream(self, move: _Move) -> bool:
+        """Publish the move tick by tick; False when told to quit."""
+        # map the move's absolute start time (system clock) onto perf_counter
+        clock = DeadlineClock(time.perf_counter() + (move.start_ns - time.time_ns()) * 1e-9, move.rate_hz)
+        log, out, guard = TickLog(move.count), self._out, move.guard
+        for i in range(min(PREPARE_AHEAD, move.count)):
+            move.ready[i] = self.build(move, i)
+        out.send(Started(move.move_id))
+        next_stats = time.perf_counter() + STATS_PERIOD_S
+        i, keep_going = 0, True
+        wall = 0  # the next wall-clock tick: one setpoint is published per tick
+        while i < move.count:
+            due, late = clock.wait(wall)
+            wall = due + 1
+            tick = guard.choose(i, due)  # never a jump: at most max_skip beyond the next unpublished one
+            if guard.ended:  # stalled too long: the move ends where the robot has been holding
+                held = max(i - 1, 0)
+                self._pub.publish(self.build(move, held, hold=True))
+                log.add(held, late, time.perf_counter())
+                out.send(Log("error", f"move {move.move_id}: the stream fell {1e3 * (due - i) / move.rate_hz:.0f}"
+                             f" ms behind; the move ends at setpoint {held} of {move.count}, held"))
+                i = held + 1
+                break
+            tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
+            self._pub.publish(move.ready.pop(tick, None) or self.build(move, tick))
+            now = time.perf_counter()
+            log.add(tick, late, now)
+            if i == 0 and tick > 0 and tick == due:
+                out.send(Log("warn", f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
+                             f"late: its first {tick} setpoints were skipped; a longer start_delay or "
+                             "realtime_priority gives the stream the time it needs"))
+            skipped, i = tick - i, tick + 1
+            # slack: drop what a late tick skipped, build the next messages, answer the planner
+            if skipped:
+                for key in [k for k in move.ready if k < i]:
+                    del move.ready[key]
+            self._prepare(move, i)
+            if not self._answer(move, i):
+                keep_going = False
+                break
+            if now >= next_stats:
+                out.send(Ticks(move.move_id, *log.take()))
+                next_stats = now + STATS_PERIOD_S
+        out.send(Ticks(move.move_id, *log.take()))
+        out.send(Done(move.move_id, i - 1, list(guard.stalls), guard.ended))
+        return keep_going
+
+    def serve(self, parent: int) -> None:
+        """Wait for moves and stream them, until Quit, the pipe closes or the planner is gone."""
+        while True:
+            cmd = self._inbox.get(timeout=0.2)
+            if cmd is None:
+                if os.getppid() != parent:  # the planner is gone (re-parented to init or a subreaper)
+                    return
+                continue
+            if cmd is _GONE or isinstance(cmd, Quit):
+                return
+            if isinstance(cmd, StreamMove):
+                gc.disable()
+                try:
+                    if not self.stream(_Move(cmd)):
+                        return
+                finally:
+                    gc.enable()
+                    gc.collect()
+            elif isinstance(cmd, _Tail):
+                self._out.send(Replaced(cmd.move_id, False, cmd.from_tick, "no move is streaming"))
+
+
 def run(conn, config: StreamerConfig) -> None:
     """Entry point of the streaming process (``multiprocessing`` target)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the planner decides when this process ends
     parent = os.getppid()
     # before any thread exists, so that every thread of this process inherits the policy: the
-    # tick thread shares the GIL with the outbox thread and middleware locks with the DDS threads,
+    # tick thread shares the GIL with the helper threads and middleware locks with the DDS threads,
     # and any of them preempted at normal priority while holding one would stall the tick
     refused = set_realtime_priority(config.realtime_priority)
-    pipe = conn
-    conn = _Outbox(pipe)  # sends go through the helper thread; polls and receives use the pipe
+    outbox, inbox = _Outbox(conn), _Inbox(conn)
     import rclpy
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
@@ -130,113 +281,18 @@ def run(conn, config: StreamerConfig) -> None:
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=config.qos_depth,
                      reliability=ReliabilityPolicy.RELIABLE)
     pub = node.create_publisher(JointTrajectory, config.topic, qos)
-    names = list(config.joint_names)
     if refused:
-        conn.send(Log("warn", refused))
+        outbox.send(Log("warn", refused))
     elif config.realtime_priority > 0:
-        conn.send(Log("info", f"streaming with SCHED_FIFO priority {config.realtime_priority}"))
-    wire = SetpointWire(names)
-    rest = [0.0] * len(names)
-
-    def build(move: _Move, i: int, hold: bool = False) -> bytes:
-        """Setpoint ``i``'s message (serialized), stamped with its tick; ``hold``: at rest there."""
-        stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
-        return wire.encode(stamp_ns, move.pos[i], rest if hold else move.vel[i], rest if hold else move.acc[i])
-
-    def stream(move: _Move) -> bool:
-        """Publish the move tick by tick; False when told to quit."""
-        # map the move's absolute start time (system clock) onto perf_counter
-        clock = DeadlineClock(time.perf_counter() + (move.start_ns - time.time_ns()) * 1e-9, move.rate_hz)
-        log = TickLog(move.count)
-        for i in range(min(PREPARE_AHEAD, move.count)):
-            move.ready[i] = build(move, i)
-        conn.send(Started(move.move_id))
-        next_stats = time.perf_counter() + STATS_PERIOD_S
-        i = 0
-        keep_going = True
-        guard = move.guard
-        wall = 0  # the next wall-clock tick: one setpoint is published per tick
-        while i < move.count:
-            due, late = clock.wait(wall)
-            wall = due + 1
-            tick = guard.choose(i, due)  # never a jump: at most max_skip beyond the next unpublished one
-            if guard.ended:  # stalled too long: the move ends where the robot has been holding
-                pub.publish(build(move, max(i - 1, 0), hold=True))
-                log.add(max(i - 1, 0), late, time.perf_counter())
-                conn.send(Log("error", f"move {move.move_id}: the stream fell {1e3 * (due - i) / move.rate_hz:.0f}"
-                              f" ms behind; the move ends at setpoint {max(i - 1, 0)} of {move.count}, held"))
-                i = max(i - 1, 0) + 1
-                break
-            tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
-            msg = move.ready.pop(tick, None) or build(move, tick)
-            pub.publish(msg)
-            now = time.perf_counter()
-            skipped = tick - i
-            log.add(tick, late, now)
-            if i == 0 and tick > 0 and tick == due:
-                conn.send(Log("warn", f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
-                              f"late: its first {tick} setpoints were skipped; a longer start_delay or "
-                              "realtime_priority gives the stream the time it needs"))
-            i = tick + 1
-            # slack: drop what a late tick skipped, build the next messages, answer the planner
-            if skipped:
-                for key in [k for k in move.ready if k < i]:
-                    del move.ready[key]
-            built = 0
-            j = i
-            while j < min(i + PREPARE_AHEAD, move.count) and built < PREPARE_PER_TICK:
-                if j not in move.ready:
-                    move.ready[j] = build(move, j)
-                    built += 1
-                j += 1
-            if pipe.poll():
-                cmd = pipe.recv()
-                if isinstance(cmd, ReplaceTail):
-                    if cmd.move_id != move.move_id:
-                        conn.send(Replaced(cmd.move_id, False, cmd.from_tick, "that move is not streaming"))
-                    elif cmd.from_tick < i:
-                        conn.send(Replaced(cmd.move_id, False, cmd.from_tick,
-                                           f"tick {cmd.from_tick} already published (at {i})"))
-                    else:
-                        move.replace(cmd.from_tick, cmd.positions, cmd.velocities, cmd.accelerations)
-                        conn.send(Replaced(cmd.move_id, True, cmd.from_tick))
-                elif isinstance(cmd, Quit):
-                    keep_going = False
-                    break
-                elif isinstance(cmd, StreamMove):
-                    conn.send(Log("error", "a move arrived while another is streaming; ignored"))
-            if now >= next_stats:
-                conn.send(Ticks(move.move_id, *log.take()))
-                next_stats = now + STATS_PERIOD_S
-        conn.send(Ticks(move.move_id, *log.take()))
-        conn.send(Done(move.move_id, i - 1, list(guard.stalls), guard.ended))
-        return keep_going
-
-    conn.send(Ready(os.getpid()))
+        outbox.send(Log("info", f"streaming with SCHED_FIFO priority {config.realtime_priority}"))
+    outbox.send(Ready(os.getpid()))
     gc.collect()
     gc.freeze()
     try:
-        while True:
-            if not pipe.poll(0.2):
-                if os.getppid() != parent:  # the planner is gone (re-parented to init or a subreaper)
-                    break
-                continue
-            cmd = pipe.recv()
-            if isinstance(cmd, Quit):
-                break
-            if isinstance(cmd, StreamMove):
-                gc.disable()
-                try:
-                    if not stream(_Move(cmd)):
-                        break
-                finally:
-                    gc.enable()
-                    gc.collect()
-            elif isinstance(cmd, ReplaceTail):
-                conn.send(Replaced(cmd.move_id, False, cmd.from_tick, "no move is streaming"))
-    except (EOFError, BrokenPipeError, KeyboardInterrupt):
+        _Streamer(pub, config.joint_names, inbox, outbox).serve(parent)
+    except KeyboardInterrupt:
         pass
     finally:
-        conn.close()
+        outbox.close()
         node.destroy_node()
         rclpy.try_shutdown()
