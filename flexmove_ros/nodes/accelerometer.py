@@ -2,39 +2,33 @@
 
 from __future__ import annotations
 
-import ipaddress
 import socket
 import threading
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory
 
-from ..core.beam import CantileverBeam
-from ..core.sensor import SensorModel
-from ..core.simulation import RigConfig, VirtualRig
+from ..core.simulation import VirtualRig
 from ..core.units import AXES
 from ..io import fa101, trajectory_cdr
 from ..io.config import ROBOT_KEYS, default_params, robot_from_params
+from ..io.imu_cdr import ImuWire
+from . import accelerometer_params as ap
 from . import convert, params
+from . import status as diag
 from . import qos as qos_profiles  # (a local `qos` names a profile below)
 from .tap import RawTap
 
-SOURCES = ("simulated", "udp", "csv")
 SIM_PERIOD_S = 0.005  # how often the simulated source publishes its batch of samples
 SIM_LAG_S = 0.5  # how far behind the clock the simulation runs, so that commands have arrived
 JOINT_STATES_LAG_S = 0.02  # joint_states tell where the actuators were this long ago: setpoints sent
 # before then have arrived, so the look ahead of the simulation is seldom redone
-SIM_PARAMS = ("sim.natural_frequency", "sim.tip_mass", "sim.beam.length", "sim.beam.width", "sim.beam.thickness",
-              "sim.beam.youngs_modulus", "sim.beam.density", "sim.damping_ratio", "sim.direction",
-              "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed", "sim.servo_bandwidth_hz", "sim.feed_forward")
-FOLLOW = ("joint_trajectory", "planned_trajectory")
 FAILURE_SHOWN_S = 10.0  # how long diagnostics stay ERROR after a source loop failed and restarted
-SENSOR_PARAMS = ("sensitivity_v_per_g", "offset_v", "range_g")
 
 
 class Counters:
@@ -52,7 +46,7 @@ class Counters:
         self.last_failure_wall = -1e9  # time.monotonic() of the last failure
         self.last_sample_wall: float | None = None
 
-    def as_values(self, tracker) -> list:
+    def as_values(self, tracker) -> dict:
         with self.lock:
             values = {"published": self.published, "dropped": self.dropped,
                       "malformed": sum(self.malformed.values()), "out_of_order": self.out_of_order,
@@ -60,72 +54,14 @@ class Counters:
                       "sender_restarts": tracker.restarts, "saturated": self.saturated,
                       "loop_failures": self.loop_failures}
             values.update({f"malformed.{k}": v for k, v in sorted(self.malformed.items())})
-        return [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-
-
-def rig_config_from_params(p: dict) -> RigConfig:
-    k = float(p["sim.natural_frequency"])
-    if k == 0.0:
-        k = CantileverBeam(length=p["sim.beam.length"], width=p["sim.beam.width"], thickness=p["sim.beam.thickness"],
-                           youngs_modulus=p["sim.beam.youngs_modulus"], density=p["sim.beam.density"],
-                           tip_mass=p["sim.tip_mass"]).natural_frequency
-    return RigConfig(natural_frequency=k, damping_ratio=float(p["sim.damping_ratio"]),
-                     direction=tuple(float(x) for x in p["sim.direction"]), noise_std=float(p["sim.noise_std"]),
-                     bias=float(p["sim.bias"]), quantize=bool(p["sim.quantize"]), seed=int(p["sim.seed"]),
-                     servo_bandwidth_hz=float(p["sim.servo_bandwidth_hz"]), feed_forward=bool(p["sim.feed_forward"]))
-
-
-def sensor_from_params(p: dict) -> SensorModel:
-    return SensorModel(sensitivity_v_per_g=float(p["sensitivity_v_per_g"]), offset_v=float(p["offset_v"]),
-                       range_g=float(p["range_g"]))
+        return values
 
 
 class AccelerometerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("accelerometer", **kwargs)
         d = default_params("accelerometer", ("orthoglide.yaml", "accelerometer.yaml"))
-        D = params.declare
-        D(self, "source", d["source"], "simulated | udp | csv", read_only=True)
-        D(self, "frame_id", d["frame_id"], "frame of the Imu messages")
-        D(self, "axis", d["axis"], "the sensor's measuring axis in the Imu message: x | y | z")
-        D(self, "rate_hz", float(d["rate_hz"]), "sample rate of the simulated source (Hz)", lo=1.0, hi=100000.0,
-          read_only=True)
-        D(self, "stale_after_s", float(d["stale_after_s"]), "time without samples before a stale-data error (s)",
-          lo=0.001, hi=3600.0)
-        D(self, "diagnostics_period", float(d["diagnostics_period"]), "period of /diagnostics (s)", lo=0.05,
-          hi=60.0, read_only=True)
-        D(self, "sensitivity_v_per_g", float(d["sensitivity_v_per_g"]), "FA101 sensitivity (V/g), calibration sheet")
-        D(self, "offset_v", float(d["offset_v"]), "FA101 output at 0 g (V)")
-        D(self, "range_g", float(d["range_g"]), "FA101 measuring range (+-g)", lo=1e-3, hi=1e4)
-        D(self, "udp.bind_address", d["udp.bind_address"], "address the UDP source binds to", read_only=True)
-        D(self, "udp.port", int(d["udp.port"]), "UDP port", lo=0, hi=65535, read_only=True)
-        D(self, "udp.allowed_sender", d["udp.allowed_sender"], "only datagrams from this address ('' = any)")
-        D(self, "csv.path", d["csv.path"], "CSV file to replay", read_only=True)
-        D(self, "csv.loop", bool(d["csv.loop"]), "replay the CSV file over and over", read_only=True)
-        D(self, "sim.follow", d["sim.follow"], "what the simulated robot obeys: joint_trajectory (the setpoint "
-          "stream) | planned_trajectory (whole moves, for a machine that cannot stream)", read_only=True)
-        D(self, "sim.servo_bandwidth_hz", float(d["sim.servo_bandwidth_hz"]),
-          "-3 dB bandwidth of each simulated actuator's position loop (Hz)", lo=0.1, hi=5000.0)
-        D(self, "sim.feed_forward", bool(d["sim.feed_forward"]),
-          "the setpoints' velocities and accelerations feed the simulated servo loops too")
-        D(self, "sim.joint_names", list(d["sim.joint_names"]), "the simulated actuators x, y, z in the setpoints",
-          read_only=True)
-        D(self, "sim.home", [float(x) for x in d["sim.home"]],
-          "platform position (m) of the simulated robot when the node starts", read_only=True)
-        D(self, "sim.joint_states_rate_hz", float(d["sim.joint_states_rate_hz"]),
-          "rate of the simulated drive's joint_states (Hz), its actuators' actual positions; 0 = none",
-          lo=0.0, hi=1000.0, read_only=True)
-        D(self, "sim.natural_frequency", float(d["sim.natural_frequency"]),
-          "true k of the simulated object (rad/s); 0 = from the beam model", lo=0.0, hi=1e4)
-        D(self, "sim.tip_mass", float(d["sim.tip_mass"]), "tip mass (kg)", lo=0.0, hi=1e3)
-        for name in ("length", "width", "thickness", "youngs_modulus", "density"):
-            D(self, f"sim.beam.{name}", float(d[f"sim.beam.{name}"]), f"beam {name} (SI)", lo=1e-12, hi=1e15)
-        D(self, "sim.damping_ratio", float(d["sim.damping_ratio"]), "damping ratio of the object", lo=0.0, hi=0.99)
-        D(self, "sim.direction", [float(x) for x in d["sim.direction"]], "flexible axis of the beam (unit 3-vector)")
-        D(self, "sim.noise_std", float(d["sim.noise_std"]), "white sensor noise (m/s^2)", lo=0.0, hi=1e3)
-        D(self, "sim.bias", float(d["sim.bias"]), "sensor bias (m/s^2)", lo=-1e3, hi=1e3)
-        D(self, "sim.quantize", bool(d["sim.quantize"]), "pass the signal through the 16-bit +-10 V ADC")
-        D(self, "sim.seed", int(d["sim.seed"]), "noise seed", lo=0, hi=2**31 - 1)
+        params.declare_table(self, d, ap.TABLE)
         params.declare_robot(self, d, read_only=True)
         self._robot = robot_from_params(params.values(self, ROBOT_KEYS))
         started = self._validate([])  # the values it starts with are held to the same rules
@@ -135,11 +71,11 @@ class AccelerometerNode(Node):
         self.add_post_set_parameters_callback(self._apply)
 
         self._counters = Counters()
-        self._sensor = sensor_from_params(params.values(self, SENSOR_PARAMS))
+        self._sensor = ap.sensor(params.values(self, ap.SENSOR_PARAMS))
         self._axis = AXES[self.get_parameter("axis").value]
         self._frame = self.get_parameter("frame_id").value
         self._allowed_sender = self.get_parameter("udp.allowed_sender").value
-        self._wire = convert.ImuWire(self._frame)  # serialized Imu messages, see convert.ImuWire
+        self._wire = ImuWire(self._frame)  # serialized Imu messages, see ImuWire
         self._pub = self.create_publisher(Imu, "accel", qos_profiles.KHZ)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._lock = threading.Lock()
@@ -155,44 +91,36 @@ class AccelerometerNode(Node):
         elif self._source == "csv":
             self._start_csv()
         else:
-            raise ValueError(f"source must be one of {', '.join(SOURCES)}, got {self._source!r}")
+            raise ValueError(f"source must be one of {', '.join(ap.SOURCES)}, got {self._source!r}")
         self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
         self.get_logger().info(f"accelerometer ready: source {self._source} {self._detail}, publishing "
                                f"{self.resolve_topic_name('accel')}")
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, changes):
-        new = params.merged(self, SIM_PARAMS + SENSOR_PARAMS + ("axis", "udp.allowed_sender"), changes)
-        if new["axis"] not in AXES:
-            return params.refuse(f"axis must be x, y or z, got {new['axis']!r}")
-        if new["udp.allowed_sender"]:
+        new = params.merged(self, ap.CHECKED, changes)
+        why = ap.refusal(new)
+        if why is None and any(p.name.startswith("sim.") for p in changes):
             try:
-                ipaddress.ip_address(new["udp.allowed_sender"])
-            except ValueError:
-                return params.refuse(f"udp.allowed_sender must be an IP address (or ''), got "
-                                     f"{new['udp.allowed_sender']!r}")
-        try:
-            sensor_from_params(new)
-            if any(p.name.startswith("sim.") for p in changes):
-                VirtualRig(self._robot, rig_config_from_params(new))
-        except (ValueError, TypeError) as exc:
-            return params.refuse(str(exc))
-        return params.accept()
+                VirtualRig(self._robot, ap.rig_config(new))
+            except (ValueError, TypeError) as exc:
+                why = str(exc)
+        return params.accept() if why is None else params.refuse(why)
 
     def _apply(self, changes) -> None:
         names = {p.name for p in changes}
-        if names & set(SENSOR_PARAMS):
-            self._sensor = sensor_from_params(params.values(self, SENSOR_PARAMS))
+        if names & set(ap.SENSOR_PARAMS):
+            self._sensor = ap.sensor(params.values(self, ap.SENSOR_PARAMS))
         if "axis" in names:
             self._axis = AXES[self.get_parameter("axis").value]
         if "frame_id" in names:
             self._frame = self.get_parameter("frame_id").value
-            self._wire = convert.ImuWire(self._frame)
+            self._wire = ImuWire(self._frame)
         if "udp.allowed_sender" in names:
             self._allowed_sender = self.get_parameter("udp.allowed_sender").value
         if self._source == "simulated" and any(n.startswith("sim.") for n in names):
             with self._lock:
-                self._rig.reconfigure(rig_config_from_params(params.values(self, SIM_PARAMS)), self._sensor)
+                self._rig.reconfigure(ap.rig_config(params.values(self, ap.SIM_PARAMS)), self._sensor)
             self.get_logger().info(f"simulated plant reconfigured and at rest: k = "
                                    f"{self._rig.config.natural_frequency:.5g} rad/s, "
                                    f"zeta = {self._rig.config.damping_ratio:g}")
@@ -219,7 +147,7 @@ class AccelerometerNode(Node):
         violation = self._robot.check(np.asarray(home, dtype=float))
         if violation is not None:
             raise ValueError(f"sim.home {home} is not a position the robot can be at: {violation}")
-        self._rig = VirtualRig(self._robot, rig_config_from_params(params.values(self, SIM_PARAMS)), self._sensor,
+        self._rig = VirtualRig(self._robot, ap.rig_config(params.values(self, ap.SIM_PARAMS)), self._sensor,
                                home=home)
         follow = self.get_parameter("sim.follow").value
         self._joints = list(self.get_parameter("sim.joint_names").value)
@@ -242,7 +170,7 @@ class AccelerometerNode(Node):
                                        qos_profiles.KHZ,
                                        self._on_setpoint)
         else:
-            raise ValueError(f"sim.follow must be one of {', '.join(FOLLOW)}, got {follow!r}")
+            raise ValueError(f"sim.follow must be one of {', '.join(ap.FOLLOW)}, got {follow!r}")
         self._period_ns = round(1e9 / self.get_parameter("rate_hz").value)
         self._next_ns = (time.time_ns() // self._period_ns) * self._period_ns
         self.create_timer(SIM_PERIOD_S, self._simulate)
@@ -424,35 +352,29 @@ class AccelerometerNode(Node):
             last = c.last_sample_wall
             saturated = c.saturated
         age = None if last is None else time.monotonic() - last
-        status = DiagnosticStatus(name=f"{self.get_name()}: samples", hardware_id=self.get_fully_qualified_name())
         if age is None or age > stale_after:
-            status.level = DiagnosticStatus.ERROR
-            status.message = ("stale: no sample yet" if age is None else f"stale: no sample for {age:.2f} s") + \
+            level = diag.ERROR
+            message = ("stale: no sample yet" if age is None else f"stale: no sample for {age:.2f} s") + \
                 f" (source {self._source})"
         elif saturated:
-            status.level = DiagnosticStatus.WARN
-            status.message = f"{saturated} saturated samples (source {self._source})"
+            level, message = diag.WARN, f"{saturated} saturated samples (source {self._source})"
         else:
-            status.level = DiagnosticStatus.OK
-            status.message = f"source {self._source}"
+            level, message = diag.OK, f"source {self._source}"
         with c.lock:
             failures, failure, when = c.loop_failures, c.last_failure, c.last_failure_wall
         if time.monotonic() - when < FAILURE_SHOWN_S:  # the source loop failed and was restarted
-            status.level = DiagnosticStatus.ERROR
-            status.message = f"{status.message}; the {self._source} loop failed {failures} times, last: {failure}"
-        status.values = [KeyValue(key="source", value=self._source)] + c.as_values(self._tracker)
+            level, message = diag.ERROR, f"{message}; the {self._source} loop failed {failures} times, last: {failure}"
+        values = {"source": self._source, **c.as_values(self._tracker)}
         if self._source == "simulated":
             with self._lock:
                 rig = self._rig
                 actual = rig.actual_positions
-                status.values += [KeyValue(key="setpoints_received", value=str(rig.received)),
-                                  KeyValue(key="setpoints_rejected", value=str(rig.rejected)),
-                                  KeyValue(key="setpoints_late", value=str(rig.late)),
-                                  KeyValue(key="actuator_positions",
-                                           value="" if actual is None else " ".join(f"{x:.9g}" for x in actual))]
+                values.update(setpoints_received=rig.received, setpoints_rejected=rig.rejected, setpoints_late=rig.late,
+                              actuator_positions="" if actual is None else " ".join(f"{x:.9g}" for x in actual))
             with c.lock:
-                status.values.append(KeyValue(key="setpoints_malformed", value=str(c.setpoints_malformed)))
-        self._diag_pub.publish(DiagnosticArray(header=Header(stamp=self.get_clock().now().to_msg()), status=[status]))
+                values["setpoints_malformed"] = c.setpoints_malformed
+        self._diag_pub.publish(diag.array(self, [diag.status(f"{self.get_name()}: samples",
+                                                             self.get_fully_qualified_name(), level, message, values)]))
 
     def close(self) -> None:
         self._stop.set()
