@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from flexmove_ros.core.planning import Limits, plan_rigid, plan_sine, plan_stop
-from flexmove_ros.core.profiles import RigidProfile
+from flexmove_ros.core.rigid import RigidProfile
 
 START, GOAL = np.array([-0.205, 0, 0]), np.array([0.205, 0, 0])
 

@@ -5,7 +5,8 @@ import pytest
 
 from flexmove_ros.core.autoselect import band, plan_auto, plan_shaped, worst_residual
 from flexmove_ros.core.planning import PlanningError
-from flexmove_ros.core.profiles import RigidProfile, ShapedProfile, SineProfile
+from flexmove_ros.core.profiles import SineProfile
+from flexmove_ros.core.rigid import RigidProfile, ShapedProfile
 from flexmove_ros.core.residual import residual_band, residual_vibration
 from flexmove_ros.core.shapers import SHAPERS, residual_ratio
 

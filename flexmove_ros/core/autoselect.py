@@ -18,7 +18,8 @@ import numpy as np
 from .orthoglide import Orthoglide
 from .planning import Limits, PlanningError, Trajectory, _check_endpoints, _line, _rigid_on_line, check_trajectory
 from .planning import plan_sine, sample_count, sample_line
-from .profiles import RigidProfile, ShapedProfile, SineProfile
+from .profiles import SineProfile
+from .rigid import RigidProfile, ShapedProfile
 from .residual import residual_band
 from .shapers import SHAPERS, residual_ratio
 

@@ -241,7 +241,7 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
     when there is none (limits, tolerance, or ``max_solve_s`` of search)."""
     from .autoselect import band
     from .planning import PlanningError, _check_endpoints, _line, check_trajectory, sample_line
-    from .profiles import RigidProfile
+    from .rigid import RigidProfile
     from .residual import residual_band
 
     start, goal, length = _line(start, goal)

@@ -11,14 +11,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from .units import positive
 from scipy.linalg import expm
 
 
 class SingleModePlant:
     def __init__(self, natural_frequency: float, damping_ratio: float = 0.0):
-        k, zeta = float(natural_frequency), float(damping_ratio)
-        if not (math.isfinite(k) and k > 0):
-            raise ValueError(f"natural_frequency must be > 0 rad/s, got {natural_frequency!r}")
+        k, zeta = positive("natural_frequency", natural_frequency, "rad/s"), float(damping_ratio)
         if not (math.isfinite(zeta) and 0 <= zeta < 1):
             raise ValueError(f"damping_ratio must lie in [0, 1), got {damping_ratio!r}")
         self.natural_frequency, self.damping_ratio = k, zeta

@@ -19,18 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .residual import free_amplitude
+from .units import positive
 
 TWO_PI = 2.0 * math.pi
-
-
-def _positive(name: str, value: float, unit: str) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be a finite number > 0 {unit}, got {value!r}")
-    return value
 
 
 def _held(t, duration: float, distance: float, s, v, a):
@@ -53,11 +44,11 @@ class SineProfile:
     periods: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "distance", _positive("distance", self.distance, "m"))
+        object.__setattr__(self, "distance", positive("distance", self.distance, "m"))
         object.__setattr__(
-            self, "natural_frequency", _positive("natural_frequency", self.natural_frequency, "rad/s")
+            self, "natural_frequency", positive("natural_frequency", self.natural_frequency, "rad/s")
         )
-        n = _positive("periods", self.periods, "")
+        n = positive("periods", self.periods, "")
         if n < 2.0:
             raise ValueError(
                 f"periods must be >= 2 (n = 1 drives the object at resonance), got {self.periods!r}"
@@ -123,7 +114,7 @@ def _sine_response(profile: SineProfile, t, w: float, zeta: float):
 
     ``t`` is clipped to [0, t1].  Particular solution C sin + D cos, homogeneous part fitted to rest.
     """
-    w = _positive("true_frequency", w, "rad/s")
+    w = positive("true_frequency", w, "rad/s")
     if not (math.isfinite(zeta) and 0.0 <= zeta < 1.0):
         raise ValueError(f"damping_ratio must lie in [0, 1), got {zeta!r}")
     a_amp, p = profile.amplitude, profile.p
@@ -288,14 +279,14 @@ def minimal_periods(
     profile itself; ``ValueError`` when a limit is not a positive number or n would exceed
     ``max_periods``.
     """
-    distance = _positive("distance", distance, "m")
-    k = _positive("natural_frequency", natural_frequency, "rad/s")
+    distance = positive("distance", distance, "m")
+    k = positive("natural_frequency", natural_frequency, "rad/s")
     limits = {
-        "peak_velocity": _positive("max_velocity", max_velocity, "m/s"),
-        "peak_acceleration": _positive("max_acceleration", max_acceleration, "m/s^2"),
+        "peak_velocity": positive("max_velocity", max_velocity, "m/s"),
+        "peak_acceleration": positive("max_acceleration", max_acceleration, "m/s^2"),
     }
     if max_jerk is not None:
-        limits["peak_jerk"] = _positive("max_jerk", max_jerk, "m/s^3")
+        limits["peak_jerk"] = positive("max_jerk", max_jerk, "m/s^3")
     # n >= L k / (pi vmax), n^2 >= L k^2 / (2 pi amax), n^3 >= L k^3 / (2 pi jmax)
     bounds = [distance * k / (math.pi * limits["peak_velocity"]),
               math.sqrt(distance * k * k / (TWO_PI * limits["peak_acceleration"]))]
@@ -319,91 +310,3 @@ def minimal_periods(
         if n > max_periods:
             raise ValueError(f"no n <= {max_periods} respects the limits; raise the limits")
     return n
-
-
-class RigidProfile:
-    """Time-optimal jerk-limited motion (ruckig) that ignores the object's flexibility.
-
-    ``RigidProfile.move(distance, vmax, amax, jmax)`` goes rest to rest over ``distance``;
-    ``RigidProfile.stop(s, v, a, vmax, amax, jmax)`` brings the state ``(s, v, a)`` to rest as soon as
-    the limits allow.  ``sample(t)`` holds the end state outside ``[0, duration]``; ``distance`` is
-    the final ``s``.
-    """
-
-    def __init__(self, start_state, target, max_velocity, max_acceleration, max_jerk, stop=False):
-        from ruckig import ControlInterface, InputParameter, Result, Ruckig, Trajectory
-
-        inp = InputParameter(1)
-        if stop:
-            inp.control_interface = ControlInterface.Velocity
-        s0, v0, a0 = (float(x) for x in start_state)
-        inp.current_position, inp.current_velocity, inp.current_acceleration = [s0], [v0], [a0]
-        inp.target_position = [float(target)]
-        inp.target_velocity, inp.target_acceleration = [0.0], [0.0]
-        inp.max_velocity = [_positive("max_velocity", max_velocity, "m/s")]
-        inp.max_acceleration = [_positive("max_acceleration", max_acceleration, "m/s^2")]
-        inp.max_jerk = [_positive("max_jerk", max_jerk, "m/s^3")]
-        self._traj = Trajectory(1)
-        result = Ruckig(1).calculate(inp, self._traj)
-        if result not in (Result.Working, Result.Finished):
-            raise ValueError(f"ruckig could not compute the move: {result}")
-        self.duration = float(self._traj.duration)
-        self.max_velocity, self.max_acceleration, self.max_jerk = (
-            inp.max_velocity[0], inp.max_acceleration[0], inp.max_jerk[0])
-        end = self._traj.at_time(self.duration)
-        self.distance = float(target) if not stop else float(end[0][0])
-
-    @classmethod
-    def move(cls, distance, max_velocity, max_acceleration, max_jerk) -> "RigidProfile":
-        return cls((0.0, 0.0, 0.0), _positive("distance", distance, "m"), max_velocity, max_acceleration,
-                   max_jerk)
-
-    @classmethod
-    def stop(cls, s, v, a, max_velocity, max_acceleration, max_jerk) -> "RigidProfile":
-        return cls((s, v, a), s, max(max_velocity, abs(v)), max(max_acceleration, abs(a)), max_jerk,
-                   stop=True)
-
-    def sample(self, t):
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.empty((3, t.size))
-        at = self._traj.at_time
-        for i, ti in enumerate(np.clip(t, 0.0, self.duration)):
-            p, v, a = at(float(ti))
-            out[0, i], out[1, i], out[2, i] = p[0], v[0], a[0]
-        end = t >= self.duration
-        out[0, end] = self.distance
-        out[1:, end] = 0.0
-        return out[0], out[1], out[2]
-
-
-class ShapedProfile:
-    """A scalar move convolved with an input shaper's impulses ``(A, T)``: ``s(t) = sum A_i
-    s0(t - T_i)``.  With ``A_i >= 0`` summing to 1, the shaped velocity, acceleration and jerk stay
-    within the base move's limits; the move lasts the shaper's duration longer."""
-
-    def __init__(self, base, amplitudes, times, name: str = "shaped"):
-        self.base = base
-        self.amplitudes = np.asarray(amplitudes, dtype=float)
-        self.times = np.asarray(times, dtype=float)
-        if np.any(self.amplitudes < 0) or not np.isclose(self.amplitudes.sum(), 1.0):
-            raise ValueError("shaper amplitudes must be >= 0 and sum to 1")
-        self.name = name
-        self.distance = float(base.distance)
-        self.duration = float(base.duration + self.times[-1])
-
-    def sample(self, t):
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        s = np.zeros(t.size)
-        v = np.zeros(t.size)
-        a = np.zeros(t.size)
-        for amp, delay in zip(self.amplitudes, self.times):
-            si, vi, ai = self.base.sample(t - delay)
-            si = np.where(t - delay < 0, 0.0, si)
-            s += amp * si
-            v += amp * np.where(t - delay < 0, 0.0, vi)
-            a += amp * np.where(t - delay < 0, 0.0, ai)
-        after = t >= self.duration
-        s[after] = self.distance
-        v[after] = 0.0
-        a[after] = 0.0
-        return s, v, a

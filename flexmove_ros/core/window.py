@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .signal import ResidualMetrics, residual_metrics
-from .units import NS
+from .units import NS, positive
 
 MIN_SAMPLES = 16  # fewer samples than this are no window
 MIN_COVERAGE = 0.9  # share of the expected samples that must be there
@@ -34,9 +34,7 @@ def window_bounds(end_ns: int, natural_frequency: float, window_s: float = 0.0,
     """``(from, to)`` in ns: ``window_s`` after ``end_ns``, or ``window_periods`` periods of k when 0."""
     length = float(window_s)
     if not length > 0:
-        k = float(natural_frequency)
-        if not (math.isfinite(k) and k > 0):
-            raise ValueError(f"no natural frequency for the window (got {natural_frequency!r})")
+        k = positive("the window's natural_frequency", natural_frequency, "rad/s")
         length = float(window_periods) * 2 * math.pi / k
     return int(end_ns), int(end_ns) + round(length * NS)
 
