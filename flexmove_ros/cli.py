@@ -8,228 +8,9 @@ import sys
 
 import numpy as np
 
+from .cli_args import OneLineParser, finite, in_range, positive
+from .cli_plan import add_plan_parser
 from .core.units import AXES
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse that reports a bad argument as one line on stderr and exits with status 2."""
-
-    def error(self, message: str):  # noqa: D102 (argparse API)
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
-    return value
-
-
-def finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} must be finite")
-    return value
-
-
-def in_range(lo: float, hi: float, unit: str = ""):
-    """An argument type: a finite number in ``[lo, hi]``, checked before anything is planned or allocated."""
-    def parse(text: str) -> float:
-        value = finite(text)
-        if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"{text!r} must lie in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}")
-        return value
-
-    return parse
-
-
-def periods_arg(text: str) -> float:
-    value = finite(text)
-    if value != 0 and not 2 <= value <= 1000:
-        raise argparse.ArgumentTypeError(f"{text!r}: periods must be 0 (smallest allowed) or in [2, 1000]")
-    return value
-
-
-def read_params_or_exit(path, node: str, command: str) -> dict:
-    """A parameter file's values, or one line and exit 2 (a missing file, bad YAML, not a parameter file)."""
-    from .io.config import read_params
-
-    try:
-        return read_params(path, node)
-    except (OSError, ValueError) as exc:
-        print(f"flexmove {command}: error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-
-
-# ---------------------------------------------------------------------------------------- plan
-def add_plan_parser(sub) -> None:
-    from .core.moves import PROFILES
-
-    p = sub.add_parser("plan", help="plan one move offline and print its figures",
-                       description="Plan one move offline, with any of the planner's profiles (the paper's "
-                                   "sine by default): duration, peaks, actuator peaks through the Orthoglide "
-                                   "inverse kinematics, residual oscillation.")
-    p.add_argument("--profile", choices=list(PROFILES), default="sine", help="motion profile (default sine)")
-    p.add_argument("--distance", type=in_range(1e-6, 10.0, "m"), required=True, help="travel L (m)")
-    p.add_argument("--frequency", type=in_range(0.01, 1e4, "rad/s"), required=True,
-                   help="natural frequency k of the object (rad/s)")
-    p.add_argument("--periods", type=periods_arg, default=0.0,
-                   help="n; 0 (default) picks the smallest integer n >= 2 within every limit")
-    p.add_argument("--axis", choices=sorted(AXES), default="x", help="direction of the move (default x)")
-    p.add_argument("--start", type=finite, nargs=3, metavar=("X", "Y", "Z"),
-                   help="start point (m); default: centred on the isotropic point")
-    p.add_argument("--true-frequency", type=in_range(0.01, 1e4, "rad/s"),
-                   help="the object's actual frequency (rad/s) for the relative motion; default k")
-    p.add_argument("--damping", type=in_range(0.0, 0.99, ""), default=0.0,
-                   help="damping ratio of the object: the shapers and auto design for it, the residual includes it")
-    p.add_argument("--uncertainty", type=in_range(0.0, 0.9, ""), default=0.05,
-                   help="auto: the true k lies in k (1 +- this), default 0.05")
-    p.add_argument("--tolerance", type=in_range(1e-6, 1e4, "mm"), default=1.0,
-                   help="auto: largest residual over that band (mm), default 1")
-    p.add_argument("--max-velocity", type=positive, help="platform limit (m/s)")
-    p.add_argument("--max-acceleration", type=positive, help="platform limit (m/s^2)")
-    p.add_argument("--max-jerk", type=positive, help="platform limit (m/s^3)")
-    p.add_argument("--actuator-max-velocity", type=positive, help="per-actuator limit (m/s)")
-    p.add_argument("--actuator-max-acceleration", type=positive, help="per-actuator limit (m/s^2)")
-    p.add_argument("--rate-hz", type=in_range(10.0, 20000.0, "Hz"), default=1500.0,
-                   help="sampling rate (Hz), default 1500")
-    p.add_argument("--params-file", help="a ROS 2 parameter file overriding config/orthoglide.yaml")
-    p.add_argument("--csv", metavar="FILE", help="write the sampled move as CSV")
-    p.add_argument("--plot", metavar="FILE", help="write the paper's Fig. 1 and Fig. 2 curves as PNG")
-    p.set_defaults(func=cmd_plan)
-
-
-def cmd_plan(args) -> int:
-    from .core.moves import MoveSettings, plan_move
-    from .core.planning import Limits, PlanningError
-    from .core.profiles import relative_motion
-    from .io.config import default_params, limits_from_params, robot_from_params
-
-    sine = args.profile == "sine" and args.damping == 0  # the paper's profile, in closed form
-
-    params = default_params("planner")
-    if args.params_file:
-        params.update(read_params_or_exit(args.params_file, "planner", "plan"))
-    robot = robot_from_params(params)
-    limits = limits_from_params(params)
-    overrides = {name: getattr(args, name) for name in Limits.__dataclass_fields__
-                 if getattr(args, name) is not None}
-    limits = Limits(**{**limits.__dict__, **overrides})
-    direction = np.zeros(3)
-    direction[AXES[args.axis]] = 1.0
-    start = np.array(args.start) if args.start else -0.5 * args.distance * direction + 0.0
-    goal = start + args.distance * direction
-    settings = MoveSettings(natural_frequency=args.frequency, periods=args.periods, damping_ratio=args.damping,
-                            frequency_uncertainty=args.uncertainty, residual_tolerance=args.tolerance * 1e-3,
-                            rate_hz=args.rate_hz)
-    try:
-        move = plan_move(robot, limits, start, goal, args.profile, settings)
-    except PlanningError as exc:
-        print(f"flexmove plan: error: {exc}", file=sys.stderr)
-        return 1
-    traj = move.trajectory
-    prof = traj.profile
-    true_k = args.true_frequency or args.frequency
-    if not sine:
-        return _print_other_move(args, move, start, goal, limits, true_k)
-    chosen = "given" if args.periods else "smallest integer n >= 2 within the limits"
-    print(f"profile            sine, n = {prof.periods:g} ({chosen})"
-          + ("" if prof.is_period_tied else "  [non-integer n: residual oscillation expected]"))
-    print(f"move               {_vec(start)} -> {_vec(goal)} m, L = {prof.distance:g} m, k = {prof.natural_frequency:g} rad/s")
-    print(f"duration           {prof.duration:.6f} s ({traj.t.size} samples at {args.rate_hz:g} Hz)")
-    print(f"peak velocity      {prof.peak_velocity:.6g} m/s      (limit {limits.max_velocity:g})")
-    print(f"peak acceleration  {prof.peak_acceleration:.6g} m/s^2    (limit {limits.max_acceleration:g})")
-    print(f"peak jerk          {prof.peak_jerk:.6g} m/s^3    (limit {limits.max_jerk:g})")
-    vpeak, apeak = traj.actuator_peaks()
-    for i, name in enumerate("xyz"):
-        print(f"actuator {name}         travel {traj.joint_position[0, i]:.4f} -> {traj.joint_position[-1, i]:.4f} m, "
-              f"peak |v| {vpeak[i]:.4g} m/s, peak |a| {apeak[i]:.4g} m/s^2")
-    print(f"residual at k_true {prof.residual(true_k, args.damping) * 1e3:.4g} mm (k_true = {true_k:g} rad/s, "
-          f"damping {args.damping:g})")
-
-    if args.csv:
-        from .io.tables import write_columns_csv
-
-        s, v, u = prof.sample(traj.t)
-        x_r, v_r, a_r = relative_motion(prof, traj.t, true_k)
-        write_columns_csv(args.csv, _columns(traj, {"s": s, "v": v, "u": u, "x_r": x_r, "v_r": v_r, "a_r": a_r}))
-        print(f"wrote {args.csv}")
-    if args.plot:
-        from .plots import plot_profile
-
-        # two natural periods after the move show what is left of the oscillation
-        t = np.arange(0.0, prof.duration + 2 * 2 * math.pi / true_k, 1.0 / args.rate_hz)
-        plot_profile(args.plot, t, *prof.sample(t), *relative_motion(prof, t, true_k),
-                     title=f"L = {prof.distance:g} m, k = {prof.natural_frequency:g} rad/s, n = {prof.periods:g}")
-        print(f"wrote {args.plot}")
-    return 0
-
-
-def _print_other_move(args, move, start, goal, limits, true_k) -> int:
-    """``flexmove plan`` for a profile other than the paper's: its figures from the sampled move."""
-    from .core.residual import residual_vibration
-
-    traj = move.trajectory
-    line = (goal - start) / np.linalg.norm(goal - start)
-    v, a = traj.velocity @ line, traj.acceleration @ line
-    jerk = np.diff(a) * args.rate_hz
-    extra = "".join(f", {key} {move.info[key]}" for key in ("worst_residual_mm", "band", "tolerance_mm")
-                    if key in move.info)
-    print(f"profile            {move.info['profile']}" + (f", n = {move.info['periods']}" if move.info['periods'] else "")
-          + extra)
-    print(f"move               {_vec(start)} -> {_vec(goal)} m, L = {traj.profile.distance:g} m, k = {args.frequency:g} rad/s")
-    print(f"duration           {traj.t[-1] - traj.t[0]:.6f} s ({traj.t.size} samples at {args.rate_hz:g} Hz)")
-    print(f"peak velocity      {np.max(np.abs(v)):.6g} m/s      (limit {limits.max_velocity:g})")
-    print(f"peak acceleration  {np.max(np.abs(a)):.6g} m/s^2    (limit {limits.max_acceleration:g})")
-    print(f"peak jerk          {np.max(np.abs(jerk), initial=0.0):.6g} m/s^3    (limit {limits.max_jerk:g}, "
-          "between samples)")
-    vpeak, apeak = traj.actuator_peaks()
-    for i, name in enumerate("xyz"):
-        print(f"actuator {name}         travel {traj.joint_position[0, i]:.4f} -> {traj.joint_position[-1, i]:.4f} m, "
-              f"peak |v| {vpeak[i]:.4g} m/s, peak |a| {apeak[i]:.4g} m/s^2")
-    left = residual_vibration(a, traj.t, true_k, args.damping)
-    print(f"residual at k_true {left * 1e3:.4g} mm (k_true = {true_k:g} rad/s, damping {args.damping:g})")
-    if args.csv:
-        from .io.tables import write_columns_csv
-
-        write_columns_csv(args.csv, _columns(traj, {"s": (traj.position - start) @ line, "v": v, "u": a}))
-        print(f"wrote {args.csv}")
-    if args.plot:
-        from .core.plant import SingleModePlant
-        from .plots import plot_profile
-
-        # the relative motion by the exact discrete plant (the sine's has a closed form), two natural
-        # periods after the move
-        t = np.arange(0.0, traj.profile.duration + 2 * 2 * math.pi / true_k, 1.0 / args.rate_hz)
-        s_, v_, u_ = traj.profile.sample(t)
-        states, tip = SingleModePlant(true_k, args.damping).simulate(u_, 1.0 / args.rate_hz)
-        plot_profile(args.plot, t, s_, v_, u_, states[:, 0], states[:, 1], tip - u_,
-                     title=f"L = {traj.profile.distance:g} m, k = {args.frequency:g} rad/s, {move.info['profile']}")
-        print(f"wrote {args.plot}")
-    return 0
-
-
-def _columns(traj, along: dict) -> dict:
-    """The CSV of a sampled move: t, the columns ``along`` the line, platform and actuator positions,
-    actuator velocities and accelerations."""
-    columns = {"t": traj.t, **along}
-    for i, name in enumerate("xyz"):
-        columns[f"p_{name}"] = traj.position[:, i]
-    for i, name in enumerate("xyz"):
-        columns[f"rho_{name}"] = traj.joint_position[:, i]
-        columns[f"rho_dot_{name}"] = traj.joint_velocity[:, i]
-        columns[f"rho_ddot_{name}"] = traj.joint_acceleration[:, i]
-    return columns
-
-
-def _vec(v) -> str:
-    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
 
 
 # ---------------------------------------------------------------------------------------- send-fa101
@@ -420,31 +201,32 @@ def add_bench_parser(sub) -> None:
     s.add_argument("--rate-hz", type=positive, default=1500.0)
     s.add_argument("--realtime-priority", type=int, default=10, choices=range(0, 100), metavar="0..99",
                    help="SCHED_FIFO priority for the stream (0 = off), default 10")
-    s.set_defaults(func=lambda a: _bench().bench_stream(a.seconds, a.rate_hz, a.realtime_priority))
+    s.set_defaults(func=lambda a: _bench("stream").bench_stream(a.seconds, a.rate_hz, a.realtime_priority))
     s = bsub.add_parser("plan", help="plan_move round-trip time from a client in another process")
     s.add_argument("--calls", type=int, default=50, choices=range(1, 100001), metavar="N")
-    s.set_defaults(func=lambda a: _bench().bench_plan(a.calls))
+    s.set_defaults(func=lambda a: _bench("plan").bench_plan(a.calls))
     s = bsub.add_parser("accel", help="the accelerometer's UDP source at several rates into another process")
     s.add_argument("--seconds", type=positive, default=10.0, help="per rate (s)")
     s.add_argument("--rates-hz", type=positive, nargs="+", default=[1500.0, 3000.0, 6000.0])
-    s.set_defaults(func=lambda a: _bench().bench_accel(a.rates_hz, a.seconds))
+    s.set_defaults(func=lambda a: _bench("accel").bench_accel(a.rates_hz, a.seconds))
     s = bsub.add_parser("profiles", help="every candidate profile's duration and worst-case residual; auto's pick")
     s.add_argument("--distance", type=positive, help="travel (m); with --frequency replaces the paper's case")
     s.add_argument("--frequency", type=positive, help="natural frequency k (rad/s)")
     s.add_argument("--uncertainty", type=finite, default=0.05, help="relative uncertainty of k, default 0.05")
     s.add_argument("--tolerance", type=positive, default=1.0, help="residual tolerance (mm), default 1")
     s.add_argument("--damping", type=finite, default=0.005, help="damping ratio, default 0.005")
-    s.set_defaults(func=lambda a: _bench().bench_profiles(
+    s.set_defaults(func=lambda a: _bench("profiles").bench_profiles(
         [(a.distance or 0.41, a.frequency or 5.78), (0.2, 12.0), (0.3, 3.0)], a.uncertainty, a.tolerance, a.damping))
     s = bsub.add_parser("monitor", help="the monitor's filter and metrics, in process and live")
     s.add_argument("--seconds", type=positive, default=10.0, help="live run per rate (s)")
-    s.set_defaults(func=lambda a: _bench().bench_monitor(a.seconds))
+    s.set_defaults(func=lambda a: _bench("monitor").bench_monitor(a.seconds))
 
 
-def _bench():
-    from . import bench
+def _bench(name: str):
+    """The benchmark module ``bench.<name>`` (imported when it runs: it needs ROS)."""
+    import importlib
 
-    return bench
+    return importlib.import_module(f".bench.{name}", __package__)
 
 
 # ---------------------------------------------------------------------------------------- main

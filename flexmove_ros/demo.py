@@ -13,20 +13,19 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import signal
 import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import procs
 from .client import NodeClient, isolated_env, plan_request
 from .core.beam import CantileverBeam
-from .core.planning import PlanningError, plan_sine
+from .core.moves import MoveSettings, plan_move
+from .core.planning import PlanningError
 from .core.units import stamp_ns
 from .io.config import default_params, limits_from_params, robot_from_params
-from .io.move_info import MoveInfo, move_name
+from .io.move_info import MoveInfo, level_name, move_name, values_of
 
 # The paper's Table 1: amplitude of the tip's oscillation after the move (mm)
 PAPER = {0.02: ("± 7 ÷ 9", "± 2 ÷ 3"), 0.06: ("± 6 ÷ 8", "± 1"), 0.075: ("± 5 ÷ 6", "± 0.5"),
@@ -73,12 +72,9 @@ class Nodes:
         self._start("recorder", "flexmove_ros.nodes.recorder", [f"out:={out / 'bag'}"])
 
     def _start(self, name, module, params) -> None:
-        args = [sys.executable, "-m", module, "--ros-args"]
-        for p in params:
-            args += ["-p", p]
         log = open(self.logs / f"{name}.log", "w")
-        self.procs[name] = subprocess.Popen(args, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                            start_new_session=True)
+        self.procs[name] = subprocess.Popen(procs.node_command(module, params), env=self.env, stdout=log,
+                                            stderr=subprocess.STDOUT, start_new_session=True)
 
     def check(self) -> None:
         for name, p in self.procs.items():
@@ -88,20 +84,7 @@ class Nodes:
 
     def stop(self, name: str, timeout: float = 10.0) -> int | None:
         p = self.procs.get(name)
-        if p is None:
-            return None
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                pass
-        try:
-            os.killpg(p.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        p.wait()
-        return p.returncode
+        return None if p is None else procs.end(p, timeout)
 
     def stop_all(self) -> None:
         for name in ("recorder", "monitor", "accelerometer", "planner"):
@@ -119,7 +102,7 @@ def plan_cases(masses, k_error: float, profiles, distance: float, tune_moves: in
         k_plant = CantileverBeam(tip_mass=m).natural_frequency
         k_plan = k_plant * (1.0 + k_error)
         try:
-            n = plan_sine(robot, limits, a, b, k_plan).profile.periods
+            n = plan_move(robot, limits, a, b, "sine", MoveSettings(k_plan)).trajectory.profile.periods
         except PlanningError as exc:
             raise DemoError(f"mass {m} kg: {exc}") from None
         if tune_moves:
@@ -159,7 +142,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
 
     def on_planned_move(st):
         try:
-            planned[st.name] = MoveInfo.from_values({kv.key: kv.value for kv in st.values})
+            planned[st.name] = MoveInfo.from_values(values_of(st))
         except ValueError:
             pass
 
@@ -168,7 +151,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
 
     def on_diag(arr):
         for st in arr.status:
-            v = {kv.key: kv.value for kv in st.values}
+            v = values_of(st)
             if st.name.startswith("accelerometer") and "setpoints_received" in v:
                 rig.update(stamp=stamp_ns(arr.header.stamp),
                            received=int(v["setpoints_received"]))
@@ -233,8 +216,8 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             spin_until(lambda: rig["stamp"] > info.end_ns + 200_000_000, 10.0, "the simulated robot's diagnostics")
             received, received_before = rig["received"] - received_before, rig["received"]
             s = statuses[name]
-            v = {kv.key: kv.value for kv in s.values}
-            level = {0: "OK", 1: "WARN", 2: "ERROR"}.get(s.level[0] if isinstance(s.level, bytes) else s.level, "?")
+            v = values_of(s)
+            level = level_name(s.level)
             case_name = case
             if case == "tune":  # give auto_tune its moment to apply what the monitor reported
                 end = time.monotonic() + 2.0
@@ -288,7 +271,7 @@ def planner_subscribers(node, spin_until, wanted: int) -> tuple[int, bool]:
     def on_diag(arr):
         for st in arr.status:
             if st.name.endswith(": stream"):
-                values = {kv.key: kv.value for kv in st.values}
+                values = values_of(st)
                 seen["n"] = int(values.get("planned_trajectory_subscribers", -1))
                 seen["fresh"] = values.get("joint_states_fresh") == "true"
 
@@ -311,7 +294,7 @@ def plan_details(node, spin_until) -> dict:
     def on_diag(arr):
         for st in arr.status:
             if st.name.endswith("last plan"):
-                got.update({kv.key: kv.value for kv in st.values})
+                got.update(values_of(st))
 
     sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
