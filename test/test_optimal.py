@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from flexmove_ros.core.autoselect import plan_auto
-from flexmove_ros.core.optimal import KnotProfile, Robustness, plan_optimal, residual_weights
+from flexmove_ros.core.optimal import KnotProfile, Robustness, plan_optimal, residual_weights, shortest_robust_move
 from flexmove_ros.core.planning import PlanningError
 
 A, B = [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0]
@@ -57,7 +57,7 @@ def test_the_optimal_move_is_robust_within_the_limits_and_short(robot, limits, u
     # rest to rest, within every limit (velocity between knots included)
     assert np.array_equal(traj.position[-1], B) and np.allclose(traj.velocity[-1], 0) and u[-1] == 0
     assert np.max(traj.velocity[:, 0]) <= limits.max_velocity * (1 + 1e-6)
-    assert np.min(traj.velocity[:, 0]) >= -1e-3  # it never backs up (beyond the solver's tolerance)
+    assert np.min(traj.velocity[:, 0]) >= -1e-9  # it never backs up
     assert np.max(np.abs(u)) <= limits.max_acceleration * (1 + 1e-6)
     assert np.max(np.abs(np.diff(u))) * traj.rate_hz <= limits.max_jerk * (1 + 1e-6)
     vpeak, apeak = traj.actuator_peaks()
@@ -81,3 +81,19 @@ def test_robustness_grid():
     assert Robustness(6.0, 0.0, 0.0, 1e-3).allowed == 1e-5
     g = Robustness(6.0, 0.0, 0.1, 1e-3).grid(5)
     assert g[0] == pytest.approx(5.4) and g[-1] == pytest.approx(6.6)
+
+
+@pytest.mark.parametrize("uncertainty,tolerance", [(0.05, 1e-3), (0.0, 1e-5)])
+def test_a_coarse_search_refined_costs_little_duration(uncertainty, tolerance):
+    """The search on 40 ms knots, then solved again on 20 ms knots that split them, against a search on
+    20 ms knots throughout: never shorter than it (it has fewer moves to choose from), at most 1 %
+    longer, and its refined move keeps the residual on the 20 ms knots."""
+    spec = Robustness(K, ZETA, uncertainty, tolerance)
+    fine = shortest_robust_move(0.41, 1.0, 10.0, 200.0, spec, 0.5, search_knot_s=0.02)
+    fast = shortest_robust_move(0.41, 1.0, 10.0, 200.0, spec, 0.5, search_knot_s=0.04)
+    assert fine.duration * (1 - 0.002) <= fast.duration <= fine.duration * 1.01
+    assert fast.h == pytest.approx(fast.duration / round(fast.duration / fast.h)) and fast.h < 0.021
+    t = np.linspace(0.0, fast.duration, 3001)
+    u = fast.sample(t)[2]
+    for k in np.linspace(K * (1 - uncertainty), K * (1 + uncertainty), 3 if uncertainty else 1):
+        assert ode_residual(t, u, k, ZETA) <= spec.allowed * 1.05, k

@@ -5,9 +5,9 @@ The base acceleration ``u`` is piecewise linear on knots ``h`` apart (``KnotProf
 everything the move must satisfy is linear in the knot values:
 
 - rest to rest: ``u = 0`` at both ends, ``v(T) = 0``, ``s(T) = L``;
-- Cartesian limits: ``|u| <= a_max`` at the knots, ``|u_{i+1} - u_i| <= j_max h``, ``0 <= v <= v_max``
-  at the knots and, with a margin of the quadratic's bulge ``j_max h^2 / 32``, half-way between
-  them (the move never backs up, nor exceeds ``v_max`` between knots);
+- Cartesian limits: ``|u| <= a_max`` at the knots, ``|u_{i+1} - u_i| <= j_max h``, and, with a margin
+  of the quadratic's bulge ``j_max h^2 / 32``, ``0 <= v <= v_max`` at the knots and half-way between
+  them, and ``u_1 >= 0 >= u_{n-1}``: the move never backs up, nor exceeds ``v_max`` between knots;
 - actuator limits along the line, bounded conservatively: with ``g1 = max |d rho / ds|`` and
   ``g2 = max |d^2 rho / ds^2|`` over the line, ``v <= v_act / g1`` and ``g1 |u| + g2 v_max v <= a_act``
   (``v^2 <= v_max v``); the sampled move is checked exactly afterwards;
@@ -31,7 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-KNOT_S = 0.02  # s, knot spacing of the acceleration (5 ms knots give the same durations within 0.2 %, 3x slower)
+KNOT_S = 0.02  # s, knot spacing of the planned move's acceleration
+SEARCH_KNOT_S = 0.04  # s, the knots of the duration search (within 0.7 % of the durations 20 ms knots give, in
+# half the time); the move found is solved again on KNOT_S knots, a refinement of the search's
 POLYGON = 8  # sides of the polygon standing in for the residual's circle
 EXACT_TOLERANCE = 1e-5  # m: the residual at k when the frequency is known exactly
 MAX_SOLVE_S = 2.0  # s: a plan's search ends (refused) beyond this
@@ -108,10 +110,10 @@ def residual_weights(n: int, h: float, frequencies, damping_ratio: float) -> np.
 
 
 def _least_residual(length: float, duration: float, v_max: float, a_max: float, j_max: float, actuator,
-                    spec: Robustness, knot_s: float):
+                    spec: Robustness, knot_s: float, knots: int | None = None):
     """``(r, h, u)``: of the moves of ``duration`` within the limits, one whose largest residual
     over the band's grid (in the polygon's measure) is least, ``r`` (m); None if none is within the
-    limits at all.
+    limits at all.  ``knots``: how many intervals (default: ``knot_s`` apart at most).
 
     Variables: the knot accelerations ``u``, velocities ``v`` (2 (n+1)) and ``r``, the velocities
     linked by the exact trapezoid ``v_{i+1} = v_i + h (u_i + u_{i+1}) / 2``, so that every constraint
@@ -119,7 +121,7 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     from scipy.optimize import linprog
     from scipy.sparse import bmat, csr_matrix, diags, eye
 
-    n = max(4, math.ceil(duration / knot_s - 1e-9))
+    n = knots or max(4, math.ceil(duration / knot_s - 1e-9))
     h = duration / n
     m = n + 1
     g1, g2, v_act, a_act = actuator
@@ -158,12 +160,19 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     rhs.append(np.zeros(poly.shape[0]))
     a_ub = bmat(blocks).tocsr()
     bounds = np.vstack([np.tile([-a_max, a_max], (m, 1)), np.tile([0.0, v_top], (m, 1)), [[0.0, np.inf]]])
+    # never backing up: v is the quadratic through its knot and mid values, within the bulge of the
+    # line through them, so interior knots (like the mid-points) keep v >= bulge; on the end intervals
+    # v grows from rest as u_1 t^2 / 2h (and ends as -u_{n-1} t^2 / 2h), so u_1 >= 0 >= u_{n-1}
+    bounds[m + 1:2 * m - 1, 0] = bulge
+    bounds[1, 0], bounds[n - 1, 1] = 0.0, 0.0
     bounds[0] = bounds[n] = 0.0  # u at rest at both ends
     bounds[m] = bounds[2 * m - 1] = 0.0  # v at rest at both ends
     cost = np.zeros(2 * m + 1)
     cost[-1] = 1.0
+    # dual simplex without presolve: on these small banded problems presolve saves nothing (about 10 %
+    # faster without it)
     res = linprog(cost, A_ub=a_ub, b_ub=np.concatenate(rhs), A_eq=a_eq, b_eq=b_eq, bounds=bounds,
-                  method="highs")
+                  method="highs-ds", options={"presolve": False})
     if res.status != 0:
         return None
     u = res.x[:m].copy()
@@ -174,28 +183,34 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
 def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float, spec: Robustness,
                          lower_bound: float, actuator=(1.0, 0.0, math.inf, math.inf), knot_s: float = KNOT_S,
                          resolution: float = 0.002, max_solve_s: float = MAX_SOLVE_S,
-                         allowed: float | None = None) -> KnotProfile:
+                         allowed: float | None = None, search_knot_s: float = SEARCH_KNOT_S) -> KnotProfile:
     """The shortest ``KnotProfile`` over ``length`` (m) within the limits whose residual over the
     band's grid the solver keeps within ``allowed`` (default ``spec.allowed``; verified on the sampled
     move by ``planning.plan_optimal``, not here).  ``lower_bound``: a duration no robust move can beat
     (the rigid time-optimal one); ``actuator``: ``(g1, g2, v_act, a_act)``; the search stops within
     ``resolution`` of the shortest duration (regula falsi on the log of the least residual, which
-    falls as the duration grows)."""
+    falls as the duration grows), on knots ``search_knot_s`` apart; the shortest duration found is
+    then solved on ``knot_s`` knots that refine the search's (each search interval split evenly), which
+    can only lower the least residual, and kept when it stays within the limits and ``allowed``."""
     deadline = time.monotonic() + max_solve_s
     allowed = spec.allowed if allowed is None else allowed
+    split = max(1, round(search_knot_s / knot_s))
+    search = knot_s * split
 
     def excess(duration):
         """log(least residual / allowed) (inf when no move of that duration is within the limits)."""
         if time.monotonic() > deadline:
             raise OptimalError(f"no optimal move found within {max_solve_s:g} s of search")
-        got = _least_residual(length, duration, v_max, a_max, j_max, actuator, spec, knot_s)
+        got = _least_residual(length, duration, v_max, a_max, j_max, actuator, spec, search)
         if got is None:
             return math.inf, None
-        return math.log(max(got[0], 1e-300) / allowed), got[1:]
+        # floored at 1 % of allowed: an exact zero (frequency known exactly) would pin the secant to
+        # this end and leave the search crawling
+        return math.log(max(got[0], 0.01 * allowed) / allowed), got[1:]
 
     # the rigid bound is not evaluated (no robust move is shorter); one natural period more is a
     # first guess of a robust duration, grown until it is one
-    lo, f_lo = max(lower_bound, 4 * knot_s), math.inf
+    lo, f_lo = max(lower_bound, 4 * search), math.inf
     hi = lo + 2 * math.pi / spec.natural_frequency
     f_hi, best = excess(hi)
     while f_hi > 0:
@@ -223,6 +238,10 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
                 f_hi *= 0.5
             side = 1
     h, u = best
+    if split > 1:
+        fine = _least_residual(length, hi, v_max, a_max, j_max, actuator, spec, knot_s, knots=split * (u.size - 1))
+        if fine is not None and fine[0] <= allowed:
+            h, u = fine[1:]
     profile = KnotProfile(h, u)
     # the solver's own tolerance leaves the end a hair off: scale onto the exact length
     return KnotProfile(h, u * (length / profile.distance), distance=length)
