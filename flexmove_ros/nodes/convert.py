@@ -55,11 +55,13 @@ def stamps_ns(start_ns: int, t, t0: float) -> np.ndarray:
 
 
 def path_message(frame_id: str, stamp_ns: int, stamps, positions) -> Path:
-    """A ``nav_msgs/Path``: one PoseStamped per stamp (ns) and position (m), identity orientation."""
+    """A ``nav_msgs/Path``: one PoseStamped per stamp (ns) and position (m), identity orientation (one
+    object shared by every pose: a message is only read when it is sent)."""
+    identity = _quat(x=0.0, y=0.0, z=0.0, w=1.0)
     poses = [
         _pose_stamped(
             header=_header(stamp=_time(sec=ns // NS, nanosec=ns % NS), frame_id=frame_id),
-            pose=_pose(position=_point(x=x, y=y, z=z), orientation=_quat(x=0.0, y=0.0, z=0.0, w=1.0)))
+            pose=_pose(position=_point(x=x, y=y, z=z), orientation=identity))
         for ns, (x, y, z) in zip(np.asarray(stamps, dtype=np.int64).tolist(),
                                  np.asarray(positions, dtype=float).reshape(-1, 3).tolist())
     ]

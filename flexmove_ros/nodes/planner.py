@@ -73,6 +73,7 @@ class PlannerNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
         # planned_trajectory is published from this guard condition, after the reply that started it
         self._planned_wake = self.create_guard_condition(self._publish_pending)
+        self._diag_wake = self.create_guard_condition(self._publish_diagnostics)  # a plan's, after its reply
         self.create_service(GetPlan, "plan_move", self._on_plan_move, qos_profile=qos.SERVICES)
         # its own callback group: a stop waits for the stream's answer while the node's other callbacks
         # (among them the timer that reads that answer) go on
@@ -152,7 +153,7 @@ class PlannerNode(Node):
         except (PlanningError, ValueError) as exc:  # (Unknown is a ValueError)
             self.get_logger().warning(f"plan_move refused: {exc}")
             self._last_result = ("refused", str(exc), status.WARN)
-            self._publish_diagnostics()
+            self._diag_wake.trigger()
             response.plan = convert.path_message(frame, self.get_clock().now().nanoseconds, [], np.empty((0, 3)))
             return response
         traj, desc, level = plan.traj, describe(plan.traj, plan.info), status.OK
@@ -163,7 +164,7 @@ class PlannerNode(Node):
         if self._p("auto_execute"):
             self._execute_last(plan.start_ns)  # planned_trajectory follows the reply
         self.get_logger().info(f"plan_move: {desc}")
-        self._publish_diagnostics()
+        self._diag_wake.trigger()
         keep = path_samples(traj.t.size, traj.rate_hz, self._p("path_rate_hz"))
         response.plan = convert.path_message(frame, plan.start_ns, convert.stamps_ns(plan.start_ns, traj.t[keep],
                                                                                      traj.t[0]), traj.position[keep])
