@@ -20,7 +20,7 @@ from .core import window as post_move
 from .core.plant import SingleModePlant
 from .core.signal import StreamingFilter, butter_lowpass, zero_phase
 from .core.simulation import platform_motion
-from .core.units import NS, stamp_ns
+from .core.units import AXES, NS, stamp_ns
 from .io.bags import BagError, BagReader, find_topic
 from .io.config import default_params, read_params, robot_from_params
 from .io.imu_cdr import ImuWire
@@ -68,7 +68,7 @@ def _progress(done: int, total: int, stream=sys.stderr) -> None:
 
 def load_session(path, axis: str = "x") -> Session:
     """Moves, accelerometer samples and recorded statuses of a bag; ``BagError`` when it lacks them."""
-    axis_i = {"x": 0, "y": 1, "z": 2}[axis]
+    axis_i = AXES[axis]
     with BagReader(path) as bag:
         accel_topic = find_topic(bag.topics, "accel")
         plan_topic = find_topic(bag.topics, "planned_trajectory")

@@ -70,7 +70,7 @@ def role_timer_publisher(rate: float, seconds: float, delay: float) -> None:
     period = 1.0 / rate
     count = int(round(seconds * rate)) + 1
     t0 = time.perf_counter() + delay
-    start_ns = time.time_ns() + round(delay * 1e9)
+    start_ns = time.time_ns() + round(delay * NS)
     stats = {"ticks": [], "late": [], "times": []}
     state = {"next": 0}
 

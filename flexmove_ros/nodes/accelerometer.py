@@ -14,7 +14,7 @@ from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core.simulation import VirtualRig
-from ..core.units import AXES
+from ..core.units import AXES, NS
 from ..io import fa101, trajectory_cdr
 from ..io.config import ROBOT_KEYS, default_params, robot_from_params
 from ..io.imu_cdr import ImuWire
@@ -186,7 +186,7 @@ class AccelerometerNode(Node):
             self.get_logger().warning("planned_trajectory without 3 positions, velocities and accelerations; ignored")
             return
         start_ns = convert.to_ns(msg.header.stamp)
-        end_ns = start_ns + round(float(t[-1]) * 1e9)
+        end_ns = start_ns + round(float(t[-1]) * NS)
         with self._lock:
             simulated = self._rig.simulated_until()
             if end_ns < simulated:  # e.g. the latched move of a session before this node started
@@ -232,7 +232,7 @@ class AccelerometerNode(Node):
         """The actuators' actual positions and velocities JOINT_STATES_LAG_S ago, stamped with that time
         (the simulation itself runs SIM_LAG_S behind, so the rig looks ahead through the setpoints
         it has received)."""
-        at = time.time_ns() - round(JOINT_STATES_LAG_S * 1e9)
+        at = time.time_ns() - round(JOINT_STATES_LAG_S * NS)
         with self._lock:
             self._flush_stream()
             state = self._rig.actuators_at(at)
@@ -243,7 +243,7 @@ class AccelerometerNode(Node):
                                            position=pos.tolist(), velocity=vel.tolist()))
 
     def _simulate(self) -> None:
-        upto = time.time_ns() - round(SIM_LAG_S * 1e9)
+        upto = time.time_ns() - round(SIM_LAG_S * NS)
         if upto < self._next_ns:
             return
         t_ns = np.arange(self._next_ns, upto + 1, self._period_ns, dtype=np.int64)
@@ -304,7 +304,7 @@ class AccelerometerNode(Node):
 
     def _csv_loop(self) -> None:
         t, volts = self._csv
-        rel_ns = np.round((t - t[0]) * 1e9).astype(np.int64)
+        rel_ns = np.round((t - t[0]) * NS).astype(np.int64)
         # a replay nobody hears is lost: start it when the first subscriber is there
         while self._pub.get_subscription_count() == 0 and not self._stop.wait(0.05):
             pass

@@ -51,7 +51,7 @@ _duration, _jt_point = _fast(Duration), _fast(JointTrajectoryPoint)
 
 def stamps_ns(start_ns: int, t, t0: float) -> np.ndarray:
     """Absolute stamps (ns, int64) of samples at times ``t`` of a move whose time ``t0`` is ``start_ns``."""
-    return int(start_ns) + np.round((np.asarray(t, dtype=float) - t0) * 1e9).astype(np.int64)
+    return int(start_ns) + np.round((np.asarray(t, dtype=float) - t0) * NS).astype(np.int64)
 
 
 def path_message(frame_id: str, stamp_ns: int, stamps, positions) -> Path:

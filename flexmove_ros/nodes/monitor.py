@@ -16,7 +16,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core import window
 from ..core.signal import SampleRing, StreamingFilter, butter_lowpass
-from ..core.units import AXES
+from ..core.units import AXES, NS
 from ..io.config import default_params
 from ..io.imu_cdr import ImuWire
 from ..io.move_info import MoveInfo, move_name, values_of
@@ -208,7 +208,7 @@ class MonitorNode(Node):
             return
         last = self._ring.last_stamp() if self._ring is not None else None
         now_ns = time.time_ns()
-        stale_ns = round(self.get_parameter("stale_after_s").value * 1e9)
+        stale_ns = round(self.get_parameter("stale_after_s").value * NS)
         for start, move in sorted(self._moves.items()):
             w_from, w_end = self._bounds(move)
             if (last is not None and last >= w_end) or now_ns > w_end + stale_ns:

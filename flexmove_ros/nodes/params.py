@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import inspect
-import math
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+
+from ..core import units
 
 
 def declare(node, name: str, default, description: str, *, lo=None, hi=None, read_only=False):
@@ -72,7 +73,14 @@ def accept() -> SetParametersResult:
 
 
 def positive(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+    """Whether a parameter's value is a finite number > 0 (``core.units.positive``; a bool is not)."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        units.positive("value", value)
+    except ValueError:
+        return False
+    return True
 
 
 def declare_robot(node, defaults: dict, read_only: bool) -> None:

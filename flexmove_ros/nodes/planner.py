@@ -26,7 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core.moves import plan_move
 from ..core.planning import PlanningError, Trajectory, joined, path_samples, plan_stop
-from ..core.units import fmt_point
+from ..core.units import NS, fmt_point
 from ..core.whereabouts import Whereabouts
 from ..io.config import LIMIT_KEYS, ROBOT_KEYS, limits_from_params, robot_from_params
 from ..io import trajectory_cdr
@@ -143,7 +143,7 @@ class PlannerNode(Node):
         return Plan(traj, self._start_ns(), {**move.info, "origin": origin}, move.caveat)
 
     def _start_ns(self) -> int:
-        return time.time_ns() + round(self._p("start_delay") * 1e9)
+        return time.time_ns() + round(self._p("start_delay") * NS)
 
     def _on_plan_move(self, request, response):
         """Plan (and with auto_execute start) a move; its path, empty when refused."""
