@@ -11,9 +11,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg import expm
 
 from .units import positive
-from scipy.linalg import expm
 
 
 class SingleModePlant:

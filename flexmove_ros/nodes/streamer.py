@@ -45,7 +45,6 @@ class StreamerConfig:
     topic: str  # fully qualified, already remapped by the planner
     joint_names: list = field(default_factory=list)
     realtime_priority: int = 0
-    qos_depth: int = 1000  # about 0.7 s of setpoints for a subscriber that falls behind
 
 
 def set_realtime_priority(priority: int) -> str | None:
@@ -272,15 +271,14 @@ def run(conn, config: StreamerConfig) -> None:
     refused = set_realtime_priority(config.realtime_priority)
     outbox, inbox = _Outbox(conn), _Inbox(conn)
     import rclpy
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from trajectory_msgs.msg import JointTrajectory
 
+    from .qos import KHZ
+
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(config.node_name, namespace=config.namespace or "/")
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=config.qos_depth,
-                     reliability=ReliabilityPolicy.RELIABLE)
-    pub = node.create_publisher(JointTrajectory, config.topic, qos)
+    pub = node.create_publisher(JointTrajectory, config.topic, KHZ)
     if refused:
         outbox.send(Log("warn", refused))
     elif config.realtime_priority > 0:
