@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import residual
+
 KNOT_S = 0.02  # s, knot spacing of the planned move's acceleration
 SEARCH_KNOT_S = 0.04  # s, the knots of the duration search (within 0.7 % of the durations 20 ms knots give, in
 # half the time); the move found is solved again on KNOT_S knots, a refinement of the search's
@@ -110,10 +112,12 @@ def residual_weights(n: int, h: float, frequencies, damping_ratio: float) -> np.
 
 
 def _least_residual(length: float, duration: float, v_max: float, a_max: float, j_max: float, actuator,
-                    spec: Robustness, knot_s: float, knots: int | None = None):
+                    spec: Robustness, knot_s: float, knots: int | None = None, initial=None, reverse: bool = False):
     """``(r, h, u)``: of the moves of ``duration`` within the limits, one whose largest residual
     over the band's grid (in the polygon's measure) is least, ``r`` (m); None if none is within the
-    limits at all.  ``knots``: how many intervals (default: ``knot_s`` apart at most).
+    limits at all.  ``knots``: how many intervals (default: ``knot_s`` apart at most); ``initial``:
+    the object's relative state ``(x, v)`` at the start (None: at rest); ``reverse``: the move may go
+    back along the line (a motion that returns where it started).
 
     Variables: the knot accelerations ``u``, velocities ``v`` (2 (n+1)) and ``r``, the velocities
     linked by the exact trapezoid ``v_{i+1} = v_i + h (u_i + u_{i+1}) / 2``, so that every constraint
@@ -143,28 +147,36 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     mid_v = diags([np.ones(n)], [0], shape=(n, m))
     none = csr_matrix((n, 1))
     blocks = [[step, zero, none], [-step, zero, none], [mid_u, mid_v, none], [-mid_u, -mid_v, none]]
-    rhs = [np.full(n, j_max * h), np.full(n, j_max * h), np.full(n, v_top), np.full(n, -bulge)]
+    rhs = [np.full(n, j_max * h), np.full(n, j_max * h), np.full(n, v_top), np.full(n, v_top if reverse else -bulge)]
     if g2 > 0 or g1 * a_max > a_act:  # g1 |u| + g2 v_top v <= a_act at the knots
         for sign in (1.0, -1.0):
             blocks.append([sign * g1 * eye(m), g2 * v_top * eye(m), csr_matrix((m, 1))])
             rhs.append(np.full(m, a_act))
+            if reverse:  # |v| rather than v
+                blocks.append([sign * g1 * eye(m), -g2 * v_top * eye(m), csr_matrix((m, 1))])
+                rhs.append(np.full(m, a_act))
     freqs = spec.grid(max(9, math.ceil(40 * spec.uncertainty) + 1))
     c = residual_weights(n, h, freqs, spec.damping_ratio)
     wd = freqs * math.sqrt(1.0 - spec.damping_ratio**2)
     theta = 2 * math.pi * np.arange(POLYGON) / POLYGON
     # Re(e^{-i th} z(k)) / wd(k) <= r cos(pi / P): the residual (|z| / wd) within r at each k
     poly = np.vstack([np.real(np.exp(-1j * th) * c) / wd[:, None] for th in theta])
-    scale = 1.0 / (length * duration)  # rows of order 1
+    z0 = np.zeros(freqs.size) if initial is None else residual.free_swing(initial, n * h, freqs, spec.damping_ratio)
+    shift = np.concatenate([np.real(np.exp(-1j * th) * z0) / wd for th in theta])  # moved to the right side
+    scale = 1.0 / (max(length, 1e-3) * duration)  # rows of order 1
     blocks.append([csr_matrix(poly * scale), csr_matrix((poly.shape[0], m)),
                    csr_matrix(np.full((poly.shape[0], 1), -math.cos(math.pi / POLYGON) * scale))])
-    rhs.append(np.zeros(poly.shape[0]))
+    rhs.append(-shift * scale)
     a_ub = bmat(blocks).tocsr()
     bounds = np.vstack([np.tile([-a_max, a_max], (m, 1)), np.tile([0.0, v_top], (m, 1)), [[0.0, np.inf]]])
     # never backing up: v is the quadratic through its knot and mid values, within the bulge of the
     # line through them, so interior knots (like the mid-points) keep v >= bulge; on the end intervals
     # v grows from rest as u_1 t^2 / 2h (and ends as -u_{n-1} t^2 / 2h), so u_1 >= 0 >= u_{n-1}
-    bounds[m + 1:2 * m - 1, 0] = bulge
-    bounds[1, 0], bounds[n - 1, 1] = 0.0, 0.0
+    if reverse:
+        bounds[m:2 * m, 0] = -v_top
+    else:
+        bounds[m + 1:2 * m - 1, 0] = bulge
+        bounds[1, 0], bounds[n - 1, 1] = 0.0, 0.0
     bounds[0] = bounds[n] = 0.0  # u at rest at both ends
     bounds[m] = bounds[2 * m - 1] = 0.0  # v at rest at both ends
     cost = np.zeros(2 * m + 1)
@@ -183,7 +195,8 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
 def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float, spec: Robustness,
                          lower_bound: float, actuator=(1.0, 0.0, math.inf, math.inf), knot_s: float = KNOT_S,
                          resolution: float = 0.002, max_solve_s: float = MAX_SOLVE_S,
-                         allowed: float | None = None, search_knot_s: float = SEARCH_KNOT_S) -> KnotProfile:
+                         allowed: float | None = None, search_knot_s: float = SEARCH_KNOT_S, initial=None,
+                         reverse: bool = False) -> KnotProfile:
     """The shortest ``KnotProfile`` over ``length`` (m) within the limits whose residual over the
     band's grid the solver keeps within ``allowed`` (default ``spec.allowed``; verified on the sampled
     move by ``planning.plan_optimal``, not here).  ``lower_bound``: a duration no robust move can beat
@@ -191,7 +204,9 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
     ``resolution`` of the shortest duration (regula falsi on the log of the least residual, which
     falls as the duration grows), on knots ``search_knot_s`` apart; the shortest duration found is
     then solved on ``knot_s`` knots that refine the search's (each search interval split evenly), which
-    can only lower the least residual, and kept when it stays within the limits and ``allowed``."""
+    can only lower the least residual, and kept when it stays within the limits and ``allowed``.
+    ``initial`` and ``reverse``: as for ``_least_residual`` (a longer move can always be the shorter
+    one and a rest, so the least residual still falls as the duration grows)."""
     deadline = time.monotonic() + max_solve_s
     allowed = spec.allowed if allowed is None else allowed
     split = max(1, round(search_knot_s / knot_s))
@@ -201,7 +216,8 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
         """log(least residual / allowed) (inf when no move of that duration is within the limits)."""
         if time.monotonic() > deadline:
             raise OptimalError(f"no optimal move found within {max_solve_s:g} s of search")
-        got = _least_residual(length, duration, v_max, a_max, j_max, actuator, spec, search)
+        got = _least_residual(length, duration, v_max, a_max, j_max, actuator, spec, search, initial=initial,
+                              reverse=reverse)
         if got is None:
             return math.inf, None
         # floored at 1 % of allowed: an exact zero (frequency known exactly) would pin the secant to
@@ -239,10 +255,13 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
             side = 1
     h, u = best
     if split > 1:
-        fine = _least_residual(length, hi, v_max, a_max, j_max, actuator, spec, knot_s, knots=split * (u.size - 1))
+        fine = _least_residual(length, hi, v_max, a_max, j_max, actuator, spec, knot_s, knots=split * (u.size - 1),
+                               initial=initial, reverse=reverse)
         if fine is not None and fine[0] <= allowed:
             h, u = fine[1:]
     profile = KnotProfile(h, u)
+    if length == 0.0:  # a motion that returns: the solver's hair of an end offset is held as it is
+        return KnotProfile(h, u, distance=0.0)
     # the solver's own tolerance leaves the end a hair off: scale onto the exact length
     return KnotProfile(h, u * (length / profile.distance), distance=length)
 
@@ -252,19 +271,32 @@ ATTEMPTS = 4  # searches, each with the solver's tolerance tightened by what the
 
 
 def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_ratio: float, uncertainty: float,
-                 tolerance_m: float, rate_hz: float = 1500.0, max_solve_s: float = MAX_SOLVE_S):
+                 tolerance_m: float, rate_hz: float = 1500.0, max_solve_s: float = MAX_SOLVE_S, initial=None,
+                 direction=None):
     """The time-optimal robust move along ``start -> goal`` (a ``planning.Trajectory`` whose profile is
     a ``KnotProfile``), sampled at ``rate_hz`` and checked like every plan; its residual over
     k (1 +- uncertainty) is verified on the samples with the exact residual (``residual_band`` at
     ``VERIFY_BAND`` frequencies) and stored in ``profile.worst_residual``.  ``PlanningError`` says why
-    when there is none (limits, tolerance, or ``max_solve_s`` of search)."""
+    when there is none (limits, tolerance, or ``max_solve_s`` of search).
+
+    ``initial``: the object's relative state ``(x, v)`` (m, m/s) along its flexible axis when the move
+    starts (None: at rest), so that it ends at rest whatever it started with.  ``direction``: that
+    axis (unit vector; default the line's); a move drives the mode with its acceleration's component
+    along the axis, so ``initial`` is divided by that component (at least 0.2) for the planning."""
     from .autoselect import band
-    from .planning import PlanningError, _check_endpoints, _line, check_trajectory, sample_line
+    from .planning import PlanningError, _check_endpoints, _line, sample_line
     from .rigid import RigidProfile
-    from .residual import residual_band
 
     start, goal, length = _line(start, goal)
     _check_endpoints(robot, start, goal)
+    d = (goal - start) / length
+    if initial is not None:
+        axis = d if direction is None else np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+        coupling = float(d @ axis)
+        if abs(coupling) < 0.2:
+            raise PlanningError(f"optimal: the move is across the object's flexible axis (its component along it "
+                                f"{coupling:.2f}): it cannot cancel the oscillation")
+        initial = (float(initial[0]) / coupling, float(initial[1]) / coupling)
     if not (math.isfinite(tolerance_m) and tolerance_m > 0):
         raise PlanningError(f"residual tolerance must be > 0, got {tolerance_m!r}")
     try:
@@ -272,26 +304,39 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
         freqs = band(spec.natural_frequency, spec.uncertainty, VERIFY_BAND)
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
-    d = (goal - start) / length
-    line = start + np.outer(np.linspace(0.0, length, 201), d)
-    _, d1, d2 = robot.path_derivatives(line, d)
-    actuator = (float(np.max(np.abs(d1))), float(np.max(np.abs(d2))), limits.actuator_max_velocity,
-                limits.actuator_max_acceleration)
+    actuator = _actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d)
     lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
+    return _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, False,
+                              lambda profile: sample_line(robot, start, goal, profile, rate_hz), d)
+
+
+def _actuator_bounds(robot, limits, line, d) -> tuple:
+    """``(g1, g2, v_act, a_act)`` of the actuators over the points ``line`` moving along ``d``."""
+    _, d1, d2 = robot.path_derivatives(line, d)
+    return (float(np.max(np.abs(d1))), float(np.max(np.abs(d2))), limits.actuator_max_velocity,
+            limits.actuator_max_acceleration)
+
+
+def _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, reverse,
+                       sample, d):
+    """The shortest move the search finds, sampled by ``sample(profile)``, checked, and its residual
+    verified over ``freqs``; the solver's tolerance tightened by what a miss missed, ATTEMPTS times."""
+    from .planning import PlanningError, check_trajectory
+
     deadline = time.monotonic() + max_solve_s
     allowed = spec.allowed
     for _ in range(ATTEMPTS):
         try:
             profile = shortest_robust_move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk,
                                            spec, lower, actuator, max_solve_s=max(0.0, deadline - time.monotonic()),
-                                           allowed=allowed)
+                                           allowed=allowed, initial=initial, reverse=reverse)
         except OptimalError as exc:
             raise PlanningError(f"optimal: {exc}") from None
-        traj = sample_line(robot, start, goal, profile, rate_hz)
+        traj = sample(profile)
         violation = check_trajectory(robot, limits, traj)
         if violation is not None:
             raise PlanningError(f"optimal: {violation}")
-        worst = float(np.max(residual_band(traj.acceleration @ d, traj.t, freqs, spec.damping_ratio)))
+        worst = float(np.max(residual.band_residual(traj.acceleration @ d, traj.t, freqs, spec.damping_ratio, initial)))
         profile.worst_residual = worst
         if worst <= spec.allowed:
             return traj

@@ -103,3 +103,29 @@ def residual_vibration(accel, t, natural_frequency: float, damping_ratio: float 
     """
     x, v = end_state(accel, t, natural_frequency, damping_ratio)
     return free_amplitude(x, v, natural_frequency, damping_ratio)
+
+
+def free_swing(initial, duration: float, frequencies, damping_ratio: float) -> np.ndarray:
+    """The Duhamel integral ``z(k)`` that the relative state ``initial = (x0, v0)`` at 0 contributes
+    at ``duration`` by swinging freely (the form of ``residual_weights``: the residual is ``|z| / wd``)."""
+    k = np.asarray(frequencies, dtype=float)
+    x0, v0 = (float(a) for a in initial)
+    wd = k * math.sqrt(1.0 - damping_ratio**2)
+    lam = -damping_ratio * k + 1j * wd
+    return (-(v0 + damping_ratio * k * x0) - 1j * wd * x0) * np.exp(lam * duration)
+
+
+def band_residual(accel, t, frequencies, damping_ratio: float, initial=None) -> np.ndarray:
+    """The free swing's amplitude after the sampled base acceleration ``accel(t)`` (linear between
+    samples) at each of ``frequencies``, the object starting from the relative state ``initial``
+    (None: at rest): exact, as ``residual.residual_band``."""
+    if initial is None:
+        return residual_band(accel, t, frequencies, damping_ratio)
+    k = np.asarray(frequencies, dtype=float)
+    t = np.asarray(t, dtype=float)
+    x, v = _end_states(np.asarray(accel, dtype=float), t - t[0], k, damping_ratio)
+    wd = k * math.sqrt(1.0 - damping_ratio**2)
+    z0 = free_swing(initial, float(t[-1] - t[0]), k, damping_ratio)
+    x = x - z0.imag / wd
+    v = v + (damping_ratio * k * z0.imag - wd * z0.real) / wd
+    return np.hypot(x, (v + damping_ratio * k * x) / wd)

@@ -1,0 +1,54 @@
+"""Settle: active damping by the robot itself.  The shortest motion along the object's flexible axis
+that starts and ends at rest where the robot is and leaves a ringing object still, planned by the
+same linear program as ``optimal``'s moves (``reverse``: the motion goes out and back)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .optimal import MAX_SOLVE_S, VERIFY_BAND, Robustness, _actuator_bounds, _search_and_verify
+from .residual import band_residual
+
+SETTLE_SPAN_M = 0.05  # how far along the axis a settle's actuator bounds are taken, either side
+
+
+def plan_settle(robot, limits, position, direction, natural_frequency: float, damping_ratio: float,
+                initial, tolerance_m: float, uncertainty: float = 0.0, rate_hz: float = 1500.0,
+                max_solve_s: float = MAX_SOLVE_S):
+    """The shortest motion along the object's flexible axis ``direction`` that starts and ends at rest at
+    ``position`` and leaves the object, ringing with the relative state ``initial = (x, v)``, within
+    ``tolerance_m`` (over k (1 +- uncertainty)): active damping by the robot itself.  A ``Trajectory``
+    whose profile is a ``KnotProfile`` of distance 0, checked like every plan; PlanningError says why
+    when there is none."""
+    from .autoselect import band
+    from .planning import PlanningError, Trajectory, _point, tick_times
+
+    position = _point("position", position)
+    d = _point("direction", direction)
+    if not np.linalg.norm(d) > 0:
+        raise PlanningError("settle: the flexible axis must be a non-zero vector")
+    d = d / np.linalg.norm(d)
+    violation = robot.check(position[None, :])
+    if violation is not None:
+        raise PlanningError(f"settle: {violation}")
+    try:
+        spec = Robustness(float(natural_frequency), float(damping_ratio), float(uncertainty), float(tolerance_m))
+        freqs = band(spec.natural_frequency, spec.uncertainty, VERIFY_BAND)
+    except ValueError as exc:
+        raise PlanningError(str(exc)) from None
+    if float(np.max(band_residual([0.0, 0.0], [0.0, 1e-9], freqs, spec.damping_ratio, initial))) <= tolerance_m:
+        raise PlanningError(f"settle: the object is already still (within {tolerance_m * 1e3:g} mm)")
+    actuator = _actuator_bounds(robot, limits, position + np.outer(np.linspace(-SETTLE_SPAN_M, SETTLE_SPAN_M, 101), d), d)
+
+    def sample(profile):
+        t = tick_times(profile.duration, rate_hz)
+        s, v, a = profile.sample(t)
+        pos = position + np.outer(s, d)
+        pos[-1] = position
+        rho, d1, d2 = robot.path_derivatives(pos, d)
+        return Trajectory(profile=profile, start=position.copy(), goal=position.copy(), rate_hz=float(rate_hz), t=t,
+                          position=pos, velocity=np.outer(v, d), acceleration=np.outer(a, d), joint_position=rho,
+                          joint_velocity=d1 * v[:, None], joint_acceleration=d2 * (v * v)[:, None] + d1 * a[:, None])
+
+    return _search_and_verify(robot, limits, spec, freqs, 0.0, 0.0, actuator, max_solve_s, tuple(initial), True,
+                              sample, d)

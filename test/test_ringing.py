@@ -1,0 +1,86 @@
+"""Moves from a ringing object: the optimal move planned from the object's state, and settle, each
+checked by an independent integration of the damped mode (solve_ivp) from that state."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from flexmove_ros.core.optimal import plan_optimal
+from flexmove_ros.core.residual import band_residual
+from flexmove_ros.core.settle import plan_settle
+from flexmove_ros.core.planning import PlanningError
+from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+
+K, ZETA = 5.78, 0.005
+RING = (9e-3, 0.0)  # the state a 0.2 m move with n = 2.5 leaves, about: 9 mm
+A, B = np.array([0.1, 0.0, 0.0]), np.array([-0.1, 0.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def robot_limits():
+    d = default_params("planner")
+    return robot_from_params(d), limits_from_params(d)
+
+
+def ode_residual(t, u, k, zeta, initial):
+    """Free-swing amplitude after the base acceleration u(t) (linear between samples) from ``initial``."""
+    f = lambda tt, y: [y[1], -np.interp(tt, t, u) - 2 * zeta * k * y[1] - k * k * y[0]]
+    x, v = solve_ivp(f, (t[0], t[-1]), list(initial), max_step=5e-4, rtol=1e-10, atol=1e-14).y[:, -1]
+    wd = k * math.sqrt(1 - zeta**2)
+    return math.hypot(x, (v + zeta * k * x) / wd)
+
+
+def test_the_residual_of_a_ringing_start_is_exact():
+    t = np.linspace(0.0, 1.7, 2551)
+    u = 2.0 * np.sin(2 * np.pi * t / 1.7)
+    got = band_residual(u, t, [K * 0.97, K, K * 1.04], ZETA, RING)
+    want = [ode_residual(t, u, k, ZETA, RING) for k in (K * 0.97, K, K * 1.04)]
+    assert got == pytest.approx(want, rel=1e-6)
+
+
+@pytest.mark.parametrize("uncertainty,tolerance", [(0.0, 1e-5), (0.05, 5e-4)])
+def test_a_move_planned_from_the_ringing_state_ends_at_rest(robot_limits, uncertainty, tolerance):
+    robot, limits = robot_limits
+    traj = plan_optimal(robot, limits, A, B, K, ZETA, uncertainty, tolerance, initial=RING)
+    t, u = traj.t, traj.acceleration @ np.array([-1.0, 0.0, 0.0])  # along the line (the flexible axis is x)
+    allowed = max(tolerance, 1e-5)
+    for k in np.linspace(K * (1 - uncertainty), K * (1 + uncertainty), 3 if uncertainty else 1):
+        # no direction given: the state is along the line, as u is
+        assert ode_residual(t, u, k, ZETA, RING) <= allowed * 1.05, k
+    # the same move planned from rest leaves about the ring
+    rest = plan_optimal(robot, limits, A, B, K, ZETA, uncertainty, tolerance)
+    left = ode_residual(rest.t, rest.acceleration @ np.array([-1.0, 0.0, 0.0]), K, ZETA, RING)
+    assert left > 5e-3
+    assert np.array_equal(traj.position[-1], B) and np.allclose(traj.velocity[-1], 0)
+
+
+def test_the_ringing_state_is_taken_along_the_flexible_axis(robot_limits):
+    robot, limits = robot_limits
+    traj = plan_optimal(robot, limits, A, B, K, ZETA, 0.0, 1e-5, initial=RING, direction=(1.0, 0.0, 0.0))
+    u_axis = traj.acceleration @ np.array([1.0, 0.0, 0.0])
+    assert ode_residual(traj.t, u_axis, K, ZETA, RING) <= 1.05e-5
+    with pytest.raises(PlanningError, match="across the object's flexible axis"):
+        plan_optimal(robot, limits, A, B, K, ZETA, 0.0, 1e-5, initial=RING, direction=(0.0, 1.0, 0.0))
+
+
+def test_settle_stills_the_object_where_the_robot_is(robot_limits):
+    robot, limits = robot_limits
+    here = np.array([0.02, -0.01, 0.0])
+    traj = plan_settle(robot, limits, here, (1.0, 0.0, 0.0), K, ZETA, RING, 0.5e-3)
+    u = traj.acceleration[:, 0]
+    assert ode_residual(traj.t, u, K, ZETA, RING) <= 0.5e-3 * 1.05
+    assert traj.t[-1] <= 1.5 * 2 * math.pi / K  # within 1.5 natural periods
+    assert np.max(np.abs(traj.position[-1] - here)) <= 1e-6 and np.allclose(traj.velocity[[0, -1]], 0)
+    assert np.allclose(traj.position[:, 1:], here[1:])  # along the axis only
+    vpeak, apeak = traj.actuator_peaks()
+    assert np.all(vpeak <= limits.actuator_max_velocity) and np.all(apeak <= limits.actuator_max_acceleration)
+    assert np.max(np.abs(u)) <= limits.max_acceleration * (1 + 1e-6)
+    assert np.max(np.abs(np.diff(u))) * traj.rate_hz <= limits.max_jerk * (1 + 1e-6)
+
+
+def test_settle_refuses_an_object_already_still(robot_limits):
+    robot, limits = robot_limits
+    with pytest.raises(PlanningError, match="already still"):
+        plan_settle(robot, limits, [0.0, 0.0, 0.0], (1.0, 0.0, 0.0), K, ZETA, (1e-4, 0.0), 0.5e-3)
