@@ -12,3 +12,9 @@ monitor:
     threshold_mm: 0.5          # mm; amplitude above it is WARN
     min_fit_quality: 0.8       # R^2 of the damped-sinusoid fit below which k and zeta are NaN
     stale_after_s: 1.0         # s past a window's end to wait for its samples before reporting ERROR
+    estimate:                  # the object's oscillation state (object_state), a Kalman filter on the mode
+      rate_hz: 50.0            # Hz, object_state's rate
+      accel_noise_std: 0.01    # m/s^2, the accelerometer's noise as the filter assumes it
+      input_noise_std: 0.05    # m/s^2, how far the base's acceleration may stray from the plan
+      damping_ratio: 0.005     # until a planned_move record gives the object's
+      max_consistency: 5.0     # mean normalised innovation beyond which the estimate is not published

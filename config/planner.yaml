@@ -30,3 +30,9 @@ planner:
     start_at_home: false         # true: until the first joint_states or move, plans start at home
     realtime_priority: 10        # SCHED_FIFO priority of the stream (0 = off; refused = logged, runs without)
     diagnostics_period: 1.0      # s
+    cancel_oscillation: false    # optimal/auto start from the monitor's object_state, the object ending at rest
+    cancel:
+      max_age: 0.2               # s; older object_state is not used
+      max_std_mm: 0.5            # mm; a less precise estimate is not used
+      min_amplitude_mm: 0.05     # mm; a smaller swing counts as at rest
+      plan_margin: 0.3           # s after start_delay: a move from the object's state starts then

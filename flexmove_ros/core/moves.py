@@ -27,6 +27,10 @@ class MoveSettings:
     frequency_uncertainty: float = 0.05  # auto: the true k lies in k (1 +- this)
     residual_tolerance: float = 1e-3  # auto: largest residual accepted over that band (m)
     rate_hz: float = 1500.0  # sampling of the move (the control rate)
+    # optimal (and auto): the object's relative state (x m, v m/s) along object_axis when the move
+    # starts, so that it ends at rest; None: at rest (what every other profile assumes)
+    initial_state: tuple | None = None
+    object_axis: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -83,13 +87,20 @@ def _robust_info(name: str, s: MoveSettings, periods: str, worst: float) -> dict
 
 def _optimal(robot, limits, start, goal, s: MoveSettings) -> Move:
     traj = plan_optimal(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
-                        s.residual_tolerance, s.rate_hz)
-    return Move(traj, _robust_info("optimal", s, "", traj.profile.worst_residual))
+                        s.residual_tolerance, s.rate_hz, initial=s.initial_state, direction=s.object_axis)
+    info = _robust_info("optimal", s, "", traj.profile.worst_residual)
+    if s.initial_state is not None:
+        info["start_state"] = f"ringing x = {s.initial_state[0] * 1e3:.4g} mm, v = {s.initial_state[1] * 1e3:.4g} mm/s"
+    return Move(traj, info)
 
 
 def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
     """The fastest qualifying move: the optimal one, or the shortest sine or shaped candidate if
-    that is faster (or the optimal search fails)."""
+    that is faster (or the optimal search fails).  From a ringing object only the optimal move
+    qualifies (the others assume it at rest)."""
+    if s.initial_state is not None:
+        best = _optimal(robot, limits, start, goal, s)
+        return Move(best.trajectory, {**best.info, "profile": "auto: optimal"})
     try:
         best = _optimal(robot, limits, start, goal, s)
     except PlanningError:

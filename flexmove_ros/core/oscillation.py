@@ -123,3 +123,28 @@ class OscillationEstimator:
             return None
         return Estimate(self.t, float(self.s[0]), float(self.s[1]), math.sqrt(max(self.p[0, 0], 0.0)),
                         math.sqrt(max(self.p[1, 1], 0.0)), self.consistency, self.k, self.zeta)
+
+
+class KnownInput:
+    """The base's planned acceleration along the object's axis, move by move: ``add(start_ns, t, u)``
+    (a move's sample times from its start, s, and accelerations, m/s^2; a move added again with the
+    same start replaces itself), ``at(t_ns)``: linear between samples, 0 outside every move."""
+
+    def __init__(self, keep: int = 16):
+        self._moves: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._keep = keep
+
+    def add(self, start_ns: int, t, u) -> None:
+        t = np.asarray(t, dtype=float)
+        self._moves[int(start_ns)] = (int(start_ns) + np.round(t * 1e9).astype(np.int64), np.asarray(u, dtype=float))
+        while len(self._moves) > self._keep:
+            del self._moves[min(self._moves)]
+
+    def at(self, t_ns) -> np.ndarray:
+        t_ns = np.asarray(t_ns, dtype=np.int64)
+        out = np.zeros(t_ns.shape)
+        for stamps, u in self._moves.values():
+            inside = (t_ns >= stamps[0]) & (t_ns <= stamps[-1])
+            if np.any(inside):
+                out[inside] = np.interp((t_ns[inside] - stamps[0]).astype(float), (stamps - stamps[0]).astype(float), u)
+        return out

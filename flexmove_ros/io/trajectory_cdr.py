@@ -170,3 +170,11 @@ class SetpointWire:
         for off, values in zip(self._offsets, (positions, velocities, accelerations)):
             struct.pack_into(fmt, buf, off, *values)
         return bytes(buf)
+
+
+
+def encode_move(start_ns: int, joint_names, traj) -> bytes:
+    """A sampled move (``core.planning.Trajectory``) as a serialized JointTrajectory from ``start_ns``:
+    one point per sample, the actuators' positions, velocities and accelerations."""
+    offsets = np.round((np.asarray(traj.t, dtype=float) - traj.t[0]) * NS).astype(np.int64)
+    return encode(start_ns, joint_names, offsets, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)

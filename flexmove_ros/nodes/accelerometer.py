@@ -22,6 +22,7 @@ from . import accelerometer_params as ap
 from . import convert, params
 from . import status as diag
 from . import qos as qos_profiles  # (a local `qos` names a profile below)
+from .object_state import axis_name
 from .tap import RawTap
 
 SIM_PERIOD_S = 0.005  # how often the simulated source publishes its batch of samples
@@ -158,16 +159,16 @@ class AccelerometerNode(Node):
             # as a robot driver does: reliable, a short queue, on the node's relative joint_states
             self._joint_pub = self.create_publisher(JointState, "joint_states", 10)
             self.create_timer(1.0 / rate, self._publish_joint_states)
+        # the simulated object's true relative state, beside what the monitor estimates (object_state)
+        self._truth_pub = self.create_publisher(JointState, "sim/object_state", 10)
         self._stream_buf: list = []  # (sent ns, positions, velocities, accelerations) not yet simulated
         if follow == "planned_trajectory":
-            qos = qos_profiles.TRAJECTORY
-            self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, qos)
+            self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, qos_profiles.TRAJECTORY)
         elif follow == "joint_trajectory":
             # raw, drained by a thread outside the executor: an executor callback cannot keep up with
             # a 1.5 kHz stream here (see tap.RawTap)
             self._stream_tap = RawTap(self.get_name() + "_servo", self.get_namespace())
-            self._stream_tap.subscribe(JointTrajectory, self.resolve_topic_name("joint_trajectory"),
-                                       qos_profiles.KHZ,
+            self._stream_tap.subscribe(JointTrajectory, self.resolve_topic_name("joint_trajectory"), qos_profiles.KHZ,
                                        self._on_setpoint)
         else:
             raise ValueError(f"sim.follow must be one of {', '.join(ap.FOLLOW)}, got {follow!r}")
@@ -251,7 +252,11 @@ class AccelerometerNode(Node):
         with self._lock:
             self._flush_stream()
             _, volts, _ = self._rig.samples(t_ns)
+            x, v = self._rig.plant.state.tolist()
         self._publish_samples(t_ns, volts)
+        self._truth_pub.publish(JointState(header=Header(stamp=convert.stamp(int(t_ns[-1]))),
+                                           name=[axis_name(self._rig.config.direction) or "axis"],
+                                           position=[x], velocity=[v]))
 
     # ------------------------------------------------------------------ UDP source
     def _start_udp(self) -> None:

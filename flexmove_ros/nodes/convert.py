@@ -102,6 +102,8 @@ def plan_request_points(request, frame_id: str):
     goal = np.array([p.x, p.y, p.z], dtype=float)
     if not np.all(np.isfinite(goal)):
         raise ValueError(f"goal is not finite: {goal.tolist()}")
+    if not np.isfinite(request.tolerance):
+        raise ValueError("tolerance is not finite")
     start = None
     if request.start.header.frame_id:
         if request.start.header.frame_id != frame_id:
@@ -112,3 +114,11 @@ def plan_request_points(request, frame_id: str):
         if not np.all(np.isfinite(start)):
             raise ValueError(f"start is not finite: {start.tolist()}")
     return goal, start
+
+
+def named_positions(msg, names):
+    """The positions of the joints ``names`` in a ``JointState`` (an array), None when one is missing."""
+    try:
+        return np.array([msg.position[list(msg.name).index(n)] for n in names], dtype=float)
+    except (ValueError, IndexError):
+        return None

@@ -22,6 +22,7 @@ from ..io.imu_cdr import ImuWire
 from ..io.move_info import MoveInfo, move_name, values_of
 from . import convert, params, qos
 from . import status as diag
+from .object_state import ObjectState
 from .tap import RawTap
 
 BATCH_PERIOD_S = 0.02  # filtering runs on batches this often
@@ -42,7 +43,7 @@ class Move:
 class MonitorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("monitor", **kwargs)
-        d = default_params("monitor", ("monitor.yaml",))
+        d = default_params("monitor", ("orthoglide.yaml", "monitor.yaml"))
         D = params.declare
         D(self, "axis", d["axis"], "component of the Imu's linear_acceleration to use: x | y | z")
         D(self, "filter.order", int(d["filter.order"]), "Butterworth order", lo=1, hi=16)
@@ -61,6 +62,7 @@ class MonitorNode(Node):
           lo=0.0, hi=1.0)
         D(self, "stale_after_s", float(d["stale_after_s"]),
           "wait this long past a window's end for its samples before reporting missing data (s)", lo=0.01, hi=600.0)
+        self._state = ObjectState(self, d, self.get_parameter("natural_frequency").value)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
 
@@ -89,6 +91,7 @@ class MonitorNode(Node):
         self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, latched)
         self.create_subscription(DiagnosticStatus, "planned_move", self._on_move_info, qos.RECORDS)
         self.create_timer(BATCH_PERIOD_S, self._process)
+        self.create_timer(1.0, self._publish_state_diagnostics)
         self.get_logger().info(
             f"monitor ready: {self.resolve_topic_name('accel')} -> {self.resolve_topic_name('residual_oscillation')}")
 
@@ -145,6 +148,7 @@ class MonitorNode(Node):
             t, x = t[keep], x[keep]
             if t.size:
                 self._filter_and_publish(t, x)
+                self._state.samples(t, x, time.monotonic())
         self._evaluate_due()
 
     def _filter_and_publish(self, t, x) -> None:
@@ -173,6 +177,7 @@ class MonitorNode(Node):
             return
         start = convert.to_ns(msg.header.stamp)
         end = start + convert.to_ns(msg.points[-1].time_from_start)
+        self._state.planned(msg)
         if start in self._done:
             return
         self._moves[start] = Move(start, end, time.monotonic())  # a republished move replaces its first plan
@@ -184,6 +189,7 @@ class MonitorNode(Node):
             self.get_logger().warning(f"planned_move {status.name!r} ignored: {exc}")
             return
         self._infos[info.start_ns] = info  # a republished move (after a stop) replaces its record
+        self._state.model(info.natural_frequency, info.damping_ratio)
         while len(self._infos) > 1000:
             del self._infos[min(self._infos)]
 
@@ -215,6 +221,13 @@ class MonitorNode(Node):
                 del self._moves[start]
                 self._done.add(start)
                 self._report(move, w_from, w_end)
+
+    def _publish_state_diagnostics(self) -> None:
+        values = self._state.values(time.monotonic())
+        level = diag.OK if values["estimate"] == "ok" else diag.WARN
+        self._diag_pub.publish(diag.array(self, [diag.status(
+            f"{self.get_name()}: object state", self.get_fully_qualified_name(), level,
+            f"object state: {values['estimate']}", values)]))
 
     def close(self) -> None:
         self._tap.close()

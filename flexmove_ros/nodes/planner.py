@@ -10,7 +10,6 @@ planner does not follow ``use_sim_time``.
 from __future__ import annotations
 
 import gc
-import math
 import time
 from dataclasses import dataclass
 
@@ -25,7 +24,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core.moves import plan_move
-from ..core.planning import PlanningError, Trajectory, joined, path_samples, plan_stop
+from ..core.planning import PlanningError, Trajectory, path_samples
 from ..core.units import NS, fmt_point
 from ..core.whereabouts import Whereabouts
 from ..io.config import LIMIT_KEYS, ROBOT_KEYS, limits_from_params, robot_from_params
@@ -33,6 +32,7 @@ from ..io import trajectory_cdr
 from ..io.move_info import describe, move_id, move_name, record
 from . import convert, params, planner_params, qos, status, streamer
 from .auto_tune import AutoTune
+from .ringing import RingingStart
 from .stream_process import ActiveMove, Outcome, StreamProcess
 
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
@@ -82,6 +82,8 @@ class PlannerNode(Node):
         self.create_service(Trigger, "execute", self._on_execute, qos_profile=qos.SERVICES)
 
         self._tuner = AutoTune(self, lambda: self._stream.active is None)
+        self._ringing = RingingStart(self)
+        self.create_service(Trigger, "settle", self._on_settle, qos_profile=qos.SERVICES)
         self._stream = StreamProcess(streamer.StreamerConfig(
             node_name=self.get_name() + "_stream", namespace=self.get_namespace(),
             topic=self.resolve_topic_name("joint_trajectory"), joint_names=self._joint_names,
@@ -99,6 +101,9 @@ class PlannerNode(Node):
     def _p(self, name: str):
         return self.get_parameter(name).value
 
+    def _limits(self):
+        return limits_from_params(params.values(self, LIMIT_KEYS))
+
     # ------------------------------------------------------------------ parameters
     def _validate_parameters(self, changes):
         new = params.merged(self, ROBOT_KEYS + planner_params.CHECKED, changes)
@@ -110,15 +115,12 @@ class PlannerNode(Node):
 
     def _where_params(self) -> None:
         """The Whereabouts rules' numbers from the parameters (at start-up and after every set)."""
-        self._where.timeout = self._p("joint_states_timeout")
-        self._where.tolerance = self._p("start_tolerance")
+        self._where.timeout, self._where.tolerance = self._p("joint_states_timeout"), self._p("start_tolerance")
 
     def _on_joint_states(self, msg: JointState) -> None:
-        try:
-            rho = [msg.position[list(msg.name).index(n)] for n in self._joint_names]
-        except (ValueError, IndexError):
-            return  # not our joints, or no positions
-        self._where.measure(self._robot.forward(np.array(rho, dtype=float)), time.monotonic())
+        rho = convert.named_positions(msg, self._joint_names)
+        if rho is not None:  # else not our joints, or no positions
+            self._where.measure(self._robot.forward(rho), time.monotonic())
 
     # ------------------------------------------------------------------ planning
     def _plan(self, request) -> Plan:
@@ -132,15 +134,19 @@ class PlannerNode(Node):
         if length < self._p("min_distance"):
             raise ValueError(f"zero-length move: the goal is {length:.3g} m from the start {fmt_point(current)} m "
                              f"(min_distance {self._p('min_distance'):g} m)")
-        if not math.isfinite(request.tolerance):
-            raise ValueError("tolerance is not finite")
-        move = plan_move(self._robot, limits_from_params(params.values(self, LIMIT_KEYS)), current, goal,
-                         self._p("profile"), planner_params.move_settings(self._p))
+        k, zeta, profile = self._p("natural_frequency"), self._p("damping_ratio"), self._p("profile")
+        start_ns, state, axis, note = self._ringing.initial_for(profile, self._p("start_delay"), k, zeta)
+        move = plan_move(self._robot, self._limits(), current, goal, profile,
+                         planner_params.move_settings(self._p, state, axis))
         traj = move.trajectory
         if traj.t[-1] - traj.t[0] > self._p("max_duration"):
             raise ValueError(f"the move would take {traj.t[-1] - traj.t[0]:.4g} s, longer than max_duration "
                              f"{self._p('max_duration'):g} s")
-        return Plan(traj, self._start_ns(), {**move.info, "origin": origin}, move.caveat)
+        if note:
+            self.get_logger().info(f"plan_move: planned from {note['start_state']}")
+        if start_ns is not None:
+            self._ringing.in_time(start_ns)
+        return Plan(traj, start_ns or self._start_ns(), {**move.info, "origin": origin, **note}, move.caveat)
 
     def _start_ns(self) -> int:
         return time.time_ns() + round(self._p("start_delay") * NS)
@@ -189,16 +195,10 @@ class PlannerNode(Node):
         if self._pending is None:
             return
         (plan, record_only, stopped, stalled_s), self._pending = self._pending, None
-        traj = plan.traj
-        if not record_only:
-            self._planned_pub.publish(trajectory_cdr.encode(  # bytes: ~50x faster than rclpy messages
-                plan.start_ns, self._joint_names, convert.stamps_ns(0, traj.t, traj.t[0]), traj.joint_position,
-                traj.joint_velocity, traj.joint_acceleration))
-        info = record(traj, plan.start_ns, plan.info, stopped, stalled_s)
-        self._move_pub.publish(status.status(
-            info.name, self.get_fully_qualified_name(), status.OK,
-            f"{info.profile}, {info.duration_s:.4f} s, k = {info.natural_frequency:.6g} rad/s"
-            + (" (stopped)" if info.stopped else ""), info.to_values()))
+        if not record_only:  # bytes: ~50x faster than rclpy messages
+            self._planned_pub.publish(trajectory_cdr.encode_move(plan.start_ns, self._joint_names, plan.traj))
+        self._move_pub.publish(status.move_record(record(plan.traj, plan.start_ns, plan.info, stopped, stalled_s),
+                                                  self.get_fully_qualified_name()))
 
     def _on_done(self, move: ActiveMove, out: Outcome) -> None:
         """The stream has ended ``move``: where the robot is now, and how the stream went."""
@@ -224,49 +224,49 @@ class PlannerNode(Node):
             response.success, response.message = False, "no plan waiting: call plan_move first"
         else:
             why = self._where.may_stream(plan.traj.position[0], plan.info["origin"], time.monotonic())
+            start_ns, why = self._ringing.execute_at(plan.info, plan.start_ns, self._start_ns(), why)
             if why is not None:
                 response.success, response.message = False, why
             else:
-                active = self._execute_last(self._start_ns())
+                active = self._execute_last(start_ns)
                 response.success = True
                 response.message = f"move {active.id} starts: {describe(plan.traj, plan.info)}"
         self.get_logger().info(f"execute: {response.message}")
         return response
 
-    async def _on_stop(self, request, response):
-        """Stop the streaming move on the shortest stop within the limits; answered when the stream
-        has taken the new tail (the executor goes on meanwhile)."""
-        response.success, response.message = await self._stop()
-        self.get_logger().info(f"stop: {response.message}")
+    def _on_settle(self, request, response):
+        """Still a ringing object by moving the robot (out and back, along the object's axis)."""
+        try:
+            if self._stream.active is not None:
+                raise ValueError(f"move {self._stream.active.id} is streaming")
+            start_ns, traj, info = self._ringing.settle(
+                self._robot, self._limits(), lambda: self._where.start_of(None, time.monotonic()),
+                self._p("natural_frequency"), self._p("damping_ratio"), self._p("residual_tolerance_mm") * 1e-3,
+                self._p("start_delay"), self._p("rate_hz"))
+        except (PlanningError, ValueError) as exc:
+            response.success, response.message = False, f"settle refused: {exc}"
+        else:
+            self._last_plan = Plan(traj, start_ns, info)
+            active = self._execute_last(start_ns)
+            response.success, response.message = True, f"move {active.id}: {info['start_state']}"
+        self.get_logger().info(f"settle: {response.message}")
         return response
 
-    async def _stop(self) -> tuple[bool, str]:
-        active = self._stream.active
-        if active is None:
-            return False, "nothing is moving"
-        traj = active.traj
-        elapsed = (time.time_ns() - active.start_ns) * 1e-9
-        index = max(0, math.ceil((elapsed + STOP_LEAD_S) * traj.rate_hz))  # the tick the stop takes over
-        if index >= traj.t.size - 1:
-            return True, "the move is already ending"
-        if self._stopping:
-            return False, "a stop is already under way"
-        stop = plan_stop(self._robot, limits_from_params(params.values(self, LIMIT_KEYS)), traj, index)
-        self._stopping = True
-        try:
-            reply = await self._stream.replace_tail(index, stop)
-        finally:
-            self._stopping = False
-        if reply is None:
-            return False, "the stream did not answer"
-        if not reply.ok:
-            return False, f"stop refused: {reply.reason}"
-        if self._stream.active is not active:
-            return True, "the move ended meanwhile"
-        active.traj = joined(traj, index, stop)
-        # the move changed: publish it again, same start stamp, for the nodes and bags
-        self._publish_later(Plan(active.traj, active.start_ns, active.info, executed=True), stopped=True)
-        return True, f"stopping at {fmt_point(stop.position[-1])} m within {stop.t[-1] - stop.t[0]:.3f} s"
+    async def _on_stop(self, request, response):
+        """Stop the streaming move on the shortest stop within the limits; answered when the stream
+        has taken the new tail (the executor goes on meanwhile), one stop at a time."""
+        response.success, response.message = False, "a stop is already under way"
+        if not self._stopping:
+            self._stopping = True
+            try:
+                response.success, response.message, active = await self._stream.stop(self._robot, self._limits(),
+                                                                                     STOP_LEAD_S)
+            finally:
+                self._stopping = False
+            if active is not None:  # the move changed: published again, same start stamp, for the nodes and bags
+                self._publish_later(Plan(active.traj, active.start_ns, active.info, executed=True), stopped=True)
+        self.get_logger().info(f"stop: {response.message}")
+        return response
 
     # ------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:

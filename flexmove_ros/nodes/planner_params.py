@@ -73,8 +73,10 @@ def refusal(new: dict) -> str | None:
 
 def declare(node) -> None:
     """Declare every planner parameter on ``node``: the table, the robot and the limits."""
+    from .ringing import TABLE as RINGING
+
     d = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
-    params.declare_table(node, d, TABLE)
+    params.declare_table(node, d, TABLE + RINGING)
     params.declare_robot(node, d, read_only=False)
     for name in LIMIT_KEYS:
         params.declare(node, name, float(d[name]), "limit (m/s, m/s^2, m/s^3)", lo=1e-9, hi=1e6)
@@ -105,8 +107,10 @@ def robot_at(new: dict, where) -> tuple:
     return robot, None
 
 
-def move_settings(value) -> MoveSettings:
+def move_settings(value, initial_state=None, object_axis=None) -> MoveSettings:
     """The settings a move is planned with, from the parameters (``value(name)``), in SI units."""
     return MoveSettings(natural_frequency=value("natural_frequency"), periods=value("periods"),
                         damping_ratio=value("damping_ratio"), frequency_uncertainty=value("frequency_uncertainty"),
-                        residual_tolerance=value("residual_tolerance_mm") * 1e-3, rate_hz=value("rate_hz"))
+                        residual_tolerance=value("residual_tolerance_mm") * 1e-3, rate_hz=value("rate_hz"),
+                        initial_state=initial_state,
+                        object_axis=None if object_axis is None else tuple(float(a) for a in object_axis))

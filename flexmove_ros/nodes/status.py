@@ -39,3 +39,9 @@ def number(value, scale: float = 1.0) -> str:
         return str(int(value))
     value = float(value) * scale
     return f"{value:.6g}" if math.isfinite(value) else "nan"
+
+
+def move_record(info, hardware_id: str) -> DiagnosticStatus:
+    """The ``planned_move`` record of a move (an ``io.move_info.MoveInfo``)."""
+    return status(info.name, hardware_id, OK, f"{info.profile}, {info.duration_s:.4f} s, k = "
+                  f"{info.natural_frequency:.6g} rad/s" + (" (stopped)" if info.stopped else ""), info.to_values())

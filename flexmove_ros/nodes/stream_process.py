@@ -8,6 +8,7 @@ futures of ``replace_tail`` and hands a finished move to ``on_done`` with its ``
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import time
 from dataclasses import dataclass, field
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 from rclpy.task import Future
 
 from ..core.deadlines import LatenessStats
-from ..core.planning import Trajectory, held_at
+from ..core.planning import Trajectory, held_at, joined, plan_stop
 from ..core.units import fmt_point
 from ..io import stream_link as link
 from . import status, streamer
@@ -110,6 +111,28 @@ class StreamProcess:
         self._conn.send(link.ReplaceTail(self.active.id, int(from_tick), tail.joint_position, tail.joint_velocity,
                                          tail.joint_acceleration))
         return future
+
+    async def stop(self, robot, limits, lead_s: float):
+        """Stop the active move on the shortest stop within ``limits`` from ``lead_s`` ahead of now:
+        ``(ok, what happened, the move changed or None)``, once the stream has answered."""
+        active = self.active
+        if active is None:
+            return False, "nothing is moving", None
+        traj = active.traj
+        elapsed = (time.time_ns() - active.start_ns) * 1e-9
+        index = max(0, math.ceil((elapsed + lead_s) * traj.rate_hz))  # the tick the stop takes over
+        if index >= traj.t.size - 1:
+            return True, "the move is already ending", None
+        stop = plan_stop(robot, limits, traj, index)
+        reply = await self.replace_tail(index, stop)
+        if reply is None:
+            return False, "the stream did not answer", None
+        if not reply.ok:
+            return False, f"stop refused: {reply.reason}", None
+        if self.active is not active:
+            return True, "the move ended meanwhile", None
+        active.traj = joined(traj, index, stop)
+        return True, f"stopping at {fmt_point(stop.position[-1])} m within {stop.t[-1] - stop.t[0]:.3f} s", active
 
     def drain(self) -> None:
         """Handle what the stream has sent; SystemExit when the process has ended."""
