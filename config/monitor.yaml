@@ -14,7 +14,8 @@ monitor:
     stale_after_s: 1.0         # s past a window's end to wait for its samples before reporting ERROR
     estimate:                  # the object's oscillation state (object_state), a Kalman filter on the mode
       rate_hz: 50.0            # Hz, object_state's rate
-      accel_noise_std: 0.01    # m/s^2, the accelerometer's noise as the filter assumes it
-      input_noise_std: 0.05    # m/s^2, how far the base's acceleration may stray from the plan
+      accel_noise_std: 0.002   # m/s^2, the accelerometer's white noise (the simulated FA101's; set your sensor's)
+      input_noise_std: 0.05    # m/s^2, how far the base's acceleration may stray from the plan at rest
+      input_noise_ratio: 0.2   # and this fraction of the planned acceleration beyond (the servos lag)
       damping_ratio: 0.005     # until a planned_move record gives the object's
       max_consistency: 5.0     # mean normalised innovation beyond which the estimate is not published

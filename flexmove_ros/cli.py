@@ -83,11 +83,24 @@ def add_demo_parser(sub) -> None:
                    help="instead of the profiles: period-tied moves with the planner's auto_tune learning k")
     p.add_argument("--tune-moves", type=int, default=4, choices=range(1, 51), metavar="N",
                    help="moves per mass with --auto-tune (default 4)")
+    p.add_argument("--scenario", choices=("table", "ringing"), default="table",
+                   help="table: the paper's Table 1 (default); ringing: moves that start from a ringing object "
+                        "(from rest, cancel_oscillation, settle)")
     p.set_defaults(func=cmd_demo)
 
 
 def cmd_demo(args) -> int:
     from . import demo
+
+    if args.scenario == "ringing":
+        from . import demo_ringing
+
+        try:
+            demo_ringing.run(out=args.out, noise=args.noise, report=not args.no_report)
+        except demo.DemoError as exc:
+            print(f"\nflexmove demo: error: {exc}", file=sys.stderr)
+            return 1
+        return 0
 
     profiles = []
     for name in (x.strip() for x in args.profiles.split(",") if x.strip()):

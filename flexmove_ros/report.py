@@ -304,3 +304,40 @@ def compare(bag_a, bag_b, axis="x", params_file=None, echo=print) -> None:
                      f"{b.amplitude_mm:.3f}" if b else "", f"{ratio:.2f}" if math.isfinite(ratio) else ""])
     echo(f"A = {bag_a}\nB = {bag_b}")
     echo(text_table(header, rows))
+
+
+def plot_object_state(bag, png) -> bool:
+    """The monitor's ``object_state`` beside the simulated rig's ``sim/object_state`` (its truth), as
+    a figure; False when the bag has neither."""
+    with BagReader(bag) as reader:
+        topics = {name: find_topic(reader.topics, name) for name in ("object_state", "sim/object_state")}
+        wanted = [t for t in topics.values() if t]
+        if not wanted:
+            return False
+        got: dict[str, list] = {t: [] for t in wanted}
+        for msg in reader.messages(wanted):
+            m = reader.deserialize(msg)
+            if len(m.position):
+                got[msg.topic].append((stamp_ns(m.header.stamp), m.position[0], m.effort[0] if len(m.effort) else 0.0))
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t0 = min(v[0][0] for v in got.values() if v)
+    fig, ax = plt.subplots(figsize=(10, 4))
+    for label, topic, style in (("rig (truth)", topics["sim/object_state"], "k-"),
+                                ("monitor's estimate", topics["object_state"], "C1--")):
+        if topic and got[topic]:
+            t, x, std = (np.array(c) for c in zip(*got[topic]))
+            ax.plot((t - t0) * 1e-9, x * 1e3, style, lw=1, label=label)
+            if topic == topics["object_state"]:
+                ax.fill_between((t - t0) * 1e-9, (x - 3 * std) * 1e3, (x + 3 * std) * 1e3, color="C1", alpha=0.2)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("tip relative to the platform (mm)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    Path(png).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return True

@@ -59,15 +59,18 @@ class Estimate:
 class OscillationEstimator:
     """Kalman filter of ``(x, x', bias)`` from tip accelerations; see the module's docstring.
 
-    ``accel_noise_std`` (m/s^2): the sensor's white noise; ``input_noise_std`` (m/s^2): how far the
-    base's real acceleration may stray from the known ``u``; ``bias_walk`` (m/s^2 per sqrt(s))."""
+    ``accel_noise_std`` (m/s^2): the sensor's white noise; ``input_noise_std`` (m/s^2) plus
+    ``input_noise_ratio`` times ``|u|``: how far the base's real acceleration may stray from the known
+    ``u`` (a servo lags its setpoints, most where they change fastest); ``bias_walk`` (m/s^2 per
+    sqrt(s))."""
 
     def __init__(self, natural_frequency: float, damping_ratio: float, accel_noise_std: float,
-                 input_noise_std: float = 0.05, bias_walk: float = 1e-3, initial_std: float = 0.05):
+                 input_noise_std: float = 0.05, bias_walk: float = 1e-3, initial_std: float = 0.05,
+                 input_noise_ratio: float = 0.2):
         self._plant = SingleModePlant(natural_frequency, damping_ratio)
         self.k, self.zeta = self._plant.natural_frequency, self._plant.damping_ratio
         self.r = positive("accel_noise_std", accel_noise_std, "m/s^2") ** 2
-        self.q_u = float(input_noise_std) ** 2
+        self.q_u, self.q_ratio = float(input_noise_std), float(input_noise_ratio)
         self.q_b = float(bias_walk) ** 2
         self.s = np.zeros(3)
         self.p = np.diag([initial_std**2, (initial_std * self.k) ** 2, 1.0])
@@ -82,7 +85,8 @@ class OscillationEstimator:
         phi[:2, :2] = phi2
         self.s[:2] = phi2 @ self.s[:2] + g0 * u0 + g1 * ((u1 - u0) / h)
         g = np.r_[g0, 0.0]  # a constant input error over the step enters as g0 does
-        self.p = phi @ self.p @ phi.T + self.q_u * np.outer(g, g)
+        q = self.q_u + self.q_ratio * max(abs(u0), abs(u1))
+        self.p = phi @ self.p @ phi.T + q * q * np.outer(g, g)
         self.p[2, 2] += self.q_b * h
 
     def update(self, t, accel, u=None) -> None:

@@ -114,7 +114,8 @@ def record(traj, start_ns: int, info: dict, stopped: bool = False, stalled_s: fl
                     damping_ratio=float(info.get("damping_ratio", "nan")), profile=info.get("profile", ""),
                     periods=info.get("periods", ""), distance_m=length, direction=tuple(direction.tolist()),
                     peak_acceleration=peak, setpoints=int(traj.t.size), rate_hz=float(traj.rate_hz),
-                    stopped=bool(stopped), stalled_s=float(stalled_s))
+                    stopped=bool(stopped), stalled_s=float(stalled_s),
+                    extra={k: info[k] for k in ("start_state",) if k in info})
 
 
 def describe(traj, info: dict) -> str:

@@ -26,9 +26,12 @@ from .params import Spec
 
 TABLE = (
     Spec("estimate.rate_hz", float, "rate of object_state (Hz)", 1.0, 1000.0, read_only=True),
-    Spec("estimate.accel_noise_std", float, "the accelerometer's white noise for the estimate (m/s^2)", 1e-6, 100.0),
-    Spec("estimate.input_noise_std", float, "how far the base's acceleration may stray from the plan (m/s^2)",
-         0.0, 100.0),
+    Spec("estimate.accel_noise_std", float, "the accelerometer's white noise for the estimate (m/s^2)", 1e-6, 100.0,
+         read_only=True),
+    Spec("estimate.input_noise_std", float, "how far the base's acceleration may stray from the plan at rest (m/s^2)",
+         0.0, 100.0, read_only=True),
+    Spec("estimate.input_noise_ratio", float, "and, beyond that, this fraction of the planned acceleration (a servo "
+         "lags its setpoints)", 0.0, 10.0, read_only=True),
     Spec("estimate.damping_ratio", float, "damping ratio until a planned_move record gives the object's", 0.0, 0.99),
     Spec("estimate.max_consistency", float, "mean normalised innovation above which the estimate has diverged "
          "(about 1 when the model holds)", 1.0, 1e6),
@@ -89,7 +92,8 @@ class ObjectState:
     def _make(self) -> None:
         k, z = self._model
         self._filter = OscillationEstimator(k, z, self._p("estimate.accel_noise_std"),
-                                            self._p("estimate.input_noise_std"))
+                                            self._p("estimate.input_noise_std"),
+                                            input_noise_ratio=self._p("estimate.input_noise_ratio"))
 
     def samples(self, t_ns, accel, wall: float) -> None:
         """A batch of raw tip accelerations (along the sensor's axis) at the stamps ``t_ns``."""

@@ -17,7 +17,7 @@ from . import status as diag
 from .tap import RawTap, SequenceGaps
 
 DEFAULT_TOPICS = ["joint_trajectory", "planned_trajectory", "planned_move", "accel", "accel_filtered", "residual_oscillation",
-                  "/diagnostics", "/parameter_events"]
+                  "object_state", "sim/object_state", "/diagnostics", "/parameter_events"]
 
 
 def message_class(type_name: str):
