@@ -67,7 +67,6 @@ class PlannerNode(Node):
         self._stopping = False  # a stop waits for the stream's answer
 
         self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", qos.TRAJECTORY)
-        # what each move was planned with (k, zeta, profile, duration, ...), once per move, for every node
         self._move_pub = self.create_publisher(DiagnosticStatus, "planned_move", qos.RECORDS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
@@ -202,7 +201,8 @@ class PlannerNode(Node):
 
     def _on_done(self, move: ActiveMove, out: Outcome) -> None:
         """The stream has ended ``move``: where the robot is now, and how the stream went."""
-        self._position = move.traj.position[min(out.last_tick, move.traj.t.size - 1)].copy()
+        self._position = move.traj.position[out.last_index].copy()
+        self._ringing.moved_until = out.end_ns
         self._stream_state = (out.level, out.text if out.level else "")
         if out.level == status.ERROR:  # ended held: its record again, with the real, earlier end
             self.get_logger().error(out.text)

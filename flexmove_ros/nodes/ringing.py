@@ -40,6 +40,7 @@ class RingingStart:
     def __init__(self, node):
         self._node = node
         self._latest: tuple | None = None  # (stamp ns, x, v, std, axis name, received monotonic)
+        self.moved_until = 0  # ns: the end of the last move streamed; an estimate from before it is out of date
         node.create_subscription(JointState, "object_state", self._on_state, qos_profile_sensor_data)
 
     def _p(self, name):
@@ -63,6 +64,9 @@ class RingingStart:
         age = time.monotonic() - received
         if age > self._p("cancel.max_age"):
             return None, f"object_state is {age:.2f} s old (cancel.max_age {self._p('cancel.max_age'):g} s)", 0.0
+        if stamp < self.moved_until:  # predicted freely, it would miss the rest of that move
+            return None, (f"object_state is from {(self.moved_until - stamp) * 1e-9:.2f} s before the last move "
+                          "ended (the monitor's samples lag the clock): wait for a newer one"), 0.0
         if not std * 1e3 <= self._p("cancel.max_std_mm"):
             return None, f"the estimate's uncertainty {std * 1e3:.3g} mm is above cancel.max_std_mm", 0.0
         est = Estimate(stamp * 1e-9, x, v, std, math.nan, 1.0, natural_frequency, damping_ratio)

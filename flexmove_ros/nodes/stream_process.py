@@ -17,7 +17,7 @@ from rclpy.task import Future
 
 from ..core.deadlines import LatenessStats
 from ..core.planning import Trajectory, held_at, joined, plan_stop
-from ..core.units import fmt_point
+from ..core.units import NS, fmt_point
 from ..io import stream_link as link
 from . import status, streamer
 
@@ -45,6 +45,13 @@ class Outcome:
     held: Trajectory | None = None
     stalled_s: float = 0.0
     last_tick: int = 0
+    move_samples: int = 1
+    end_ns: int = 0  # when the last published setpoint was due
+
+    @property
+    def last_index(self) -> int:
+        """The last setpoint the stream published, as a sample of the move."""
+        return min(self.last_tick, self.move_samples - 1)
 
 
 def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float) -> Outcome:
@@ -53,17 +60,19 @@ def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float) 
     traj, rate = move.traj, move.traj.rate_hz
     text = (f"move {done.move_id} done: {s['published']} setpoints, {s['overruns']} overruns, "
             f"lateness p99 {s['lateness_p99'] * 1e6:.0f} us")
+    last = min(done.last_tick, traj.t.size - 1)
+    ends = {"last_tick": done.last_tick, "move_samples": traj.t.size, "end_ns": move.start_ns + round(last / rate * NS)}
     if not (done.stalls or done.ended):
-        return Outcome(0, text, last_tick=done.last_tick)
+        return Outcome(0, text, **ends)
     longest = max((ticks for _, ticks in done.stalls), default=0)
     text += f"; the stream stalled {len(done.stalls)} times, the longest {1e3 * longest / rate:.0f} ms"
     if not done.ended:
         return Outcome(1, text + f", and caught up at most {max_skip} setpoints a tick", stalled_s=longest / rate,
-                       last_tick=done.last_tick)
+                       **ends)
     held = held_at(traj, done.last_tick)
     text += (f"; beyond max_stall {max_stall:g} s the move ended at setpoint {held.t.size - 1} of {traj.t.size}, "
              f"held at {fmt_point(held.position[-1])} m")
-    return Outcome(2, text, held, longest / rate, done.last_tick)
+    return Outcome(2, text, held, longest / rate, **ends)
 
 
 class StreamProcess:
