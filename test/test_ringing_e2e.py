@@ -109,9 +109,21 @@ def test_cancel_oscillation_ends_the_next_move_at_rest(ring):
     assert "plan_move: planned from the object's swing" in procs["planner"].log()
 
 
+def test_settle_is_refused_while_a_move_streams(ring):
+    probe = ring[0]
+    assert all(r.successful for r in probe.set_params("planner", profile="sine", periods=0.0))
+    req = GetPlan.Request()
+    req.goal.pose.position.x = -0.1
+    resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+    assert resp.plan.poses
+    busy = probe.call(Trigger, "settle", Trigger.Request(), timeout=20)
+    assert not busy.success and "is streaming" in busy.message, busy.message
+    report(ring, resp.plan.poses[0].header.stamp)
+
+
 def test_settle_stills_the_object_where_the_robot_is(ring):
     probe, procs, _, _, _, joints = ring
-    before = make_it_ring(ring, -0.1)
+    before = make_it_ring(ring, 0.1)
     probe.spin_for(0.5)
     here = np.array(joints[-1].position)
     resp = probe.call(Trigger, "settle", Trigger.Request(), timeout=20)
@@ -132,16 +144,16 @@ def test_settle_stills_the_object_where_the_robot_is(ring):
 
 def test_a_stale_estimate_is_never_used(ring):
     probe, procs = ring[0], ring[1]
-    make_it_ring(ring, 0.1)
+    make_it_ring(ring, -0.1)
     procs["accelerometer"].stop()
     probe.spin_for(1.0)  # object_state stops with the samples
     resp = probe.call(Trigger, "settle", Trigger.Request(), timeout=20)
     assert not resp.success and "nothing to settle from" in resp.message, resp.message
     assert probe.set_params("planner", profile="optimal", cancel_oscillation=True)[0].successful
     req = GetPlan.Request()
-    req.goal.pose.position.x = -0.1
+    req.goal.pose.position.x = 0.1
     req.start.header.frame_id = "world"  # joint_states stopped with the rig: the caller says where
-    req.start.pose.position.x = 0.1
-    probe.call(GetPlan, "plan_move", req, timeout=30)
-    assert "planned from rest: object_state is" in procs["planner"].log() or \
-        "planned from rest: no object_state" in procs["planner"].log()
+    req.start.pose.position.x = -0.1
+    assert probe.call(GetPlan, "plan_move", req, timeout=30).plan.poses
+    log = procs["planner"].log()
+    assert "planned from rest: object_state is" in log or "planned from rest: no object_state" in log, log[-2000:]
