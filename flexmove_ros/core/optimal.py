@@ -237,11 +237,11 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
         f_hi, best = excess(hi)
     side = 0
     while hi - lo > resolution * hi:
-        if math.isfinite(f_lo):  # regula falsi (Illinois), bisection while the low end is out of the limits
+        if math.isfinite(f_lo):  # regula falsi (Illinois); while the low end is out of the limits, a step
             mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
             mid = min(max(mid, lo + 0.05 * (hi - lo)), hi - 0.05 * (hi - lo))
         else:
-            mid = 0.5 * (lo + hi)
+            mid = lo + 0.75 * (hi - lo)  # towards hi: a robust move is seldom far below the first guess
         f_mid, got = excess(mid)
         if f_mid <= 0:
             hi, f_hi, best = mid, f_mid, got
