@@ -125,18 +125,9 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
 
     from .nodes import qos
 
-    out = Path(out or time.strftime("flexmove_session/%Y%m%d-%H%M%S"))
-    if (out / "bag").exists():
-        raise DemoError(f"{out / 'bag'} exists already: choose another --out")
     cases = plan_cases(masses, k_error, profiles, distance, tune_moves)
-    out.mkdir(parents=True, exist_ok=True)
+    out, nodes, node, statuses = open_session(out, "%Y%m%d-%H%M%S", "flexmove_demo", distance, damping, noise)
     t_start = time.monotonic()
-    nodes = Nodes(out, distance, damping, noise)
-    rclpy.init()
-    node = rclpy.create_node("flexmove_demo")
-    statuses: dict[str, DiagnosticStatus] = {}
-    node.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
-                             qos.RECORDS)
     latched = qos.RECORDS
     planned: dict[str, MoveInfo] = {}
 
@@ -239,16 +230,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         rclpy.try_shutdown()
         rec = nodes.stop("recorder")
         nodes.stop_all()
-    if rec not in (0, None):
-        raise DemoError(f"the recorder ended with {rec}; see {nodes.logs / 'recorder.log'}")
-    from .io.bags import BagError, verify_bag
-
-    try:
-        counts = verify_bag(out / "bag")
-    except BagError as exc:
-        raise DemoError(f"the session's bag does not read back: {exc}") from None
-    echo(f"bag checked: {sum(counts.values())} messages on {len(counts)} topics read back whole by rosbags and by "
-         "the mcap reader (CRCs checked), the same counts as the recorder's")
+    check_bag(out / "bag", rec, nodes, echo)
     write_tables(rows, out)
     echo()
     echo(markdown_table(rows))
@@ -259,6 +241,42 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     echo(f"\nsession: {out} (bag/, table.csv, table.md" + (", report/" if report else "") +
          f"); {time.monotonic() - t_start:.0f} s")
     return rows, out
+
+
+def open_session(out, name_format: str, node_name: str, distance: float, damping: float, noise: float):
+    """``(session folder, Nodes, this process's node, the monitor's reports by name)``: the folder made
+    (DemoError if it holds a bag already), the nodes started, rclpy initialised."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from .nodes import qos
+
+    out = Path(out or time.strftime("flexmove_session/" + name_format))
+    if (out / "bag").exists():
+        raise DemoError(f"{out / 'bag'} exists already: choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    nodes = Nodes(out, distance, damping, noise)
+    rclpy.init()
+    node = rclpy.create_node(node_name)
+    statuses: dict = {}
+    node.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
+                             qos.RECORDS)
+    return out, nodes, node, statuses
+
+
+def check_bag(bag: Path, recorder_exit, nodes: Nodes, echo) -> None:
+    """The session's bag, after its recorder ended with ``recorder_exit``: read back whole by rosbags and
+    by the mcap reader (``verify_bag``), or DemoError."""
+    from .io.bags import BagError, verify_bag
+
+    if recorder_exit not in (0, None):
+        raise DemoError(f"the recorder ended with {recorder_exit}; see {nodes.logs / 'recorder.log'}")
+    try:
+        counts = verify_bag(bag)
+    except BagError as exc:
+        raise DemoError(f"the session's bag does not read back: {exc}") from None
+    echo(f"bag checked: {sum(counts.values())} messages on {len(counts)} topics read back whole by rosbags and by "
+         "the mcap reader (CRCs checked), the same counts as the recorder's")
 
 
 def planner_subscribers(node, spin_until, wanted: int) -> tuple[int, bool]:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .client import NodeClient, plan_request
 from .core.units import stamp_ns
-from .demo import DemoError, Nodes, planner_subscribers
+from .demo import DemoError, check_bag, open_session, planner_subscribers
 from .io.move_info import level_name, move_name, values_of
 
 K, ZETA, DISTANCE = 5.78, 0.005, 0.2
@@ -33,18 +33,10 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
 
     from .nodes import qos
 
-    out = Path(out or time.strftime("flexmove_session/ringing-%Y%m%d-%H%M%S"))
-    if (out / "bag").exists():
-        raise DemoError(f"{out / 'bag'} exists already: choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
+    out, nodes, node, statuses = open_session(out, "ringing-%Y%m%d-%H%M%S", "flexmove_demo_ringing", DISTANCE,
+                                              ZETA, noise)
     t_start = time.monotonic()
-    nodes = Nodes(out, DISTANCE, ZETA, noise)
-    rclpy.init()
-    node = rclpy.create_node("flexmove_demo_ringing")
-    statuses: dict[str, DiagnosticStatus] = {}
     records: dict[str, dict] = {}
-    node.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
-                             qos.RECORDS)
     node.create_subscription(DiagnosticStatus, "planned_move", lambda s: records.__setitem__(s.name, values_of(s)),
                              qos.RECORDS)
     echo = (lambda *a, **k: None) if quiet else (lambda text="", end="\n": print(text, end=end, flush=True))
@@ -92,16 +84,7 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
         rclpy.try_shutdown()
         rec = nodes.stop("recorder")
         nodes.stop_all()
-    if rec not in (0, None):
-        raise DemoError(f"the recorder ended with {rec}; see {nodes.logs / 'recorder.log'}")
-    from .io.bags import BagError, verify_bag
-
-    try:
-        counts = verify_bag(out / "bag")
-    except BagError as exc:
-        raise DemoError(f"the session's bag does not read back: {exc}") from None
-    echo(f"bag checked: {sum(counts.values())} messages on {len(counts)} topics read back whole by rosbags and by "
-         "the mcap reader")
+    check_bag(out / "bag", rec, nodes, echo)
     table = markdown(rows)
     (out / "table.md").write_text(table + "\n", encoding="utf-8")
     echo("\n" + table)

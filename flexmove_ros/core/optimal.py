@@ -283,7 +283,6 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
     starts (None: at rest), so that it ends at rest whatever it started with.  ``direction``: that
     axis (unit vector; default the line's); a move drives the mode with its acceleration's component
     along the axis, so ``initial`` is divided by that component (at least 0.2) for the planning."""
-    from .autoselect import band
     from .planning import PlanningError, _check_endpoints, _line, sample_line
     from .rigid import RigidProfile
 
@@ -297,17 +296,26 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
             raise PlanningError(f"optimal: the move is across the object's flexible axis (its component along it "
                                 f"{coupling:.2f}): it cannot cancel the oscillation")
         initial = (float(initial[0]) / coupling, float(initial[1]) / coupling)
-    if not (math.isfinite(tolerance_m) and tolerance_m > 0):
-        raise PlanningError(f"residual tolerance must be > 0, got {tolerance_m!r}")
-    try:
-        spec = Robustness(float(natural_frequency), float(damping_ratio), float(uncertainty), float(tolerance_m))
-        freqs = band(spec.natural_frequency, spec.uncertainty, VERIFY_BAND)
-    except ValueError as exc:
-        raise PlanningError(str(exc)) from None
+    spec, freqs = robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m)
     actuator = _actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d)
     lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
     return _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, False,
                               lambda profile: sample_line(robot, start, goal, profile, rate_hz), d)
+
+
+def robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m) -> tuple:
+    """``(Robustness, the VERIFY_BAND frequencies it is verified at)``; PlanningError when they are not
+    a problem (a tolerance <= 0, k or the band out of range)."""
+    from .autoselect import band
+    from .planning import PlanningError
+
+    if not (math.isfinite(tolerance_m) and tolerance_m > 0):
+        raise PlanningError(f"residual tolerance must be > 0, got {tolerance_m!r}")
+    try:
+        spec = Robustness(float(natural_frequency), float(damping_ratio), float(uncertainty), float(tolerance_m))
+        return spec, band(spec.natural_frequency, spec.uncertainty, VERIFY_BAND)
+    except ValueError as exc:
+        raise PlanningError(str(exc)) from None
 
 
 def _actuator_bounds(robot, limits, line, d) -> tuple:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .optimal import MAX_SOLVE_S, VERIFY_BAND, Robustness, _actuator_bounds, _search_and_verify
+from .optimal import MAX_SOLVE_S, _actuator_bounds, _search_and_verify, robustness
 from .residual import band_residual
 
 SETTLE_SPAN_M = 0.05  # how far along the axis a settle's actuator bounds are taken, either side
@@ -20,7 +20,6 @@ def plan_settle(robot, limits, position, direction, natural_frequency: float, da
     ``tolerance_m`` (over k (1 +- uncertainty)): active damping by the robot itself.  A ``Trajectory``
     whose profile is a ``KnotProfile`` of distance 0, checked like every plan; PlanningError says why
     when there is none."""
-    from .autoselect import band
     from .planning import PlanningError, Trajectory, _point, tick_times
 
     position = _point("position", position)
@@ -31,11 +30,7 @@ def plan_settle(robot, limits, position, direction, natural_frequency: float, da
     violation = robot.check(position[None, :])
     if violation is not None:
         raise PlanningError(f"settle: {violation}")
-    try:
-        spec = Robustness(float(natural_frequency), float(damping_ratio), float(uncertainty), float(tolerance_m))
-        freqs = band(spec.natural_frequency, spec.uncertainty, VERIFY_BAND)
-    except ValueError as exc:
-        raise PlanningError(str(exc)) from None
+    spec, freqs = robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m)
     if float(np.max(band_residual([0.0, 0.0], [0.0, 1e-9], freqs, spec.damping_ratio, initial))) <= tolerance_m:
         raise PlanningError(f"settle: the object is already still (within {tolerance_m * 1e3:g} mm)")
     actuator = _actuator_bounds(robot, limits, position + np.outer(np.linspace(-SETTLE_SPAN_M, SETTLE_SPAN_M, 101), d), d)
