@@ -226,10 +226,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                 raise DemoError(f"the monitor reports an error for {label}: {s.message}")
         set_params("planner", profile="sine", periods=0.0, auto_tune=False)
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-        rec = nodes.stop("recorder")
-        nodes.stop_all()
+        rec = close_session(node, nodes)
     check_bag(out / "bag", rec, nodes, echo)
     write_tables(rows, out)
     echo()
@@ -262,6 +259,18 @@ def open_session(out, name_format: str, node_name: str, distance: float, damping
     node.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
                              qos.RECORDS)
     return out, nodes, node, statuses
+
+
+def close_session(node, nodes: Nodes):
+    """This process's node and rclpy ended, the recorder first (its bag closed), then the other nodes;
+    the recorder's exit code."""
+    import rclpy
+
+    node.destroy_node()
+    rclpy.try_shutdown()
+    rec = nodes.stop("recorder")
+    nodes.stop_all()
+    return rec
 
 
 def check_bag(bag: Path, recorder_exit, nodes: Nodes, echo) -> None:

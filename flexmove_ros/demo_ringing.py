@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .client import NodeClient, plan_request
 from .core.units import stamp_ns
-from .demo import DemoError, check_bag, open_session, planner_subscribers
+from .demo import DemoError, check_bag, close_session, open_session, planner_subscribers
 from .io.move_info import level_name, move_name, values_of
 
 K, ZETA, DISTANCE = 5.78, 0.005, 0.2
@@ -26,7 +26,6 @@ STEPS = (  # (label, what it does)
 
 
 def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False) -> tuple[list[dict], Path]:
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from nav_msgs.srv import GetPlan
     from std_srvs.srv import Trigger
@@ -80,10 +79,7 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
                          "start_state": records.get(name, {}).get("start_state", "")})
             echo(f" ±{rows[-1]['residual_mm']:.3g} mm ({rows[-1]['duration_s']:.3f} s)")
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-        rec = nodes.stop("recorder")
-        nodes.stop_all()
+        rec = close_session(node, nodes)
     check_bag(out / "bag", rec, nodes, echo)
     table = markdown(rows)
     (out / "table.md").write_text(table + "\n", encoding="utf-8")
