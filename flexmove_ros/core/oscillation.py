@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .plant import SingleModePlant
-from .units import positive
+from .residual import free_amplitude, free_state
+from .units import NS, positive
 
 CONSISTENCY_SAMPLES = 256  # the innovations the consistency is the mean of
 
@@ -43,17 +44,12 @@ class Estimate:
     @property
     def amplitude(self) -> float:
         """Envelope of the free swing from this state (m)."""
-        k, z = self.natural_frequency, self.damping_ratio
-        wd = k * math.sqrt(1.0 - z * z)
-        return math.hypot(self.x, (self.v + z * k * self.x) / wd)
+        return free_amplitude(self.x, self.v, self.natural_frequency, self.damping_ratio)
 
     def state_at(self, t: float) -> tuple[float, float]:
         """The free swing's state at a later time ``t`` (s): no base motion meanwhile."""
-        k, z = self.natural_frequency, self.damping_ratio
-        wd = k * math.sqrt(1.0 - z * z)
-        lam = -z * k + 1j * wd
-        big_i = (-(self.v + z * k * self.x) - 1j * wd * self.x) * np.exp(lam * (t - self.t))
-        return float(-big_i.imag / wd), float((z * k * big_i.imag - wd * big_i.real) / wd)
+        x, v = free_state((self.x, self.v), t - self.t, [self.natural_frequency], self.damping_ratio)
+        return float(x[0]), float(v[0])
 
 
 class OscillationEstimator:
@@ -140,7 +136,7 @@ class KnownInput:
 
     def add(self, start_ns: int, t, u) -> None:
         t = np.asarray(t, dtype=float)
-        self._moves[int(start_ns)] = (int(start_ns) + np.round(t * 1e9).astype(np.int64), np.asarray(u, dtype=float))
+        self._moves[int(start_ns)] = (int(start_ns) + np.round(t * NS).astype(np.int64), np.asarray(u, dtype=float))
         while len(self._moves) > self._keep:
             del self._moves[min(self._moves)]
 

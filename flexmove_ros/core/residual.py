@@ -115,6 +115,15 @@ def free_swing(initial, duration: float, frequencies, damping_ratio: float) -> n
     return (-(v0 + damping_ratio * k * x0) - 1j * wd * x0) * np.exp(lam * duration)
 
 
+def free_state(initial, duration: float, frequencies, damping_ratio: float):
+    """``(x, v)`` (arrays over ``frequencies``) the relative state ``initial`` swings freely to in
+    ``duration``."""
+    k = np.asarray(frequencies, dtype=float)
+    wd = k * math.sqrt(1.0 - damping_ratio**2)
+    z = free_swing(initial, duration, k, damping_ratio)
+    return -z.imag / wd, (damping_ratio * k * z.imag - wd * z.real) / wd
+
+
 def band_residual(accel, t, frequencies, damping_ratio: float, initial=None) -> np.ndarray:
     """The free swing's amplitude after the sampled base acceleration ``accel(t)`` (linear between
     samples) at each of ``frequencies``, the object starting from the relative state ``initial``
@@ -124,8 +133,7 @@ def band_residual(accel, t, frequencies, damping_ratio: float, initial=None) -> 
     k = np.asarray(frequencies, dtype=float)
     t = np.asarray(t, dtype=float)
     x, v = _end_states(np.asarray(accel, dtype=float), t - t[0], k, damping_ratio)
+    x0, v0 = free_state(initial, float(t[-1] - t[0]), k, damping_ratio)
+    x, v = x + x0, v + v0
     wd = k * math.sqrt(1.0 - damping_ratio**2)
-    z0 = free_swing(initial, float(t[-1] - t[0]), k, damping_ratio)
-    x = x - z0.imag / wd
-    v = v + (damping_ratio * k * z0.imag - wd * z0.real) / wd
     return np.hypot(x, (v + damping_ratio * k * x) / wd)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .optimal import MAX_SOLVE_S, _actuator_bounds, _search_and_verify, robustness
-from .residual import band_residual
+from .residual import free_amplitude
 
 SETTLE_SPAN_M = 0.05  # how far along the axis a settle's actuator bounds are taken, either side
 
@@ -31,7 +31,7 @@ def plan_settle(robot, limits, position, direction, natural_frequency: float, da
     if violation is not None:
         raise PlanningError(f"settle: {violation}")
     spec, freqs = robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m)
-    if float(np.max(band_residual([0.0, 0.0], [0.0, 1e-9], freqs, spec.damping_ratio, initial))) <= tolerance_m:
+    if max(free_amplitude(*initial, k, spec.damping_ratio) for k in freqs) <= tolerance_m:
         raise PlanningError(f"settle: the object is already still (within {tolerance_m * 1e3:g} mm)")
     actuator = _actuator_bounds(robot, limits, position + np.outer(np.linspace(-SETTLE_SPAN_M, SETTLE_SPAN_M, 101), d), d)
 
