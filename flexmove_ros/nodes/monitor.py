@@ -9,7 +9,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from sensor_msgs.msg import Imu
 from trajectory_msgs.msg import JointTrajectory
@@ -233,7 +233,6 @@ class MonitorNode(Node):
         self._tap.close()
 
     def _report(self, move: Move, t_from: int, t_to: int) -> None:
-        status = DiagnosticStatus(name=move.name, hardware_id=self.get_fully_qualified_name())
         end_ns = self._end_ns(move)
         duration = (end_ns - move.start_ns) * 1e-9
         k, k_source = self._move_k(move)
@@ -253,23 +252,21 @@ class MonitorNode(Node):
             problem, motion = window.motion_problem(t, filt, move.start_ns, end_ns, expected)
             values.update(motion_accel=motion, expected_motion_accel=expected)
         if problem is not None:
-            status.level = DiagnosticStatus.ERROR
-            status.message = problem
+            level, message = diag.ERROR, problem
             values.update(samples=result.samples, amplitude_mm=float("nan"))
             self.get_logger().error(f"{move.name}: {problem}")
         else:
             m = result.metrics
             values.update(m.as_dict())
             threshold = self.get_parameter("threshold_mm").value
-            status.level = DiagnosticStatus.OK if m.amplitude_mm <= threshold else DiagnosticStatus.WARN
-            status.message = (f"residual ±{m.amplitude_mm:.3f} mm "
-                              f"({'at rest' if status.level == DiagnosticStatus.OK else 'above'} "
-                              f"threshold {threshold:g} mm), "
-                              + (f"{m.frequency_hz:.4f} Hz, zeta {m.damping_ratio:.4f}"
-                                 if math.isfinite(m.frequency_hz) else "frequency not identified (below noise)"))
-            self.get_logger().info(f"{move.name} ({duration:.3f} s): {status.message}")
-        status.values = [KeyValue(key=k, value=diag.number(v)) for k, v in values.items()]
-        status.values.append(KeyValue(key="k_source", value=k_source))
+            level = diag.OK if m.amplitude_mm <= threshold else diag.WARN
+            message = (f"residual ±{m.amplitude_mm:.3f} mm ({'at rest' if level == diag.OK else 'above'} "
+                       f"threshold {threshold:g} mm), "
+                       + (f"{m.frequency_hz:.4f} Hz, zeta {m.damping_ratio:.4f}"
+                          if math.isfinite(m.frequency_hz) else "frequency not identified (below noise)"))
+            self.get_logger().info(f"{move.name} ({duration:.3f} s): {message}")
+        status = diag.status(move.name, self.get_fully_qualified_name(), level, message,
+                             {**{k: diag.number(v) for k, v in values.items()}, "k_source": k_source})
         self._status_pub.publish(status)
         self._diag_pub.publish(diag.array(self, [status]))
 

@@ -12,6 +12,7 @@ planner.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -117,8 +118,6 @@ class ObjectState:
         return est, None
 
     def _publish(self) -> None:
-        import time
-
         est, why = self.current(time.monotonic(), self._p("stale_after_s"))
         name = axis_name(self._p("sensor_direction"))
         if why is not None or name is None:
