@@ -150,3 +150,37 @@ def test_a_late_move_skips_at_most_max_skip_a_tick_or_ends_held():
         if proc.is_alive():
             proc.kill()
     assert proc.exitcode == 0
+
+
+def test_a_stop_refused_for_a_tick_already_published_is_planned_again_further_ahead():
+    """The stream refuses a new tail whose first tick it has published (the planner was slow on a loaded
+    machine): the stop is planned again, its lead doubled, and the move stops."""
+    import numpy as np
+
+    from flexmove_ros.core.planning import plan_sine
+    from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+    from flexmove_ros.io.stream_link import Replaced
+    from flexmove_ros.nodes.stream_process import ActiveMove, StreamProcess
+
+    d = default_params("planner")
+    robot, limits = robot_from_params(d), limits_from_params(d)
+    traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
+    sp = StreamProcess.__new__(StreamProcess)
+    sp.active = ActiveMove(1, traj, time.time_ns() - 500_000_000, {})
+    asked = []
+
+    async def replace_tail(index, tail):
+        asked.append(index)
+        if len(asked) == 1:
+            return Replaced(1, False, index, f"tick {index} already published (at {index + 3})")
+        return Replaced(1, True, index)
+
+    sp.replace_tail = replace_tail
+    try:
+        sp.stop(robot, limits, 0.02).send(None)
+    except StopIteration as done:
+        ok, text, changed = done.value
+    assert ok and text.startswith("stopping") and changed is sp.active, text
+    # the second plan starts further ahead: its lead twice the first's (plus the time between them)
+    assert asked[1] - asked[0] >= round(0.02 * traj.rate_hz)
+    assert np.all(np.isfinite(changed.traj.joint_position)) and np.allclose(changed.traj.velocity[-1], 0.0)

@@ -121,22 +121,30 @@ class StreamProcess:
                                          tail.joint_acceleration))
         return future
 
-    async def stop(self, robot, limits, lead_s: float):
+    async def stop(self, robot, limits, lead_s: float, attempts: int = 3):
         """Stop the active move on the shortest stop within ``limits`` from ``lead_s`` ahead of now:
-        ``(ok, what happened, the move changed or None)``, once the stream has answered."""
+        ``(ok, what happened, the move changed or None)``, once the stream has answered.  A stop the
+        stream refuses because its tick went out meanwhile (a loaded machine) is planned again from
+        further ahead, the lead doubled, up to ``attempts`` times."""
         active = self.active
         if active is None:
             return False, "nothing is moving", None
-        traj = active.traj
-        elapsed = (time.time_ns() - active.start_ns) * 1e-9
-        index = max(0, math.ceil((elapsed + lead_s) * traj.rate_hz))  # the tick the stop takes over
-        if index >= traj.t.size - 1:
-            return True, "the move is already ending", None
-        stop = plan_stop(robot, limits, traj, index)
-        reply = await self.replace_tail(index, stop)
-        if reply is None:
-            return False, "the stream did not answer", None
-        if not reply.ok:
+        for _ in range(attempts):
+            if self.active is not active:
+                return True, "the move ended meanwhile", None
+            traj = active.traj
+            elapsed = (time.time_ns() - active.start_ns) * 1e-9
+            index = max(0, math.ceil((elapsed + lead_s) * traj.rate_hz))  # the tick the stop takes over
+            if index >= traj.t.size - 1:
+                return True, "the move is already ending", None
+            stop = plan_stop(robot, limits, traj, index)
+            reply = await self.replace_tail(index, stop)
+            if reply is None:
+                return False, "the stream did not answer", None
+            if reply.ok:
+                break
+            lead_s *= 2
+        else:
             return False, f"stop refused: {reply.reason}", None
         if self.active is not active:
             return True, "the move ended meanwhile", None
