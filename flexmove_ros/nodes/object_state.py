@@ -25,6 +25,8 @@ from ..io.config import ROBOT_KEYS, robot_from_params
 from . import convert, params
 from .params import Spec
 
+EVERY = 3  # the estimate takes every third raw sample (500 Hz from the FA101's 1.5 kHz)
+
 TABLE = (
     Spec("estimate.rate_hz", float, "rate of object_state (Hz)", 1.0, 1000.0, read_only=True),
     Spec("estimate.accel_noise_std", float, "the accelerometer's white noise for the estimate (m/s^2)", 1e-6, 100.0,
@@ -102,7 +104,9 @@ class ObjectState:
             self._make()
         if self._epoch is None:
             self._epoch = int(t_ns[0])
-        self._filter.update((np.asarray(t_ns) - self._epoch) * 1e-9, accel, self._input.at(t_ns))
+        # every EVERY-th sample: ample for a mode of a few Hz, and a third of the monitor's time
+        t_ns, accel = np.asarray(t_ns)[::EVERY], np.asarray(accel)[::EVERY]
+        self._filter.update((t_ns - self._epoch) * 1e-9, accel, self._input.at(t_ns))
         self._last_sample_wall = wall
 
     def current(self, now_wall: float, stale_s: float):
