@@ -1,10 +1,14 @@
 """Raw subscriptions drained in batches by a thread of their own, outside the executor.
 
 rclpy's executor costs about a hundred microseconds of Python per message; at kilohertz rates that
-is most of a core.  A ``RawTap`` owns a private node that no executor spins; a thread wakes every
-few milliseconds and takes every waiting message of each subscription at a few microseconds each,
-handing ``(topic, data, info)`` to a sink.  ``info`` carries rmw's ``publication_sequence_number``,
-so a sink can count what never arrived.
+is most of a core.  A ``RawTap`` owns a private node that no executor spins.  Its thread blocks in
+the middleware (no Python runs, no GIL held) until a message is waiting, then lets a batch gather
+for ``period_s`` and takes every waiting message of each subscription at a few microseconds each,
+handing ``(topic, data, info)`` to a sink, then calls ``after_drain()`` once.  An idle topic costs
+nothing; a busy one costs one wake-up per period.  ``info`` carries rmw's
+``publication_sequence_number``, so a sink can count what never arrived.
+
+``thread=False``: no thread; the owner calls ``drain()`` from a loop of its own.
 """
 
 from __future__ import annotations
@@ -12,18 +16,26 @@ from __future__ import annotations
 import threading
 
 import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+IDLE_WAIT_NS = 500_000_000  # a blocked wait returns this often to see new subscriptions and close()
 
 
 class RawTap:
-    def __init__(self, name: str, namespace: str = "/", period_s: float = 0.005):
+    def __init__(self, name: str, namespace: str = "/", period_s: float = 0.02, after_drain=None,
+                 thread: bool = True):
         self.node = rclpy.create_node(name, namespace=namespace or "/",
                                       start_parameter_services=False, enable_rosout=False)
         self._subs: list = []
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._period = float(period_s)
-        self._thread = threading.Thread(target=self._run, daemon=True, name=f"{name}-drain")
-        self._thread.start()
+        self._after = after_drain
+        self._wake = self.node.create_guard_condition(lambda: None)  # close() wakes a blocked wait
+        self._thread = None
+        if thread:
+            self._thread = threading.Thread(target=self._run, daemon=True, name=f"{name}-drain")
+            self._thread.start()
 
     def subscribe(self, msg_type, topic: str, qos, sink) -> None:
         """``sink(topic, data: bytes, info: dict)`` for each message of ``topic`` (absolute name)."""
@@ -47,10 +59,31 @@ class RawTap:
                     count += 1
         return count
 
+    def wait(self, timeout_ns: int = IDLE_WAIT_NS) -> bool:
+        """Block, without holding the GIL, until a message is waiting on a subscription, ``close()``
+        is called or ``timeout_ns`` passes; whether a message is waiting."""
+        with self._lock:
+            subs = [s for _, s, _ in self._subs]
+        context = self.node.context
+        with context.handle, self._wake.handle:
+            ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, context.handle)
+            ws.clear_entities()
+            for sub in subs:
+                ws.add_subscription(sub.handle)
+            ws.add_guard_condition(self._wake.handle)
+            ws.wait(int(timeout_ns))
+            return bool(ws.get_ready_entities("subscription"))
+
     def _run(self) -> None:
-        while not self._stop.wait(self._period):
+        while not self._stop.is_set():
             try:
+                if not self.wait():
+                    continue
+                if self._stop.wait(self._period):  # let a batch gather
+                    return
                 self.drain()
+                if self._after is not None:
+                    self._after()
             except Exception:  # the context is going away
                 if self._stop.is_set() or not rclpy.ok():
                     return
@@ -59,26 +92,43 @@ class RawTap:
     def close(self) -> None:
         """Stop the thread, hand out what is still waiting, and end the node."""
         self._stop.set()
-        self._thread.join(timeout=2.0)
+        try:
+            self._wake.trigger()
+        except Exception:  # the context is already shut down
+            pass
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
         try:
             self.drain()
+            if self._after is not None:
+                self._after()
         except Exception:  # the context is already shut down: nothing more can be taken
             pass
-        self.node.destroy_node()
+        try:
+            self.node.destroy_node()
+        except Exception:  # the context is already shut down
+            pass
 
 
 class SequenceGaps:
-    """Messages that never arrived, from gaps in a single publisher's sequence numbers."""
+    """Messages that never arrived, from gaps in a single publisher's sequence numbers.  A number
+    that goes back is a new publisher (a restarted stream process): counting starts again."""
 
     def __init__(self):
         self.last: int | None = None
         self.missing = 0
+        self.received = 0
 
-    def add(self, info: dict, single_publisher: bool) -> None:
+    def add(self, info: dict, single_publisher: bool = True) -> int:
+        """Count one message; returns how many went missing just before it."""
+        self.received += 1
         seq = info.get("publication_sequence_number")
         if seq is None or not single_publisher:
             self.last = None
-            return
+            return 0
+        gap = 0
         if self.last is not None and seq > self.last + 1:
-            self.missing += seq - self.last - 1
+            gap = seq - self.last - 1
+            self.missing += gap
         self.last = seq
+        return gap
