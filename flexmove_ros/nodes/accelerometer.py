@@ -7,7 +7,7 @@ import threading
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
@@ -15,18 +15,21 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core.simulation import VirtualRig
 from ..core.units import AXES, NS
+from ..core.watermark import Watermark
 from ..io import fa101, trajectory_cdr
 from ..io.config import ROBOT_KEYS, default_params, robot_from_params
 from ..io.imu_cdr import ImuWire
+from ..io.move_info import MoveInfo, values_of
 from . import accelerometer_params as ap
 from . import convert, params
 from . import status as diag
 from . import qos as qos_profiles  # (a local `qos` names a profile below)
 from .object_state import axis_name
-from .tap import RawTap
+from .tap import RawTap, SequenceGaps
 
-SIM_PERIOD_S = 0.005  # how often the simulated source publishes its batch of samples
-SIM_LAG_S = 0.5  # how far behind the clock the simulation runs, so that commands have arrived
+SIM_PERIOD_S = 0.02  # how often the simulated source takes its setpoints and publishes its batch of samples
+SIM_LAG_S = 0.5  # with no move announced or streaming, how far behind the clock the simulation runs
+STREAM_QUIET_S = 1.0  # awake time without a setpoint after which a stream (or an announced move) is over
 JOINT_STATES_LAG_S = 0.02  # joint_states tell where the actuators were this long ago: setpoints sent
 # before then have arrived, so the look ahead of the simulation is seldom redone
 FAILURE_SHOWN_S = 10.0  # how long diagnostics stay ERROR after a source loop failed and restarted
@@ -38,6 +41,8 @@ class Counters:
         self.published = 0
         self.dropped = 0
         self.setpoints_malformed = 0  # stream messages that are not one point of the rig's 3 joints
+        self.setpoints_lost = 0  # stream messages that never arrived (gaps in the publisher's sequence)
+        self.last_loss_wall = -1e9  # time.monotonic() of the last loss
         self.malformed: dict[str, int] = {}
         self.rejected_sender = 0
         self.out_of_order = 0
@@ -155,26 +160,35 @@ class AccelerometerNode(Node):
         if len(self._joints) != 3 or len(set(self._joints)) != 3:
             raise ValueError(f"sim.joint_names must name 3 different actuators, got {self._joints}")
         rate = self.get_parameter("sim.joint_states_rate_hz").value
+        self._joint_period_ns = round(NS / rate) if rate > 0 else 0
         if rate > 0:
             # as a robot driver does: reliable, a short queue, on the node's relative joint_states
             self._joint_pub = self.create_publisher(JointState, "joint_states", 10)
-            self.create_timer(1.0 / rate, self._publish_joint_states)
         # the simulated object's true relative state, beside what the monitor estimates (object_state)
         self._truth_pub = self.create_publisher(JointState, "sim/object_state", 10)
         self._stream_buf: list = []  # (sent ns, positions, velocities, accelerations) not yet simulated
+        self._stream_gaps = SequenceGaps()
+        self._late_seen, self._late_wall = 0, -1e9  # rig.late as diagnostics last saw it, and when it grew
+        # event time: the simulation runs up to the newest setpoint while a move streams (core.watermark)
+        self._mark = Watermark(round(SIM_LAG_S * NS), STREAM_QUIET_S)
+        self._stream_tap = None
         if follow == "planned_trajectory":
             self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, qos_profiles.TRAJECTORY)
         elif follow == "joint_trajectory":
-            # raw, drained by a thread outside the executor: an executor callback cannot keep up with
-            # a 1.5 kHz stream here (see tap.RawTap)
-            self._stream_tap = RawTap(self.get_name() + "_servo", self.get_namespace())
+            # raw, taken by the simulation's own thread each period (see tap.RawTap): an executor
+            # callback cannot keep up with a 1.5 kHz stream here
+            self._stream_tap = RawTap(self.get_name() + "_servo", self.get_namespace(), thread=False)
             self._stream_tap.subscribe(JointTrajectory, self.resolve_topic_name("joint_trajectory"), qos_profiles.KHZ,
                                        self._on_setpoint)
+            # each move's start and end, announced by the planner: until its last setpoint is in, the
+            # simulation waits for it however late this process reads the stream
+            self.create_subscription(DiagnosticStatus, "planned_move", self._on_move_record, qos_profiles.RECORDS)
         else:
             raise ValueError(f"sim.follow must be one of {', '.join(ap.FOLLOW)}, got {follow!r}")
         self._period_ns = round(1e9 / self.get_parameter("rate_hz").value)
         self._next_ns = (time.time_ns() // self._period_ns) * self._period_ns
-        self.create_timer(SIM_PERIOD_S, self._simulate)
+        self._next_joint_ns = 0
+        self._spawn(self._sim_loop, "sim")
         self._detail = (f"(k = {self._rig.config.natural_frequency:.5g} rad/s, zeta = "
                         f"{self._rig.config.damping_ratio:g}, servos {self._rig.config.servo_bandwidth_hz:g} Hz"
                         f"{' with feed-forward' if self._rig.config.feed_forward else ''}, following {follow})")
@@ -215,8 +229,16 @@ class AccelerometerNode(Node):
             with self._counters.lock:
                 self._counters.setpoints_malformed += 1
             return
+        lost = self._stream_gaps.add(info)
         with self._lock:
             self._stream_buf.append(setpoint)
+            self._mark.setpoint(setpoint[0])
+        if lost:
+            with self._counters.lock:
+                self._counters.setpoints_lost += lost
+                self._counters.last_loss_wall = time.monotonic()
+            self.get_logger().error(f"{lost} setpoints of the stream were lost in transport: the simulated robot "
+                                    "did not feel them, and the move's result is invalid", throttle_duration_sec=2.0)
 
     def _flush_stream(self) -> None:
         """Setpoints received so far go to the rig's servos (called with the lock held)."""
@@ -229,28 +251,56 @@ class AccelerometerNode(Node):
         self._rig.command([b[0] for b in buf], [b[1] for b in buf], [b[2] or zeros for b in buf],
                           [b[3] or zeros for b in buf])
 
-    def _publish_joint_states(self) -> None:
-        """The actuators' actual positions and velocities JOINT_STATES_LAG_S ago, stamped with that time
-        (the simulation itself runs SIM_LAG_S behind, so the rig looks ahead through the setpoints
-        it has received)."""
-        at = time.time_ns() - round(JOINT_STATES_LAG_S * NS)
+    def _on_move_record(self, record: DiagnosticStatus) -> None:
+        try:
+            info = MoveInfo.from_values(values_of(record))
+        except ValueError:
+            return
         with self._lock:
-            self._flush_stream()
-            state = self._rig.actuators_at(at)
+            self._mark.announce(info.start_ns, info.end_ns)
+
+    def _sim_loop(self) -> None:
+        """The simulated source's one thread: every SIM_PERIOD_S it takes the setpoints that have
+        arrived, simulates up to the watermark and publishes the samples, the rig's true state and
+        its joint_states.  It sleeps to absolute deadlines; a period it overslept (a busy machine,
+        a stopped process) counts as one period of awake time (``Watermark.advance``)."""
+        period = SIM_PERIOD_S
+        deadline = time.monotonic()
+        while not self._stop.is_set():
+            deadline += period
+            delay = deadline - time.monotonic()
+            if delay < -period:  # overslept: start afresh from now
+                deadline = time.monotonic()
+            elif self._stop.wait(max(0.0, delay)):
+                return
+            if self._stream_tap is not None:
+                self._stream_tap.drain()
+            self._simulate(period)
+
+    def _publish_joint_states(self, now_ns: int) -> None:
+        """The actuators' actual positions and velocities JOINT_STATES_LAG_S ago, stamped with that time
+        (the simulation itself runs behind, so the rig looks ahead through the setpoints it has
+        received); called with the lock held."""
+        at = now_ns - round(JOINT_STATES_LAG_S * NS)
+        state = self._rig.actuators_at(at)
         if state is None:
             return
         pos, vel = state
         self._joint_pub.publish(JointState(header=Header(stamp=convert.stamp(at)), name=self._joints,
                                            position=pos.tolist(), velocity=vel.tolist()))
 
-    def _simulate(self) -> None:
-        upto = time.time_ns() - round(SIM_LAG_S * NS)
-        if upto < self._next_ns:
-            return
-        t_ns = np.arange(self._next_ns, upto + 1, self._period_ns, dtype=np.int64)
-        self._next_ns = int(t_ns[-1]) + self._period_ns
+    def _simulate(self, awake_s: float) -> None:
+        now = time.time_ns()
         with self._lock:
             self._flush_stream()
+            upto = self._mark.advance(now, awake_s)
+            if self._joint_period_ns and now >= self._next_joint_ns:
+                self._next_joint_ns = now + self._joint_period_ns
+                self._publish_joint_states(now)
+            if upto < self._next_ns:
+                return
+            t_ns = np.arange(self._next_ns, upto + 1, self._period_ns, dtype=np.int64)
+            self._next_ns = int(t_ns[-1]) + self._period_ns
             _, volts, _ = self._rig.samples(t_ns)
             x, v = self._rig.plant.state.tolist()
         self._publish_samples(t_ns, volts)
@@ -329,9 +379,9 @@ class AccelerometerNode(Node):
                 break
 
     # ------------------------------------------------------------------ common
-    def _spawn(self, target) -> None:
+    def _spawn(self, target, what: str = "") -> None:
         th = threading.Thread(target=self._supervised, args=(target,), daemon=True,
-                              name=f"accelerometer-{self._source}")
+                              name=f"accelerometer-{what or self._source}")
         th.start()
         self._threads.append(th)
 
@@ -342,6 +392,8 @@ class AccelerometerNode(Node):
                 target()
                 return
             except Exception as exc:  # noqa: BLE001 - no input may silence the sensor for good
+                if self._stop.is_set() or not self.context.ok():
+                    return  # shutting down: the publishers' context is gone
                 cause = f"{type(exc).__name__}: {exc}"
                 with self._counters.lock:
                     self._counters.loop_failures += 1
@@ -371,24 +423,35 @@ class AccelerometerNode(Node):
             level, message = diag.ERROR, f"{message}; the {self._source} loop failed {failures} times, last: {failure}"
         values = {"source": self._source, **c.as_values(self._tracker)}
         if self._source == "simulated":
+            now = time.time_ns()
             with self._lock:
-                rig = self._rig
+                rig, mark = self._rig, self._mark
                 actual = rig.actual_positions
                 values.update(setpoints_received=rig.received, setpoints_rejected=rig.rejected, setpoints_late=rig.late,
-                              actuator_positions="" if actual is None else " ".join(f"{x:.9g}" for x in actual))
+                              actuator_positions="" if actual is None else " ".join(f"{x:.9g}" for x in actual),
+                              lag_s=f"{mark.lag_s(now):.3f}", max_lag_s=f"{mark.max_lag_ns * 1e-9 + SIM_LAG_S:.3f}",
+                              streaming=str(mark.streaming).lower())
             with c.lock:
                 values["setpoints_malformed"] = c.setpoints_malformed
+                values["setpoints_lost"] = lost = c.setpoints_lost
+            if rig.late > self._late_seen:
+                self._late_seen, self._late_wall = rig.late, time.monotonic()
+            recent = time.monotonic() - max(c.last_loss_wall, self._late_wall) < FAILURE_SHOWN_S
+            if recent and (lost or rig.late):
+                level = diag.ERROR
+                message += (f"; the simulated robot missed setpoints ({lost} lost in transport, {rig.late} arrived "
+                            "after their time was simulated): the results of those moves are invalid")
         self._diag_pub.publish(diag.array(self, [diag.status(f"{self.get_name()}: samples",
                                                              self.get_fully_qualified_name(), level, message, values)]))
 
     def close(self) -> None:
         self._stop.set()
-        if hasattr(self, "_stream_tap"):
+        for th in self._threads:
+            th.join(timeout=2.0)
+        if getattr(self, "_stream_tap", None) is not None:
             self._stream_tap.close()
         if hasattr(self, "_sock"):
             self._sock.close()
-        for th in self._threads:
-            th.join(timeout=2.0)
 
 
 def main(args=None) -> None:

@@ -8,7 +8,10 @@ def latched(depth: int = 1) -> QoSProfile:
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-KHZ = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)  # accel, joint_trajectory: ~0.7 s at 1.5 kHz
+KHZ_DEPTH = 15000  # 10 s at 1.5 kHz: a reader whose process is stopped or starved that long loses nothing
+# accel, joint_trajectory, accel_filtered: reliable, and deep on both sides (a reliable writer's history
+# holds what a slow reader has not acknowledged yet; beyond its depth the oldest would be lost)
+KHZ = QoSProfile(depth=KHZ_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 TRAJECTORY = latched(1)  # planned_trajectory: the last whole move
 RECORDS = latched(100)  # planned_move and residual_oscillation: one record per move, the last 100
 # services keep a deep request queue: a burst of requests is answered (one accepted, the rest refused as

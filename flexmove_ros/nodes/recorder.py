@@ -14,6 +14,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ..io.bags import BagWriter, QosSpec
 from . import params
 from . import status as diag
+from .qos import KHZ_DEPTH
 from .tap import RawTap, SequenceGaps
 
 DEFAULT_TOPICS = ["joint_trajectory", "planned_trajectory", "planned_move", "accel", "accel_filtered", "residual_oscillation",
@@ -69,7 +70,7 @@ class RecorderNode(Node):
                                liveliness=int(p.qos_profile.liveliness)) for p in pubs]
             latched = bool(offered) and all(q.durability == int(DurabilityPolicy.TRANSIENT_LOCAL) for q in offered)
             reliable = bool(offered) and all(q.reliability == int(ReliabilityPolicy.RELIABLE) for q in offered)
-            qos = QoSProfile(depth=1000 if not latched else 100,
+            qos = QoSProfile(depth=KHZ_DEPTH if not latched else 100,
                              reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
             self._writer.add_topic(topic, type_name, offered)

@@ -1,0 +1,85 @@
+"""The simulated rig's event time (core.watermark): it never simulates past a setpoint still to come."""
+
+from flexmove_ros.core.watermark import Watermark
+
+MS = 1_000_000
+LAG = 500 * MS
+
+
+def test_idle_runs_the_lag_behind_the_clock():
+    w = Watermark(LAG)
+    assert w.advance(10_000 * MS, 0.02) == 9_500 * MS
+    assert w.advance(10_020 * MS, 0.02) == 9_520 * MS
+    assert not w.streaming
+
+
+def test_an_announced_move_holds_the_watermark_until_its_setpoints_are_in():
+    w = Watermark(LAG)
+    w.advance(10_000 * MS, 0.02)
+    w.announce(10_050 * MS, 12_050 * MS)
+    # the rig's process stalls 3 s: the clock says 13 s, no setpoint has been taken yet
+    assert w.advance(13_000 * MS, 0.02) == 9_500 * MS
+    assert w.streaming
+    for t in range(10_050, 11_000, 10):  # the stream's setpoints as the process takes them, late
+        w.setpoint(t * MS)
+    assert w.advance(13_100 * MS, 0.02) == 10_990 * MS  # the newest setpoint, not the clock
+    for t in range(11_000, 12_051, 10):
+        w.setpoint(t * MS + 3000)  # each sent a few us after its due time
+    assert not w.streaming  # the last setpoint is in: the move has streamed whole
+    assert w.advance(13_200 * MS, 0.02) == 12_700 * MS  # and the clock takes over again
+    assert w.max_lag_ns >= 2_000 * MS  # the stall is on record
+
+
+def test_a_stall_does_not_count_as_quiet_time():
+    w = Watermark(LAG, quiet_s=1.0)
+    w.advance(10_000 * MS, 0.02)
+    w.setpoint(10_000 * MS)
+    # a process stopped for 5 s wakes up: it was awake one period, so the stream is not over
+    assert w.advance(15_000 * MS, 0.02) == 10_000 * MS
+    assert w.streaming
+    for _ in range(60):  # 1.2 s awake without a setpoint: now it is over
+        value = w.advance(15_000 * MS, 0.02)
+    assert not w.streaming
+    assert value == 14_500 * MS
+
+
+def test_a_move_announced_but_never_streamed_is_given_up():
+    w = Watermark(LAG, quiet_s=1.0)
+    w.advance(10_000 * MS, 0.02)
+    w.announce(10_050 * MS, 11_000 * MS)
+    now = 10_000
+    while w.streaming and now < 20_000:
+        now += 20
+        w.advance(now * MS, 0.02)
+    assert not w.streaming
+    assert now < 12_000  # about quiet_s after its start had passed the lag
+    assert w.advance(now * MS, 0.02) == (now - 500) * MS
+
+
+def test_a_republished_record_replaces_the_end_and_a_finished_one_is_ignored():
+    w = Watermark(LAG)
+    w.advance(10_000 * MS, 0.02)
+    w.announce(10_050 * MS, 12_000 * MS)
+    w.setpoint(10_050 * MS)
+    w.setpoint(10_700 * MS)
+    w.announce(10_050 * MS, 10_700 * MS)  # the stream ended held at 10.7 s: the real end
+    assert not w.streaming
+    w.announce(10_050 * MS, 10_700 * MS)  # the same record again (latched, a late subscriber)
+    assert not w.streaming
+
+
+def test_the_watermark_never_goes_back():
+    w = Watermark(LAG)
+    a = w.advance(10_000 * MS, 0.02)
+    w.announce(9_000 * MS, 9_800 * MS)  # a record of a move long over (its setpoints never seen)
+    w.setpoint(9_100 * MS)
+    assert w.advance(10_020 * MS, 0.02) >= a
+
+
+def test_records_of_moves_simulated_long_ago_do_not_hold_it():
+    w = Watermark(LAG)
+    w.advance(100_000 * MS, 0.02)
+    for i in range(100):  # a latched history of records, received when the rig starts
+        w.announce((1_000 + 100 * i) * MS, (1_050 + 100 * i) * MS)
+    assert not w.streaming
+    assert w.advance(100_020 * MS, 0.02) == 99_520 * MS
