@@ -11,7 +11,7 @@ monitor:
     window_periods: 3.0
     threshold_mm: 0.5          # mm; amplitude above it is WARN
     min_fit_quality: 0.8       # R^2 of the damped-sinusoid fit below which k and zeta are NaN
-    stale_after_s: 1.0         # s past a window's end to wait for its samples before reporting ERROR
+    stale_after_s: 3.0         # s past a window's end to wait for its samples before reporting ERROR
     estimate:                  # the object's oscillation state (object_state), a Kalman filter on the mode
       rate_hz: 50.0            # Hz, object_state's rate
       accel_noise_std: 0.002   # m/s^2, the accelerometer's white noise (the simulated FA101's; set your sensor's)

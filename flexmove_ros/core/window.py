@@ -71,6 +71,17 @@ def motion_problem(t_ns, filtered, start_ns: int, end_ns: int, expected_peak: fl
     return None, measured
 
 
+def stamp_gaps(t_ns, fs_hz: float) -> int:
+    """Samples missing from a regularly sampled series, from its stamps: a step of more than 1.5
+    sample periods misses ``round(step * fs) - 1`` samples."""
+    t = np.asarray(t_ns, dtype=np.int64)
+    if t.size < 2 or not (math.isfinite(fs_hz) and fs_hz > 0):
+        return 0
+    steps = np.diff(t) * 1e-9 * fs_hz
+    big = steps[steps > 1.5]
+    return int(np.sum(np.round(big) - 1)) if big.size else 0
+
+
 def evaluate(t_ns, filtered, t_from: int, t_to: int, fs_hz: float, natural_frequency: float,
              min_r2: float = 0.8) -> WindowResult:
     """Residual metrics of the window ``[t_from, t_to]`` of (filtered) tip acceleration samples."""
@@ -82,6 +93,10 @@ def evaluate(t_ns, filtered, t_from: int, t_to: int, fs_hz: float, natural_frequ
     if t.size < MIN_SAMPLES or t.size < MIN_COVERAGE * expected:
         return WindowResult(None, f"data missing: {t.size} of about {expected:.0f} samples in the evaluation "
                             "window", int(t.size), expected)
+    missing = stamp_gaps(t, fs_hz)
+    if missing:  # a filter run across a gap, and a fit with holes: no result to trust
+        return WindowResult(None, f"data missing: {missing} samples lost inside the evaluation window (gaps in "
+                            "their stamps)", int(t.size), expected)
     try:
         metrics = residual_metrics(t * 1e-9, y, natural_frequency, min_r2=min_r2)
     except ValueError as exc:

@@ -23,9 +23,9 @@ from ..io.move_info import MoveInfo, move_name, values_of
 from . import convert, params, qos
 from . import status as diag
 from .object_state import ObjectState
-from .tap import RawTap
+from .tap import RawTap, SequenceGaps
 
-BATCH_PERIOD_S = 0.02  # filtering runs on batches this often
+BATCH_PERIOD_S = 0.02  # filtering runs on batches this often (the tap's thread, while samples arrive)
 BUFFER_S = 120.0  # filtered history kept for evaluation
 
 
@@ -34,6 +34,7 @@ class Move:
     start_ns: int
     end_ns: int
     received_wall: float
+    rig_missed: int = 0  # the simulated robot's missed setpoints (lost + late) when the move was announced
 
     @property
     def name(self) -> str:
@@ -77,6 +78,10 @@ class MonitorNode(Node):
         self._last_raw_ns: int | None = None
         self._ring: SampleRing | None = None
         self._moves: dict[int, Move] = {}
+        self._lock = threading.RLock()  # the tap's thread processes samples, the executor takes records
+        self._gaps = SequenceGaps()  # accel messages lost in transport
+        self._losses: list = []  # (stamp ns of the sample after a loss, how many were lost)
+        self._rig_missed: dict[str, int] = {}  # per simulated robot (diagnostics name): lost + late setpoints
         self._infos: dict[int, MoveInfo] = {}  # planned_move records by start stamp
         self._done: set[int] = set()
         reliable = qos.KHZ
@@ -86,11 +91,13 @@ class MonitorNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # raw, drained in batches outside the executor, decoded straight from the bytes (see
         # ImuWire and tap.RawTap): at kHz rates the per-message executor cost dominates
-        self._tap = RawTap(self.get_name() + "_tap", self.get_namespace())
+        self._tap = RawTap(self.get_name() + "_tap", self.get_namespace(), BATCH_PERIOD_S, self._process)
         self._tap.subscribe(Imu, self.resolve_topic_name("accel"), reliable, self._on_accel)
         self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, latched)
         self.create_subscription(DiagnosticStatus, "planned_move", self._on_move_info, qos.RECORDS)
-        self.create_timer(BATCH_PERIOD_S, self._process)
+        # a simulated robot's missed setpoints make the moves they fall in invalid
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
+        self.create_timer(1.0, self._evaluate_late)  # windows whose samples never came
         self.create_timer(1.0, self._publish_state_diagnostics)
         self.get_logger().info(
             f"monitor ready: {self.resolve_topic_name('accel')} -> {self.resolve_topic_name('residual_oscillation')}")
@@ -118,21 +125,37 @@ class MonitorNode(Node):
         if "axis" in names:
             self._axis = AXES[self.get_parameter("axis").value]
         if names & {"filter.order", "filter.cutoff_hz"}:
-            self._filter = None  # rebuilt, from the next batch, with the new design
+            with self._lock:
+                self._filter = None  # rebuilt, from the next batch, with the new design
 
     # ------------------------------------------------------------------ samples
-    def _on_accel(self, _topic: str, data: bytes, _info: dict) -> None:
+    def _on_accel(self, _topic: str, data: bytes, info: dict) -> None:
         try:
             ns, accel, frame = ImuWire.decode(data)
         except (struct.error, IndexError):
             self._malformed += 1
             return
+        lost = self._gaps.add(info)
+        if lost:
+            self._losses = self._losses[-999:] + [(ns, lost)]
+            self.get_logger().error(f"{lost} accelerometer samples were lost in transport before {ns} ns",
+                                    throttle_duration_sec=2.0)
         if frame != self._frame:
             self._frame, self._wire = frame, ImuWire(frame)
         with self._pending_lock:
             self._pending.append((ns, accel[self._axis]))
 
     def _process(self) -> None:
+        """A batch of samples from the tap's thread: filtered, published, estimated; due moves reported."""
+        with self._lock:
+            self._process_locked()
+            self._state.publish_due(time.monotonic())
+
+    def _evaluate_late(self) -> None:
+        with self._lock:
+            self._evaluate_due()
+
+    def _process_locked(self) -> None:
         with self._pending_lock:
             batch, self._pending = self._pending, []
             if self._fs is None and len(batch) < 2:  # the sample rate needs two samples
@@ -177,10 +200,13 @@ class MonitorNode(Node):
             return
         start = convert.to_ns(msg.header.stamp)
         end = start + convert.to_ns(msg.points[-1].time_from_start)
-        self._state.planned(msg)
-        if start in self._done:
-            return
-        self._moves[start] = Move(start, end, time.monotonic())  # a republished move replaces its first plan
+        with self._lock:
+            self._state.planned(msg)
+            if start in self._done:
+                return
+            old = self._moves.get(start)  # a republished move replaces its first plan
+            missed = old.rig_missed if old is not None else sum(self._rig_missed.values())
+            self._moves[start] = Move(start, end, time.monotonic(), missed)
 
     def _on_move_info(self, status: DiagnosticStatus) -> None:
         try:
@@ -188,10 +214,22 @@ class MonitorNode(Node):
         except ValueError as exc:
             self.get_logger().warning(f"planned_move {status.name!r} ignored: {exc}")
             return
-        self._infos[info.start_ns] = info  # a republished move (after a stop) replaces its record
-        self._state.model(info.natural_frequency, info.damping_ratio)
-        while len(self._infos) > 1000:
-            del self._infos[min(self._infos)]
+        with self._lock:
+            self._infos[info.start_ns] = info  # a republished move (after a stop) replaces its record
+            self._state.model(info.natural_frequency, info.damping_ratio)
+            while len(self._infos) > 1000:
+                del self._infos[min(self._infos)]
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            v = values_of(st)
+            if "setpoints_lost" in v and "setpoints_late" in v:
+                try:
+                    missed = int(v["setpoints_lost"]) + int(v["setpoints_late"])
+                except ValueError:
+                    continue
+                with self._lock:
+                    self._rig_missed[st.name] = missed
 
     def _move_k(self, move: Move) -> tuple[float, str]:
         """The k the move was planned with, else the parameter; and which it is."""
@@ -223,7 +261,9 @@ class MonitorNode(Node):
                 self._report(move, w_from, w_end)
 
     def _publish_state_diagnostics(self) -> None:
-        values = self._state.values(time.monotonic())
+        with self._lock:
+            values = self._state.values(time.monotonic())
+            values.update(samples_lost=self._gaps.missing, samples_received=self._gaps.received)
         level = diag.OK if values["estimate"] == "ok" else diag.WARN
         self._diag_pub.publish(diag.array(self, [diag.status(
             f"{self.get_name()}: object state", self.get_fully_qualified_name(), level,
@@ -231,6 +271,20 @@ class MonitorNode(Node):
 
     def close(self) -> None:
         self._tap.close()
+
+    def _loss_problem(self, move: Move, t, t_to: int) -> str | None:
+        """Why the move's result is invalid because something was lost on the way, or None."""
+        lost = sum(n for ns, n in self._losses if move.start_ns <= ns <= t_to + 1)
+        if lost:
+            return f"invalid: {lost} accelerometer samples lost in transport during the move or its window"
+        gaps = window.stamp_gaps(t, self._fs or float("nan"))
+        if gaps:
+            return f"invalid: {gaps} accelerometer samples missing during the move or its window (gaps in their stamps)"
+        missed = sum(self._rig_missed.values()) - move.rig_missed
+        if missed > 0:
+            return (f"invalid: the simulated robot missed {missed} setpoints (lost in transport or late) "
+                    "during the move")
+        return None
 
     def _report(self, move: Move, t_from: int, t_to: int) -> None:
         end_ns = self._end_ns(move)
@@ -244,7 +298,7 @@ class MonitorNode(Node):
             t, _, filt = self._ring.window(min(t_from, move.start_ns), t_to)
         result = window.evaluate(t, filt, t_from, t_to, self._fs or float("nan"), k,
                                  min_r2=self.get_parameter("min_fit_quality").value)
-        problem = result.problem
+        problem = result.problem or self._loss_problem(move, t, t_to)
         info = self._infos.get(move.start_ns)
         if problem is None and info is not None:
             expected = window.expected_motion(info.peak_acceleration, info.direction,

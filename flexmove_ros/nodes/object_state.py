@@ -12,7 +12,6 @@ planner.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -63,7 +62,8 @@ class ObjectState:
         self._epoch: int | None = None  # ns: the estimator's time 0
         self._last_sample_wall = -math.inf
         self._pub = node.create_publisher(JointState, "object_state", 10)
-        node.create_timer(1.0 / self._p("estimate.rate_hz"), self._publish)
+        self._period = 1.0 / self._p("estimate.rate_hz")
+        self._next_wall = -math.inf
 
     def _p(self, name):
         return self._node.get_parameter(name).value
@@ -121,8 +121,16 @@ class ObjectState:
                          "(the object is not what the model says)")
         return est, None
 
-    def _publish(self) -> None:
-        est, why = self.current(time.monotonic(), self._p("stale_after_s"))
+    def publish_due(self, now_wall: float) -> None:
+        """Publish the estimate if a period of ``estimate.rate_hz`` has passed (the monitor calls this
+        after each batch of samples: no timer of its own wakes the node)."""
+        if now_wall < self._next_wall:
+            return
+        self._next_wall = max(self._next_wall + self._period, now_wall - self._period)
+        self._publish(now_wall)
+
+    def _publish(self, now_wall: float) -> None:
+        est, why = self.current(now_wall, self._p("stale_after_s"))
         name = axis_name(self._p("sensor_direction"))
         if why is not None or name is None:
             return
