@@ -72,3 +72,37 @@ def test_only_optimal_and_auto_start_from_a_swing_and_a_tied_plan_keeps_its_time
     assert RingingStart.execute_at(note, start, start - 1, None) == (start, None)
     assert "plan again" in RingingStart.execute_at(note, start, start + 1, None)[1]
     assert RingingStart(Stand(cancel_oscillation=False)).initial_for("optimal", 0.05, K, ZETA) == (None, None, None, {})
+
+
+def test_a_plan_too_slow_for_its_margin_is_planned_again_for_a_start_that_leaves_it_the_time():
+    """On a busy machine planning takes longer than cancel.plan_margin: the move is planned again from
+    the state predicted for a later start, one that leaves it 1.5 times what planning took."""
+    r = RingingStart(Stand())
+    margins = []
+
+    def plan(margin_s):  # planning takes 0.5 s, longer than the 0.3 s margin
+        margins.append(margin_s)
+        start_ns = r.start_ns(0.05, margin_s)
+        time.sleep(0.5)
+        r.in_time(start_ns)
+        return start_ns
+
+    start_ns = r.planned_in_time(plan)
+    assert margins[0] is None and len(margins) == 2
+    assert margins[1] >= 1.5 * 0.5
+    assert start_ns > time.time_ns()  # ready before its start
+
+
+def test_a_plan_that_is_always_too_late_is_refused_after_its_attempts():
+    from flexmove_ros.nodes.ringing import TooLate
+
+    r = RingingStart(Stand())
+    calls = []
+
+    def plan(margin_s):
+        calls.append(margin_s)
+        r.in_time(time.time_ns() - 1)
+
+    with pytest.raises(TooLate, match="longer than its margin"):
+        r.planned_in_time(plan)
+    assert len(calls) == 3

@@ -45,3 +45,26 @@ def test_without_fresh_measurements_only_a_given_start_or_home_after_start_up():
     with pytest.raises(Unknown, match="arrived 2 s ago"):
         w.start_of(None, now=2.0)
     assert np.array_equal(w.best_guess(HOME), [0.0, 0.0, 0.0])
+
+
+def test_stale_joint_states_still_count_at_rest_where_the_last_move_left_the_robot():
+    """A busy machine delays joint_states; it does not move the robot.  A measurement taken after
+    the planner's last move ended, where that move left the robot, counts up to rest_timeout."""
+    import numpy as np
+
+    from flexmove_ros.core.whereabouts import Unknown, Whereabouts
+
+    w = Whereabouts(np.zeros(3), timeout=0.5, tolerance=1e-3, rest_timeout=5.0)
+    end = np.array([0.205, 0.0, 0.0])
+    w.measure(end + [0.0004, 0.0, 0.0], 9.0)  # during the move's last instants: before it ended
+    w.left(end, 10.0)
+    with pytest.raises(Unknown):
+        w.start_of(None, 10.6)  # 1.6 s old and taken before the end: it does not count
+    w.measure(end + [0.0004, 0.0, 0.0], 10.1)
+    assert np.allclose(w.start_of(None, 10.7)[0], end, atol=1e-3)  # 0.6 s old, at rest there
+    assert w.fresh(15.2) is None  # beyond rest_timeout
+    w.measure(end + [0.01, 0.0, 0.0], 10.2)  # somewhere else: something moved it
+    assert w.fresh(10.8) is None
+    w.left_at = None  # a move is streaming again
+    w.measure(end, 10.3)
+    assert w.fresh(10.9) is None

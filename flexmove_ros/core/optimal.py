@@ -207,15 +207,16 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
     can only lower the least residual, and kept when it stays within the limits and ``allowed``.
     ``initial`` and ``reverse``: as for ``_least_residual`` (a longer move can always be the shorter
     one and a rest, so the least residual still falls as the duration grows)."""
-    deadline = time.monotonic() + max_solve_s
+    deadline = time.thread_time() + max_solve_s
     allowed = spec.allowed if allowed is None else allowed
     split = max(1, round(search_knot_s / knot_s))
     search = knot_s * split
 
     def excess(duration):
         """log(least residual / allowed) (inf when no move of that duration is within the limits)."""
-        if time.monotonic() > deadline:
-            raise OptimalError(f"no optimal move found within {max_solve_s:g} s of search")
+        if time.thread_time() > deadline:
+            raise OptimalError(f"no optimal move found within {max_solve_s:g} s of search (CPU time of the planning "
+                               "thread: a busy machine does not shorten it)")
         got = _least_residual(length, duration, v_max, a_max, j_max, actuator, spec, search, initial=initial,
                               reverse=reverse)
         if got is None:
@@ -331,12 +332,12 @@ def _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_
     verified over ``freqs``; the solver's tolerance tightened by what a miss missed, ATTEMPTS times."""
     from .planning import PlanningError, check_trajectory
 
-    deadline = time.monotonic() + max_solve_s
+    deadline = time.thread_time() + max_solve_s
     allowed = spec.allowed
     for _ in range(ATTEMPTS):
         try:
             profile = shortest_robust_move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk,
-                                           spec, lower, actuator, max_solve_s=max(0.0, deadline - time.monotonic()),
+                                           spec, lower, actuator, max_solve_s=max(0.0, deadline - time.thread_time()),
                                            allowed=allowed, initial=initial, reverse=reverse)
         except OptimalError as exc:
             raise PlanningError(f"optimal: {exc}") from None

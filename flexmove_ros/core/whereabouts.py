@@ -1,7 +1,10 @@
 """Where the robot is, as far as a planner can tell: the rules that decide where a move may start.
 
 A move starts where the robot is, or it is not streamed.  Fresh measurements (``joint_states``, at
-most ``timeout`` s old) are where a move starts and what a given start is checked against.  Without
+most ``timeout`` s old) are where a move starts and what a given start is checked against.  An older
+one still counts, up to ``rest_timeout``, when it was taken after this planner's last move ended and
+where that move left the robot: the robot has not moved since (a busy machine delays joint_states,
+it does not move the robot).  Without
 them a move starts only at an explicit start (the caller's word), or at ``home`` if the robot is
 known to be there: right after start-up, when told so, before any move or measurement.
 """
@@ -27,6 +30,9 @@ class Whereabouts:
     measured: np.ndarray | None = None  # the last measured platform position (m)
     measured_at: float = -math.inf  # its arrival time (s, a monotonic clock)
     moved: bool = False  # a move has streamed since start-up
+    rest_timeout: float = 5.0  # s, how long a measurement at rest where the last move ended counts
+    left_at: np.ndarray | None = None  # where the planner's last move left the robot (m)
+    left_time: float = math.inf  # when that move ended (s, the monotonic clock)
     source: str = "joint_states"  # what the measurements are called in the reasons
 
     def measure(self, position, now: float) -> bool:
@@ -37,11 +43,21 @@ class Whereabouts:
         self.measured, self.measured_at = p, float(now)
         return True
 
+    def left(self, position, now: float) -> None:
+        """The planner's last move has ended at time ``now``, leaving the robot at ``position``."""
+        self.left_at, self.left_time = np.asarray(position, dtype=float).copy(), float(now)
+
     def fresh(self, now: float) -> np.ndarray | None:
-        """The measured position if it is fresh."""
-        if self.measured is None or now - self.measured_at > self.timeout:
+        """The measured position if it is fresh, or at rest where the last move left the robot."""
+        if self.measured is None:
             return None
-        return self.measured
+        age = now - self.measured_at
+        if age <= self.timeout:
+            return self.measured
+        if (age <= self.rest_timeout and self.left_at is not None and self.measured_at > self.left_time
+                and float(np.linalg.norm(self.measured - self.left_at)) <= self.tolerance):
+            return self.measured
+        return None
 
     def why_unknown(self, now: float) -> str:
         if self.measured is None:

@@ -87,7 +87,8 @@ class PlannerNode(Node):
             node_name=self.get_name() + "_stream", namespace=self.get_namespace(),
             topic=self.resolve_topic_name("joint_trajectory"), joint_names=self._joint_names,
             realtime_priority=int(self._p("realtime_priority"))), self.get_logger(), self._on_done)
-        self.create_timer(0.02, self._stream.drain)
+        self._stream.watch(self.create_guard_condition(self._stream.drain).trigger)
+        self.create_timer(0.5, self._stream.drain)  # a stop's answer that never comes times out
         self.create_timer(float(self._p("diagnostics_period")), self._publish_diagnostics)
         # what exists now lives as long as the node: out of the collector's way, so that a full
         # collection during a plan (thousands of objects per path) does not walk it all
@@ -134,17 +135,22 @@ class PlannerNode(Node):
             raise ValueError(f"zero-length move: the goal is {length:.3g} m from the start {fmt_point(current)} m "
                              f"(min_distance {self._p('min_distance'):g} m)")
         k, zeta, profile = self._p("natural_frequency"), self._p("damping_ratio"), self._p("profile")
-        start_ns, state, axis, note = self._ringing.initial_for(profile, self._p("start_delay"), k, zeta)
-        move = plan_move(self._robot, self._limits(), current, goal, profile,
-                         planner_params.move_settings(self._p, state, axis))
+
+        def attempt(margin_s):
+            start_ns, state, axis, note = self._ringing.initial_for(profile, self._p("start_delay"), k, zeta, margin_s)
+            move = plan_move(self._robot, self._limits(), current, goal, profile,
+                             planner_params.move_settings(self._p, state, axis))
+            if start_ns is not None:  # from the object's predicted swing: ready before that start
+                self._ringing.in_time(start_ns)
+            return start_ns, note, move
+
+        start_ns, note, move = self._ringing.planned_in_time(attempt)
         traj = move.trajectory
         if traj.t[-1] - traj.t[0] > self._p("max_duration"):
             raise ValueError(f"the move would take {traj.t[-1] - traj.t[0]:.4g} s, longer than max_duration "
                              f"{self._p('max_duration'):g} s")
         if note:
             self.get_logger().info(f"plan_move: planned from {note['start_state']}")
-        if start_ns is not None:
-            self._ringing.in_time(start_ns)
         return Plan(traj, start_ns or self._start_ns(), {**move.info, "origin": origin, **note}, move.caveat)
 
     def _start_ns(self) -> int:
@@ -180,7 +186,7 @@ class PlannerNode(Node):
         plan = self._last_plan
         plan.executed, plan.start_ns = True, start_ns
         self._tuner.expect(move_name(start_ns))
-        self._where.moved = True
+        self._where.moved, self._where.left_at = True, None  # the robot moves: no rest to rely on
         active = self._stream.start(plan.traj, start_ns, plan.info, self._p("max_skip"), self._p("max_stall"))
         self._publish_later(plan)
         return active
@@ -202,6 +208,7 @@ class PlannerNode(Node):
     def _on_done(self, move: ActiveMove, out: Outcome) -> None:
         """The stream has ended ``move``: where the robot is now, and how the stream went."""
         self._position = move.traj.position[out.last_index].copy()
+        self._where.left(self._position, time.monotonic())
         self._ringing.moved_until = out.end_ns
         self._stream_state = (out.level, out.text if out.level else "")
         if out.level == status.ERROR:  # ended held: its record again, with the real, earlier end
@@ -239,10 +246,10 @@ class PlannerNode(Node):
         try:
             if self._stream.active is not None:
                 raise ValueError(f"move {self._stream.active.id} is streaming")
-            start_ns, traj, info = self._ringing.settle(
+            start_ns, traj, info = self._ringing.planned_in_time(lambda margin_s: self._ringing.settle(
                 self._robot, self._limits(), lambda: self._where.start_of(None, time.monotonic()),
                 self._p("natural_frequency"), self._p("damping_ratio"), self._p("residual_tolerance_mm") * 1e-3,
-                self._p("start_delay"), self._p("rate_hz"))
+                self._p("start_delay"), self._p("rate_hz"), margin_s))
         except (PlanningError, ValueError) as exc:
             response.success, response.message = False, f"settle refused: {exc}"
         else:

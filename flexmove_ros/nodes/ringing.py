@@ -76,17 +76,24 @@ class RingingStart:
         axis[AXES[name]] = 1.0
         return est.state_at(start_ns * 1e-9), axis, est.amplitude
 
-    def start_ns(self, delay_s: float) -> int:
-        """When a move planned from the object's state starts: after the planning it needs."""
-        return time.time_ns() + round((delay_s + self._p("cancel.plan_margin")) * NS)
+    def margin(self, planning_s: float | None = None) -> float:
+        """How long after start_delay a move from the object's state starts: ``cancel.plan_margin``, or,
+        after a plan that took ``planning_s`` (a busy machine), half as long again as that took."""
+        margin = self._p("cancel.plan_margin")
+        return margin if planning_s is None else max(margin, 1.5 * planning_s + 0.05)
 
-    def initial_for(self, profile: str, start_delay: float, natural_frequency: float, damping_ratio: float):
+    def start_ns(self, delay_s: float, margin_s: float | None = None) -> int:
+        """When a move planned from the object's state starts: after the planning it needs."""
+        return time.time_ns() + round((delay_s + (self.margin() if margin_s is None else margin_s)) * NS)
+
+    def initial_for(self, profile: str, start_delay: float, natural_frequency: float, damping_ratio: float,
+                    margin_s: float | None = None):
         """``(start_ns, initial state, axis, note)`` for a move about to be planned with ``profile``:
         the object's predicted state when cancel_oscillation applies, else None; ``note`` (``{}``
         without cancel_oscillation) is the plan's ``start_state``, what it started from and why."""
         if not self._p("cancel_oscillation"):
             return None, None, None, {}
-        start_ns = self.start_ns(start_delay)
+        start_ns = self.start_ns(start_delay, margin_s)
         state, axis, amplitude = self.state_at(start_ns, natural_frequency, damping_ratio)
         if state is None:
             return None, None, None, {"start_state": f"rest: {axis}"}
@@ -103,13 +110,14 @@ class RingingStart:
             why = "the plan started from the object's swing at a time now past: plan again"
         return (planned_ns if info.get(TIED) else now_ns), why
 
-    def settle(self, robot, limits, where, natural_frequency, damping_ratio, tolerance_m, start_delay, rate_hz):
+    def settle(self, robot, limits, where, natural_frequency, damping_ratio, tolerance_m, start_delay, rate_hz,
+               margin_s=None):
         """``(start_ns, trajectory, info)`` of a settle from the object's predicted state, where the robot
         is (``where()``: position and origin, as ``Whereabouts.start_of``); ``info``: its record, with
         ``start_state`` saying what it does.  ValueError (a PlanningError) says why there is none."""
         from ..core.settle import plan_settle
 
-        start_ns = self.start_ns(start_delay)
+        start_ns = self.start_ns(start_delay, margin_s)
         state, axis, amplitude = self.state_at(start_ns, natural_frequency, damping_ratio)
         if state is None:
             raise ValueError(f"nothing to settle from: {axis}")
@@ -124,8 +132,26 @@ class RingingStart:
                                 "origin": origin}
 
     def in_time(self, start_ns: int) -> None:
-        """ValueError if a plan from the object's state was not ready well before its start."""
+        """TooLate if a plan from the object's state was not ready well before its start."""
         left = (start_ns - time.time_ns()) * 1e-9
         if left < 0.01:
-            raise ValueError(f"planning from the object's state took longer than cancel.plan_margin "
-                             f"({self._p('cancel.plan_margin'):g} s; {-left:.3f} s late): raise it")
+            raise TooLate(f"planning from the object's state took longer than its margin "
+                          f"(cancel.plan_margin {self._p('cancel.plan_margin'):g} s; {-left:.3f} s late)")
+
+    def planned_in_time(self, plan, attempts: int = 3):
+        """``plan(margin_s)`` (which calls ``in_time``) with ``cancel.plan_margin``; when it was too late
+        (a busy machine), planned again from the state predicted for a start that leaves it the time
+        it really took, up to ``attempts`` times."""
+        margin = None
+        for attempt in range(attempts):
+            began = time.monotonic()
+            try:
+                return plan(margin)
+            except TooLate:
+                if attempt == attempts - 1:
+                    raise
+                margin = self.margin(time.monotonic() - began)
+
+
+class TooLate(ValueError):
+    """A plan from the object's state that was ready too late for the start it was planned for."""

@@ -1,7 +1,9 @@
 """The planner's side of its stream process (``streamer.py``): start it, hand it moves and new tails,
 read what it reports.
 
-Everything here runs in the planner's executor thread: ``drain`` (from a timer) reads the pipe, adds
+Everything here runs in the planner's executor thread but one helper thread that blocks on the pipe
+and wakes the executor when the stream has sent something (``watch``): an idle planner does not poll.
+``drain`` reads the pipe, adds
 the tick records to the streaming move's statistics, relays the stream's log lines, resolves the
 futures of ``replace_tail`` and hands a finished move to ``on_done`` with its ``Outcome``.
 """
@@ -10,6 +12,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -94,6 +97,24 @@ class StreamProcess:
         if not self._conn.poll(start_timeout):
             raise RuntimeError(f"the stream process did not start within {start_timeout:g} s")
         self._handle(self._conn.recv())
+        self._closed = threading.Event()
+        self._drained = threading.Event()
+
+    def watch(self, wake) -> None:
+        """Call ``wake()`` (a guard condition's trigger) whenever the stream has sent something, so that
+        the executor runs ``drain``; a helper thread blocks on the pipe meanwhile."""
+        def run():
+            while not self._closed.is_set():
+                try:
+                    ready = self._conn.poll(0.5)
+                except (EOFError, OSError):
+                    ready = True  # drain() finds out what happened
+                if ready and not self._closed.is_set():
+                    self._drained.clear()
+                    wake()
+                    self._drained.wait(1.0)
+
+        threading.Thread(target=run, daemon=True, name="stream-watch").start()
 
     @property
     def last_id(self) -> int:
@@ -163,6 +184,7 @@ class StreamProcess:
         if self._reply is not None and time.monotonic() > self._reply[1]:
             self._reply[0].set_result(None)
             self._reply = None
+        self._drained.set()
 
     def _handle(self, msg) -> None:
         active = self.active
@@ -203,6 +225,7 @@ class StreamProcess:
             self._logger.info(msg.text)
 
     def close(self) -> None:
+        self._closed.set()
         try:
             self._conn.send(link.Quit())
         except (OSError, ValueError):
