@@ -195,6 +195,8 @@ def _is_simulated(client, accelerometer) -> bool:
 
 
 def _window(samples, t0: int, t1: int):
+    """The samples stamped in ``[t0, t1]``, from a snapshot: the tap's thread goes on appending."""
+    samples = list.__getitem__(samples, slice(None))  # one atomic copy, whatever arrives meanwhile
     if not samples:
         return np.zeros(0, dtype=np.int64), np.zeros(0)
     t = np.fromiter((s[0] for s in samples), dtype=np.int64, count=len(samples))

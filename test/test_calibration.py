@@ -52,3 +52,25 @@ def test_auto_tune_acts_only_on_good_evidence_and_in_bounded_steps():
     k, z = tuned(6.2, 0.98, Evidence(6.0, 5.0, 1.0, 1.0), 0.1)
     assert k == pytest.approx(6.0) and z == 0.99
     assert tuned(6.0, 0.3, Evidence(6.0, float("nan"), 1.0, 1.0), 0.1) == (6.0, 0.3)
+
+
+class _Arriving(list):
+    """Samples that go on arriving while they are read: the tap's thread appends one in the middle
+    of every pass over them."""
+
+    def __iter__(self):
+        n = list.__len__(self)
+        for i in range(n):
+            if i == 1:
+                self.append((list.__getitem__(self, -1)[0] + 1, 0.0))
+            yield list.__getitem__(self, i)
+
+
+def test_calibrate_cuts_its_window_from_a_snapshot_while_samples_arrive():
+    from flexmove_ros.calibrate import _window
+
+    samples = _Arriving((i, 0.1 * i) for i in range(100))
+    for _ in range(5):
+        t, a = _window(samples, 10, 10**9)
+        assert t.size == a.size > 0
+        assert (a[t < 100] == 0.1 * t[t < 100]).all()  # each value beside its own stamp
