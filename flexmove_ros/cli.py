@@ -119,11 +119,16 @@ def cmd_demo(args) -> int:
         print("flexmove demo: error: need 0 <= --damping < 1, --noise >= 0 and |--k-error| < 0.5", file=sys.stderr)
         return 2
     try:
-        demo.run(masses=args.masses, k_error=args.k_error, profiles=profiles, out=args.out, distance=args.distance,
-                 damping=args.damping, noise=args.noise, report=not args.no_report,
-                 tune_moves=args.tune_moves if args.auto_tune else 0)
+        rows, _ = demo.run(masses=args.masses, k_error=args.k_error, profiles=profiles, out=args.out,
+                           distance=args.distance, damping=args.damping, noise=args.noise, report=not args.no_report,
+                           tune_moves=args.tune_moves if args.auto_tune else 0)
     except demo.DemoError as exc:
         print(f"\nflexmove demo: error: {exc}", file=sys.stderr)
+        return 1
+    invalid = [r for r in rows if not r.valid]
+    if invalid:
+        print(f"\nflexmove demo: {len(invalid)} of {len(rows)} results are invalid (something was lost or late on "
+              "the way; see the table)", file=sys.stderr)
         return 1
     return 0
 
@@ -233,6 +238,12 @@ def add_bench_parser(sub) -> None:
     s = bsub.add_parser("monitor", help="the monitor's filter and metrics, in process and live")
     s.add_argument("--seconds", type=positive, default=10.0, help="live run per rate (s)")
     s.set_defaults(func=lambda a: _bench("monitor").bench_monitor(a.seconds))
+    s = bsub.add_parser("loop", help="the whole loop's CPU (per node, streaming and idle) and losses, beside a bare "
+                        "raw 1.5 kHz publisher/subscriber pair")
+    s.add_argument("--stream-seconds", type=positive, default=20.0, help="moves back and forth for this long (s)")
+    s.add_argument("--idle-seconds", type=positive, default=10.0, help="then idle for this long (s)")
+    s.add_argument("--baseline-seconds", type=positive, default=10.0, help="the raw pair's run (s)")
+    s.set_defaults(func=lambda a: _bench("loop").bench_loop(a.stream_seconds, a.idle_seconds, a.baseline_seconds))
 
 
 def _bench(name: str):

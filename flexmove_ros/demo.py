@@ -5,8 +5,11 @@ accelerometer (simulated rig), monitor and recorder.  This process is the experi
 object and the planner's parameters through the normal parameter services, asks plan_move for each
 move, and collects the monitor's residual_oscillation statuses into the session table.  The
 simulated robot obeys the setpoint stream (the accelerometer's ``sim.follow`` default), and the table
-says how many of each move's setpoints it received.  Before the table is printed, the session's bag is
-read back whole by rosbags and by the mcap reader.
+says how many of each move's setpoints it received of those the stream published.  A move during which
+anything was lost or late (a setpoint the robot never felt or felt late, an accelerometer sample, a
+monitor ERROR) is marked invalid in the table, and the demo exits non-zero.  Before the table is
+printed, the session's bag is read back whole by rosbags and by the mcap reader and compared with
+what the publishers say they sent.
 """
 
 from __future__ import annotations
@@ -54,6 +57,29 @@ class Row:
     message: str
     setpoints_received: int = -1  # by the simulated robot during the move (-1: unknown)
     setpoints_planned: int = -1
+    setpoints_published: int = -1  # by the stream (fewer than planned when it skipped ticks on purpose)
+    setpoints_lost: int = 0  # never reached the simulated robot (gaps in the stream's sequence)
+    setpoints_late: int = 0  # reached it after their time had been simulated
+    problem: str = ""  # why the row is invalid ("" when nothing was lost or late)
+
+    @property
+    def valid(self) -> bool:
+        return not self.problem
+
+
+def row_problem(level: str, message: str, received: int, published: int, lost: int, late: int) -> str:
+    """Why a move's row is invalid, "" when it is valid: the monitor's ERROR, setpoints the robot lost,
+    felt late, or did not receive of those the stream published."""
+    problems = []
+    if level == "ERROR":
+        problems.append(f"monitor: {message}")
+    if lost:
+        problems.append(f"{lost} setpoints lost in transport")
+    if late:
+        problems.append(f"{late} setpoints late at the robot")
+    if published >= 0 and received >= 0 and received != published:
+        problems.append(f"the robot received {received} of {published} published setpoints")
+    return "; ".join(problems)
 
 
 class Nodes:
@@ -138,14 +164,22 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             pass
 
     node.create_subscription(DiagnosticStatus, "planned_move", on_planned_move, latched)
-    rig = {"stamp": 0, "received": None}  # the simulated robot's setpoint counter, from its diagnostics
+    # the simulated robot's setpoint counters and the stream's count of the last move, from diagnostics
+    rig = {"stamp": 0, "received": None, "lost": 0, "late": 0, "published": 0}
+    stream = {"stamp": 0, "published": -1}
 
     def on_diag(arr):
         for st in arr.status:
             v = values_of(st)
             if st.name.startswith("accelerometer") and "setpoints_received" in v:
-                rig.update(stamp=stamp_ns(arr.header.stamp),
-                           received=int(v["setpoints_received"]))
+                rig.update(stamp=stamp_ns(arr.header.stamp), received=int(v["setpoints_received"]),
+                           lost=int(v.get("setpoints_lost", 0)), late=int(v.get("setpoints_late", 0)),
+                           published=int(v.get("published", 0)))
+            elif st.name.endswith(": stream") and v.get("streaming") == "false":
+                try:
+                    stream.update(stamp=stamp_ns(arr.header.stamp), published=int(float(v.get("published", "-1"))))
+                except ValueError:
+                    pass
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     rows: list[Row] = []
@@ -171,7 +205,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         spin_until(lambda: node.count_subscribers("/joint_trajectory") >= 2, 30.0,
                    "the simulated robot and the recorder to subscribe to the stream")
         spin_until(lambda: rig["received"] is not None, 10.0, "the simulated robot's diagnostics")
-        received_before = rig["received"]
+        before = first = dict(rig)
         at = -distance / 2
         if tune_moves:
             set_params("planner", auto_tune=True, damping_ratio=0.0)
@@ -204,8 +238,11 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             spin_until(lambda: name in statuses, 60.0, f"the monitor's report of {name}")
             spin_until(lambda: name in planned, 5.0, f"the planner's planned_move record of {name}")
             info = planned[name]
-            spin_until(lambda: rig["stamp"] > info.end_ns + 200_000_000, 10.0, "the simulated robot's diagnostics")
-            received, received_before = rig["received"] - received_before, rig["received"]
+            after = info.end_ns + 200_000_000
+            spin_until(lambda: rig["stamp"] > after and stream["stamp"] > after, 10.0,
+                       "the simulated robot's and the planner's diagnostics")
+            received, lost, late = (rig[key] - before[key] for key in ("received", "lost", "late"))
+            before = dict(rig)
             s = statuses[name]
             v = values_of(s)
             level = level_name(s.level)
@@ -219,15 +256,20 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                 case_name = details.get("profile", "auto")
             row = Row(m, k_plant, k_plan, case_name, f"{periods:g}" if periods else "", float(v["move_duration_s"]),
                       float(v["amplitude_mm"]), float(v.get("frequency_hz", "nan")),
-                      float(v.get("damping_ratio", "nan")), level, s.message, received, info.setpoints)
+                      float(v.get("damping_ratio", "nan")), level, s.message, received, info.setpoints,
+                      stream["published"], lost, late,
+                      row_problem(level, s.message, received, stream["published"], lost, late))
             rows.append(row)
-            echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{info.setpoints} setpoints)")
-            if level == "ERROR":
-                raise DemoError(f"the monitor reports an error for {label}: {s.message}")
+            echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{stream['published']} setpoints)"
+                 + ("" if row.valid else f" INVALID: {row.problem}"))
         set_params("planner", profile="sine", periods=0.0, auto_tune=False)
     finally:
         rec = close_session(node, nodes)
-    check_bag(out / "bag", rec, nodes, echo)
+    # what the publishers say they sent while the recorder listened: every move's setpoints, and the
+    # samples the accelerometer published between the diagnostics before the first move and after the last
+    sent = {"/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows),
+            "/accel": rig["published"] - first["published"] if rows else 0}
+    check_bag(out / "bag", rec, nodes, echo, sent)
     write_tables(rows, out)
     echo()
     echo(markdown_table(rows))
@@ -273,19 +315,21 @@ def close_session(node, nodes: Nodes):
     return rec
 
 
-def check_bag(bag: Path, recorder_exit, nodes: Nodes, echo) -> None:
+def check_bag(bag: Path, recorder_exit, nodes: Nodes, echo, published: dict | None = None) -> None:
     """The session's bag, after its recorder ended with ``recorder_exit``: read back whole by rosbags and
-    by the mcap reader (``verify_bag``), or DemoError."""
+    by the mcap reader, as its metadata.yaml says, with at least what the publishers say they sent
+    (``verify_bag``), or DemoError."""
     from .io.bags import BagError, verify_bag
 
     if recorder_exit not in (0, None):
         raise DemoError(f"the recorder ended with {recorder_exit}; see {nodes.logs / 'recorder.log'}")
     try:
-        counts = verify_bag(bag)
+        counts = verify_bag(bag, published=published)
     except BagError as exc:
-        raise DemoError(f"the session's bag does not read back: {exc}") from None
+        raise DemoError(f"the session's bag does not read back whole: {exc}") from None
+    sent = "".join(f", {n} of {t} as published" for t, n in sorted((published or {}).items()))
     echo(f"bag checked: {sum(counts.values())} messages on {len(counts)} topics read back whole by rosbags and by "
-         "the mcap reader (CRCs checked), the same counts as the recorder's")
+         f"the mcap reader (CRCs checked), the same counts as its metadata.yaml{sent}")
 
 
 def planner_subscribers(node, spin_until, wanted: int) -> tuple[int, bool]:
@@ -342,12 +386,16 @@ def markdown_table(rows) -> str:
     lines = ["| m [kg] | k plant [rad/s] | k planner [rad/s] | case | n | duration [s] | measured [±mm] | "
              "paper [±mm] | frequency [Hz] | setpoints received |",
              "|---|---|---|---|---|---|---|---|---|---|"]
+    invalid = [r for r in rows if not r.valid]
     for r in rows:
         paper = PAPER.get(r.mass, ("", ""))
         paper_text = {"regardless": paper[0], "tied": paper[1]}.get(r.case, "")
         lines.append(f"| {r.mass:g} | {r.k_plant:.4g} | {r.k_plan:.4g} | {CASES.get(r.case, r.case)} | {r.periods} | "
                      f"{r.duration_s:.3f} | {r.amplitude_mm:.3f} | {paper_text} | {r.frequency_hz:.4g} | "
                      f"{_setpoints(r)} |")
+    if invalid:
+        lines.append("")
+        lines += [f"**INVALID** m = {r.mass:g} kg, {CASES.get(r.case, r.case)}: {r.problem}" for r in invalid]
     ratios = []
     for m, cases in _ratio_by_mass(rows).items():
         if "tied" in cases and "regardless" in cases and cases["tied"].amplitude_mm > 0:
@@ -360,21 +408,26 @@ def markdown_table(rows) -> str:
 
 
 def _setpoints(r: Row) -> str:
-    if r.setpoints_planned < 0:
+    """``received/published`` (and the planned count where the stream skipped ticks on purpose);
+    bold and marked when the row is invalid."""
+    if r.setpoints_published < 0:
         return ""
-    text = f"{r.setpoints_received}/{r.setpoints_planned}"
-    return text if r.setpoints_received >= r.setpoints_planned else f"**{text}** (short)"
+    text = f"{r.setpoints_received}/{r.setpoints_published}"
+    if r.setpoints_planned > r.setpoints_published:
+        text += f" ({r.setpoints_planned - r.setpoints_published} skipped)"
+    return text if r.valid else f"**{text}** (INVALID)"
 
 
 def write_tables(rows, out: Path) -> None:
     with open(out / "table.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(["mass_kg", "k_plant", "k_planner", "case", "periods", "duration_s", "amplitude_mm",
-                    "paper_mm", "frequency_hz", "damping_ratio", "level", "setpoints_received", "setpoints_planned"])
+                    "paper_mm", "frequency_hz", "damping_ratio", "level", "setpoints_received", "setpoints_planned",
+                    "setpoints_published", "setpoints_lost", "setpoints_late", "problem"])
         for r in rows:
             paper = PAPER.get(r.mass, ("", ""))
             w.writerow([r.mass, f"{r.k_plant:.6g}", f"{r.k_plan:.6g}", r.case, r.periods, f"{r.duration_s:.6g}",
                         f"{r.amplitude_mm:.6g}", {"regardless": paper[0], "tied": paper[1]}.get(r.case, ""),
                         f"{r.frequency_hz:.6g}", f"{r.damping_ratio:.6g}", r.level, r.setpoints_received,
-                        r.setpoints_planned])
+                        r.setpoints_planned, r.setpoints_published, r.setpoints_lost, r.setpoints_late, r.problem])
     (out / "table.md").write_text(markdown_table(rows) + "\n", encoding="utf-8")

@@ -191,12 +191,22 @@ class BagReader:
             [c for c in self._reader.connections if topics is None or c.topic in topics]))
 
     def written_counts(self) -> dict[str, int] | None:
-        """Messages per topic as the writer counted them (``metadata.yaml``); None for a bag cut short."""
-        if self.warning is not None or not hasattr(self._reader, "metadata"):
+        """Messages per topic as the writer counted them, read from ``metadata.yaml`` itself; None for a
+        bag cut short (no metadata.yaml).  BagError when the file is there but does not say."""
+        import yaml
+
+        folder = self.path if self.path.is_dir() else self.path.parent
+        meta = folder / "metadata.yaml"
+        if self.warning is not None or not meta.is_file():
             return None
-        counts: dict[str, int] = {}
-        for c in self._reader.connections:
-            counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
+        try:
+            info = yaml.safe_load(meta.read_text(encoding="utf-8"))["rosbag2_bagfile_information"]
+            counts: dict[str, int] = {}
+            for entry in info["topics_with_message_count"]:
+                topic = entry["topic_metadata"]["name"]
+                counts[topic] = counts.get(topic, 0) + int(entry["message_count"])
+        except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
+            raise BagError(f"{meta}: does not say how many messages each topic holds ({_one_line(exc)})") from None
         return counts
 
     def messages(self, topics=None):
@@ -249,10 +259,13 @@ def mcap_counts(path) -> dict[str, int]:
     return counts
 
 
-def verify_bag(path, expected: dict | None = None) -> dict[str, int]:
+def verify_bag(path, expected: dict | None = None, published: dict | None = None) -> dict[str, int]:
     """Read every message of a bag with rosbags and with the mcap reader (CRCs checked); both must
-    give the same count per topic, and ``expected`` (e.g. the recorder's own counts) where given.
-    A bag cut short is checked as recovered.  Returns the counts; ``BagError`` says what is wrong."""
+    give the same count per topic, the same as its ``metadata.yaml``, and ``expected`` (e.g. the
+    recorder's own counts) where given.  ``published``: ``{topic: n}`` that the publishers say they
+    sent while the recorder listened; the bag must hold at least that many of each (it may hold more:
+    what was sent before or after the count was taken).  A bag cut short is checked as recovered.
+    Returns the counts; ``BagError`` says what is wrong."""
     with BagReader(path) as bag:
         by_rosbags: dict[str, int] = {}
         for msg in bag.messages():
@@ -269,6 +282,10 @@ def verify_bag(path, expected: dict | None = None) -> dict[str, int]:
         want = {t: n for t, n in expected.items() if n}
         if by_rosbags != want:
             raise BagError(f"{path}: holds {by_rosbags}, the recorder wrote {want}")
+    short = {t: (by_rosbags.get(t, 0), n) for t, n in (published or {}).items() if by_rosbags.get(t, 0) < n}
+    if short:
+        raise BagError(f"{path}: lost messages: " + ", ".join(f"{t} holds {have} of {n} published"
+                                                               for t, (have, n) in sorted(short.items())))
     return by_rosbags
 
 
