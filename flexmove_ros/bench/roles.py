@@ -132,6 +132,47 @@ def role_bare_loop(rate: float, seconds: float, realtime_priority: int) -> None:
     print(json.dumps({**st.summary(), "cpu": cpu, "expected": count, "refused": refused}), flush=True)
 
 
+def role_raw_pair(rate: float, seconds: float, side: str) -> None:
+    """The floor of transport here: a bare raw publisher (``side`` "pub": a paced loop publishing
+    serialized one-point JointTrajectory bytes at ``rate``) or a bare raw subscriber ("sub": a
+    RawTap counting them), rclpy and nothing else; prints JSON."""
+    import rclpy
+    from trajectory_msgs.msg import JointTrajectory
+
+    from ..core.deadlines import DeadlineClock
+    from ..io.trajectory_cdr import SetpointWire
+    from ..nodes.qos import KHZ
+    from ..nodes.tap import RawTap, SequenceGaps
+
+    rclpy.init()
+    if side == "sub":
+        tap, gaps = RawTap("bench_raw_sub"), SequenceGaps()
+        tap.subscribe(JointTrajectory, "/bench_raw", KHZ, lambda _t, _d, info: gaps.add(info))
+        print(json.dumps({"ready": True}), flush=True)
+        time.sleep(seconds)
+        tap.close()
+        rclpy.try_shutdown()
+        print(json.dumps({"received": gaps.received, "lost": gaps.missing}), flush=True)
+        return
+    node = rclpy.create_node("bench_raw_pub")
+    pub = node.create_publisher(JointTrajectory, "/bench_raw", KHZ)
+    wire = SetpointWire(["a", "b", "c"])
+    zero = [0.0, 0.0, 0.0]
+    time.sleep(1.0)  # discovery
+    count = int(round(seconds * rate))
+    clock = DeadlineClock(time.perf_counter() + 0.05, rate)
+    start_ns = time.time_ns()
+    i = 0
+    while i < count:
+        tick, _ = clock.wait(i)
+        pub.publish(wire.encode(start_ns + round(tick * 1e9 / rate), zero, zero, zero))
+        i = tick + 1
+    time.sleep(0.5)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    print(json.dumps({"published": count}), flush=True)
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m flexmove_ros.bench")
     sub = p.add_subparsers(dest="role", required=True)
@@ -147,8 +188,14 @@ def main(argv=None) -> None:
     b.add_argument("rate", type=float)
     b.add_argument("seconds", type=float)
     b.add_argument("realtime_priority", type=int)
+    r = sub.add_parser("raw-pair")
+    r.add_argument("rate", type=float)
+    r.add_argument("seconds", type=float)
+    r.add_argument("side", choices=("pub", "sub"))
     args = p.parse_args(argv)
-    if args.role == "subscribe":
+    if args.role == "raw-pair":
+        role_raw_pair(args.rate, args.seconds, args.side)
+    elif args.role == "subscribe":
         role_subscribe(args.topic, args.seconds, args.kind)
     elif args.role == "bare-loop":
         role_bare_loop(args.rate, args.seconds, args.realtime_priority)
