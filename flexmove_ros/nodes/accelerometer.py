@@ -166,6 +166,7 @@ class AccelerometerNode(Node):
             self._joint_pub = self.create_publisher(JointState, "joint_states", 10)
         # the simulated object's true relative state, beside what the monitor estimates (object_state)
         self._truth_pub = self.create_publisher(JointState, "sim/object_state", 10)
+        self._truth_axis: tuple = (None, "axis")  # (the rig's direction, its joint name)
         self._stream_buf: list = []  # (sent ns, positions, velocities, accelerations) not yet simulated
         self._stream_gaps = SequenceGaps()
         self._late_seen, self._late_wall = 0, -1e9  # rig.late as diagnostics last saw it, and when it grew
@@ -304,9 +305,11 @@ class AccelerometerNode(Node):
             _, volts, _ = self._rig.samples(t_ns)
             x, v = self._rig.plant.state.tolist()
         self._publish_samples(t_ns, volts)
+        direction = self._rig.config.direction
+        if self._truth_axis[0] != direction:
+            self._truth_axis = (direction, axis_name(direction) or "axis")
         self._truth_pub.publish(JointState(header=Header(stamp=convert.stamp(int(t_ns[-1]))),
-                                           name=[axis_name(self._rig.config.direction) or "axis"],
-                                           position=[x], velocity=[v]))
+                                           name=[self._truth_axis[1]], position=[x], velocity=[v]))
 
     # ------------------------------------------------------------------ UDP source
     def _start_udp(self) -> None:

@@ -34,6 +34,7 @@ from . import convert, params, planner_params, qos, status, streamer
 from .auto_tune import AutoTune
 from .ringing import RingingStart
 from .stream_process import ActiveMove, Outcome, StreamProcess
+from .tap import RawTap
 
 STOP_LEAD_S = 0.02  # how far ahead of the current tick a stop takes over the stream
 
@@ -69,7 +70,11 @@ class PlannerNode(Node):
         self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", qos.TRAJECTORY)
         self._move_pub = self.create_publisher(DiagnosticStatus, "planned_move", qos.RECORDS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, qos_profile_sensor_data)
+        # joint_states and object_state arrive at 50 Hz: taken by a thread of their own, the newest of
+        # each batch, so that they never wake the executor (see tap.RawTap.subscribe_latest)
+        self._state_tap = RawTap(self.get_name() + "_states", self.get_namespace(), 0.02)
+        self._state_tap.subscribe_latest(JointState, self.resolve_topic_name("joint_states"), qos_profile_sensor_data,
+                                         self._on_joint_states)
         # planned_trajectory is published from this guard condition, after the reply that started it
         self._planned_wake = self.create_guard_condition(self._publish_pending)
         self._diag_wake = self.create_guard_condition(self._publish_diagnostics)  # a plan's, after its reply
@@ -81,7 +86,8 @@ class PlannerNode(Node):
         self.create_service(Trigger, "execute", self._on_execute, qos_profile=qos.SERVICES)
 
         self._tuner = AutoTune(self, lambda: self._stream.active is None)
-        self._ringing = RingingStart(self)
+        self._ringing = RingingStart(self, lambda cb: self._state_tap.subscribe_latest(
+            JointState, self.resolve_topic_name("object_state"), qos_profile_sensor_data, cb))
         self.create_service(Trigger, "settle", self._on_settle, qos_profile=qos.SERVICES)
         self._stream = StreamProcess(streamer.StreamerConfig(
             node_name=self.get_name() + "_stream", namespace=self.get_namespace(),
@@ -295,6 +301,7 @@ class PlannerNode(Node):
         self._diag_pub.publish(status.array(self, [stream, last]))
 
     def close(self) -> None:
+        self._state_tap.close()
         self._stream.close()
 
 

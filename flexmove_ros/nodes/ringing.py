@@ -37,11 +37,16 @@ TIED = "start_tied"  # a plan's info key: it holds only at its planned start tim
 class RingingStart:
     """Part of the planner node: the latest ``object_state`` and what a move may start from."""
 
-    def __init__(self, node):
+    def __init__(self, node, subscribe=None):
+        """``subscribe(callback)``: how ``object_state`` reaches ``callback`` (default: a subscription
+        on ``node``'s executor)."""
         self._node = node
         self._latest: tuple | None = None  # (stamp ns, x, v, std, axis name, received monotonic)
         self.moved_until = 0  # ns: the end of the last move streamed; an estimate from before it is out of date
-        node.create_subscription(JointState, "object_state", self._on_state, qos_profile_sensor_data)
+        if subscribe is None:
+            node.create_subscription(JointState, "object_state", self._on_state, qos_profile_sensor_data)
+        else:
+            subscribe(self._on_state)
 
     def _p(self, name):
         return self._node.get_parameter(name).value

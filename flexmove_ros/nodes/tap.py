@@ -32,6 +32,8 @@ class RawTap:
         self._period = float(period_s)
         self._after = after_drain
         self._wake = self.node.create_guard_condition(lambda: None)  # close() wakes a blocked wait
+        self._ws = None  # (subscriptions it was built for, the wait set)
+        self._latest_takers: list = []  # subscribe_latest's: each hands on the newest of a batch
         self._thread = None
         if thread:
             self._thread = threading.Thread(target=self._run, daemon=True, name=f"{name}-drain")
@@ -42,6 +44,30 @@ class RawTap:
         sub = self.node.create_subscription(msg_type, topic, lambda _m: None, qos, raw=True)
         with self._lock:
             self._subs.append((topic, sub, sink))
+
+    def subscribe_latest(self, msg_type, topic: str, qos, callback) -> None:
+        """``callback(msg)`` in this tap's thread with the newest message of ``topic`` of each batch,
+        deserialized (a state topic such as joint_states: only the latest matters, and it never wakes
+        an executor); a message that does not deserialize is dropped."""
+        from rclpy.serialization import deserialize_message
+
+        newest: list = []
+
+        def sink(_topic, data, _info):
+            newest[:] = [data]
+
+        def take():
+            if newest:
+                data = newest.pop()
+                try:
+                    msg = deserialize_message(data, msg_type)
+                except Exception:  # noqa: BLE001 - a malformed message carries nothing
+                    return
+                callback(msg)
+
+        self.subscribe(msg_type, topic, qos, sink)
+        with self._lock:
+            self._latest_takers.append(take)
 
     def drain(self) -> int:
         """Take and hand out everything waiting now; returns how many messages."""
@@ -57,16 +83,23 @@ class RawTap:
                         break
                     sink(topic, got[0], got[1])
                     count += 1
+        with self._lock:
+            takers = list(self._latest_takers)
+        for take in takers:
+            take()
         return count
 
     def wait(self, timeout_ns: int = IDLE_WAIT_NS) -> bool:
         """Block, without holding the GIL, until a message is waiting on a subscription, ``close()``
-        is called or ``timeout_ns`` passes; whether a message is waiting."""
+        is called or ``timeout_ns`` passes; whether a message is waiting.  The wait set is built once
+        for the subscriptions there are, and again only when one is added."""
         with self._lock:
             subs = [s for _, s, _ in self._subs]
         context = self.node.context
         with context.handle, self._wake.handle:
-            ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, context.handle)
+            if self._ws is None or self._ws[0] != len(subs):
+                self._ws = (len(subs), _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, context.handle))
+            ws = self._ws[1]
             ws.clear_entities()
             for sub in subs:
                 ws.add_subscription(sub.handle)
