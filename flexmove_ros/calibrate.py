@@ -44,6 +44,7 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
             print(text, flush=True)
 
     out = Path(out or time.strftime("flexmove_calibration/%Y%m%d-%H%M%S"))
+    qos.deep_queues()  # its tap takes /accel at 1.5 kHz
     rclpy.init()
     node = rclpy.create_node("flexmove_calibrate")
     tap = RawTap("flexmove_calibrate_tap")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import atexit
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -16,9 +15,19 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 
 def isolate() -> int:
-    """Pick a random ROS domain and keep discovery on this machine (call before rclpy.init)."""
-    domain = random.SystemRandom().randint(1, 100)
+    """Claim a ROS domain no other process here uses (``client.claim_domain``: test workers, a demo
+    or a benchmark running at the same time) and keep discovery on this machine (call before
+    rclpy.init); the domain this process claimed before is released."""
+    from flexmove_ros.client import claim_domain, release_domain
+
+    old = os.environ.get("ROS_DOMAIN_ID")
+    domain = claim_domain(1, 100)
+    if old and old.isdigit() and int(old) != domain:
+        release_domain(int(old))
     os.environ["ROS_DOMAIN_ID"] = str(domain)
+    from flexmove_ros.nodes.qos import deep_queues
+
+    deep_queues()  # as every node does: the kilohertz topics' depth holds in this test's readers too
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.pop("ROS_LOCALHOST_ONLY", None)
     return domain

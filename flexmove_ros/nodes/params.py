@@ -189,6 +189,9 @@ def run_node(factory, name: str, args=None) -> None:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    from .qos import deep_queues
+
+    deep_queues()
     rclpy.init(args=args)
     node = None
     try:

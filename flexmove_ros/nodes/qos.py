@@ -1,6 +1,17 @@
 """The QoS profiles the nodes and tools share, defined once."""
 
+import os
+
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+FASTDDS_PROFILES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fastdds.xml")
+
+
+def deep_queues() -> None:
+    """Let this process's (and its children's) Fast DDS readers and writers hold KHZ_DEPTH samples:
+    Fast DDS caps every history at 5000 samples unless a profile says otherwise
+    (``fastdds.xml``).  Call before ``rclpy.init``; a profiles file the user has set is kept."""
+    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", FASTDDS_PROFILES)
 
 
 def latched(depth: int = 1) -> QoSProfile:

@@ -276,6 +276,9 @@ def run(conn, config: StreamerConfig) -> None:
 
     from .qos import KHZ
 
+    from .qos import deep_queues
+
+    deep_queues()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node(config.node_name, namespace=config.namespace or "/")
     pub = node.create_publisher(JointTrajectory, config.topic, KHZ)
