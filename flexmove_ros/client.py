@@ -11,12 +11,45 @@ from .core.units import stamp_ns
 ISOLATION_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")
 
 
+_CLAIMS: dict = {}  # domain -> the open lock file that claims it for this process
+
+
+def claim_domain(lo: int, hi: int) -> int:
+    """A ROS domain in [lo, hi], chosen at random among those no other process on this machine has
+    claimed: each claim is an exclusive lock on a file in the temporary folder, held while this
+    process lives (or until ``release_domain``), so that two tools, or two test workers, running at
+    once never share a domain."""
+    import fcntl
+    import tempfile
+
+    ids = list(range(int(lo), int(hi) + 1))
+    random.SystemRandom().shuffle(ids)
+    for domain in ids:
+        if domain in _CLAIMS:
+            continue
+        fh = open(os.path.join(tempfile.gettempdir(), f"flexmove-ros-domain-{domain}.lock"), "a")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            continue
+        _CLAIMS[domain] = fh
+        return domain
+    raise RuntimeError(f"every ROS domain in {lo}..{hi} is claimed by another process on this machine")
+
+
+def release_domain(domain: int) -> None:
+    fh = _CLAIMS.pop(int(domain), None)
+    if fh is not None:
+        fh.close()
+
+
 def isolated_env(lo: int, hi: int, join: bool = False) -> dict:
-    """A copy of the environment on a random ROS domain in [lo, hi], discovery kept on this machine,
-    for the node processes a tool starts; ``join``: this process uses that domain too (before
-    ``rclpy.init``)."""
+    """A copy of the environment on a ROS domain in [lo, hi] of this process's own (``claim_domain``),
+    discovery kept on this machine, for the node processes a tool starts; ``join``: this process uses
+    that domain too (before ``rclpy.init``)."""
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(lo, hi))
+    env["ROS_DOMAIN_ID"] = str(claim_domain(lo, hi))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_LOCALHOST_ONLY", None)
     if join:
