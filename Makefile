@@ -6,7 +6,11 @@ PIP := $(PY) -m pip --disable-pip-version-check -q
 PYTEST_ARGS ?=
 DEMO_ARGS ?=
 
-.PHONY: demo test venv clean
+# the end-to-end tests again, one test at a time, with one CPU-bound process competing (conftest --busy)
+E2E_TESTS ?= test/test_busy_rig.py test/test_monitor_e2e.py test/test_honest_loop.py test/test_session.py \
+	test/test_ringing_e2e.py
+
+.PHONY: demo test test-busy venv clean
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +31,9 @@ demo: $(VENV)/.runtime
 
 test: $(VENV)/.test
 	$(PY) -m pytest $(PYTEST_ARGS)
+
+test-busy: $(VENV)/.test
+	$(PY) -m pytest -n 0 --busy $(PYTEST_ARGS) $(E2E_TESTS)
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info

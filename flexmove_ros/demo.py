@@ -61,10 +61,34 @@ class Row:
     setpoints_lost: int = 0  # never reached the simulated robot (gaps in the stream's sequence)
     setpoints_late: int = 0  # reached it after their time had been simulated
     problem: str = ""  # why the row is invalid ("" when nothing was lost or late)
+    physics_mm: float = float("nan")  # what the damped single mode gives for the planned move, as the monitor measures
+
+    @property
+    def physics_error(self) -> float:
+        """Measured against physics, relative (NaN where physics is not computed)."""
+        return self.amplitude_mm / self.physics_mm - 1.0 if self.physics_mm > 0 else float("nan")
 
     @property
     def valid(self) -> bool:
         return not self.problem
+
+
+def physics_mm(distance: float, k_plan: float, periods: float, k_plant: float, damping: float,
+               window_periods: float) -> float:
+    """The residual the damped single mode (k_plant, damping) is left with by the paper's profile planned
+    for k_plan with ``periods``, as the monitor measures it: half the peak-to-peak of the free swing over
+    ``window_periods`` periods of k_plan after the move's end (closed form, no servo, no noise)."""
+    import numpy as np
+
+    from .core.profiles import SineProfile
+    from .core.residual import end_state, free_state
+
+    profile = SineProfile(distance, k_plan, periods)
+    t = np.linspace(0.0, profile.duration, 20001)
+    x0, v0 = end_state(profile.sample(t)[2], t, k_plant, damping)
+    tau = np.linspace(0.0, window_periods * 2 * math.pi / k_plan, 20001)
+    x = np.array([free_state((x0, v0), float(s), [k_plant], damping)[0][0] for s in tau])
+    return 0.5 * float(x.max() - x.min()) * 1e3
 
 
 def row_problem(level: str, message: str, received: int, published: int, lost: int, late: int) -> str:
@@ -258,7 +282,8 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                       float(v["amplitude_mm"]), float(v.get("frequency_hz", "nan")),
                       float(v.get("damping_ratio", "nan")), level, s.message, received, info.setpoints,
                       stream["published"], lost, late,
-                      row_problem(level, s.message, received, stream["published"], lost, late))
+                      row_problem(level, s.message, received, stream["published"], lost, late),
+                      physics_mm(distance, k_plan, periods, k_plant, damping, window_periods) if periods else math.nan)
             rows.append(row)
             echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{stream['published']} setpoints)"
                  + ("" if row.valid else f" INVALID: {row.problem}"))
@@ -384,14 +409,14 @@ def _ratio_by_mass(rows):
 
 def markdown_table(rows) -> str:
     lines = ["| m [kg] | k plant [rad/s] | k planner [rad/s] | case | n | duration [s] | measured [±mm] | "
-             "paper [±mm] | frequency [Hz] | setpoints received |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "physics [±mm] | paper [±mm] | frequency [Hz] | setpoints received |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     invalid = [r for r in rows if not r.valid]
     for r in rows:
         paper = PAPER.get(r.mass, ("", ""))
         paper_text = {"regardless": paper[0], "tied": paper[1]}.get(r.case, "")
         lines.append(f"| {r.mass:g} | {r.k_plant:.4g} | {r.k_plan:.4g} | {CASES.get(r.case, r.case)} | {r.periods} | "
-                     f"{r.duration_s:.3f} | {r.amplitude_mm:.3f} | {paper_text} | {r.frequency_hz:.4g} | "
+                     f"{r.duration_s:.3f} | {r.amplitude_mm:.3f} | {_physics(r)} | {paper_text} | {r.frequency_hz:.4g} | "
                      f"{_setpoints(r)} |")
     if invalid:
         lines.append("")
@@ -405,6 +430,11 @@ def markdown_table(rows) -> str:
         lines.append("Residual regardless of the period / tied to the period: " + ", ".join(ratios)
                      + " (the paper: about 3 to 10 times)")
     return "\n".join(lines)
+
+
+def _physics(r: Row) -> str:
+    """The damped single mode's residual and how far the measurement is from it."""
+    return "" if not r.physics_mm > 0 else f"{r.physics_mm:.3f} ({100 * r.physics_error:+.1f} %)"
 
 
 def _setpoints(r: Row) -> str:
@@ -423,11 +453,12 @@ def write_tables(rows, out: Path) -> None:
         w = csv.writer(fh)
         w.writerow(["mass_kg", "k_plant", "k_planner", "case", "periods", "duration_s", "amplitude_mm",
                     "paper_mm", "frequency_hz", "damping_ratio", "level", "setpoints_received", "setpoints_planned",
-                    "setpoints_published", "setpoints_lost", "setpoints_late", "problem"])
+                    "setpoints_published", "setpoints_lost", "setpoints_late", "problem", "physics_mm"])
         for r in rows:
             paper = PAPER.get(r.mass, ("", ""))
             w.writerow([r.mass, f"{r.k_plant:.6g}", f"{r.k_plan:.6g}", r.case, r.periods, f"{r.duration_s:.6g}",
                         f"{r.amplitude_mm:.6g}", {"regardless": paper[0], "tied": paper[1]}.get(r.case, ""),
                         f"{r.frequency_hz:.6g}", f"{r.damping_ratio:.6g}", r.level, r.setpoints_received,
-                        r.setpoints_planned, r.setpoints_published, r.setpoints_lost, r.setpoints_late, r.problem])
+                        r.setpoints_planned, r.setpoints_published, r.setpoints_lost, r.setpoints_late, r.problem,
+                        f"{r.physics_mm:.6g}"])
     (out / "table.md").write_text(markdown_table(rows) + "\n", encoding="utf-8")

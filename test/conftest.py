@@ -34,3 +34,26 @@ def probe():
     yield node
     node.destroy_node()
     rclpy.shutdown()
+
+
+def pytest_addoption(parser):
+    parser.addoption("--busy", action="store_true",
+                     help="run the tests with one CPU-bound process competing for the machine (a busy lab PC)")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _busy_machine(request):
+    """With --busy, one CPU-bound process (a pure-Python busy loop) runs for the whole session, as
+    the other work on a lab PC would; it is ended when the session ends."""
+    if not request.config.getoption("--busy"):
+        yield None
+        return
+    import subprocess
+    import sys
+
+    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        yield hog
+    finally:
+        hog.kill()
+        hog.wait()

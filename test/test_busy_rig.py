@@ -26,7 +26,9 @@ def loop(probe, tmp_path_factory):
     logs = tmp_path_factory.mktemp("busy_rig")
     home = f"[{-HALF}, 0.0, 0.0]"
     planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", f"home:={home}"], log_path=logs / "planner.log")
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={home}", "-p", "sim.noise_std:=0.001"],
+    # no sensor noise: the two residuals are compared within 2 %, and 1 mm/s^2 of noise alone moves
+    # the monitor's reading by about 1 %
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={home}", "-p", "sim.noise_std:=0.0"],
                         log_path=logs / "accel.log")
     monitor = NodeProcess("flexmove_ros.nodes.monitor", log_path=logs / "monitor.log")
     statuses = {}

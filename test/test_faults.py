@@ -18,6 +18,7 @@ from rcl_interfaces.srv import SetParameters
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.client import path_setpoints
+from flexmove_ros.core.whereabouts import Whereabouts
 from flexmove_ros.io.bags import verify_bag
 from flexmove_ros.io.config import default_params, robot_from_params
 from rosutil import Driver, NodeProcess, latest_status, wait_planner_sees
@@ -352,8 +353,9 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         assert gap <= D["start_tolerance"], gap  # (from home it would be 0.15 m)
         assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
         # no fresh joint_states: refused with the reason, unless request.start says where the robot is
+        # (joint_states taken at rest where the last move ended count for Whereabouts.rest_timeout)
         accel.stop()
-        probe.spin_for(D["joint_states_timeout"] + 0.3)
+        probe.spin_for(Whereabouts.rest_timeout + 0.3)
         count = len(stream)
         assert not _plan_or_none(probe, 0.1)
         assert "where the robot is is not known" in planner.log()

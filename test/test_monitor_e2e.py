@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from sensor_msgs.msg import Imu
 from trajectory_msgs.msg import JointTrajectory
@@ -14,7 +14,7 @@ from flexmove_ros.core.planning import plan_rigid
 from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.residual import residual_vibration
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
-from rosutil import LATCHED, NodeProcess, Probe, isolate, wait_planner_sees
+from rosutil import LATCHED, NodeProcess, Probe, isolate, latest_status, wait_planner_sees
 
 pytestmark = pytest.mark.timeout(400)
 K_PLAN = 5.78
@@ -34,8 +34,7 @@ def rig(tmp_path_factory):
             "-p", f"sim.natural_frequency:={K_PLAN}", "-p", f"sim.damping_ratio:={ZETA}", "-p", "sim.noise_std:=0.001",
             "-p", f"sim.home:={A}"],
             log_path=logs / "accel.log"),
-        "monitor": NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K_PLAN}",
-                                                             "-p", "stale_after_s:=0.5"],
+        "monitor": NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K_PLAN}"],
                                log_path=logs / "monitor.log"),
     }
     probe = Probe()
@@ -45,7 +44,8 @@ def rig(tmp_path_factory):
     probe.forget("accel_filtered")
     wait_planner_sees(probe, 1, stream=1)  # the monitor; the simulated robot on the stream
     state = {"at": A, "logs": logs, "procs": procs, "plant": (K_PLAN, ZETA),
-             "stream": probe.record_raw(JointTrajectory, "joint_trajectory")}
+             "stream": probe.record_raw(JointTrajectory, "joint_trajectory"),
+             "diags": probe.record(DiagnosticArray, "/diagnostics")}
     yield probe, statuses, state
     probe.destroy_node()
     rclpy.shutdown()
@@ -72,9 +72,22 @@ def move(rig):
     name = f"move {stamp.sec}.{stamp.nanosec:09d}"
     assert probe.spin_until(lambda: any(s.name == name for s in statuses), 40), state["procs"]["monitor"].log()
     status = next(s for s in statuses if s.name == name)
-    late = [line for line in state["procs"]["accelerometer"].log().splitlines() if "arrived" in line]
-    assert not late, "the simulated rig missed part of a move: " + "; ".join(late)
+    # nothing lost or late on the way: the simulated robot's own counts, from its diagnostics
+    rig_status = latest_status(state["diags"], lambda n: n.startswith("accelerometer"))
+    if rig_status is not None:
+        counts = {kv.key: kv.value for kv in rig_status.values}
+        assert counts.get("setpoints_lost") == "0" and counts.get("setpoints_late") == "0", counts
     return status, {kv.key: kv.value for kv in status.values}
+
+
+def expected_level(ref_mm: float, threshold_mm: float = 0.5):
+    """The level the monitor must report for a residual of ``ref_mm`` (None within 10 % of the
+    threshold, where the measurement's few per cent decide)."""
+    if ref_mm <= 0.9 * threshold_mm:
+        return DiagnosticStatus.OK
+    if ref_mm >= 1.1 * threshold_mm:
+        return DiagnosticStatus.WARN
+    return None
 
 
 def streamed(rig, since: int):
@@ -95,9 +108,16 @@ def streamed(rig, since: int):
     model.command(sent, np.array([list(m.points[0].positions) for m in msgs]))
     model.samples(sent[0] + np.arange(0, int(((sent[-1] - sent[0]) * 1e-9 + 0.3) * 1500)) * 666_667)
     x, xd = model.plant.state
-    stalled = "the stream stalled" in state["procs"]["planner"].log()[state.get("log_at", 0):]
-    state["log_at"] = len(state["procs"]["planner"].log())
+    # the stream's own count of stalls beyond max_skip, from the planner's diagnostics of the last move
+    assert probe.spin_until(lambda: (latest_status(state["diags"], lambda n: n.endswith(": stream")) is not None
+                                     and _stream_values(state)["streaming"] == "false"), 10)
+    stalled = float(_stream_values(state)["stalls"]) > 0
     return math.hypot(x, xd / k) * 1e3, stalled
+
+
+def _stream_values(state) -> dict:
+    st = latest_status(state["diags"], lambda n: n.endswith(": stream"))
+    return {kv.key: kv.value for kv in st.values}
 
 
 def reference(rig, since: int, closed_form_mm: float) -> tuple[float, bool]:
@@ -124,8 +144,7 @@ def test_matched_frequency_leaves_no_oscillation(rig):
     status, v = move(rig)
     ref, stalled = reference(rig, since, 0.0)
     assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref)
-    if not stalled:
-        assert status.level == DiagnosticStatus.OK, status.message
+    assert expected_level(ref) in (None, status.level), (ref, stalled, status.message)
     # a stream that fell behind catches up: the move ends on time either way
     assert float(v["move_duration_s"]) == pytest.approx(SineProfile(0.41, K_PLAN, 2).duration, abs=2e-3)
     assert int(v["samples"]) > 1000
@@ -203,8 +222,7 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
     status, v = move(rig)
     ref, stalled = reference(rig, since, 0.0)  # a stall of the stream on a loaded machine leaves some
     assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref)
-    if not stalled:
-        assert status.level == DiagnosticStatus.OK, status.message
+    assert expected_level(ref) in (None, status.level), (ref, stalled, status.message)
 
 
 # the monitor's amplitude agrees with the physics within a few per cent (test_honest_loop): a move
