@@ -172,10 +172,12 @@ def bench_loop(stream_s: float = 20.0, idle_s: float = 10.0, baseline_s: float =
           f"monitor: {monitor.get('samples_lost', '?')} samples lost")
     bad = bool(lost) or rig.get("setpoints_late", "0") != "0" or rig.get("setpoints_lost", "0") != "0"
     try:
-        counts = verify_bag(out / "bag", published={"/joint_trajectory": published})
-        print(f"bag: {sum(counts.values())} messages read back whole by rosbags and mcap, every published setpoint in it"
-              f" (recorder exit {rec})")
+        counts = verify_bag(out / "bag")
     except BagError as exc:
         print(f"bag: {exc}")
-        bad = True
+        return 1
+    held = counts.get("/joint_trajectory", 0)
+    print(f"bag: {sum(counts.values())} messages read back whole by rosbags and mcap; /joint_trajectory holds {held} "
+          f"of the {published} setpoints published (recorder exit {rec})")
+    bad = bad or held < published
     return 1 if bad else 0

@@ -133,29 +133,39 @@ def role_bare_loop(rate: float, seconds: float, realtime_priority: int) -> None:
 
 
 def role_raw_pair(rate: float, seconds: float, side: str) -> None:
-    """The floor of transport here: a bare raw publisher (``side`` "pub": a paced loop publishing
-    serialized one-point JointTrajectory bytes at ``rate``) or a bare raw subscriber ("sub": a
-    RawTap counting them), rclpy and nothing else; prints JSON."""
+    """The floor of transport here, bare rclpy and nothing of this package but the wire format: a
+    raw publisher (``side`` "pub": a paced loop publishing serialized one-point JointTrajectory bytes
+    at ``rate``) or a raw subscriber ("sub": a node no executor spins, its one subscription taken in
+    batches every 20 ms by the main thread); prints JSON."""
     import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from trajectory_msgs.msg import JointTrajectory
 
     from ..core.deadlines import DeadlineClock
     from ..io.trajectory_cdr import SetpointWire
-    from ..nodes.qos import KHZ
-    from ..nodes.tap import RawTap, SequenceGaps
 
+    qos = QoSProfile(depth=15000, reliability=ReliabilityPolicy.RELIABLE)
     rclpy.init()
     if side == "sub":
-        tap, gaps = RawTap("bench_raw_sub"), SequenceGaps()
-        tap.subscribe(JointTrajectory, "/bench_raw", KHZ, lambda _t, _d, info: gaps.add(info))
+        node = rclpy.create_node("bench_raw_sub")
+        sub = node.create_subscription(JointTrajectory, "/bench_raw", lambda _m: None, qos, raw=True)
         print(json.dumps({"ready": True}), flush=True)
-        time.sleep(seconds)
-        tap.close()
+        received, lost, last = 0, 0, None
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            time.sleep(0.02)
+            with sub.handle:
+                while (got := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    seq = got[1].get("publication_sequence_number")
+                    if last is not None and seq is not None and seq > last + 1:
+                        lost += seq - last - 1
+                    received, last = received + 1, seq
+        node.destroy_node()
         rclpy.try_shutdown()
-        print(json.dumps({"received": gaps.received, "lost": gaps.missing}), flush=True)
+        print(json.dumps({"received": received, "lost": lost}), flush=True)
         return
     node = rclpy.create_node("bench_raw_pub")
-    pub = node.create_publisher(JointTrajectory, "/bench_raw", KHZ)
+    pub = node.create_publisher(JointTrajectory, "/bench_raw", qos)
     wire = SetpointWire(["a", "b", "c"])
     zero = [0.0, 0.0, 0.0]
     time.sleep(1.0)  # discovery
