@@ -162,3 +162,41 @@ def test_recorder_closes_the_bag_on_ctrl_c_and_survives_a_kill(tmp_path):
                 assert sum(verify_bag(bag).values()) == len(stamps)
     finally:
         accel.stop()
+
+
+def test_the_recorder_subscribes_once_a_publisher_is_there_with_its_qos(tmp_path):
+    """A topic the graph knows only from a subscriber (the rig's, before the stream's publisher is
+    discovered) is waited for: subscribed then, the recorder would be best effort and volatile, lose
+    a reliable publisher's bursts and miss what a latched one sent before it matched."""
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+
+    from rosutil import isolate
+
+    isolate()
+    rclpy.init()
+    node = rclpy.create_node("qos_probe")
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(String, "/early", lambda _m: None, latched)  # the topic exists, no publisher yet
+    bag = tmp_path / "bag"
+    rec = subprocess.Popen([sys.executable, "-m", "flexmove_ros.cli", "record", "--out", str(bag), "--topics", "/early"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        time.sleep(4.0)  # the recorder has seen the topic, from the subscription only
+        pub = node.create_publisher(String, "/early", latched)
+        pub.publish(String(data="sent before the recorder matched"))
+        end = time.monotonic() + 4.0
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        # the recorder's subscription, as the graph shows it: the publisher's reliability and durability
+        theirs = [i.qos_profile for i in node.get_subscriptions_info_by_topic("/early") if i.node_name != "qos_probe"]
+    finally:
+        rec.send_signal(signal.SIGINT)
+        _, err = rec.communicate(timeout=30)
+        node.destroy_node()
+        rclpy.shutdown()
+    assert rec.returncode == 0, err
+    assert len(theirs) == 1, theirs
+    assert theirs[0].reliability == ReliabilityPolicy.RELIABLE and theirs[0].durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert verify_bag(bag).get("/early") == 1, err

@@ -52,10 +52,12 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording {', '.join(sorted(self._wanted))} into {out} (MCAP)")
 
     def _discover(self) -> None:
-        """Subscribe to each wanted topic once its type is known, with QoS matching its publishers."""
+        """Subscribe to each wanted topic once it has a publisher, with QoS matching its publishers.
+        A topic the graph knows only from its subscribers is waited for: subscribed then, it would be
+        best effort and volatile, and lose what a reliable publisher sends in bursts."""
         types = dict(self.get_topic_names_and_types())
         for topic in self._wanted:
-            if topic in self._subs or topic not in types:
+            if topic in self._subs or topic not in types or self.count_publishers(topic) == 0:
                 continue
             type_name = types[topic][0]
             try:
@@ -78,7 +80,8 @@ class RecorderNode(Node):
             self._single[topic] = len(pubs) == 1
             self._tap.subscribe(cls, topic, qos, self._on_message)
             self._subs[topic] = type_name
-            self.get_logger().info(f"recording {topic} ({type_name})")
+            self.get_logger().info(f"recording {topic} ({type_name}, {'reliable' if reliable else 'best effort'}"
+                                   f"{', latched' if latched else ''})")
         for topic in self._subs:  # gaps in sequence numbers mean loss only with one publisher
             self._single[topic] = self.count_publishers(topic) == 1
 
