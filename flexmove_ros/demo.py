@@ -294,7 +294,11 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     # samples the accelerometer published between the diagnostics before the first move and after the last
     sent = {"/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows),
             "/accel": rig["published"] - first["published"] if rows else 0}
-    check_bag(out / "bag", rec, nodes, echo, sent)
+    try:
+        check_bag(out / "bag", rec, nodes, echo, sent)
+        bag_problem = None
+    except DemoError as exc:  # the table is still printed, then the demo fails with it
+        bag_problem = exc
     write_tables(rows, out)
     echo()
     echo(markdown_table(rows))
@@ -304,6 +308,8 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         report_bag(out / "bag", out / "report", echo=lambda *a, **k: None)
     echo(f"\nsession: {out} (bag/, table.csv, table.md" + (", report/" if report else "") +
          f"); {time.monotonic() - t_start:.0f} s")
+    if bag_problem is not None:
+        raise bag_problem
     return rows, out
 
 
