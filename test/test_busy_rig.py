@@ -66,6 +66,7 @@ def test_a_rig_stopped_for_2_s_mid_move_gives_the_same_residual(loop):
     _move(loop, [-HALF, 0.0, 0.0])  # back to the start
     stalled = _move(loop, [HALF, 0.0, 0.0], stall_after_s=0.5)
     a, b = (float(values_of(s)["amplitude_mm"]) for s in (calm, stalled))
+    print(f"undisturbed ±{a:.4f} mm, the rig stopped 2 s mid-move ±{b:.4f} mm ({100 * (b - a) / a:+.2f} %)")
     # (the planner's default k, 5.78 rad/s, is 2 % above the rig's beam: a few mm are left, WARN)
     assert calm.level != DiagnosticStatus.ERROR, calm.message
     assert stalled.level != DiagnosticStatus.ERROR, stalled.message

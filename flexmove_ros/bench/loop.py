@@ -110,8 +110,6 @@ class _Loop:
         self.client.spin_until(lambda: time.monotonic() >= end, seconds + 5.0, "the idle phase")
 
     def close(self):
-        import rclpy
-
         from ..demo import close_session
 
         return close_session(self.node, self.nodes)
