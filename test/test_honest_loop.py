@@ -154,7 +154,11 @@ def test_the_monitor_reports_what_the_stream_did(loop, robot, limits):
         return results[case][0] - honest, results[case][1] - results["honest"][1]
 
     measured, model = change("every_20th")
-    assert abs(model) < 0.02 * results["honest"][1] and abs(measured - model) < 0.1, log
+    # the 33 us delays change nothing by themselves (the model on the planned times); what the model of
+    # the times really sent adds is this thread's own jitter (large on a busy machine), and the monitor
+    # follows that
+    assert abs(timely["every_20th"] - timely["honest"]) < 0.02 * timely["honest"], (timely, log)
+    assert abs(measured - model) < 0.1, log
     measured, model = change("block")
     assert model > 0.5 * results["honest"][1], log
     assert measured == pytest.approx(model, rel=0.05), log
