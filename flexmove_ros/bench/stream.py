@@ -25,6 +25,8 @@ def _stream_row(name, summary, expected, cpu, sub) -> list:
 
 def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
     import rclpy
+
+    from ..client import path_setpoints
     from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.srv import GetPlan
 
@@ -60,7 +62,7 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
         cpu0, wall0, steal0 = cpu_seconds(planner.p.pid), time.perf_counter(), stolen_seconds()
         fut = cli.call_async(plan_request([0.2, 0.0, 0.0], "world"))
         rclpy.spin_until_future_complete(node, fut, timeout_sec=30)
-        n = len(fut.result().plan.poses)
+        n = path_setpoints(fut.result().plan, rate)  # the setpoints the move streams (its path is sampled)
         end = time.monotonic() + duration + 2.0
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
