@@ -71,8 +71,7 @@ class MonitorNode(Node):
         self._frame = ""
         self._wire = ImuWire("")
         self._malformed = 0
-        self._pending: list = []  # (stamp ns, value) not yet filtered
-        self._pending_lock = threading.Lock()
+        self._pending: list = []  # (stamp ns, value) not yet filtered: filled and emptied by the tap's thread
         self._filter: StreamingFilter | None = None
         self._fs: float | None = None
         self._last_raw_ns: int | None = None
@@ -142,8 +141,7 @@ class MonitorNode(Node):
                                     throttle_duration_sec=2.0)
         if frame != self._frame:
             self._frame, self._wire = frame, ImuWire(frame)
-        with self._pending_lock:
-            self._pending.append((ns, accel[self._axis]))
+        self._pending.append((ns, accel[self._axis]))
 
     def _process(self) -> None:
         """A batch of samples from the tap's thread: filtered, published, estimated; due moves reported."""
@@ -156,11 +154,10 @@ class MonitorNode(Node):
             self._evaluate_due()
 
     def _process_locked(self) -> None:
-        with self._pending_lock:
-            batch, self._pending = self._pending, []
-            if self._fs is None and len(batch) < 2:  # the sample rate needs two samples
-                self._pending = batch
-                batch = []
+        batch, self._pending = self._pending, []
+        if self._fs is None and len(batch) < 2:  # the sample rate needs two samples
+            self._pending = batch
+            batch = []
         if batch:
             t = np.fromiter((b[0] for b in batch), dtype=np.int64, count=len(batch))
             x = np.fromiter((b[1] for b in batch), dtype=float, count=len(batch))
