@@ -81,13 +81,14 @@ def physics_mm(distance: float, k_plan: float, periods: float, k_plant: float, d
     import numpy as np
 
     from .core.profiles import SineProfile
-    from .core.residual import end_state, free_state
+    from .core.residual import end_state
 
     profile = SineProfile(distance, k_plan, periods)
     t = np.linspace(0.0, profile.duration, 20001)
     x0, v0 = end_state(profile.sample(t)[2], t, k_plant, damping)
     tau = np.linspace(0.0, window_periods * 2 * math.pi / k_plan, 20001)
-    x = np.array([free_state((x0, v0), float(s), [k_plant], damping)[0][0] for s in tau])
+    wd = k_plant * math.sqrt(1.0 - damping**2)  # the free swing from (x0, v0), in closed form
+    x = np.exp(-damping * k_plant * tau) * (x0 * np.cos(wd * tau) + (v0 + damping * k_plant * x0) / wd * np.sin(wd * tau))
     return 0.5 * float(x.max() - x.min()) * 1e3
 
 
