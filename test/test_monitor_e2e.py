@@ -72,6 +72,11 @@ def move(rig):
     name = f"move {stamp.sec}.{stamp.nanosec:09d}"
     assert probe.spin_until(lambda: any(s.name == name for s in statuses), 40), state["procs"]["monitor"].log()
     status = next(s for s in statuses if s.name == name)
+    stream = _stream_status(probe, state)
+    if stream.level == DiagnosticStatus.ERROR:  # a stall ended the move held: the robot is where it held
+        where = {kv.key: kv.value for kv in stream.values}.get("measured_position", "")
+        if where:
+            state["at"] = [float(x) for x in where.strip("()").split(",")]
     # nothing lost or late on the way: the simulated robot's own counts, from its diagnostics
     rig_status = latest_status(state["diags"], lambda n: n.startswith("accelerometer"))
     if rig_status is not None:
@@ -108,16 +113,20 @@ def streamed(rig, since: int):
     model.command(sent, np.array([list(m.points[0].positions) for m in msgs]))
     model.samples(sent[0] + np.arange(0, int(((sent[-1] - sent[0]) * 1e-9 + 0.3) * 1500)) * 666_667)
     x, xd = model.plant.state
-    # the stream's own count of stalls beyond max_skip, from the planner's diagnostics of the last move
-    assert probe.spin_until(lambda: (latest_status(state["diags"], lambda n: n.endswith(": stream")) is not None
-                                     and _stream_values(state)["streaming"] == "false"), 10)
-    stalled = float(_stream_values(state)["stalls"]) > 0
+    # whether the stream stalled beyond max_skip: the planner's stream status for the last move is then
+    # WARN (it caught up) or ERROR (it ended held), from its diagnostics
+    stalled = _stream_status(probe, state).level != DiagnosticStatus.OK
     return math.hypot(x, xd / k) * 1e3, stalled
 
 
-def _stream_values(state) -> dict:
-    st = latest_status(state["diags"], lambda n: n.endswith(": stream"))
-    return {kv.key: kv.value for kv in st.values}
+def _stream_status(probe, state):
+    """The planner's stream status once the last move has ended."""
+    def ended():
+        st = latest_status(state["diags"], lambda n: n.endswith(": stream"))
+        return st is not None and {kv.key: kv.value for kv in st.values}.get("streaming") == "false"
+
+    assert probe.spin_until(ended, 10)
+    return latest_status(state["diags"], lambda n: n.endswith(": stream"))
 
 
 def reference(rig, since: int, closed_form_mm: float) -> tuple[float, bool]:
