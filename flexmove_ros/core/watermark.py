@@ -27,7 +27,7 @@ class Watermark:
     value: int | None = None  # ns: everything up to here may be simulated
     newest: int | None = None  # ns: the newest setpoint received
     done_until: int = -(2**62)  # ns: setpoints up to here belonged to moves that have ended
-    max_lag_ns: int = 0  # the largest (clock - watermark) seen beyond lag_ns
+    max_lag_ns: int = 0  # the largest (clock - watermark) seen
     _moves: dict = field(default_factory=dict)  # announced start ns -> end ns, not yet streamed whole
     _quiet: float = 0.0  # awake s without a new setpoint
 
@@ -78,7 +78,7 @@ class Watermark:
         if target is not None and (self.value is None or target > self.value):
             self.value = target
         if self.value is not None:
-            self.max_lag_ns = max(self.max_lag_ns, now_ns - self.lag_ns - self.value)
+            self.max_lag_ns = max(self.max_lag_ns, now_ns - self.value)
         return self.value if self.value is not None else now_ns - self.lag_ns
 
     def lag_s(self, now_ns: int) -> float:

@@ -432,7 +432,7 @@ class AccelerometerNode(Node):
                 actual = rig.actual_positions
                 values.update(setpoints_received=rig.received, setpoints_rejected=rig.rejected, setpoints_late=rig.late,
                               actuator_positions="" if actual is None else " ".join(f"{x:.9g}" for x in actual),
-                              lag_s=f"{mark.lag_s(now):.3f}", max_lag_s=f"{mark.max_lag_ns * 1e-9 + SIM_LAG_S:.3f}",
+                              lag_s=f"{mark.lag_s(now):.3f}", max_lag_s=f"{mark.max_lag_ns * 1e-9:.3f}",
                               streaming=str(mark.streaming).lower())
             with c.lock:
                 values["setpoints_malformed"] = c.setpoints_malformed
