@@ -123,6 +123,19 @@ class RawBox:
     def __len__(self) -> int:
         return len(self._raw)
 
+    def setpoints(self, since: int = 0) -> list:
+        """JointTrajectory messages as the rig takes them (``VirtualRig.follow``): (stamp ns, offsets ns,
+        positions, velocities, accelerations), every point, look-ahead included."""
+        from flexmove_ros.io.trajectory_cdr import decode_setpoints
+
+        with self._lock:
+            raw = list(self._raw[since:])
+        out = []
+        for r in raw:
+            m = decode_setpoints(r)
+            out.append((m.stamp_ns, m.offsets_ns, m.positions, m.velocities, m.accelerations))
+        return out
+
     def messages(self) -> list:
         from rclpy.serialization import deserialize_message
 

@@ -90,7 +90,7 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
             assert ts.size == len(msgs) and np.all(ts > 0)
             model = VirtualRig(robot, RigConfig(natural_frequency=k_true, damping_ratio=0.0))
             model.samples(np.array([ts[0] - 10**7]))
-            model.command(ts, np.array([list(m.points[0].positions) for m in msgs]))
+            model.follow(ts, stream.setpoints())  # look-ahead included, as the node follows them
             model.samples(ts[0] + np.arange(0, int((prof.duration + 0.5) * 1500)) * 666_667)
             x, xd = model.plant.state
             received = math.hypot(x, xd / k_true)

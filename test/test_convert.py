@@ -145,3 +145,45 @@ def test_setpoint_bytes_are_the_one_point_message():
         assert msg == JointTrajectory(header=Header(stamp=Time(sec=START // 10**9, nanosec=START % 10**9)),
                                       joint_names=names, points=[JointTrajectoryPoint(
                                           positions=p, velocities=v, accelerations=a)])
+
+
+def test_setpoint_bytes_with_lookahead_are_the_multi_point_message():
+    from flexmove_ros.io.trajectory_cdr import SetpointWire
+
+    for names in (["actuator_x", "actuator_y", "actuator_z"], ["a", "b"], ["j"]):
+        wire = SetpointWire(names, rate_hz=1500.0)
+        for n in (1, 2, 16):
+            p, v, a = (RNG.normal(size=(n, len(names))) for _ in range(3))
+            msg = deserialize_message(wire.encode(START, p, v, a), JointTrajectory)
+            offsets = [round(k * 1e9 / 1500.0) for k in range(n)]
+            assert msg == JointTrajectory(
+                header=Header(stamp=Time(sec=START // 10**9, nanosec=START % 10**9)), joint_names=names,
+                points=[JointTrajectoryPoint(positions=list(p[k]), velocities=list(v[k]), accelerations=list(a[k]),
+                                             time_from_start=Duration(sec=0, nanosec=offsets[k])) for k in range(n)])
+
+
+def test_decode_setpoints_reads_rclpy_messages_fast_path_or_not():
+    from flexmove_ros.io import trajectory_cdr
+
+    names = ["actuator_x", "actuator_y", "actuator_z"]
+    pos, vel, acc = (RNG.normal(size=(5, 3)) for _ in range(3))
+    stamp = Time(sec=START // 10**9, nanosec=START % 10**9)
+    full = JointTrajectory(header=Header(stamp=stamp, frame_id="f"), joint_names=names, points=[
+        JointTrajectoryPoint(positions=list(pos[k]), velocities=list(vel[k]), accelerations=list(acc[k]),
+                             time_from_start=Duration(sec=0, nanosec=1000 * k)) for k in range(5)])
+    got = trajectory_cdr.decode_setpoints(serialize_message(full))
+    assert got.stamp_ns == START and got.joint_names == tuple(names)
+    assert got.offsets_ns.tolist() == [1000 * k for k in range(5)]
+    assert np.array_equal(got.positions, pos) and np.array_equal(got.velocities, vel)
+    assert np.array_equal(got.accelerations, acc)
+    # positions only (the general path): no velocities or accelerations
+    bare = JointTrajectory(header=Header(stamp=stamp), joint_names=names,
+                           points=[JointTrajectoryPoint(positions=list(pos[k])) for k in range(2)])
+    got = trajectory_cdr.decode_setpoints(serialize_message(bare))
+    assert got.velocities is None and got.accelerations is None and np.array_equal(got.positions, pos[:2])
+    uneven = JointTrajectory(header=Header(stamp=stamp), joint_names=names,
+                             points=[JointTrajectoryPoint(positions=[1.0, 2.0])])
+    with pytest.raises(trajectory_cdr.TrajectoryDecodeError):
+        trajectory_cdr.decode_setpoints(serialize_message(uneven))
+    with pytest.raises(trajectory_cdr.TrajectoryDecodeError):
+        trajectory_cdr.decode_setpoints(serialize_message(full)[:-60])

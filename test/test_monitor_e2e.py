@@ -110,7 +110,7 @@ def streamed(rig, since: int):
     k, zeta = state["plant"]
     model = VirtualRig(robot_from_params(default_params("planner")), RigConfig(natural_frequency=k, damping_ratio=zeta))
     model.samples(np.array([sent[0] - 10**7]))
-    model.command(sent, np.array([list(m.points[0].positions) for m in msgs]))
+    model.follow(sent, box.setpoints(since))  # each message from when it was sent, look-ahead included
     model.samples(sent[0] + np.arange(0, int(((sent[-1] - sent[0]) * 1e-9 + 0.3) * 1500)) * 666_667)
     x, xd = model.plant.state
     # whether the stream stalled beyond max_skip: the planner's stream status for the last move is then

@@ -157,14 +157,21 @@ def test_01_paper_move_streams_the_planned_setpoints(ros):
     assert np.all(np.diff(ns) > 0)
     ticks = (ns - pose_ns[0]) * RATE / 1e9
     assert np.allclose(ticks, np.round(ticks), atol=1e-3) and round(ticks[-1]) == n - 1
-    assert all(len(m.points) == 1 and m.points[0].time_from_start.sec == 0
-               and m.points[0].time_from_start.nanosec == 0 for m in msgs)
+    # each message: its tick's setpoint, then the next lookahead_points of the move at k / rate_hz
+    look = int(default_params("planner", ("orthoglide.yaml", "planner.yaml"))["lookahead_points"])
+    assert look > 0
+    for m, i in zip(msgs, np.round(ticks).astype(int)):
+        count = min(look + 1, n - i)
+        assert len(m.points) == count
+        offsets = [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec for p in m.points]
+        assert offsets == [round(j * 1e9 / RATE) for j in range(count)]
+        assert np.array_equal(np.array([list(p.positions) for p in m.points]), pos[i:i + count])
+        assert np.array_equal(np.array([list(p.velocities) for p in m.points]),
+                              np.array([list(p.velocities) for p in whole.points[i:i + count]]))
     last = msgs[-1].points[0]
+    assert len(msgs[-1].points) == 1
     assert np.array_equal(np.array(last.positions), robot.inverse(np.array(GOAL)))
     assert list(last.velocities) == [0.0, 0.0, 0.0] and list(last.accelerations) == [0.0, 0.0, 0.0]
-    # the streamed values are the planned ones, tick for tick
-    stream_pos = np.array([list(m.points[0].positions) for m in msgs])
-    assert np.allclose(stream_pos, pos[np.round(ticks).astype(int)], atol=0)
 
 
 @pytest.mark.parametrize("req,why", [

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .lookahead import held_setpoints
 from .orthoglide import Orthoglide
 from .plant import SingleModePlant
 from .sensor import SensorModel
@@ -29,6 +30,16 @@ from .servo import ServoAxes
 from .units import NS
 
 DEFAULT_SERVO_BANDWIDTH_HZ = 50.0
+
+
+def _setpoint_arrays(n: int, positions, velocities, accelerations):
+    """(n, 3) positions, velocities and accelerations (None: zeros); ValueError when they differ in length."""
+    pos = np.asarray(positions, dtype=float).reshape(-1, 3)
+    vel = np.zeros((n, 3)) if velocities is None else np.asarray(velocities, dtype=float).reshape(-1, 3)
+    acc = np.zeros((n, 3)) if accelerations is None else np.asarray(accelerations, dtype=float).reshape(-1, 3)
+    if not (pos.shape[0] == vel.shape[0] == acc.shape[0] == n):
+        raise ValueError("setpoint times, positions, velocities and accelerations differ in length")
+    return pos, vel, acc
 
 
 @dataclass(frozen=True)
@@ -115,35 +126,63 @@ class VirtualRig:
         """Setpoints (N x 3 actuator positions, optionally velocities and accelerations) taking effect
         at the increasing times ``t_ns``; returns how many were accepted."""
         t_ns = np.asarray(t_ns, dtype=np.int64).reshape(-1)
-        pos = np.asarray(positions, dtype=float).reshape(-1, 3)
         n = t_ns.size
-        vel = np.zeros((n, 3)) if velocities is None else np.asarray(velocities, dtype=float).reshape(-1, 3)
-        acc = np.zeros((n, 3)) if accelerations is None else np.asarray(accelerations, dtype=float).reshape(-1, 3)
-        if not (pos.shape[0] == vel.shape[0] == acc.shape[0] == n):
-            raise ValueError("setpoint times, positions, velocities and accelerations differ in length")
+        pos, vel, acc = _setpoint_arrays(n, positions, velocities, accelerations)
         if n == 0:
             return 0
-        with np.errstate(invalid="ignore"):
-            ok = (np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(vel), axis=1)
-                  & np.all(np.isfinite(acc), axis=1))
-            ok &= np.all(np.isfinite(self.robot.forward(np.where(ok[:, None], pos, 0.0))), axis=1)
+        ok = self._reachable(pos, vel, acc)
         self.rejected += int(n - np.count_nonzero(ok))
         if not np.all(ok):
             t_ns, pos, vel, acc = t_ns[ok], pos[ok], vel[ok], acc[ok]
         if t_ns.size == 0:
             return 0
+        self.late += int(np.count_nonzero(t_ns <= self.simulated_until()))
+        self._enqueue(t_ns, pos, vel, acc)
+        self.received += t_ns.size
+        return t_ns.size
+
+    def follow(self, arrived_ns, messages) -> int:
+        """Trajectory messages of the stream, in the order they arrived (``arrived_ns``), each
+        ``(stamp_ns, offsets_ns (n,), positions (n, 3), velocities, accelerations)`` (None: zeros):
+        the drive follows each from its arrival through its look-ahead points until the next
+        (``lookahead.held_setpoints``).  A message with any point not finite or out of reach is
+        refused whole; returns how many were accepted (``received``, ``late`` count messages)."""
+        keep_t, keep = [], []
+        for t, (stamp, offsets, pos, vel, acc) in zip(arrived_ns, messages):
+            offsets = np.asarray(offsets, dtype=np.int64).reshape(-1)
+            pos, vel, acc = _setpoint_arrays(offsets.size, pos, vel, acc)
+            if offsets.size == 0 or not np.all(self._reachable(pos, vel, acc)):
+                self.rejected += 1
+                continue
+            keep_t.append(int(t))
+            keep.append((int(stamp), offsets, pos, vel, acc))
+        if not keep:
+            return 0
+        self.late += sum(1 for t in keep_t if t <= self.simulated_until())
+        t_ns, pos, vel, acc = held_setpoints(keep_t, *(list(col) for col in zip(*keep)))
+        self._enqueue(t_ns, pos, vel, acc)
+        self.received += len(keep)
+        return len(keep)
+
+    def _reachable(self, pos, vel, acc) -> np.ndarray:
+        """Per setpoint: finite, and a position the robot can be at."""
+        with np.errstate(invalid="ignore"):
+            ok = (np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(vel), axis=1)
+                  & np.all(np.isfinite(acc), axis=1))
+            ok &= np.all(np.isfinite(self.robot.forward(np.where(ok[:, None], pos, 0.0))), axis=1)
+        return ok
+
+    def _enqueue(self, t_ns, pos, vel, acc) -> None:
+        """Queue accepted setpoints, replacing every queued one at or after the first's time."""
         first = int(t_ns[0])
         if self._ahead is not None and first <= self._ahead[1]:
             self._ahead = None  # it looked ahead through setpoints this batch replaces
         while self._queue and self._queue[-1][0] >= first:
             self._queue.pop()
         now = self.simulated_until()
-        self.late += int(np.count_nonzero(t_ns <= now))
         t_list = np.maximum(t_ns, now + 1).tolist()
         for t, r, v, a in zip(t_list, pos.tolist(), vel.tolist(), acc.tolist()):
             self._queue.append((t, r, v, a))
-        self.received += t_ns.size
-        return t_ns.size
 
     def add_move(self, start_ns: int, t, rho, rho_dot, rho_ddot) -> int:
         """A whole planned move as setpoints at ``start_ns + t`` (t in s); a move republished with

@@ -15,7 +15,8 @@ import numpy as np
 # ---------------------------------------------------------------- planner -> stream
 @dataclass(frozen=True)
 class StreamMove:
-    """Stream this move: one setpoint per tick from ``start_ns``."""
+    """Stream this move: one message per tick from ``start_ns``, the tick's setpoint and the next
+    ``lookahead`` ones."""
 
     move_id: int
     start_ns: int
@@ -25,6 +26,7 @@ class StreamMove:
     accelerations: np.ndarray  # (n, 3) m/s^2
     max_skip: int = 2  # setpoints a late tick may skip
     max_stall_ticks: int = 375  # beyond this lag the move ends, held
+    lookahead: int = 0  # setpoints of the move after its own that each tick's message carries
 
 
 @dataclass(frozen=True)

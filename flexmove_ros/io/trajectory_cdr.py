@@ -150,27 +150,101 @@ def encode(stamp_ns: int, joint_names, time_from_start_ns, positions, velocities
 
 
 class SetpointWire:
-    """One-point JointTrajectory messages (a setpoint of the stream) as bytes: a template with the
-    stamp and the point's positions, velocities and accelerations written in place (about 2 us,
-    against tens for an rclpy message)."""
+    """The stream's JointTrajectory messages as bytes: the setpoint of one tick, optionally followed by
+    the next ``lookahead`` ones of the move (``time_from_start`` k / rate), which a drive follows while
+    the stream is late.  One template per point count, with the stamp and the points' positions,
+    velocities and accelerations written in place (a few us, against tens for an rclpy message)."""
 
-    def __init__(self, joint_names, frame_id: str = ""):
-        self.m = m = len(joint_names)
-        zeros = np.zeros((1, m))
-        self._template = encode(0, list(joint_names), [0], zeros, zeros, zeros, frame_id)
-        head = len(encode(0, list(joint_names), [], np.zeros((0, m)), zeros[:0], zeros[:0], frame_id))
-        dt = _point_dtype(m, padded=(head - 4) % 8 == 0)
-        self._offsets = tuple(head + dt.fields[name][1] for name in ("p", "v", "a"))
-        self._fmt = f"<{m}d"
+    def __init__(self, joint_names, rate_hz: float = 1.0, frame_id: str = ""):
+        self.names, self.m, self.frame_id = list(joint_names), len(joint_names), frame_id
+        self.rate_hz = float(rate_hz)
+        self._templates: dict = {}
+
+    def _template(self, n: int):
+        t = self._templates.get(n)
+        if t is None:
+            m = self.m
+            zeros = np.zeros((n, m))
+            offsets = np.round(np.arange(n) * (NS / self.rate_hz)).astype(np.int64)
+            raw = encode(0, self.names, offsets, zeros, zeros, zeros, self.frame_id)
+            head = len(encode(0, self.names, [], np.zeros((0, m)), zeros[:0], zeros[:0], self.frame_id))
+            first = _point_dtype(m, padded=(head - 4) % 8 == 0)
+            t = self._templates[n] = (raw, head, first, _point_dtype(m, padded=False))
+        return t
 
     def encode(self, stamp_ns: int, positions, velocities, accelerations) -> bytes:
-        buf = bytearray(self._template)
+        """One message of n points: ``positions``/``velocities``/``accelerations`` (n, m) or (m,)."""
+        pos = np.asarray(positions, dtype=np.float64).reshape(-1, self.m)
+        n = pos.shape[0]
+        raw, head, first, rest = self._template(n)
+        buf = bytearray(raw)
         struct.pack_into("<iI", buf, 4, stamp_ns // NS, stamp_ns % NS)
-        fmt = self._fmt
-        for off, values in zip(self._offsets, (positions, velocities, accelerations)):
-            struct.pack_into(fmt, buf, off, *values)
+        a = np.frombuffer(buf, dtype=first, count=1, offset=head)
+        vel = np.asarray(velocities, dtype=np.float64).reshape(n, self.m)
+        acc = np.asarray(accelerations, dtype=np.float64).reshape(n, self.m)
+        a["p"], a["v"], a["a"] = pos[:1], vel[:1], acc[:1]
+        if n > 1:
+            b = np.frombuffer(buf, dtype=rest, count=n - 1, offset=head + first.itemsize)
+            b["p"], b["v"], b["a"] = pos[1:], vel[1:], acc[1:]
         return bytes(buf)
 
+
+@dataclass(frozen=True)
+class Setpoints:
+    """A JointTrajectory as arrays: stamp, joint names, each point's offset from the stamp (ns) and
+    its positions, velocities and accelerations ((n, m); a missing field is None)."""
+
+    stamp_ns: int
+    joint_names: tuple
+    offsets_ns: np.ndarray
+    positions: np.ndarray
+    velocities: np.ndarray | None
+    accelerations: np.ndarray | None
+
+
+def decode_setpoints(data: bytes) -> Setpoints:
+    """A stream message as arrays, read in one go where its points have the layout ``encode`` writes
+    (every point m positions, velocities and accelerations, no effort), else through ``decode``.
+    Raises ``TrajectoryDecodeError`` for anything malformed, or points of uneven length."""
+    data = bytes(data)
+    try:
+        c = _Cursor(data)
+        sec, nanosec = c.take("iI", 8, 4)
+        c.string()
+        names = tuple(c.string() for _ in range(c.count(5)))
+        n = c.count(20)
+        c._align(4)
+    except struct.error as exc:
+        raise TrajectoryDecodeError(str(exc)) from None
+    m = len(names)
+    stamp = sec * NS + nanosec
+    if n and m:
+        first, rest = _point_dtype(m, padded=(c.pos - 4) % 8 == 0), _point_dtype(m, padded=False)
+        if c.pos + first.itemsize + (n - 1) * rest.itemsize <= len(data):  # rclpy may leave bytes after
+            a = np.frombuffer(data, dtype=first, count=1, offset=c.pos)
+            b = np.frombuffer(data, dtype=rest, count=n - 1, offset=c.pos + first.itemsize)
+            counts = np.concatenate([np.stack([a[k] for k in ("pc", "vc", "ac")], axis=1),
+                                     np.stack([b[k] for k in ("pc", "vc", "ac")], axis=1)])
+            if np.all(counts == m) and not a["ec"].any() and not b["ec"].any():
+                offs = np.concatenate([a["sec"].astype(np.int64) * NS + a["nsec"], b["sec"].astype(np.int64) * NS
+                                       + b["nsec"]])
+                return Setpoints(stamp, names, offs, np.concatenate([a["p"], b["p"]]),
+                                 np.concatenate([a["v"], b["v"]]), np.concatenate([a["a"], b["a"]]))
+    msg = decode(data)
+
+    def field(values, name):
+        if all(len(v) == 0 for v in values):
+            return None
+        if any(len(v) != m for v in values):
+            raise TrajectoryDecodeError(f"points with {name} not one per joint")
+        return np.array(values, dtype=float).reshape(-1, m)
+
+    pos = field([p.positions for p in msg.points], "positions")
+    if pos is None:
+        pos = np.zeros((0, m))
+    return Setpoints(stamp, names, np.array([p.time_from_start_ns for p in msg.points], dtype=np.int64), pos,
+                     field([p.velocities for p in msg.points], "velocities"),
+                     field([p.accelerations for p in msg.points], "accelerations"))
 
 
 def encode_move(start_ns: int, joint_names, traj) -> bytes:

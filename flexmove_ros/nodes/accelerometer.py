@@ -214,18 +214,19 @@ class AccelerometerNode(Node):
                                       "been simulated: the simulated object missed that part of it")
 
     def _on_setpoint(self, _topic: str, data: bytes, info: dict) -> None:
-        """A setpoint of the stream takes effect when it was sent (its DDS source timestamp): the robot
-        feels every late or skipped tick of the stream, not this host's own delays in receiving it
-        (a real drive has a CPU of its own)."""
+        """A message of the stream takes effect when it was sent (its DDS source timestamp), and the
+        drive follows its look-ahead points until the next one (``core.lookahead``): the robot feels
+        every stall of the stream longer than the look-ahead, not this host's own delays in receiving
+        it (a real drive has a CPU of its own)."""
         arrived = info.get("source_timestamp") or info.get("received_timestamp") or time.time_ns()
         try:
-            msg = trajectory_cdr.decode(data)
+            msg = trajectory_cdr.decode_setpoints(data)
             order = [msg.joint_names.index(n) for n in self._joints]
-            point = msg.points[0] if len(msg.points) == 1 else None
-            if point is None or len(point.positions) != len(msg.joint_names):
-                raise ValueError("not one point with a position per joint")
-            pick = lambda values: [values[i] for i in order] if len(values) == len(msg.joint_names) else None
-            setpoint = (int(arrived), pick(point.positions), pick(point.velocities), pick(point.accelerations))
+            if msg.offsets_ns.size == 0 or len(msg.joint_names) != len(set(msg.joint_names)):
+                raise ValueError("no point, or a joint named twice")
+            pick = lambda values: None if values is None else values[:, order]
+            setpoint = (int(arrived), (msg.stamp_ns, msg.offsets_ns, pick(msg.positions), pick(msg.velocities),
+                                       pick(msg.accelerations)))
         except (trajectory_cdr.TrajectoryDecodeError, ValueError, IndexError):
             with self._counters.lock:
                 self._counters.setpoints_malformed += 1
@@ -242,15 +243,13 @@ class AccelerometerNode(Node):
                                     "did not feel them, and the move's result is invalid", throttle_duration_sec=2.0)
 
     def _flush_stream(self) -> None:
-        """Setpoints received so far go to the rig's servos (called with the lock held)."""
+        """Messages received so far go to the rig's servos (called with the lock held)."""
         buf, self._stream_buf = self._stream_buf, []
         if not buf:
             return
         if self._rig.simulated_until() >= buf[0][0]:
             self.get_logger().warning("setpoints arrived after their time had been simulated", throttle_duration_sec=5.0)
-        zeros = [0.0, 0.0, 0.0]
-        self._rig.command([b[0] for b in buf], [b[1] for b in buf], [b[2] or zeros for b in buf],
-                          [b[3] or zeros for b in buf])
+        self._rig.follow([b[0] for b in buf], [b[1] for b in buf])
 
     def _on_move_record(self, record: DiagnosticStatus) -> None:
         try:

@@ -193,7 +193,8 @@ class PlannerNode(Node):
         plan.executed, plan.start_ns = True, start_ns
         self._tuner.expect(move_name(start_ns))
         self._where.moved, self._where.left_at = True, None  # the robot moves: no rest to rely on
-        active = self._stream.start(plan.traj, start_ns, plan.info, self._p("max_skip"), self._p("max_stall"))
+        active = self._stream.start(plan.traj, start_ns, plan.info, self._p("max_skip"), self._p("max_stall"),
+                                    self._p("lookahead_points"))
         self._publish_later(plan)
         return active
 

@@ -30,6 +30,8 @@ TABLE = (
     Spec("auto_execute", bool, "start streaming as soon as a plan succeeds"),
     Spec("max_skip", int, "setpoints a tick may skip to catch up after a stall (a step is at most 1 + max_skip "
          "ticks)", 0, 100),
+    Spec("lookahead_points", int, "setpoints of the move after its own that each stream message carries: a drive "
+         "follows them while the stream is late, so a stall shorter than this many ticks changes nothing", 0, 375),
     Spec("max_duration", float, "longest move planned (s); a longer one is refused with the reason", 0.01, 130.0),
     Spec("max_stall", float, "a move whose stream falls more than this behind (s) ends, holding its last setpoint",
          0.0, 10.0),

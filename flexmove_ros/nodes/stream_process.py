@@ -120,15 +120,17 @@ class StreamProcess:
     def last_id(self) -> int:
         return self._next_id
 
-    def start(self, traj: Trajectory, start_ns: int, info: dict, max_skip: int, max_stall: float) -> ActiveMove:
-        """Stream ``traj`` from ``start_ns``; a stream that falls more than ``max_stall`` s behind ends."""
+    def start(self, traj: Trajectory, start_ns: int, info: dict, max_skip: int, max_stall: float,
+              lookahead: int = 0) -> ActiveMove:
+        """Stream ``traj`` from ``start_ns``, each message with the next ``lookahead`` setpoints; a
+        stream that falls more than ``max_stall`` s behind ends."""
         self._next_id += 1
         self.max_skip, self.max_stall = int(max_skip), float(max_stall)
         self.active = ActiveMove(self._next_id, traj, int(start_ns), info)
         self.stats = self.active.stats
         self._conn.send(link.StreamMove(self._next_id, int(start_ns), traj.rate_hz, traj.joint_position,
                                         traj.joint_velocity, traj.joint_acceleration, self.max_skip,
-                                        round(self.max_stall * traj.rate_hz)))
+                                        round(self.max_stall * traj.rate_hz), int(lookahead)))
         return self.active
 
     def replace_tail(self, from_tick: int, tail: Trajectory) -> Future:

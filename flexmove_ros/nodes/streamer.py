@@ -2,7 +2,8 @@
 
 The planner hands each planned move (actuator positions, velocities, accelerations per control tick
 and the absolute start time) to this process over a pipe.  Here one thread does nothing but pace the
-ticks to absolute deadlines and publish one prepared one-point ``JointTrajectory`` per tick (its bytes, ``SetpointWire``): no
+ticks to absolute deadlines and publish one prepared ``JointTrajectory`` per tick (its bytes, ``SetpointWire``: the tick's
+setpoint and the next ``lookahead`` of the move, which a drive follows while the stream is late): no
 executor, no callbacks, no other Python code competing for the GIL, garbage collection off during a
 move, and optionally SCHED_FIFO.  Messages are built a few dozen ticks ahead in the slack after each
 publish, so a tick only publishes; its reports to the planner leave through a helper thread, so that
@@ -16,7 +17,7 @@ Consecutive setpoints never differ by more than ``1 + max_skip`` ticks of the mo
 The messages over the pipe are the dataclasses of ``io.stream_link`` (StreamMove, ReplaceTail, Quit
 in; Ready, Started, Replaced, Ticks every STATS_PERIOD_S, Done, Log out).  Statistics are the
 planner's job: this process only measures.  Commands are received, unpickled and turned into row
-lists by a helper thread (``_Inbox``), so a stop's new tail costs the tick loop one list splice.
+lists by a helper thread (``_Inbox``), so a stop's new tail costs the tick loop one array splice.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ import signal
 import threading
 import time
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from ..core.deadlines import DeadlineClock, StallGuard, TickLog
 from ..io.trajectory_cdr import SetpointWire
@@ -60,13 +63,15 @@ def set_realtime_priority(priority: int) -> str | None:
 
 
 class _Move:
-    """The move being streamed: sample arrays as row lists, and the messages built ahead."""
+    """The move being streamed: its sample arrays, and the messages built ahead."""
 
     def __init__(self, cmd: StreamMove):
         self.move_id = cmd.move_id
         self.start_ns = int(cmd.start_ns)
         self.rate_hz = float(cmd.rate_hz)
-        self.pos, self.vel, self.acc = cmd.positions.tolist(), cmd.velocities.tolist(), cmd.accelerations.tolist()
+        self.lookahead = max(int(cmd.lookahead), 0)
+        self.pos, self.vel, self.acc = (np.array(a, dtype=float) for a in (cmd.positions, cmd.velocities,
+                                                                         cmd.accelerations))
         self.ready: dict = {}
         self.guard = StallGuard(cmd.max_skip, cmd.max_stall_ticks)
 
@@ -75,20 +80,22 @@ class _Move:
         return len(self.pos)
 
     def replace(self, tail: "_Tail") -> None:
-        self.pos[tail.from_tick:], self.vel[tail.from_tick:], self.acc[tail.from_tick:] = tail.pos, tail.vel, tail.acc
-        for key in [k for k in self.ready if k >= tail.from_tick]:
+        self.pos, self.vel, self.acc = (np.concatenate([old[:tail.from_tick], new]) for old, new in
+                                        ((self.pos, tail.pos), (self.vel, tail.vel), (self.acc, tail.acc)))
+        # a message built ahead looks ahead into the tail it replaces
+        for key in [k for k in self.ready if k + self.lookahead >= tail.from_tick]:
             del self.ready[key]
 
 
 @dataclass
 class _Tail:
-    """A ReplaceTail as row lists, ready to splice into a ``_Move``."""
+    """A ReplaceTail, ready to splice into a ``_Move``."""
 
     move_id: int
     from_tick: int
-    pos: list
-    vel: list
-    acc: list
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
 
 
 _GONE = object()  # the inbox's word that the pipe has closed
@@ -111,8 +118,8 @@ class _Inbox:
                 self._queue.put(_GONE)
                 return
             if isinstance(cmd, ReplaceTail):
-                cmd = _Tail(cmd.move_id, cmd.from_tick, cmd.positions.tolist(), cmd.velocities.tolist(),
-                            cmd.accelerations.tolist())
+                cmd = _Tail(cmd.move_id, cmd.from_tick, *(np.array(a, dtype=float) for a in (
+                    cmd.positions, cmd.velocities, cmd.accelerations)))
             self._queue.put(cmd)
 
     def get(self, timeout: float | None = None):
@@ -156,14 +163,20 @@ class _Streamer:
 
     def __init__(self, pub, joint_names, inbox: _Inbox, outbox: _Outbox):
         self._pub, self._inbox, self._out = pub, inbox, outbox
-        self._wire = SetpointWire(list(joint_names))
-        self._rest = [0.0] * len(joint_names)
+        self._names = list(joint_names)
+        self._wire = SetpointWire(self._names)
+        self._rest = np.zeros((1, len(joint_names)))
 
     def build(self, move: _Move, i: int, hold: bool = False) -> bytes:
-        """Setpoint ``i``'s message (serialized), stamped with its tick; ``hold``: at rest there."""
+        """Tick ``i``'s message (serialized), stamped with its tick: its setpoint and the next
+        ``lookahead`` of the move; ``hold``: setpoint ``i`` alone, at rest there."""
+        if self._wire.rate_hz != move.rate_hz:
+            self._wire = SetpointWire(self._names, move.rate_hz)
         stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
-        rest = self._rest
-        return self._wire.encode(stamp_ns, move.pos[i], rest if hold else move.vel[i], rest if hold else move.acc[i])
+        if hold:
+            return self._wire.encode(stamp_ns, move.pos[i:i + 1], self._rest, self._rest)
+        end = min(i + 1 + move.lookahead, move.count)
+        return self._wire.encode(stamp_ns, move.pos[i:end], move.vel[i:end], move.acc[i:end])
 
     def _prepare(self, move: _Move, i: int) -> None:
         """Build up to PREPARE_PER_TICK of the next PREPARE_AHEAD messages from tick ``i``."""
