@@ -41,6 +41,9 @@ def add_plan_parser(sub) -> None:
     p.add_argument("--max-jerk", type=positive, help="platform limit (m/s^3)")
     p.add_argument("--actuator-max-velocity", type=positive, help="per-actuator limit (m/s)")
     p.add_argument("--actuator-max-acceleration", type=positive, help="per-actuator limit (m/s^2)")
+    p.add_argument("--max-duration", type=in_range(0.01, 130.0, "s"), default=60.0,
+                   help="longest move planned (s, default 60, as the planner's max_duration): a request whose move "
+                        "would be longer is refused before any work (exit 2)")
     p.add_argument("--rate-hz", type=in_range(10.0, 20000.0, "Hz"), default=1500.0,
                    help="sampling rate (Hz), default 1500")
     p.add_argument("--params-file", help="a ROS 2 parameter file overriding config/orthoglide.yaml")
@@ -51,7 +54,7 @@ def add_plan_parser(sub) -> None:
 
 def cmd_plan(args) -> int:
     from .core.moves import MoveSettings, plan_move
-    from .core.planning import Limits, PlanningError
+    from .core.planning import Limits, PlanningError, TooMuchWork
     from .core.profiles import relative_motion
     from .io.config import default_params, limits_from_params, robot_from_params
 
@@ -71,12 +74,12 @@ def cmd_plan(args) -> int:
     goal = start + args.distance * direction
     settings = MoveSettings(natural_frequency=args.frequency, periods=args.periods, damping_ratio=args.damping,
                             frequency_uncertainty=args.uncertainty, residual_tolerance=args.tolerance * 1e-3,
-                            rate_hz=args.rate_hz)
+                            rate_hz=args.rate_hz, max_duration=args.max_duration)
     try:
         move = plan_move(robot, limits, start, goal, args.profile, settings)
     except PlanningError as exc:
         print(f"flexmove plan: error: {exc}", file=sys.stderr)
-        return 1
+        return 2 if isinstance(exc, TooMuchWork) else 1
     traj = move.trajectory
     prof = traj.profile
     true_k = args.true_frequency or args.frequency

@@ -103,34 +103,49 @@ def plan_shaped(robot: Orthoglide, limits: Limits, start, goal, natural_frequenc
 
 
 def screen(length: float, limits: Limits, natural_frequency: float, damping_ratio: float, uncertainty: float,
-           tolerance_m: float, n_min: int) -> list[Candidate]:
-    """Every candidate's worst-case residual over the band, from its scalar profile alone."""
+           tolerance_m: float, n_min: int | None, max_duration: float = math.inf) -> list[Candidate]:
+    """Every candidate's worst-case residual over the band, from its scalar profile alone; a candidate
+    longer than ``max_duration`` (s) is not evaluated (infinite residual, and a note saying why)."""
     k = float(natural_frequency)
     freqs = band(k, uncertainty)
     out = []
-    for n in range(n_min, n_min + EXTRA_SINE_PERIODS + 1):
+
+    def too_long(name, prof) -> bool:
+        if prof.duration <= max_duration:
+            return False
+        out.append(Candidate(name, prof, math.inf, note=f"{prof.duration:.4g} s, longer than max_duration"))
+        return True
+
+    for n in () if n_min is None else range(n_min, n_min + EXTRA_SINE_PERIODS + 1):
         prof = SineProfile(length, k, n)
-        out.append(Candidate(f"sine n={n}", prof, worst_residual(prof, freqs, damping_ratio)))
+        if not too_long(f"sine n={n}", prof):
+            out.append(Candidate(f"sine n={n}", prof, worst_residual(prof, freqs, damping_ratio)))
     for s in SCALES:
         # superposition: a shaped move leaves the shaper's residual ratio times the base move's
         base = RigidProfile.move(length, limits.max_velocity, s * limits.max_acceleration, s * limits.max_jerk)
+        shapers = {shaper: design(k / (2 * math.pi), damping_ratio) for shaper, design in SHAPERS.items()}
+        names = {shaper: shaper if s == 1.0 else f"{shaper} a,j x{s:g}" for shaper in SHAPERS}
+        shapers = {shaper: (amps, times) for shaper, (amps, times) in shapers.items()
+                   if not too_long(names[shaper], ShapedProfile(base, amps, times, name=shaper))}
+        if not shapers:
+            continue
         n = max(8, sample_count(base.duration, SCREEN_RATE_HZ))
         t = np.linspace(0.0, base.duration, n + 1)
         base_res = residual_band(base.sample(t)[2], t, freqs, damping_ratio)
-        for shaper, design in SHAPERS.items():
-            amps, times = design(k / (2 * math.pi), damping_ratio)
+        for shaper, (amps, times) in shapers.items():
             ratio = residual_ratio(amps, times, freqs / (2 * math.pi), damping_ratio)
-            name = shaper if s == 1.0 else f"{shaper} a,j x{s:g}"
-            out.append(Candidate(name, ShapedProfile(base, amps, times, name=shaper), float(np.max(base_res * ratio))))
+            out.append(Candidate(names[shaper], ShapedProfile(base, amps, times, name=shaper),
+                                 float(np.max(base_res * ratio))))
     for c in out:
         c.feasible = c.worst_residual <= tolerance_m
     return out
 
 
 def plan_auto(robot: Orthoglide, limits: Limits, start, goal, natural_frequency: float, damping_ratio: float,
-              uncertainty: float, tolerance_m: float, rate_hz: float = 1500.0) -> Choice:
+              uncertainty: float, tolerance_m: float, rate_hz: float = 1500.0, max_duration: float = 60.0) -> Choice:
     """The fastest candidate whose worst-case residual over k(1 +- uncertainty) is within
-    ``tolerance_m`` and that the robot can follow; ``PlanningError`` saying why when none is."""
+    ``tolerance_m``, that lasts at most ``max_duration`` s and that the robot can follow;
+    ``PlanningError`` saying why when none is."""
     start, goal, length = _line(start, goal)
     _check_endpoints(robot, start, goal)
     if not (math.isfinite(tolerance_m) and tolerance_m > 0):
@@ -139,8 +154,12 @@ def plan_auto(robot: Orthoglide, limits: Limits, start, goal, natural_frequency:
         freqs = band(float(natural_frequency), uncertainty)
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
-    n_min = int(plan_sine(robot, limits, start, goal, natural_frequency, 0.0, rate_hz).profile.periods)
-    cands = screen(length, limits, natural_frequency, damping_ratio, uncertainty, tolerance_m, n_min)
+    try:
+        n_min = int(plan_sine(robot, limits, start, goal, natural_frequency, 0.0, rate_hz, max_periods=max(
+            2, int(max_duration * natural_frequency / (2 * math.pi)))).profile.periods)
+    except PlanningError:  # no sine within the limits and max_duration: the shaped candidates remain
+        n_min = None
+    cands = screen(length, limits, natural_frequency, damping_ratio, uncertainty, tolerance_m, n_min, max_duration)
     for cand in sorted((c for c in cands if c.feasible), key=lambda c: c.duration):
         if isinstance(cand.profile, SineProfile):
             traj = sample_line(robot, start, goal, cand.profile, rate_hz)

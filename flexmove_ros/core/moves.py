@@ -7,12 +7,13 @@ Move``.  The planner node, ``flexmove plan``, the demo and the benchmarks all pl
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from .autoselect import plan_auto, plan_shaped
 from .optimal import plan_optimal
 from .orthoglide import Orthoglide
-from .planning import Limits, PlanningError, Trajectory, plan_rigid, plan_sine
+from .planning import Limits, PlanningError, Trajectory, check_duration, duration_floor, plan_rigid, plan_sine
 from .profiles import SineProfile
 from .shapers import SHAPERS
 
@@ -27,6 +28,7 @@ class MoveSettings:
     frequency_uncertainty: float = 0.05  # auto: the true k lies in k (1 +- this)
     residual_tolerance: float = 1e-3  # auto: largest residual accepted over that band (m)
     rate_hz: float = 1500.0  # sampling of the move (the control rate)
+    max_duration: float = 60.0  # s: a longer move is refused, before any profile allocates for it
     # optimal (and auto): the object's relative state (x m, v m/s) along object_axis when the move
     # starts, so that it ends at rest; None: at rest (what every other profile assumes)
     initial_state: tuple | None = None
@@ -60,6 +62,7 @@ def _info(profile: str, s: MoveSettings, periods: str = "") -> dict:
 
 def _sine(robot, limits, start, goal, s: MoveSettings) -> Move:
     traj = plan_sine(robot, limits, start, goal, s.natural_frequency, s.periods, s.rate_hz,
+                     max_periods=max(2, int(s.max_duration * s.natural_frequency / (2 * math.pi))),
                      damping_ratio=s.damping_ratio)
     return Move(traj, _info("sine", s, f"{traj.profile.periods:g}"))
 
@@ -87,7 +90,8 @@ def _robust_info(name: str, s: MoveSettings, periods: str, worst: float) -> dict
 
 def _optimal(robot, limits, start, goal, s: MoveSettings) -> Move:
     traj = plan_optimal(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
-                        s.residual_tolerance, s.rate_hz, initial=s.initial_state, direction=s.object_axis)
+                        s.residual_tolerance, s.rate_hz, initial=s.initial_state, direction=s.object_axis,
+                        max_duration=s.max_duration)
     info = _robust_info("optimal", s, "", traj.profile.worst_residual)
     if s.initial_state is not None:
         info["start_state"] = f"ringing x = {s.initial_state[0] * 1e3:.4g} mm, v = {s.initial_state[1] * 1e3:.4g} mm/s"
@@ -107,7 +111,7 @@ def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
         best = None
     try:
         choice = plan_auto(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
-                           s.residual_tolerance, s.rate_hz)
+                           s.residual_tolerance, s.rate_hz, max_duration=s.max_duration)
     except PlanningError:
         if best is None:
             raise
@@ -130,4 +134,8 @@ def plan_move(robot: Orthoglide, limits: Limits, start, goal, profile: str, sett
         plan = PROFILES[profile]
     except KeyError:
         raise PlanningError(f"unknown profile {profile!r}: one of {', '.join(PROFILES)}") from None
-    return plan(robot, limits, start, goal, settings)
+    # what the request costs is bounded before any profile sizes a sample grid or a linear program
+    check_duration(duration_floor(robot, limits, start, goal), settings.max_duration, "within these limits the move would take at least")
+    move = plan(robot, limits, start, goal, settings)
+    check_duration(move.trajectory.duration, settings.max_duration)
+    return move

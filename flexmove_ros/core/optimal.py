@@ -34,6 +34,7 @@ import numpy as np
 from . import residual
 
 KNOT_S = 0.02  # s, knot spacing of the planned move's acceleration
+MAX_KNOTS = 6600  # intervals of one linear program (132 s on KNOT_S): beyond, a search step is refused unsolved
 SEARCH_KNOT_S = 0.04  # s, the knots of the duration search (within 0.7 % of the durations 20 ms knots give, in
 # half the time); the move found is solved again on KNOT_S knots, a refinement of the search's
 POLYGON = 8  # sides of the polygon standing in for the residual's circle
@@ -126,6 +127,8 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     from scipy.sparse import bmat, csr_matrix, diags, eye
 
     n = knots or max(4, math.ceil(duration / knot_s - 1e-9))
+    if n > MAX_KNOTS:
+        raise OptimalError(f"a move of {duration:.4g} s on {knot_s * 1e3:g} ms knots needs {n} knots, more than {MAX_KNOTS}")
     h = duration / n
     m = n + 1
     g1, g2, v_act, a_act = actuator
@@ -196,7 +199,7 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
                          lower_bound: float, actuator=(1.0, 0.0, math.inf, math.inf), knot_s: float = KNOT_S,
                          resolution: float = 0.002, max_solve_s: float = MAX_SOLVE_S,
                          allowed: float | None = None, search_knot_s: float = SEARCH_KNOT_S, initial=None,
-                         reverse: bool = False) -> KnotProfile:
+                         reverse: bool = False, max_duration: float = 600.0) -> KnotProfile:
     """The shortest ``KnotProfile`` over ``length`` (m) within the limits whose residual over the
     band's grid the solver keeps within ``allowed`` (default ``spec.allowed``; verified on the sampled
     move by ``planning.plan_optimal``, not here).  ``lower_bound``: a duration no robust move can beat
@@ -228,13 +231,17 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
     # the rigid bound is not evaluated (no robust move is shorter); one natural period more is a
     # first guess of a robust duration, grown until it is one
     lo, f_lo = max(lower_bound, 4 * search), math.inf
-    hi = lo + 2 * math.pi / spec.natural_frequency
+    if lo > max_duration:
+        raise OptimalError(f"within the limits the move takes at least {lo:.4g} s, longer than max_duration "
+                           f"{max_duration:g} s")
+    hi = min(lo + 2 * math.pi / spec.natural_frequency, max_duration)
     f_hi, best = excess(hi)
     while f_hi > 0:
+        if hi >= max_duration:
+            raise OptimalError(f"no move within the limits and max_duration {max_duration:g} s keeps the residual "
+                               "within the tolerance over the band")
         lo, f_lo = hi, f_hi
-        hi *= 1.6
-        if hi > 600.0:
-            raise OptimalError("no move within the limits keeps the residual within the tolerance over the band")
+        hi = min(hi * 1.6, max_duration)
         f_hi, best = excess(hi)
     side = 0
     while hi - lo > resolution * hi:
@@ -273,7 +280,7 @@ ATTEMPTS = 4  # searches, each with the solver's tolerance tightened by what the
 
 def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_ratio: float, uncertainty: float,
                  tolerance_m: float, rate_hz: float = 1500.0, max_solve_s: float = MAX_SOLVE_S, initial=None,
-                 direction=None):
+                 direction=None, max_duration: float = 600.0):
     """The time-optimal robust move along ``start -> goal`` (a ``planning.Trajectory`` whose profile is
     a ``KnotProfile``), sampled at ``rate_hz`` and checked like every plan; its residual over
     k (1 +- uncertainty) is verified on the samples with the exact residual (``residual_band`` at
@@ -283,7 +290,8 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
     ``initial``: the object's relative state ``(x, v)`` (m, m/s) along its flexible axis when the move
     starts (None: at rest), so that it ends at rest whatever it started with.  ``direction``: that
     axis (unit vector; default the line's); a move drives the mode with its acceleration's component
-    along the axis, so ``initial`` is divided by that component (at least 0.2) for the planning."""
+    along the axis, so ``initial`` is divided by that component (at least 0.2) for the planning.
+    ``max_duration``: no move longer than this (s) is searched, so no linear program is sized beyond it."""
     from .planning import PlanningError, _check_endpoints, _line, sample_line
     from .rigid import RigidProfile
 
@@ -301,7 +309,8 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
     actuator = _actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d)
     lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
     return _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, False,
-                              lambda profile: sample_line(robot, start, goal, profile, rate_hz), d)
+                              lambda profile: sample_line(robot, start, goal, profile, rate_hz), d,
+                              max_duration=max_duration)
 
 
 def robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m) -> tuple:
@@ -327,7 +336,7 @@ def _actuator_bounds(robot, limits, line, d) -> tuple:
 
 
 def _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, reverse,
-                       sample, d):
+                       sample, d, max_duration: float = 600.0):
     """The shortest move the search finds, sampled by ``sample(profile)``, checked, and its residual
     verified over ``freqs``; the solver's tolerance tightened by what a miss missed, ATTEMPTS times."""
     from .planning import PlanningError, check_trajectory
@@ -338,7 +347,8 @@ def _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_
         try:
             profile = shortest_robust_move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk,
                                            spec, lower, actuator, max_solve_s=max(0.0, deadline - time.thread_time()),
-                                           allowed=allowed, initial=initial, reverse=reverse)
+                                           allowed=allowed, initial=initial, reverse=reverse,
+                                           max_duration=max_duration)
         except OptimalError as exc:
             raise PlanningError(f"optimal: {exc}") from None
         traj = sample(profile)

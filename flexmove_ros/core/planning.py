@@ -23,6 +23,11 @@ class PlanningError(ValueError):
     """A move that cannot be planned; the message says why."""
 
 
+class TooMuchWork(PlanningError):
+    """A request refused before it is planned: its move would be longer, or need more samples, than
+    the bounds allow (``max_duration``, ``MAX_SAMPLES``)."""
+
+
 @dataclass(frozen=True)
 class Limits:
     """Cartesian limits of the platform and per-actuator limits (SI units)."""
@@ -77,7 +82,7 @@ def sample_count(duration: float, rate_hz: float) -> int:
         raise PlanningError(f"the move's duration {duration!r} s is not a finite number")
     count = math.ceil(duration * rate_hz - 1e-9)
     if count + 1 > MAX_SAMPLES:
-        raise PlanningError(f"a move of {duration:.4g} s at {rate_hz:g} Hz would take {count + 1:.3g} samples, "
+        raise TooMuchWork(f"a move of {duration:.4g} s at {rate_hz:g} Hz would take {count + 1:.3g} samples, "
                             f"more than {MAX_SAMPLES}")
     return count
 
@@ -228,6 +233,25 @@ def _line(start, goal) -> tuple[np.ndarray, np.ndarray, float]:
     if length <= 0.0:
         raise PlanningError("zero-length move: the goal is the start")
     return start, goal, length
+
+
+def duration_floor(robot: Orthoglide, limits: Limits, start, goal) -> float:
+    """A duration (s) no move from ``start`` to ``goal`` within ``limits`` can beat, from each limit
+    alone: along the line ``L / v``, ``2 sqrt(L / a)`` and ``(32 L / j)^(1/3)`` (bang-bang jerk), and for
+    each actuator's travel ``|d rho| / v`` and ``2 sqrt(|d rho| / a)``.  Closed form, so what a request
+    would cost is known before anything is allocated; ``PlanningError`` for endpoints that are not a move."""
+    start, goal, length = _line(start, goal)
+    _check_endpoints(robot, start, goal)
+    travel = float(np.max(np.abs(robot.inverse(goal) - robot.inverse(start))))
+    return max(length / limits.max_velocity, 2.0 * math.sqrt(length / limits.max_acceleration),
+               (32.0 * length / limits.max_jerk) ** (1.0 / 3.0), travel / limits.actuator_max_velocity,
+               2.0 * math.sqrt(travel / limits.actuator_max_acceleration))
+
+
+def check_duration(duration: float, max_duration: float, what: str = "the move would take") -> None:
+    """``TooMuchWork`` when ``duration`` exceeds ``max_duration`` (s)."""
+    if not duration <= max_duration:
+        raise TooMuchWork(f"{what} {duration:.4g} s, longer than max_duration {max_duration:g} s")
 
 
 def _rigid_on_line(robot, limits, start, goal, make_profile, rate_hz, t0=0.0, attempts=20) -> Trajectory:

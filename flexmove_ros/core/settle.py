@@ -14,12 +14,12 @@ SETTLE_SPAN_M = 0.05  # how far along the axis a settle's actuator bounds are ta
 
 def plan_settle(robot, limits, position, direction, natural_frequency: float, damping_ratio: float,
                 initial, tolerance_m: float, uncertainty: float = 0.0, rate_hz: float = 1500.0,
-                max_solve_s: float = MAX_SOLVE_S):
+                max_solve_s: float = MAX_SOLVE_S, max_duration: float = 60.0):
     """The shortest motion along the object's flexible axis ``direction`` that starts and ends at rest at
     ``position`` and leaves the object, ringing with the relative state ``initial = (x, v)``, within
     ``tolerance_m`` (over k (1 +- uncertainty)): active damping by the robot itself.  A ``Trajectory``
-    whose profile is a ``KnotProfile`` of distance 0, checked like every plan; PlanningError says why
-    when there is none."""
+    whose profile is a ``KnotProfile`` of distance 0, checked like every plan, at most ``max_duration``
+    s long; PlanningError says why when there is none."""
     from .planning import PlanningError, Trajectory, _point, tick_times
 
     position = _point("position", position)
@@ -46,4 +46,4 @@ def plan_settle(robot, limits, position, direction, natural_frequency: float, da
                           joint_velocity=d1 * v[:, None], joint_acceleration=d2 * (v * v)[:, None] + d1 * a[:, None])
 
     return _search_and_verify(robot, limits, spec, freqs, 0.0, 0.0, actuator, max_solve_s, tuple(initial), True,
-                              sample, d)
+                              sample, d, max_duration=max_duration)

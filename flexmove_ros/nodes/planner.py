@@ -151,10 +151,7 @@ class PlannerNode(Node):
             return start_ns, note, move
 
         start_ns, note, move = self._ringing.planned_in_time(attempt)
-        traj = move.trajectory
-        if traj.t[-1] - traj.t[0] > self._p("max_duration"):
-            raise ValueError(f"the move would take {traj.t[-1] - traj.t[0]:.4g} s, longer than max_duration "
-                             f"{self._p('max_duration'):g} s")
+        traj = move.trajectory  # at most max_duration long: plan_move checks it before planning and after
         if note:
             self.get_logger().info(f"plan_move: planned from {note['start_state']}")
         return Plan(traj, start_ns or self._start_ns(), {**move.info, "origin": origin, **note}, move.caveat)
@@ -256,7 +253,7 @@ class PlannerNode(Node):
             start_ns, traj, info = self._ringing.planned_in_time(lambda margin_s: self._ringing.settle(
                 self._robot, self._limits(), lambda: self._where.start_of(None, time.monotonic()),
                 self._p("natural_frequency"), self._p("damping_ratio"), self._p("residual_tolerance_mm") * 1e-3,
-                self._p("start_delay"), self._p("rate_hz"), margin_s))
+                self._p("start_delay"), self._p("rate_hz"), margin_s, max_duration=self._p("max_duration")))
         except (PlanningError, ValueError) as exc:
             response.success, response.message = False, f"settle refused: {exc}"
         else:

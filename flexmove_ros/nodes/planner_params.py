@@ -32,7 +32,8 @@ TABLE = (
          "ticks)", 0, 100),
     Spec("lookahead_points", int, "setpoints of the move after its own that each stream message carries: a drive "
          "follows them while the stream is late, so a stall shorter than this many ticks changes nothing", 0, 375),
-    Spec("max_duration", float, "longest move planned (s); a longer one is refused with the reason", 0.01, 130.0),
+    Spec("max_duration", float, "longest move planned (s); a longer one is refused with the reason, before any "
+         "planning when the limits alone make it longer", 0.01, 130.0),
     Spec("max_stall", float, "a move whose stream falls more than this behind (s) ends, holding its last setpoint",
          0.0, 10.0),
     Spec("start_tolerance", float, "largest distance of a move's first setpoint from the measured position (m)",
@@ -114,5 +115,6 @@ def move_settings(value, initial_state=None, object_axis=None) -> MoveSettings:
     return MoveSettings(natural_frequency=value("natural_frequency"), periods=value("periods"),
                         damping_ratio=value("damping_ratio"), frequency_uncertainty=value("frequency_uncertainty"),
                         residual_tolerance=value("residual_tolerance_mm") * 1e-3, rate_hz=value("rate_hz"),
+                        max_duration=value("max_duration"),
                         initial_state=initial_state,
                         object_axis=None if object_axis is None else tuple(float(a) for a in object_axis))

@@ -116,7 +116,7 @@ class RingingStart:
         return (planned_ns if info.get(TIED) else now_ns), why
 
     def settle(self, robot, limits, where, natural_frequency, damping_ratio, tolerance_m, start_delay, rate_hz,
-               margin_s=None):
+               margin_s=None, max_duration: float = 60.0):
         """``(start_ns, trajectory, info)`` of a settle from the object's predicted state, where the robot
         is (``where()``: position and origin, as ``Whereabouts.start_of``); ``info``: its record, with
         ``start_state`` saying what it does.  ValueError (a PlanningError) says why there is none."""
@@ -128,7 +128,7 @@ class RingingStart:
             raise ValueError(f"nothing to settle from: {axis}")
         position, origin = where()
         traj = plan_settle(robot, limits, position, axis, natural_frequency, damping_ratio, state, tolerance_m,
-                           rate_hz=rate_hz)
+                           rate_hz=rate_hz, max_duration=max_duration)
         self.in_time(start_ns)
         text = (f"settling a swing of ±{amplitude * 1e3:.3g} mm in {traj.t[-1]:.3f} s of motion along "
                 f"{'xyz'[int(np.argmax(np.abs(axis)))]}")
