@@ -97,15 +97,14 @@ def expected_level(ref_mm: float, threshold_mm: float = 0.5):
 
 def streamed(rig, since: int):
     """``(residual mm, stalled)`` of the stream's setpoints from ``since`` (a count of recorded messages):
-    the rig's own model (servos, kinematics, plant) fed them at the times they were sent, and whether
-    the stream stalled beyond max_skip (the planner then says so).  A closed form describes the move
-    only when it did not: a shifted stall leaves about v T."""
+    the rig's own model (servos, kinematics, plant) fed them at the times they were sent, look-ahead
+    included, and whether the stream stalled beyond its look-ahead (the planner then says so).  A closed
+    form describes the move only when it did not."""
     from flexmove_ros.core.simulation import RigConfig, VirtualRig
 
     probe, _, state = rig
     box = state["stream"]
     probe.spin_for(0.2)
-    msgs = box.messages()[since:]
     sent = box.sent_ns()[since:]
     k, zeta = state["plant"]
     model = VirtualRig(robot_from_params(default_params("planner")), RigConfig(natural_frequency=k, damping_ratio=zeta))
@@ -113,8 +112,8 @@ def streamed(rig, since: int):
     model.follow(sent, box.setpoints(since))  # each message from when it was sent, look-ahead included
     model.samples(sent[0] + np.arange(0, int(((sent[-1] - sent[0]) * 1e-9 + 0.3) * 1500)) * 666_667)
     x, xd = model.plant.state
-    # whether the stream stalled beyond max_skip: the planner's stream status for the last move is then
-    # WARN (it caught up) or ERROR (it ended held), from its diagnostics
+    # whether the stream stalled beyond its look-ahead: the planner's stream status for the last move is
+    # then WARN (it caught up) or ERROR (it ended held), from its diagnostics
     stalled = _stream_status(probe, state).level != DiagnosticStatus.OK
     return math.hypot(x, xd / k) * 1e3, stalled
 
@@ -129,14 +128,18 @@ def _stream_status(probe, state):
     return latest_status(state["diags"], lambda n: n.endswith(": stream"))
 
 
-def reference(rig, since: int, closed_form_mm: float) -> tuple[float, bool]:
-    """``(mm, stalled)``: what the monitor should report, the closed form unless the stream stalled
-    this move (then the model of what was sent), and whether it stalled."""
+def reference(rig, since: int, closed_form_mm: float, status) -> tuple[float, bool]:
+    """``(mm, False)``: what the monitor should report, the closed form, checked against the model of the
+    setpoints sent.  A stream that stalled beyond its look-ahead (the planner's stream status says so) did
+    not move the robot as planned: the monitor must report that move invalid, and the test, having
+    checked that, goes no further with physics the robot was not given."""
     model_mm, stalled = streamed(rig, since)
-    if not stalled:  # the model of what was sent agrees with the physics of the plan
-        assert model_mm == pytest.approx(closed_form_mm, rel=0.02, abs=0.02), (model_mm, closed_form_mm)
-        return closed_form_mm, False
-    return model_mm, True
+    if stalled:
+        assert status.level == DiagnosticStatus.ERROR and "beyond its look-ahead" in status.message, status.message
+        pytest.skip(f"the stream stalled beyond its look-ahead (reported invalid: {status.message})")
+    # the model of what was sent agrees with the physics of the plan
+    assert model_mm == pytest.approx(closed_form_mm, rel=0.02, abs=0.02), (model_mm, closed_form_mm)
+    return closed_form_mm, False
 
 
 def set_plant(rig, k_true, zeta=ZETA):
@@ -151,7 +154,7 @@ def set_plant(rig, k_true, zeta=ZETA):
 def test_matched_frequency_leaves_no_oscillation(rig):
     since = set_plant(rig, K_PLAN, zeta=0.0)  # the paper's model: no damping
     status, v = move(rig)
-    ref, stalled = reference(rig, since, 0.0)
+    ref, stalled = reference(rig, since, 0.0, status)
     assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref)
     assert expected_level(ref) in (None, status.level), (ref, stalled, status.message)
     # a stream that fell behind catches up: the move ends on time either way
@@ -165,7 +168,7 @@ def test_matched_frequency_with_damping_leaves_what_damping_predicts(rig):
     status, v = move(rig)
     closed = SineProfile(0.41, K_PLAN, 2).residual(K_PLAN, ZETA) * 1e3
     assert closed > 0.3
-    expected_mm, _ = reference(rig, since, closed)
+    expected_mm, _ = reference(rig, since, closed, status)
     assert float(v["amplitude_mm"]) == pytest.approx(expected_mm, rel=0.10)
 
 
@@ -174,7 +177,7 @@ def test_frequency_error_gives_the_predicted_residual(rig, error):
     k_true = K_PLAN * (1 + error)
     since = set_plant(rig, k_true)
     status, v = move(rig)
-    expected_mm, _ = reference(rig, since, SineProfile(0.41, K_PLAN, 2).residual(k_true, ZETA) * 1e3)
+    expected_mm, _ = reference(rig, since, SineProfile(0.41, K_PLAN, 2).residual(k_true, ZETA) * 1e3, status)
     assert float(v["amplitude_mm"]) == pytest.approx(expected_mm, rel=0.10)
     assert float(v["frequency_hz"]) == pytest.approx(k_true / (2 * math.pi), rel=0.01)
     assert float(v["damping_ratio"]) == pytest.approx(ZETA, abs=0.003)
@@ -194,7 +197,7 @@ def test_rigid_and_non_integer_moves_swing_as_physics_predicts(rig):
         d = (traj.goal - traj.start) / np.linalg.norm(traj.goal - traj.start)
         closed = residual_vibration(traj.acceleration @ d, traj.t, K_PLAN, ZETA) * 1e3
         assert closed > 5.0  # the rigid move leaves mm of swing
-        expected, _ = reference(rig, since, closed)
+        expected, _ = reference(rig, since, closed, status)
         assert float(v["amplitude_mm"]) == pytest.approx(expected, rel=0.10)
         assert status.level == DiagnosticStatus.WARN
     finally:
@@ -203,7 +206,7 @@ def test_rigid_and_non_integer_moves_swing_as_physics_predicts(rig):
     since = set_plant(rig, K_PLAN)  # the rigid move's swing decays slowly: start the next one from rest
     try:
         status, v = move(rig)
-        expected, _ = reference(rig, since, SineProfile(0.41, K_PLAN, 2.5).residual(K_PLAN, ZETA) * 1e3)
+        expected, _ = reference(rig, since, SineProfile(0.41, K_PLAN, 2.5).residual(K_PLAN, ZETA) * 1e3, status)
         assert float(v["amplitude_mm"]) == pytest.approx(expected, rel=0.10)
         assert float(v["amplitude_mm"]) > 5 * 0.1
     finally:
@@ -229,7 +232,7 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
     state["plant"] = (K_PLAN, 0.0)
     since = len(state["stream"])
     status, v = move(rig)
-    ref, stalled = reference(rig, since, 0.0)  # a stall of the stream on a loaded machine leaves some
+    ref, stalled = reference(rig, since, 0.0, status)  # a stall of the stream on a loaded machine leaves some
     assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref)
     assert expected_level(ref) in (None, status.level), (ref, stalled, status.message)
 
@@ -251,8 +254,8 @@ def test_robust_profiles_keep_the_residual_within_tolerance_across_the_band(rig,
         model_mm, stalled = streamed(rig, since)
         print(f"{profile} on k x {ratio}: monitor {v['amplitude_mm']} mm, model of the stream {model_mm:.4g} mm, "
               f"{v['move_duration_s']} s" + (" (stalled)" if stalled else ""))
-        if stalled:  # what the monitor saw is what the stream did
-            assert float(v["amplitude_mm"]) == pytest.approx(model_mm, rel=0.1, abs=0.1), status.message
+        if stalled:  # beyond its look-ahead: the robot did not follow the plan, and the result says so
+            assert status.level == DiagnosticStatus.ERROR and "beyond its look-ahead" in status.message, status.message
         else:
             assert model_mm <= 1.0 and float(v["amplitude_mm"]) <= 1.0 * MEASURED, (model_mm, status.message)
         # and much quicker than the paper's profile for the same guarantee (n = 5: 5.4 s), or ZVD's 2.3 s

@@ -184,3 +184,20 @@ def test_a_stop_refused_for_a_tick_already_published_is_planned_again_further_ah
     # the second plan starts further ahead: its lead twice the first's (plus the time between them)
     assert asked[1] - asked[0] >= round(0.02 * traj.rate_hz)
     assert np.all(np.isfinite(changed.traj.joint_position)) and np.allclose(changed.traj.velocity[-1], 0.0)
+
+
+def test_a_stall_within_the_look_ahead_is_on_time_beyond_it_felt(robot, limits):
+    from flexmove_ros.core.planning import plan_sine
+    from flexmove_ros.io.stream_link import Done
+    from flexmove_ros.nodes.stream_process import ActiveMove, outcome
+
+    traj = plan_sine(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78)
+    move = ActiveMove(7, traj, 10**18, {})
+    calm = outcome(move, Done(7, traj.t.size - 1, [], False), 2, 0.25, 15)
+    assert calm.level == 0 and calm.stalled_s == 0.0
+    ridden = outcome(move, Done(7, traj.t.size - 1, [(600, 15), (900, 4)], False), 2, 0.25, 15)
+    assert ridden.level == 0 and ridden.stalled_s == 0.0 and "within its messages' look-ahead of 10 ms" in ridden.text
+    felt = outcome(move, Done(7, traj.t.size - 1, [(600, 16)], False), 2, 0.25, 15)
+    assert felt.level == 1 and felt.stalled_s == pytest.approx(16 / 1500.0) and "held its setpoint" in felt.text
+    ended = outcome(move, Done(7, 650, [(600, 400)], True), 2, 0.25, 15)
+    assert ended.level == 2 and ended.held.t.size == 651

@@ -281,6 +281,10 @@ class MonitorNode(Node):
         if missed > 0:
             return (f"invalid: the simulated robot missed {missed} setpoints (lost in transport or late) "
                     "during the move")
+        info = self._infos.get(move.start_ns)
+        if info is not None and info.stalled_s > 0:
+            return (f"invalid: the stream fell {info.stalled_s * 1e3:.0f} ms behind, beyond its look-ahead: the robot "
+                    "held its setpoint instead of following the plan")
         return None
 
     def _report(self, move: Move, t_from: int, t_to: int) -> None:

@@ -219,8 +219,9 @@ class PlannerNode(Node):
             self.get_logger().error(out.text)
             self._publish_later(Plan(out.held, move.start_ns, move.info), record_only=True, stopped=True,
                                 stalled_s=out.stalled_s)
-        elif out.level == status.WARN:
+        elif out.level == status.WARN:  # felt by the robot: its record again, saying how far the stream fell behind
             self.get_logger().warning(out.text)
+            self._publish_later(Plan(move.traj, move.start_ns, move.info), record_only=True, stalled_s=out.stalled_s)
         else:
             self.get_logger().info(out.text)
         self._tuner.apply()

@@ -40,8 +40,10 @@ class ActiveMove:
 
 @dataclass(frozen=True)
 class Outcome:
-    """How a move's stream ended: ``level`` 0 (on time), 1 (stalled and caught up) or 2 (ended held at
-    ``held``, the trajectory as streamed); ``text`` says so."""
+    """How a move's stream ended: ``level`` 0 (on time, or every stall within the messages' look-ahead,
+    so the robot followed the plan), 1 (a stall beyond the look-ahead, caught up: the robot held its
+    setpoint meanwhile) or 2 (ended held at ``held``, the trajectory as streamed); ``text`` says so;
+    ``stalled_s``: how far the stream fell behind, when that was felt (level 1 or 2)."""
 
     level: int
     text: str
@@ -57,8 +59,9 @@ class Outcome:
         return min(self.last_tick, self.move_samples - 1)
 
 
-def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float) -> Outcome:
-    """What ``done`` says of ``move``: its summary line, and whether and how it stalled."""
+def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float, lookahead: int = 0) -> Outcome:
+    """What ``done`` says of ``move``: its summary line, and whether and how it stalled; a stall of at
+    most ``lookahead`` ticks is ridden through by a drive that follows each message's look-ahead."""
     s = move.stats.summary()
     traj, rate = move.traj, move.traj.rate_hz
     text = (f"move {done.move_id} done: {s['published']} setpoints, {s['overruns']} overruns, "
@@ -69,7 +72,11 @@ def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float) 
         return Outcome(0, text, **ends)
     longest = max((ticks for _, ticks in done.stalls), default=0)
     text += f"; the stream stalled {len(done.stalls)} times, the longest {1e3 * longest / rate:.0f} ms"
+    if not done.ended and longest <= lookahead:
+        return Outcome(0, text + f", within its messages' look-ahead of {1e3 * lookahead / rate:.0f} ms: the robot "
+                       "followed the plan", **ends)
     if not done.ended:
+        text += f", beyond its messages' look-ahead of {1e3 * lookahead / rate:.0f} ms: the robot held its setpoint"
         return Outcome(1, text + f", and caught up at most {max_skip} setpoints a tick", stalled_s=longest / rate,
                        **ends)
     held = held_at(traj, done.last_tick)
@@ -86,7 +93,7 @@ class StreamProcess:
         self._logger, self._on_done = logger, on_done
         self.active: ActiveMove | None = None
         self.stats = LatenessStats()  # of the move streaming now, or of the last one
-        self.max_skip, self.max_stall = 2, 0.25
+        self.max_skip, self.max_stall, self.lookahead = 2, 0.25, 0
         self._next_id = 0
         self._reply: tuple[Future, float] | None = None  # a replace_tail waiting for its answer
         ctx = multiprocessing.get_context("spawn")
@@ -125,12 +132,12 @@ class StreamProcess:
         """Stream ``traj`` from ``start_ns``, each message with the next ``lookahead`` setpoints; a
         stream that falls more than ``max_stall`` s behind ends."""
         self._next_id += 1
-        self.max_skip, self.max_stall = int(max_skip), float(max_stall)
+        self.max_skip, self.max_stall, self.lookahead = int(max_skip), float(max_stall), int(lookahead)
         self.active = ActiveMove(self._next_id, traj, int(start_ns), info)
         self.stats = self.active.stats
         self._conn.send(link.StreamMove(self._next_id, int(start_ns), traj.rate_hz, traj.joint_position,
                                         traj.joint_velocity, traj.joint_acceleration, self.max_skip,
-                                        round(self.max_stall * traj.rate_hz), int(lookahead)))
+                                        round(self.max_stall * traj.rate_hz), self.lookahead))
         return self.active
 
     def replace_tail(self, from_tick: int, tail: Trajectory) -> Future:
@@ -196,7 +203,7 @@ class StreamProcess:
         elif isinstance(msg, link.Done):
             if active and active.id == msg.move_id:
                 self.active = None
-                self._on_done(active, outcome(active, msg, self.max_skip, self.max_stall))
+                self._on_done(active, outcome(active, msg, self.max_skip, self.max_stall, self.lookahead))
         elif isinstance(msg, link.Log):
             self._relay(msg)
         elif isinstance(msg, link.Replaced):
