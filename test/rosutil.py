@@ -133,7 +133,8 @@ class RawBox:
         out = []
         for r in raw:
             m = decode_setpoints(r)
-            out.append((m.stamp_ns, m.offsets_ns, m.positions, m.velocities, m.accelerations))
+            out.append((m.stamp_ns, m.offsets_ns[0], m.positions[0], None if m.velocities is None else m.velocities[0],
+                        None if m.accelerations is None else m.accelerations[0]))
         return out
 
     def messages(self) -> list:

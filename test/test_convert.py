@@ -173,17 +173,44 @@ def test_decode_setpoints_reads_rclpy_messages_fast_path_or_not():
                              time_from_start=Duration(sec=0, nanosec=1000 * k)) for k in range(5)])
     got = trajectory_cdr.decode_setpoints(serialize_message(full))
     assert got.stamp_ns == START and got.joint_names == tuple(names)
-    assert got.offsets_ns.tolist() == [1000 * k for k in range(5)]
-    assert np.array_equal(got.positions, pos) and np.array_equal(got.velocities, vel)
-    assert np.array_equal(got.accelerations, acc)
+    assert got.offsets_ns.tolist() == [[1000 * k for k in range(5)]]
+    assert np.array_equal(got.positions[0], pos) and np.array_equal(got.velocities[0], vel)
+    assert np.array_equal(got.accelerations[0], acc)
     # positions only (the general path): no velocities or accelerations
     bare = JointTrajectory(header=Header(stamp=stamp), joint_names=names,
                            points=[JointTrajectoryPoint(positions=list(pos[k])) for k in range(2)])
     got = trajectory_cdr.decode_setpoints(serialize_message(bare))
-    assert got.velocities is None and got.accelerations is None and np.array_equal(got.positions, pos[:2])
+    assert got.velocities is None and got.accelerations is None and np.array_equal(got.positions[0], pos[:2])
     uneven = JointTrajectory(header=Header(stamp=stamp), joint_names=names,
                              points=[JointTrajectoryPoint(positions=[1.0, 2.0])])
     with pytest.raises(trajectory_cdr.TrajectoryDecodeError):
         trajectory_cdr.decode_setpoints(serialize_message(uneven))
     with pytest.raises(trajectory_cdr.TrajectoryDecodeError):
         trajectory_cdr.decode_setpoints(serialize_message(full)[:-60])
+
+
+def test_decode_batch_reads_runs_of_one_layout_at_once_and_names_the_malformed():
+    from flexmove_ros.io import trajectory_cdr
+    from flexmove_ros.io.trajectory_cdr import SetpointWire
+
+    names = ["actuator_x", "actuator_y", "actuator_z"]
+    wire = SetpointWire(names, rate_hz=1500.0)
+    rows = RNG.normal(size=(40, 3, 3))
+    msgs = [wire.encode(START + i, rows[i:i + 4, 0], rows[i:i + 4, 1], rows[i:i + 4, 2]) for i in range(36)]
+    msgs += [wire.encode(START + 36, rows[36:38, 0], rows[36:38, 1], rows[36:38, 2])]  # fewer points: a new run
+    other = JointTrajectory(header=Header(stamp=Time(sec=1, nanosec=2)), joint_names=names,
+                            points=[JointTrajectoryPoint(positions=[1.0, 2.0, 3.0])])
+    msgs += [b"\x00\x01\x00\x00garbage", serialize_message(other), msgs[0]]
+    runs, malformed = trajectory_cdr.decode_batch(msgs)
+    assert malformed == [37]
+    assert [idx for idx, _ in runs] == [list(range(36)), [36], [38], [39]]
+    first = runs[0][1]
+    assert first.positions.shape == (36, 4, 3) and first.stamps_ns.tolist() == [START + i for i in range(36)]
+    for i in range(36):  # each message read back as the one-message reader and rclpy read it
+        one = trajectory_cdr.decode_setpoints(msgs[i])
+        assert np.array_equal(first.positions[i], one.positions[0]) and np.array_equal(first.positions[i],
+                                                                                       rows[i:i + 4, 0])
+        assert np.array_equal(first.accelerations[i], rows[i:i + 4, 2])
+        assert first.offsets_ns[i].tolist() == [round(k * 1e9 / 1500) for k in range(4)]
+    assert runs[2][1].velocities is None and runs[2][1].stamp_ns == 1_000_000_002
+    assert np.array_equal(runs[3][1].positions, first.positions[:1])

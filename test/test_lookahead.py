@@ -4,7 +4,11 @@ import numpy as np
 import pytest
 
 from flexmove_ros.core.deadlines import StallGuard
-from flexmove_ros.core.lookahead import held_setpoints
+from flexmove_ros.core.lookahead import held_setpoints, pad
+
+
+def _held(arrived, stamps, offsets, positions, velocities, accelerations):
+    return held_setpoints(arrived, *pad(list(zip(stamps, offsets, positions, velocities, accelerations)), m=2))
 from flexmove_ros.core.planning import plan_sine
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
 
@@ -17,7 +21,7 @@ def _points(values, n):
 
 
 def test_one_point_messages_are_held_from_their_arrival():
-    t, pos, vel, _ = held_setpoints([10, 25, 40], [0, 15, 30], [[0], [0], [0]], [_points([1.0], 1),
+    t, pos, vel, _ = _held([10, 25, 40], [0, 15, 30], [[0], [0], [0]], [_points([1.0], 1),
                                     _points([2.0], 1), _points([3.0], 1)], [np.zeros((1, 2))] * 3,
                                     [np.zeros((1, 2))] * 3)
     assert t.tolist() == [10, 25, 40] and pos[:, 0].tolist() == [1.0, 2.0, 3.0]
@@ -30,14 +34,14 @@ def test_the_look_ahead_is_followed_until_the_next_message_arrives():
     zeros = np.zeros((4, 2))
     # a stamped 100 arrives at 103; b stamped 110 arrives late, at 125: a's points at 110 and 120 are
     # followed, b takes over at its arrival with its point due then (115 <= 125 < 130: its 2nd)
-    t, pos, _, _ = held_setpoints([103, 125], [100, 110], [offs, offs], [a, b], [zeros, zeros], [zeros, zeros])
+    t, pos, _, _ = _held([103, 125], [100, 110], [offs, offs], [a, b], [zeros, zeros], [zeros, zeros])
     assert t.tolist() == [103, 110, 120, 125, 130, 140]
     assert pos[:, 0].tolist() == [1.0, 1.1, 1.2, 2.1, 2.2, 2.3]
     # a message that arrives before its stamp starts with its first point
-    t, pos, _, _ = held_setpoints([95], [100], [offs], [a], [zeros], [zeros])
+    t, pos, _, _ = _held([95], [100], [offs], [a], [zeros], [zeros])
     assert t.tolist() == [95, 110, 120, 130] and pos[:, 0].tolist() == [1.0, 1.1, 1.2, 1.3]
     # arrivals out of order or equal still give increasing times
-    t, _, _, _ = held_setpoints([103, 103, 90], [100, 100, 100], [offs] * 3, [a] * 3, [zeros] * 3, [zeros] * 3)
+    t, _, _, _ = _held([103, 103, 90], [100, 100, 100], [offs] * 3, [a] * 3, [zeros] * 3, [zeros] * 3)
     assert np.all(np.diff(t) > 0)
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lookahead import held_setpoints
+from .lookahead import held_setpoints, pad
 from .orthoglide import Orthoglide
 from .plant import SingleModePlant
 from .sensor import SensorModel
@@ -144,25 +144,38 @@ class VirtualRig:
     def follow(self, arrived_ns, messages) -> int:
         """Trajectory messages of the stream, in the order they arrived (``arrived_ns``), each
         ``(stamp_ns, offsets_ns (n,), positions (n, 3), velocities, accelerations)`` (None: zeros):
-        the drive follows each from its arrival through its look-ahead points until the next
-        (``lookahead.held_setpoints``).  A message with any point not finite or out of reach is
-        refused whole; returns how many were accepted (``received``, ``late`` count messages)."""
-        keep_t, keep = [], []
-        for t, (stamp, offsets, pos, vel, acc) in zip(arrived_ns, messages):
-            offsets = np.asarray(offsets, dtype=np.int64).reshape(-1)
-            pos, vel, acc = _setpoint_arrays(offsets.size, pos, vel, acc)
-            if offsets.size == 0 or not np.all(self._reachable(pos, vel, acc)):
-                self.rejected += 1
-                continue
-            keep_t.append(int(t))
-            keep.append((int(stamp), offsets, pos, vel, acc))
-        if not keep:
+        ``follow_batch`` of them padded (``lookahead.pad``)."""
+        return self.follow_batch(arrived_ns, *pad(list(messages)))
+
+    def follow_batch(self, arrived_ns, stamps_ns, offsets_ns, counts, positions, velocities, accelerations) -> int:
+        """A padded batch of K stream messages in the order they arrived (``lookahead``): the drive
+        follows each from its arrival through its look-ahead points until the next
+        (``lookahead.held_setpoints``).  A message with no point, or any point not finite or out of
+        reach, is refused whole; returns how many were accepted (``received`` and ``late`` count
+        messages)."""
+        arrived = np.asarray(arrived_ns, dtype=np.int64).reshape(-1)
+        k_total = arrived.size
+        if k_total == 0:
             return 0
-        self.late += sum(1 for t in keep_t if t <= self.simulated_until())
-        t_ns, pos, vel, acc = held_setpoints(keep_t, *(list(col) for col in zip(*keep)))
-        self._enqueue(t_ns, pos, vel, acc)
-        self.received += len(keep)
-        return len(keep)
+        counts = np.asarray(counts).reshape(-1)
+        pos, vel, acc = (np.asarray(a, dtype=float).reshape(k_total, -1, 3) for a in (positions, velocities,
+                                                                                   accelerations))
+        valid = np.arange(pos.shape[1])[None, :] < counts[:, None]
+        ok_points = self._reachable(pos[valid], vel[valid], acc[valid])
+        bad = np.zeros((k_total, pos.shape[1]), dtype=bool)
+        bad[valid] = ~ok_points
+        ok = (counts > 0) & ~bad.any(axis=1)
+        self.rejected += int(k_total - np.count_nonzero(ok))
+        if not np.any(ok):
+            return 0
+        if not np.all(ok):
+            arrived, counts, pos, vel, acc = arrived[ok], counts[ok], pos[ok], vel[ok], acc[ok]
+            stamps_ns, offsets_ns = np.asarray(stamps_ns)[ok], np.asarray(offsets_ns)[ok]
+        self.late += int(np.count_nonzero(arrived <= self.simulated_until()))
+        t_ns, p, v, a = held_setpoints(arrived, stamps_ns, offsets_ns, counts, pos, vel, acc)
+        self._enqueue(t_ns, p, v, a)
+        self.received += int(arrived.size)
+        return int(arrived.size)
 
     def _reachable(self, pos, vel, acc) -> np.ndarray:
         """Per setpoint: finite, and a position the robot can be at."""

@@ -13,6 +13,7 @@ primitive aligned to its size relative to the start of the payload; a string is 
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import dataclass
 
@@ -191,45 +192,124 @@ class SetpointWire:
 
 @dataclass(frozen=True)
 class Setpoints:
-    """A JointTrajectory as arrays: stamp, joint names, each point's offset from the stamp (ns) and
-    its positions, velocities and accelerations ((n, m); a missing field is None)."""
+    """JointTrajectory messages as arrays: for each of G messages of n points of m joints its stamp
+    (G,), its points' offsets from it (G, n) and their positions, velocities and accelerations
+    (G, n, m; a field every point leaves empty is None).  ``decode_setpoints`` gives one message
+    (G = 1), ``decode_batch`` runs of messages of one layout."""
 
-    stamp_ns: int
     joint_names: tuple
+    stamps_ns: np.ndarray
     offsets_ns: np.ndarray
     positions: np.ndarray
     velocities: np.ndarray | None
     accelerations: np.ndarray | None
 
+    @property
+    def stamp_ns(self) -> int:
+        return int(self.stamps_ns[0])
 
-def decode_setpoints(data: bytes) -> Setpoints:
-    """A stream message as arrays, read in one go where its points have the layout ``encode`` writes
-    (every point m positions, velocities and accelerations, no effort), else through ``decode``.
-    Raises ``TrajectoryDecodeError`` for anything malformed, or points of uneven length."""
-    data = bytes(data)
+
+def _header(data: bytes) -> tuple[tuple, int, int]:
+    """(joint names, point count, where the points start) of a serialized JointTrajectory."""
     try:
         c = _Cursor(data)
-        sec, nanosec = c.take("iI", 8, 4)
+        c.take("iI", 8, 4)
         c.string()
         names = tuple(c.string() for _ in range(c.count(5)))
         n = c.count(20)
-        c._align(4)
     except struct.error as exc:
         raise TrajectoryDecodeError(str(exc)) from None
+    return names, n, c.pos
+
+
+@functools.lru_cache(maxsize=256)
+def _message_dtype(m: int, n: int, head: int, size: int) -> np.dtype | None:
+    """A whole little-endian message of ``size`` bytes whose n points (the layout ``encode`` writes)
+    start at ``head``; None when they would not fit."""
+    first, rest = _point_dtype(m, padded=(head - 4) % 8 == 0), _point_dtype(m, padded=False)
+    if n < 1 or m < 1 or head + first.itemsize + (n - 1) * rest.itemsize > size:
+        return None
+    names, formats, offsets = ["sec", "nsec", "head"], ["<i4", "<u4", first], [4, 8, head]
+    if n > 1:
+        names.append("rest")
+        formats.append((rest, (n - 1,)))
+        offsets.append(head + first.itemsize)
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": size})
+
+
+def _uniform(joined: bytes, count: int, dtype: np.dtype, names: tuple) -> Setpoints | None:
+    """``count`` messages of one layout (``joined``, each ``dtype.itemsize`` bytes) read at once; None
+    when their points are not all m positions, velocities and accelerations with no effort."""
+    arr = np.frombuffer(joined, dtype=dtype, count=count)
     m = len(names)
-    stamp = sec * NS + nanosec
-    if n and m:
-        first, rest = _point_dtype(m, padded=(c.pos - 4) % 8 == 0), _point_dtype(m, padded=False)
-        if c.pos + first.itemsize + (n - 1) * rest.itemsize <= len(data):  # rclpy may leave bytes after
-            a = np.frombuffer(data, dtype=first, count=1, offset=c.pos)
-            b = np.frombuffer(data, dtype=rest, count=n - 1, offset=c.pos + first.itemsize)
-            counts = np.concatenate([np.stack([a[k] for k in ("pc", "vc", "ac")], axis=1),
-                                     np.stack([b[k] for k in ("pc", "vc", "ac")], axis=1)])
-            if np.all(counts == m) and not a["ec"].any() and not b["ec"].any():
-                offs = np.concatenate([a["sec"].astype(np.int64) * NS + a["nsec"], b["sec"].astype(np.int64) * NS
-                                       + b["nsec"]])
-                return Setpoints(stamp, names, offs, np.concatenate([a["p"], b["p"]]),
-                                 np.concatenate([a["v"], b["v"]]), np.concatenate([a["a"], b["a"]]))
+    head = arr["head"]
+    rest = arr["rest"] if "rest" in dtype.names else None
+    for part in (head, rest):
+        if part is None:
+            continue
+        if not (np.all(part["pc"] == m) and np.all(part["vc"] == m) and np.all(part["ac"] == m)
+                and not part["ec"].any()):
+            return None
+
+    def column(key, scale=None):
+        a = head[key][:, None] if rest is None else np.concatenate([head[key][:, None], rest[key]], axis=1)
+        return a.astype(np.int64) if scale is None else a
+
+    offsets = column("sec") * NS + column("nsec")
+    return Setpoints(names, arr["sec"].astype(np.int64) * NS + arr["nsec"], offsets, column("p", 1),
+                     column("v", 1), column("a", 1))
+
+
+def decode_setpoints(data: bytes) -> Setpoints:
+    """One stream message as arrays (G = 1), read in one go where its points have the layout ``encode``
+    writes (every point m positions, velocities and accelerations, no effort), else through ``decode``.
+    Raises ``TrajectoryDecodeError`` for anything malformed, or points of uneven length."""
+    data = bytes(data)
+    names, n, head = _header(data)
+    if data[:2] == b"\x00\x01":
+        dtype = _message_dtype(len(names), n, head, len(data))  # rclpy may leave bytes after the points
+        got = None if dtype is None else _uniform(data, 1, dtype, names)
+        if got is not None:
+            return got
+    return _general(data, names)
+
+
+def decode_batch(datas) -> tuple[list, list]:
+    """Stream messages as they came, read a run at a time: consecutive messages of one layout (the
+    same length and header after the stamp, as the stream sends them) in one numpy read.  Returns
+    ``(runs, malformed)``: ``runs`` a list of ``(indices, Setpoints)`` in order, ``malformed`` the
+    indices of messages that could not be read."""
+    runs, malformed = [], []
+    i, total = 0, len(datas)
+    while i < total:
+        data = bytes(datas[i])
+        try:
+            names, n, head = _header(data)
+        except TrajectoryDecodeError:
+            malformed.append(i)
+            i += 1
+            continue
+        j = i + 1
+        key = data[12:head]
+        while j < total and len(datas[j]) == len(data) and datas[j][:2] == data[:2] and datas[j][12:head] == key:
+            j += 1
+        dtype = _message_dtype(len(names), n, head, len(data)) if data[:2] == b"\x00\x01" else None
+        got = None if dtype is None else _uniform(b"".join(bytes(d) for d in datas[i:j]), j - i, dtype, names)
+        if got is not None:
+            runs.append((list(range(i, j)), got))
+        else:  # another layout: one at a time
+            for k in range(i, j):
+                try:
+                    runs.append(([k], decode_setpoints(datas[k])))
+                except TrajectoryDecodeError:
+                    malformed.append(k)
+        i = j
+    return runs, malformed
+
+
+def _general(data: bytes, names: tuple) -> Setpoints:
+    """Any serialized JointTrajectory through ``decode``, as arrays of one message."""
+    m = len(names)
     msg = decode(data)
 
     def field(values, name):
@@ -237,12 +317,13 @@ def decode_setpoints(data: bytes) -> Setpoints:
             return None
         if any(len(v) != m for v in values):
             raise TrajectoryDecodeError(f"points with {name} not one per joint")
-        return np.array(values, dtype=float).reshape(-1, m)
+        return np.array(values, dtype=float).reshape(1, -1, m)
 
     pos = field([p.positions for p in msg.points], "positions")
     if pos is None:
-        pos = np.zeros((0, m))
-    return Setpoints(stamp, names, np.array([p.time_from_start_ns for p in msg.points], dtype=np.int64), pos,
+        pos = np.zeros((1, 0, m))
+    return Setpoints(names, np.array([msg.stamp_ns], dtype=np.int64),
+                     np.array([[p.time_from_start_ns for p in msg.points]], dtype=np.int64).reshape(1, -1), pos,
                      field([p.velocities for p in msg.points], "velocities"),
                      field([p.accelerations for p in msg.points], "accelerations"))
 

@@ -13,6 +13,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory
 
+from ..core.lookahead import NEVER
 from ..core.simulation import VirtualRig
 from ..core.units import AXES, NS
 from ..core.watermark import Watermark
@@ -167,7 +168,7 @@ class AccelerometerNode(Node):
         # the simulated object's true relative state, beside what the monitor estimates (object_state)
         self._truth_pub = self.create_publisher(JointState, "sim/object_state", 10)
         self._truth_axis: tuple = (None, "axis")  # (the rig's direction, its joint name)
-        self._stream_buf: list = []  # (sent ns, positions, velocities, accelerations) not yet simulated
+        self._stream_buf: list = []  # (sent ns, serialized message) not yet simulated
         self._stream_gaps = SequenceGaps()
         self._late_seen, self._late_wall = 0, -1e9  # rig.late as diagnostics last saw it, and when it grew
         # event time: the simulation runs up to the newest setpoint while a move streams (core.watermark)
@@ -217,24 +218,11 @@ class AccelerometerNode(Node):
         """A message of the stream takes effect when it was sent (its DDS source timestamp), and the
         drive follows its look-ahead points until the next one (``core.lookahead``): the robot feels
         every stall of the stream longer than the look-ahead, not this host's own delays in receiving
-        it (a real drive has a CPU of its own)."""
-        arrived = info.get("source_timestamp") or info.get("received_timestamp") or time.time_ns()
-        try:
-            msg = trajectory_cdr.decode_setpoints(data)
-            order = [msg.joint_names.index(n) for n in self._joints]
-            if msg.offsets_ns.size == 0 or len(msg.joint_names) != len(set(msg.joint_names)):
-                raise ValueError("no point, or a joint named twice")
-            pick = lambda values: None if values is None else values[:, order]
-            setpoint = (int(arrived), (msg.stamp_ns, msg.offsets_ns, pick(msg.positions), pick(msg.velocities),
-                                       pick(msg.accelerations)))
-        except (trajectory_cdr.TrajectoryDecodeError, ValueError, IndexError):
-            with self._counters.lock:
-                self._counters.setpoints_malformed += 1
-            return
+        it (a real drive has a CPU of its own).  Messages are read a batch at a time (``_flush_stream``)."""
+        arrived = int(info.get("source_timestamp") or info.get("received_timestamp") or time.time_ns())
         lost = self._stream_gaps.add(info)
         with self._lock:
-            self._stream_buf.append(setpoint)
-            self._mark.setpoint(setpoint[0])
+            self._stream_buf.append((arrived, data))
         if lost:
             with self._counters.lock:
                 self._counters.setpoints_lost += lost
@@ -242,14 +230,53 @@ class AccelerometerNode(Node):
             self.get_logger().error(f"{lost} setpoints of the stream were lost in transport: the simulated robot "
                                     "did not feel them, and the move's result is invalid", throttle_duration_sec=2.0)
 
+    def _stream_batch(self, buf):
+        """The messages of ``buf`` that name every joint once, padded for ``VirtualRig.follow_batch``
+        (columns in ``sim.joint_names`` order) with their arrival times; the others are counted as
+        malformed."""
+        runs, malformed = trajectory_cdr.decode_batch([data for _, data in buf])
+        parts = []
+        for indices, sp in runs:
+            try:
+                if len(set(sp.joint_names)) != len(sp.joint_names) or sp.offsets_ns.shape[1] == 0:
+                    raise ValueError("no point, or a joint named twice")
+                order = [sp.joint_names.index(n) for n in self._joints]
+            except ValueError:
+                malformed += indices
+                continue
+            zeros = np.zeros_like(sp.positions[..., order])
+            pick = lambda values: zeros if values is None else values[..., order]
+            parts.append((indices, sp.stamps_ns, sp.offsets_ns, sp.positions[..., order], pick(sp.velocities),
+                          pick(sp.accelerations)))
+        if malformed:
+            with self._counters.lock:
+                self._counters.setpoints_malformed += len(malformed)
+        if not parts:
+            return None
+        n = max(p[2].shape[1] for p in parts)
+
+        def padded(a, fill):
+            width = [(0, 0), (0, n - a.shape[1])] + [(0, 0)] * (a.ndim - 2)
+            return np.pad(a, width, constant_values=fill)
+
+        arrived = np.array([buf[i][0] for p in parts for i in p[0]], dtype=np.int64)
+        return (arrived, np.concatenate([p[1] for p in parts]),
+                np.concatenate([padded(p[2], NEVER) for p in parts]),
+                np.concatenate([np.full(len(p[0]), p[2].shape[1]) for p in parts]),
+                *(np.concatenate([padded(p[k], 0.0) for p in parts]) for k in (3, 4, 5)))
+
     def _flush_stream(self) -> None:
         """Messages received so far go to the rig's servos (called with the lock held)."""
         buf, self._stream_buf = self._stream_buf, []
         if not buf:
             return
-        if self._rig.simulated_until() >= buf[0][0]:
+        batch = self._stream_batch(buf)
+        if batch is None:
+            return
+        self._mark.setpoint(int(batch[0].max()))
+        if self._rig.simulated_until() >= int(batch[0][0]):
             self.get_logger().warning("setpoints arrived after their time had been simulated", throttle_duration_sec=5.0)
-        self._rig.follow([b[0] for b in buf], [b[1] for b in buf])
+        self._rig.follow_batch(*batch)
 
     def _on_move_record(self, record: DiagnosticStatus) -> None:
         try:
