@@ -31,6 +31,7 @@ from .tap import RawTap, SequenceGaps
 SIM_PERIOD_S = 0.02  # how often the simulated source takes its setpoints and publishes its batch of samples
 SIM_LAG_S = 0.5  # with no move announced or streaming, how far behind the clock the simulation runs
 STREAM_QUIET_S = 1.0  # awake time without a setpoint after which a stream (or an announced move) is over
+INTERLEAVED_S = 1.0  # two steps back of the stream's sequence numbers within this are two streams
 JOINT_STATES_LAG_S = 0.02  # joint_states tell where the actuators were this long ago: setpoints sent
 # before then have arrived, so the look ahead of the simulation is seldom redone
 FAILURE_SHOWN_S = 10.0  # how long diagnostics stay ERROR after a source loop failed and restarted
@@ -43,6 +44,8 @@ class Counters:
         self.dropped = 0
         self.setpoints_malformed = 0  # stream messages that are not one point of the rig's 3 joints
         self.setpoints_lost = 0  # stream messages that never arrived (gaps in the publisher's sequence)
+        self.setpoints_interleaved = 0  # stream messages refused because two streams were interleaved
+        self.last_interleaved_wall = -1e9  # time.monotonic() when the last such message arrived
         self.last_loss_wall = -1e9  # time.monotonic() of the last loss
         self.malformed: dict[str, int] = {}
         self.rejected_sender = 0
@@ -168,11 +171,13 @@ class AccelerometerNode(Node):
         # the simulated object's true relative state, beside what the monitor estimates (object_state)
         self._truth_pub = self.create_publisher(JointState, "sim/object_state", 10)
         self._truth_axis: tuple = (None, "axis")  # (the rig's direction, its joint name)
-        self._stream_buf: list = []  # (sent ns, serialized message) not yet simulated
+        self._stream_buf: list = []  # (sent ns, serialized message, sequence number) not yet simulated
         self._stream_gaps = SequenceGaps()
         self._late_seen, self._late_wall = 0, -1e9  # rig.late as diagnostics last saw it, and when it grew
         # event time: the simulation runs up to the newest setpoint while a move streams (core.watermark)
         self._mark = Watermark(round(SIM_LAG_S * NS), STREAM_QUIET_S)
+        self._last_seq: int | None = None  # the last stream message's publication sequence number
+        self._backs: list = []  # when the sequence last stepped back (a new or another publisher)
         self._stream_tap = None
         if follow == "planned_trajectory":
             self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, qos_profiles.TRAJECTORY)
@@ -222,7 +227,7 @@ class AccelerometerNode(Node):
         arrived = int(info.get("source_timestamp") or info.get("received_timestamp") or time.time_ns())
         lost = self._stream_gaps.add(info)
         with self._lock:
-            self._stream_buf.append((arrived, data))
+            self._stream_buf.append((arrived, data, info.get("publication_sequence_number")))
         if lost:
             with self._counters.lock:
                 self._counters.setpoints_lost += lost
@@ -234,7 +239,7 @@ class AccelerometerNode(Node):
         """The messages of ``buf`` that name every joint once, padded for ``VirtualRig.follow_batch``
         (columns in ``sim.joint_names`` order) with their arrival times; the others are counted as
         malformed."""
-        runs, malformed = trajectory_cdr.decode_batch([data for _, data in buf])
+        runs, malformed = trajectory_cdr.decode_batch([b[1] for b in buf])
         parts = []
         for indices, sp in runs:
             try:
@@ -265,6 +270,30 @@ class AccelerometerNode(Node):
                 np.concatenate([np.full(len(p[0]), p[2].shape[1]) for p in parts]),
                 *(np.concatenate([padded(p[k], 0.0) for p in parts]) for k in (3, 4, 5)))
 
+    def _interleaved(self, seqs) -> bool:
+        """One publisher's sequence numbers only go up; a step back is a new publisher (a restarted
+        stream), and two within INTERLEAVED_S are two streams reaching this robot.  It then follows
+        none of them (its drives hold) until INTERLEAVED_S passes without a step back; every message
+        meanwhile is counted and refused.  Called with the lock held."""
+        now = time.monotonic()
+        known = [q for q in seqs if q is not None]
+        if known:
+            prev = known[0] - 1 if self._last_seq is None else self._last_seq
+            backs = int(np.count_nonzero(np.diff(np.array([prev] + known)) <= 0))
+            self._last_seq = known[-1]
+            self._backs = [t for t in self._backs if now - t < INTERLEAVED_S] + [now] * backs
+        c = self._counters
+        with c.lock:
+            if len(self._backs) >= 2:
+                c.last_interleaved_wall = now
+            if now - c.last_interleaved_wall >= INTERLEAVED_S:
+                return False
+            c.setpoints_interleaved += len(seqs)
+        self.get_logger().error("two streams reach the simulated robot (their publishers' sequence numbers "
+                                "interleave): it follows neither and holds; the moves' results are invalid",
+                                throttle_duration_sec=2.0)
+        return True
+
     def _flush_stream(self) -> None:
         """Messages received so far go to the rig's servos (called with the lock held)."""
         buf, self._stream_buf = self._stream_buf, []
@@ -274,6 +303,8 @@ class AccelerometerNode(Node):
         if batch is None:
             return
         self._mark.setpoint(int(batch[0].max()))
+        if self._interleaved([b[2] for b in buf]):
+            return
         if self._rig.simulated_until() >= int(batch[0][0]):
             self.get_logger().warning("setpoints arrived after their time had been simulated", throttle_duration_sec=5.0)
         self._rig.follow_batch(*batch)
@@ -463,6 +494,8 @@ class AccelerometerNode(Node):
             with c.lock:
                 values["setpoints_malformed"] = c.setpoints_malformed
                 values["setpoints_lost"] = lost = c.setpoints_lost
+                values["setpoints_interleaved"] = interleaved = c.setpoints_interleaved
+                interleaving = time.monotonic() - c.last_interleaved_wall < FAILURE_SHOWN_S
             if rig.late > self._late_seen:
                 self._late_seen, self._late_wall = rig.late, time.monotonic()
             recent = time.monotonic() - max(c.last_loss_wall, self._late_wall) < FAILURE_SHOWN_S
@@ -470,6 +503,10 @@ class AccelerometerNode(Node):
                 level = diag.ERROR
                 message += (f"; the simulated robot missed setpoints ({lost} lost in transport, {rig.late} arrived "
                             "after their time was simulated): the results of those moves are invalid")
+            if interleaving:
+                level = diag.ERROR
+                message += (f"; two streams reached the simulated robot ({interleaved} setpoints refused): it followed "
+                            "neither")
         self._diag_pub.publish(diag.array(self, [diag.status(f"{self.get_name()}: samples",
                                                              self.get_fully_qualified_name(), level, message, values)]))
 

@@ -222,7 +222,7 @@ class MonitorNode(Node):
             v = values_of(st)
             if "setpoints_lost" in v and "setpoints_late" in v:
                 try:
-                    missed = int(v["setpoints_lost"]) + int(v["setpoints_late"])
+                    missed = int(v["setpoints_lost"]) + int(v["setpoints_late"]) + int(v.get("setpoints_interleaved", 0))
                 except ValueError:
                     continue
                 with self._lock:
@@ -279,8 +279,8 @@ class MonitorNode(Node):
             return f"invalid: {gaps} accelerometer samples missing during the move or its window (gaps in their stamps)"
         missed = sum(self._rig_missed.values()) - move.rig_missed
         if missed > 0:
-            return (f"invalid: the simulated robot missed {missed} setpoints (lost in transport or late) "
-                    "during the move")
+            return (f"invalid: the simulated robot missed {missed} setpoints (lost in transport, late, or refused "
+                    "as two streams interleaved) during the move")
         info = self._infos.get(move.start_ns)
         if info is not None and info.stalled_s > 0:
             return (f"invalid: the stream fell {info.stalled_s * 1e3:.0f} ms behind, beyond its look-ahead: the robot "

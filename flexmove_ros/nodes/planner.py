@@ -66,6 +66,7 @@ class PlannerNode(Node):
         self._stream_state = (status.OK, "")  # of the last move: OK, WARN (stalled), ERROR (ended)
         self._pending: tuple | None = None  # (plan, record_only, stopped, stalled_s) to publish
         self._stopping = False  # a stop waits for the stream's answer
+        self._guarded: tuple | None = None  # (move id, why) of a move stopped for another stream on its topic
 
         self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", qos.TRAJECTORY)
         self._move_pub = self.create_publisher(DiagnosticStatus, "planned_move", qos.RECORDS)
@@ -81,8 +82,8 @@ class PlannerNode(Node):
         self.create_service(GetPlan, "plan_move", self._on_plan_move, qos_profile=qos.SERVICES)
         # its own callback group: a stop waits for the stream's answer while the node's other callbacks
         # (among them the timer that reads that answer) go on
-        self.create_service(Trigger, "stop", self._on_stop, qos_profile=qos.SERVICES,
-                            callback_group=MutuallyExclusiveCallbackGroup())
+        self._stop_group = MutuallyExclusiveCallbackGroup()  # stop and the stream guard, one at a time
+        self.create_service(Trigger, "stop", self._on_stop, qos_profile=qos.SERVICES, callback_group=self._stop_group)
         self.create_service(Trigger, "execute", self._on_execute, qos_profile=qos.SERVICES)
 
         self._tuner = AutoTune(self, lambda: self._stream.active is None)
@@ -95,6 +96,9 @@ class PlannerNode(Node):
             realtime_priority=int(self._p("realtime_priority"))), self.get_logger(), self._on_done)
         self._stream.watch(self.create_guard_condition(self._stream.drain).trigger)
         self.create_timer(0.5, self._stream.drain)  # a stop's answer that never comes times out
+        # one stream per robot: a move streaming when another publisher appears on its topic is stopped
+        self._stream_node = (self.get_namespace().rstrip("/") + "/" + self.get_name() + "_stream")
+        self.create_timer(0.1, self._guard_stream, callback_group=self._stop_group)
         self.create_timer(float(self._p("diagnostics_period")), self._publish_diagnostics)
         # what exists now lives as long as the node: out of the collector's way, so that a full
         # collection during a plan (thousands of objects per path) does not walk it all
@@ -134,6 +138,10 @@ class PlannerNode(Node):
         if self._stream.active is not None:
             raise ValueError(f"move {self._stream.active.id} is streaming; call stop or wait for it to end "
                              "(requests are not queued)")
+        others = self._other_streams()
+        if others:
+            raise ValueError(f"another node publishes on {self.resolve_topic_name('joint_trajectory')}: "
+                             f"{', '.join(others)}; one stream per robot")
         goal, start = convert.plan_request_points(request, self._p("frame_id"))
         current, origin = self._where.start_of(start, time.monotonic())
         length = float(np.linalg.norm(goal - current))
@@ -215,6 +223,9 @@ class PlannerNode(Node):
         self._where.left(self._position, time.monotonic())
         self._ringing.moved_until = out.end_ns
         self._stream_state = (out.level, out.text if out.level else "")
+        if self._guarded is not None and self._guarded[0] == move.id:  # stopped for another stream
+            self._stream_state = (status.ERROR, f"{self._guarded[1]}; {out.text}")
+        self._guarded = None
         if out.level == status.ERROR:  # ended held: its record again, with the real, earlier end
             self.get_logger().error(out.text)
             self._publish_later(Plan(out.held, move.start_ns, move.info), record_only=True, stopped=True,
@@ -267,18 +278,41 @@ class PlannerNode(Node):
     async def _on_stop(self, request, response):
         """Stop the streaming move on the shortest stop within the limits; answered when the stream
         has taken the new tail (the executor goes on meanwhile), one stop at a time."""
-        response.success, response.message = False, "a stop is already under way"
-        if not self._stopping:
-            self._stopping = True
-            try:
-                response.success, response.message, active = await self._stream.stop(self._robot, self._limits(),
-                                                                                     STOP_LEAD_S)
-            finally:
-                self._stopping = False
-            if active is not None:  # the move changed: published again, same start stamp, for the nodes and bags
-                self._publish_later(Plan(active.traj, active.start_ns, active.info, executed=True), stopped=True)
+        response.success, response.message = await self._stop_move()
         self.get_logger().info(f"stop: {response.message}")
         return response
+
+    async def _stop_move(self) -> tuple[bool, str]:
+        if self._stopping:
+            return False, "a stop is already under way"
+        self._stopping = True
+        try:
+            ok, text, active = await self._stream.stop(self._robot, self._limits(), STOP_LEAD_S)
+        finally:
+            self._stopping = False
+        if active is not None:  # the move changed: published again, same start stamp, for the nodes and bags
+            self._publish_later(Plan(active.traj, active.start_ns, active.info, executed=True), stopped=True)
+        return ok, text
+
+    def _other_streams(self) -> list[str]:
+        """The nodes other than this planner's stream that publish on its stream topic (graph API)."""
+        topic = self.resolve_topic_name("joint_trajectory")
+        names = {(i.node_namespace.rstrip("/") + "/" + i.node_name) for i in self.get_publishers_info_by_topic(topic)}
+        return sorted(names - {self._stream_node})
+
+    async def _guard_stream(self) -> None:
+        """While a move streams, another publisher on its topic stops it (the robot would follow both)."""
+        if self._stream.active is None or self._stopping:
+            return
+        others = self._other_streams()
+        if not others:
+            return
+        why = (f"another node publishes on {self.resolve_topic_name('joint_trajectory')}: {', '.join(others)}; "
+               f"one stream per robot: stopping move {self._stream.active.id}")
+        self.get_logger().error(why)
+        self._guarded = (self._stream.active.id, why)
+        ok, text = await self._stop_move()
+        self.get_logger().error(f"stop: {text}")
 
     # ------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:
