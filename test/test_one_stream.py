@@ -44,16 +44,17 @@ def test_two_planners_on_one_robot_both_refuse_naming_the_other(probe, tmp_path)
     arrays, sub = _diags(probe)
     try:
         assert probe.spin_until(lambda: probe.count_publishers("/joint_trajectory") >= 2, 60), (a.log(), b.log())
-        probe.spin_for(0.5)
-        resp = probe.call(GetPlan, "plan_move", _request(0.1), timeout=30)
-        assert len(resp.plan.poses) == 0
         refused = lambda name: latest_status(arrays, lambda n: n == f"{name}: last plan")
-        assert probe.spin_until(lambda: any(refused(n) is not None and "one stream per robot" in refused(n).message
-                                            for n in ("planner", "planner_b")), 10)
-        st = next(refused(n) for n in ("planner", "planner_b") if refused(n) is not None
-                  and "one stream per robot" in refused(n).message)
-        other = "/planner_b_stream" if st.name.startswith("planner:") else "/planner_stream"
-        assert other in st.message, st.message
+        named = lambda: [refused(n) for n in ("planner", "planner_b") if refused(n) is not None and (
+            "/planner_b_stream" if n == "planner" else "/planner_stream") in refused(n).message]
+        for _ in range(5):  # the graph names a publisher's node a little after it lists the publisher
+            probe.spin_for(0.5)
+            resp = probe.call(GetPlan, "plan_move", _request(0.1), timeout=30)
+            assert len(resp.plan.poses) == 0
+            if probe.spin_until(named, 3):
+                break
+        st = named()[0]
+        assert "one stream per robot" in st.message and st.level == DiagnosticStatus.WARN, st.message
         probe.spin_for(0.5)
         assert len(stream) == 0  # nothing moved
     finally:

@@ -188,7 +188,9 @@ def test_02_refusals_give_empty_path_reason_and_no_motion(ros, req, why):
     ros["diags"].clear()
     resp = probe.call(GetPlan, "plan_move", req)
     assert len(resp.plan.poses) == 0
-    assert probe.spin_until(lambda: last_plan_status(ros) is not None, 5)
+    # a periodic status sent before this refusal may still come first: wait for the one that names it
+    assert probe.spin_until(lambda: last_plan_status(ros) is not None and why in last_plan_status(ros).message, 5), \
+        last_plan_status(ros)
     status = last_plan_status(ros)
     assert status.message.startswith("refused") and why in status.message
     probe.spin_for(0.3)

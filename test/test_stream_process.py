@@ -167,6 +167,7 @@ def test_a_stop_refused_for_a_tick_already_published_is_planned_again_further_ah
     traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
     sp = StreamProcess.__new__(StreamProcess)
     sp.active = ActiveMove(1, traj, time.time_ns() - 500_000_000, {})
+    sp.hung = None  # the watchdog sees the stream making progress
     asked = []
 
     async def replace_tail(index, tail):

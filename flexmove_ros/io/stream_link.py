@@ -27,6 +27,9 @@ class StreamMove:
     max_skip: int = 2  # setpoints a late tick may skip
     max_stall_ticks: int = 375  # beyond this lag the move ends, held
     lookahead: int = 0  # setpoints of the move after its own that each tick's message carries
+    # (robot, limits, the move's planning.Trajectory): with them the stream brings the move to rest by
+    # itself, as a stop would, when the planner is gone mid-move; None: it ends where it is
+    stop_with: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ class Quit:
 @dataclass(frozen=True)
 class Ready:
     pid: int
+    gid: tuple = ()  # the stream publisher's endpoint GID, as the graph lists it (empty: not found)
 
 
 @dataclass(frozen=True)

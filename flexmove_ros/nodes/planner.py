@@ -94,7 +94,8 @@ class PlannerNode(Node):
             node_name=self.get_name() + "_stream", namespace=self.get_namespace(),
             topic=self.resolve_topic_name("joint_trajectory"), joint_names=self._joint_names,
             realtime_priority=int(self._p("realtime_priority"))), self.get_logger(), self._on_done)
-        self._stream.watch(self.create_guard_condition(self._stream.drain).trigger)
+        self._hung_wake = self.create_guard_condition(self._on_hung)
+        self._stream.watch(self.create_guard_condition(self._stream.drain).trigger, self._hung_wake.trigger)
         self.create_timer(0.5, self._stream.drain)  # a stop's answer that never comes times out
         # one stream per robot: a move streaming when another publisher appears on its topic is stopped
         self._stream_node = (self.get_namespace().rstrip("/") + "/" + self.get_name() + "_stream")
@@ -199,7 +200,7 @@ class PlannerNode(Node):
         self._tuner.expect(move_name(start_ns))
         self._where.moved, self._where.left_at = True, None  # the robot moves: no rest to rely on
         active = self._stream.start(plan.traj, start_ns, plan.info, self._p("max_skip"), self._p("max_stall"),
-                                    self._p("lookahead_points"))
+                                    self._p("lookahead_points"), stop_with=(self._robot, self._limits()))
         self._publish_later(plan)
         return active
 
@@ -294,11 +295,27 @@ class PlannerNode(Node):
             self._publish_later(Plan(active.traj, active.start_ns, active.info, executed=True), stopped=True)
         return ok, text
 
+    def _on_hung(self) -> None:
+        """The watchdog saw the stream process stop making progress, or go on again: said at once."""
+        hung = self._stream.hung_text()
+        if hung is not None:
+            self.get_logger().error(hung)
+        elif self._stream.active is not None:
+            self.get_logger().warning(f"the stream process goes on with move {self._stream.active.id}")
+        self._publish_diagnostics()
+
     def _other_streams(self) -> list[str]:
-        """The nodes other than this planner's stream that publish on its stream topic (graph API)."""
-        topic = self.resolve_topic_name("joint_trajectory")
-        names = {(i.node_namespace.rstrip("/") + "/" + i.node_name) for i in self.get_publishers_info_by_topic(topic)}
-        return sorted(names - {self._stream_node})
+        """The publishers other than this planner's stream on its stream topic (graph API), by node
+        name; one whose node the graph does not know yet by its endpoint GID."""
+        topic, own = self.resolve_topic_name("joint_trajectory"), self._stream.gid
+        others = set()
+        for i in self.get_publishers_info_by_topic(topic):
+            name = i.node_namespace.rstrip("/") + "/" + i.node_name
+            if (own and tuple(i.endpoint_gid) == own) or (not own and name == self._stream_node):
+                continue
+            others.add(name if "_UNKNOWN_" not in name else
+                       "a node not yet named (endpoint " + "".join(f"{b:02x}" for b in i.endpoint_gid[:12]) + ")")
+        return sorted(others)
 
     async def _guard_stream(self) -> None:
         """While a move streams, another publisher on its topic stops it (the robot would follow both)."""
@@ -317,12 +334,16 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ diagnostics
     def _publish_diagnostics(self) -> None:
         active, me, (level, problem) = self._stream.active, self.get_fully_qualified_name(), self._stream_state
+        hung = self._stream.hung_text()
         measured = self._where.fresh(time.monotonic())
         values = {**self._stream.values(), "planned_trajectory_subscribers": self._planned_pub.get_subscription_count(),
                   "joint_states_fresh": str(measured is not None).lower(),
                   "measured_position": "" if measured is None else fmt_point(measured)}
-        stream = status.status(f"{self.get_name()}: stream", me, level, (f"streaming move {active.id}" if active
-                               else "idle") + (f"; last move: {problem}" if problem else ""), values)
+        if hung is not None:
+            stream = status.status(f"{self.get_name()}: stream", me, status.ERROR, f"hung: {hung}", values)
+        else:
+            stream = status.status(f"{self.get_name()}: stream", me, level, (f"streaming move {active.id}" if active
+                                   else "idle") + (f"; last move: {problem}" if problem else ""), values)
         result, text, level = self._last_result
         values, plan = {"result": result, "reason": text}, self._last_plan
         if result == "OK" and plan is not None:

@@ -14,7 +14,7 @@ import math
 import multiprocessing
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from rclpy.task import Future
 
@@ -25,6 +25,8 @@ from ..io import stream_link as link
 from . import status, streamer
 
 REPLY_TIMEOUT_S = 2.0  # how long a replace_tail waits for the stream's answer
+HUNG_S = 0.05  # a streaming move whose stream publishes nothing for this long: the stream process is hung
+WATCH_PERIOD_S = 0.01  # how often the watchdog looks
 
 
 @dataclass
@@ -98,7 +100,11 @@ class StreamProcess:
         self._reply: tuple[Future, float] | None = None  # a replace_tail waiting for its answer
         ctx = multiprocessing.get_context("spawn")
         self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=streamer.run, args=(child, config), name="flexmove-stream", daemon=True)
+        self._progress = ctx.RawValue("q", -1)  # the last tick the stream published (-1: none this move)
+        self.hung: tuple | None = None  # (since when, monotonic; the last tick published) while no progress
+        self.gid: tuple = ()  # the stream publisher's endpoint GID (from its Ready)
+        self._proc = ctx.Process(target=streamer.run, args=(child, config, self._progress), name="flexmove-stream",
+                                 daemon=True)
         self._proc.start()
         child.close()
         if not self._conn.poll(start_timeout):
@@ -107,9 +113,13 @@ class StreamProcess:
         self._closed = threading.Event()
         self._drained = threading.Event()
 
-    def watch(self, wake) -> None:
+    def watch(self, wake, on_hung=None) -> None:
         """Call ``wake()`` (a guard condition's trigger) whenever the stream has sent something, so that
-        the executor runs ``drain``; a helper thread blocks on the pipe meanwhile."""
+        the executor runs ``drain``; a helper thread blocks on the pipe meanwhile.  A second thread is
+        the watchdog: while a move is due to stream, no new tick for HUNG_S sets ``hung`` and calls
+        ``on_hung()`` (and again when the stream makes progress once more)."""
+        threading.Thread(target=self._watchdog, args=(on_hung or wake,), daemon=True, name="stream-watchdog").start()
+
         def run():
             while not self._closed.is_set():
                 try:
@@ -123,21 +133,53 @@ class StreamProcess:
 
         threading.Thread(target=run, daemon=True, name="stream-watch").start()
 
+    def _watchdog(self, on_change) -> None:
+        last, changed = -2, time.monotonic()
+        while not self._closed.wait(WATCH_PERIOD_S if self.active is not None else 0.1):
+            active, now = self.active, time.monotonic()
+            tick = self._progress.value
+            if tick != last:
+                last, changed = tick, now
+                if self.hung is not None:
+                    self.hung = None
+                    on_change()
+                continue
+            if active is None or self.hung is not None:
+                continue
+            due = (time.time_ns() - active.start_ns) * 1e-9 * active.traj.rate_hz  # ticks due by now
+            if due < HUNG_S * active.traj.rate_hz or tick >= active.traj.t.size - 1:
+                continue  # not started yet, or its last setpoint is out
+            if now - changed >= HUNG_S:
+                self.hung = (changed, tick)
+                on_change()
+
+    def hung_text(self) -> str | None:
+        """What the watchdog sees, when the stream process makes no progress; None when it does."""
+        hung, active = self.hung, self.active
+        if hung is None or active is None:
+            return None
+        return (f"the stream process has published nothing for {(time.monotonic() - hung[0]) * 1e3:.0f} ms, at "
+                f"setpoint {max(hung[1], 0)} of {active.traj.t.size} of move {active.id}: the robot holds there")
+
     @property
     def last_id(self) -> int:
         return self._next_id
 
     def start(self, traj: Trajectory, start_ns: int, info: dict, max_skip: int, max_stall: float,
-              lookahead: int = 0) -> ActiveMove:
+              lookahead: int = 0, stop_with: tuple | None = None) -> ActiveMove:
         """Stream ``traj`` from ``start_ns``, each message with the next ``lookahead`` setpoints; a
-        stream that falls more than ``max_stall`` s behind ends."""
+        stream that falls more than ``max_stall`` s behind ends.  ``stop_with``: (robot, limits), with
+        which the stream process stops the move by itself if the planner dies during it."""
         self._next_id += 1
         self.max_skip, self.max_stall, self.lookahead = int(max_skip), float(max_stall), int(lookahead)
         self.active = ActiveMove(self._next_id, traj, int(start_ns), info)
         self.stats = self.active.stats
+        self._progress.value = -1
+        self.hung = None
         self._conn.send(link.StreamMove(self._next_id, int(start_ns), traj.rate_hz, traj.joint_position,
                                         traj.joint_velocity, traj.joint_acceleration, self.max_skip,
-                                        round(self.max_stall * traj.rate_hz), self.lookahead))
+                                        round(self.max_stall * traj.rate_hz), self.lookahead,
+                                        None if stop_with is None else (*stop_with, replace(traj, profile=None))))
         return self.active
 
     def replace_tail(self, from_tick: int, tail: Trajectory) -> Future:
@@ -159,6 +201,9 @@ class StreamProcess:
         active = self.active
         if active is None:
             return False, "nothing is moving", None
+        hung = self.hung_text()
+        if hung is not None:
+            return False, f"{hung}; no stop can be streamed until it goes on", None
         for _ in range(attempts):
             if self.active is not active:
                 return True, "the move ended meanwhile", None
@@ -211,6 +256,7 @@ class StreamProcess:
                 self._reply[0].set_result(msg)
                 self._reply = None
         elif isinstance(msg, link.Ready):
+            self.gid = tuple(msg.gid)
             self._logger.debug(f"stream process {msg.pid} ready")
 
     def values(self) -> dict:

@@ -37,6 +37,7 @@ from ..io.trajectory_cdr import SetpointWire
 from ..io.stream_link import Done, Log, Quit, Ready, ReplaceTail, Replaced, Started, StreamMove, Ticks
 
 PREPARE_AHEAD = 48  # ticks of messages kept built ahead of the stream
+ORPHAN_LEAD_S = 0.1  # how far ahead of the stream the stop of an orphaned move takes over
 PREPARE_PER_TICK = 6  # how many of them one tick's slack may build
 STATS_PERIOD_S = 0.25
 
@@ -74,6 +75,8 @@ class _Move:
                                                                          cmd.accelerations))
         self.ready: dict = {}
         self.guard = StallGuard(cmd.max_skip, cmd.max_stall_ticks)
+        self.stop_with = cmd.stop_with
+        self.replaced = False  # a new tail (a stop) has been taken
 
     @property
     def count(self) -> int:
@@ -103,10 +106,14 @@ _GONE = object()  # the inbox's word that the pipe has closed
 
 class _Inbox:
     """Commands from the planner, received and unpickled by a helper thread; a ReplaceTail arrives
-    as a ``_Tail``.  ``get`` returns a command, None when there is none, ``_GONE`` when the pipe closed."""
+    as a ``_Tail``.  ``get`` returns a command, None when there is none, ``_GONE`` when the pipe closed.
+    ``on_gone()``, called in this thread when the pipe closes, may return a last ``_Tail`` (the stream's
+    own stop of the move under way), queued before ``_GONE``."""
 
-    def __init__(self, conn):
+    def __init__(self, conn, on_gone=None):
         self._conn = conn
+        self._on_gone = on_gone
+        self._held: list = []
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         threading.Thread(target=self._run, daemon=True, name="stream-inbox").start()
 
@@ -115,6 +122,9 @@ class _Inbox:
             try:
                 cmd = self._conn.recv()
             except (EOFError, OSError):
+                tail = self._on_gone() if self._on_gone is not None else None
+                if tail is not None:
+                    self._queue.put(tail)
                 self._queue.put(_GONE)
                 return
             if isinstance(cmd, ReplaceTail):
@@ -123,10 +133,16 @@ class _Inbox:
             self._queue.put(cmd)
 
     def get(self, timeout: float | None = None):
+        if self._held:
+            return self._held.pop()
         try:
             return self._queue.get(timeout=timeout) if timeout else self._queue.get_nowait()
         except queue.Empty:
             return None
+
+    def put_back(self, cmd) -> None:
+        """Keep ``cmd`` for the next ``get`` after the current move (a ``_GONE`` waiting for it to end)."""
+        self._held.append(cmd)
 
 
 class _Outbox:
@@ -161,8 +177,12 @@ class _Streamer:
     """The tick loop: one prepared setpoint published per tick of a move; commands answered in the
     slack after each publish."""
 
-    def __init__(self, pub, joint_names, inbox: _Inbox, outbox: _Outbox):
+    def __init__(self, pub, joint_names, inbox: _Inbox, outbox: _Outbox, progress=None):
         self._pub, self._inbox, self._out = pub, inbox, outbox
+        # the last tick published, in memory the planner reads (its watchdog); -1 between moves
+        self._progress = progress
+        self._current: tuple | None = None  # (move, next tick) for a stop of our own when the planner is gone
+        self._orphaned = False
         self._names = list(joint_names)
         self._wire = SetpointWire(self._names)
         self._rest = np.zeros((1, len(joint_names)))
@@ -187,10 +207,34 @@ class _Streamer:
                 built += 1
             j += 1
 
+    def stop_tail(self) -> "_Tail | None":
+        """When the planner is gone mid-move (called by the inbox thread): the same smooth stop a
+        ``stop`` would stream, from ORPHAN_LEAD_S ahead, as a tail; None when there is nothing to stop,
+        the move is already being stopped, or it came without what a stop needs."""
+        current = self._current
+        if current is None:
+            return None
+        move, next_tick = current
+        if move.stop_with is None or move.replaced:
+            return None
+        from ..core.planning import plan_stop
+
+        robot, limits, traj = move.stop_with
+        index = min(next_tick + round(ORPHAN_LEAD_S * move.rate_hz), move.count - 1)
+        if index >= move.count - 1:
+            return None
+        stop = plan_stop(robot, limits, traj, index)
+        self._orphaned = True
+        return _Tail(move.move_id, index, stop.joint_position, stop.joint_velocity, stop.joint_acceleration)
+
     def _answer(self, move: _Move, next_tick: int) -> bool:
         """Answer a command waiting in the inbox, if any; False when told to quit."""
+        self._current = (move, next_tick)
         cmd = self._inbox.get()
         if cmd is None:
+            return True
+        if cmd is _GONE and self._orphaned and move.replaced:  # bring the move to rest first, then end
+            self._inbox.put_back(cmd)
             return True
         if isinstance(cmd, _Tail):
             if cmd.move_id != move.move_id:
@@ -200,6 +244,7 @@ class _Streamer:
                                         f"tick {cmd.from_tick} already published (at {next_tick})"))
             else:
                 move.replace(cmd)
+                move.replaced = True
                 self._out.send(Replaced(cmd.move_id, True, cmd.from_tick))
         elif isinstance(cmd, StreamMove):
             self._out.send(Log("error", "a move arrived while another is streaming; ignored"))
@@ -230,6 +275,8 @@ class _Streamer:
                 break
             tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
             self._pub.publish(move.ready.pop(tick, None) or self.build(move, tick))
+            if self._progress is not None:
+                self._progress.value = tick
             now = time.perf_counter()
             log.add(tick, late, now)
             if i == 0 and tick > 0 and tick == due:
@@ -250,6 +297,9 @@ class _Streamer:
                 next_stats = now + STATS_PERIOD_S
         out.send(Ticks(move.move_id, *log.take()))
         out.send(Done(move.move_id, i - 1, list(guard.stalls), guard.ended))
+        self._current = None
+        if self._progress is not None:
+            self._progress.value = -1
         return keep_going
 
     def serve(self, parent: int) -> None:
@@ -274,7 +324,20 @@ class _Streamer:
                 self._out.send(Replaced(cmd.move_id, False, cmd.from_tick, "no move is streaming"))
 
 
-def run(conn, config: StreamerConfig) -> None:
+def _own_gid(node, config: StreamerConfig, timeout_s: float = 1.0) -> tuple:
+    """This process's stream publisher as its own graph lists it (its endpoint GID), so that the
+    planner tells it from any other publisher on the topic even before their node names are known."""
+    end = time.monotonic() + timeout_s
+    while True:
+        for info in node.get_publishers_info_by_topic(config.topic):
+            if info.node_name == node.get_name() and info.node_namespace == node.get_namespace():
+                return tuple(info.endpoint_gid)
+        if time.monotonic() > end:
+            return ()
+        time.sleep(0.01)
+
+
+def run(conn, config: StreamerConfig, progress=None) -> None:
     """Entry point of the streaming process (``multiprocessing`` target)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the planner decides when this process ends
     parent = os.getppid()
@@ -282,7 +345,11 @@ def run(conn, config: StreamerConfig) -> None:
     # tick thread shares the GIL with the helper threads and middleware locks with the DDS threads,
     # and any of them preempted at normal priority while holding one would stall the tick
     refused = set_realtime_priority(config.realtime_priority)
-    outbox, inbox = _Outbox(conn), _Inbox(conn)
+    from ..core import planning  # noqa: F401 - loaded now: a stop of our own must not wait for the import
+
+    outbox = _Outbox(conn)
+    holder: list = []  # the streamer, once it exists, for the inbox's stop when the planner is gone
+    inbox = _Inbox(conn, lambda: holder[0].stop_tail() if holder else None)
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from trajectory_msgs.msg import JointTrajectory
@@ -299,14 +366,21 @@ def run(conn, config: StreamerConfig) -> None:
         outbox.send(Log("warn", refused))
     elif config.realtime_priority > 0:
         outbox.send(Log("info", f"streaming with SCHED_FIFO priority {config.realtime_priority}"))
-    outbox.send(Ready(os.getpid()))
+    outbox.send(Ready(os.getpid(), _own_gid(node, config)))
     gc.collect()
     gc.freeze()
     try:
-        _Streamer(pub, config.joint_names, inbox, outbox).serve(parent)
+        holder.append(_Streamer(pub, config.joint_names, inbox, outbox, progress))
+        holder[0].serve(parent)
     except KeyboardInterrupt:
         pass
     finally:
         outbox.close()
+        try:  # the last setpoints (a move brought to rest) reach the robot before the writer goes
+            from rclpy.duration import Duration
+
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+        except Exception:  # noqa: BLE001 - the context may already be gone
+            pass
         node.destroy_node()
         rclpy.try_shutdown()
