@@ -102,3 +102,39 @@ def test_a_sender_that_restarts_starts_a_new_session():
     # wrap-around is still in order, not a restart
     tr = SequenceTracker()
     assert tr.accept(pkt(2**32 - 1)) and tr.accept(pkt(0)) and tr.restarts == 0
+
+
+def test_a_sender_restarting_within_the_reorder_window_loses_nothing():
+    from flexmove_ros.io.fa101 import Packet, SequenceTracker
+
+    pkt = lambda seq, t0: Packet(seq, t0, 1000, np.zeros(10, dtype=np.float32))  # noqa: E731
+    tr = SequenceTracker()
+    assert all(tr.accept(pkt(s, 10**18 + s * 10_000)) for s in range(30))
+    assert not tr.accept(pkt(29, 10**18 + 29 * 10_000))  # the same datagram again: a duplicate
+    # started over at 0, later in time: a new session, nothing of it dropped
+    assert all(tr.accept(pkt(s, 10**18 + (100 + s) * 10_000)) for s in range(30)) and tr.restarts == 1
+
+
+def test_each_sender_has_a_session_of_its_own():
+    from flexmove_ros.io.fa101 import Packet, Sessions
+
+    pkt = lambda seq, t0: Packet(seq, t0, 1000, np.zeros(10, dtype=np.float32))  # noqa: E731
+    s = Sessions()
+    good, other, stray = ("10.0.0.1", 5000), ("10.0.0.2", 5000), ("10.0.0.1", 6000)
+    kept = 0
+    for i in range(750):
+        kept += s.accept(good, pkt(i, 10**18 + i * 10_000))[0]
+        s.accept(other, pkt(10_000 + i, 10**18 + i * 10_000))  # a second valid sender, its own numbers
+        if i == 100:
+            assert s.accept(stray, pkt(i + 40, 10**18 + i * 10_000)) == (True, True)  # one stray datagram
+    assert kept == 750 and s.gaps == 0 and s.senders == 3
+
+
+def test_allowed_sender_names_an_address_and_optionally_a_port():
+    from flexmove_ros.io.fa101 import sender_rule
+
+    assert sender_rule("") == ("", None) and sender_rule("127.0.0.1") == ("127.0.0.1", None)
+    assert sender_rule("10.0.0.7:5601") == ("10.0.0.7", 5601) and sender_rule("::1") == ("::1", None)
+    for bad in ("not an address", "10.0.0.7:0", "10.0.0.7:70000", "10.0.0.7:x"):
+        with pytest.raises(ValueError):
+            sender_rule(bad)

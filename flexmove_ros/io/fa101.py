@@ -100,19 +100,78 @@ class SequenceTracker:
         self.gaps = 0  # datagrams missing between accepted ones
         self.restarts = 0
         self.reorder_window = int(reorder_window)
+        self.newest_ns: int | None = None  # the last sample time of the newest datagram accepted
 
     def accept(self, packet: Packet) -> bool:
         if self.expected is not None:
             ahead = (packet.sequence - self.expected) & 0xFFFFFFFF
             if ahead >= 0x80000000:  # behind what was already accepted
                 behind = 0x100000000 - ahead  # 1 = the last accepted one again
-                if behind <= self.reorder_window:
-                    return False  # a duplicate or a reordered datagram
-                self.restarts += 1  # the sender started over
+                # a duplicate or a reordered datagram is no newer than what was accepted; one behind in
+                # number but newer in time is the sender started over
+                if behind <= self.reorder_window and (self.newest_ns is None or packet.t0_ns <= self.newest_ns):
+                    return False
+                self.restarts += 1
             else:
                 self.gaps += ahead
         self.expected = (packet.sequence + 1) & 0xFFFFFFFF
+        last = packet.t0_ns + packet.period_ns * max(packet.volts.size - 1, 0)
+        self.newest_ns = last if self.newest_ns is None else max(self.newest_ns, last)
         return True
+
+
+class Sessions:
+    """One ``SequenceTracker`` per sender, keyed by (address, port): a second sender, a stray datagram
+    or a restarted one never disturbs another's sequence.  ``accept`` says whether to keep the
+    datagram and whether its sender is new; ``gaps`` and ``restarts`` add up every session."""
+
+    MAX_SENDERS = 64  # beyond, the least recently heard sender is forgotten
+
+    def __init__(self, reorder_window: int = REORDER_WINDOW):
+        self.reorder_window = int(reorder_window)
+        self._trackers: dict = {}  # (address, port) -> SequenceTracker, most recently heard last
+
+    def accept(self, sender: tuple, packet: Packet) -> tuple[bool, bool]:
+        tracker = self._trackers.pop(sender, None)
+        new = tracker is None
+        if new:
+            tracker = SequenceTracker(self.reorder_window)
+            while len(self._trackers) >= self.MAX_SENDERS:
+                self._trackers.pop(next(iter(self._trackers)))
+        self._trackers[sender] = tracker
+        return tracker.accept(packet), new
+
+    @property
+    def senders(self) -> int:
+        return len(self._trackers)
+
+    @property
+    def gaps(self) -> int:
+        return sum(t.gaps for t in self._trackers.values())
+
+    @property
+    def restarts(self) -> int:
+        return sum(t.restarts for t in self._trackers.values())
+
+
+def sender_rule(text: str) -> tuple[str, int | None]:
+    """``udp.allowed_sender`` as (address, port or None): '' (any), 'ADDRESS' or 'ADDRESS:PORT';
+    ValueError saying why for anything else."""
+    import ipaddress
+
+    text = str(text).strip()
+    if not text:
+        return "", None
+    host, sep, port = text.rpartition(":") if text.count(":") == 1 else (text, "", "")
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        raise ValueError(f"udp.allowed_sender must be an IP address or ADDRESS:PORT (or ''), got {text!r}") from None
+    if not sep:
+        return host, None
+    if not (port.isdigit() and 1 <= int(port) <= 65535):
+        raise ValueError(f"udp.allowed_sender's port must be 1..65535, got {port!r}")
+    return host, int(port)
 
 
 def read_csv(path):

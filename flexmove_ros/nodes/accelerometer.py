@@ -15,6 +15,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core.lookahead import NEVER
 from ..core.simulation import VirtualRig
+from ..core.timecheck import plausible, why_not
 from ..core.units import AXES, NS
 from ..core.watermark import Watermark
 from ..io import fa101, trajectory_cdr
@@ -61,7 +62,7 @@ class Counters:
             values = {"published": self.published, "dropped": self.dropped,
                       "malformed": sum(self.malformed.values()), "out_of_order": self.out_of_order,
                       "rejected_sender": self.rejected_sender, "sequence_gaps": tracker.gaps,
-                      "sender_restarts": tracker.restarts, "saturated": self.saturated,
+                      "sender_restarts": tracker.restarts, "senders": tracker.senders, "saturated": self.saturated,
                       "loop_failures": self.loop_failures}
             values.update({f"malformed.{k}": v for k, v in sorted(self.malformed.items())})
         return values
@@ -84,14 +85,14 @@ class AccelerometerNode(Node):
         self._sensor = ap.sensor(params.values(self, ap.SENSOR_PARAMS))
         self._axis = AXES[self.get_parameter("axis").value]
         self._frame = self.get_parameter("frame_id").value
-        self._allowed_sender = self.get_parameter("udp.allowed_sender").value
+        self._allowed_sender = fa101.sender_rule(self.get_parameter("udp.allowed_sender").value)
         self._wire = ImuWire(self._frame)  # serialized Imu messages, see ImuWire
         self._pub = self.create_publisher(Imu, "accel", qos_profiles.KHZ)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
-        self._tracker = fa101.SequenceTracker()
+        self._tracker = fa101.Sessions()  # one sequence per UDP sender
         self._source = self.get_parameter("source").value
         self._detail = ""
         if self._source == "simulated":
@@ -127,7 +128,7 @@ class AccelerometerNode(Node):
             self._frame = self.get_parameter("frame_id").value
             self._wire = ImuWire(self._frame)
         if "udp.allowed_sender" in names:
-            self._allowed_sender = self.get_parameter("udp.allowed_sender").value
+            self._allowed_sender = fa101.sender_rule(self.get_parameter("udp.allowed_sender").value)
         if self._source == "simulated" and any(n.startswith("sim.") for n in names):
             with self._lock:
                 self._rig.reconfigure(ap.rig_config(params.values(self, ap.SIM_PARAMS)), self._sensor)
@@ -383,13 +384,13 @@ class AccelerometerNode(Node):
         c = self._counters
         while not self._stop.is_set():
             try:
-                data, (sender, _port) = self._sock.recvfrom(fa101.MAX_DATAGRAM + 1)
+                data, (sender, port) = self._sock.recvfrom(fa101.MAX_DATAGRAM + 1)[:2]
             except socket.timeout:
                 continue
             except OSError:
                 break
-            allowed = self._allowed_sender
-            if allowed and sender != allowed:
+            allowed, allowed_port = self._allowed_sender
+            if (allowed and sender != allowed) or (allowed_port is not None and port != allowed_port):
                 with c.lock:
                     c.rejected_sender += 1
                     c.dropped += 1
@@ -401,12 +402,25 @@ class AccelerometerNode(Node):
                     c.malformed[exc.kind] = c.malformed.get(exc.kind, 0) + 1
                     c.dropped += 1
                 continue
-            if not self._tracker.accept(packet):
+            times = packet.times_ns()
+            if not np.all(plausible(times[[0, -1]], time.time_ns())):
+                with c.lock:
+                    c.malformed["clock"] = c.malformed.get("clock", 0) + 1
+                    c.dropped += 1
+                self.get_logger().warning(f"a datagram from {sender}:{port} {why_not(int(times[-1]), time.time_ns()) or ''}"
+                                          "; dropped", throttle_duration_sec=5.0)
+                continue
+            keep, new = self._tracker.accept((sender, port), packet)
+            if new and self._tracker.senders > 1:
+                self.get_logger().warning(f"a second sender, {sender}:{port}, sends FA101 datagrams to this port "
+                                          f"({self._tracker.senders} senders); each has its own sequence. Name the one "
+                                          "to take in udp.allowed_sender (ADDRESS:PORT)")
+            if not keep:
                 with c.lock:
                     c.out_of_order += 1
                     c.dropped += 1
                 continue
-            self._publish_samples(packet.times_ns(), packet.volts.astype(float))
+            self._publish_samples(times, packet.volts.astype(float))
 
     # ------------------------------------------------------------------ CSV source
     def _start_csv(self) -> None:
@@ -475,6 +489,9 @@ class AccelerometerNode(Node):
                 f" (source {self._source})"
         elif saturated:
             level, message = diag.WARN, f"{saturated} saturated samples (source {self._source})"
+        elif self._tracker.senders > 1:
+            level, message = diag.WARN, (f"{self._tracker.senders} senders send to this port (source {self._source}); "
+                                         "name one in udp.allowed_sender")
         else:
             level, message = diag.OK, f"source {self._source}"
         with c.lock:

@@ -7,12 +7,12 @@ of ``config/orthoglide.yaml``); the README's accelerometer table lists the same.
 
 from __future__ import annotations
 
-import ipaddress
 
 from ..core.beam import CantileverBeam
 from ..core.sensor import SensorModel
 from ..core.simulation import RigConfig
 from ..core.units import AXES
+from ..io import fa101
 from .params import Spec
 
 SOURCES = ("simulated", "udp", "csv")
@@ -36,7 +36,7 @@ TABLE = (
     Spec("range_g", float, "FA101 measuring range (+-g)", 1e-3, 1e4),
     Spec("udp.bind_address", str, "address the UDP source binds to", **RO),
     Spec("udp.port", int, "UDP port", 0, 65535, **RO),
-    Spec("udp.allowed_sender", str, "only datagrams from this address ('' = any)"),
+    Spec("udp.allowed_sender", str, "only datagrams from this sender: ADDRESS or ADDRESS:PORT ('' = any)"),
     Spec("csv.path", str, "CSV file to replay", **RO),
     Spec("csv.loop", bool, "replay the CSV file over and over", **RO),
     Spec("sim.follow", str, "what the simulated robot obeys: joint_trajectory (the setpoint stream) | "
@@ -85,11 +85,10 @@ def refusal(new: dict) -> str | None:
     the node, which knows the robot."""
     if new["axis"] not in AXES:
         return f"axis must be x, y or z, got {new['axis']!r}"
-    if new["udp.allowed_sender"]:
-        try:
-            ipaddress.ip_address(new["udp.allowed_sender"])
-        except ValueError:
-            return f"udp.allowed_sender must be an IP address (or ''), got {new['udp.allowed_sender']!r}"
+    try:
+        fa101.sender_rule(new["udp.allowed_sender"])
+    except ValueError as exc:
+        return str(exc)
     try:
         sensor(new)
     except (ValueError, TypeError) as exc:

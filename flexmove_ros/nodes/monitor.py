@@ -17,6 +17,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ..core import window
 from ..core.signal import SampleRing, StreamingFilter, butter_lowpass
 from ..core.units import AXES, NS
+from ..core.timecheck import plausible, why_not
 from ..io.config import default_params
 from ..io.imu_cdr import ImuWire
 from ..io.move_info import MoveInfo, move_name, values_of
@@ -79,6 +80,7 @@ class MonitorNode(Node):
         self._moves: dict[int, Move] = {}
         self._lock = threading.RLock()  # the tap's thread processes samples, the executor takes records
         self._gaps = SequenceGaps()  # accel messages lost in transport
+        self._implausible = 0  # samples stamped far from this node's clock, dropped (core.timecheck)
         self._losses: list = []  # (stamp ns of the sample after a loss, how many were lost)
         self._rig_missed: dict[str, int] = {}  # per simulated robot (diagnostics name): lost + late setpoints
         self._infos: dict[int, MoveInfo] = {}  # planned_move records by start stamp
@@ -162,6 +164,13 @@ class MonitorNode(Node):
             t = np.fromiter((b[0] for b in batch), dtype=np.int64, count=len(batch))
             x = np.fromiter((b[1] for b in batch), dtype=float, count=len(batch))
             keep = np.isfinite(x)
+            sane = plausible(t, time.time_ns())  # a stamp far from the clock never becomes the newest
+            if not np.all(sane):
+                bad = int(np.count_nonzero(~sane))
+                self._implausible += bad
+                self.get_logger().warning(f"{bad} accelerometer samples {why_not(int(t[~sane][0]), time.time_ns())}: "
+                                          "dropped", throttle_duration_sec=5.0)
+                keep &= sane
             if self._last_raw_ns is not None:
                 keep &= t > self._last_raw_ns  # drop repeats and reordering
             keep &= np.concatenate([[True], np.diff(t) > 0])
@@ -260,7 +269,8 @@ class MonitorNode(Node):
     def _publish_state_diagnostics(self) -> None:
         with self._lock:
             values = self._state.values(time.monotonic())
-            values.update(samples_lost=self._gaps.missing, samples_received=self._gaps.received)
+            values.update(samples_lost=self._gaps.missing, samples_received=self._gaps.received,
+                          samples_implausible=self._implausible)
         level = diag.OK if values["estimate"] == "ok" else diag.WARN
         self._diag_pub.publish(diag.array(self, [diag.status(
             f"{self.get_name()}: object state", self.get_fully_qualified_name(), level,

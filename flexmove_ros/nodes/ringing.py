@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 
 from ..core.oscillation import Estimate
 from ..core.units import AXES, NS, stamp_ns
+from ..core.timecheck import why_not
 from .params import Spec
 
 TABLE = (
@@ -43,6 +44,7 @@ class RingingStart:
         self._node = node
         self._latest: tuple | None = None  # (stamp ns, x, v, std, axis name, received monotonic)
         self.moved_until = 0  # ns: the end of the last move streamed; an estimate from before it is out of date
+        self.implausible = 0  # object_state messages stamped far from this node's clock, ignored
         if subscribe is None:
             node.create_subscription(JointState, "object_state", self._on_state, qos_profile_sensor_data)
         else:
@@ -58,7 +60,13 @@ class RingingStart:
         except (IndexError, TypeError, ValueError):
             return
         if name in AXES and math.isfinite(x) and math.isfinite(v):
-            self._latest = (stamp_ns(msg.header.stamp), x, v, std, name, time.monotonic())
+            stamp = stamp_ns(msg.header.stamp)
+            why = why_not(stamp, time.time_ns())
+            if why is not None:  # a state from the future (or long past) never stands for the object now
+                self.implausible += 1
+                self._node.get_logger().warning(f"object_state {why}: ignored", throttle_duration_sec=5.0)
+                return
+            self._latest = (stamp, x, v, std, name, time.monotonic())
 
     def state_at(self, start_ns: int, natural_frequency: float, damping_ratio: float):
         """``((x, v), axis, amplitude)`` predicted to ``start_ns``, or ``(None, why not, amplitude)``."""
