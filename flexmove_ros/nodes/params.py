@@ -94,6 +94,34 @@ def declare_robot(node, defaults: dict, read_only: bool) -> None:
                 read_only=read_only)
 
 
+MAX_STRING_CHARS = 1024  # a string parameter, or one item of a string array (a frame id, a path)
+MAX_ITEMS = 1024  # items of an array parameter
+
+
+def oversized(name: str, value) -> str | None:
+    """Why a parameter (name, value) is refused whatever node it is for: an empty name, a string or
+    an array beyond the bounds above (a 1 MB frame_id made every Imu message 1 MB); None when fine."""
+    if not name:
+        return "a parameter name must not be empty"
+    if isinstance(value, str) and len(value) > MAX_STRING_CHARS:
+        return f"{name}: a string of {len(value)} characters, more than {MAX_STRING_CHARS}"
+    if isinstance(value, (list, tuple)) or type(value).__name__ == "array":
+        if len(value) > MAX_ITEMS:
+            return f"{name}: {len(value)} items, more than {MAX_ITEMS}"
+        for item in value:
+            if isinstance(item, str) and len(item) > MAX_STRING_CHARS:
+                return f"{name}: an item of {len(item)} characters, more than {MAX_STRING_CHARS}"
+    return None
+
+
+def check_declared(node) -> None:
+    """ValueError when a parameter the node started with is ``oversized`` (a command line or file)."""
+    for name, param in node._parameters.items():
+        why = oversized(name, param.value)
+        if why is not None:
+            raise ValueError(why)
+
+
 def _set_parameters(node, request, response):
     """``set_parameters``, one result per parameter whatever the request holds: a value that is not a
     parameter value (an unknown type, say) is refused with the reason instead of failing the call."""
@@ -102,7 +130,10 @@ def _set_parameters(node, request, response):
 
     for msg in request.parameters:
         try:
-            result = node.set_parameters_atomically([Parameter.from_parameter_msg(msg)])
+            param = Parameter.from_parameter_msg(msg)
+            why = oversized(msg.name, param.value)
+            result = SetParametersResult(successful=False, reason=why) if why else \
+                node.set_parameters_atomically([param])
         except (ParameterNotDeclaredException, ValueError, TypeError) as exc:
             result = SetParametersResult(successful=False, reason=f"{msg.name}: {exc}")
         response.results.append(result)
@@ -114,7 +145,10 @@ def _set_parameters_atomically(node, request, response):
     from rclpy.parameter import Parameter
 
     try:
-        response.result = node.set_parameters_atomically([Parameter.from_parameter_msg(m) for m in request.parameters])
+        params = [Parameter.from_parameter_msg(m) for m in request.parameters]
+        why = next((w for w in (oversized(p.name, p.value) for p in params) if w), None)
+        response.result = SetParametersResult(successful=False, reason=why) if why else \
+            node.set_parameters_atomically(params)
     except (ParameterNotDeclaredException, ValueError, TypeError) as exc:
         response.result = SetParametersResult(successful=False, reason=str(exc))
     return response
@@ -197,6 +231,7 @@ def run_node(factory, name: str, args=None) -> None:
     try:
         try:
             node = factory()
+            check_declared(node)
         except (ValueError, OSError, RuntimeError) as exc:
             print(f"{name}: error: {exc}", file=sys.stderr)
             raise SystemExit(1) from None
