@@ -28,6 +28,8 @@ from .tap import RawTap, SequenceGaps
 
 BATCH_PERIOD_S = 0.02  # filtering runs on batches this often (the tap's thread, while samples arrive)
 BUFFER_S = 120.0  # filtered history kept for evaluation
+FILTER_SETTLE_S = 0.25  # samples needed before a window for the streaming filter to have settled
+MAX_WINDOW_S = 60.0  # the longest evaluation window: it and a move of up to 60 s fit in what is kept
 
 
 @dataclass
@@ -56,7 +58,7 @@ class MonitorNode(Node):
         D(self, "sensor_direction", [float(x) for x in d["sensor_direction"]],
           "direction in the robot frame along which the sensor's axis measures (for the motion check)")
         D(self, "window_s", float(d["window_s"]),
-          "evaluation window after each move (s); 0 = window_periods natural periods", lo=0.0, hi=600.0)
+          "evaluation window after each move (s); 0 = window_periods natural periods", lo=0.0, hi=MAX_WINDOW_S)
         D(self, "window_periods", float(d["window_periods"]), "window length in natural periods when window_s is 0",
           lo=1.0, hi=1000.0)
         D(self, "threshold_mm", float(d["threshold_mm"]), "amplitude above which a move is WARN (mm)", lo=0.0, hi=1e4)
@@ -76,6 +78,7 @@ class MonitorNode(Node):
         self._filter: StreamingFilter | None = None
         self._fs: float | None = None
         self._last_raw_ns: int | None = None
+        self._first_ns: int | None = None  # the first sample this monitor kept: it knows nothing before
         self._ring: SampleRing | None = None
         self._moves: dict[int, Move] = {}
         self._lock = threading.RLock()  # the tap's thread processes samples, the executor takes records
@@ -85,6 +88,7 @@ class MonitorNode(Node):
         self._rig_missed: dict[str, int] = {}  # per simulated robot (diagnostics name): lost + late setpoints
         self._infos: dict[int, MoveInfo] = {}  # planned_move records by start stamp
         self._done: set[int] = set()
+        self._started_ns = time.time_ns()
         reliable = qos.KHZ
         latched = qos.TRAJECTORY
         self._filtered_pub = self.create_publisher(Imu, "accel_filtered", reliable)
@@ -106,7 +110,10 @@ class MonitorNode(Node):
     # ------------------------------------------------------------------ parameters
     def _validate(self, changes):
         new = params.merged(self, ("axis", "filter.order", "filter.cutoff_hz", "natural_frequency",
-                                   "sensor_direction"), changes)
+                                   "sensor_direction", "window_s", "window_periods"), changes)
+        if not new["window_s"] and new["window_periods"] * 2 * math.pi / new["natural_frequency"] > MAX_WINDOW_S:
+            return params.refuse(f"window_periods {new['window_periods']:g} of k = {new['natural_frequency']:g} rad/s "
+                                 f"last more than {MAX_WINDOW_S:g} s, more than this monitor keeps with a move")
         if new["axis"] not in AXES:
             return params.refuse(f"axis must be x, y or z, got {new['axis']!r}")
         d = new["sensor_direction"]
@@ -193,6 +200,8 @@ class MonitorNode(Node):
             self._filter = StreamingFilter(sos)
         y = self._filter.process(x)
         self._ring.extend(t, x, y)
+        if self._first_ns is None:
+            self._first_ns = int(t[0])
         self._last_raw_ns = int(t[-1])
         wire, axis, publish = self._wire, self._axis, self._filtered_pub.publish
         vec = [0.0, 0.0, 0.0]
@@ -279,6 +288,28 @@ class MonitorNode(Node):
     def close(self) -> None:
         self._tap.close()
 
+    def _missed(self, move: Move, t_from: int) -> str | None:
+        """Why this monitor cannot judge a move it started too late for (its samples begin after the
+        window's start), or None."""
+        first = self._first_ns
+        if first is not None and first > t_from - round(FILTER_SETTLE_S * NS):
+            return (f"not evaluated: this monitor's samples begin {(first - t_from) * 1e-9:+.2f} s from the start of "
+                    "the move's window (the monitor started after the move), not a fault of the accelerometer")
+        if first is None and self._end_ns(move) < self._started_ns:
+            return (f"not evaluated: the move ended {(self._started_ns - self._end_ns(move)) * 1e-9:.2f} s before this "
+                    "monitor started")
+        return None
+
+    def _overlap(self, move: Move, t_to: int) -> str | None:
+        """Why a window that reaches into the next move gives no residual, or None."""
+        starts = [s for s in set(self._infos) | set(self._moves) | self._done if move.start_ns < s <= t_to]
+        if not starts:
+            return None
+        nxt = min(starts)
+        return (f"invalid: the evaluation window overlaps the next move ({move_name(nxt)} starts "
+                f"{(nxt - self._end_ns(move)) * 1e-9:.2f} s after this one ended, inside the "
+                f"{(t_to - self._end_ns(move)) * 1e-9:.2f} s window): its swing is not this move's residual")
+
     def _loss_problem(self, move: Move, t, t_to: int) -> str | None:
         """Why the move's result is invalid because something was lost on the way, or None."""
         lost = sum(n for ns, n in self._losses if move.start_ns <= ns <= t_to + 1)
@@ -309,15 +340,16 @@ class MonitorNode(Node):
             t, _, filt = self._ring.window(min(t_from, move.start_ns), t_to)
         result = window.evaluate(t, filt, t_from, t_to, self._fs or float("nan"), k,
                                  min_r2=self.get_parameter("min_fit_quality").value)
-        problem = result.problem or self._loss_problem(move, t, t_to)
+        problem = self._missed(move, t_from) or result.problem or self._loss_problem(move, t, t_to) or \
+            self._overlap(move, t_to)
         info = self._infos.get(move.start_ns)
         if problem is None and info is not None:
             expected = window.expected_motion(info.peak_acceleration, info.direction,
                                               self.get_parameter("sensor_direction").value)
             problem, motion = window.motion_problem(t, filt, move.start_ns, end_ns, expected)
             values.update(motion_accel=motion, expected_motion_accel=expected)
-        if problem is not None:
-            level, message = diag.ERROR, problem
+        if problem is not None:  # no residual; a move this monitor started too late for is no failure
+            level, message = (diag.WARN if problem.startswith("not evaluated") else diag.ERROR), problem
             values.update(samples=result.samples, amplitude_mm=float("nan"))
             self.get_logger().error(f"{move.name}: {problem}")
         else:
