@@ -28,6 +28,7 @@ planner:
     path_rate_hz: 100.0          # Hz, plan_move's path: setpoints at this rate and the last (>= rate_hz: all)
     joint_names: [actuator_x, actuator_y, actuator_z]
     home: [0.0, 0.0, 0.0]        # m, the robot's position at start-up, used only with start_at_home
+    start_unchecked: false       # UNSAFE when true: request.start taken on the caller's word without joint_states
     start_at_home: false         # true: until the first joint_states or move, plans start at home
     realtime_priority: 10        # SCHED_FIFO priority of the stream (0 = off; refused = logged, runs without)
     diagnostics_period: 1.0      # s

@@ -27,6 +27,10 @@ def test_without_fresh_measurements_only_a_given_start_or_home_after_start_up():
     w = Whereabouts(HOME, start_at_home=False, timeout=0.5)
     with pytest.raises(Unknown, match="no joint_states received.*start_at_home"):
         w.start_of(None, now=0.0)
+    # nothing tells where the robot is: the caller's start alone is taken only when told to (unsafe)
+    with pytest.raises(Unknown, match="cannot be checked.*start_unchecked"):
+        w.start_of([0.1, 0.0, 0.0], now=0.0)
+    w.start_unchecked = True
     assert w.start_of([0.1, 0.0, 0.0], now=0.0)[1] == "request.start"
     assert w.may_stream([0.1, 0.0, 0.0], "request.start", now=1.0) is None
 
@@ -68,3 +72,22 @@ def test_stale_joint_states_still_count_at_rest_where_the_last_move_left_the_rob
     w.left_at = None  # a move is streaming again
     w.measure(end, 10.3)
     assert w.fresh(10.9) is None
+
+
+def test_a_given_start_without_fresh_measurements_must_agree_with_what_is_known():
+    """After a restart the caller's start (0, 0, 0) was taken with the robot elsewhere: a 174 mm jump."""
+    home = np.array([-0.2, 0.0, 0.0])
+    w = Whereabouts(home, start_at_home=True, timeout=0.5, tolerance=1e-3)
+    with pytest.raises(Unknown, match=r"0.2 m from home \(start_at_home\)"):
+        w.start_of([0.0, 0.0, 0.0], now=0.0)
+    assert w.start_of(home + [0.0005, 0, 0], now=0.0)[1] == "request.start"  # within start_tolerance
+    w.moved = True
+    w.left(np.array([0.1, 0.0, 0.0]), now=5.0)  # where the last move left it
+    with pytest.raises(Unknown, match="from where the last move left the robot"):
+        w.start_of(home, now=10.0)
+    assert w.start_of([0.1, 0.0, 0.0], now=10.0)[1] == "request.start"
+    w.measure([0.05, 0.0, 0.0], now=20.0)  # a later measurement, stale by now=30, is what is known
+    with pytest.raises(Unknown, match="from the last joint_states"):
+        w.start_of([0.1, 0.0, 0.0], now=30.0)
+    w.start_unchecked = True
+    assert w.start_of([0.1, 0.0, 0.0], now=30.0)[1] == "request.start"

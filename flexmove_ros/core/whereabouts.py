@@ -34,6 +34,7 @@ class Whereabouts:
     left_at: np.ndarray | None = None  # where the planner's last move left the robot (m)
     left_time: float = math.inf  # when that move ended (s, the monotonic clock)
     source: str = "joint_states"  # what the measurements are called in the reasons
+    start_unchecked: bool = False  # take request.start on the caller's word when nothing else tells (unsafe)
 
     def measure(self, position, now: float) -> bool:
         """A measured platform position at time ``now``; False (ignored) unless finite."""
@@ -84,10 +85,42 @@ class Whereabouts:
                               f"{measured.tolist()} (start_tolerance {self.tolerance:g} m)")
             return given, "request.start"
         if given is not None:
-            return given, "request.start"
+            return self._checked_start(given), "request.start"
         if self._at_home():
             return np.array(self.home, dtype=float), "home"
         raise Unknown(self.why_unknown(now))
+
+    def last_known(self) -> tuple[np.ndarray | None, str]:
+        """Without a fresh measurement: the most recent of where this planner's last move left the
+        robot and the last (stale) measurement, or home right after start-up; and what it is."""
+        known = []
+        if self.left_at is not None:
+            known.append((self.left_time, self.left_at, "where the last move left the robot"))
+        if self.measured is not None:
+            known.append((self.measured_at, self.measured, f"the last {self.source}"))
+        if known:
+            _, where, what = max(known, key=lambda k: k[0])
+            return where, what
+        if self._at_home():
+            return np.asarray(self.home, dtype=float), "home (start_at_home)"
+        return None, ""
+
+    def _checked_start(self, given: np.ndarray) -> np.ndarray:
+        """The caller's start when no measurement is fresh: it must agree with what is known of where
+        the robot is, or ``start_unchecked`` must say to take it on the caller's word."""
+        if self.start_unchecked:
+            return given
+        where, what = self.last_known()
+        if where is None:
+            raise Unknown(f"start {given.tolist()} cannot be checked: no fresh {self.source} and no move or "
+                          "measurement since start-up tell where the robot is (start_unchecked:=true takes "
+                          "request.start on your word: unsafe)")
+        gap = float(np.linalg.norm(given - where))
+        if gap > self.tolerance:
+            raise Unknown(f"start {given.tolist()} is {gap:.4g} m from {what}, {np.asarray(where).tolist()} "
+                          f"(start_tolerance {self.tolerance:g} m; no fresh {self.source}; start_unchecked:=true "
+                          "takes request.start on your word: unsafe)")
+        return given
 
     def may_stream(self, first, origin: str, now: float) -> str | None:
         """Why a waiting plan whose first setpoint is ``first`` (planned from ``origin``) may not

@@ -127,6 +127,7 @@ class PlannerNode(Node):
     def _where_params(self) -> None:
         """The Whereabouts rules' numbers from the parameters (at start-up and after every set)."""
         self._where.timeout, self._where.tolerance = self._p("joint_states_timeout"), self._p("start_tolerance")
+        self._where.start_unchecked = bool(self._p("start_unchecked"))
 
     def _on_joint_states(self, msg: JointState) -> None:
         rho = convert.named_positions(msg, self._joint_names)

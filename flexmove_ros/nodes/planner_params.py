@@ -51,6 +51,8 @@ TABLE = (
     Spec("tune.max_step", float, "auto_tune: largest relative change per move", 1e-4, 1.0),
     Spec("joint_names", list, "names of the three actuators, x, y, z", **RO),
     Spec("home", "floats", "platform position (m) of the robot at start-up, used only with start_at_home", **RO),
+    Spec("start_unchecked", bool, "without fresh joint_states, take request.start on the caller's word even where "
+         "it disagrees with where the last move left the robot, or nothing tells (unsafe: a wrong start is a jump)"),
     Spec("start_at_home", bool, "the robot is at home when the planner starts: until its first joint_states or "
          "move, a plan without request.start starts there", **RO),
     Spec("realtime_priority", int, "SCHED_FIFO priority of the stream, 0 = off", 0, 99, **RO),
