@@ -204,6 +204,28 @@ def add_record_parser(sub) -> None:
     p.set_defaults(func=lambda a: _recorder().record_cli(a.topics, a.out))
 
 
+def add_bag_parser(sub) -> None:
+    p = sub.add_parser("bag", help="bag tools")
+    bsub = p.add_subparsers(dest="bag", required=True, parser_class=OneLineParser)
+    r = bsub.add_parser("recover", help="rewrite a bag cut short (a recorder killed: no metadata.yaml, no footer) "
+                        "in place as a whole bag every tool reads")
+    r.add_argument("path", help="the bag folder")
+    r.set_defaults(func=cmd_bag_recover)
+
+
+def cmd_bag_recover(args) -> int:
+    from .io.bags import BagError, recover_bag
+
+    try:
+        counts = recover_bag(args.path)
+    except BagError as exc:
+        print(f"flexmove bag recover: error: {exc}", file=sys.stderr)
+        return 1
+    print(f"{args.path}: recovered {sum(counts.values())} messages on {len(counts)} topics "
+          f"({', '.join(f'{t} {n}' for t, n in sorted(counts.items()))}); the cut file is kept as *.cut")
+    return 0
+
+
 def _recorder():
     from .nodes import recorder
 
@@ -264,6 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_calibrate_parser(sub)
     add_send_parser(sub)
     add_record_parser(sub)
+    add_bag_parser(sub)
     add_bench_parser(sub)
     return parser
 

@@ -98,3 +98,42 @@ def test_verify_bag_says_what_is_wrong(tmp_path):
     assert sum(mcap_counts(src).values()) == 0
     with pytest.raises(BagError):
         verify_bag(damaged)
+
+
+def _cut_bag(tmp_path, n=5000, keep=0.6):
+    out = tmp_path / "whole"
+    w = BagWriter(out)
+    w.add_topic("/a", "sensor_msgs/msg/Imu")
+    w.add_topic("/b", "sensor_msgs/msg/Imu")
+    for i in range(n):
+        w.write("/a" if i % 2 else "/b", 10**9 + i * 1000, DATA)
+    w.close()
+    src = next(out.glob("*.mcap"))
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / src.name).write_bytes(src.read_bytes()[: int(src.stat().st_size * keep)])
+    return cut
+
+
+def test_a_cut_bag_is_recovered_in_place_into_one_every_tool_reads(tmp_path):
+    from mcap.reader import make_reader
+
+    from flexmove_ros.io.bags import is_cut, recover_bag
+
+    cut = _cut_bag(tmp_path)
+    assert is_cut(cut)
+    with open(next(cut.glob("*.mcap")), "rb") as fh:  # what the mcap tools make of a cut file
+        with pytest.raises(Exception):
+            list(make_reader(fh).iter_messages())
+    readable = verify_bag(cut)  # the package's reader recovers it on the fly
+    got = recover_bag(cut)
+    assert got == readable and not is_cut(cut) and (cut / "metadata.yaml").is_file()
+    assert len(list(cut.glob("*.cut"))) == 1  # the cut file is kept beside it
+    mcap_file = next(cut.glob("*.mcap"))
+    with open(mcap_file, "rb") as fh:  # the seeking reader (summary, index) takes it now
+        reader = make_reader(fh)
+        assert sum(s.message_count for s in [reader.get_summary().statistics]) == sum(got.values())
+        assert sum(1 for _ in reader.iter_messages()) == sum(got.values())
+    assert verify_bag(cut) == got  # and against its metadata.yaml
+    with pytest.raises(BagError, match="not a bag cut short"):
+        recover_bag(cut)

@@ -289,6 +289,54 @@ def verify_bag(path, expected: dict | None = None, published: dict | None = None
     return by_rosbags
 
 
+def is_cut(path) -> bool:
+    """A bag folder cut short while being recorded: an ``.mcap`` file and no ``metadata.yaml``."""
+    folder = Path(path)
+    return folder.is_dir() and not (folder / "metadata.yaml").exists() and any(folder.glob("*.mcap"))
+
+
+def recover_bag(path) -> dict[str, int]:
+    """Rewrite a bag cut short (``is_cut``) in place as a whole rosbag2 bag: every message up to the
+    cut file's last complete record, into a proper MCAP (summary, index, footer) with its
+    ``metadata.yaml``, readable by any tool (``mcap``, ``ros2 bag``, rosbags).  The cut file is kept
+    beside it as ``<name>.cut``.  Returns the messages per topic; ``BagError`` when it cannot."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    folder = Path(path)
+    if not is_cut(folder):
+        raise BagError(f"{folder}: not a bag cut short (a folder with an .mcap file and no metadata.yaml)")
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    staging = Path(tempfile.mkdtemp(prefix="flexmove-recover-", dir=folder.parent)) / folder.name
+    counts: dict[str, int] = {}
+    with BagReader(folder) as bag:
+        writer = Writer(staging, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer.open()
+        try:
+            conns = {}
+            for c in bag._reader.connections:
+                qos = list(getattr(getattr(c, "ext", None), "offered_qos_profiles", []) or [])
+                try:
+                    conns[c.topic] = writer.add_connection(c.topic, c.msgtype, typestore=typestore,
+                                                           offered_qos_profiles=qos)
+                except Exception:  # noqa: BLE001 - QoS the cut file could not carry: recorded without it
+                    conns[c.topic] = writer.add_connection(c.topic, c.msgtype, typestore=typestore)
+                counts[c.topic] = 0
+            last = 0
+            for msg in bag.messages():
+                last = max(last, msg.timestamp)
+                writer.write(conns[msg.topic], last, msg.data)
+                counts[msg.topic] += 1
+        finally:
+            writer.close()
+    for cut in folder.glob("*.mcap"):
+        cut.rename(cut.with_suffix(".cut"))
+    for f in staging.iterdir():
+        shutil.move(str(f), folder / f.name)
+    shutil.rmtree(staging.parent, ignore_errors=True)
+    return counts
+
+
 def _one_line(exc: Exception) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
@@ -301,4 +349,5 @@ def find_topic(topics, name: str) -> str | None:
     return matches[0] if matches else None
 
 
-__all__ = ["BagError", "BagReader", "BagWriter", "QosSpec", "find_topic", "mcap_counts", "recover_mcap", "verify_bag"]
+__all__ = ["BagError", "BagReader", "BagWriter", "QosSpec", "find_topic", "is_cut", "mcap_counts", "recover_bag",
+           "recover_mcap", "verify_bag"]

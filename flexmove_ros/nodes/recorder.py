@@ -11,7 +11,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ..io.bags import BagWriter, QosSpec
+from ..io.bags import BagError, BagWriter, QosSpec, is_cut, recover_bag
 from . import params
 from . import status as diag
 from .qos import KHZ_DEPTH
@@ -38,6 +38,11 @@ class RecorderNode(Node):
                        "recorder's namespace)", read_only=True)
         params.declare(self, "out", "", "bag folder to create; '' = flexmove_session/<time>/bag", read_only=True)
         out = self.get_parameter("out").value or default_out()
+        if is_cut(out):  # a recorder before this one was killed: its bag is made whole, never written over
+            counts = recover_bag(out)
+            raise BagError(f"{out} was cut short (a recorder killed before closing it); recovered it in place, "
+                           f"{sum(counts.values())} messages on {len(counts)} topics, readable by every tool; "
+                           "choose a new bag folder to record")
         self._writer = BagWriter(out)
         self.out = out
         self._wanted = {self.resolve_topic_name(t): t for t in self.get_parameter("topics").value}
