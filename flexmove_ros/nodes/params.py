@@ -242,7 +242,18 @@ def run_node(factory, name: str, args=None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # ending: a second Ctrl-C (ros2 launch sends one to each process) must not cut the clean-up
+        # short with a traceback; it is bounded (a move brought to rest, threads joined, the bag closed)
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
-            node.close()
-            node.destroy_node()
+            try:
+                node.close()
+            except KeyboardInterrupt:  # one already on its way when SIGINT was ignored
+                pass
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - the context is already gone: nothing left to release
+                pass
         rclpy.try_shutdown()

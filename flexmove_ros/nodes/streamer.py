@@ -127,7 +127,11 @@ class _Inbox:
                     self._queue.put(tail)
                 self._queue.put(_GONE)
                 return
-            if isinstance(cmd, ReplaceTail):
+            if isinstance(cmd, Quit):  # the planner is ending: a move under way is brought to rest first
+                tail = self._on_gone() if self._on_gone is not None else None
+                if tail is not None:
+                    self._queue.put(tail)
+            elif isinstance(cmd, ReplaceTail):
                 cmd = _Tail(cmd.move_id, cmd.from_tick, *(np.array(a, dtype=float) for a in (
                     cmd.positions, cmd.velocities, cmd.accelerations)))
             self._queue.put(cmd)
@@ -233,7 +237,7 @@ class _Streamer:
         cmd = self._inbox.get()
         if cmd is None:
             return True
-        if cmd is _GONE and self._orphaned and move.replaced:  # bring the move to rest first, then end
+        if (cmd is _GONE or isinstance(cmd, Quit)) and self._orphaned and move.replaced:  # to rest first, then end
             self._inbox.put_back(cmd)
             return True
         if isinstance(cmd, _Tail):

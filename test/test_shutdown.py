@@ -1,0 +1,56 @@
+"""Every node ends on SIGINT without a traceback while its subscriptions are busy, as under `ros2 launch`
+(which sends each process SIGINT on Ctrl-C)."""
+
+import signal
+import time
+
+import numpy as np
+import pytest
+from nav_msgs.srv import GetPlan
+from trajectory_msgs.msg import JointTrajectory
+
+from rosutil import NodeProcess
+
+pytestmark = pytest.mark.timeout(240)
+
+
+@pytest.mark.parametrize("twice", [False, True])
+def test_sigint_ends_every_node_cleanly_mid_move(probe, tmp_path, twice):
+    home = "[-0.2, 0.0, 0.0]"
+    nodes = {
+        "planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", f"home:={home}"], log_path=tmp_path / "p.log"),
+        "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={home}"],
+                                     log_path=tmp_path / "a.log"),
+        "monitor": NodeProcess("flexmove_ros.nodes.monitor", [], log_path=tmp_path / "m.log"),
+        "recorder": NodeProcess("flexmove_ros.nodes.recorder", ["-p", f"out:={tmp_path / 'bag'}"],
+                                log_path=tmp_path / "r.log"),
+    }
+    stream = probe.record_raw(JointTrajectory, "joint_trajectory")
+    try:
+        assert probe.spin_until(lambda: probe.count_subscribers("/accel") >= 2
+                                and probe.count_subscribers("/joint_trajectory") >= 2, 60), \
+            {k: n.log()[-300:] for k, n in nodes.items()}
+        probe.spin_for(2.0)
+        req = GetPlan.Request()
+        req.goal.pose.position.x = 0.2
+        assert probe.call(GetPlan, "plan_move", req, timeout=30).plan.poses  # streaming, samples flowing
+        probe.spin_for(0.8)
+        for n in nodes.values():
+            n.proc.send_signal(signal.SIGINT)
+        if twice:
+            time.sleep(0.05)
+            for n in nodes.values():
+                if n.alive():
+                    n.proc.send_signal(signal.SIGINT)
+        for name, n in nodes.items():
+            n.proc.wait(20)
+            log = n.log()
+            assert "Traceback" not in log, f"{name}:\n{log[-3000:]}"
+            assert n.proc.returncode in (0, -signal.SIGINT), (name, n.proc.returncode, log[-1500:])
+        # the planner, stopped mid-move, had its stream bring the move to rest before it ended
+        probe.spin_for(0.5)
+        last = stream.messages()[-1].points[0]
+        assert np.allclose(list(last.velocities), 0.0, atol=1e-12), list(last.velocities)
+    finally:
+        for n in nodes.values():
+            n.stop()
