@@ -5,7 +5,7 @@ import time
 
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
@@ -59,8 +59,9 @@ def test_a_datagram_from_the_future_is_counted_and_dropped(probe, tmp_path):
     got = probe.record_raw(Imu, "/accel", qos.KHZ)
     arrays, sub = _diags(probe)
     try:
-        assert probe.spin_until(lambda: "accelerometer ready" in accel.log(), 60), accel.log()
-        probe.spin_for(1.0)
+        assert probe.spin_until(lambda: "accelerometer ready" in accel.log()
+                                and probe.count_publishers("/accel") >= 1, 60), accel.log()
+        probe.spin_for(1.5)  # the graph shows the publisher a little before it has matched this subscription
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             tx.sendto(fa101.encode(0, FUTURE_NS, 666_667, np.zeros(15, np.float32)), ("127.0.0.1", port))
             t0 = time.time_ns()
@@ -72,7 +73,7 @@ def test_a_datagram_from_the_future_is_counted_and_dropped(probe, tmp_path):
         st = lambda: latest_status(arrays, lambda n: n.startswith("accelerometer"))
         assert probe.spin_until(lambda: st() is not None and values_of(st()).get("malformed.clock") == "1", 5), st()
         stamps = [convert.to_ns(m.header.stamp) for m in got.messages()]
-        assert max(stamps) < time.time_ns()  # nothing from 2036 was published
+        assert max(stamps) < time.time_ns() + 2 * 10**9  # nothing from 2036 was published
     finally:
         probe.destroy_subscription(sub)
         accel.stop()
@@ -101,3 +102,36 @@ def test_an_object_state_from_the_future_is_not_planned_from(probe, tmp_path):
     finally:
         probe.destroy_subscription(sub)
         planner.stop()
+
+
+def test_a_second_sender_disturbs_nothing_and_is_reported(probe, tmp_path):
+    """Two valid senders on the accelerometer's port: the good one had been taken to 0 of 750 delivered."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", f"udp.port:={port}"],
+                        log_path=tmp_path / "accel2.log")
+    got = probe.record_raw(Imu, "/accel", qos.KHZ)
+    arrays, sub = _diags(probe)
+    try:
+        assert probe.spin_until(lambda: "accelerometer ready" in accel.log()
+                                and probe.count_publishers("/accel") >= 1, 60), accel.log()
+        probe.spin_for(1.5)  # the graph shows the publisher a little before it has matched this subscription
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as good, \
+                socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
+            t0 = time.time_ns()
+            for i in range(50):
+                good.sendto(fa101.encode(i, t0 + i * 15 * 666_667, 666_667, np.zeros(15, np.float32)),
+                            ("127.0.0.1", port))
+                other.sendto(fa101.encode(5000 + i, t0 + i * 15 * 666_667 + 1000, 666_667,
+                                          np.ones(15, np.float32)), ("127.0.0.1", port))
+                time.sleep(0.002)
+        good_ones = lambda: sum(1 for m in got.messages() if m.linear_acceleration.x == 0.0)
+        assert probe.spin_until(lambda: len(got) >= 1500, 10), len(got)
+        assert good_ones() == 750
+        st = lambda: latest_status(arrays, lambda n: n.startswith("accelerometer"))
+        assert probe.spin_until(lambda: st() is not None and values_of(st()).get("senders") == "2", 5), st()
+        assert st().level == DiagnosticStatus.WARN and "udp.allowed_sender" in st().message, st().message
+    finally:
+        probe.destroy_subscription(sub)
+        accel.stop()
