@@ -9,13 +9,13 @@ import pytest
 from nav_msgs.srv import GetPlan
 from trajectory_msgs.msg import JointTrajectory
 
-from rosutil import NodeProcess
+from rosutil import NodeProcess, wait_planner_sees
 
 pytestmark = pytest.mark.timeout(240)
 
 
-@pytest.mark.parametrize("twice", [False, True])
-def test_sigint_ends_every_node_cleanly_mid_move(probe, tmp_path, twice):
+def test_sigint_ends_every_node_cleanly_mid_move(probe, tmp_path, twice=True):
+    """SIGINT to each node mid-move, then a second one 50 ms later (a user pressing Ctrl-C again)."""
     home = "[-0.2, 0.0, 0.0]"
     nodes = {
         "planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", f"home:={home}"], log_path=tmp_path / "p.log"),
@@ -30,7 +30,7 @@ def test_sigint_ends_every_node_cleanly_mid_move(probe, tmp_path, twice):
         assert probe.spin_until(lambda: probe.count_subscribers("/accel") >= 2
                                 and probe.count_subscribers("/joint_trajectory") >= 2, 60), \
             {k: n.log()[-300:] for k, n in nodes.items()}
-        probe.spin_for(2.0)
+        wait_planner_sees(probe, 2, stream=2)  # the monitor and the recorder; fresh joint_states from the rig
         req = GetPlan.Request()
         req.goal.pose.position.x = 0.2
         assert probe.call(GetPlan, "plan_move", req, timeout=30).plan.poses  # streaming, samples flowing

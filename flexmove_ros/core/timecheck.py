@@ -3,7 +3,8 @@
 A sample or state stamped far ahead of the clock (a sender whose clock is wrong, a forged message)
 would otherwise become the node's "newest" and hide every true sample after it; one far behind
 describes a past that is no longer kept.  Both are counted and dropped by the node, never used.
-``AHEAD_S``: more than clock skew between machines synchronised by NTP or PTP; ``BEHIND_S``: more
+``AHEAD_S``: far more than clock skew between machines synchronised by NTP or PTP, and than a
+sender replaying a recording a little ahead of time (``flexmove send-fa101`` unpaced); ``BEHIND_S``: more
 than any lag a busy machine or a stopped process gives a simulated rig (its event time runs seconds
 behind), less than the monitor's 120 s of samples.
 """
@@ -14,7 +15,7 @@ import numpy as np
 
 from .units import NS
 
-AHEAD_S = 1.0
+AHEAD_S = 5.0
 BEHIND_S = 60.0
 
 
