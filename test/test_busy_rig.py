@@ -60,11 +60,25 @@ def _move(loop, goal, stall_after_s=None) -> DiagnosticStatus:
     return statuses[name]
 
 
+def _valid_move(loop, goal, stall_after_s=None, attempts: int = 3) -> DiagnosticStatus:
+    """A move whose result is valid.  On a busy machine the planner's own stream may fall further
+    behind than its look-ahead (the robot then did not follow the plan, and the monitor says so:
+    asserted here); that move is no measure of the rig and is made again, back and forth."""
+    for _ in range(attempts):
+        status = _move(loop, goal, stall_after_s)
+        if "beyond its look-ahead" not in status.message:
+            return status
+        assert status.level == DiagnosticStatus.ERROR and values_of(status)["amplitude_mm"] == "nan", status.message
+        print(f"the stream itself stalled ({status.message}): the move is made again")
+        _move(loop, [-goal[0], goal[1], goal[2]])
+    raise AssertionError(f"the stream stalled beyond its look-ahead in {attempts} moves in a row")
+
+
 def test_a_rig_stopped_for_2_s_mid_move_gives_the_same_residual(loop):
     probe, _, diags, _ = loop
-    calm = _move(loop, [HALF, 0.0, 0.0])
+    calm = _valid_move(loop, [HALF, 0.0, 0.0])
     _move(loop, [-HALF, 0.0, 0.0])  # back to the start
-    stalled = _move(loop, [HALF, 0.0, 0.0], stall_after_s=0.5)
+    stalled = _valid_move(loop, [HALF, 0.0, 0.0], stall_after_s=0.5)
     a, b = (float(values_of(s)["amplitude_mm"]) for s in (calm, stalled))
     print(f"undisturbed ±{a:.4f} mm, the rig stopped 2 s mid-move ±{b:.4f} mm ({100 * (b - a) / a:+.2f} %)")
     # (the planner's default k, 5.78 rad/s, is 2 % above the rig's beam: a few mm are left, WARN)

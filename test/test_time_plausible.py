@@ -109,7 +109,8 @@ def test_a_second_sender_disturbs_nothing_and_is_reported(probe, tmp_path):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", f"udp.port:={port}"],
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", f"udp.port:={port}",
+                                                             "-p", "stale_after_s:=60.0"],  # a short burst
                         log_path=tmp_path / "accel2.log")
     got = probe.record_raw(Imu, "/accel", qos.KHZ)
     arrays, sub = _diags(probe)
