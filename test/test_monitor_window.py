@@ -39,10 +39,10 @@ def _samples(pub, t0_ns: int, seconds: float, rate=1500.0):
             time.sleep(max(0.0, (t - time.time_ns()) * 1e-9))  # no faster than real time
 
 
-@pytest.fixture
-def monitor(probe, tmp_path):
+@pytest.fixture(scope="module")
+def monitor(probe, tmp_path_factory):
     node = NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K}", "-p", "stale_after_s:=1.0"],
-                       log_path=tmp_path / "monitor.log")
+                       log_path=tmp_path_factory.mktemp("monitor") / "monitor.log")
     reports = probe.record(DiagnosticStatus, "residual_oscillation", qos.RECORDS)
     yield node, reports
     node.stop()
@@ -56,6 +56,7 @@ def test_a_window_longer_than_what_is_kept_is_refused(probe, monitor):
     (res,) = probe.set_params("monitor", window_periods=500.0)  # 543 s at k = 5.78
     assert not res.successful and "more than this monitor keeps" in res.reason, res.reason
     assert probe.set_params("monitor", window_s=10.0)[0].successful
+    assert probe.set_params("monitor", window_s=0.0)[0].successful  # back to window_periods
 
 
 def test_a_window_that_overlaps_the_next_move_gives_no_residual(probe, monitor):
@@ -78,16 +79,17 @@ def test_a_window_that_overlaps_the_next_move_gives_no_residual(probe, monitor):
 
 
 def test_a_monitor_started_after_a_move_says_it_missed_it(probe, tmp_path):
-    planned = probe.create_publisher(JointTrajectory, "/planned_trajectory", qos.TRAJECTORY)
-    accel = probe.create_publisher(Imu, "/accel", qos.KHZ)
+    # in a namespace of its own: the other tests' monitor lives on beside it
+    planned = probe.create_publisher(JointTrajectory, "/late/planned_trajectory", qos.TRAJECTORY)
+    accel = probe.create_publisher(Imu, "/late/accel", qos.KHZ)
     past = time.time_ns() - 5 * NS
     planned.publish(_plan(past, 0.5))  # latched: a monitor started later still gets it
     probe.spin_for(0.3)
-    node = NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K}", "-p", "stale_after_s:=1.0"],
-                       log_path=tmp_path / "late_monitor.log")
-    reports = probe.record(DiagnosticStatus, "residual_oscillation", qos.RECORDS)
+    node = NodeProcess("flexmove_ros.nodes.monitor", ["-r", "__ns:=/late", "-p", f"natural_frequency:={K}", "-p",
+                                                      "stale_after_s:=1.0"], log_path=tmp_path / "late_monitor.log")
+    reports = probe.record(DiagnosticStatus, "/late/residual_oscillation", qos.RECORDS)
     try:
-        assert probe.spin_until(lambda: probe.count_subscribers("/accel") >= 1, 60), node.log()
+        assert probe.spin_until(lambda: probe.count_subscribers("/late/accel") >= 1, 60), node.log()
         probe.spin_for(1.0)
         _samples(accel, time.time_ns(), 2.0)
         assert probe.spin_until(lambda: any(r.name == move_name(past) for r in reports), 15), node.log()[-1500:]

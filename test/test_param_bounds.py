@@ -27,25 +27,29 @@ def _string(name, value):
     return ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value))
 
 
-@pytest.mark.parametrize("module,node", [("flexmove_ros.nodes.accelerometer", "accelerometer"),
-                                         ("flexmove_ros.nodes.planner", "planner"),
-                                         ("flexmove_ros.nodes.monitor", "monitor")])
-def test_a_megabyte_frame_id_or_an_empty_name_is_refused(probe, tmp_path, module, node):
-    proc = NodeProcess(module, [], log_path=tmp_path / f"{node}.log")
+NODES = {"accelerometer": "flexmove_ros.nodes.accelerometer", "planner": "flexmove_ros.nodes.planner",
+         "monitor": "flexmove_ros.nodes.monitor"}
+
+
+def test_a_megabyte_frame_id_or_an_empty_name_is_refused(probe, tmp_path):
+    procs = {node: NodeProcess(module, [], log_path=tmp_path / f"{node}.log") for node, module in NODES.items()}
     try:
-        client = probe.create_client(SetParameters, f"/{node}/set_parameters")
-        assert client.wait_for_service(60), proc.log()
-        probe.destroy_client(client)
-        res = probe.call(SetParameters, f"/{node}/set_parameters", SetParameters.Request(parameters=[
-            _string("frame_id", "f" * 1_000_000), _string("", "x")]), timeout=30)
-        assert [r.successful for r in res.results] == [False, False], res.results
-        assert "more than" in res.results[0].reason and "must not be empty" in res.results[1].reason
-        res = probe.call(SetParametersAtomically, f"/{node}/set_parameters_atomically", SetParametersAtomically.Request(
-            parameters=[_string("frame_id", "f" * 1_000_000)]), timeout=30)
-        assert not res.result.successful and "more than" in res.result.reason
-        assert proc.alive()
+        for node, proc in procs.items():
+            client = probe.create_client(SetParameters, f"/{node}/set_parameters")
+            assert client.wait_for_service(60), proc.log()
+            probe.destroy_client(client)
+            res = probe.call(SetParameters, f"/{node}/set_parameters", SetParameters.Request(parameters=[
+                _string("frame_id", "f" * 1_000_000), _string("", "x")]), timeout=30)
+            assert [r.successful for r in res.results] == [False, False], (node, res.results)
+            assert "more than" in res.results[0].reason and "must not be empty" in res.results[1].reason
+            res = probe.call(SetParametersAtomically, f"/{node}/set_parameters_atomically",
+                             SetParametersAtomically.Request(parameters=[_string("frame_id", "f" * 1_000_000)]),
+                             timeout=30)
+            assert not res.result.successful and "more than" in res.result.reason, node
+            assert proc.alive(), node
     finally:
-        proc.stop()
+        for proc in procs.values():
+            proc.stop()
 
 
 def test_an_oversized_string_on_the_command_line_exits_1_with_the_reason(probe):  # (probe: an isolated domain)

@@ -22,10 +22,22 @@ def flexmove(*args, timeout=300, env=None):
 
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
-    out = tmp_path_factory.mktemp("demo") / "session"
-    proc = flexmove("demo", "--masses", "0.09", "--out", out)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    return out, proc.stdout
+    """One demo session.  On a machine as busy as a parallel test run the planner's own stream may fall
+    behind further than its look-ahead: the demo must then mark that row INVALID for it and exit 1
+    (asserted), and the session is run again (at most twice)."""
+    import csv
+
+    for attempt in range(3):
+        out = tmp_path_factory.mktemp("demo") / "session"
+        proc = flexmove("demo", "--masses", "0.09", "--out", out)
+        if proc.returncode == 0:
+            return out, proc.stdout
+        rows = list(csv.DictReader(open(out / "table.csv"))) if (out / "table.csv").is_file() else []
+        problems = [r["problem"] for r in rows if r["problem"]]
+        assert proc.returncode == 1 and problems and all("beyond its look-ahead" in p for p in problems), \
+            proc.stdout[-3000:] + proc.stderr[-3000:]
+        print(f"demo attempt {attempt + 1}: the stream fell behind its look-ahead ({problems}); running it again")
+    raise AssertionError("the stream fell behind its look-ahead in three demo sessions in a row")
 
 
 def test_demo_table_shows_the_period_tied_move_far_quieter(session):

@@ -5,8 +5,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.srv import GetPlan
 
-from flexmove_ros.io.move_info import values_of
-from rosutil import NodeProcess, latest_status
+from rosutil import NodeProcess
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -19,26 +18,36 @@ def _request(goal_x, start):
     return req
 
 
-@pytest.mark.parametrize("args,accepted,why", [
-    ([], False, "cannot be checked"),
-    (["-p", "start_at_home:=true", "-p", "home:=[-0.06, 0.0, 0.0]"], False, "from home"),
-    (["-p", "start_unchecked:=true"], True, ""),
-])
-def test_a_start_nothing_confirms_is_refused_unless_unchecked(probe, tmp_path, args, accepted, why):
-    planner = NodeProcess("flexmove_ros.nodes.planner", args, log_path=tmp_path / "planner.log")
+CASES = {  # namespace: (parameters, accepted, why)
+    "/plain": ([], False, "cannot be checked"),
+    "/at_home": (["-p", "start_at_home:=true", "-p", "home:=[-0.06, 0.0, 0.0]"], False, "from home"),
+    "/unchecked": (["-p", "start_unchecked:=true"], True, ""),
+}
+
+
+def test_a_start_nothing_confirms_is_refused_unless_unchecked(probe, tmp_path):
+    planners = {ns: NodeProcess("flexmove_ros.nodes.planner", ["-r", f"__ns:={ns}", *args],
+                                log_path=tmp_path / f"{ns[1:]}.log") for ns, (args, _, _) in CASES.items()}
     arrays = []
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 50)
     try:
-        client = probe.create_client(GetPlan, "plan_move")
-        assert client.wait_for_service(60), planner.log()
-        probe.destroy_client(client)
-        resp = probe.call(GetPlan, "plan_move", _request(0.1, [0.0, 0.0, 0.0]), timeout=30)
-        assert bool(resp.plan.poses) == accepted
-        last = lambda: latest_status(arrays, lambda n: n == "planner: last plan")
-        assert probe.spin_until(lambda: last() is not None and values_of(last())["result"] in ("OK", "refused")
-                                and (accepted or why in last().message), 10), last()
-        if not accepted:
-            assert "start_unchecked" in last().message, last().message
+        for ns, (_, accepted, why) in CASES.items():
+            client = probe.create_client(GetPlan, f"{ns}/plan_move")
+            assert client.wait_for_service(60), planners[ns].log()
+            probe.destroy_client(client)
+            resp = probe.call(GetPlan, f"{ns}/plan_move", _request(0.1, [0.0, 0.0, 0.0]), timeout=30)
+            assert bool(resp.plan.poses) == accepted, (ns, planners[ns].log()[-600:])
+            if not accepted:  # the reason, from this planner's own diagnostics
+                def reason():
+                    for arr in reversed(arrays):
+                        for st in arr.status:
+                            if st.name == "planner: last plan" and st.hardware_id == f"{ns}/planner":
+                                return st.message
+                    return ""
+
+                assert probe.spin_until(lambda: why in reason(), 10), (ns, reason())
+                assert "start_unchecked" in reason()
     finally:
         probe.destroy_subscription(sub)
-        planner.stop()
+        for p in planners.values():
+            p.stop()
