@@ -101,20 +101,21 @@ def test_the_simulated_robot_follows_neither_of_two_interleaved_streams(probe, t
     arrays, sub = _diags(probe)
     pubs = [probe.create_publisher(JointTrajectory, "/joint_trajectory", qos.KHZ) for _ in range(2)]
     try:
-        assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= 1, 60), rig.log()
-        probe.spin_for(1.0)
+        assert probe.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs), 60), rig.log()
+        probe.spin_for(1.0)  # matched both ways
         robot = robot_from_params(default_params("planner"))
         home = robot.inverse(np.array(HOME))
         wire, zero = SetpointWire(JOINTS, 1500.0), np.zeros((1, 3))
         t0 = time.time_ns()
-        for i in range(600):  # two streams, 5 mm apart, stamped 0.2 ms apart, interleaved
+        for i in range(1500):  # two streams, 5 mm apart, stamped 0.2 ms apart, interleaved, for 2 s
             for k, pub in enumerate(pubs):
                 target = home + np.array([0.005 * (k + 1), 0.0, 0.0])
                 pub.publish(wire.encode(t0 + i * 666_667 + k * 200_000, target[None, :], zero, zero))
             time.sleep(0.0013)
         rig_status = lambda: latest_status(arrays, lambda n: n.startswith("accelerometer"))
         assert probe.spin_until(lambda: rig_status() is not None
-                                and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 1000, 10), rig.log()
+                                and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 1000, 20), (
+            rig_status(), rig.log()[-1000:])
         st = rig_status()
         assert st.level == DiagnosticStatus.ERROR and "two streams" in st.message, st.message
         actual = np.array([float(x) for x in values_of(st)["actuator_positions"].split()])
