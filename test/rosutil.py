@@ -36,6 +36,15 @@ def isolate() -> int:
 _STARTED: list = []  # every NodeProcess of this test run, for stop_all()
 
 
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing is bound to now (for an accelerometer's UDP source)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def stop_all() -> None:
     """End every NodeProcess still running: a fixture whose teardown failed half-way must not
     leave its nodes (and their stream processes) running for the rest of the run."""

@@ -5,59 +5,11 @@ import sys
 
 import pytest
 import yaml
-from nav_msgs.srv import GetPlan
-from sensor_msgs.msg import Imu
 
 from flexmove_ros.core.beam import CantileverBeam
-from rosutil import NodeProcess, wait_planner_sees
+from test_tuning_e2e import start, stop, wait_for_samples  # the same node set
 
 pytestmark = pytest.mark.timeout(600)
-K0 = 5.78
-
-
-def start(tmp_path, planner_args=(), accel_args=(), monitor=True):
-    procs = {"planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]", *planner_args],
-                                    log_path=tmp_path / "planner.log"),
-             "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "sim.home:=[-0.1, 0.0, 0.0]",
-                                                                              *accel_args],
-                                          log_path=tmp_path / "accel.log")}
-    if monitor:
-        procs["monitor"] = NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K0}"],
-                                       log_path=tmp_path / "monitor.log")
-    return procs
-
-
-def stop(procs):
-    for p in procs.values():
-        p.stop()
-
-
-def wait_for_samples(probe, procs):
-    """Until the accelerometer publishes; the subscription is dropped again so that a 1.5 kHz
-    stream does not crowd the probe's executor (its service responses would starve)."""
-    box = []
-    sub = probe.create_subscription(Imu, "accel", box.append, 100)
-    try:
-        assert probe.spin_until(lambda: len(box) > 20, 30), procs["accelerometer"].log()
-    finally:
-        probe.destroy_subscription(sub)
-    wait_planner_sees(probe, len(procs) - 2, stream=1)  # the monitor if there is one; the robot on the stream
-
-
-def move_and_report(probe, statuses, goal_x):
-    req = GetPlan.Request()
-    req.goal.pose.position.x = goal_x
-    resp = probe.call(GetPlan, "plan_move", req, timeout=30)
-    assert resp.plan.poses
-    st = resp.plan.poses[0].header.stamp
-    name = f"move {st.sec}.{st.nanosec:09d}"
-    assert probe.spin_until(lambda: any(s.name == name for s in statuses), 40)
-    s = next(s for s in statuses if s.name == name)
-    return s, {kv.key: kv.value for kv in s.values}
-
-
-def reset_plant(probe):
-    assert probe.set_params("accelerometer", **{"sim.seed": 0})[0].successful
 
 
 @pytest.mark.parametrize("mass", [0.02, 0.09])

@@ -21,7 +21,7 @@ from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.whereabouts import Whereabouts
 from flexmove_ros.io.bags import verify_bag
 from flexmove_ros.io.config import default_params, robot_from_params
-from rosutil import Driver, NodeProcess, latest_status, wait_planner_sees
+from rosutil import Driver, NodeProcess, free_udp_port, latest_status, wait_planner_sees
 from test_stream_process import children, cmdline
 
 D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
@@ -193,9 +193,7 @@ def test_no_datagram_silences_the_accelerometer_and_a_restarted_sender_is_heard(
 
     from flexmove_ros.io import fa101
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_udp_port()
     accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", f"udp.port:={port}",
                                                              "-p", "diagnostics_period:=0.2"],
                         log_path=tmp_path / "accel.log")

@@ -14,7 +14,7 @@ from flexmove_ros.io import fa101
 from flexmove_ros.io.imu_cdr import ImuWire
 from flexmove_ros.io.move_info import values_of
 from flexmove_ros.nodes import convert, qos
-from rosutil import NodeProcess, latest_status
+from rosutil import NodeProcess, free_udp_port, latest_status
 
 pytestmark = pytest.mark.timeout(240)
 FUTURE_NS = 2_100_000_000 * 10**9  # 2036: a valid time, far ahead of the clock
@@ -50,18 +50,24 @@ def test_one_sample_from_the_future_does_not_blind_the_monitor(probe, tmp_path):
         monitor.stop()
 
 
-def test_a_datagram_from_the_future_is_counted_and_dropped(probe, tmp_path):
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", f"udp.port:={port}"],
+def _udp_accelerometer(probe, tmp_path):
+    """An accelerometer on a free UDP port (not judged stale after a short burst), ready and matched:
+    ``(node, port, its /accel recorded)``."""
+    port = free_udp_port()
+    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", f"udp.port:={port}",
+                                                             "-p", "stale_after_s:=60.0"],
                         log_path=tmp_path / "accel.log")
     got = probe.record_raw(Imu, "/accel", qos.KHZ)
+    assert probe.spin_until(lambda: "accelerometer ready" in accel.log()
+                            and probe.count_publishers("/accel") >= 1, 60), accel.log()
+    probe.spin_for(1.5)  # the graph shows the publisher a little before it has matched this subscription
+    return accel, port, got
+
+
+def test_a_datagram_from_the_future_is_counted_and_dropped(probe, tmp_path):
     arrays, sub = _diags(probe)
+    accel, port, got = _udp_accelerometer(probe, tmp_path)
     try:
-        assert probe.spin_until(lambda: "accelerometer ready" in accel.log()
-                                and probe.count_publishers("/accel") >= 1, 60), accel.log()
-        probe.spin_for(1.5)  # the graph shows the publisher a little before it has matched this subscription
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             tx.sendto(fa101.encode(0, FUTURE_NS, 666_667, np.zeros(15, np.float32)), ("127.0.0.1", port))
             t0 = time.time_ns()
@@ -106,18 +112,9 @@ def test_an_object_state_from_the_future_is_not_planned_from(probe, tmp_path):
 
 def test_a_second_sender_disturbs_nothing_and_is_reported(probe, tmp_path):
     """Two valid senders on the accelerometer's port: the good one had been taken to 0 of 750 delivered."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", f"udp.port:={port}",
-                                                             "-p", "stale_after_s:=60.0"],  # a short burst
-                        log_path=tmp_path / "accel2.log")
-    got = probe.record_raw(Imu, "/accel", qos.KHZ)
     arrays, sub = _diags(probe)
+    accel, port, got = _udp_accelerometer(probe, tmp_path)
     try:
-        assert probe.spin_until(lambda: "accelerometer ready" in accel.log()
-                                and probe.count_publishers("/accel") >= 1, 60), accel.log()
-        probe.spin_for(1.5)  # the graph shows the publisher a little before it has matched this subscription
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as good, \
                 socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
             t0 = time.time_ns()
