@@ -185,7 +185,9 @@ class _Streamer:
         self._pub, self._inbox, self._out = pub, inbox, outbox
         # the last tick published, in memory the planner reads (its watchdog); -1 between moves
         self._progress = progress
-        self._current: tuple | None = None  # (move, next tick) for a stop of our own when the planner is gone
+        # the move streaming and its next tick, for a stop of our own when the planner is gone
+        self._current: _Move | None = None
+        self._next_tick = 0
         self._orphaned = False
         self._names = list(joint_names)
         self._wire = SetpointWire(self._names)
@@ -215,10 +217,9 @@ class _Streamer:
         """When the planner is gone mid-move (called by the inbox thread): the same smooth stop a
         ``stop`` would stream, from ORPHAN_LEAD_S ahead, as a tail; None when there is nothing to stop,
         the move is already being stopped, or it came without what a stop needs."""
-        current = self._current
-        if current is None:
+        move, next_tick = self._current, self._next_tick
+        if move is None:
             return None
-        move, next_tick = current
         if move.stop_with is None or move.replaced:
             return None
         from ..core.planning import plan_stop
@@ -233,7 +234,7 @@ class _Streamer:
 
     def _answer(self, move: _Move, next_tick: int) -> bool:
         """Answer a command waiting in the inbox, if any; False when told to quit."""
-        self._current = (move, next_tick)
+        self._next_tick = next_tick
         cmd = self._inbox.get()
         if cmd is None:
             return True
@@ -261,6 +262,7 @@ class _Streamer:
         log, out, guard = TickLog(move.count), self._out, move.guard
         for i in range(min(PREPARE_AHEAD, move.count)):
             move.ready[i] = self.build(move, i)
+        self._current, self._next_tick = move, 0
         out.send(Started(move.move_id))
         next_stats = time.perf_counter() + STATS_PERIOD_S
         i, keep_going = 0, True
