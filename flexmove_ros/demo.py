@@ -191,6 +191,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     node.create_subscription(DiagnosticStatus, "planned_move", on_planned_move, latched)
     # the simulated robot's setpoint counters and the stream's count of the last move, from diagnostics
     rig = {"stamp": 0, "received": None, "lost": 0, "late": 0, "published": 0}
+    recorded: dict = {}  # the recorder's own counts per topic, from its diagnostics
     stream = {"stamp": 0, "published": -1}
 
     def on_diag(arr):
@@ -200,6 +201,8 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                 rig.update(stamp=stamp_ns(arr.header.stamp), received=int(v["setpoints_received"]),
                            lost=int(v.get("setpoints_lost", 0)), late=int(v.get("setpoints_late", 0)),
                            published=int(v.get("published", 0)))
+            elif st.name.endswith(": bag"):
+                recorded.update({t: int(n) for t, n in v.items() if t.startswith("/") and n.isdigit()})
             elif st.name.endswith(": stream") and v.get("streaming") == "false":
                 try:
                     stream.update(stamp=stamp_ns(arr.header.stamp), published=int(float(v.get("published", "-1"))))
@@ -289,6 +292,17 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{stream['published']} setpoints)"
                  + ("" if row.valid else f" INVALID: {row.problem}"))
         set_params("planner", profile="sine", periods=0.0, auto_tune=False)
+        # the recorder may lag the publishers on a busy machine: what they say they sent has reached it
+        # before it is stopped (what was in flight when it closed would be missing from the bag)
+        def taken() -> bool:
+            sent_now = {"/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows),
+                        "/accel": rig["published"] - first["published"]}
+            return all(recorded.get(t, 0) >= n for t, n in sent_now.items())  # what the bag check asks
+
+        try:
+            spin_until(taken, 10.0, "the recorder to take what was published")
+        except DemoError:
+            pass  # the bag check below says what is missing
     finally:
         rec = close_session(node, nodes)
     # what the publishers say they sent while the recorder listened: every move's setpoints, and the
