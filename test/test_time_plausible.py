@@ -105,6 +105,10 @@ def test_an_object_state_from_the_future_is_not_planned_from(probe, tmp_path):
         assert probe.spin_until(lambda: last() is not None and "start_state" in values_of(last()), 10), last()
         start_state = values_of(last())["start_state"]
         assert start_state.startswith("rest: no object_state"), start_state  # not the phantom swing
+        stream = lambda: latest_status(arrays, lambda n: n == "planner: stream")
+        # counted (the planner takes the newest object_state of each 20 ms batch: 1 to 5 of them here)
+        assert probe.spin_until(lambda: stream() is not None and 1 <= int(values_of(stream()).get(
+            "object_state_ignored", "0")) <= 5, 5), stream()
     finally:
         probe.destroy_subscription(sub)
         planner.stop()

@@ -339,6 +339,7 @@ class PlannerNode(Node):
         measured = self._where.fresh(time.monotonic())
         values = {**self._stream.values(), "planned_trajectory_subscribers": self._planned_pub.get_subscription_count(),
                   "joint_states_fresh": str(measured is not None).lower(),
+                  "object_state_ignored": self._ringing.implausible,
                   "measured_position": "" if measured is None else fmt_point(measured)}
         if hung is not None:
             stream = status.status(f"{self.get_name()}: stream", me, status.ERROR, f"hung: {hung}", values)
