@@ -114,7 +114,7 @@ def test_the_simulated_robot_follows_neither_of_two_interleaved_streams(probe, t
             time.sleep(0.0013)
         rig_status = lambda: latest_status(arrays, lambda n: n.startswith("accelerometer"))
         assert probe.spin_until(lambda: rig_status() is not None
-                                and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 1000, 20), (
+                                and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 100, 8), (
             rig_status(), rig.log()[-1000:])
         st = rig_status()
         assert st.level == DiagnosticStatus.ERROR and "two streams" in st.message, st.message

@@ -70,8 +70,15 @@ def report(ring, stamp):
 
 def make_it_ring(ring, goal_x):
     """From rest (the rig's object reset), a sine move with n = 2.5: the ring it leaves (mm)."""
-    assert ring[0].set_params("accelerometer", **{"sim.seed": 0})[0].successful  # the object at rest
-    _, v = move(ring, goal_x, profile="sine", periods=2.5, cancel_oscillation=False)
+    for _ in range(3):
+        assert ring[0].set_params("accelerometer", **{"sim.seed": 0})[0].successful  # the object at rest
+        s, v = move(ring, goal_x, profile="sine", periods=2.5, cancel_oscillation=False)
+        if "beyond its look-ahead" not in s.message:
+            break
+        # a busy machine held the stream back beyond its look-ahead: that move is invalid, said so, and
+        # is made again (back, then to goal_x once more)
+        assert s.level == DiagnosticStatus.ERROR and v["amplitude_mm"] == "nan", s.message
+        move(ring, -goal_x, profile="sine", periods=2.5, cancel_oscillation=False)
     assert float(v["amplitude_mm"]) > 3.0, v
     return float(v["amplitude_mm"])
 

@@ -186,8 +186,8 @@ class AccelerometerNode(Node):
             # raw, taken by the simulation's own thread each period (see tap.RawTap): an executor
             # callback cannot keep up with a 1.5 kHz stream here
             self._stream_tap = RawTap(self.get_name() + "_servo", self.get_namespace(), thread=False)
-            self._stream_tap.subscribe(JointTrajectory, self.resolve_topic_name("joint_trajectory"), qos_profiles.KHZ,
-                                       self._on_setpoint)
+            self._stream_topic = self.resolve_topic_name("joint_trajectory")
+            self._stream_tap.subscribe(JointTrajectory, self._stream_topic, qos_profiles.KHZ, self._on_setpoint)
             # each move's start and end, announced by the planner: until its last setpoint is in, the
             # simulation waits for it however late this process reads the stream
             self.create_subscription(DiagnosticStatus, "planned_move", self._on_move_record, qos_profiles.RECORDS)
@@ -272,8 +272,9 @@ class AccelerometerNode(Node):
                 *(np.concatenate([padded(p[k], 0.0) for p in parts]) for k in (3, 4, 5)))
 
     def _interleaved(self, seqs) -> bool:
-        """One publisher's sequence numbers only go up; a step back is a new publisher (a restarted
-        stream), and two within INTERLEAVED_S are two streams reaching this robot.  It then follows
+        """Two publishers on the stream topic (graph API) are two streams that may reach this robot; so are
+        two steps back of the sequence numbers within INTERLEAVED_S (one publisher's only go up; one
+        step back is a restarted stream).  It then follows
         none of them (its drives hold) until INTERLEAVED_S passes without a step back; every message
         meanwhile is counted and refused.  Called with the lock held."""
         now = time.monotonic()
@@ -284,8 +285,10 @@ class AccelerometerNode(Node):
             self._last_seq = known[-1]
             self._backs = [t for t in self._backs if now - t < INTERLEAVED_S] + [now] * backs
         c = self._counters
+        # two publishers on the stream topic are two streams that may reach this robot: none is followed
+        several = self._stream_tap.node.count_publishers(self._stream_topic) > 1
         with c.lock:
-            if len(self._backs) >= 2:
+            if len(self._backs) >= 2 or several:
                 c.last_interleaved_wall = now
             if now - c.last_interleaved_wall >= INTERLEAVED_S:
                 return False
