@@ -8,11 +8,11 @@ from flexmove_ros.core.deadlines import DeadlineClock, LatenessStats, StallGuard
 
 def test_wait_reaches_each_deadline_and_catches_up_when_late():
     clock = DeadlineClock(time.perf_counter() + 0.01, 1000.0)
-    tick, late = clock.wait(0)
-    assert tick == 0 and late >= 0 and time.perf_counter() >= clock.deadline(0)
+    first, late = clock.wait(0)  # tick 0, or a later one when this process was descheduled on the way
+    assert first >= 0 and 0 <= late < clock.period and time.perf_counter() >= clock.deadline(0)
     time.sleep(0.0105)  # miss about ten ticks
-    tick, late = clock.wait(1)
-    assert tick >= 10 and 0 <= late < clock.period
+    tick, late = clock.wait(first + 1)
+    assert tick >= first + 10 and 0 <= late < clock.period
 
 
 def test_stats_count_skipped_ticks_and_rate():

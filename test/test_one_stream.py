@@ -82,7 +82,9 @@ def test_a_publisher_appearing_on_the_stream_topic_stops_the_move(probe, tmp_pat
                              arrays, lambda n: n == "planner: stream").message)
         assert probe.spin_until(ended, 10), planner.log()[-1500:]
         st = latest_status(arrays, lambda n: n == "planner: stream")
-        assert st.level == DiagnosticStatus.ERROR and "/probe" in st.message, st.message
+        # named, or by its endpoint when the graph has not told the node's name yet
+        assert st.level == DiagnosticStatus.ERROR and ("/probe" in st.message or "not yet named (endpoint" in st.message), \
+            st.message
         msgs = stream.messages()
         assert len(msgs) < 0.8 * planned  # stopped well before its end
         last = msgs[-1].points[0]
