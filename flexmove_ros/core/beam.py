@@ -1,5 +1,18 @@
 """Uniform cantilever (Euler-Bernoulli) beam with a point mass at its free end.
 
+``CantileverBeam.modes(n)`` gives its first ``n`` bending modes (``Mode``): frequency, tip
+participation and modal mass, also with a rotary inertia ``tip_inertia`` (kg m^2) at the tip.  A mode
+shape is ``W(x) = cosh bx - cos bx - s (sinh bx - sin bx)`` (clamped root), scaled to ``W(l) = 1``;
+the free end carries the tip mass ``M`` and inertia ``J``:
+
+    EI W''(l) = J w^2 W'(l),    EI W'''(l) = -M w^2 W(l),    w^2 = b^4 EI / mu.
+
+Driven through its base by the acceleration ``u``, mode ``i``'s share ``y_i`` of the tip's deflection
+(relative to the base) obeys ``y_i" + 2 zeta w_i y_i' + w_i^2 y_i = -g_i u`` with the tip
+participation ``g_i = W_i(l) (int mu W_i + M W_i(l)) / m_i`` and the modal mass
+``m_i = int mu W_i^2 + M W_i(l)^2 + J W_i'(l)^2``.  Without tip mass, ``b l`` = 1.8751, 4.6941,
+7.8548 and ``g`` = 1.566, -0.868, 0.509; over all modes the ``g_i`` sum to 1.
+
 The first bending mode's ``beta l`` is the smallest positive root of the exact frequency equation
 
     1 + cos(bl) cosh(bl) + (M / m_b) bl (cos(bl) sinh(bl) - sin(bl) cosh(bl)) = 0
@@ -14,6 +27,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from scipy.optimize import brentq
 
 STEEL_DENSITY = 7850.0  # kg/m^3
@@ -37,6 +51,7 @@ class CantileverBeam:
     youngs_modulus: float = STEEL_YOUNGS_MODULUS
     density: float = STEEL_DENSITY
     tip_mass: float = 0.0
+    tip_inertia: float = 0.0  # kg m^2, the tip mass's rotary inertia about its centre
 
     def __post_init__(self) -> None:
         for name in ("length", "width", "thickness", "youngs_modulus", "density"):
@@ -45,6 +60,8 @@ class CantileverBeam:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         if not (math.isfinite(self.tip_mass) and self.tip_mass >= 0):
             raise ValueError(f"tip_mass must be a finite number >= 0 kg, got {self.tip_mass!r}")
+        if not (math.isfinite(self.tip_inertia) and self.tip_inertia >= 0):
+            raise ValueError(f"tip_inertia must be a finite number >= 0 kg m^2, got {self.tip_inertia!r}")
 
     @property
     def bending_stiffness(self) -> float:
@@ -68,7 +85,57 @@ class CantileverBeam:
     @property
     def natural_frequency(self) -> float:
         """First natural frequency k (rad/s)."""
+        if self.tip_inertia > 0:
+            return self.modes(1)[0].frequency
         return self.beta_l**2 * math.sqrt(self.bending_stiffness / (self.mass_per_length * self.length**4))
+
+    def _end_matrix(self, bl: float) -> np.ndarray:
+        """The two free-end conditions on the coefficients of ``cosh - cos`` and ``sinh - sin`` at
+        ``b l = bl``, each row scaled to order 1; singular at a mode."""
+        l, mu = self.length, self.mass_per_length
+        b = bl / l
+        c, s, ch, sh = math.cos(bl), math.sin(bl), math.cosh(bl), math.sinh(bl)
+        # A = ch - c and B = sh - s at the tip: values and derivatives over powers of b
+        a0, a1, a2, a3 = ch - c, sh + s, ch + c, sh - s
+        b0, b1, b2, b3 = sh - s, ch - c, sh + s, ch + c
+        jr = self.tip_inertia * b**3 / mu  # J w^2 / (EI b), the condition divided by b^2
+        mr = self.tip_mass * b / mu  # M w^2 / (EI b^3)
+        m = np.array([[a2 - jr * a1, b2 - jr * b1], [a3 + mr * a0, b3 + mr * b0]])
+        return m / ch
+
+    def _determinant(self, bl: float) -> float:
+        m = self._end_matrix(bl)
+        return float(m[0, 0] * m[1, 1] - m[0, 1] * m[1, 0])
+
+    def modes(self, count: int = 3) -> list:
+        """The first ``count`` bending modes (``Mode``), in rising frequency."""
+        if not (isinstance(count, int) and 1 <= count <= 12):
+            raise ValueError(f"count must be an integer in 1..12, got {count!r}")
+        roots, step, x = [], 0.01, 0.01
+        f0 = self._determinant(x)
+        while len(roots) < count:
+            f1 = self._determinant(x + step)
+            if f0 * f1 < 0:
+                roots.append(brentq(self._determinant, x, x + step, xtol=1e-14, rtol=1e-15, maxiter=200))
+            x, f0 = x + step, f1
+        return [self._mode(bl) for bl in roots]
+
+    def _mode(self, bl: float) -> "Mode":
+        l, mu, ei = self.length, self.mass_per_length, self.bending_stiffness
+        m = self._end_matrix(bl)
+        # sigma, the coefficient of -(sinh - sin), from the better-conditioned of the two conditions
+        row = 0 if abs(m[0, 1]) > abs(m[1, 1]) else 1
+        sigma = m[row, 0] / m[row, 1]
+        x = np.linspace(0.0, l, 4001)
+        shape, slope, curvature = _shape(bl / l, sigma, x)
+        tip = shape[-1]
+        shape, slope, curvature = shape / tip, slope / tip, curvature / tip
+        w = simpson_weights(x)
+        modal = mu * float(w @ shape**2) + self.tip_mass + self.tip_inertia * slope[-1] ** 2
+        load = mu * float(w @ shape) + self.tip_mass
+        frequency = (bl / l) ** 2 * math.sqrt(ei / mu)
+        return Mode(frequency=frequency, tip_participation=load / modal, modal_mass=modal, beta_l=bl,
+                    tip_slope=float(slope[-1]), x=x, shape=shape, slope=slope, curvature=curvature)
 
     @property
     def stiffness(self) -> float:
@@ -79,3 +146,41 @@ class CantileverBeam:
     def effective_mass(self) -> float:
         """Mass (kg) that with ``stiffness`` gives the first natural frequency: stiffness / k^2."""
         return self.stiffness / self.natural_frequency**2
+
+
+@dataclass(frozen=True, eq=False)
+class Mode:
+    """One bending mode, its shape scaled to 1 at the tip: ``frequency`` (rad/s), ``tip_participation``
+    (the tip's share ``g`` of a base acceleration), ``modal_mass`` (kg), ``beta_l``, ``tip_slope``
+    (W'(l), 1/m), and the shape, slope and curvature sampled at ``x`` (m from the root)."""
+
+    frequency: float
+    tip_participation: float
+    modal_mass: float
+    beta_l: float
+    tip_slope: float
+    x: np.ndarray
+    shape: np.ndarray
+    slope: np.ndarray
+    curvature: np.ndarray
+
+    @property
+    def stiffness(self) -> float:
+        """Modal stiffness (N/m at the tip): modal mass times frequency squared."""
+        return self.modal_mass * self.frequency**2
+
+
+def _shape(b: float, sigma: float, x: np.ndarray):
+    """``W``, ``W'`` and ``W''`` of ``cosh bx - cos bx - sigma (sinh bx - sin bx)`` at ``x``."""
+    bx = b * x
+    c, s, ch, sh = np.cos(bx), np.sin(bx), np.cosh(bx), np.sinh(bx)
+    return ch - c - sigma * (sh - s), b * (sh + s - sigma * (ch - c)), b * b * (ch + c - sigma * (sh + s))
+
+
+def simpson_weights(x: np.ndarray) -> np.ndarray:
+    """Simpson weights on the uniform grid ``x`` (an odd number of points)."""
+    h = x[1] - x[0]
+    w = np.full(x.size, 2.0)
+    w[1::2] = 4.0
+    w[0] = w[-1] = 1.0
+    return w * h / 3.0
