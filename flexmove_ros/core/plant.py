@@ -71,3 +71,99 @@ class SingleModePlant:
         self.state = s
         k, zeta = self.natural_frequency, self.damping_ratio
         return states, -(k * k * states[:, 0] + 2.0 * zeta * k * states[:, 1])
+
+
+class BeamPlant:
+    """Several bending modes driven through the base, each ``y_i'' + 2 zeta w_i y_i' + w_i^2 y_i =
+    -g_i u`` (``beam.Mode``: frequency ``w_i``, tip participation ``g_i``), the first one optionally at
+    large deflection (``elastica.LargeDeflectionMode``, stepped by RK4 on the same first-order hold).
+    The tip's deflection relative to the base is the sum of the modes'; the accelerometer on it reads
+    its absolute acceleration ``u + sum y_i''``.  The same interface as ``SingleModePlant``; one mode
+    with ``g = 1`` and no large deflection is that plant exactly."""
+
+    def __init__(self, modes, damping_ratio: float = 0.0, large=None):
+        """``modes``: ``(frequency rad/s, tip participation)`` pairs, or ``beam.Mode``s; ``large``: a
+        ``LargeDeflectionMode`` standing for the first of them."""
+        pairs = [(m.frequency, m.tip_participation) if hasattr(m, "frequency") else (float(m[0]), float(m[1]))
+                 for m in modes]
+        if not pairs:
+            raise ValueError("a beam plant needs at least one mode")
+        zeta = float(damping_ratio)
+        self.large = large
+        linear = pairs[1:] if large is not None else pairs
+        self._linear = [SingleModePlant(w, zeta) for w, _ in linear]
+        self._gains = np.array([g for _, g in linear])
+        w = np.array([w for w, _ in linear])
+        # y_i'' = -g_i u - (w_i^2 y_i + 2 zeta w_i y_i'): the second part as one dot with the flat state
+        self._read = np.ravel(np.column_stack([w * w, 2.0 * zeta * w])) if linear else np.zeros(0)
+        self._gain_sum = float(self._gains.sum())
+        self.frequencies = np.array([w for w, _ in pairs])
+        self.participations = np.array([g for _, g in pairs])
+        self.natural_frequency, self.damping_ratio = pairs[0][0], zeta
+        self._cache: dict = {}
+        self.reset()
+
+    def reset(self) -> None:
+        self._flat = np.zeros(2 * len(self._linear))  # (y, y') of each linear mode, one after the other
+        self.q = self.qd = 0.0  # the large-deflection mode's deflection and rate
+        self._u = 0.0
+
+    @property
+    def modal(self) -> np.ndarray:
+        """(y, y') of each linear mode (rows)."""
+        return self._flat.reshape(-1, 2)
+
+    @property
+    def state(self) -> np.ndarray:
+        """``(x, x')``: the tip's deflection relative to the base and its rate, over every mode."""
+        return np.array([self._flat[0::2].sum() + self.q, self._flat[1::2].sum() + self.qd])
+
+    def _matrices(self, h: float):
+        key = round(h * 1e12)
+        mats = self._cache.get(key)
+        if mats is None:
+            n = len(self._linear)
+            phi, g0, g1 = np.zeros((2 * n, 2 * n)), np.zeros(2 * n), np.zeros(2 * n)
+            for i, (plant, g) in enumerate(zip(self._linear, self._gains)):
+                p, a, b = plant._step_matrices(h)
+                phi[2 * i:2 * i + 2, 2 * i:2 * i + 2], g0[2 * i:2 * i + 2], g1[2 * i:2 * i + 2] = p, g * a, g * b
+            if len(self._cache) > 64:
+                self._cache.clear()
+            mats = self._cache[key] = (phi, g0, g1)
+        return mats
+
+    def step(self, u0: float, u1: float, h: float) -> None:
+        """Advance by ``h`` s with the base acceleration going linearly from ``u0`` to ``u1`` (the
+        state is ``state``; not returned, to keep a step cheap)."""
+        if self._flat.size:
+            phi, g0, g1 = self._matrices(h)
+            self._flat = phi @ self._flat + g0 * u0 + g1 * ((u1 - u0) / h)
+        if self.large is not None:
+            self.q, self.qd = self.large.step(self.q, self.qd, u0, u1, h)
+        self._u = u1
+
+    def mode_accelerations(self) -> np.ndarray:
+        """``y_i''`` of each mode (the first the large-deflection one when there is one) at the last step."""
+        w = self._read.reshape(-1, 2)
+        lin = -(self._gains * self._u + w[:, 0] * self.modal[:, 0] + w[:, 1] * self.modal[:, 1])
+        if self.large is None:
+            return lin
+        return np.concatenate([[self.large.accel(self.q, self.qd, self._u)], lin])
+
+    def tip_acceleration(self, state=None) -> float:
+        """Absolute acceleration of the tip, ``u + sum y_i''``."""
+        acc = self._u * (1.0 - self._gain_sum) - float(self._read @ self._flat)
+        if self.large is not None:
+            acc += self.large.accel(self.q, self.qd, self._u)
+        return acc
+
+    def simulate(self, u, h: float):
+        """As ``SingleModePlant.simulate``: the states (N x 2, over every mode) and tip accelerations."""
+        u = np.asarray(u, dtype=float)
+        states, tip = np.empty((u.size, 2)), np.empty(u.size)
+        self._u = float(u[0]) if u.size else 0.0
+        states[0], tip[0] = self.state, self.tip_acceleration()
+        for i in range(1, u.size):
+            self.step(float(u[i - 1]), float(u[i]), h)
+            states[i], tip[i] = self.state, self.tip_acceleration()
+        return states, tip

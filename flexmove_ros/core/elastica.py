@@ -1,0 +1,110 @@
+"""The first bending mode at large deflection: an inextensible elastica with the tip mass's
+foreshortening inertia, reduced to the linear mode's shape.
+
+The tip's lateral deflection (relative to the base, along the flexible axis) is ``q``; at arc length
+``s`` the deflection is ``w = q W(s)``, ``W`` mode 1's shape with ``W(l) = 1`` (``beam.Mode``).  The
+beam does not stretch, so its slope is ``sin(theta) = w'``, its curvature ``w'' / sqrt(1 - w'^2)``, and
+each point is pulled back along the beam by ``a(s) = int_0^s (1 - sqrt(1 - w'^2))``.  Lagrange's
+equation of the kinetic energy (lateral, the axial motion ``a'`` of the beam and of the tip mass, and
+the tip's rotation) and the bending energy, the base moving along the flexible axis with acceleration
+``u``:
+
+    m(q) q'' + m'(q) q'^2 / 2 + V'(q) + c q' = -P u
+
+with ``P = int mu W + M`` (so that ``P / m(0)`` is the tip participation), ``c = 2 zeta k m(0)``.  At
+small ``q`` this is the linear mode exactly (``m(0)`` the modal mass, ``V''(0) = m(0) k^2``); at the
+150 mm the fastest moves reach, the foreshortening inertia slows the swing and the curvature stiffens
+it.  ``m``, ``m'`` and ``V'`` are fitted as polynomials in ``q^2`` once, so a step costs a few
+microseconds.  Gravity is left out (the bending plane is taken horizontal), and so is torsion.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .beam import CantileverBeam, Mode, simpson_weights
+
+MAX_SLOPE = 0.9  # sin(theta) at the steepest point of the shape, the model's reach
+DEGREE = 14  # of the fits in (q / q_max)^2
+
+
+class LargeDeflectionMode:
+    """Mode 1 of ``beam`` at large deflection; ``accel(q, v, u)`` is ``q''``."""
+
+    def __init__(self, beam: CantileverBeam, mode: Mode | None = None, damping_ratio: float = 0.0):
+        mode = mode or beam.modes(1)[0]
+        self.beam, self.mode, self.damping_ratio = beam, mode, float(damping_ratio)
+        self.natural_frequency = mode.frequency
+        x, slope, curv = mode.x, mode.slope, mode.curvature
+        mu, ei, tip, inertia = beam.mass_per_length, beam.bending_stiffness, beam.tip_mass, beam.tip_inertia
+        w = simpson_weights(x)
+        self.q_max = MAX_SLOPE / float(np.max(np.abs(slope)))  # m of tip deflection
+        self.load = mu * float(w @ mode.shape) + tip  # P
+        self.mass0 = mode.modal_mass
+        self.participation = self.load / self.mass0
+        self.damping = 2.0 * self.damping_ratio * mode.frequency * self.mass0
+        z = np.linspace(0.0, 1.0, 161)
+        q = self.q_max * np.sqrt(z)
+        masses, forces = [], []
+        dx = x[1] - x[0]
+        for qi in q:
+            root = np.sqrt(1.0 - (qi * slope) ** 2)
+            # d a(s) / dq, the axial pull-back per unit of q, a cumulative trapezoid integral
+            da = np.concatenate([[0.0], np.cumsum(0.5 * dx * ((qi * slope**2 / root)[1:] + (qi * slope**2 / root)[:-1]))])
+            rot = slope[-1] / root[-1]  # d theta_tip / dq
+            masses.append(mode.modal_mass + mu * float(w @ da**2) + tip * da[-1] ** 2
+                          + inertia * (rot**2 - slope[-1] ** 2))
+            # V'(q) / q: EI int W''^2 / (1 - q^2 W'^2) + EI q^2 int W''^2 W'^2 / (1 - q^2 W'^2)^2
+            forces.append(ei * float(w @ (curv**2 / root**2)) + ei * qi * qi * float(w @ (curv**2 * slope**2 / root**4)))
+        self._m = np.polynomial.polynomial.polyfit(z, masses, DEGREE)
+        self._f = np.polynomial.polynomial.polyfit(z, forces, DEGREE)
+        self._dm = np.polynomial.polynomial.polyder(self._m) * (2.0 / self.q_max**2)  # m'(q) = q * this(z)
+        self._m_list, self._f_list, self._dm_list = (c[::-1].tolist() for c in (self._m, self._f, self._dm))
+        # the linear stiffness the fit gives, held to the mode's exactly (the quadrature's hair)
+        self._stiff_scale = mode.stiffness / float(np.polynomial.polynomial.polyval(0.0, self._f))
+        self.beyond = 0  # evaluations beyond q_max (held at its edge)
+
+    def mass(self, q: float) -> float:
+        return _horner(self._m_list, min((q / self.q_max) ** 2, 1.0))
+
+    def restoring(self, q: float) -> float:
+        """V'(q) (N)."""
+        return q * self._stiff_scale * _horner(self._f_list, min((q / self.q_max) ** 2, 1.0))
+
+    def accel(self, q: float, v: float, u: float) -> float:
+        """``q''`` (m/s^2) at deflection ``q``, its rate ``v`` and the base acceleration ``u``."""
+        z = (q / self.q_max) ** 2
+        if z > 1.0:
+            self.beyond += 1
+            z = 1.0
+        m = _horner(self._m_list, z)
+        dm = q * _horner(self._dm_list, z)
+        force = q * self._stiff_scale * _horner(self._f_list, z)
+        return -(self.load * u + self.damping * v + force + 0.5 * dm * v * v) / m
+
+    def step(self, q: float, v: float, u0: float, u1: float, h: float) -> tuple:
+        """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4)."""
+        f, um = self.accel, 0.5 * (u0 + u1)
+        k1q, k1v = v, f(q, v, u0)
+        k2q, k2v = v + 0.5 * h * k1v, f(q + 0.5 * h * k1q, v + 0.5 * h * k1v, um)
+        k3q, k3v = v + 0.5 * h * k2v, f(q + 0.5 * h * k2q, v + 0.5 * h * k2v, um)
+        k4q, k4v = v + h * k3v, f(q + h * k3q, v + h * k3v, u1)
+        return (q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q), v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
+
+    def root_curvature(self, q: float) -> float:
+        """Curvature (1/m) at the clamped root (slope 0 there)."""
+        return q * float(self.mode.curvature[0])
+
+
+def _horner(coeffs_high_first, z: float) -> float:
+    acc = 0.0
+    for c in coeffs_high_first:
+        acc = acc * z + c
+    return acc
+
+
+def root_stress(beam: CantileverBeam, curvature) -> np.ndarray:
+    """Bending stress (Pa) at the surface for a root curvature (1/m): ``E (t / 2) kappa``."""
+    return beam.youngs_modulus * 0.5 * beam.thickness * np.abs(np.asarray(curvature, dtype=float))

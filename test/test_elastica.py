@@ -1,0 +1,97 @@
+"""The first mode at large deflection (core.elastica) and the multi-mode beam plant (plant.BeamPlant):
+the linear limit exactly, and the large-deflection residuals of fast moves against an independent
+nonlinear chain of rigid links (test/beam_chain.py)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from beam_chain import matched
+from flexmove_ros.core import residual
+from flexmove_ros.core.beam import CantileverBeam
+from flexmove_ros.core.elastica import LargeDeflectionMode, root_stress
+from flexmove_ros.core.optimal import plan_optimal
+from flexmove_ros.core.plant import BeamPlant, SingleModePlant
+from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+
+BEAM = CantileverBeam(tip_mass=0.09)
+ZETA = 0.005
+
+
+def _amplitude(x, v, k, zeta=ZETA):
+    wd = k * math.sqrt(1 - zeta * zeta)
+    return math.hypot(x, (v + zeta * k * x) / wd)
+
+
+@pytest.fixture(scope="module")
+def paper_moves():
+    """The paper's 0.41 m move, optimal as planned on one linear mode: +-5 % / 1 mm and exact k."""
+    p = default_params("planner")
+    robot, limits = robot_from_params(p), limits_from_params(p)
+    start, goal = np.array([-0.205, 0.0, 0.0]), np.array([0.205, 0.0, 0.0])
+    return {u: plan_optimal(robot, limits, start, goal, BEAM.natural_frequency, ZETA, u, 1e-3) for u in (0.05, 0.0)}
+
+
+def test_beam_plant_of_one_unit_mode_is_the_single_mode_plant():
+    u, h = 3.0 * np.sin(np.linspace(0.0, 6.0, 3000)), 0.002
+    single = SingleModePlant(5.6, 0.01).simulate(u, h)
+    beam = BeamPlant([(5.6, 1.0)], 0.01).simulate(u, h)
+    assert np.allclose(single[0], beam[0], rtol=0, atol=1e-14) and np.allclose(single[1], beam[1], rtol=0, atol=1e-13)
+
+
+def test_each_linear_mode_leaves_its_participation_times_the_closed_form():
+    modes = BEAM.modes(3)
+    t = np.arange(0, 1501) / 1500.0
+    u = 4.0 * np.sin(2 * math.pi * t) ** 3
+    plant = BeamPlant(modes, ZETA)
+    plant.simulate(u, t[1] - t[0])
+    for m, (y, yd) in zip(modes, plant.modal):
+        x, v = residual.end_state(u, t, m.frequency, ZETA)
+        assert (y, yd) == pytest.approx((m.tip_participation * x, m.tip_participation * v), rel=1e-6, abs=1e-12)
+
+
+def test_large_deflection_mode_is_the_linear_mode_at_small_deflection():
+    mode = BEAM.modes(1)[0]
+    large = LargeDeflectionMode(BEAM, mode, ZETA)
+    assert large.mass(0.0) == pytest.approx(mode.modal_mass, rel=1e-6)
+    assert large.participation == pytest.approx(mode.tip_participation, rel=1e-12)
+    t = np.arange(0, 1501) / 1500.0
+    u = 0.01 * np.sin(2 * math.pi * t)  # a 1.6 mm swing
+    plant = BeamPlant([mode], ZETA, large)
+    plant.simulate(u, t[1] - t[0])
+    x, v = residual.end_state(u, t, mode.frequency, ZETA)
+    assert (plant.q, plant.qd) == pytest.approx((mode.tip_participation * x, mode.tip_participation * v), rel=2e-4)
+
+
+@pytest.mark.parametrize("uncertainty, rel", [(0.05, 0.03), (0.0, 0.08)])
+def test_large_deflection_residual_agrees_with_the_nonlinear_chain(paper_moves, uncertainty, rel):
+    """The move planned on one linear mode leaves far more on the real beam: the reduced model and the
+    8-link chain agree on how much."""
+    traj = paper_moves[uncertainty]
+    u, t = traj.acceleration[:, 0], traj.t
+    k = BEAM.natural_frequency
+    linear = float(residual.band_residual(u, t, [k], ZETA)[0])
+    plant = BeamPlant([BEAM.modes(1)[0]], ZETA, LargeDeflectionMode(BEAM, damping_ratio=ZETA))
+    peak = 0.0
+    for i in range(1, t.size):
+        plant.step(u[i - 1], u[i], t[i] - t[i - 1])
+        peak = max(peak, abs(plant.q))
+    reduced = _amplitude(plant.q, plant.qd, k)
+    chain = matched(BEAM, 8, ZETA)
+    sol = chain.run(t, u, t[-1])
+    x, v = chain.tip(sol.y[:, -1])
+    independent = _amplitude(float(x), float(v), k)
+    assert reduced == pytest.approx(independent, rel=rel)
+    assert reduced > 1.5 * linear  # the large deflection is what matters here
+    assert peak > 0.06  # tens of mm of swing during the move
+
+
+def test_root_stress_of_a_static_tip_deflection():
+    """sigma = E (t/2) kappa; a tip deflection d under an end load has root curvature 3 d / l^2."""
+    d = 0.01
+    assert float(root_stress(BEAM, 3 * d / BEAM.length**2)) == pytest.approx(
+        BEAM.youngs_modulus * BEAM.thickness / 2 * 3 * d / BEAM.length**2)
+    # the mode's own root curvature is near the static end-load shape's (a heavy tip mass)
+    mode = BEAM.modes(1)[0]
+    assert mode.curvature[0] == pytest.approx(3 / BEAM.length**2, rel=0.03)
