@@ -32,7 +32,7 @@ class Chain:
                 d[j, j - 1] = -1.0
         self.k = kappa * d.T @ d
         m0 = self.w + np.diag(self.inertia)
-        w2, vec = np.linalg.eig(np.linalg.solve(m0, self.k))
+        w2 = np.linalg.eigvals(np.linalg.solve(m0, self.k))
         order = np.argsort(w2.real)
         self.frequencies = np.sqrt(w2.real[order])
         # stiffness-proportional damping giving damping_ratio at mode 1

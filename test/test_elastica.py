@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
 from beam_chain import matched
+
 from flexmove_ros.core import residual
 from flexmove_ros.core.beam import CantileverBeam
 from flexmove_ros.core.elastica import LargeDeflectionMode, root_stress

@@ -120,7 +120,7 @@ class CantileverBeam:
             x, f0 = x + step, f1
         return [self._mode(bl) for bl in roots]
 
-    def _mode(self, bl: float) -> "Mode":
+    def _mode(self, bl: float) -> Mode:
         l, mu, ei = self.length, self.mass_per_length, self.bending_stiffness
         m = self._end_matrix(bl)
         # sigma, the coefficient of -(sinh - sin), from the better-conditioned of the two conditions

@@ -20,8 +20,6 @@ microseconds.  Gravity is left out (the bending plane is taken horizontal), and 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .beam import CantileverBeam, Mode, simpson_weights
