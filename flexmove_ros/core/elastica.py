@@ -63,6 +63,31 @@ class LargeDeflectionMode:
         # the linear stiffness the fit gives, held to the mode's exactly (the quadrature's hair)
         self._stiff_scale = mode.stiffness / float(np.polynomial.polynomial.polyval(0.0, self._f))
         self.beyond = 0  # evaluations beyond q_max (held at its edge)
+        self.scale = 1.0  # of the frequency (``scaled``)
+
+    def scaled(self, factor: float) -> LargeDeflectionMode:
+        """The same mode with every frequency ``factor`` times this one's (its stiffness times
+        ``factor^2``, the damping ratio kept): a band of natural frequencies around the beam's."""
+        import copy
+
+        other = copy.copy(self)
+        other.scale, other.natural_frequency = self.scale * float(factor), self.natural_frequency * float(factor)
+        other._stiff_scale = self._stiff_scale * float(factor) ** 2
+        other.damping = self.damping * float(factor)
+        other.beyond = 0
+        return other
+
+    def simulate_end(self, u, t, initial=None) -> tuple:
+        """``(q, q', peak |q|)``: where the sampled base acceleration ``u(t)`` (linear between samples)
+        leaves the mode at ``t[-1]``, from ``initial`` (None: at rest), and its largest deflection."""
+        q, v = (0.0, 0.0) if initial is None else (float(initial[0]), float(initial[1]))
+        u, t = np.asarray(u, dtype=float).tolist(), np.asarray(t, dtype=float).tolist()
+        peak = abs(q)
+        step = self.step
+        for i in range(1, len(t)):
+            q, v = step(q, v, u[i - 1], u[i], t[i] - t[i - 1])
+            peak = max(peak, abs(q))
+        return q, v, peak
 
     def mass(self, q: float) -> float:
         return _horner(self._m_list, min((q / self.q_max) ** 2, 1.0))

@@ -62,6 +62,30 @@ class Robustness:
         return min(self.tolerance, EXACT_TOLERANCE) if self.uncertainty == 0 else self.tolerance
 
 
+HIGHER_BAND = 0.10  # a higher mode's frequency is bounded over +- this
+HIGHER_FLOOR = 1e-4  # m of mode 1 that a higher mode's residual may read as at the least (exact k: 0.1 mm)
+HIGHER_DENSITY = 12  # grid points of a higher mode's band per 2 pi / T (its residual's period in frequency)
+LARGE_ATTEMPTS = 6  # plans corrected for large deflection by what the last one left
+
+
+@dataclass(frozen=True)
+class Flexibility:
+    """What a plan knows of the object beyond its first mode's k (the default: nothing, one linear mode
+    of participation 1).  ``participation``: mode 1's tip participation; ``higher``: ``(frequency rad/s,
+    tip participation)`` of the higher modes whose residual is bounded (those the monitor's filter lets
+    through), each over ``frequency (1 +- higher_band)``, so that what it leaves reads as at most the
+    tolerance of mode 1 (``HIGHER_FLOOR`` at the least); ``large``: an ``elastica.LargeDeflectionMode``
+    of mode 1, on which the move is corrected and verified."""
+
+    participation: float = 1.0
+    higher: tuple = ()
+    higher_band: float = HIGHER_BAND
+    large: object = None
+
+
+RIGID_MODE = Flexibility()
+
+
 class KnotProfile:
     """A scalar move whose acceleration is piecewise linear on knots ``h`` apart; ``sample(t)``
     gives (s, v, a) exactly (piecewise cubic, quadratic, linear), the end state held after."""
@@ -113,12 +137,14 @@ def residual_weights(n: int, h: float, frequencies, damping_ratio: float) -> np.
 
 
 def _least_residual(length: float, duration: float, v_max: float, a_max: float, j_max: float, actuator,
-                    spec: Robustness, knot_s: float, knots: int | None = None, initial=None, reverse: bool = False):
+                    spec: Robustness, knot_s: float, knots: int | None = None, initial=None, reverse: bool = False,
+                    flex: Flexibility = RIGID_MODE, extra=None):
     """``(r, h, u)``: of the moves of ``duration`` within the limits, one whose largest residual
     over the band's grid (in the polygon's measure) is least, ``r`` (m); None if none is within the
     limits at all.  ``knots``: how many intervals (default: ``knot_s`` apart at most); ``initial``:
     the object's relative state ``(x, v)`` at the start (None: at rest); ``reverse``: the move may go
-    back along the line (a motion that returns where it started).
+    back along the line (a motion that returns where it started); ``extra``: a Duhamel term (complex,
+    over ``lp_frequencies``) the end state is shifted by, what large deflection adds.
 
     Variables: the knot accelerations ``u``, velocities ``v`` (2 (n+1)) and ``r``, the velocities
     linked by the exact trapezoid ``v_{i+1} = v_i + h (u_i + u_{i+1}) / 2``, so that every constraint
@@ -158,14 +184,19 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
             if reverse:  # |v| rather than v
                 blocks.append([sign * g1 * eye(m), -g2 * v_top * eye(m), csr_matrix((m, 1))])
                 rhs.append(np.full(m, a_act))
-    freqs = spec.grid(max(9, math.ceil(40 * spec.uncertainty) + 1))
+    freqs = lp_frequencies(spec)
     c = residual_weights(n, h, freqs, spec.damping_ratio)
     wd = freqs * math.sqrt(1.0 - spec.damping_ratio**2)
     theta = 2 * math.pi * np.arange(POLYGON) / POLYGON
     # Re(e^{-i th} z(k)) / wd(k) <= r cos(pi / P): the residual (|z| / wd) within r at each k
-    poly = np.vstack([np.real(np.exp(-1j * th) * c) / wd[:, None] for th in theta])
+    poly = np.vstack([np.real(np.exp(-1j * th) * c) * (flex.participation / wd[:, None]) for th in theta])
+    hi_rows = _higher_rows(n, h, spec, flex, theta)
     z0 = np.zeros(freqs.size) if initial is None else residual.free_swing(initial, n * h, freqs, spec.damping_ratio)
+    if extra is not None:
+        z0 = z0 + extra
     shift = np.concatenate([np.real(np.exp(-1j * th) * z0) / wd for th in theta])  # moved to the right side
+    if hi_rows is not None:  # the higher modes start at rest
+        poly, shift = np.vstack([poly, hi_rows]), np.concatenate([shift, np.zeros(hi_rows.shape[0])])
     scale = 1.0 / (max(length, 1e-3) * duration)  # rows of order 1
     blocks.append([csr_matrix(poly * scale), csr_matrix((poly.shape[0], m)),
                    csr_matrix(np.full((poly.shape[0], 1), -math.cos(math.pi / POLYGON) * scale))])
@@ -195,11 +226,89 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     return float(res.x[-1]), h, u
 
 
+def lp_frequencies(spec: Robustness) -> np.ndarray:
+    """The band's frequencies at which the linear program bounds mode 1's residual."""
+    return spec.grid(max(9, math.ceil(40 * spec.uncertainty) + 1))
+
+
+def end_shift(state, frequencies, damping_ratio: float) -> np.ndarray:
+    """The Duhamel term (complex, ``residual_weights``' form) of a relative state ``(x, v)`` (arrays over
+    ``frequencies``) at the end of a move: its residual is ``|z| / wd``."""
+    k = np.asarray(frequencies, dtype=float)
+    x, v = (np.asarray(a, dtype=float) for a in state)
+    wd = k * math.sqrt(1.0 - damping_ratio**2)
+    return -(v + damping_ratio * k * x) - 1j * wd * x
+
+
+def _higher_allowed(spec: Robustness) -> float:
+    """m of mode 1 a higher mode's residual may read as."""
+    return max(spec.allowed, HIGHER_FLOOR)
+
+
+def higher_grid(frequency: float, band: float, duration: float, density: float = HIGHER_DENSITY) -> np.ndarray:
+    """Frequencies across ``frequency (1 +- band)``, ``density`` per 2 pi / duration."""
+    span = 2.0 * band * frequency
+    return np.linspace(frequency * (1 - band), frequency * (1 + band), max(9, math.ceil(span * duration / (2 * math.pi)
+                                                                                      * density) + 1))
+
+
+def _higher_rows(n: int, h: float, spec: Robustness, flex: Flexibility, theta) -> np.ndarray | None:
+    """Polygon rows bounding each higher mode's residual acceleration ``|g| w^2 |z| / wd`` by what the
+    residual ``r`` of mode 1 reads (``r k^2``), scaled by ``spec.allowed / _higher_allowed``."""
+    if not flex.higher:
+        return None
+    k = spec.natural_frequency
+    rows = []
+    for w, g in flex.higher:
+        grid = higher_grid(w, flex.higher_band, n * h)
+        c = residual_weights(n, h, grid, spec.damping_ratio)
+        wd = grid * math.sqrt(1.0 - spec.damping_ratio**2)
+        weight = (abs(g) * grid**2 / (wd * k * k) * spec.allowed / _higher_allowed(spec))[:, None]
+        rows.extend(np.real(np.exp(-1j * th) * c) * weight for th in theta)
+    return np.vstack(rows)
+
+
+def higher_residuals(accel, t, flex: Flexibility, damping_ratio: float, density: float = 4 * HIGHER_DENSITY) -> list:
+    """The largest residual acceleration (m/s^2) each higher mode of ``flex`` is left with over its band
+    by the sampled base acceleration (exact, on a grid ``density`` per 2 pi / duration)."""
+    out = []
+    for w, g in flex.higher:
+        grid = higher_grid(w, flex.higher_band, float(t[-1] - t[0]), density)
+        out.append(float(np.max(abs(g) * grid**2 * residual.band_residual(accel, t, grid, damping_ratio))))
+    return out
+
+
+def mode1_residuals(accel, t, frequencies, damping_ratio: float, participation: float, initial=None) -> np.ndarray:
+    """Mode 1's residual (m) over ``frequencies``: the move's swing times its participation, plus the
+    free swing of the state ``initial`` (None: at rest)."""
+    freqs = np.asarray(frequencies, dtype=float)
+    x, v = residual._end_states(np.asarray(accel, dtype=float), np.asarray(t, dtype=float), freqs, damping_ratio)
+    x, v = participation * x, participation * v
+    if initial is not None:
+        fx, fv = residual.free_state(initial, float(t[-1] - t[0]), freqs, damping_ratio)
+        x, v = x + fx, v + fv
+    return np.array([residual.free_amplitude(a, b, k, damping_ratio) for a, b, k in zip(x, v, freqs)])
+
+
+def large_residuals(accel, t, flex: Flexibility, frequencies, initial=None) -> tuple:
+    """``(residual m at each of frequencies, peak |q| m)`` of mode 1 at large deflection, the beam's
+    model scaled to each frequency (its ``natural_frequency`` the nominal)."""
+    large = flex.large
+    out, peak = [], 0.0
+    for k in np.asarray(frequencies, dtype=float):
+        model = large.scaled(k / large.natural_frequency)
+        q, v, p = model.simulate_end(accel, t, initial)
+        out.append(residual.free_amplitude(q, v, k, large.damping_ratio))
+        peak = max(peak, p)
+    return np.array(out), peak
+
+
 def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float, spec: Robustness,
                          lower_bound: float, actuator=(1.0, 0.0, math.inf, math.inf), knot_s: float = KNOT_S,
                          resolution: float = 0.002, max_solve_s: float = MAX_SOLVE_S,
                          allowed: float | None = None, search_knot_s: float = SEARCH_KNOT_S, initial=None,
-                         reverse: bool = False, max_duration: float = 600.0) -> KnotProfile:
+                         reverse: bool = False, max_duration: float = 600.0,
+                         flex: Flexibility = RIGID_MODE, extra=None, guess: float | None = None) -> KnotProfile:
     """The shortest ``KnotProfile`` over ``length`` (m) within the limits whose residual over the
     band's grid the solver keeps within ``allowed`` (default ``spec.allowed``; verified on the sampled
     move by ``planning.plan_optimal``, not here).  ``lower_bound``: a duration no robust move can beat
@@ -209,10 +318,13 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
     then solved on ``knot_s`` knots that refine the search's (each search interval split evenly), which
     can only lower the least residual, and kept when it stays within the limits and ``allowed``.
     ``initial`` and ``reverse``: as for ``_least_residual`` (a longer move can always be the shorter
-    one and a rest, so the least residual still falls as the duration grows)."""
+    one and a rest, so the least residual still falls as the duration grows).  ``guess``: a duration
+    the shortest is likely near (the last of a series of searches), bracketed first."""
     deadline = time.thread_time() + max_solve_s
     allowed = spec.allowed if allowed is None else allowed
-    split = max(1, round(search_knot_s / knot_s))
+    # a higher mode (its period a few knots) is bounded only on the move's own knots: on the search's,
+    # twice as far apart, the bound costs 3 % more duration
+    split = 1 if flex.higher else max(1, round(search_knot_s / knot_s))
     search = knot_s * split
 
     def excess(duration):
@@ -221,7 +333,7 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
             raise OptimalError(f"no optimal move found within {max_solve_s:g} s of search (CPU time of the planning "
                                "thread: a busy machine does not shorten it)")
         got = _least_residual(length, duration, v_max, a_max, j_max, actuator, spec, search, initial=initial,
-                              reverse=reverse)
+                              reverse=reverse, flex=flex, extra=extra)
         if got is None:
             return math.inf, None
         # floored at 1 % of allowed: an exact zero (frequency known exactly) would pin the secant to
@@ -235,7 +347,15 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
         raise OptimalError(f"within the limits the move takes at least {lo:.4g} s, longer than max_duration "
                            f"{max_duration:g} s")
     hi = min(lo + 2 * math.pi / spec.natural_frequency, max_duration)
+    if guess is not None and guess > lo:
+        hi = min(guess * 1.01, max_duration)
     f_hi, best = excess(hi)
+    if guess is not None and f_hi <= 0 and guess * 0.97 > lo:
+        f_near, near = excess(guess * 0.97)
+        if f_near <= 0:
+            hi, f_hi, best = guess * 0.97, f_near, near
+        else:
+            lo, f_lo = guess * 0.97, f_near
     while f_hi > 0:
         if hi >= max_duration:
             raise OptimalError(f"no move within the limits and max_duration {max_duration:g} s keeps the residual "
@@ -264,7 +384,7 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
     h, u = best
     if split > 1:
         fine = _least_residual(length, hi, v_max, a_max, j_max, actuator, spec, knot_s, knots=split * (u.size - 1),
-                               initial=initial, reverse=reverse)
+                               initial=initial, reverse=reverse, flex=flex, extra=extra)
         if fine is not None and fine[0] <= allowed:
             h, u = fine[1:]
     profile = KnotProfile(h, u)
@@ -280,7 +400,7 @@ ATTEMPTS = 4  # searches, each with the solver's tolerance tightened by what the
 
 def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_ratio: float, uncertainty: float,
                  tolerance_m: float, rate_hz: float = 1500.0, max_solve_s: float = MAX_SOLVE_S, initial=None,
-                 direction=None, max_duration: float = 600.0):
+                 direction=None, max_duration: float = 600.0, flex: Flexibility = RIGID_MODE):
     """The time-optimal robust move along ``start -> goal`` (a ``planning.Trajectory`` whose profile is
     a ``KnotProfile``), sampled at ``rate_hz`` and checked like every plan; its residual over
     k (1 +- uncertainty) is verified on the samples with the exact residual (``residual_band`` at
@@ -291,7 +411,9 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
     starts (None: at rest), so that it ends at rest whatever it started with.  ``direction``: that
     axis (unit vector; default the line's); a move drives the mode with its acceleration's component
     along the axis, so ``initial`` is divided by that component (at least 0.2) for the planning.
-    ``max_duration``: no move longer than this (s) is searched, so no linear program is sized beyond it."""
+    ``max_duration``: no move longer than this (s) is searched, so no linear program is sized beyond it.
+    ``flex``: the object's participation, higher modes and large deflection (``Flexibility``); the
+    residuals found are stored in ``profile.residuals`` (``verify``)."""
     from .planning import PlanningError, _check_endpoints, _line, sample_line
     from .rigid import RigidProfile
 
@@ -310,7 +432,7 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
     lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
     return _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, False,
                               lambda profile: sample_line(robot, start, goal, profile, rate_hz), d,
-                              max_duration=max_duration)
+                              max_duration=max_duration, flex=flex)
 
 
 def robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m) -> tuple:
@@ -336,29 +458,80 @@ def _actuator_bounds(robot, limits, line, d) -> tuple:
 
 
 def _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, reverse,
-                       sample, d, max_duration: float = 600.0):
-    """The shortest move the search finds, sampled by ``sample(profile)``, checked, and its residual
-    verified over ``freqs``; the solver's tolerance tightened by what a miss missed, ATTEMPTS times."""
+                       sample, d, max_duration: float = 600.0, flex: Flexibility = RIGID_MODE):
+    """The shortest move the search finds, sampled by ``sample(profile)``, checked, and its residuals
+    verified over ``freqs`` (``verify``); the solver's tolerance tightened by what a miss missed.  With
+    ``flex.large``, each move is simulated at large deflection at the linear program's frequencies, and
+    the end state it leaves beyond the linear mode is fed back to the program as a shift of the end
+    state (``extra``), until the large-deflection residual over the band is within the tolerance."""
     from .planning import PlanningError, check_trajectory
 
     deadline = time.thread_time() + max_solve_s
-    allowed = spec.allowed
-    for _ in range(ATTEMPTS):
+    allowed, extra, moved, guess = spec.allowed, None, math.inf, None
+    tries = ATTEMPTS + (LARGE_ATTEMPTS if flex.large is not None else 0)
+    lp_freqs = lp_frequencies(spec)
+    for _ in range(tries):
         try:
             profile = shortest_robust_move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk,
                                            spec, lower, actuator, max_solve_s=max(0.0, deadline - time.thread_time()),
                                            allowed=allowed, initial=initial, reverse=reverse,
-                                           max_duration=max_duration)
+                                           max_duration=max_duration, flex=flex, extra=extra, guess=guess)
         except OptimalError as exc:
             raise PlanningError(f"optimal: {exc}") from None
         traj = sample(profile)
         violation = check_trajectory(robot, limits, traj)
         if violation is not None:
             raise PlanningError(f"optimal: {violation}")
-        worst = float(np.max(residual.band_residual(traj.acceleration @ d, traj.t, freqs, spec.damping_ratio, initial)))
-        profile.worst_residual = worst
-        if worst <= spec.allowed:
+        u = traj.acceleration @ d
+        guess = profile.duration
+        found = verify(u, traj.t, spec, freqs, flex, initial)
+        profile.worst_residual, profile.residuals = found["worst"], found
+        if found["worst"] <= spec.allowed:
             return traj
-        allowed *= 0.97 * spec.allowed / worst
-    raise PlanningError(f"optimal: the sampled move leaves {worst * 1e3:.3g} mm over the band, above "
-                        f"{spec.allowed * 1e3:g} mm, after {ATTEMPTS} searches")
+        if flex.large is not None and moved > 0.1 * spec.allowed:
+            # what large deflection adds at the end, beyond the linear mode, at the program's frequencies
+            new = _large_excess(u, traj.t, spec, flex, lp_freqs, initial)
+            moved = float(np.max(np.abs(new - (0 if extra is None else extra)) / (lp_freqs * math.sqrt(
+                1 - spec.damping_ratio**2))))
+            extra = new
+            continue
+        allowed *= 0.97 * spec.allowed / found["worst"]
+        moved = math.inf  # the next move is fed back again
+    what = f"{found['large'] * 1e3:.3g} mm at large deflection" if flex.large is not None else f"{found['worst'] * 1e3:.3g} mm"
+    raise PlanningError(f"optimal: the sampled move leaves {what} over the band, above "
+                        f"{spec.allowed * 1e3:g} mm, after {tries} searches")
+
+
+def _large_excess(u, t, spec, flex, frequencies, initial) -> np.ndarray:
+    """The Duhamel term of the end state mode 1 reaches at large deflection minus the linear mode's
+    (the move's swing times the participation and the free swing of ``initial``), per frequency."""
+    z = spec.damping_ratio
+    x, v = residual._end_states(u, t, frequencies, z)
+    x, v = flex.participation * x, flex.participation * v
+    if initial is not None:
+        fx, fv = residual.free_state(initial, float(t[-1] - t[0]), frequencies, z)
+        x, v = x + fx, v + fv
+    ends = [flex.large.scaled(k / flex.large.natural_frequency).simulate_end(u, t, initial)[:2] for k in frequencies]
+    q, qv = np.array([e[0] for e in ends]), np.array([e[1] for e in ends])
+    return end_shift((q - x, qv - v), frequencies, z)
+
+
+def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initial=None) -> dict:
+    """The residuals a move with the base acceleration ``u(t)`` along the flexible axis leaves, each
+    from the sampled move, never the solver: ``linear`` (mode 1, m, worst over ``freqs``), ``higher``
+    (m/s^2 per higher mode over its band), ``higher_equivalent`` (the worst of them as m of mode 1,
+    scaled to mode 1's tolerance), ``large`` (mode 1 at large deflection over the band, m; NaN without a
+    model), ``peak_deflection`` (m, large-deflection model; NaN without) and ``worst`` (what the move is
+    judged by)."""
+    linear = float(np.max(mode1_residuals(u, t, freqs, spec.damping_ratio, flex.participation, initial)))
+    higher = higher_residuals(u, t, flex, spec.damping_ratio)
+    k = spec.natural_frequency
+    equivalent = max(higher, default=0.0) / (k * k) * spec.allowed / _higher_allowed(spec)
+    large, peak = math.nan, math.nan
+    if flex.large is not None:
+        band = np.linspace(freqs[0], freqs[-1], 9) if len(freqs) > 1 else np.asarray(freqs, dtype=float)
+        values, peak = large_residuals(u, t, flex, band, initial)
+        large = float(np.max(values))
+    worst = max(linear if flex.large is None else large, equivalent)
+    return {"linear": linear, "higher": higher, "higher_equivalent": equivalent, "large": large,
+            "peak_deflection": peak, "worst": worst}

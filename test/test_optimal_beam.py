@@ -1,0 +1,65 @@
+"""optimal on the real beam (core only): the paper's move planned with mode 1's participation, mode 2
+bounded over +-10 % of its frequency, and corrected for large deflection; what it leaves is checked
+on an independent 8-link nonlinear chain (test/beam_chain.py) and on the exact modal simulation."""
+
+import math
+
+import numpy as np
+import pytest
+from beam_chain import Chain
+
+from flexmove_ros.core.beam import CantileverBeam
+from flexmove_ros.core.elastica import LargeDeflectionMode
+from flexmove_ros.core.optimal import Flexibility, plan_optimal
+from flexmove_ros.core.plant import BeamPlant
+from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+
+BEAM = CantileverBeam(tip_mass=0.09)
+ZETA = 0.005
+
+
+@pytest.fixture(scope="module")
+def robust_move():
+    modes = BEAM.modes(3)
+    flex = Flexibility(modes[0].tip_participation, ((modes[1].frequency, modes[1].tip_participation),),
+                       large=LargeDeflectionMode(BEAM, modes[0], ZETA))
+    p = default_params("planner")
+    traj = plan_optimal(robot_from_params(p), limits_from_params(p), [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0],
+                        modes[0].frequency, ZETA, 0.05, 1e-3, flex=flex, max_solve_s=60.0)
+    return traj, modes
+
+
+def test_the_robust_move_is_within_its_claims_by_its_own_verification(robust_move):
+    traj, _ = robust_move
+    r = traj.profile.residuals
+    assert traj.t[-1] <= 1.56  # 1.49 s on one linear mode, where it leaves 1.9 mm on this beam
+    assert r["large"] <= 1e-3 and r["higher"][0] <= 1e-3 * BEAM.natural_frequency**2
+    assert r["linear"] > 1.5e-3  # on one linear mode it would not end at rest: the correction is real
+    assert 0.04 < r["peak_deflection"] < 0.1
+
+
+@pytest.mark.parametrize("factor", [0.95, 1.0, 1.05])
+def test_the_nonlinear_chain_ends_within_the_tolerance_across_the_band(robust_move, factor):
+    traj, _ = robust_move
+    u, t = traj.acceleration[:, 0], traj.t
+    plain = Chain(BEAM, 8)
+    k = BEAM.natural_frequency * factor
+    chain = Chain(BEAM, 8, ZETA, stiffness_scale=(k / plain.frequencies[0]) ** 2)
+    x, v = chain.tip(chain.run(t, u, t[-1]).y[:, -1])
+    wd = k * math.sqrt(1 - ZETA**2)
+    # the reduced model the move is verified on and the chain differ by up to 12 % at the band's edge
+    assert math.hypot(float(x), (float(v) + ZETA * k * float(x)) / wd) <= 1.15e-3
+
+
+def test_mode_2_rings_less_than_1_mm_of_mode_1_reads(robust_move):
+    """Simulated (the modes' exact steps, not the program's closed form) over +-10 % of mode 2."""
+    traj, modes = robust_move
+    u, t = traj.acceleration[:, 0], traj.t
+    worst = 0.0
+    for factor in np.linspace(0.9, 1.1, 41):
+        w = modes[1].frequency * factor
+        plant = BeamPlant([(w, modes[1].tip_participation)], ZETA)
+        plant.simulate(u, t[1] - t[0])
+        y, yd = plant.state
+        worst = max(worst, w * w * math.hypot(y, yd / w))
+    assert worst <= 1e-3 * BEAM.natural_frequency**2
