@@ -1,5 +1,5 @@
 """An independent large-deflection model for the tests: a planar chain of N rigid uniform links joined
-by torsional springs, the tip mass (and inertia) on its end, the base moved along the lateral axis;
+by torsional springs EI / l (2 EI / l at the clamp), the tip mass (and inertia) on its end, the base moved along the lateral axis;
 exact geometry (no small-angle term anywhere), integrated by scipy's DOP853.  Its springs are scaled so
 that its first frequency is the beam's exactly (``stiffness_scale``), the chain's own discretisation
 error set aside; its damping is stiffness-proportional, ``damping_ratio`` at mode 1."""
@@ -30,7 +30,11 @@ class Chain:
             d[j, j] = 1.0
             if j:
                 d[j, j - 1] = -1.0
-        self.k = kappa * d.T @ d
+        # the clamp's spring stands for half a link of beam on either side of the joint there is none of:
+        # 2 EI / l (with EI / l the chain's first frequency is 9 % low at 8 links; with 2 EI / l, 0.4 %)
+        weights = np.ones(n)
+        weights[0] = 2.0
+        self.k = kappa * d.T @ (weights[:, None] * d)
         m0 = self.w + np.diag(self.inertia)
         w2 = np.linalg.eigvals(np.linalg.solve(m0, self.k))
         order = np.argsort(w2.real)

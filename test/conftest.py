@@ -57,3 +57,25 @@ def _busy_machine(request):
     finally:
         hog.kill()
         hog.wait()
+
+
+# the longest modules (about 40-100 s each on 2 cores), longest first
+LONGEST_FIRST = ("test_monitor_e2e", "test_calibrate_e2e", "test_faults", "test_ringing_e2e", "test_session",
+                 "test_tuning_e2e", "test_honest_loop", "test_accelerometer_node", "test_busy_rig")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The longest modules first, then the others that start nodes, the pure ones last: the workers take
+    whole modules in this order, so the long ones are spread over them early and the short ones even out
+    the end (alphabetical order left a 55 s module for last)."""
+    def rank(item):
+        name = item.module.__name__.rpartition(".")[2]
+        if name in LONGEST_FIRST:
+            return 0, LONGEST_FIRST.index(name)
+        nodes = "probe" in getattr(item, "fixturenames", ()) or "NodeProcess" in vars(item.module)
+        return (1 if nodes else 2), 0
+
+    order = {}
+    for item in items:
+        order.setdefault(item.module.__name__, (*rank(item), len(order)))
+    items.sort(key=lambda item: order[item.module.__name__])

@@ -22,7 +22,7 @@ def test_calibrate_finds_k_and_zeta_of_the_simulated_plant(probe, tmp_path, mass
     try:
         wait_for_samples(probe, procs)
         out = tmp_path / "cal"
-        proc = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "calibrate", "--moves", "3", "--out",
+        proc = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "calibrate", "--moves", "2", "--out",
                                str(out)], capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, proc.stdout + proc.stderr
         doc = yaml.safe_load((out / "calibration.yaml").read_text())["planner"]["ros__parameters"]

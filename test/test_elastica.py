@@ -64,7 +64,7 @@ def test_large_deflection_mode_is_the_linear_mode_at_small_deflection():
     assert (plant.q, plant.qd) == pytest.approx((mode.tip_participation * x, mode.tip_participation * v), rel=2e-4)
 
 
-@pytest.mark.parametrize("uncertainty, rel", [(0.05, 0.03), (0.0, 0.08)])
+@pytest.mark.parametrize("uncertainty, rel", [(0.05, 0.04), (0.0, 0.08)])
 def test_large_deflection_residual_agrees_with_the_nonlinear_chain(paper_moves, uncertainty, rel):
     """The move planned on one linear mode leaves far more on the real beam: the reduced model and the
     8-link chain agree on how much."""

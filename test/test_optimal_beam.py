@@ -18,6 +18,24 @@ BEAM = CantileverBeam(tip_mass=0.09)
 ZETA = 0.005
 
 
+def test_the_exact_k_move_is_corrected_for_large_deflection_and_bounds_mode_2():
+    modes = BEAM.modes(3)
+    flex = Flexibility(modes[0].tip_participation, ((modes[1].frequency, modes[1].tip_participation),),
+                       large=LargeDeflectionMode(BEAM, modes[0], ZETA))
+    p = default_params("planner")
+    traj = plan_optimal(robot_from_params(p), limits_from_params(p), [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0],
+                        modes[0].frequency, ZETA, 0.0, 1e-3, flex=flex, max_solve_s=60.0)
+    u, t = traj.acceleration[:, 0], traj.t
+    chain = Chain(BEAM, 8, ZETA, stiffness_scale=(BEAM.natural_frequency / Chain(BEAM, 8).frequencies[0]) ** 2)
+    x, v = chain.tip(chain.run(t, u, t[-1]).y[:, -1])
+    k = BEAM.natural_frequency
+    assert traj.profile.residuals["large"] <= 1e-5
+    # on the chain: 30 mm planned on one linear mode; corrected, what the two models differ by at a
+    # 140 mm swing (about 1 %) is what is left
+    assert math.hypot(float(x), float(v) / k) < 2e-3
+    assert traj.profile.residuals["higher"][0] <= 1e-4 * k * k
+
+
 @pytest.fixture(scope="module")
 def robust_move():
     modes = BEAM.modes(3)
@@ -32,8 +50,9 @@ def robust_move():
 def test_the_robust_move_is_within_its_claims_by_its_own_verification(robust_move):
     traj, _ = robust_move
     r = traj.profile.residuals
-    assert traj.t[-1] <= 1.56  # 1.49 s on one linear mode, where it leaves 1.9 mm on this beam
-    assert r["large"] <= 1e-3 and r["higher"][0] <= 1e-3 * BEAM.natural_frequency**2
+    assert traj.t[-1] <= 1.58  # 1.49 s on one linear mode, where it leaves 1.9 mm on this beam
+    # within the margin the large-deflection model is planned to, for what it leaves out
+    assert r["large"] <= 0.95e-3 and r["higher"][0] <= 1e-3 * BEAM.natural_frequency**2
     assert r["linear"] > 1.5e-3  # on one linear mode it would not end at rest: the correction is real
     assert 0.04 < r["peak_deflection"] < 0.1
 
@@ -47,8 +66,7 @@ def test_the_nonlinear_chain_ends_within_the_tolerance_across_the_band(robust_mo
     chain = Chain(BEAM, 8, ZETA, stiffness_scale=(k / plain.frequencies[0]) ** 2)
     x, v = chain.tip(chain.run(t, u, t[-1]).y[:, -1])
     wd = k * math.sqrt(1 - ZETA**2)
-    # the reduced model the move is verified on and the chain differ by up to 12 % at the band's edge
-    assert math.hypot(float(x), (float(v) + ZETA * k * float(x)) / wd) <= 1.15e-3
+    assert math.hypot(float(x), (float(v) + ZETA * k * float(x)) / wd) <= 1e-3
 
 
 def test_mode_2_rings_less_than_1_mm_of_mode_1_reads(robust_move):

@@ -77,19 +77,24 @@ class LargeDeflectionMode:
         other.beyond = 0
         return other
 
-    def simulate_end(self, u, t, initial=None) -> tuple:
-        """``(q, q', peak |q|)``: where the sampled base acceleration ``u(t)`` (linear between samples)
-        leaves the mode at ``t[-1]``, from ``initial`` (None: at rest), and its largest deflection."""
+    def simulate_end(self, u, t, initial=None, substeps: int = 1) -> tuple:
+        """``(q, q', peak |q|)``: where the base acceleration ``u(t)``, linear between its samples,
+        leaves the mode at ``t[-1]`` from ``initial`` (None: at rest), and its largest deflection on the
+        way; ``substeps`` RK4 steps per interval (coarse samples of a piecewise-linear move: its knots)."""
         q, v = (0.0, 0.0) if initial is None else (float(initial[0]), float(initial[1]))
         u, t = np.asarray(u, dtype=float).tolist(), np.asarray(t, dtype=float).tolist()
         peak = abs(q)
-        step = self.step
+        step, m = self.step, int(substeps)
         for i in range(1, len(t)):
-            q, v = step(q, v, u[i - 1], u[i], t[i] - t[i - 1])
-            peak = max(peak, abs(q))
+            h = (t[i] - t[i - 1]) / m
+            du = (u[i] - u[i - 1]) / m
+            for j in range(m):
+                q, v = step(q, v, u[i - 1] + j * du, u[i - 1] + (j + 1) * du, h)
+                peak = max(peak, abs(q))
         return q, v, peak
 
     def mass(self, q: float) -> float:
+        """m(q) (kg)."""
         return _horner(self._m_list, min((q / self.q_max) ** 2, 1.0))
 
     def restoring(self, q: float) -> float:

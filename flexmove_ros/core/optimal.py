@@ -64,8 +64,11 @@ class Robustness:
 
 HIGHER_BAND = 0.10  # a higher mode's frequency is bounded over +- this
 HIGHER_FLOOR = 1e-4  # m of mode 1 that a higher mode's residual may read as at the least (exact k: 0.1 mm)
+HIGHER_MARGIN = 0.95  # of a higher mode's bound the program keeps to: between its grid points it leaks up to 3 %
 HIGHER_DENSITY = 12  # grid points of a higher mode's band per 2 pi / T (its residual's period in frequency)
-LARGE_ATTEMPTS = 6  # plans corrected for large deflection by what the last one left
+LARGE_MARGIN = 0.95  # of the tolerance a move may leave on the large-deflection model: on the paper's moves it is
+# within 0.1 mm of an 8-link nonlinear chain (test_optimal_beam)
+LARGE_ATTEMPTS = 14  # plans corrected for large deflection by what the last one left
 
 
 @dataclass(frozen=True)
@@ -263,7 +266,7 @@ def _higher_rows(n: int, h: float, spec: Robustness, flex: Flexibility, theta) -
         grid = higher_grid(w, flex.higher_band, n * h)
         c = residual_weights(n, h, grid, spec.damping_ratio)
         wd = grid * math.sqrt(1.0 - spec.damping_ratio**2)
-        weight = (abs(g) * grid**2 / (wd * k * k) * spec.allowed / _higher_allowed(spec))[:, None]
+        weight = (abs(g) * grid**2 / (wd * k * k) * spec.allowed / _higher_allowed(spec) / HIGHER_MARGIN)[:, None]
         rows.extend(np.real(np.exp(-1j * th) * c) * weight for th in theta)
     return np.vstack(rows)
 
@@ -290,17 +293,21 @@ def mode1_residuals(accel, t, frequencies, damping_ratio: float, participation: 
     return np.array([residual.free_amplitude(a, b, k, damping_ratio) for a, b, k in zip(x, v, freqs)])
 
 
-def large_residuals(accel, t, flex: Flexibility, frequencies, initial=None) -> tuple:
+def large_residuals(accel, t, flex: Flexibility, frequencies, initial=None, substeps: int = 1) -> tuple:
     """``(residual m at each of frequencies, peak |q| m)`` of mode 1 at large deflection, the beam's
-    model scaled to each frequency (its ``natural_frequency`` the nominal)."""
+    model scaled to each frequency (its ``natural_frequency`` the nominal); ``substeps``: as
+    ``LargeDeflectionMode.simulate_end``."""
     large = flex.large
     out, peak = [], 0.0
     for k in np.asarray(frequencies, dtype=float):
         model = large.scaled(k / large.natural_frequency)
-        q, v, p = model.simulate_end(accel, t, initial)
+        q, v, p = model.simulate_end(accel, t, initial, substeps)
         out.append(residual.free_amplitude(q, v, k, large.damping_ratio))
         peak = max(peak, p)
     return np.array(out), peak
+
+
+KNOT_SUBSTEPS = 4  # RK4 steps per knot interval when a move's large deflection is simulated on its knots
 
 
 def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float, spec: Robustness,
@@ -387,11 +394,16 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
                                initial=initial, reverse=reverse, flex=flex, extra=extra)
         if fine is not None and fine[0] <= allowed:
             h, u = fine[1:]
-    profile = KnotProfile(h, u)
-    if length == 0.0:  # a motion that returns: the solver's hair of an end offset is held as it is
+    return _knot_profile(h, u, length)
+
+
+def _knot_profile(h: float, u, length: float) -> KnotProfile:
+    """The solver's knots as a move over ``length`` (0: a motion that returns, its hair of an end offset
+    held as it is; otherwise the solver's own tolerance leaves the end a hair off: scaled onto the
+    exact length)."""
+    if length == 0.0:
         return KnotProfile(h, u, distance=0.0)
-    # the solver's own tolerance leaves the end a hair off: scale onto the exact length
-    return KnotProfile(h, u * (length / profile.distance), distance=length)
+    return KnotProfile(h, u * (length / KnotProfile(h, u).distance), distance=length)
 
 
 VERIFY_BAND = 81  # frequencies across the band at which the sampled move's residual is verified
@@ -427,7 +439,10 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
             raise PlanningError(f"optimal: the move is across the object's flexible axis (its component along it "
                                 f"{coupling:.2f}): it cannot cancel the oscillation")
         initial = (float(initial[0]) / coupling, float(initial[1]) / coupling)
-    spec, freqs = robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m)
+    # a move corrected for large deflection is planned to a margin within the tolerance, for what the model
+    # leaves out (LARGE_MARGIN)
+    spec, freqs = robustness(natural_frequency, damping_ratio, uncertainty,
+                             tolerance_m * (LARGE_MARGIN if flex.large is not None else 1.0))
     actuator = _actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d)
     lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
     return _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, False,
@@ -460,45 +475,95 @@ def _actuator_bounds(robot, limits, line, d) -> tuple:
 def _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, reverse,
                        sample, d, max_duration: float = 600.0, flex: Flexibility = RIGID_MODE):
     """The shortest move the search finds, sampled by ``sample(profile)``, checked, and its residuals
-    verified over ``freqs`` (``verify``); the solver's tolerance tightened by what a miss missed.  With
-    ``flex.large``, each move is simulated at large deflection at the linear program's frequencies, and
-    the end state it leaves beyond the linear mode is fed back to the program as a shift of the end
-    state (``extra``), until the large-deflection residual over the band is within the tolerance."""
+    verified over ``freqs`` (``verify``); the solver's tolerance tightened by what a miss missed,
+    ATTEMPTS times.  With ``flex.large``, that move is then corrected for large deflection: simulated on
+    the large-deflection mode at the program's frequencies, the end state it leaves beyond the linear
+    mode is fed back to the program (``extra``), searched once for the duration it needs, then solved
+    again at that duration and knots (a new search each time would jump between knot counts and never
+    settle), longer by 0.3 % steps when it cannot be, LARGE_ATTEMPTS times."""
     from .planning import PlanningError, check_trajectory
 
     deadline = time.thread_time() + max_solve_s
-    allowed, extra, moved, guess = spec.allowed, None, math.inf, None
-    tries = ATTEMPTS + (LARGE_ATTEMPTS if flex.large is not None else 0)
-    lp_freqs = lp_frequencies(spec)
-    for _ in range(tries):
+    limits_args = (limits.max_velocity, limits.max_acceleration, limits.max_jerk)
+
+    def search(allowed, extra=None, guess=None):
         try:
-            profile = shortest_robust_move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk,
-                                           spec, lower, actuator, max_solve_s=max(0.0, deadline - time.thread_time()),
-                                           allowed=allowed, initial=initial, reverse=reverse,
-                                           max_duration=max_duration, flex=flex, extra=extra, guess=guess)
+            return shortest_robust_move(length, *limits_args, spec, lower, actuator,
+                                        max_solve_s=max(0.0, deadline - time.thread_time()), allowed=allowed,
+                                        initial=initial, reverse=reverse, max_duration=max_duration, flex=flex,
+                                        extra=extra, guess=guess)
         except OptimalError as exc:
             raise PlanningError(f"optimal: {exc}") from None
+
+    def judge(profile, on_knots):
         traj = sample(profile)
         violation = check_trajectory(robot, limits, traj)
         if violation is not None:
             raise PlanningError(f"optimal: {violation}")
         u = traj.acceleration @ d
-        guess = profile.duration
-        found = verify(u, traj.t, spec, freqs, flex, initial)
+        # large deflection is simulated on the move's knots while it is being corrected, on its samples
+        # when it is judged: the acceleration is linear between knots, so the two differ by the sampling
+        knots = (profile.knots, np.arange(profile.knots.size) * profile.h)
+        found = verify(u, traj.t, spec, freqs, flex, initial, knots=knots if on_knots else None)
         profile.worst_residual, profile.residuals = found["worst"], found
+        return traj, found, knots
+
+    allowed = spec.allowed
+    for _ in range(ATTEMPTS):
+        profile = search(allowed)
+        traj, found, knots = judge(profile, flex.large is not None)
+        linear = max(found["linear"], found["higher_equivalent"])
+        if linear <= spec.allowed:
+            break
+        allowed *= 0.97 * spec.allowed / linear
+    else:
+        _refuse(found, spec, flex, ATTEMPTS)
+    if flex.large is None:
+        return traj
+    extra, duration, knot_count = None, profile.duration, profile.knots.size - 1
+    lp_freqs = lp_frequencies(spec)
+    wd = lp_freqs * math.sqrt(1 - spec.damping_ratio**2)
+    for attempt in range(LARGE_ATTEMPTS):
         if found["worst"] <= spec.allowed:
-            return traj
-        if flex.large is not None and moved > 0.1 * spec.allowed:
-            # what large deflection adds at the end, beyond the linear mode, at the program's frequencies
-            new = _large_excess(u, traj.t, spec, flex, lp_freqs, initial)
-            moved = float(np.max(np.abs(new - (0 if extra is None else extra)) / (lp_freqs * math.sqrt(
-                1 - spec.damping_ratio**2))))
-            extra = new
-            continue
-        allowed *= 0.97 * spec.allowed / found["worst"]
-        moved = math.inf  # the next move is fed back again
-    what = f"{found['large'] * 1e3:.3g} mm at large deflection" if flex.large is not None else f"{found['worst'] * 1e3:.3g} mm"
-    raise PlanningError(f"optimal: the sampled move leaves {what} over the band, above "
+            traj, found, _ = judge(profile, False)
+            if found["worst"] <= spec.allowed:
+                return traj
+        new = _large_excess(*knots, spec, flex, lp_freqs, initial)
+        moved = math.inf if extra is None else float(np.max(np.abs(new - extra) / wd))
+        extra = new
+        if moved < 0.1 * spec.allowed:  # the correction has settled, a hair above: the program a hair tighter
+            allowed *= 0.97 * spec.allowed / found["worst"]
+        if attempt == 0:
+            profile = search(allowed, extra, duration)
+            duration, knot_count = profile.duration, profile.knots.size - 1
+        else:
+            profile = None
+            while profile is None:
+                if time.thread_time() > deadline:
+                    raise PlanningError(f"optimal: no move corrected for large deflection within {max_solve_s:g} s "
+                                        "of search (CPU time of the planning thread)")
+                got = _least_residual(length, duration, *limits_args, actuator, spec, KNOT_S, knots=knot_count,
+                                      initial=initial, reverse=reverse, flex=flex, extra=extra)
+                if got is not None and got[0] <= allowed:
+                    profile = _knot_profile(got[1], got[2], length)
+                elif duration * 1.003 > max_duration:
+                    raise PlanningError(f"optimal: no move within max_duration {max_duration:g} s is corrected for "
+                                        "large deflection")
+                else:
+                    duration *= 1.003  # too short for this correction: a little longer
+        traj, found, knots = judge(profile, True)
+    _refuse(found, spec, flex, ATTEMPTS + LARGE_ATTEMPTS)
+
+
+def _refuse(found, spec, flex, tries):
+    from .planning import PlanningError
+
+    mode1 = found["large"] if flex.large is not None and math.isfinite(found["large"]) else found["linear"]
+    what = [f"{mode1 * 1e3:.3g} mm of mode 1" + (" at large deflection" if flex.large is not None else "")]
+    if flex.higher:
+        what.append(f"{max(found['higher']):.3g} m/s^2 of a higher mode ({_higher_allowed(spec) * 1e3:g} mm of mode 1 "
+                    f"reads {_higher_allowed(spec) * spec.natural_frequency**2:.3g} m/s^2)")
+    raise PlanningError(f"optimal: the sampled move leaves {' and '.join(what)} over the band, against "
                         f"{spec.allowed * 1e3:g} mm, after {tries} searches")
 
 
@@ -511,18 +576,20 @@ def _large_excess(u, t, spec, flex, frequencies, initial) -> np.ndarray:
     if initial is not None:
         fx, fv = residual.free_state(initial, float(t[-1] - t[0]), frequencies, z)
         x, v = x + fx, v + fv
-    ends = [flex.large.scaled(k / flex.large.natural_frequency).simulate_end(u, t, initial)[:2] for k in frequencies]
+    ends = [flex.large.scaled(k / flex.large.natural_frequency).simulate_end(u, t, initial, KNOT_SUBSTEPS)[:2]
+            for k in frequencies]
     q, qv = np.array([e[0] for e in ends]), np.array([e[1] for e in ends])
     return end_shift((q - x, qv - v), frequencies, z)
 
 
-def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initial=None) -> dict:
+def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initial=None, knots=None) -> dict:
     """The residuals a move with the base acceleration ``u(t)`` along the flexible axis leaves, each
     from the sampled move, never the solver: ``linear`` (mode 1, m, worst over ``freqs``), ``higher``
     (m/s^2 per higher mode over its band), ``higher_equivalent`` (the worst of them as m of mode 1,
     scaled to mode 1's tolerance), ``large`` (mode 1 at large deflection over the band, m; NaN without a
     model), ``peak_deflection`` (m, large-deflection model; NaN without) and ``worst`` (what the move is
-    judged by)."""
+    judged by).  ``knots``: ``(accelerations, times)`` of the move's knots, on which large deflection is
+    simulated instead of the samples (``KNOT_SUBSTEPS``)."""
     linear = float(np.max(mode1_residuals(u, t, freqs, spec.damping_ratio, flex.participation, initial)))
     higher = higher_residuals(u, t, flex, spec.damping_ratio)
     k = spec.natural_frequency
@@ -530,7 +597,8 @@ def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initia
     large, peak = math.nan, math.nan
     if flex.large is not None:
         band = np.linspace(freqs[0], freqs[-1], 9) if len(freqs) > 1 else np.asarray(freqs, dtype=float)
-        values, peak = large_residuals(u, t, flex, band, initial)
+        values, peak = (large_residuals(u, t, flex, band, initial) if knots is None else
+                        large_residuals(*knots, flex, band, initial, KNOT_SUBSTEPS))
         large = float(np.max(values))
     worst = max(linear if flex.large is None else large, equivalent)
     return {"linear": linear, "higher": higher, "higher_equivalent": equivalent, "large": large,
