@@ -26,7 +26,9 @@ accelerometer:
       joint_names: [actuator_x, actuator_y, actuator_z]  # the actuators x, y, z in the setpoints
       home: [0.0, 0.0, 0.0]      # m, platform position the simulated robot is at when the node starts
       joint_states_rate_hz: 50.0 # Hz, the simulated drive's joint_states (its actual positions); 0 = none
-      natural_frequency: 0.0     # rad/s; 0 = from the beam model below
+      natural_frequency: 0.0     # rad/s: one linear mode of this k; 0 = the beam below, its first `modes` modes
+      modes: 3                   # bending modes of the beam simulated (1..6)
+      large_deflection: true     # the beam's first mode at large deflection (elastica)
       tip_mass: 0.09             # kg
       beam:
         length: 0.305            # m
@@ -34,6 +36,7 @@ accelerometer:
         thickness: 0.0005        # m
         youngs_modulus: 2.1e11   # Pa
         density: 7850.0          # kg/m^3
+        tip_inertia: 0.0         # kg m^2, the tip mass's rotary inertia about its centre
       damping_ratio: 0.005
       direction: [1.0, 0.0, 0.0] # the beam's flexible axis in the robot frame
       noise_std: 0.002           # m/s^2, white sensor noise

@@ -32,6 +32,21 @@ planner:
     start_at_home: false         # true: until the first joint_states or move, plans start at home
     realtime_priority: 10        # SCHED_FIFO priority of the stream (0 = off; refused = logged, runs without)
     diagnostics_period: 1.0      # s
+    beam:                        # the carried beam: optimal plans for its modes with modes > 0
+      modes: 0                   # 0 = one linear mode of participation 1; 3: the beam's first three modes
+                                 # (mode 1's participation, modes below bound_below_hz bounded, large deflection);
+                                 # a plan then takes seconds of CPU, too slow for cancel_oscillation's plan_margin
+      large_deflection: true     # correct for, and verify on, mode 1 at large deflection
+      bound_below_hz: 40.0       # Hz, higher modes below this are bounded: twice the monitor's 20 Hz cut-off
+      length: 0.305              # m, the paper's steel beam
+      width: 0.013               # m
+      thickness: 0.0005          # m
+      youngs_modulus: 2.1e+11    # Pa
+      density: 7850.0            # kg/m^3
+      tip_mass: 0.09             # kg
+      tip_inertia: 0.0           # kg m^2
+      max_deflection_mm: 180.0   # mm of tip swing from the platform (the large-deflection model's reach: 184 mm)
+      max_stress_mpa: 250.0      # MPa at the root's surface (about the yield of a mild steel)
     cancel_oscillation: false    # optimal/auto start from the monitor's object_state, the object ending at rest
     cancel:
       max_age: 0.2               # s; older object_state is not used

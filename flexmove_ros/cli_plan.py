@@ -46,6 +46,14 @@ def add_plan_parser(sub) -> None:
                         "would be longer is refused before any work (exit 2)")
     p.add_argument("--rate-hz", type=in_range(10.0, 20000.0, "Hz"), default=1500.0,
                    help="sampling rate (Hz), default 1500")
+    p.add_argument("--beam-modes", type=int, choices=range(7), default=0, metavar="N",
+                   help="plan for, and report on, the first N modes of the paper's steel beam with --tip-mass (mode 1's "
+                        "participation, the modes below --bound-below-hz bounded, mode 1 at large deflection); "
+                        "0 (default): one linear mode of participation 1")
+    p.add_argument("--tip-mass", type=in_range(0.0, 10.0, "kg"), default=0.09, help="the beam's tip mass (kg), default 0.09")
+    p.add_argument("--bound-below-hz", type=in_range(0.0, 1e4, "Hz"), default=40.0,
+                   help="higher modes below this are bounded (Hz, default 40: twice the monitor's cut-off)")
+    p.add_argument("--linear", action="store_true", help="with --beam-modes: no large-deflection correction")
     p.add_argument("--params-file", help="a ROS 2 parameter file overriding config/orthoglide.yaml")
     p.add_argument("--csv", metavar="FILE", help="write the sampled move as CSV")
     p.add_argument("--plot", metavar="FILE", help="write the paper's Fig. 1 and Fig. 2 curves as PNG")
@@ -72,9 +80,17 @@ def cmd_plan(args) -> int:
     direction[AXES[args.axis]] = 1.0
     start = np.array(args.start) if args.start else -0.5 * args.distance * direction + 0.0
     goal = start + args.distance * direction
+    beam = flex = None
+    if args.beam_modes:
+        from .core.beam import CantileverBeam
+        from .core.optimal import beam_flexibility
+
+        beam = CantileverBeam(tip_mass=args.tip_mass)
+        flex = beam_flexibility(beam, args.beam_modes, not args.linear, 2 * math.pi * args.bound_below_hz,
+                                args.frequency, args.damping)
     settings = MoveSettings(natural_frequency=args.frequency, periods=args.periods, damping_ratio=args.damping,
                             frequency_uncertainty=args.uncertainty, residual_tolerance=args.tolerance * 1e-3,
-                            rate_hz=args.rate_hz, max_duration=args.max_duration)
+                            rate_hz=args.rate_hz, max_duration=args.max_duration, flexibility=flex)
     try:
         move = plan_move(robot, limits, start, goal, args.profile, settings)
     except PlanningError as exc:
@@ -84,7 +100,10 @@ def cmd_plan(args) -> int:
     prof = traj.profile
     true_k = args.true_frequency or args.frequency
     if not sine:
-        return _print_other_move(args, move, start, goal, limits, true_k)
+        code = _print_other_move(args, move, start, goal, limits, true_k)
+        if beam is not None:
+            _print_beam(traj, (goal - start) / np.linalg.norm(goal - start), beam, args)
+        return code
     chosen = "given" if args.periods else "smallest integer n >= 2 within the limits"
     print(f"profile            sine, n = {prof.periods:g} ({chosen})"
           + ("" if prof.is_period_tied else "  [non-integer n: residual oscillation expected]"))
@@ -98,7 +117,7 @@ def cmd_plan(args) -> int:
         print(f"actuator {name}         travel {traj.joint_position[0, i]:.4f} -> {traj.joint_position[-1, i]:.4f} m, "
               f"peak |v| {vpeak[i]:.4g} m/s, peak |a| {apeak[i]:.4g} m/s^2")
     print(f"residual at k_true {prof.residual(true_k, args.damping) * 1e3:.4g} mm (k_true = {true_k:g} rad/s, "
-          f"damping {args.damping:g})")
+          f"damping {args.damping:g}, one linear mode of participation 1)")
 
     if args.csv:
         from .io.tables import write_columns_csv
@@ -115,7 +134,27 @@ def cmd_plan(args) -> int:
         plot_profile(args.plot, t, *prof.sample(t), *relative_motion(prof, t, true_k),
                      title=f"L = {prof.distance:g} m, k = {prof.natural_frequency:g} rad/s, n = {prof.periods:g}")
         print(f"wrote {args.plot}")
+    if beam is not None:
+        _print_beam(traj, (goal - start) / np.linalg.norm(goal - start), beam, args)
     return 0
+
+
+def _print_beam(traj, line, beam, args) -> None:
+    """The beam's block: each mode's residual, mode 1 at large deflection, the swing and the root stress."""
+    from .core.beam_residuals import beam_residuals
+
+    true_k = args.true_frequency or args.frequency
+    r = beam_residuals(traj.acceleration @ line, traj.t, beam, args.beam_modes, args.damping, true_k, not args.linear)
+    print(f"beam               the paper's steel beam, tip mass {args.tip_mass:g} kg, {args.beam_modes} modes "
+          f"(mode 1 at k_true = {true_k:g} rad/s)")
+    for i, (w, g, x, a) in enumerate(zip(r.frequencies, r.participations, r.residuals, r.accelerations)):
+        print(f"  mode {i + 1}           {w:.5g} rad/s ({w / (2 * math.pi):.4g} Hz), participation {g:+.4f}: residual "
+              f"{x * 1e3:.4g} mm, {a:.4g} m/s^2")
+    if not math.isnan(r.large_residual):
+        print(f"  mode 1, large deflection  residual {r.large_residual * 1e3:.4g} mm")
+    print(f"  peak tip swing   {r.peak_deflection * 1e3:.4g} mm from the platform ({r.peak_deflection / beam.length:.0%} "
+          f"of the beam's length)")
+    print(f"  peak root stress {r.peak_root_stress / 1e6:.4g} MPa")
 
 
 def _print_other_move(args, move, start, goal, limits, true_k) -> int:
@@ -141,7 +180,8 @@ def _print_other_move(args, move, start, goal, limits, true_k) -> int:
         print(f"actuator {name}         travel {traj.joint_position[0, i]:.4f} -> {traj.joint_position[-1, i]:.4f} m, "
               f"peak |v| {vpeak[i]:.4g} m/s, peak |a| {apeak[i]:.4g} m/s^2")
     left = residual_vibration(a, traj.t, true_k, args.damping)
-    print(f"residual at k_true {left * 1e3:.4g} mm (k_true = {true_k:g} rad/s, damping {args.damping:g})")
+    print(f"residual at k_true {left * 1e3:.4g} mm (k_true = {true_k:g} rad/s, damping {args.damping:g}, one linear mode "
+          "of participation 1)")
     if args.csv:
         from .io.tables import write_columns_csv
 

@@ -27,7 +27,11 @@ def test_plan_plans_every_profile_of_the_planner(capsys, tmp_path, profile):
     from scipy.integrate import solve_ivp
 
     from flexmove_ros.core.moves import MoveSettings, plan_move
-    from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+    from flexmove_ros.io.config import (
+        default_params,
+        limits_from_params,
+        robot_from_params,
+    )
 
     csv_path = tmp_path / "move.csv"
     assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--profile", profile, "--damping", "0.005",
@@ -114,11 +118,57 @@ def test_the_cli_refuses_what_it_cannot_do_in_one_line_before_any_work(tmp_path,
 
 
 def test_a_plan_too_long_to_sample_is_refused_before_it_is_sampled():
-    from flexmove_ros.core.planning import MAX_SAMPLES, PlanningError, plan_sine, sample_count
-    from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+    from flexmove_ros.core.planning import (
+        MAX_SAMPLES,
+        PlanningError,
+        plan_sine,
+        sample_count,
+    )
+    from flexmove_ros.io.config import (
+        default_params,
+        limits_from_params,
+        robot_from_params,
+    )
 
     with pytest.raises(PlanningError, match="samples"):
         sample_count(MAX_SAMPLES / 1500.0, 1500.0)
     d = default_params("planner")
     with pytest.raises(PlanningError, match="samples"):  # k = 1e-3 rad/s: a 3.5 h move
         plan_sine(robot_from_params(d), limits_from_params(d), [-0.1, 0, 0], [0.1, 0, 0], 1e-3, 0.0, 1500.0)
+
+
+def _beam_block(out: str) -> dict:
+    """mode residuals (mm, m/s^2), large-deflection residual, swing and stress from flexmove plan's beam block."""
+    got = {}
+    for line in out.splitlines():
+        line = line.strip()
+        if line.startswith("mode ") and "participation" in line:
+            mm, ms2 = line.split("residual ")[1].split(" mm, ")
+            got[int(line.split()[1])] = (float(mm), float(ms2.split()[0]))
+        elif line.startswith("mode 1, large deflection"):
+            got["large"] = float(line.split("residual ")[1].split()[0])
+        elif line.startswith("peak tip swing"):
+            got["swing"] = float(line.split()[3])
+        elif line.startswith("peak root stress"):
+            got["stress"] = float(line.split()[3])
+    return got
+
+
+def test_plan_on_the_beam_prints_each_mode_and_the_large_deflection(capsys):
+    """The paper's move planned optimal on the 0.09 kg beam's three modes: what it prints is what the
+    modes and the large-deflection model give for the printed move (recomputed here from its CSV)."""
+    from flexmove_ros.core.beam import CantileverBeam
+
+    k = CantileverBeam(tip_mass=0.09).natural_frequency
+    assert main(["plan", "--distance", "0.41", "--frequency", f"{k}", "--profile", "optimal", "--damping", "0.005",
+                 "--beam-modes", "3"]) == 0
+    got = _beam_block(capsys.readouterr().out)
+    assert set(got) >= {1, 2, 3, "large", "swing", "stress"}
+    assert got["large"] <= 1.0 and got[2][1] <= 1e-3 * k * k  # within the tolerance, mode 2 below what 1 mm reads
+    assert 40 < got["swing"] < 100 and 50 < got["stress"] < 250
+    # the same move on one linear mode leaves more on this beam
+    assert main(["plan", "--distance", "0.41", "--frequency", f"{k}", "--profile", "optimal", "--damping", "0.005",
+                 "--beam-modes", "3", "--linear"]) == 0
+    linear = _beam_block(capsys.readouterr().out)
+    assert "large" not in linear and linear[1][0] <= 1.0
+

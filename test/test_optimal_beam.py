@@ -81,3 +81,28 @@ def test_mode_2_rings_less_than_1_mm_of_mode_1_reads(robust_move):
         y, yd = plant.state
         worst = max(worst, w * w * math.hypot(y, yd / w))
     assert worst <= 1e-3 * BEAM.natural_frequency**2
+
+
+def test_a_move_beyond_the_swing_or_stress_limit_is_refused():
+    """The planner's beam.max_deflection_mm and beam.max_stress_mpa: the exact-k move swings 139 mm, 235 MPa."""
+    from flexmove_ros.core.beam import CantileverBeam
+    from flexmove_ros.core.moves import MoveSettings, plan_move
+    from flexmove_ros.core.optimal import beam_flexibility
+    from flexmove_ros.core.planning import PlanningError
+    from flexmove_ros.io.config import (
+        default_params,
+        limits_from_params,
+        robot_from_params,
+    )
+
+    beam = CantileverBeam(tip_mass=0.09)
+    k = beam.natural_frequency
+    flex = beam_flexibility(beam, 2, True, 2 * np.pi * 40.0, k, 0.005)
+    d = default_params("planner")
+    settings = {"natural_frequency": k, "damping_ratio": 0.005, "frequency_uncertainty": 0.0, "flexibility": flex}
+    with pytest.raises(PlanningError, match="swing .* mm from the platform during the move, beyond"):
+        plan_move(robot_from_params(d), limits_from_params(d), [-0.205, 0, 0], [0.205, 0, 0], "optimal",
+                  MoveSettings(**settings, max_deflection=0.1))
+    with pytest.raises(PlanningError, match="MPa during the move, beyond"):
+        plan_move(robot_from_params(d), limits_from_params(d), [-0.205, 0, 0], [0.205, 0, 0], "optimal",
+                  MoveSettings(**settings, max_stress=150e6))

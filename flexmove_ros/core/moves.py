@@ -11,9 +11,17 @@ import math
 from dataclasses import dataclass, field
 
 from .autoselect import plan_auto, plan_shaped
-from .optimal import plan_optimal
+from .optimal import RIGID_MODE, plan_optimal
 from .orthoglide import Orthoglide
-from .planning import Limits, PlanningError, Trajectory, check_duration, duration_floor, plan_rigid, plan_sine
+from .planning import (
+    Limits,
+    PlanningError,
+    Trajectory,
+    check_duration,
+    duration_floor,
+    plan_rigid,
+    plan_sine,
+)
 from .profiles import SineProfile
 from .shapers import SHAPERS
 
@@ -33,6 +41,11 @@ class MoveSettings:
     # starts, so that it ends at rest; None: at rest (what every other profile assumes)
     initial_state: tuple | None = None
     object_axis: tuple | None = None
+    # optimal: what the plan knows of the object beyond k (optimal.Flexibility; None: one linear mode of
+    # participation 1) and the limits of its swing (m) and root stress (Pa), with a large-deflection model
+    flexibility: object = None
+    max_deflection: float = math.inf
+    max_stress: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -91,8 +104,16 @@ def _robust_info(name: str, s: MoveSettings, periods: str, worst: float) -> dict
 def _optimal(robot, limits, start, goal, s: MoveSettings) -> Move:
     traj = plan_optimal(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
                         s.residual_tolerance, s.rate_hz, initial=s.initial_state, direction=s.object_axis,
-                        max_duration=s.max_duration)
+                        max_duration=s.max_duration, flex=s.flexibility or RIGID_MODE,
+                        max_deflection=s.max_deflection, max_stress=s.max_stress)
     info = _robust_info("optimal", s, "", traj.profile.worst_residual)
+    found = getattr(traj.profile, "residuals", None) or {}
+    if s.flexibility is not None and s.flexibility.large is not None:
+        info.update(linear_residual_mm=f"{found['linear'] * 1e3:.4g}", large_residual_mm=f"{found['large'] * 1e3:.4g}",
+                    peak_deflection_mm=f"{found['peak_deflection'] * 1e3:.4g}",
+                    peak_root_stress_mpa=f"{found['peak_root_stress'] / 1e6:.4g}")
+    if s.flexibility is not None and s.flexibility.higher:
+        info["higher_residual_m_s2"] = ", ".join(f"{a:.3g}" for a in found["higher"])
     if s.initial_state is not None:
         info["start_state"] = f"ringing x = {s.initial_state[0] * 1e3:.4g} mm, v = {s.initial_state[1] * 1e3:.4g} mm/s"
     return Move(traj, info)

@@ -87,6 +87,25 @@ class Flexibility:
 
 
 RIGID_MODE = Flexibility()
+LARGE_SOLVE_S = 12.0  # s: a plan's search with a large-deflection correction ends (refused) beyond this
+
+
+def beam_flexibility(beam, modes: int, large_deflection: bool, bound_below: float, natural_frequency: float,
+                     damping_ratio: float) -> Flexibility:
+    """What a plan knows of ``beam`` (``core.beam.CantileverBeam``): its first ``modes`` modes (0: none,
+    ``RIGID_MODE``), mode 1's participation, the higher modes below ``bound_below`` (rad/s) bounded, and
+    mode 1 at large deflection (``elastica``) scaled to ``natural_frequency`` (the plan's k, which may be
+    calibrated rather than the beam model's)."""
+    if modes <= 0:
+        return RIGID_MODE
+    from .elastica import LargeDeflectionMode
+
+    found = beam.modes(int(modes))
+    higher = tuple((m.frequency, m.tip_participation) for m in found[1:] if m.frequency < bound_below)
+    large = None
+    if large_deflection:
+        large = LargeDeflectionMode(beam, found[0], damping_ratio).scaled(natural_frequency / found[0].frequency)
+    return Flexibility(found[0].tip_participation, higher, large=large)
 
 
 class KnotProfile:
@@ -411,8 +430,9 @@ ATTEMPTS = 4  # searches, each with the solver's tolerance tightened by what the
 
 
 def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_ratio: float, uncertainty: float,
-                 tolerance_m: float, rate_hz: float = 1500.0, max_solve_s: float = MAX_SOLVE_S, initial=None,
-                 direction=None, max_duration: float = 600.0, flex: Flexibility = RIGID_MODE):
+                 tolerance_m: float, rate_hz: float = 1500.0, max_solve_s: float | None = None, initial=None,
+                 direction=None, max_duration: float = 600.0, flex: Flexibility = RIGID_MODE,
+                 max_deflection: float = math.inf, max_stress: float = math.inf):
     """The time-optimal robust move along ``start -> goal`` (a ``planning.Trajectory`` whose profile is
     a ``KnotProfile``), sampled at ``rate_hz`` and checked like every plan; its residual over
     k (1 +- uncertainty) is verified on the samples with the exact residual (``residual_band`` at
@@ -425,7 +445,9 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
     along the axis, so ``initial`` is divided by that component (at least 0.2) for the planning.
     ``max_duration``: no move longer than this (s) is searched, so no linear program is sized beyond it.
     ``flex``: the object's participation, higher modes and large deflection (``Flexibility``); the
-    residuals found are stored in ``profile.residuals`` (``verify``)."""
+    residuals found are stored in ``profile.residuals`` (``verify``); with a large-deflection model, a
+    move whose tip swings beyond ``max_deflection`` (m) or whose root stress passes ``max_stress`` (Pa)
+    is refused.  ``max_solve_s``: None is MAX_SOLVE_S, LARGE_SOLVE_S with a large-deflection model."""
     from .planning import PlanningError, _check_endpoints, _line, sample_line
     from .rigid import RigidProfile
 
@@ -445,9 +467,31 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
                              tolerance_m * (LARGE_MARGIN if flex.large is not None else 1.0))
     actuator = _actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d)
     lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
-    return _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, False,
+    if max_solve_s is None:
+        max_solve_s = MAX_SOLVE_S if flex.large is None else LARGE_SOLVE_S
+    traj = _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, False,
                               lambda profile: sample_line(robot, start, goal, profile, rate_hz), d,
                               max_duration=max_duration, flex=flex)
+    _check_swing(traj.profile.residuals, flex, max_deflection, max_stress)
+    return traj
+
+
+def _check_swing(found: dict, flex: Flexibility, max_deflection: float, max_stress: float) -> None:
+    """PlanningError when the move's tip swing or root stress (large-deflection model) is beyond its limit."""
+    from .elastica import root_stress
+    from .planning import PlanningError
+
+    if flex.large is None:
+        return
+    peak = found["peak_deflection"]
+    stress = float(root_stress(flex.large.beam, flex.large.root_curvature(peak)))
+    found["peak_root_stress"] = stress
+    if peak > max_deflection:
+        raise PlanningError(f"optimal: the object's tip would swing {peak * 1e3:.3g} mm from the platform during the "
+                            f"move, beyond beam.max_deflection_mm {max_deflection * 1e3:g}")
+    if stress > max_stress:
+        raise PlanningError(f"optimal: the beam's root would see {stress / 1e6:.3g} MPa during the move, beyond "
+                            f"beam.max_stress_mpa {max_stress / 1e6:g}")
 
 
 def robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m) -> tuple:

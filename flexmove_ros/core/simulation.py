@@ -3,8 +3,8 @@
 The rig is driven as a real robot is, by actuator setpoints.  Each actuator is a position servo
 (``servo.ServoAxes``) that tracks the latest setpoint it received and holds it when none arrives.
 The platform's motion comes from the actuators' actual positions and velocities through the forward
-kinematics.  The single-mode plant is driven by the platform's acceleration along the object's
-flexible axis, and the tip is read through the sensor model (noise, bias, ADC quantisation).
+kinematics.  The object's plant (one linear mode, or a beam's modes, ``RigConfig.plant``) is driven by
+the platform's acceleration along the object's flexible axis, and the tip is read through the sensor model (noise, bias, ADC quantisation).
 
 Between two output samples ``h`` apart, the plant sees the base acceleration that varies linearly
 over the interval and moves the base exactly as the servo did: the same change of velocity and the
@@ -22,9 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .beam import CantileverBeam
+from .elastica import LargeDeflectionMode
 from .lookahead import held_setpoints, pad
 from .orthoglide import Orthoglide
-from .plant import SingleModePlant
+from .plant import BeamPlant, SingleModePlant
 from .sensor import SensorModel
 from .servo import ServoAxes
 from .units import NS
@@ -53,6 +55,29 @@ class RigConfig:
     seed: int = 0
     servo_bandwidth_hz: float = DEFAULT_SERVO_BANDWIDTH_HZ  # -3 dB of each actuator's position loop
     feed_forward: bool = False  # the setpoints' velocities and accelerations feed the loops too
+    # the beam on the rig: None, the single linear mode of natural_frequency with a tip participation of
+    # 1; otherwise its first ``modes`` bending modes (natural_frequency is then the beam's own), the first
+    # at large deflection when ``large_deflection``
+    beam: CantileverBeam | None = None
+    modes: int = 3
+    large_deflection: bool = True
+
+    def plant(self):
+        """The plant this configuration describes."""
+        if self.beam is None:
+            return SingleModePlant(self.natural_frequency, self.damping_ratio)
+        modes = self.beam.modes(self.modes)
+        large = LargeDeflectionMode(self.beam, modes[0], self.damping_ratio) if self.large_deflection else None
+        return BeamPlant(modes, self.damping_ratio, large)
+
+    def describe(self) -> str:
+        """One line of what the rig carries."""
+        if self.beam is None:
+            return f"k = {self.natural_frequency:.5g} rad/s, zeta = {self.damping_ratio:g}, one linear mode"
+        freqs = ", ".join(f"{m.frequency:.4g}" for m in self.beam.modes(self.modes))
+        return (f"k = {self.natural_frequency:.5g} rad/s, zeta = {self.damping_ratio:g}, the beam's {self.modes} "
+                f"mode{'s' if self.modes > 1 else ''} ({freqs} rad/s)"
+                + (", the first at large deflection" if self.large_deflection else ""))
 
 
 def platform_motion(robot: Orthoglide, rho, rho_dot, rho_ddot):
@@ -111,7 +136,7 @@ class VirtualRig:
             raise ValueError(f"direction must be a non-zero 3-vector, got {config.direction!r}")
         if not (math.isfinite(config.noise_std) and config.noise_std >= 0):
             raise ValueError(f"noise_std must be >= 0, got {config.noise_std!r}")
-        plant = SingleModePlant(config.natural_frequency, config.damping_ratio)
+        plant = config.plant()
         servo = ServoAxes(config.servo_bandwidth_hz, config.feed_forward)
         old = self.servo
         if old is not None and old.engaged:

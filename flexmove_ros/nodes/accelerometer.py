@@ -132,9 +132,7 @@ class AccelerometerNode(Node):
         if self._source == "simulated" and any(n.startswith("sim.") for n in names):
             with self._lock:
                 self._rig.reconfigure(ap.rig_config(params.values(self, ap.SIM_PARAMS)), self._sensor)
-            self.get_logger().info(f"simulated plant reconfigured and at rest: k = "
-                                   f"{self._rig.config.natural_frequency:.5g} rad/s, "
-                                   f"zeta = {self._rig.config.damping_ratio:g}")
+            self.get_logger().info(f"simulated plant reconfigured and at rest: {self._rig.config.describe()}")
 
     # ------------------------------------------------------------------ publishing
     def _publish_samples(self, t_ns, volts) -> None:
@@ -197,8 +195,7 @@ class AccelerometerNode(Node):
         self._next_ns = (time.time_ns() // self._period_ns) * self._period_ns
         self._next_joint_ns = 0
         self._spawn(self._sim_loop, "sim")
-        self._detail = (f"(k = {self._rig.config.natural_frequency:.5g} rad/s, zeta = "
-                        f"{self._rig.config.damping_ratio:g}, servos {self._rig.config.servo_bandwidth_hz:g} Hz"
+        self._detail = (f"({self._rig.config.describe()}, servos {self._rig.config.servo_bandwidth_hz:g} Hz"
                         f"{' with feed-forward' if self._rig.config.feed_forward else ''}, following {follow})")
 
     def _on_planned(self, msg: JointTrajectory) -> None:

@@ -7,7 +7,6 @@ of ``config/orthoglide.yaml``); the README's accelerometer table lists the same.
 
 from __future__ import annotations
 
-
 from ..core.beam import CantileverBeam
 from ..core.sensor import SensorModel
 from ..core.simulation import RigConfig
@@ -18,7 +17,8 @@ from .params import Spec
 SOURCES = ("simulated", "udp", "csv")
 FOLLOW = ("joint_trajectory", "planned_trajectory")
 SIM_PARAMS = ("sim.natural_frequency", "sim.tip_mass", "sim.beam.length", "sim.beam.width", "sim.beam.thickness",
-              "sim.beam.youngs_modulus", "sim.beam.density", "sim.damping_ratio", "sim.direction",
+              "sim.beam.youngs_modulus", "sim.beam.density", "sim.beam.tip_inertia", "sim.modes", "sim.large_deflection",
+              "sim.damping_ratio", "sim.direction",
               "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed", "sim.servo_bandwidth_hz", "sim.feed_forward")
 SENSOR_PARAMS = ("sensitivity_v_per_g", "offset_v", "range_g")
 CHECKED = SIM_PARAMS + SENSOR_PARAMS + ("axis", "udp.allowed_sender")  # what refusal() reads
@@ -48,7 +48,11 @@ TABLE = (
     Spec("sim.home", "floats", "platform position (m) of the simulated robot when the node starts", **RO),
     Spec("sim.joint_states_rate_hz", float, "rate of the simulated drive's joint_states (Hz), its actuators' actual "
          "positions; 0 = none", 0.0, 1000.0, **RO),
-    Spec("sim.natural_frequency", float, "true k of the simulated object (rad/s); 0 = from the beam model", 0.0, 1e4),
+    Spec("sim.natural_frequency", float, "true k of the simulated object (rad/s), one linear mode of tip participation 1; "
+         "0 = the beam's modes (sim.modes, sim.large_deflection)", 0.0, 1e4),
+    Spec("sim.modes", int, "bending modes of the beam simulated (with sim.natural_frequency 0)", 1, 6),
+    Spec("sim.large_deflection", bool, "the beam's first mode at large deflection (elastica; with sim.natural_frequency 0)"),
+    Spec("sim.beam.tip_inertia", float, "rotary inertia of the tip mass about its centre (kg m^2)", 0.0, 1e3),
     Spec("sim.tip_mass", float, "tip mass (kg)", 0.0, 1e3),
     *(Spec(f"sim.beam.{name}", float, f"beam {name} (SI)", 1e-12, 1e15)
       for name in ("length", "width", "thickness", "youngs_modulus", "density")),
@@ -62,16 +66,21 @@ TABLE = (
 
 
 def rig_config(p: dict) -> RigConfig:
-    """The simulated rig of the ``sim.*`` values (k from the beam model when sim.natural_frequency is 0)."""
+    """The simulated rig of the ``sim.*`` values: one linear mode of k = sim.natural_frequency, or, when
+    that is 0, the beam model's first sim.modes modes (the first at large deflection with
+    sim.large_deflection)."""
     k = float(p["sim.natural_frequency"])
+    beam = None
     if k == 0.0:
-        k = CantileverBeam(length=p["sim.beam.length"], width=p["sim.beam.width"], thickness=p["sim.beam.thickness"],
-                           youngs_modulus=p["sim.beam.youngs_modulus"], density=p["sim.beam.density"],
-                           tip_mass=p["sim.tip_mass"]).natural_frequency
+        beam = CantileverBeam(length=p["sim.beam.length"], width=p["sim.beam.width"], thickness=p["sim.beam.thickness"],
+                              youngs_modulus=p["sim.beam.youngs_modulus"], density=p["sim.beam.density"],
+                              tip_mass=p["sim.tip_mass"], tip_inertia=p["sim.beam.tip_inertia"])
+        k = beam.natural_frequency
     return RigConfig(natural_frequency=k, damping_ratio=float(p["sim.damping_ratio"]),
                      direction=tuple(float(x) for x in p["sim.direction"]), noise_std=float(p["sim.noise_std"]),
                      bias=float(p["sim.bias"]), quantize=bool(p["sim.quantize"]), seed=int(p["sim.seed"]),
-                     servo_bandwidth_hz=float(p["sim.servo_bandwidth_hz"]), feed_forward=bool(p["sim.feed_forward"]))
+                     servo_bandwidth_hz=float(p["sim.servo_bandwidth_hz"]), feed_forward=bool(p["sim.feed_forward"]),
+                     beam=beam, modes=int(p["sim.modes"]), large_deflection=bool(p["sim.large_deflection"]))
 
 
 def sensor(p: dict) -> SensorModel:

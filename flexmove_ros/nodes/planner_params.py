@@ -4,10 +4,12 @@ Declared by ``params.declare_table`` with the defaults of ``config/planner.yaml`
 limits of ``config/orthoglide.yaml``); the README's planner table lists the same.
 """
 
+import functools
 import math
 
 import numpy as np
 
+from ..core.beam import CantileverBeam
 from ..core.moves import PROFILES, MoveSettings
 from ..core.units import fmt_point
 from ..io.config import LIMIT_KEYS, default_params, robot_from_params
@@ -56,10 +58,27 @@ TABLE = (
     Spec("start_at_home", bool, "the robot is at home when the planner starts: until its first joint_states or "
          "move, a plan without request.start starts there", **RO),
     Spec("realtime_priority", int, "SCHED_FIFO priority of the stream, 0 = off", 0, 99, **RO),
+    Spec("beam.modes", int, "optimal: plan for the beam's first N modes (mode 1's tip participation, the modes below "
+         "beam.bound_below_hz bounded over +-10 %, mode 1 corrected for large deflection); 0 = one linear mode of "
+         "participation 1", 0, 6),
+    Spec("beam.large_deflection", bool, "optimal with beam.modes: correct for, and verify on, mode 1 at large "
+         "deflection"),
+    Spec("beam.bound_below_hz", float, "optimal with beam.modes: the higher modes below this are bounded (Hz); twice "
+         "the monitor's filter cut-off", 0.0, 1e4),
+    *(Spec(f"beam.{name}", float, f"beam {name} (SI)", 1e-12, 1e15)
+      for name in ("length", "width", "thickness", "youngs_modulus", "density")),
+    Spec("beam.tip_mass", float, "the beam's tip mass (kg)", 0.0, 1e3),
+    Spec("beam.tip_inertia", float, "the tip mass's rotary inertia about its centre (kg m^2)", 0.0, 1e3),
+    Spec("beam.max_deflection_mm", float, "optimal with large deflection: a move swinging the tip further from the "
+         "platform is refused (mm)", 0.0, 1e4),
+    Spec("beam.max_stress_mpa", float, "optimal with large deflection: a move bending the beam's root harder is "
+         "refused (MPa)", 0.0, 1e5),
     Spec("diagnostics_period", float, "period of /diagnostics (s)", 0.05, 60.0, **RO),
 )
 
-CHECKED = ("profile", "periods", "natural_frequency", "rate_hz") + LIMIT_KEYS  # what refusal() reads
+BEAM = ("beam.length", "beam.width", "beam.thickness", "beam.youngs_modulus", "beam.density", "beam.tip_mass",
+        "beam.tip_inertia")
+CHECKED = ("profile", "periods", "natural_frequency", "rate_hz") + LIMIT_KEYS + BEAM  # what refusal() reads
 
 
 def refusal(new: dict) -> str | None:
@@ -73,7 +92,24 @@ def refusal(new: dict) -> str | None:
     n = new["periods"]
     if not (isinstance(n, float) and math.isfinite(n) and (n == 0.0 or n >= 2.0)):
         return f"periods must be 0 (smallest allowed) or >= 2, got {n!r}"
+    try:
+        _beam(*(float(new[name]) for name in BEAM))
+    except (ValueError, TypeError) as exc:
+        return f"beam refused: {exc}"
     return None
+
+
+@functools.lru_cache(maxsize=8)
+def _beam(length, width, thickness, youngs_modulus, density, tip_mass, tip_inertia) -> CantileverBeam:
+    return CantileverBeam(length=length, width=width, thickness=thickness, youngs_modulus=youngs_modulus,
+                          density=density, tip_mass=tip_mass, tip_inertia=tip_inertia)
+
+
+@functools.lru_cache(maxsize=8)
+def _flexibility(beam_values: tuple, modes: int, large: bool, bound_below_hz: float, k: float, zeta: float):
+    from ..core.optimal import beam_flexibility
+
+    return beam_flexibility(_beam(*beam_values), modes, large, 2 * math.pi * bound_below_hz, k, zeta)
 
 
 def declare(node) -> None:
@@ -114,9 +150,17 @@ def robot_at(new: dict, where) -> tuple:
 
 def move_settings(value, initial_state=None, object_axis=None) -> MoveSettings:
     """The settings a move is planned with, from the parameters (``value(name)``), in SI units."""
+    flex = None
+    if value("beam.modes") > 0:
+        flex = _flexibility(tuple(float(value(name)) for name in BEAM), int(value("beam.modes")),
+                            bool(value("beam.large_deflection")), float(value("beam.bound_below_hz")),
+                            float(value("natural_frequency")), float(value("damping_ratio")))
+    deflection, stress = value("beam.max_deflection_mm"), value("beam.max_stress_mpa")
     return MoveSettings(natural_frequency=value("natural_frequency"), periods=value("periods"),
                         damping_ratio=value("damping_ratio"), frequency_uncertainty=value("frequency_uncertainty"),
                         residual_tolerance=value("residual_tolerance_mm") * 1e-3, rate_hz=value("rate_hz"),
                         max_duration=value("max_duration"),
                         initial_state=initial_state,
-                        object_axis=None if object_axis is None else tuple(float(a) for a in object_axis))
+                        object_axis=None if object_axis is None else tuple(float(a) for a in object_axis),
+                        flexibility=flex, max_deflection=deflection * 1e-3 if deflection > 0 else math.inf,
+                        max_stress=stress * 1e6 if stress > 0 else math.inf)
