@@ -11,6 +11,8 @@ monitor:
     window_periods: 3.0
     threshold_mm: 0.5          # mm; amplitude above it is WARN
     min_fit_quality: 0.8       # R^2 of the damped-sinusoid fit below which k and zeta are NaN
+    mode1_ratio: 5.0           # the window filtered again (zero-phase) at 5 k: the residual of mode 1 alone
+                               # (mode 2 of the paper's beam, 19.9 Hz, sits on the 20 Hz cut-off); 0 = off
     stale_after_s: 3.0         # s past a window's end to wait for its samples before reporting ERROR
     estimate:                  # the object's oscillation state (object_state), a Kalman filter on the mode
       rate_hz: 50.0            # Hz, object_state's rate

@@ -207,6 +207,7 @@ def test_03_stop_brings_the_move_smoothly_to_rest(ros):
     res = probe.call(Trigger, "stop", Trigger.Request())
     assert res.success, res.message
     wait_idle(ros)
+    probe.spin_for(0.3)  # the stream's last messages may still be on their way to the probe's tap when it says idle
     msgs = list(stream)
     assert len(msgs) < 0.7 * n_planned
     acc = np.array([list(m.points[0].accelerations) for m in msgs])

@@ -102,3 +102,27 @@ def test_sample_ring_keeps_the_latest_in_order():
     big = np.arange(100, 130, dtype=np.int64)
     ring.extend(big, big * 1.0, big * 1.0)
     assert ring.window(0, 1000)[0].tolist() == list(range(120, 130))
+
+
+@pytest.mark.parametrize("mode2_accel", [0.0, 0.03, 0.3])
+def test_the_residual_of_mode_1_is_read_apart_from_mode_2(mode2_accel):
+    """The paper's beam: 1 mm of mode 1 (0.9 Hz) with mode 2 ringing at 19.9 Hz on the 20 Hz cut-off.
+    Filtered again at 5 k, the amplitude is mode 1's (its half peak-to-peak over the window, closed
+    form) within 1 %, and mode 2's rms is reported apart; without, the reading is not mode 1's."""
+    import math
+
+    from flexmove_ros.core.signal import residual_metrics
+
+    fs, k, zeta = 1500.0, 5.666, 0.005
+    t = np.arange(0.0, 3 * 2 * math.pi / k, 1 / fs)
+    x1 = 1e-3 * np.exp(-zeta * k * t) * np.cos(k * t + 0.3)  # the tip's swing of mode 1
+    mode1 = -k * k * x1
+    signal = mode1 + mode2_accel * np.exp(-zeta * 125.0 * t) * np.cos(125.0 * t + 1.0)
+    truth = 0.5 * (x1.max() - x1.min()) * 1e3
+    kept = residual_metrics(t, signal, k, mode1_cutoff_hz=5 * k / (2 * math.pi))
+    assert kept.amplitude_mm == pytest.approx(truth, rel=1e-2)
+    assert kept.higher_rms_accel == pytest.approx(float(np.sqrt(np.mean((signal - mode1) ** 2))), rel=0.05, abs=2e-4)
+    mixed = residual_metrics(t, signal, k)
+    assert math.isnan(mixed.higher_rms_accel)
+    if mode2_accel > 0:  # mode 2 read as part of mode 1, or taken for the object's mode: not mode 1's residual
+        assert abs(mixed.amplitude_mm / truth - 1) > 0.1

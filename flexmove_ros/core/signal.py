@@ -69,6 +69,13 @@ class Identification:
     r2: float
     noise_std: float
     valid: bool
+    params: tuple = ()  # (a, b, s, w, c, t0) of the fitted curve (empty when not fitted)
+
+    def curve(self, t) -> np.ndarray:
+        """The fitted damped sinusoid, its offset ``c`` left out, at the times ``t`` (s)."""
+        a, b, s, w, _, t0 = self.params
+        tt = np.asarray(t, dtype=float) - t0
+        return np.exp(-s * tt) * (a * np.cos(w * tt) + b * np.sin(w * tt))
 
 
 NAN_ID = Identification(float("nan"), float("nan"), float("nan"), float("nan"), float("nan"), False)
@@ -127,9 +134,10 @@ def identify_free_oscillation(t, y, min_r2: float = 0.8, min_snr: float = 3.0) -
     k = math.hypot(s, w)
     zeta = s / k if k > 0 else float("nan")
     valid = bool(r2 >= min_r2 and amplitude >= min_snr * noise and fit.success)
+    params = (float(a), float(b), float(s), float(w), float(c), float(t[0]))
     if not valid:
-        return Identification(float("nan"), float("nan"), amplitude, r2, noise, False)
-    return Identification(k, zeta, amplitude, r2, noise, True)
+        return Identification(float("nan"), float("nan"), amplitude, r2, noise, False, params)
+    return Identification(k, zeta, amplitude, r2, noise, True, params)
 
 
 @dataclass(frozen=True)
@@ -142,25 +150,55 @@ class ResidualMetrics:
     k_used: float  # rad/s, identified or the fallback
     samples: int
     identification: Identification
+    mode1_cutoff_hz: float = float("nan")  # the zero-phase low-pass that kept mode 1 alone (NaN: none)
+    higher_rms_accel: float = float("nan")  # m/s^2 rms of what it took out: the higher modes (and noise)
 
     def as_dict(self) -> dict:
         return {"amplitude_mm": self.amplitude_mm, "peak_to_peak_mm": self.peak_to_peak_mm,
                 "rms_accel": self.rms_accel, "frequency_hz": self.frequency_hz,
                 "damping_ratio": self.damping_ratio, "k_used": self.k_used, "samples": self.samples,
-                "fit_r2": self.identification.r2}
+                "fit_r2": self.identification.r2, "mode1_cutoff_hz": self.mode1_cutoff_hz,
+                "higher_rms_accel": self.higher_rms_accel}
 
 
-def residual_metrics(t, accel, fallback_frequency: float, min_r2: float = 0.8) -> ResidualMetrics:
-    """Metrics of the free oscillation in a window of (filtered) tip acceleration samples."""
+def mode1_only(t, accel, cutoff_hz: float) -> np.ndarray:
+    """The window's samples through a zero-phase Butterworth low-pass at ``cutoff_hz`` (2nd order each
+    way), padded by three of its time constants with the window mirrored (an odd extension would keep a
+    higher mode's value at each end): a mode far above the cut-off taken out, mode 1 as it was."""
+    t = np.asarray(t, dtype=float)
+    a = np.asarray(accel, dtype=float)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    sos = sps.butter(2, cutoff_hz, fs=fs, output="sos")
+    return sps.sosfiltfilt(sos, a, padtype="even", padlen=min(a.size - 1, int(3 * fs / cutoff_hz)))
+
+
+def residual_metrics(t, accel, fallback_frequency: float, min_r2: float = 0.8,
+                     mode1_cutoff_hz: float | None = None) -> ResidualMetrics:
+    """Metrics of the free oscillation in a window of (filtered) tip acceleration samples;
+    ``mode1_cutoff_hz``: first keep mode 1 alone (``mode1_only``, when below half the sample rate)."""
     t = np.asarray(t, dtype=float)
     a = np.asarray(accel, dtype=float)
     if a.size == 0:
         raise ValueError("no samples in the window")
+    cutoff, higher, curve = float("nan"), float("nan"), None
+    if mode1_cutoff_hz and a.size > 16 and mode1_cutoff_hz < 0.45 / float(np.median(np.diff(t))):
+        # the filter's own gain on mode 1 (2nd order each way: 1 / (1 + (f / fc)^4)) taken back
+        gain = 1.0 / (1.0 + (float(fallback_frequency) / (2 * math.pi * mode1_cutoff_hz)) ** 4)
+        kept = mode1_only(t, a, mode1_cutoff_hz) / gain
+        cutoff, higher = float(mode1_cutoff_hz), float(np.sqrt(np.mean((a - kept) ** 2)))
+        # the filter's ends are not clean (a higher mode mirrored at each end): mode 1 is fitted inside them
+        # and its fitted curve read over the whole window
+        inner = (t >= t[0] + 1.0 / cutoff) & (t <= t[-1] - 1.0 / cutoff)
+        if np.count_nonzero(inner) > 16:
+            inside = identify_free_oscillation(t[inner], kept[inner], min_r2=min_r2)
+            if inside.valid:
+                curve = inside.curve(t)
+        a = kept
     ident = identify_free_oscillation(t, a, min_r2=min_r2)
     k = ident.natural_frequency if ident.valid else float(fallback_frequency)
     if not (math.isfinite(k) and k > 0):
         raise ValueError(f"no usable natural frequency (fallback {fallback_frequency!r})")
-    centred = a - np.mean(a)
+    centred = a - np.mean(a) if curve is None else curve
     x = -centred / (k * k)
     p2p = float(np.max(x) - np.min(x))
     return ResidualMetrics(
@@ -168,7 +206,7 @@ def residual_metrics(t, accel, fallback_frequency: float, min_r2: float = 0.8) -
         rms_accel=float(np.sqrt(np.mean(centred**2))),
         frequency_hz=ident.natural_frequency / (2 * math.pi) if ident.valid else float("nan"),
         damping_ratio=ident.damping_ratio if ident.valid else float("nan"),
-        k_used=k, samples=int(a.size), identification=ident)
+        k_used=k, samples=int(a.size), identification=ident, mode1_cutoff_hz=cutoff, higher_rms_accel=higher)
 
 
 class SampleRing:

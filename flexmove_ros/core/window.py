@@ -83,8 +83,10 @@ def stamp_gaps(t_ns, fs_hz: float) -> int:
 
 
 def evaluate(t_ns, filtered, t_from: int, t_to: int, fs_hz: float, natural_frequency: float,
-             min_r2: float = 0.8) -> WindowResult:
-    """Residual metrics of the window ``[t_from, t_to]`` of (filtered) tip acceleration samples."""
+             min_r2: float = 0.8, mode1_ratio: float = 0.0) -> WindowResult:
+    """Residual metrics of the window ``[t_from, t_to]`` of (filtered) tip acceleration samples;
+    ``mode1_ratio`` > 0: of mode 1 alone, the window filtered again (zero-phase) at that many times
+    ``natural_frequency`` (as Hz), higher modes reported apart (``signal.residual_metrics``)."""
     t, y = select(t_ns, filtered, t_from, t_to)
     expected = (t_to - t_from) * 1e-9 * (fs_hz if math.isfinite(fs_hz) else 0.0)
     if t.size == 0:
@@ -98,7 +100,8 @@ def evaluate(t_ns, filtered, t_from: int, t_to: int, fs_hz: float, natural_frequ
         return WindowResult(None, f"data missing: {missing} samples lost inside the evaluation window (gaps in "
                             "their stamps)", int(t.size), expected)
     try:
-        metrics = residual_metrics(t * 1e-9, y, natural_frequency, min_r2=min_r2)
+        metrics = residual_metrics(t * 1e-9, y, natural_frequency, min_r2=min_r2,
+                                   mode1_cutoff_hz=mode1_ratio * natural_frequency / (2 * math.pi) or None)
     except ValueError as exc:
         return WindowResult(None, f"evaluation failed: {exc}", int(t.size), expected)
     return WindowResult(metrics, None, int(t.size), expected)

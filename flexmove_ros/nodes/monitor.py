@@ -16,8 +16,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from ..core import window
 from ..core.signal import SampleRing, StreamingFilter, butter_lowpass
-from ..core.units import AXES, NS
 from ..core.timecheck import plausible, why_not
+from ..core.units import AXES, NS
 from ..io.config import default_params
 from ..io.imu_cdr import ImuWire
 from ..io.move_info import MoveInfo, move_name, values_of
@@ -64,6 +64,9 @@ class MonitorNode(Node):
         D(self, "threshold_mm", float(d["threshold_mm"]), "amplitude above which a move is WARN (mm)", lo=0.0, hi=1e4)
         D(self, "min_fit_quality", float(d["min_fit_quality"]), "R^2 below which identification gives NaN",
           lo=0.0, hi=1.0)
+        D(self, "mode1_ratio", float(d["mode1_ratio"]), "the window filtered again, zero-phase, at this many times the "
+          "move's k (as Hz): the residual is mode 1's alone, higher modes reported apart; 0 = every mode through the "
+          "filter", lo=0.0, hi=100.0)
         D(self, "stale_after_s", float(d["stale_after_s"]),
           "wait this long past a window's end for its samples before reporting missing data (s)", lo=0.01, hi=600.0)
         self._state = ObjectState(self, d, self.get_parameter("natural_frequency").value)
@@ -339,7 +342,8 @@ class MonitorNode(Node):
         else:
             t, _, filt = self._ring.window(min(t_from, move.start_ns), t_to)
         result = window.evaluate(t, filt, t_from, t_to, self._fs or float("nan"), k,
-                                 min_r2=self.get_parameter("min_fit_quality").value)
+                                 min_r2=self.get_parameter("min_fit_quality").value,
+                                 mode1_ratio=self.get_parameter("mode1_ratio").value)
         problem = self._missed(move, t_from) or result.problem or self._loss_problem(move, t, t_to) or \
             self._overlap(move, t_to)
         info = self._infos.get(move.start_ns)
@@ -357,7 +361,9 @@ class MonitorNode(Node):
             values.update(m.as_dict())
             threshold = self.get_parameter("threshold_mm").value
             level = diag.OK if m.amplitude_mm <= threshold else diag.WARN
-            message = (f"residual ±{m.amplitude_mm:.3f} mm ({'at rest' if level == diag.OK else 'above'} "
+            of = (f"mode 1, higher modes {m.higher_rms_accel:.3g} m/s^2 rms apart" if math.isfinite(m.mode1_cutoff_hz)
+                  else "every mode through the filter")
+            message = (f"residual ±{m.amplitude_mm:.3f} mm ({of}; {'at rest' if level == diag.OK else 'above'} "
                        f"threshold {threshold:g} mm), "
                        + (f"{m.frequency_hz:.4f} Hz, zeta {m.damping_ratio:.4f}"
                           if math.isfinite(m.frequency_hz) else "frequency not identified (below noise)"))
