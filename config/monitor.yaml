@@ -16,7 +16,7 @@ monitor:
     stale_after_s: 3.0         # s past a window's end to wait for its samples before reporting ERROR
     estimate:                  # the object's oscillation state (object_state), a Kalman filter on the mode
       rate_hz: 50.0            # Hz, object_state's rate
-      accel_noise_std: 0.002   # m/s^2, the accelerometer's white noise (the simulated FA101's; set your sensor's)
+      accel_noise_std: 0.0     # m/s^2, the accelerometer's white noise; 0 = measured from the first 1500 raw samples
       input_noise_std: 0.05    # m/s^2, how far the base's acceleration may stray from the plan at rest
       input_noise_ratio: 0.2   # and this fraction of the planned acceleration beyond (the servos lag)
       damping_ratio: 0.005     # until a planned_move record gives the object's

@@ -70,3 +70,15 @@ def test_a_wrong_model_reads_as_inconsistent():
     good = OscillationEstimator(1.3 * K, ZETA, accel_noise_std=1e-3)
     good.update(t, tip)
     assert good.estimate().consistency < 3.0
+
+
+@pytest.mark.parametrize("sigma", [0.0005, 0.002, 0.02])
+def test_the_sensor_noise_is_measured_beside_the_objects_own_modes(sigma):
+    """Mode 1 and mode 2 of the paper's beam ringing, plus white noise and a few outliers: its std."""
+    from flexmove_ros.core.oscillation import white_noise_std
+
+    rng = np.random.default_rng(3)
+    t = np.arange(1500) / 1500.0
+    x = 0.03 * np.cos(5.7 * t) + 0.03 * np.cos(125.0 * t) + rng.normal(0.0, sigma, t.size)
+    x[::300] += 1.0  # spikes
+    assert white_noise_std(x) == pytest.approx(sigma, rel=0.08, abs=2e-4)

@@ -148,3 +148,17 @@ class KnownInput:
             if np.any(inside):
                 out[inside] = np.interp((t_ns[inside] - stamps[0]).astype(float), (stamps - stamps[0]).astype(float), u)
         return out
+
+
+NOISE_SAMPLES = 1500  # raw samples the sensor's white noise is measured from (1 s of the FA101)
+
+
+def white_noise_std(samples) -> float:
+    """The white noise (std, the samples' unit) of evenly spaced samples of a slow signal: from the
+    median absolute second difference (std sqrt(6) sigma for white noise; a mode far below the sample
+    rate adds (w h)^2 of its amplitude, 7e-3 for the paper's mode 2 at 1.5 kHz), robust to outliers."""
+    a = np.asarray(samples, dtype=float)
+    if a.size < 8:
+        raise ValueError(f"at least 8 samples needed to measure the noise, got {a.size}")
+    d2 = np.diff(a, 2)
+    return float(np.median(np.abs(d2 - np.median(d2))) / 0.6744897501960817 / math.sqrt(6.0))

@@ -17,7 +17,12 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from ..core.oscillation import KnownInput, OscillationEstimator
+from ..core.oscillation import (
+    NOISE_SAMPLES,
+    KnownInput,
+    OscillationEstimator,
+    white_noise_std,
+)
 from ..core.simulation import platform_motion
 from ..core.units import NS
 from ..io.config import ROBOT_KEYS, robot_from_params
@@ -28,8 +33,8 @@ EVERY = 3  # the estimate takes every third raw sample (500 Hz from the FA101's 
 
 TABLE = (
     Spec("estimate.rate_hz", float, "rate of object_state (Hz)", 1.0, 1000.0, read_only=True),
-    Spec("estimate.accel_noise_std", float, "the accelerometer's white noise for the estimate (m/s^2)", 1e-6, 100.0,
-         read_only=True),
+    Spec("estimate.accel_noise_std", float, "the accelerometer's white noise for the estimate (m/s^2); 0 = measured "
+         "from the first second of raw samples", 0.0, 100.0, read_only=True),
     Spec("estimate.input_noise_std", float, "how far the base's acceleration may stray from the plan at rest (m/s^2)",
          0.0, 100.0, read_only=True),
     Spec("estimate.input_noise_ratio", float, "and, beyond that, this fraction of the planned acceleration (a servo "
@@ -64,6 +69,10 @@ class ObjectState:
         self._pub = node.create_publisher(JointState, "object_state", 10)
         self._period = 1.0 / self._p("estimate.rate_hz")
         self._next_wall = -math.inf
+        # the sensor's white noise: the parameter's, or measured from the first raw samples
+        fixed = float(self._p("estimate.accel_noise_std"))
+        self._noise = fixed if fixed > 0 else None
+        self._noise_samples: list = []
 
     def _p(self, name):
         return self._node.get_parameter(name).value
@@ -94,12 +103,23 @@ class ObjectState:
 
     def _make(self) -> None:
         k, z = self._model
-        self._filter = OscillationEstimator(k, z, self._p("estimate.accel_noise_std"),
+        self._filter = OscillationEstimator(k, z, self._noise,
                                             self._p("estimate.input_noise_std"),
                                             input_noise_ratio=self._p("estimate.input_noise_ratio"))
 
     def samples(self, t_ns, accel, wall: float) -> None:
         """A batch of raw tip accelerations (along the sensor's axis) at the stamps ``t_ns``."""
+        if self._noise is None:
+            self._noise_samples.extend(np.asarray(accel, dtype=float).tolist())
+            self._last_sample_wall = wall
+            if len(self._noise_samples) < NOISE_SAMPLES:
+                return
+            # no smaller than a 16-bit ADC step of the FA101's +-5 g over 10 V (a noiseless simulation)
+            self._noise = max(white_noise_std(self._noise_samples), 1e-4)
+            self._noise_samples = []
+            self._node.get_logger().info(f"object_state: the accelerometer's white noise is {self._noise:.3g} m/s^2 "
+                                         f"(measured from the first {NOISE_SAMPLES} samples; "
+                                         "estimate.accel_noise_std sets it instead)")
         if self._filter is None:
             self._make()
         if self._epoch is None:
@@ -113,7 +133,8 @@ class ObjectState:
         """The estimate and why it may not be used (None when it may)."""
         est = None if self._filter is None else self._filter.estimate()
         if est is None:
-            return None, "no sample yet"
+            return None, ("measuring the accelerometer's noise" if self._noise is None and self._noise_samples
+                          else "no sample yet")
         if now_wall - self._last_sample_wall > stale_s:
             return est, f"no sample for {now_wall - self._last_sample_wall:.2f} s"
         if not est.consistency <= self._p("estimate.max_consistency"):
@@ -143,6 +164,6 @@ class ObjectState:
         est, why = self.current(now_wall, self._p("stale_after_s"))
         if est is None:
             return {"estimate": why}
-        return {"estimate": why or "ok", "amplitude_mm": f"{est.amplitude * 1e3:.4g}",
+        return {"estimate": why or "ok", "accel_noise_std": f"{self._noise:.3g}", "amplitude_mm": f"{est.amplitude * 1e3:.4g}",
                 "x_std_mm": f"{est.x_std * 1e3:.3g}", "v_std_mm_s": f"{est.v_std * 1e3:.3g}",
                 "consistency": f"{est.consistency:.3g}", "k_estimate": f"{est.natural_frequency:.6g}"}
