@@ -77,6 +77,9 @@ def add_demo_parser(sub) -> None:
     p.add_argument("--damping", type=in_range(0.0, 0.99), default=0.005, help="the simulated object's damping ratio")
     p.add_argument("--noise", type=in_range(0.0, 10.0, "m/s^2"), default=0.002,
                    help="the simulated sensor's noise (m/s^2)")
+    p.add_argument("--rig", choices=("beam", "single"), default="beam",
+                   help="beam (default): the simulated rig carries the paper's beam, three modes, the first at large "
+                        "deflection; single: one linear mode of the beam's k (the paper's model)")
     p.add_argument("--out", help="session folder, default flexmove_session/<time>")
     p.add_argument("--no-report", action="store_true", help="skip the report's figures at the end")
     p.add_argument("--auto-tune", action="store_true",
@@ -121,7 +124,7 @@ def cmd_demo(args) -> int:
     try:
         rows, _ = demo.run(masses=args.masses, k_error=args.k_error, profiles=profiles, out=args.out,
                            distance=args.distance, damping=args.damping, noise=args.noise, report=not args.no_report,
-                           tune_moves=args.tune_moves if args.auto_tune else 0)
+                           tune_moves=args.tune_moves if args.auto_tune else 0, rig=args.rig)
     except demo.DemoError as exc:
         print(f"\nflexmove demo: error: {exc}", file=sys.stderr)
         return 1
@@ -239,7 +242,7 @@ def add_bench_parser(sub) -> None:
     s = bsub.add_parser("stream", help="the 1.5 kHz setpoint stream against a plain rclpy timer publisher")
     s.add_argument("--seconds", type=positive, default=10.0, help="length of the streamed move (s)")
     s.add_argument("--rate-hz", type=positive, default=1500.0)
-    s.add_argument("--realtime-priority", type=int, default=10, choices=range(0, 100), metavar="0..99",
+    s.add_argument("--realtime-priority", type=int, default=10, choices=range(100), metavar="0..99",
                    help="SCHED_FIFO priority for the stream (0 = off), default 10")
     s.set_defaults(func=lambda a: _bench("stream").bench_stream(a.seconds, a.rate_hz, a.realtime_priority))
     s = bsub.add_parser("plan", help="plan_move round-trip time from a client in another process")

@@ -61,7 +61,7 @@ class Row:
     setpoints_lost: int = 0  # never reached the simulated robot (gaps in the stream's sequence)
     setpoints_late: int = 0  # reached it after their time had been simulated
     problem: str = ""  # why the row is invalid ("" when nothing was lost or late)
-    physics_mm: float = float("nan")  # what the damped single mode gives for the planned move, as the monitor measures
+    physics_mm: float = float("nan")  # what the rig's object gives for the planned move, as the monitor measures
 
     @property
     def physics_error(self) -> float:
@@ -74,10 +74,12 @@ class Row:
 
 
 def physics_mm(distance: float, k_plan: float, periods: float, k_plant: float, damping: float,
-               window_periods: float) -> float:
-    """The residual the damped single mode (k_plant, damping) is left with by the paper's profile planned
-    for k_plan with ``periods``, as the monitor measures it: half the peak-to-peak of the free swing over
-    ``window_periods`` periods of k_plan after the move's end (closed form, no servo, no noise)."""
+               window_periods: float, beam: CantileverBeam | None = None) -> float:
+    """The residual the object is left with by the paper's profile planned for k_plan with ``periods``,
+    as the monitor measures it: half the peak-to-peak of the free swing over ``window_periods`` periods
+    of k_plan after the move's end (no servo, no noise).  ``beam`` None: the damped single mode
+    (k_plant, damping), in closed form; a beam: its mode 1 at large deflection (what the monitor reads
+    of the beam rig: mode 1 alone), integrated by RK4 at 20 kHz."""
     import numpy as np
 
     from .core.profiles import SineProfile
@@ -85,8 +87,19 @@ def physics_mm(distance: float, k_plan: float, periods: float, k_plant: float, d
 
     profile = SineProfile(distance, k_plan, periods)
     t = np.linspace(0.0, profile.duration, 20001)
-    x0, v0 = end_state(profile.sample(t)[2], t, k_plant, damping)
     tau = np.linspace(0.0, window_periods * 2 * math.pi / k_plan, 20001)
+    if beam is not None:
+        from .core.elastica import LargeDeflectionMode
+
+        mode = LargeDeflectionMode(beam, damping_ratio=damping)
+        q, v, _ = mode.simulate_end(profile.sample(t)[2], t)
+        xs = [q]
+        h = tau[1] - tau[0]
+        for _ in range(tau.size - 1):
+            q, v = mode.step(q, v, 0.0, 0.0, h)
+            xs.append(q)
+        return 0.5 * (max(xs) - min(xs)) * 1e3
+    x0, v0 = end_state(profile.sample(t)[2], t, k_plant, damping)
     wd = k_plant * math.sqrt(1.0 - damping**2)  # the free swing from (x0, v0), in closed form
     x = np.exp(-damping * k_plant * tau) * (x0 * np.cos(wd * tau) + (v0 + damping * k_plant * x0) / wd * np.sin(wd * tau))
     return 0.5 * float(x.max() - x.min()) * 1e3
@@ -169,7 +182,7 @@ def plan_cases(masses, k_error: float, profiles, distance: float, tune_moves: in
 def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied", "regardless"),
         out=None, distance: float = 0.41, damping: float = 0.005, noise: float = 0.002,
         window_periods: float = 3.0, report: bool = True, quiet: bool = False,
-        tune_moves: int = 0) -> tuple[list[Row], Path]:
+        tune_moves: int = 0, rig: str = "beam") -> tuple[list[Row], Path]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from nav_msgs.srv import GetPlan
@@ -221,7 +234,9 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
 
     try:
         echo(f"flexmove demo: {len(cases)} moves of {distance:g} m, masses {', '.join(f'{m:g}' for m in masses)} kg, "
-             f"k error {k_error:+.1%}, plant damping {damping:g}; session in {out}")
+             f"k error {k_error:+.1%}, plant damping {damping:g}, "
+             + ("the beam's 3 modes, mode 1 at large deflection" if rig == "beam" else "one linear mode")
+             + f"; session in {out}")
         spin_until(lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
                    60.0, "the nodes to come up")
         # a move planned before the nodes have discovered each other reaches them late
@@ -246,7 +261,10 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             label = f"m = {m:g} kg, {CASES[case]}" + (f" (n = {periods:g})" if periods else "")
             echo(f"[{i + 1}/{len(cases)}] {label}: k = {k_plant:.4g} rad/s, planner k = {k_plan:.4g} rad/s, "
                  f"about {left:.0f} s left ...", end="")
-            set_params("accelerometer", **{"sim.tip_mass": float(m), "sim.natural_frequency": 0.0})  # at rest
+            # at rest: the beam of this tip mass (its modes, the first at large deflection), or its k as one
+            # linear mode of participation 1
+            set_params("accelerometer", **{"sim.tip_mass": float(m),
+                                           "sim.natural_frequency": 0.0 if rig == "beam" else float(k_plant)})
             set_params("monitor", natural_frequency=float(k_plan), window_periods=float(window_periods))
             if case == "tune":
                 if first_of_mass:
@@ -287,7 +305,8 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                       float(v.get("damping_ratio", "nan")), level, s.message, received, info.setpoints,
                       stream["published"], lost, late,
                       row_problem(level, s.message, received, stream["published"], lost, late),
-                      physics_mm(distance, k_plan, periods, k_plant, damping, window_periods) if periods else math.nan)
+                      physics_mm(distance, k_plan, periods, k_plant, damping, window_periods,
+                                 CantileverBeam(tip_mass=m) if rig == "beam" else None) if periods else math.nan)
             rows.append(row)
             echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{stream['published']} setpoints)"
                  + ("" if row.valid else f" INVALID: {row.problem}"))

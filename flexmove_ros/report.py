@@ -173,7 +173,8 @@ def analyse(session: Session, robot, fallback_k: float = 5.78, window_periods: f
             end_ns = mv.end_ns
         w0, w1 = post_move.window_bounds(end_ns, k, window if math.isfinite(window) else 0.0, window_periods)
         window = (w1 - w0) / NS
-        metrics = post_move.evaluate(t_ns, causal, w0, w1, fs, k).metrics
+        # mode 1 alone, as the monitor reads it by default
+        metrics = post_move.evaluate(t_ns, causal, w0, w1, fs, k, mode1_ratio=post_move.MODE1_RATIO).metrics
         p, pd, pdd = platform_motion(robot, mv.rho, mv.rho_dot, mv.rho_ddot)
         d = p[-1] - p[0]
         d = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else np.array([1.0, 0.0, 0.0])

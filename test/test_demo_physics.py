@@ -25,3 +25,27 @@ def test_physics_column_is_the_damped_modes_free_swing_over_the_window(periods, 
     sol = solve_ivp(rhs, (0.0, t_end), [0.0, 0.0], t_eval=tau, rtol=1e-10, atol=1e-13, max_step=1e-3)
     expected = 0.5 * (sol.y[0].max() - sol.y[0].min()) * 1e3
     assert physics_mm(distance, k_plan, periods, k_plant, zeta, window_periods) == pytest.approx(expected, rel=2e-3)
+
+
+@pytest.mark.parametrize("periods, rel", [(2.5, 0.03)])
+def test_physics_column_of_the_beam_rig_against_the_nonlinear_chain(periods, rel):
+    """On the beam rig the column is mode 1 at large deflection: checked against the independent 8-link
+    chain (test/beam_chain.py) over the window (its modes 2.. are there too, a few um at the tip)."""
+    from beam_chain import matched
+
+    from flexmove_ros.core.beam import CantileverBeam
+    from flexmove_ros.core.profiles import SineProfile
+
+    beam = CantileverBeam(tip_mass=0.09)
+    k, zeta, window_periods = beam.natural_frequency, 0.005, 3.0
+    profile = SineProfile(0.41, k, periods)
+    t = np.linspace(0.0, profile.duration, 4001)
+    chain = matched(beam, 8, zeta)
+    t_end = profile.duration + window_periods * 2 * math.pi / k
+    sol = chain.run(t, profile.sample(t)[2], t_end)
+    tip, _ = chain.tip(sol.sol(np.linspace(profile.duration, t_end, 6001)))
+    expected = 0.5 * (tip.max() - tip.min()) * 1e3
+    got = physics_mm(0.41, k, periods, k, zeta, window_periods, beam)
+    assert got == pytest.approx(expected, rel=rel)
+    # and it is not the single mode's: participation and large deflection
+    assert abs(got / physics_mm(0.41, k, periods, k, zeta, window_periods) - 1) > 0.01

@@ -48,6 +48,8 @@ def test_demo_table_shows_the_period_tied_move_far_quieter(session):
     by_case = {r["case"]: r for r in rows}
     tied, regardless = float(by_case["tied"]["amplitude_mm"]), float(by_case["regardless"]["amplitude_mm"])
     assert regardless >= 5 * tied
+    for r in rows:  # every row as the rig's physics says (the beam's mode 1 at large deflection), nothing lost
+        assert r["problem"] == "" and float(r["amplitude_mm"]) == pytest.approx(float(r["physics_mm"]), rel=0.03), r
     assert by_case["tied"]["periods"] == "2" and by_case["regardless"]["periods"] == "2.5"
     assert "[1/2]" in stdout and "[2/2]" in stdout and "left" in stdout  # progress
     assert "± 3 ÷ 4" in (out / "table.md").read_text()  # the paper's value beside ours

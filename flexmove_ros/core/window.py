@@ -29,6 +29,9 @@ MOTION_MIN_RATIO = 0.1  # measured swing during the move / planned peak accelera
 # object swings its tip 0.2 times its peak base acceleration, a stream that reaches no one 0.001)
 
 
+MODE1_RATIO = 5.0  # the monitor's default mode1_ratio (config/monitor.yaml): mode 1 read apart from higher modes
+
+
 def window_bounds(end_ns: int, natural_frequency: float, window_s: float = 0.0,
                   window_periods: float = 3.0) -> tuple[int, int]:
     """``(from, to)`` in ns: ``window_s`` after ``end_ns``, or ``window_periods`` periods of k when 0."""
