@@ -124,7 +124,7 @@ def cmd_demo(args) -> int:
     try:
         rows, _ = demo.run(masses=args.masses, k_error=args.k_error, profiles=profiles, out=args.out,
                            distance=args.distance, damping=args.damping, noise=args.noise, report=not args.no_report,
-                           tune_moves=args.tune_moves if args.auto_tune else 0, rig=args.rig)
+                           tune_moves=args.tune_moves if args.auto_tune else 0, rig_model=args.rig)
     except demo.DemoError as exc:
         print(f"\nflexmove demo: error: {exc}", file=sys.stderr)
         return 1

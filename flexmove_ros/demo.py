@@ -182,7 +182,7 @@ def plan_cases(masses, k_error: float, profiles, distance: float, tune_moves: in
 def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied", "regardless"),
         out=None, distance: float = 0.41, damping: float = 0.005, noise: float = 0.002,
         window_periods: float = 3.0, report: bool = True, quiet: bool = False,
-        tune_moves: int = 0, rig: str = "beam") -> tuple[list[Row], Path]:
+        tune_moves: int = 0, rig_model: str = "beam") -> tuple[list[Row], Path]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from nav_msgs.srv import GetPlan
@@ -235,7 +235,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     try:
         echo(f"flexmove demo: {len(cases)} moves of {distance:g} m, masses {', '.join(f'{m:g}' for m in masses)} kg, "
              f"k error {k_error:+.1%}, plant damping {damping:g}, "
-             + ("the beam's 3 modes, mode 1 at large deflection" if rig == "beam" else "one linear mode")
+             + ("the beam's 3 modes, mode 1 at large deflection" if rig_model == "beam" else "one linear mode")
              + f"; session in {out}")
         spin_until(lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
                    60.0, "the nodes to come up")
@@ -264,7 +264,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             # at rest: the beam of this tip mass (its modes, the first at large deflection), or its k as one
             # linear mode of participation 1
             set_params("accelerometer", **{"sim.tip_mass": float(m),
-                                           "sim.natural_frequency": 0.0 if rig == "beam" else float(k_plant)})
+                                           "sim.natural_frequency": 0.0 if rig_model == "beam" else float(k_plant)})
             set_params("monitor", natural_frequency=float(k_plan), window_periods=float(window_periods))
             if case == "tune":
                 if first_of_mass:
@@ -306,7 +306,7 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                       stream["published"], lost, late,
                       row_problem(level, s.message, received, stream["published"], lost, late),
                       physics_mm(distance, k_plan, periods, k_plant, damping, window_periods,
-                                 CantileverBeam(tip_mass=m) if rig == "beam" else None) if periods else math.nan)
+                                 CantileverBeam(tip_mass=m) if rig_model == "beam" else None) if periods else math.nan)
             rows.append(row)
             echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{stream['published']} setpoints)"
                  + ("" if row.valid else f" INVALID: {row.problem}"))
