@@ -53,3 +53,5 @@ planner:
       max_std_mm: 0.5            # mm; a less precise estimate is not used
       min_amplitude_mm: 0.05     # mm; a smaller swing counts as at rest
       plan_margin: 0.3           # s after start_delay: a move from the object's state starts then
+    settle:
+      frequency_uncertainty: 0.05  # the settle leaves the object still for every k in k (1 +- this); 0 = at k only

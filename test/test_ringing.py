@@ -8,9 +8,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from flexmove_ros.core.optimal import plan_optimal
+from flexmove_ros.core.planning import PlanningError
 from flexmove_ros.core.residual import band_residual
 from flexmove_ros.core.settle import plan_settle
-from flexmove_ros.core.planning import PlanningError
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
 
 K, ZETA = 5.78, 0.005
@@ -84,3 +84,18 @@ def test_settle_refuses_an_object_already_still(robot_limits):
     robot, limits = robot_limits
     with pytest.raises(PlanningError, match="already still"):
         plan_settle(robot, limits, [0.0, 0.0, 0.0], (1.0, 0.0, 0.0), K, ZETA, (1e-4, 0.0), 0.5e-3)
+
+
+@pytest.mark.parametrize("state", [(0.02, 0.0), (0.0, 0.1)])
+def test_a_robust_settle_leaves_the_object_still_across_the_band(robot_limits, state):
+    """Settled at k alone, a 20 mm swing is left at 1.9-2.6 mm for k (1 +- 0.05); settled over that band,
+    within the tolerance everywhere in it (an independent integration of the object at the band's ends)."""
+    robot, limits = robot_limits
+    k, zeta, tol = 5.666, 0.005, 0.5e-3
+    band = np.linspace(0.95 * k, 1.05 * k, 41)
+    exact = plan_settle(robot, limits, [0, 0, 0], [1, 0, 0], k, zeta, state, tol)
+    robust = plan_settle(robot, limits, [0, 0, 0], [1, 0, 0], k, zeta, state, tol, uncertainty=0.05)
+    assert max(band_residual(exact.acceleration[:, 0], exact.t, band, zeta, state)) > 3 * tol
+    assert max(band_residual(robust.acceleration[:, 0], robust.t, band, zeta, state)) <= tol
+    for kk in (0.95 * k, 1.05 * k):
+        assert ode_residual(robust.t, robust.acceleration[:, 0], kk, zeta, state) <= tol * 1.01

@@ -27,8 +27,8 @@ from ..core.moves import plan_move
 from ..core.planning import PlanningError, Trajectory, path_samples
 from ..core.units import NS, fmt_point
 from ..core.whereabouts import Whereabouts
-from ..io.config import LIMIT_KEYS, ROBOT_KEYS, limits_from_params, robot_from_params
 from ..io import trajectory_cdr
+from ..io.config import LIMIT_KEYS, ROBOT_KEYS, limits_from_params, robot_from_params
 from ..io.move_info import describe, move_id, move_name, record
 from . import convert, params, planner_params, qos, status, streamer
 from .auto_tune import AutoTune
@@ -267,7 +267,8 @@ class PlannerNode(Node):
             start_ns, traj, info = self._ringing.planned_in_time(lambda margin_s: self._ringing.settle(
                 self._robot, self._limits(), lambda: self._where.start_of(None, time.monotonic()),
                 self._p("natural_frequency"), self._p("damping_ratio"), self._p("residual_tolerance_mm") * 1e-3,
-                self._p("start_delay"), self._p("rate_hz"), margin_s, max_duration=self._p("max_duration")))
+                self._p("start_delay"), self._p("rate_hz"), margin_s, max_duration=self._p("max_duration"),
+                uncertainty=self._p("settle.frequency_uncertainty")))
         except (PlanningError, ValueError) as exc:
             response.success, response.message = False, f"settle refused: {exc}"
         else:

@@ -17,8 +17,8 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
 from ..core.oscillation import Estimate
-from ..core.units import AXES, NS, stamp_ns
 from ..core.timecheck import why_not
+from ..core.units import AXES, NS, stamp_ns
 from .params import Spec
 
 TABLE = (
@@ -29,6 +29,8 @@ TABLE = (
     Spec("cancel.min_amplitude_mm", float, "a swing below this (mm) counts as at rest", 0.0, 1e3),
     Spec("cancel.plan_margin", float, "a move from the object's state starts this long (s) after start_delay, so "
          "that its plan is ready before the state it was planned from", 0.0, 5.0),
+    Spec("settle.frequency_uncertainty", float, "settle: the object is left still for every k in k (1 +- this); 0 = "
+         "at k only, shortest (at k (1 +- 0.05) it then leaves 1.9 mm of a 20 mm swing)", 0.0, 0.5),
 )
 
 
@@ -124,7 +126,7 @@ class RingingStart:
         return (planned_ns if info.get(TIED) else now_ns), why
 
     def settle(self, robot, limits, where, natural_frequency, damping_ratio, tolerance_m, start_delay, rate_hz,
-               margin_s=None, max_duration: float = 60.0):
+               margin_s=None, max_duration: float = 60.0, uncertainty: float = 0.0):
         """``(start_ns, trajectory, info)`` of a settle from the object's predicted state, where the robot
         is (``where()``: position and origin, as ``Whereabouts.start_of``); ``info``: its record, with
         ``start_state`` saying what it does.  ValueError (a PlanningError) says why there is none."""
@@ -136,7 +138,7 @@ class RingingStart:
             raise ValueError(f"nothing to settle from: {axis}")
         position, origin = where()
         traj = plan_settle(robot, limits, position, axis, natural_frequency, damping_ratio, state, tolerance_m,
-                           rate_hz=rate_hz, max_duration=max_duration)
+                           uncertainty=uncertainty, rate_hz=rate_hz, max_duration=max_duration)
         self.in_time(start_ns)
         text = (f"settling a swing of ±{amplitude * 1e3:.3g} mm in {traj.t[-1]:.3f} s of motion along "
                 f"{'xyz'[int(np.argmax(np.abs(axis)))]}")
