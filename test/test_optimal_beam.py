@@ -106,3 +106,24 @@ def test_a_move_beyond_the_swing_or_stress_limit_is_refused():
     with pytest.raises(PlanningError, match="MPa during the move, beyond"):
         plan_move(robot_from_params(d), limits_from_params(d), [-0.205, 0, 0], [0.205, 0, 0], "optimal",
                   MoveSettings(**settings, max_stress=150e6))
+
+
+@pytest.mark.parametrize("distance", [0.05, 0.2])
+def test_auto_picks_only_a_candidate_that_holds_on_the_beam(distance):
+    """Every candidate auto may pick (sine, shaped, optimal) is judged on the beam: mode 1's residual times
+    its participation over the band (closed form), and mode 2's acceleration."""
+    from flexmove_ros.core.moves import MoveSettings, plan_move
+    from flexmove_ros.core.optimal import beam_flexibility
+    from flexmove_ros.core.residual import band_residual
+
+    k = BEAM.natural_frequency
+    flex = beam_flexibility(BEAM, 3, True, 2 * np.pi * 40.0, k, ZETA)
+    p = default_params("planner")
+    move = plan_move(robot_from_params(p), limits_from_params(p), [-distance / 2, 0, 0], [distance / 2, 0, 0], "auto",
+                     MoveSettings(natural_frequency=k, damping_ratio=ZETA, flexibility=flex))
+    u, t = move.trajectory.acceleration[:, 0], move.trajectory.t
+    g = BEAM.modes(1)[0].tip_participation
+    assert g * max(band_residual(u, t, np.linspace(0.95 * k, 1.05 * k, 81), ZETA)) <= 1e-3 * 1.001
+    w2, g2 = flex.higher[0]
+    grid = np.linspace(0.9 * w2, 1.1 * w2, 201)
+    assert abs(g2) * max(grid**2 * band_residual(u, t, grid, ZETA)) <= 1e-3 * k * k

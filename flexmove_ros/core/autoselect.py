@@ -16,11 +16,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .orthoglide import Orthoglide
-from .planning import Limits, PlanningError, Trajectory, _check_endpoints, _line, _rigid_on_line, check_trajectory
-from .planning import plan_sine, sample_count, sample_line
+from .planning import (
+    Limits,
+    PlanningError,
+    Trajectory,
+    _check_endpoints,
+    _line,
+    _rigid_on_line,
+    check_trajectory,
+    plan_sine,
+    sample_count,
+    sample_line,
+)
 from .profiles import SineProfile
-from .rigid import RigidProfile, ShapedProfile
 from .residual import residual_band
+from .rigid import RigidProfile, ShapedProfile
 from .shapers import SHAPERS, residual_ratio
 
 BAND_SAMPLES = 81
@@ -142,10 +152,12 @@ def screen(length: float, limits: Limits, natural_frequency: float, damping_rati
 
 
 def plan_auto(robot: Orthoglide, limits: Limits, start, goal, natural_frequency: float, damping_ratio: float,
-              uncertainty: float, tolerance_m: float, rate_hz: float = 1500.0, max_duration: float = 60.0) -> Choice:
+              uncertainty: float, tolerance_m: float, rate_hz: float = 1500.0, max_duration: float = 60.0,
+              flex=None) -> Choice:
     """The fastest candidate whose worst-case residual over k(1 +- uncertainty) is within
     ``tolerance_m``, that lasts at most ``max_duration`` s and that the robot can follow;
-    ``PlanningError`` saying why when none is."""
+    ``PlanningError`` saying why when none is.  ``flex`` (``optimal.Flexibility``): a candidate must
+    also hold on the object's participation, higher modes and large deflection (``optimal.verify``)."""
     start, goal, length = _line(start, goal)
     _check_endpoints(robot, start, goal)
     if not (math.isfinite(tolerance_m) and tolerance_m > 0):
@@ -182,12 +194,29 @@ def plan_auto(robot: Orthoglide, limits: Limits, start, goal, natural_frequency:
                     cand.feasible = False
                     cand.note = "slowed for the actuator limits, then above the tolerance"
                     continue
+        if flex is not None:
+            problem = _beam_problem(traj, start, goal, natural_frequency, damping_ratio, uncertainty, tolerance_m, flex)
+            if problem is not None:
+                cand.feasible, cand.note = False, problem
+                continue
         cand.chosen = True
         return Choice(traj, cand, cands)
     best = min(cands, key=lambda c: c.worst_residual)
     raise PlanningError(
         f"no candidate keeps the residual within {tolerance_m * 1e3:g} mm over k = {natural_frequency:.4g} rad/s "
         f"± {100 * uncertainty:g} %; the best is {best.name} with {best.worst_residual * 1e3:.3g} mm")
+
+
+def _beam_problem(traj, start, goal, k, zeta, uncertainty, tolerance_m, flex) -> str | None:
+    """Why a candidate does not hold on the real object (``optimal.verify``), or None."""
+    from .optimal import VERIFY_BAND, Robustness, verify
+
+    spec = Robustness(float(k), float(zeta), float(uncertainty), float(tolerance_m))
+    d = (goal - start) / np.linalg.norm(goal - start)
+    found = verify(traj.acceleration @ d, traj.t, spec, band(k, uncertainty, VERIFY_BAND), flex)
+    if found["worst"] <= spec.allowed:
+        return None
+    return f"on the object's modes and large deflection it leaves {found['worst'] * 1e3:.3g} mm (as mode 1)"
 
 
 def _scale_of(name: str) -> float:

@@ -132,7 +132,7 @@ def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
         best = None
     try:
         choice = plan_auto(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
-                           s.residual_tolerance, s.rate_hz, max_duration=s.max_duration)
+                           s.residual_tolerance, s.rate_hz, max_duration=s.max_duration, flex=s.flexibility)
     except PlanningError:
         if best is None:
             raise
