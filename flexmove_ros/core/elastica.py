@@ -113,13 +113,36 @@ class LargeDeflectionMode:
         return -(self.load * u + self.damping * v + force + 0.5 * dm * v * v) / m
 
     def step(self, q: float, v: float, u0: float, u1: float, h: float) -> tuple:
-        """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4)."""
-        f, um = self.accel, 0.5 * (u0 + u1)
-        k1q, k1v = v, f(q, v, u0)
-        k2q, k2v = v + 0.5 * h * k1v, f(q + 0.5 * h * k1q, v + 0.5 * h * k1v, um)
-        k3q, k3v = v + 0.5 * h * k2v, f(q + 0.5 * h * k2q, v + 0.5 * h * k2v, um)
-        k4q, k4v = v + h * k3v, f(q + h * k3q, v + h * k3v, u1)
-        return (q + h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q), v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
+        """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4;
+        ``accel`` written out four times, for the rig's 1.5 kHz)."""
+        mc, fc, dc = self._m_list, self._f_list, self._dm_list
+        qm2, load, damp, stiff = (float(x) for x in (1.0 / (self.q_max * self.q_max), self.load, self.damping,
+                                                      self._stiff_scale))
+        q, v, u0, u1, h = float(q), float(v), float(u0), float(u1), float(h)
+        um = 0.5 * (u0 + u1)
+
+        def acc(qq, vv, uu):
+            z = qq * qq * qm2
+            if z > 1.0:
+                self.beyond += 1
+                z = 1.0
+            m = f = dm = 0.0
+            for c in mc:
+                m = m * z + c
+            for c in fc:
+                f = f * z + c
+            for c in dc:
+                dm = dm * z + c
+            return -(load * uu + damp * vv + qq * stiff * f + 0.5 * qq * dm * vv * vv) / m
+
+        k1v = acc(q, v, u0)
+        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * k1v
+        k2v = acc(q2, v2, um)
+        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * k2v
+        k3v = acc(q3, v3, um)
+        q4, v4 = q + h * v3, v + h * k3v
+        k4v = acc(q4, v4, u1)
+        return (q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4), v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
 
     def root_curvature(self, q: float) -> float:
         """Curvature (1/m) at the clamped root (slope 0 there)."""

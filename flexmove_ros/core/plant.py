@@ -73,89 +73,115 @@ class SingleModePlant:
         return states, -(k * k * states[:, 0] + 2.0 * zeta * k * states[:, 1])
 
 
+LINEAR_BELOW = 2e-3  # m: a large-deflection mode swinging less than this is stepped as its linear limit
+SMALL_INPUT = 0.05  # m/s^2: ... while the base accelerates less than this
+
+
 class BeamPlant:
     """Several bending modes driven through the base, each ``y_i'' + 2 zeta w_i y_i' + w_i^2 y_i =
     -g_i u`` (``beam.Mode``: frequency ``w_i``, tip participation ``g_i``), the first one optionally at
     large deflection (``elastica.LargeDeflectionMode``, stepped by RK4 on the same first-order hold).
     The tip's deflection relative to the base is the sum of the modes'; the accelerometer on it reads
     its absolute acceleration ``u + sum y_i''``.  The same interface as ``SingleModePlant``; one mode
-    with ``g = 1`` and no large deflection is that plant exactly."""
+    with ``g = 1`` and no large deflection is that plant exactly.  A step is plain Python on floats
+    (a few microseconds: the rig steps it at 1.5 kHz)."""
 
     def __init__(self, modes, damping_ratio: float = 0.0, large=None):
         """``modes``: ``(frequency rad/s, tip participation)`` pairs, or ``beam.Mode``s; ``large``: a
         ``LargeDeflectionMode`` standing for the first of them."""
-        pairs = [(m.frequency, m.tip_participation) if hasattr(m, "frequency") else (float(m[0]), float(m[1]))
-                 for m in modes]
+        pairs = [(float(m.frequency), float(m.tip_participation)) if hasattr(m, "frequency")
+                 else (float(m[0]), float(m[1])) for m in modes]
         if not pairs:
             raise ValueError("a beam plant needs at least one mode")
         zeta = float(damping_ratio)
         self.large = large
         linear = pairs[1:] if large is not None else pairs
         self._linear = [SingleModePlant(w, zeta) for w, _ in linear]
-        self._gains = np.array([g for _, g in linear])
-        w = np.array([w for w, _ in linear])
-        # y_i'' = -g_i u - (w_i^2 y_i + 2 zeta w_i y_i'): the second part as one dot with the flat state
-        self._read = np.ravel(np.column_stack([w * w, 2.0 * zeta * w])) if linear else np.zeros(0)
-        self._gain_sum = float(self._gains.sum())
+        self._gains = [g for _, g in linear]
+        # y_i'' = -g_i u - (w_i^2 y_i + 2 zeta w_i y_i')
+        self._read = [(w * w, 2.0 * zeta * w) for w, _ in linear]
+        self._gain_sum = sum(self._gains)
         self.frequencies = np.array([w for w, _ in pairs])
         self.participations = np.array([g for _, g in pairs])
         self.natural_frequency, self.damping_ratio = pairs[0][0], zeta
         self._cache: dict = {}
+        # below LINEAR_BELOW of swing the large-deflection mode is stepped as its linear limit, exactly
+        self._mode1 = None if large is None else SingleModePlant(large.natural_frequency, zeta)
+        self._small = None if large is None else (LINEAR_BELOW**2, (LINEAR_BELOW * large.natural_frequency) ** 2)
         self.reset()
 
     def reset(self) -> None:
-        self._flat = np.zeros(2 * len(self._linear))  # (y, y') of each linear mode, one after the other
+        self._y = [[0.0, 0.0] for _ in self._linear]  # (y, y') of each linear mode
         self.q = self.qd = 0.0  # the large-deflection mode's deflection and rate
         self._u = 0.0
 
     @property
     def modal(self) -> np.ndarray:
         """(y, y') of each linear mode (rows)."""
-        return self._flat.reshape(-1, 2)
+        return np.array(self._y, dtype=float).reshape(-1, 2)
 
     @property
     def state(self) -> np.ndarray:
         """``(x, x')``: the tip's deflection relative to the base and its rate, over every mode."""
-        return np.array([self._flat[0::2].sum() + self.q, self._flat[1::2].sum() + self.qd])
+        return np.array([sum(y[0] for y in self._y) + self.q, sum(y[1] for y in self._y) + self.qd])
 
-    def _matrices(self, h: float):
+    def _matrices(self, h: float) -> list:
         key = round(h * 1e12)
         mats = self._cache.get(key)
         if mats is None:
-            n = len(self._linear)
-            phi, g0, g1 = np.zeros((2 * n, 2 * n)), np.zeros(2 * n), np.zeros(2 * n)
-            for i, (plant, g) in enumerate(zip(self._linear, self._gains)):
+            mats = []
+            for plant, g in zip(self._linear, self._gains):
                 p, a, b = plant._step_matrices(h)
-                phi[2 * i:2 * i + 2, 2 * i:2 * i + 2], g0[2 * i:2 * i + 2], g1[2 * i:2 * i + 2] = p, g * a, g * b
+                mats.append(tuple(float(x) for x in (p[0, 0], p[0, 1], p[1, 0], p[1, 1], g * a[0], g * a[1], g * b[0],
+                                                     g * b[1])))
             if len(self._cache) > 64:
                 self._cache.clear()
-            mats = self._cache[key] = (phi, g0, g1)
+            self._cache[key] = mats
         return mats
 
     def step(self, u0: float, u1: float, h: float) -> None:
         """Advance by ``h`` s with the base acceleration going linearly from ``u0`` to ``u1`` (the
         state is ``state``; not returned, to keep a step cheap)."""
-        if self._flat.size:
-            phi, g0, g1 = self._matrices(h)
-            self._flat = phi @ self._flat + g0 * u0 + g1 * ((u1 - u0) / h)
+        u0, u1 = float(u0), float(u1)
+        slope = (u1 - u0) / h
+        for y, (p00, p01, p10, p11, a0, a1, b0, b1) in zip(self._y, self._matrices(h)):
+            x, v = y
+            y[0] = p00 * x + p01 * v + a0 * u0 + b0 * slope
+            y[1] = p10 * x + p11 * v + a1 * u0 + b1 * slope
         if self.large is not None:
-            self.q, self.qd = self.large.step(self.q, self.qd, u0, u1, h)
+            q, qd = self.q, self.qd
+            if q * q < self._small[0] and qd * qd < self._small[1] and abs(u0) + abs(u1) < SMALL_INPUT:
+                # a swing of a few mm, freely or nearly (the rig at rest, or ringing down): the mode's
+                # nonlinear terms are (q / q_max)^2 ~ 1e-4 of it, and its linear step costs a seventh
+                p, a, b = self._mode1._step_matrices(h)
+                g = self.large.participation
+                self.q = p[0, 0] * q + p[0, 1] * qd + g * (a[0] * u0 + b[0] * slope)
+                self.qd = p[1, 0] * q + p[1, 1] * qd + g * (a[1] * u0 + b[1] * slope)
+                self.q, self.qd = float(self.q), float(self.qd)
+            else:
+                self.q, self.qd = self.large.step(q, qd, u0, u1, h)
         self._u = u1
 
     def mode_accelerations(self) -> np.ndarray:
         """``y_i''`` of each mode (the first the large-deflection one when there is one) at the last step."""
-        w = self._read.reshape(-1, 2)
-        lin = -(self._gains * self._u + w[:, 0] * self.modal[:, 0] + w[:, 1] * self.modal[:, 1])
-        if self.large is None:
-            return lin
-        return np.concatenate([[self.large.accel(self.q, self.qd, self._u)], lin])
+        lin = [-(g * self._u + w2 * y[0] + c * y[1]) for g, (w2, c), y in zip(self._gains, self._read, self._y)]
+        if self.large is not None:
+            lin.insert(0, self.large.accel(self.q, self.qd, self._u))
+        return np.array(lin)
 
     def tip_acceleration(self, state=None) -> float:
         """Absolute acceleration of the tip, ``u + sum y_i''``."""
-        acc = self._u * (1.0 - self._gain_sum) - float(self._read @ self._flat)
+        acc = self._u * (1.0 - self._gain_sum)
+        for (w2, c), y in zip(self._read, self._y):
+            acc -= w2 * y[0] + c * y[1]
         if self.large is not None:
-            acc += self.large.accel(self.q, self.qd, self._u)
-        return acc
+            q, qd, u = self.q, self.qd, self._u
+            if q * q < self._small[0] and qd * qd < self._small[1] and abs(u) < SMALL_INPUT:
+                w = self.large.natural_frequency
+                acc -= self.large.participation * u + w * w * q + 2.0 * self.damping_ratio * w * qd
+            else:
+                acc += self.large.accel(q, qd, u)
+        return float(acc)
 
     def simulate(self, u, h: float):
         """As ``SingleModePlant.simulate``: the states (N x 2, over every mode) and tip accelerations."""
