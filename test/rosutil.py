@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import atexit
+import contextlib
 import os
 import signal
 import subprocess
@@ -332,3 +333,33 @@ class Driver:
         self._tap.close()
         self._executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()
+
+
+@contextlib.contextmanager
+def loop_probe(procs: dict):
+    """A probe of a started planner + accelerometer + monitor set (``procs``, after ``isolate`` and
+    ``rclpy.init``): once the monitor filters samples and the planner sees the monitor and the robot,
+    ``(probe, residual_oscillation statuses, state)`` with the stream (raw) and /diagnostics recorded;
+    afterwards every node is stopped and must have exited 0."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from sensor_msgs.msg import Imu
+    from trajectory_msgs.msg import JointTrajectory
+
+    probe = Probe()
+    statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
+    filtered = probe.record(Imu, "accel_filtered")
+    assert probe.spin_until(lambda: len(filtered) > 50, 30), procs["accelerometer"].log() + procs["monitor"].log()
+    probe.forget("accel_filtered")
+    wait_planner_sees(probe, 1, stream=1)  # the monitor; the simulated robot on the stream
+    state = {"procs": procs, "stream": probe.record_raw(JointTrajectory, "joint_trajectory"),
+             "diags": probe.record(DiagnosticArray, "/diagnostics")}
+    try:
+        yield probe, statuses, state
+    finally:
+        probe.destroy_node()
+        rclpy.shutdown()
+        for p in procs.values():
+            p.stop()
+    for name, p in procs.items():
+        assert p.proc.returncode == 0, name + p.log()[-2000:]

@@ -8,11 +8,9 @@ import math
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.srv import GetPlan
-from rosutil import LATCHED, NodeProcess, Probe, isolate, wait_planner_sees
-from sensor_msgs.msg import Imu
-from trajectory_msgs.msg import JointTrajectory
+from rosutil import NodeProcess, isolate, loop_probe
 
 from flexmove_ros.core.beam import CantileverBeam
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
@@ -42,21 +40,9 @@ def rig(tmp_path_factory):
                                                               "-p", f"window_periods:={WINDOW_PERIODS}"],
                                log_path=logs / "monitor.log"),
     }
-    probe = Probe()
-    statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
-    filtered = probe.record(Imu, "accel_filtered")
-    assert probe.spin_until(lambda: len(filtered) > 50, 30), procs["accelerometer"].log() + procs["monitor"].log()
-    probe.forget("accel_filtered")
-    wait_planner_sees(probe, 1, stream=1)
-    state = {"at": A, "procs": procs, "stream": probe.record_raw(JointTrajectory, "joint_trajectory"),
-             "diags": probe.record(DiagnosticArray, "/diagnostics")}
-    yield probe, statuses, state
-    probe.destroy_node()
-    rclpy.shutdown()
-    for p in procs.values():
-        p.stop()
-    for name, p in procs.items():
-        assert p.proc.returncode == 0, name + p.log()[-2000:]
+    with loop_probe(procs) as (probe, statuses, state):
+        state.update(at=A)
+        yield probe, statuses, state
 
 
 def _truth_mm(state, since: int) -> tuple:

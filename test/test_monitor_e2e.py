@@ -5,16 +5,15 @@ import math
 import numpy as np
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.srv import GetPlan
+from rosutil import NodeProcess, isolate, latest_status, loop_probe, wait_planner_sees
 from sensor_msgs.msg import Imu
-from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.core.planning import plan_rigid
 from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.residual import residual_vibration
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
-from rosutil import LATCHED, NodeProcess, Probe, isolate, latest_status, wait_planner_sees
 
 pytestmark = pytest.mark.timeout(400)
 K_PLAN = 5.78
@@ -37,22 +36,9 @@ def rig(tmp_path_factory):
         "monitor": NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K_PLAN}"],
                                log_path=logs / "monitor.log"),
     }
-    probe = Probe()
-    statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
-    filtered = probe.record(Imu, "accel_filtered")
-    assert probe.spin_until(lambda: len(filtered) > 50, 30), procs["accelerometer"].log() + procs["monitor"].log()
-    probe.forget("accel_filtered")
-    wait_planner_sees(probe, 1, stream=1)  # the monitor; the simulated robot on the stream
-    state = {"at": A, "logs": logs, "procs": procs, "plant": (K_PLAN, ZETA),
-             "stream": probe.record_raw(JointTrajectory, "joint_trajectory"),
-             "diags": probe.record(DiagnosticArray, "/diagnostics")}
-    yield probe, statuses, state
-    probe.destroy_node()
-    rclpy.shutdown()
-    for p in procs.values():
-        p.stop()
-    for name, p in procs.items():
-        assert p.proc.returncode == 0, name + p.log()[-2000:]
+    with loop_probe(procs) as (probe, statuses, state):
+        state.update(at=A, logs=logs, plant=(K_PLAN, ZETA))
+        yield probe, statuses, state
 
 
 def move(rig):

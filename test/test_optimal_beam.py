@@ -18,13 +18,19 @@ BEAM = CantileverBeam(tip_mass=0.09)
 ZETA = 0.005
 
 
-def test_the_exact_k_move_is_corrected_for_large_deflection_and_bounds_mode_2():
+def _paper_move(uncertainty: float):
+    """The paper's 0.41 m move, optimal for the beam's mode 1 (participation, large deflection) and mode 2."""
     modes = BEAM.modes(3)
     flex = Flexibility(modes[0].tip_participation, ((modes[1].frequency, modes[1].tip_participation),),
                        large=LargeDeflectionMode(BEAM, modes[0], ZETA))
     p = default_params("planner")
     traj = plan_optimal(robot_from_params(p), limits_from_params(p), [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0],
-                        modes[0].frequency, ZETA, 0.0, 1e-3, flex=flex, max_solve_s=60.0)
+                        modes[0].frequency, ZETA, uncertainty, 1e-3, flex=flex, max_solve_s=60.0)
+    return traj, modes
+
+
+def test_the_exact_k_move_is_corrected_for_large_deflection_and_bounds_mode_2():
+    traj, _ = _paper_move(0.0)
     u, t = traj.acceleration[:, 0], traj.t
     chain = Chain(BEAM, 8, ZETA, stiffness_scale=(BEAM.natural_frequency / Chain(BEAM, 8).frequencies[0]) ** 2)
     x, v = chain.tip(chain.run(t, u, t[-1]).y[:, -1])
@@ -38,13 +44,7 @@ def test_the_exact_k_move_is_corrected_for_large_deflection_and_bounds_mode_2():
 
 @pytest.fixture(scope="module")
 def robust_move():
-    modes = BEAM.modes(3)
-    flex = Flexibility(modes[0].tip_participation, ((modes[1].frequency, modes[1].tip_participation),),
-                       large=LargeDeflectionMode(BEAM, modes[0], ZETA))
-    p = default_params("planner")
-    traj = plan_optimal(robot_from_params(p), limits_from_params(p), [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0],
-                        modes[0].frequency, ZETA, 0.05, 1e-3, flex=flex, max_solve_s=60.0)
-    return traj, modes
+    return _paper_move(0.05)
 
 
 def test_the_robust_move_is_within_its_claims_by_its_own_verification(robust_move):
