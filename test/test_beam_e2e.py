@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
-from nav_msgs.srv import GetPlan
 from rosutil import NodeProcess, isolate, loop_probe
+from test_monitor_e2e import move  # the same move and checks
 
 from flexmove_ros.core.beam import CantileverBeam
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
@@ -64,27 +64,11 @@ def _truth_mm(state, since: int) -> tuple:
     return 0.5 * (max(xs) - min(xs)) * 1e3
 
 
-def _move(rig):
-    probe, statuses, state = rig
-    goal = B if state["at"] == A else A
-    since = len(state["stream"].sent_ns())
-    req = GetPlan.Request()
-    req.goal.pose.position.x = goal[0]
-    resp = probe.call(GetPlan, "plan_move", req, timeout=60)
-    assert resp.plan.poses, state["procs"]["planner"].log()[-2000:]
-    state["at"] = goal
-    stamp = resp.plan.poses[0].header.stamp
-    name = f"move {stamp.sec}.{stamp.nanosec:09d}"
-    assert probe.spin_until(lambda: any(s.name == name for s in statuses), 60), state["procs"]["monitor"].log()
-    status = next(s for s in statuses if s.name == name)
-    probe.spin_for(0.3)
-    return status, {kv.key: kv.value for kv in status.values}, since
-
-
 def test_optimal_on_the_beam_holds_and_the_monitor_reads_mode_1(rig):
     _, _, state = rig
     for _ in range(3):  # a stream held back beyond its look-ahead on a busy machine: invalid, said so; again
-        status, values, since = _move(rig)
+        since = len(state["stream"].sent_ns())
+        status, values = move(rig)  # nothing lost or late on the way (the rig's counts), checked there
         if "beyond its look-ahead" not in status.message:
             break
         assert status.level == DiagnosticStatus.ERROR and values["amplitude_mm"] == "nan"
