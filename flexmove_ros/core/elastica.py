@@ -38,11 +38,11 @@ class LargeDeflectionMode:
         x, slope, curv = mode.x, mode.slope, mode.curvature
         mu, ei, tip, inertia = beam.mass_per_length, beam.bending_stiffness, beam.tip_mass, beam.tip_inertia
         w = simpson_weights(x)
-        self.q_max = MAX_SLOPE / float(np.max(np.abs(slope)))  # m of tip deflection
-        self.load = mu * float(w @ mode.shape) + tip  # P
+        self.q_max = float(MAX_SLOPE / np.max(np.abs(slope)))  # m of tip deflection
+        self.load = float(mu * (w @ mode.shape) + tip)  # P
         self.mass0 = mode.modal_mass
         self.participation = self.load / self.mass0
-        self.damping = 2.0 * self.damping_ratio * mode.frequency * self.mass0
+        self.damping = float(2.0 * self.damping_ratio * mode.frequency * self.mass0)
         z = np.linspace(0.0, 1.0, 161)
         q = self.q_max * np.sqrt(z)
         masses, forces = [], []
@@ -61,7 +61,7 @@ class LargeDeflectionMode:
         self._dm = np.polynomial.polynomial.polyder(self._m) * (2.0 / self.q_max**2)  # m'(q) = q * this(z)
         self._m_list, self._f_list, self._dm_list = (c[::-1].tolist() for c in (self._m, self._f, self._dm))
         # the linear stiffness the fit gives, held to the mode's exactly (the quadrature's hair)
-        self._stiff_scale = mode.stiffness / float(np.polynomial.polynomial.polyval(0.0, self._f))
+        self._stiff_scale = float(mode.stiffness / np.polynomial.polynomial.polyval(0.0, self._f))
         self.beyond = 0  # evaluations beyond q_max (held at its edge)
         self.scale = 1.0  # of the frequency (``scaled``)
 
@@ -102,39 +102,26 @@ class LargeDeflectionMode:
         return q * self._stiff_scale * _horner(self._f_list, min((q / self.q_max) ** 2, 1.0))
 
     def accel(self, q: float, v: float, u: float) -> float:
-        """``q''`` (m/s^2) at deflection ``q``, its rate ``v`` and the base acceleration ``u``."""
-        z = (q / self.q_max) ** 2
+        """``q''`` (m/s^2) at deflection ``q``, its rate ``v`` and the base acceleration ``u`` (plain
+        floats: the rig evaluates it four times a sample at 1.5 kHz)."""
+        z = q * q / (self.q_max * self.q_max)
         if z > 1.0:
             self.beyond += 1
             z = 1.0
-        m = _horner(self._m_list, z)
-        dm = q * _horner(self._dm_list, z)
-        force = q * self._stiff_scale * _horner(self._f_list, z)
-        return -(self.load * u + self.damping * v + force + 0.5 * dm * v * v) / m
+        m = f = dm = 0.0
+        for c in self._m_list:
+            m = m * z + c
+        for c in self._f_list:
+            f = f * z + c
+        for c in self._dm_list:
+            dm = dm * z + c
+        return -(self.load * u + self.damping * v + q * self._stiff_scale * f + 0.5 * q * dm * v * v) / m
 
     def step(self, q: float, v: float, u0: float, u1: float, h: float) -> tuple:
-        """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4;
-        ``accel`` written out four times, for the rig's 1.5 kHz)."""
-        mc, fc, dc = self._m_list, self._f_list, self._dm_list
-        qm2, load, damp, stiff = (float(x) for x in (1.0 / (self.q_max * self.q_max), self.load, self.damping,
-                                                      self._stiff_scale))
+        """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4)."""
+        acc = self.accel
         q, v, u0, u1, h = float(q), float(v), float(u0), float(u1), float(h)
         um = 0.5 * (u0 + u1)
-
-        def acc(qq, vv, uu):
-            z = qq * qq * qm2
-            if z > 1.0:
-                self.beyond += 1
-                z = 1.0
-            m = f = dm = 0.0
-            for c in mc:
-                m = m * z + c
-            for c in fc:
-                f = f * z + c
-            for c in dc:
-                dm = dm * z + c
-            return -(load * uu + damp * vv + qq * stiff * f + 0.5 * qq * dm * vv * vv) / m
-
         k1v = acc(q, v, u0)
         q2, v2 = q + 0.5 * h * v, v + 0.5 * h * k1v
         k2v = acc(q2, v2, um)
