@@ -21,6 +21,14 @@ duration is found by bisection between the rigid time-optimal move (a lower boun
 adds constraints) and a feasible one.  The result is verified afterwards on the sampled trajectory
 with the exact residual over a fine grid of the band, never taken from the solver; if the check
 fails the tolerance given to the solver is tightened and the search repeated.
+
+On a real beam (``Flexibility``, ``beam_flexibility``) the same program also takes mode 1's tip
+participation (its rows scaled by it), bounds each higher mode below the monitor's filter over
+``frequency (1 +- HIGHER_BAND)`` (rows of its residual acceleration, read as mode 1 would be), and is
+corrected for large deflection: the move found is simulated on ``elastica.LargeDeflectionMode`` at the
+program's frequencies and the end state it leaves beyond the linear mode is fed back as a shift of the
+end state (``extra``), until the large-deflection residual over the band, verified on the sampled
+move, is within LARGE_MARGIN of the tolerance (``verify``).
 """
 
 from __future__ import annotations
