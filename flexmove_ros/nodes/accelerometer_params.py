@@ -12,6 +12,7 @@ from ..core.sensor import SensorModel
 from ..core.simulation import RigConfig
 from ..core.units import AXES
 from ..io import fa101
+from . import params
 from .params import Spec
 
 SOURCES = ("simulated", "udp", "csv")
@@ -52,10 +53,8 @@ TABLE = (
          "0 = the beam's modes (sim.modes, sim.large_deflection)", 0.0, 1e4),
     Spec("sim.modes", int, "bending modes of the beam simulated (with sim.natural_frequency 0)", 1, 6),
     Spec("sim.large_deflection", bool, "the beam's first mode at large deflection (elastica; with sim.natural_frequency 0)"),
-    Spec("sim.beam.tip_inertia", float, "rotary inertia of the tip mass about its centre (kg m^2)", 0.0, 1e3),
     Spec("sim.tip_mass", float, "tip mass (kg)", 0.0, 1e3),
-    *(Spec(f"sim.beam.{name}", float, f"beam {name} (SI)", 1e-12, 1e15)
-      for name in ("length", "width", "thickness", "youngs_modulus", "density")),
+    *params.beam_specs("sim.beam."),
     Spec("sim.damping_ratio", float, "damping ratio of the object", 0.0, 0.99),
     Spec("sim.direction", "floats", "flexible axis of the beam (unit 3-vector)"),
     Spec("sim.noise_std", float, "white sensor noise (m/s^2)", 0.0, 1e3),
@@ -72,9 +71,7 @@ def rig_config(p: dict) -> RigConfig:
     k = float(p["sim.natural_frequency"])
     beam = None
     if k == 0.0:
-        beam = CantileverBeam(length=p["sim.beam.length"], width=p["sim.beam.width"], thickness=p["sim.beam.thickness"],
-                              youngs_modulus=p["sim.beam.youngs_modulus"], density=p["sim.beam.density"],
-                              tip_mass=p["sim.tip_mass"], tip_inertia=p["sim.beam.tip_inertia"])
+        beam = CantileverBeam(*params.beam_values(p, "sim.beam.", p["sim.tip_mass"]))
         k = beam.natural_frequency
     return RigConfig(natural_frequency=k, damping_ratio=float(p["sim.damping_ratio"]),
                      direction=tuple(float(x) for x in p["sim.direction"]), noise_std=float(p["sim.noise_std"]),

@@ -83,6 +83,21 @@ def positive(value) -> bool:
     return True
 
 
+BEAM_SHAPE = ("length", "width", "thickness", "youngs_modulus", "density")
+
+
+def beam_specs(prefix: str) -> tuple:
+    """The beam's geometry and material (SI) and its tip's rotary inertia, as parameters under ``prefix``."""
+    return (*(Spec(f"{prefix}{name}", float, f"beam {name} (SI)", 1e-12, 1e15) for name in BEAM_SHAPE),
+            Spec(f"{prefix}tip_inertia", float, "the tip mass's rotary inertia about its centre (kg m^2)", 0.0, 1e3))
+
+
+def beam_values(p: dict, prefix: str, tip_mass: float) -> tuple:
+    """``(length, width, thickness, youngs_modulus, density, tip_mass, tip_inertia)`` of the ``beam_specs``
+    values in ``p``: a ``core.beam.CantileverBeam``'s fields, in order."""
+    return (*(float(p[f"{prefix}{name}"]) for name in BEAM_SHAPE), float(tip_mass), float(p[f"{prefix}tip_inertia"]))
+
+
 def declare_robot(node, defaults: dict, read_only: bool) -> None:
     """Declare the Orthoglide geometry parameters (``robot.*``) with ``defaults``."""
     from ..io.config import ROBOT_KEYS

@@ -65,10 +65,8 @@ TABLE = (
          "deflection"),
     Spec("beam.bound_below_hz", float, "optimal with beam.modes: the higher modes below this are bounded (Hz); twice "
          "the monitor's filter cut-off", 0.0, 1e4),
-    *(Spec(f"beam.{name}", float, f"beam {name} (SI)", 1e-12, 1e15)
-      for name in ("length", "width", "thickness", "youngs_modulus", "density")),
+    *params.beam_specs("beam."),
     Spec("beam.tip_mass", float, "the beam's tip mass (kg)", 0.0, 1e3),
-    Spec("beam.tip_inertia", float, "the tip mass's rotary inertia about its centre (kg m^2)", 0.0, 1e3),
     Spec("beam.max_deflection_mm", float, "optimal with large deflection: a move swinging the tip further from the "
          "platform is refused (mm)", 0.0, 1e4),
     Spec("beam.max_stress_mpa", float, "optimal with large deflection: a move bending the beam's root harder is "
@@ -93,7 +91,7 @@ def refusal(new: dict) -> str | None:
     if not (isinstance(n, float) and math.isfinite(n) and (n == 0.0 or n >= 2.0)):
         return f"periods must be 0 (smallest allowed) or >= 2, got {n!r}"
     try:
-        _beam(*(float(new[name]) for name in BEAM))
+        _beam(*params.beam_values(new, "beam.", new["beam.tip_mass"]))
     except (ValueError, TypeError) as exc:
         return f"beam refused: {exc}"
     return None
@@ -152,7 +150,8 @@ def move_settings(value, initial_state=None, object_axis=None) -> MoveSettings:
     """The settings a move is planned with, from the parameters (``value(name)``), in SI units."""
     flex = None
     if value("beam.modes") > 0:
-        flex = _flexibility(tuple(float(value(name)) for name in BEAM), int(value("beam.modes")),
+        flex = _flexibility(params.beam_values({n: value(n) for n in BEAM}, "beam.", value("beam.tip_mass")),
+                            int(value("beam.modes")),
                             bool(value("beam.large_deflection")), float(value("beam.bound_below_hz")),
                             float(value("natural_frequency")), float(value("damping_ratio")))
     deflection, stress = value("beam.max_deflection_mm"), value("beam.max_stress_mpa")
