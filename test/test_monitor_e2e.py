@@ -85,23 +85,37 @@ def streamed(rig, since: int):
     """``(residual mm, stalled)`` of the stream's setpoints from ``since`` (a count of recorded messages):
     the rig's own model (servos, kinematics, plant) fed them at the times they were sent, look-ahead
     included, and whether the stream stalled beyond its look-ahead (the planner then says so).  A closed
-    form describes the move only when it did not."""
-    from flexmove_ros.core.simulation import RigConfig, VirtualRig
-
+    form describes the move only when it did not.  ``rig[2]["how"]`` says how the stream went, for an
+    assertion's message: the same messages taken on time (each when its stamp says) and the largest
+    delays, so that a miss tells a stream that fell behind from a plan that differs."""
     probe, _, state = rig
     box = state["stream"]
     probe.spin_for(0.2)
-    sent = box.sent_ns()[since:]
+    sent, messages = box.sent_ns()[since:], box.setpoints(since)
     k, zeta = state["plant"]
-    model = VirtualRig(robot_from_params(default_params("planner")), RigConfig(natural_frequency=k, damping_ratio=zeta))
-    model.samples(np.array([sent[0] - 10**7]))
-    model.follow(sent, box.setpoints(since))  # each message from when it was sent, look-ahead included
-    model.samples(sent[0] + np.arange(0, int(((sent[-1] - sent[0]) * 1e-9 + 0.3) * 1500)) * 666_667)
-    x, xd = model.plant.state
+    stamps = np.array([m[0] for m in messages], dtype=np.int64)
+    on_time = _model_mm(np.maximum(stamps, sent[0]), messages, k, zeta)
+    state["how"] = (f"{len(messages)} messages; taken on time they leave {on_time:.4g} mm; sent at most "
+                    f"{(sent - stamps).max() * 1e-6:.2f} ms after their stamp, at most "
+                    f"{np.diff(sent).max(initial=0) * 1e-6:.2f} ms apart; stamps at most "
+                    f"{np.diff(stamps).max(initial=0) * 1e-6:.2f} ms apart")
     # whether the stream stalled beyond its look-ahead: the planner's stream status for the last move is
     # then WARN (it caught up) or ERROR (it ended held), from its diagnostics
     stalled = _stream_status(probe, state).level != DiagnosticStatus.OK
-    return math.hypot(x, xd / k) * 1e3, stalled
+    return _model_mm(sent, messages, k, zeta), stalled
+
+
+def _model_mm(arrived_ns, messages, k, zeta) -> float:
+    """The residual (mm) the rig's model is left with after ``messages``, each taking effect from
+    ``arrived_ns``, and 0.3 s more."""
+    from flexmove_ros.core.simulation import RigConfig, VirtualRig
+
+    model = VirtualRig(robot_from_params(default_params("planner")), RigConfig(natural_frequency=k, damping_ratio=zeta))
+    model.samples(np.array([arrived_ns[0] - 10**7]))
+    model.follow(arrived_ns, messages)  # each message from when it was sent, look-ahead included
+    model.samples(arrived_ns[0] + np.arange(0, int(((arrived_ns[-1] - arrived_ns[0]) * 1e-9 + 0.3) * 1500)) * 666_667)
+    x, xd = model.plant.state
+    return math.hypot(x, xd / k) * 1e3
 
 
 def _stream_status(probe, state):
@@ -124,7 +138,7 @@ def reference(rig, since: int, closed_form_mm: float, status) -> tuple[float, bo
         assert status.level == DiagnosticStatus.ERROR and "beyond its look-ahead" in status.message, status.message
         pytest.skip(f"the stream stalled beyond its look-ahead (reported invalid: {status.message})")
     # the model of what was sent agrees with the physics of the plan
-    assert model_mm == pytest.approx(closed_form_mm, rel=0.02, abs=0.02), (model_mm, closed_form_mm)
+    assert model_mm == pytest.approx(closed_form_mm, rel=0.02, abs=0.02), (model_mm, closed_form_mm, rig[2]["how"])
     return closed_form_mm, False
 
 
@@ -243,7 +257,8 @@ def test_robust_profiles_keep_the_residual_within_tolerance_across_the_band(rig,
         if stalled:  # beyond its look-ahead: the robot did not follow the plan, and the result says so
             assert status.level == DiagnosticStatus.ERROR and "beyond its look-ahead" in status.message, status.message
         else:
-            assert model_mm <= 1.0 and float(v["amplitude_mm"]) <= 1.0 * MEASURED, (model_mm, status.message)
+            assert model_mm <= 1.0 and float(v["amplitude_mm"]) <= 1.0 * MEASURED, (model_mm, status.message,
+                                                                                      rig[2]["how"])
         # and much quicker than the paper's profile for the same guarantee (n = 5: 5.4 s), or ZVD's 2.3 s
         assert float(v["move_duration_s"]) < 0.3 * SineProfile(0.41, K_PLAN, 5).duration
         # the same move with the paper's n = 2 leaves several times the tolerance at the band's edges
