@@ -10,7 +10,7 @@ DEMO_ARGS ?=
 E2E_TESTS ?= test/test_busy_rig.py test/test_monitor_e2e.py test/test_honest_loop.py test/test_session.py \
 	test/test_ringing_e2e.py test/test_beam_e2e.py
 
-.PHONY: demo test test-busy venv clean
+.PHONY: demo lint test test-busy venv clean
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -29,7 +29,12 @@ venv: $(VENV)/.runtime
 demo: $(VENV)/.runtime
 	$(VENV)/bin/flexmove demo $(DEMO_ARGS)
 
-test: $(VENV)/.test
+# ruff's rules and format: pyproject.toml
+lint: $(VENV)/.test
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+test: lint
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 test-busy: $(VENV)/.test

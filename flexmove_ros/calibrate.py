@@ -28,12 +28,23 @@ class CalibrationError(RuntimeError):
     pass
 
 
-def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2.5, window_periods: float = 4.0,
-        out=None, planner: str = "planner", accelerometer: str = "accelerometer", max_k_spread: float = 0.005,
-        min_r2: float = 0.9, settle_s: float = 60.0, quiet: bool = False):
+def run(
+    axis: str = "x",
+    travel: float = 0.2,
+    moves: int = 4,
+    periods: float = 2.5,
+    window_periods: float = 4.0,
+    out=None,
+    planner: str = "planner",
+    accelerometer: str = "accelerometer",
+    max_k_spread: float = 0.005,
+    min_r2: float = 0.9,
+    settle_s: float = 60.0,
+    quiet: bool = False,
+):
     import rclpy
-    from nav_msgs.srv import GetPlan
     from diagnostic_msgs.msg import DiagnosticStatus
+    from nav_msgs.srv import GetPlan
     from sensor_msgs.msg import Imu
 
     from .nodes import qos
@@ -76,13 +87,20 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
         saved = get(planner, ["profile", "periods", "natural_frequency", "auto_execute", "home", "joint_names"])
         k_guess = float(saved["natural_frequency"])
         simulated = _is_simulated(client, accelerometer)
-        position = _current_position(node, spin_until, robot_from_params(get(planner, ROBOT_KEYS)),
-                                     np.array(saved["home"], dtype=float), list(saved["joint_names"]))
+        position = _current_position(
+            node,
+            spin_until,
+            robot_from_params(get(planner, ROBOT_KEYS)),
+            np.array(saved["home"], dtype=float),
+            list(saved["joint_names"]),
+        )
         direction = np.zeros(3)
         direction[axis_i] = 1.0
-        say(f"flexmove calibrate: {moves} moves of {travel:g} m along {axis} (sine n = {periods:g}, not tied to "
+        say(
+            f"flexmove calibrate: {moves} moves of {travel:g} m along {axis} (sine n = {periods:g}, not tied to "
             f"the period on purpose), starting from k = {k_guess:.5g} rad/s; "
-            + ("simulated plant: reset between moves" if simulated else "waiting for the object to settle"))
+            + ("simulated plant: reset between moves" if simulated else "waiting for the object to settle")
+        )
         set_(planner, profile="sine", auto_execute=True)
         for i in range(moves):
             if simulated:
@@ -95,8 +113,10 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
             goal = position + sign * travel * direction
             resp = call(GetPlan, "/plan_move", plan_request(goal))
             if not resp.plan.poses:
-                raise CalibrationError(f"plan_move refused move {i + 1} to {goal.tolist()} (see the planner's log); "
-                                       "choose another --travel or --axis")
+                raise CalibrationError(
+                    f"plan_move refused move {i + 1} to {goal.tolist()} (see the planner's log); "
+                    "choose another --travel or --axis"
+                )
             first = resp.plan.poses[0].header.stamp
             name = move_name(stamp_ns(first))
             end = resp.plan.poses[-1].header.stamp
@@ -122,17 +142,25 @@ def run(axis: str = "x", travel: float = 0.2, moves: int = 4, periods: float = 2
                 fit = result.metrics.identification
                 sel = (allt >= w_from) & (allt <= w_to)
                 windows.append((allt[sel] - end_ns, filt[sel], fit))
-                say(f"  move {i + 1}: k = {fit.natural_frequency:.5g} rad/s, zeta = {fit.damping_ratio:.4g}, "
-                    f"R^2 = {fit.r2:.4f}, amplitude {fit.amplitude:.3g} m/s^2" if fit.valid else
-                    f"  move {i + 1}: no valid fit (R^2 = {fit.r2:.3f}, signal not above the noise)")
+                say(
+                    f"  move {i + 1}: k = {fit.natural_frequency:.5g} rad/s, zeta = {fit.damping_ratio:.4g}, "
+                    f"R^2 = {fit.r2:.4f}, amplitude {fit.amplitude:.3g} m/s^2"
+                    if fit.valid
+                    else f"  move {i + 1}: no valid fit (R^2 = {fit.r2:.3f}, signal not above the noise)"
+                )
                 if fit.valid:
                     k_guess = fit.natural_frequency
             fits.append(fit)
     finally:
         if saved is not None:
             try:
-                set_(planner, profile=saved["profile"], periods=float(saved["periods"]),
-                     natural_frequency=float(saved["natural_frequency"]), auto_execute=bool(saved["auto_execute"]))
+                set_(
+                    planner,
+                    profile=saved["profile"],
+                    periods=float(saved["periods"]),
+                    natural_frequency=float(saved["natural_frequency"]),
+                    auto_execute=bool(saved["auto_execute"]),
+                )
             except CalibrationError:
                 pass
         tap.close()
@@ -208,6 +236,7 @@ def _window(samples, t0: int, t1: int):
 
 def _wait_settled(samples, spin_until, timeout: float) -> None:
     """Until the last two seconds swing no more than three times the quietest second seen."""
+
     def quiet():
         now = time.time_ns()
         _, a = _window(samples, now - 2 * NS, now)
@@ -223,18 +252,22 @@ def _wait_settled(samples, spin_until, timeout: float) -> None:
 def summary(result: CalibrationResult) -> str:
     if math.isnan(result.natural_frequency):
         return f"calibration: {result.reason}"
-    return (f"calibration: k = {result.natural_frequency:.6g} rad/s ({result.natural_frequency / (2 * math.pi):.5g} "
-            f"Hz) ± {100 * result.k_spread:.3f} %, zeta = {result.damping_ratio:.4g} ± {100 * result.zeta_spread:.1f} %,"
-            f" {result.valid}/{result.total} valid fits, worst R^2 {result.min_r2:.4f}"
-            + ("" if result.trusted else f" — NOT TRUSTED: {result.reason}"))
+    return (
+        f"calibration: k = {result.natural_frequency:.6g} rad/s ({result.natural_frequency / (2 * math.pi):.5g} "
+        f"Hz) ± {100 * result.k_spread:.3f} %, zeta = {result.damping_ratio:.4g} ± {100 * result.zeta_spread:.1f} %,"
+        f" {result.valid}/{result.total} valid fits, worst R^2 {result.min_r2:.4f}"
+        + ("" if result.trusted else f" — NOT TRUSTED: {result.reason}")
+    )
 
 
 def snippet(result: CalibrationResult, node: str = "planner") -> str:
-    return (f"# flexmove calibrate: {result.valid} fits, k spread {100 * result.k_spread:.3f} %, "
-            f"worst R^2 {result.min_r2:.4f}\n"
-            f"{node}:\n  ros__parameters:\n"
-            f"    natural_frequency: {result.natural_frequency:.6g}\n"
-            f"    damping_ratio: {result.damping_ratio:.4g}\n")
+    return (
+        f"# flexmove calibrate: {result.valid} fits, k spread {100 * result.k_spread:.3f} %, "
+        f"worst R^2 {result.min_r2:.4f}\n"
+        f"{node}:\n  ros__parameters:\n"
+        f"    natural_frequency: {result.natural_frequency:.6g}\n"
+        f"    damping_ratio: {result.damping_ratio:.4g}\n"
+    )
 
 
 def plot_fits(path, windows) -> None:
@@ -253,12 +286,15 @@ def plot_fits(path, windows) -> None:
             wd = fit.natural_frequency * math.sqrt(max(0.0, 1 - fit.damping_ratio**2))
             basis = np.column_stack([np.exp(-s * t) * np.cos(wd * t), np.exp(-s * t) * np.sin(wd * t), np.ones_like(t)])
             coef, *_ = np.linalg.lstsq(basis, a, rcond=None)
-            ax.plot(t, basis @ coef, "--", label=f"fit: k = {fit.natural_frequency:.5g} rad/s, ζ = "
-                                                  f"{fit.damping_ratio:.4g}, R² = {fit.r2:.4f}")
+            ax.plot(
+                t,
+                basis @ coef,
+                "--",
+                label=f"fit: k = {fit.natural_frequency:.5g} rad/s, ζ = {fit.damping_ratio:.4g}, R² = {fit.r2:.4f}",
+            )
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("t after the move [s]")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
-

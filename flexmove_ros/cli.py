@@ -15,9 +15,12 @@ from .core.units import AXES
 
 # ---------------------------------------------------------------------------------------- send-fa101
 def add_send_parser(sub) -> None:
-    p = sub.add_parser("send-fa101", help="send FA101 samples over UDP (a CSV file or a generated signal)",
-                       description="Stream samples in the accelerometer node's UDP datagram format, paced in "
-                                   "real time, to test the chain without hardware.")
+    p = sub.add_parser(
+        "send-fa101",
+        help="send FA101 samples over UDP (a CSV file or a generated signal)",
+        description="Stream samples in the accelerometer node's UDP datagram format, paced in "
+        "real time, to test the chain without hardware.",
+    )
     p.add_argument("--host", default="127.0.0.1", help="destination address (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=5601, choices=range(1, 65536), metavar="PORT")
     p.add_argument("--csv", metavar="FILE", help="time [s] + volts or m/s^2 columns; default: a generated signal")
@@ -52,43 +55,78 @@ def cmd_send_fa101(args) -> int:
         period_ns = round(1e9 / args.rate_hz)
         t = np.arange(round(args.seconds * args.rate_hz)) * period_ns * 1e-9
         rng = np.random.default_rng(0)
-        volts = (args.offset_v + args.amplitude_v * np.sin(2 * math.pi * args.frequency_hz * t)
-                 + rng.normal(0.0, abs(args.noise_v), t.size))
+        volts = (
+            args.offset_v
+            + args.amplitude_v * np.sin(2 * math.pi * args.frequency_hz * t)
+            + rng.normal(0.0, abs(args.noise_v), t.size)
+        )
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     t0 = time.time_ns() + 50_000_000
     n = fa101.send_stream(sock, (args.host, args.port), t0, period_ns, volts, args.samples_per_datagram)
-    print(f"sent {len(volts)} samples in {n} datagrams to {args.host}:{args.port} "
-          f"({1e9 / period_ns:g} Hz, {args.samples_per_datagram} per datagram)")
+    print(
+        f"sent {len(volts)} samples in {n} datagrams to {args.host}:{args.port} "
+        f"({1e9 / period_ns:g} Hz, {args.samples_per_datagram} per datagram)"
+    )
     return 0
 
 
 # ---------------------------------------------------------------------------------------- demo
 def add_demo_parser(sub) -> None:
     p = sub.add_parser("demo", help="re-run the paper's experiment on the simulated Orthoglide (real nodes, DDS)")
-    p.add_argument("--masses", type=in_range(1e-4, 10.0, "kg"), nargs="+", default=[0.02, 0.06, 0.075, 0.09],
-                   metavar="KG",
-                   help="tip masses (kg), default the paper's 0.02 0.06 0.075 0.09")
-    p.add_argument("--k-error", type=finite, default=0.0,
-                   help="relative error of the planner's k against the plant's, e.g. 0.03 (default 0)")
-    p.add_argument("--profiles", default="sine",
-                   help="comma list: sine (tied to the period and regardless of it), rigid, zv, mzv, zvd, ei, "
-                        "2hump_ei, optimal, auto; default sine")
+    p.add_argument(
+        "--masses",
+        type=in_range(1e-4, 10.0, "kg"),
+        nargs="+",
+        default=[0.02, 0.06, 0.075, 0.09],
+        metavar="KG",
+        help="tip masses (kg), default the paper's 0.02 0.06 0.075 0.09",
+    )
+    p.add_argument(
+        "--k-error",
+        type=finite,
+        default=0.0,
+        help="relative error of the planner's k against the plant's, e.g. 0.03 (default 0)",
+    )
+    p.add_argument(
+        "--profiles",
+        default="sine",
+        help="comma list: sine (tied to the period and regardless of it), rigid, zv, mzv, zvd, ei, "
+        "2hump_ei, optimal, auto; default sine",
+    )
     p.add_argument("--distance", type=in_range(1e-3, 0.5, "m"), default=0.41, help="travel (m), default 0.41")
     p.add_argument("--damping", type=in_range(0.0, 0.99), default=0.005, help="the simulated object's damping ratio")
-    p.add_argument("--noise", type=in_range(0.0, 10.0, "m/s^2"), default=0.002,
-                   help="the simulated sensor's noise (m/s^2)")
-    p.add_argument("--rig", choices=("beam", "single"), default="beam",
-                   help="beam (default): the simulated rig carries the paper's beam, three modes, the first at large "
-                        "deflection; single: one linear mode of the beam's k (the paper's model)")
+    p.add_argument(
+        "--noise", type=in_range(0.0, 10.0, "m/s^2"), default=0.002, help="the simulated sensor's noise (m/s^2)"
+    )
+    p.add_argument(
+        "--rig",
+        choices=("beam", "single"),
+        default="beam",
+        help="beam (default): the simulated rig carries the paper's beam, three modes, the first at large "
+        "deflection; single: one linear mode of the beam's k (the paper's model)",
+    )
     p.add_argument("--out", help="session folder, default flexmove_session/<time>")
     p.add_argument("--no-report", action="store_true", help="skip the report's figures at the end")
-    p.add_argument("--auto-tune", action="store_true",
-                   help="instead of the profiles: period-tied moves with the planner's auto_tune learning k")
-    p.add_argument("--tune-moves", type=int, default=4, choices=range(1, 51), metavar="N",
-                   help="moves per mass with --auto-tune (default 4)")
-    p.add_argument("--scenario", choices=("table", "ringing"), default="table",
-                   help="table: the paper's Table 1 (default); ringing: moves that start from a ringing object "
-                        "(from rest, cancel_oscillation, settle)")
+    p.add_argument(
+        "--auto-tune",
+        action="store_true",
+        help="instead of the profiles: period-tied moves with the planner's auto_tune learning k",
+    )
+    p.add_argument(
+        "--tune-moves",
+        type=int,
+        default=4,
+        choices=range(1, 51),
+        metavar="N",
+        help="moves per mass with --auto-tune (default 4)",
+    )
+    p.add_argument(
+        "--scenario",
+        choices=("table", "ringing"),
+        default="table",
+        help="table: the paper's Table 1 (default); ringing: moves that start from a ringing object "
+        "(from rest, cancel_oscillation, settle)",
+    )
     p.set_defaults(func=cmd_demo)
 
 
@@ -112,8 +150,11 @@ def cmd_demo(args) -> int:
         elif name in demo.CASES:
             profiles.append(name)
         else:
-            print(f"flexmove demo: error: unknown profile {name!r} (sine, rigid, zv, mzv, zvd, ei, 2hump_ei, optimal, auto)",
-                  file=sys.stderr)
+            print(
+                f"flexmove demo: error: unknown profile {name!r} "
+                "(sine, rigid, zv, mzv, zvd, ei, 2hump_ei, optimal, auto)",
+                file=sys.stderr,
+            )
             return 2
     if not profiles and not args.auto_tune:
         print(f"flexmove demo: error: --profiles {args.profiles!r} selects no profile", file=sys.stderr)
@@ -122,16 +163,28 @@ def cmd_demo(args) -> int:
         print("flexmove demo: error: need 0 <= --damping < 1, --noise >= 0 and |--k-error| < 0.5", file=sys.stderr)
         return 2
     try:
-        rows, _ = demo.run(masses=args.masses, k_error=args.k_error, profiles=profiles, out=args.out,
-                           distance=args.distance, damping=args.damping, noise=args.noise, report=not args.no_report,
-                           tune_moves=args.tune_moves if args.auto_tune else 0, rig_model=args.rig)
+        rows, _ = demo.run(
+            masses=args.masses,
+            k_error=args.k_error,
+            profiles=profiles,
+            out=args.out,
+            distance=args.distance,
+            damping=args.damping,
+            noise=args.noise,
+            report=not args.no_report,
+            tune_moves=args.tune_moves if args.auto_tune else 0,
+            rig_model=args.rig,
+        )
     except demo.DemoError as exc:
         print(f"\nflexmove demo: error: {exc}", file=sys.stderr)
         return 1
     invalid = [r for r in rows if not r.valid]
     if invalid:
-        print(f"\nflexmove demo: {len(invalid)} of {len(rows)} results are invalid (something was lost or late on "
-              "the way; see the table)", file=sys.stderr)
+        print(
+            f"\nflexmove demo: {len(invalid)} of {len(rows)} results are invalid (something was lost or late on "
+            "the way; see the table)",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -172,10 +225,18 @@ def add_calibrate_parser(sub) -> None:
     p.add_argument("--axis", choices=sorted(AXES), default="x", help="axis of the moves (default x)")
     p.add_argument("--travel", type=positive, default=0.2, help="travel of each move (m), default 0.2")
     p.add_argument("--moves", type=int, default=4, choices=range(2, 101), metavar="N", help="default 4")
-    p.add_argument("--periods", type=finite, default=2.5,
-                   help="n of the exciting sine moves, not an integer on purpose (default 2.5)")
-    p.add_argument("--max-spread", type=positive, default=0.005,
-                   help="largest relative spread of k over the moves to trust the result (default 0.005)")
+    p.add_argument(
+        "--periods",
+        type=finite,
+        default=2.5,
+        help="n of the exciting sine moves, not an integer on purpose (default 2.5)",
+    )
+    p.add_argument(
+        "--max-spread",
+        type=positive,
+        default=0.005,
+        help="largest relative spread of k over the moves to trust the result (default 0.005)",
+    )
     p.add_argument("--min-fit-quality", type=positive, default=0.9, help="smallest R^2 of each fit (default 0.9)")
     p.add_argument("--out", help="folder for calibration.yaml and fits.png, default flexmove_calibration/<time>")
     p.set_defaults(func=cmd_calibrate)
@@ -185,12 +246,21 @@ def cmd_calibrate(args) -> int:
     from . import calibrate
 
     if args.periods < 2 or float(args.periods).is_integer():
-        print("flexmove calibrate: error: --periods must be >= 2 and not an integer (the move must excite the "
-              "object)", file=sys.stderr)
+        print(
+            "flexmove calibrate: error: --periods must be >= 2 and not an integer (the move must excite the object)",
+            file=sys.stderr,
+        )
         return 2
     try:
-        calibrate.run(axis=args.axis, travel=args.travel, moves=args.moves, periods=args.periods, out=args.out,
-                      max_k_spread=args.max_spread, min_r2=args.min_fit_quality)
+        calibrate.run(
+            axis=args.axis,
+            travel=args.travel,
+            moves=args.moves,
+            periods=args.periods,
+            out=args.out,
+            max_k_spread=args.max_spread,
+            min_r2=args.min_fit_quality,
+        )
     except calibrate.CalibrationError as exc:
         print(f"flexmove calibrate: error: {exc}", file=sys.stderr)
         return 1
@@ -200,9 +270,12 @@ def cmd_calibrate(args) -> int:
 # ---------------------------------------------------------------------------------------- record
 def add_record_parser(sub) -> None:
     p = sub.add_parser("record", help="record the session's topics into a rosbag2 bag (MCAP) until Ctrl-C")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC",
-                   help="default: joint_trajectory planned_trajectory accel accel_filtered residual_oscillation "
-                        "/diagnostics")
+    p.add_argument(
+        "--topics",
+        nargs="+",
+        metavar="TOPIC",
+        help="default: joint_trajectory planned_trajectory accel accel_filtered residual_oscillation /diagnostics",
+    )
     p.add_argument("--out", required=True, help="bag folder to create")
     p.set_defaults(func=lambda a: _recorder().record_cli(a.topics, a.out))
 
@@ -210,8 +283,11 @@ def add_record_parser(sub) -> None:
 def add_bag_parser(sub) -> None:
     p = sub.add_parser("bag", help="bag tools")
     bsub = p.add_subparsers(dest="bag", required=True, parser_class=OneLineParser)
-    r = bsub.add_parser("recover", help="rewrite a bag cut short (a recorder killed: no metadata.yaml, no footer) "
-                        "in place as a whole bag every tool reads")
+    r = bsub.add_parser(
+        "recover",
+        help="rewrite a bag cut short (a recorder killed: no metadata.yaml, no footer) "
+        "in place as a whole bag every tool reads",
+    )
     r.add_argument("path", help="the bag folder")
     r.set_defaults(func=cmd_bag_recover)
 
@@ -224,8 +300,10 @@ def cmd_bag_recover(args) -> int:
     except BagError as exc:
         print(f"flexmove bag recover: error: {exc}", file=sys.stderr)
         return 1
-    print(f"{args.path}: recovered {sum(counts.values())} messages on {len(counts)} topics "
-          f"({', '.join(f'{t} {n}' for t, n in sorted(counts.items()))}); the cut file is kept as *.cut")
+    print(
+        f"{args.path}: recovered {sum(counts.values())} messages on {len(counts)} topics "
+        f"({', '.join(f'{t} {n}' for t, n in sorted(counts.items()))}); the cut file is kept as *.cut"
+    )
     return 0
 
 
@@ -242,8 +320,14 @@ def add_bench_parser(sub) -> None:
     s = bsub.add_parser("stream", help="the 1.5 kHz setpoint stream against a plain rclpy timer publisher")
     s.add_argument("--seconds", type=positive, default=10.0, help="length of the streamed move (s)")
     s.add_argument("--rate-hz", type=positive, default=1500.0)
-    s.add_argument("--realtime-priority", type=int, default=10, choices=range(100), metavar="0..99",
-                   help="SCHED_FIFO priority for the stream (0 = off), default 10")
+    s.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=10,
+        choices=range(100),
+        metavar="0..99",
+        help="SCHED_FIFO priority for the stream (0 = off), default 10",
+    )
     s.set_defaults(func=lambda a: _bench("stream").bench_stream(a.seconds, a.rate_hz, a.realtime_priority))
     s = bsub.add_parser("plan", help="plan_move round-trip time from a client in another process")
     s.add_argument("--calls", type=int, default=50, choices=range(1, 100001), metavar="N")
@@ -258,13 +342,19 @@ def add_bench_parser(sub) -> None:
     s.add_argument("--uncertainty", type=finite, default=0.05, help="relative uncertainty of k, default 0.05")
     s.add_argument("--tolerance", type=positive, default=1.0, help="residual tolerance (mm), default 1")
     s.add_argument("--damping", type=finite, default=0.005, help="damping ratio, default 0.005")
-    s.set_defaults(func=lambda a: _bench("profiles").bench_profiles(
-        [(a.distance or 0.41, a.frequency or 5.78), (0.2, 12.0), (0.3, 3.0)], a.uncertainty, a.tolerance, a.damping))
+    s.set_defaults(
+        func=lambda a: _bench("profiles").bench_profiles(
+            [(a.distance or 0.41, a.frequency or 5.78), (0.2, 12.0), (0.3, 3.0)], a.uncertainty, a.tolerance, a.damping
+        )
+    )
     s = bsub.add_parser("monitor", help="the monitor's filter and metrics, in process and live")
     s.add_argument("--seconds", type=positive, default=10.0, help="live run per rate (s)")
     s.set_defaults(func=lambda a: _bench("monitor").bench_monitor(a.seconds))
-    s = bsub.add_parser("loop", help="the whole loop's CPU (per node, streaming and idle) and losses, beside a bare "
-                        "raw 1.5 kHz publisher/subscriber pair")
+    s = bsub.add_parser(
+        "loop",
+        help="the whole loop's CPU (per node, streaming and idle) and losses, beside a bare "
+        "raw 1.5 kHz publisher/subscriber pair",
+    )
     s.add_argument("--stream-seconds", type=positive, default=20.0, help="moves back and forth for this long (s)")
     s.add_argument("--idle-seconds", type=positive, default=10.0, help="then idle for this long (s)")
     s.add_argument("--baseline-seconds", type=positive, default=10.0, help="the raw pair's run (s)")
@@ -280,8 +370,9 @@ def _bench(name: str):
 
 # ---------------------------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="flexmove", description="Oscillation-free moves of flexible objects "
-                                                         "on an Orthoglide (flexmove_ros).")
+    parser = OneLineParser(
+        prog="flexmove", description="Oscillation-free moves of flexible objects on an Orthoglide (flexmove_ros)."
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     add_plan_parser(sub)
     add_demo_parser(sub)

@@ -11,7 +11,7 @@ import sys
 class OneLineParser(argparse.ArgumentParser):
     """argparse that reports a bad argument as one line on stderr and exits with status 2."""
 
-    def error(self, message: str):  # noqa: D102 (argparse API)
+    def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
@@ -37,6 +37,7 @@ def finite(text: str) -> float:
 
 def in_range(lo: float, hi: float, unit: str = ""):
     """An argument type: a finite number in ``[lo, hi]``, checked before anything is planned or allocated."""
+
     def parse(text: str) -> float:
         value = finite(text)
         if not lo <= value <= hi:

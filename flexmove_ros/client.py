@@ -27,7 +27,7 @@ def claim_domain(lo: int, hi: int) -> int:
     for domain in ids:
         if domain in _CLAIMS:
             continue
-        fh = open(os.path.join(tempfile.gettempdir(), f"flexmove-ros-domain-{domain}.lock"), "a")
+        fh = open(os.path.join(tempfile.gettempdir(), f"flexmove-ros-domain-{domain}.lock"), "a")  # noqa: SIM115 - held open for as long as the domain is claimed (its lock)
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:

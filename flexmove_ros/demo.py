@@ -31,11 +31,20 @@ from .io.config import default_params, limits_from_params, robot_from_params
 from .io.move_info import MoveInfo, level_name, move_name, values_of
 
 # The paper's Table 1: amplitude of the tip's oscillation after the move (mm)
-PAPER = {0.02: ("± 7 ÷ 9", "± 2 ÷ 3"), 0.06: ("± 6 ÷ 8", "± 1"), 0.075: ("± 5 ÷ 6", "± 0.5"),
-         0.09: ("± 3 ÷ 4", "0.0")}
-CASES = {"tied": "tied to the period", "regardless": "regardless of the period", "rigid": "rigid (ruckig)",
-         "zv": "ZV shaper", "mzv": "MZV shaper", "zvd": "ZVD shaper", "ei": "EI shaper",
-         "2hump_ei": "2-hump EI shaper", "optimal": "optimal (LP)", "auto": "auto", "tune": "tied, auto_tune"}
+PAPER = {0.02: ("± 7 ÷ 9", "± 2 ÷ 3"), 0.06: ("± 6 ÷ 8", "± 1"), 0.075: ("± 5 ÷ 6", "± 0.5"), 0.09: ("± 3 ÷ 4", "0.0")}
+CASES = {
+    "tied": "tied to the period",
+    "regardless": "regardless of the period",
+    "rigid": "rigid (ruckig)",
+    "zv": "ZV shaper",
+    "mzv": "MZV shaper",
+    "zvd": "ZVD shaper",
+    "ei": "EI shaper",
+    "2hump_ei": "2-hump EI shaper",
+    "optimal": "optimal (LP)",
+    "auto": "auto",
+    "tune": "tied, auto_tune",
+}
 
 
 class DemoError(RuntimeError):
@@ -73,8 +82,15 @@ class Row:
         return not self.problem
 
 
-def physics_mm(distance: float, k_plan: float, periods: float, k_plant: float, damping: float,
-               window_periods: float, beam: CantileverBeam | None = None) -> float:
+def physics_mm(
+    distance: float,
+    k_plan: float,
+    periods: float,
+    k_plant: float,
+    damping: float,
+    window_periods: float,
+    beam: CantileverBeam | None = None,
+) -> float:
     """The residual the object is left with by the paper's profile planned for k_plan with ``periods``,
     as the monitor measures it: half the peak-to-peak of the free swing over ``window_periods`` periods
     of k_plan after the move's end (no servo, no noise).  ``beam`` None: the damped single mode
@@ -101,7 +117,9 @@ def physics_mm(distance: float, k_plan: float, periods: float, k_plant: float, d
         return 0.5 * (max(xs) - min(xs)) * 1e3
     x0, v0 = end_state(profile.sample(t)[2], t, k_plant, damping)
     wd = k_plant * math.sqrt(1.0 - damping**2)  # the free swing from (x0, v0), in closed form
-    x = np.exp(-damping * k_plant * tau) * (x0 * np.cos(wd * tau) + (v0 + damping * k_plant * x0) / wd * np.sin(wd * tau))
+    x = np.exp(-damping * k_plant * tau) * (
+        x0 * np.cos(wd * tau) + (v0 + damping * k_plant * x0) / wd * np.sin(wd * tau)
+    )
     return 0.5 * float(x.max() - x.min()) * 1e3
 
 
@@ -130,15 +148,23 @@ class Nodes:
         self.procs: dict[str, subprocess.Popen] = {}
         half = distance / 2
         self._start("planner", "flexmove_ros.nodes.planner", [f"home:=[{-half}, 0.0, 0.0]"])
-        self._start("accelerometer", "flexmove_ros.nodes.accelerometer",
-                    [f"sim.damping_ratio:={damping}", f"sim.noise_std:={noise}", f"sim.home:=[{-half}, 0.0, 0.0]"])
+        self._start(
+            "accelerometer",
+            "flexmove_ros.nodes.accelerometer",
+            [f"sim.damping_ratio:={damping}", f"sim.noise_std:={noise}", f"sim.home:=[{-half}, 0.0, 0.0]"],
+        )
         self._start("monitor", "flexmove_ros.nodes.monitor", ["threshold_mm:=0.5"])
         self._start("recorder", "flexmove_ros.nodes.recorder", [f"out:={out / 'bag'}"])
 
     def _start(self, name, module, params) -> None:
-        log = open(self.logs / f"{name}.log", "w")
-        self.procs[name] = subprocess.Popen(procs.node_command(module, params), env=self.env, stdout=log,
-                                            stderr=subprocess.STDOUT, start_new_session=True)
+        log = open(self.logs / f"{name}.log", "w")  # noqa: SIM115 - the node's log, open for as long as its process runs
+        self.procs[name] = subprocess.Popen(
+            procs.node_command(module, params),
+            env=self.env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
 
     def check(self) -> None:
         for name, p in self.procs.items():
@@ -179,10 +205,20 @@ def plan_cases(masses, k_error: float, profiles, distance: float, tune_moves: in
     return out
 
 
-def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied", "regardless"),
-        out=None, distance: float = 0.41, damping: float = 0.005, noise: float = 0.002,
-        window_periods: float = 3.0, report: bool = True, quiet: bool = False,
-        tune_moves: int = 0, rig_model: str = "beam") -> tuple[list[Row], Path]:
+def run(
+    masses=(0.02, 0.06, 0.075, 0.09),
+    k_error: float = 0.0,
+    profiles=("tied", "regardless"),
+    out=None,
+    distance: float = 0.41,
+    damping: float = 0.005,
+    noise: float = 0.002,
+    window_periods: float = 3.0,
+    report: bool = True,
+    quiet: bool = False,
+    tune_moves: int = 0,
+    rig_model: str = "beam",
+) -> tuple[list[Row], Path]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from nav_msgs.srv import GetPlan
@@ -211,9 +247,13 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         for st in arr.status:
             v = values_of(st)
             if st.name.startswith("accelerometer") and "setpoints_received" in v:
-                rig.update(stamp=stamp_ns(arr.header.stamp), received=int(v["setpoints_received"]),
-                           lost=int(v.get("setpoints_lost", 0)), late=int(v.get("setpoints_late", 0)),
-                           published=int(v.get("published", 0)))
+                rig.update(
+                    stamp=stamp_ns(arr.header.stamp),
+                    received=int(v["setpoints_received"]),
+                    lost=int(v.get("setpoints_lost", 0)),
+                    late=int(v.get("setpoints_late", 0)),
+                    published=int(v.get("published", 0)),
+                )
             elif st.name.endswith(": bag"):
                 recorded.update({t: int(n) for t, n in v.items() if t.startswith("/") and n.isdigit()})
             elif st.name.endswith(": stream") and v.get("streaming") == "false":
@@ -233,20 +273,28 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
     spin_until, call, get_param, set_params = client.spin_until, client.call, client.get_param, client.set_params
 
     try:
-        echo(f"flexmove demo: {len(cases)} moves of {distance:g} m, masses {', '.join(f'{m:g}' for m in masses)} kg, "
-             f"k error {k_error:+.1%}, plant damping {damping:g}, "
-             + ("the beam's 3 modes, mode 1 at large deflection" if rig_model == "beam" else "one linear mode")
-             + f"; session in {out}")
-        spin_until(lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
-                   60.0, "the nodes to come up")
+        echo(
+            f"flexmove demo: {len(cases)} moves of {distance:g} m, masses {', '.join(f'{m:g}' for m in masses)} kg, "
+            f"k error {k_error:+.1%}, plant damping {damping:g}, "
+            + ("the beam's 3 modes, mode 1 at large deflection" if rig_model == "beam" else "one linear mode")
+            + f"; session in {out}"
+        )
+        spin_until(
+            lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
+            60.0,
+            "the nodes to come up",
+        )
         # a move planned before the nodes have discovered each other reaches them late
         seen, measured = planner_subscribers(node, spin_until, 2)  # the monitor and the recorder
         if seen < 2:
             raise DemoError(f"the planner sees {seen} of 2 subscribers of planned_trajectory after 30 s")
         if not measured:
             raise DemoError("the planner has no joint_states from the simulated robot after 30 s")
-        spin_until(lambda: node.count_subscribers("/joint_trajectory") >= 2, 30.0,
-                   "the simulated robot and the recorder to subscribe to the stream")
+        spin_until(
+            lambda: node.count_subscribers("/joint_trajectory") >= 2,
+            30.0,
+            "the simulated robot and the recorder to subscribe to the stream",
+        )
         spin_until(lambda: rig["received"] is not None, 10.0, "the simulated robot's diagnostics")
         before = first = dict(rig)
         at = -distance / 2
@@ -259,12 +307,17 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             if case == "tune" and not first_of_mass:
                 k_plan = get_param("planner", "natural_frequency")  # what auto_tune has learnt so far
             label = f"m = {m:g} kg, {CASES[case]}" + (f" (n = {periods:g})" if periods else "")
-            echo(f"[{i + 1}/{len(cases)}] {label}: k = {k_plant:.4g} rad/s, planner k = {k_plan:.4g} rad/s, "
-                 f"about {left:.0f} s left ...", end="")
+            echo(
+                f"[{i + 1}/{len(cases)}] {label}: k = {k_plant:.4g} rad/s, planner k = {k_plan:.4g} rad/s, "
+                f"about {left:.0f} s left ...",
+                end="",
+            )
             # at rest: the beam of this tip mass (its modes, the first at large deflection), or its k as one
             # linear mode of participation 1
-            set_params("accelerometer", **{"sim.tip_mass": float(m),
-                                           "sim.natural_frequency": 0.0 if rig_model == "beam" else float(k_plant)})
+            set_params(
+                "accelerometer",
+                **{"sim.tip_mass": float(m), "sim.natural_frequency": 0.0 if rig_model == "beam" else float(k_plant)},
+            )
             set_params("monitor", natural_frequency=float(k_plan), window_periods=float(window_periods))
             if case == "tune":
                 if first_of_mass:
@@ -273,8 +326,13 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
                 set_params("planner", profile=case, natural_frequency=float(k_plan), damping_ratio=float(damping))
             else:
                 # the paper's own profile: not corrected for the damping
-                set_params("planner", profile="sine", natural_frequency=float(k_plan), periods=float(periods),
-                           damping_ratio=0.0)
+                set_params(
+                    "planner",
+                    profile="sine",
+                    natural_frequency=float(k_plan),
+                    periods=float(periods),
+                    damping_ratio=0.0,
+                )
             at = -at
             resp = call(GetPlan, "plan_move", plan_request([at, 0.0, 0.0]))
             if not resp.plan.poses:
@@ -285,8 +343,11 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             spin_until(lambda: name in planned, 5.0, f"the planner's planned_move record of {name}")
             info = planned[name]
             after = info.end_ns + 200_000_000
-            spin_until(lambda: rig["stamp"] > after and stream["stamp"] > after, 10.0,
-                       "the simulated robot's and the planner's diagnostics")
+            spin_until(
+                lambda: rig["stamp"] > after and stream["stamp"] > after,
+                10.0,
+                "the simulated robot's and the planner's diagnostics",
+            )
             received, lost, late = (rig[key] - before[key] for key in ("received", "lost", "late"))
             before = dict(rig)
             s = statuses[name]
@@ -300,22 +361,50 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
             if case == "auto":
                 details = plan_details(node, spin_until)
                 case_name = details.get("profile", "auto")
-            row = Row(m, k_plant, k_plan, case_name, f"{periods:g}" if periods else "", float(v["move_duration_s"]),
-                      float(v["amplitude_mm"]), float(v.get("frequency_hz", "nan")),
-                      float(v.get("damping_ratio", "nan")), level, s.message, received, info.setpoints,
-                      stream["published"], lost, late,
-                      row_problem(level, s.message, received, stream["published"], lost, late),
-                      physics_mm(distance, k_plan, periods, k_plant, damping, window_periods,
-                                 CantileverBeam(tip_mass=m) if rig_model == "beam" else None) if periods else math.nan)
+            row = Row(
+                m,
+                k_plant,
+                k_plan,
+                case_name,
+                f"{periods:g}" if periods else "",
+                float(v["move_duration_s"]),
+                float(v["amplitude_mm"]),
+                float(v.get("frequency_hz", "nan")),
+                float(v.get("damping_ratio", "nan")),
+                level,
+                s.message,
+                received,
+                info.setpoints,
+                stream["published"],
+                lost,
+                late,
+                row_problem(level, s.message, received, stream["published"], lost, late),
+                physics_mm(
+                    distance,
+                    k_plan,
+                    periods,
+                    k_plant,
+                    damping,
+                    window_periods,
+                    CantileverBeam(tip_mass=m) if rig_model == "beam" else None,
+                )
+                if periods
+                else math.nan,
+            )
             rows.append(row)
-            echo(f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{stream['published']} setpoints)"
-                 + ("" if row.valid else f" INVALID: {row.problem}"))
+            echo(
+                f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{stream['published']} setpoints)"
+                + ("" if row.valid else f" INVALID: {row.problem}")
+            )
         set_params("planner", profile="sine", periods=0.0, auto_tune=False)
+
         # the recorder may lag the publishers on a busy machine: what they say they sent has reached it
         # before it is stopped (what was in flight when it closed would be missing from the bag)
         def taken() -> bool:
-            sent_now = {"/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows),
-                        "/accel": rig["published"] - first["published"]}
+            sent_now = {
+                "/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows),
+                "/accel": rig["published"] - first["published"],
+            }
             return all(recorded.get(t, 0) >= n for t, n in sent_now.items())  # what the bag check asks
 
         try:
@@ -326,8 +415,10 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         rec = close_session(node, nodes)
     # what the publishers say they sent while the recorder listened: every move's setpoints, and the
     # samples the accelerometer published between the diagnostics before the first move and after the last
-    sent = {"/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows),
-            "/accel": rig["published"] - first["published"] if rows else 0}
+    sent = {
+        "/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows),
+        "/accel": rig["published"] - first["published"] if rows else 0,
+    }
     try:
         check_bag(out / "bag", rec, nodes, echo, sent)
         bag_problem = None
@@ -340,8 +431,11 @@ def run(masses=(0.02, 0.06, 0.075, 0.09), k_error: float = 0.0, profiles=("tied"
         from .report import report_bag
 
         report_bag(out / "bag", out / "report", echo=lambda *a, **k: None)
-    echo(f"\nsession: {out} (bag/, table.csv, table.md" + (", report/" if report else "") +
-         f"); {time.monotonic() - t_start:.0f} s")
+    echo(
+        f"\nsession: {out} (bag/, table.csv, table.md"
+        + (", report/" if report else "")
+        + f"); {time.monotonic() - t_start:.0f} s"
+    )
     if bag_problem is not None:
         raise bag_problem
     return rows, out
@@ -363,8 +457,9 @@ def open_session(out, name_format: str, node_name: str, distance: float, damping
     rclpy.init()
     node = rclpy.create_node(node_name)
     statuses: dict = {}
-    node.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
-                             qos.RECORDS)
+    node.create_subscription(
+        DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s), qos.RECORDS
+    )
     return out, nodes, node, statuses
 
 
@@ -393,8 +488,10 @@ def check_bag(bag: Path, recorder_exit, nodes: Nodes, echo, published: dict | No
     except BagError as exc:
         raise DemoError(f"the session's bag does not read back whole: {exc}") from None
     sent = "".join(f", {n} of {t} as published" for t, n in sorted((published or {}).items()))
-    echo(f"bag checked: {sum(counts.values())} messages on {len(counts)} topics read back whole by rosbags and by "
-         f"the mcap reader (CRCs checked), the same counts as its metadata.yaml{sent}")
+    echo(
+        f"bag checked: {sum(counts.values())} messages on {len(counts)} topics read back whole by rosbags and by "
+        f"the mcap reader (CRCs checked), the same counts as its metadata.yaml{sent}"
+    )
 
 
 def planner_subscribers(node, spin_until, wanted: int) -> tuple[int, bool]:
@@ -448,16 +545,20 @@ def _ratio_by_mass(rows):
 
 
 def markdown_table(rows) -> str:
-    lines = ["| m [kg] | k plant [rad/s] | k planner [rad/s] | case | n | duration [s] | measured [±mm] | "
-             "physics [±mm] | paper [±mm] | frequency [Hz] | setpoints received |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| m [kg] | k plant [rad/s] | k planner [rad/s] | case | n | duration [s] | measured [±mm] | "
+        "physics [±mm] | paper [±mm] | frequency [Hz] | setpoints received |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     invalid = [r for r in rows if not r.valid]
     for r in rows:
         paper = PAPER.get(r.mass, ("", ""))
         paper_text = {"regardless": paper[0], "tied": paper[1]}.get(r.case, "")
-        lines.append(f"| {r.mass:g} | {r.k_plant:.4g} | {r.k_plan:.4g} | {CASES.get(r.case, r.case)} | {r.periods} | "
-                     f"{r.duration_s:.3f} | {r.amplitude_mm:.3f} | {_physics(r)} | {paper_text} | {r.frequency_hz:.4g} | "
-                     f"{_setpoints(r)} |")
+        lines.append(
+            f"| {r.mass:g} | {r.k_plant:.4g} | {r.k_plan:.4g} | {CASES.get(r.case, r.case)} | {r.periods} | "
+            f"{r.duration_s:.3f} | {r.amplitude_mm:.3f} | {_physics(r)} | {paper_text} | {r.frequency_hz:.4g} | "
+            f"{_setpoints(r)} |"
+        )
     if invalid:
         lines.append("")
         lines += [f"**INVALID** m = {r.mass:g} kg, {CASES.get(r.case, r.case)}: {r.problem}" for r in invalid]
@@ -467,8 +568,11 @@ def markdown_table(rows) -> str:
             ratios.append(f"m = {m:g} kg: {cases['regardless'].amplitude_mm / cases['tied'].amplitude_mm:.1f}x")
     if ratios:
         lines.append("")
-        lines.append("Residual regardless of the period / tied to the period: " + ", ".join(ratios)
-                     + " (the paper: about 3 to 10 times)")
+        lines.append(
+            "Residual regardless of the period / tied to the period: "
+            + ", ".join(ratios)
+            + " (the paper: about 3 to 10 times)"
+        )
     return "\n".join(lines)
 
 
@@ -491,14 +595,50 @@ def _setpoints(r: Row) -> str:
 def write_tables(rows, out: Path) -> None:
     with open(out / "table.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["mass_kg", "k_plant", "k_planner", "case", "periods", "duration_s", "amplitude_mm",
-                    "paper_mm", "frequency_hz", "damping_ratio", "level", "setpoints_received", "setpoints_planned",
-                    "setpoints_published", "setpoints_lost", "setpoints_late", "problem", "physics_mm"])
+        w.writerow(
+            [
+                "mass_kg",
+                "k_plant",
+                "k_planner",
+                "case",
+                "periods",
+                "duration_s",
+                "amplitude_mm",
+                "paper_mm",
+                "frequency_hz",
+                "damping_ratio",
+                "level",
+                "setpoints_received",
+                "setpoints_planned",
+                "setpoints_published",
+                "setpoints_lost",
+                "setpoints_late",
+                "problem",
+                "physics_mm",
+            ]
+        )
         for r in rows:
             paper = PAPER.get(r.mass, ("", ""))
-            w.writerow([r.mass, f"{r.k_plant:.6g}", f"{r.k_plan:.6g}", r.case, r.periods, f"{r.duration_s:.6g}",
-                        f"{r.amplitude_mm:.6g}", {"regardless": paper[0], "tied": paper[1]}.get(r.case, ""),
-                        f"{r.frequency_hz:.6g}", f"{r.damping_ratio:.6g}", r.level, r.setpoints_received,
-                        r.setpoints_planned, r.setpoints_published, r.setpoints_lost, r.setpoints_late, r.problem,
-                        f"{r.physics_mm:.6g}"])
+            w.writerow(
+                [
+                    r.mass,
+                    f"{r.k_plant:.6g}",
+                    f"{r.k_plan:.6g}",
+                    r.case,
+                    r.periods,
+                    f"{r.duration_s:.6g}",
+                    f"{r.amplitude_mm:.6g}",
+                    {"regardless": paper[0], "tied": paper[1]}.get(r.case, ""),
+                    f"{r.frequency_hz:.6g}",
+                    f"{r.damping_ratio:.6g}",
+                    r.level,
+                    r.setpoints_received,
+                    r.setpoints_planned,
+                    r.setpoints_published,
+                    r.setpoints_lost,
+                    r.setpoints_late,
+                    r.problem,
+                    f"{r.physics_mm:.6g}",
+                ]
+            )
     (out / "table.md").write_text(markdown_table(rows) + "\n", encoding="utf-8")

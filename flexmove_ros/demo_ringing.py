@@ -20,9 +20,13 @@ from .io.move_info import level_name, move_name, values_of
 
 K, ZETA, DISTANCE = 5.78, 0.005, 0.2
 STEPS = (  # (label, what it does)
-    ("ring", "sine n = 2.5 (leaves the object ringing)"), ("from rest", "optimal, planned from rest"),
-    ("ring", "sine n = 2.5"), ("cancel_oscillation", "optimal, planned from the estimated swing"),
-    ("ring", "sine n = 2.5"), ("settle", "settle: out and back along x"))
+    ("ring", "sine n = 2.5 (leaves the object ringing)"),
+    ("from rest", "optimal, planned from rest"),
+    ("ring", "sine n = 2.5"),
+    ("cancel_oscillation", "optimal, planned from the estimated swing"),
+    ("ring", "sine n = 2.5"),
+    ("settle", "settle: out and back along x"),
+)
 
 
 def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False) -> tuple[list[dict], Path]:
@@ -32,27 +36,33 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
 
     from .nodes import qos
 
-    out, nodes, node, statuses = open_session(out, "ringing-%Y%m%d-%H%M%S", "flexmove_demo_ringing", DISTANCE,
-                                              ZETA, noise)
+    out, nodes, node, statuses = open_session(
+        out, "ringing-%Y%m%d-%H%M%S", "flexmove_demo_ringing", DISTANCE, ZETA, noise
+    )
     t_start = time.monotonic()
     records: dict[str, dict] = {}
-    node.create_subscription(DiagnosticStatus, "planned_move", lambda s: records.__setitem__(s.name, values_of(s)),
-                             qos.RECORDS)
+    node.create_subscription(
+        DiagnosticStatus, "planned_move", lambda s: records.__setitem__(s.name, values_of(s)), qos.RECORDS
+    )
     echo = (lambda *a, **k: None) if quiet else (lambda text="", end="\n": print(text, end=end, flush=True))
     client = NodeClient(node, check=nodes.check, error=DemoError)
     rows: list[dict] = []
     try:
         echo(f"flexmove demo --scenario ringing: {DISTANCE:g} m moves, k = {K} rad/s, zeta = {ZETA}; session in {out}")
-        client.spin_until(lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
-                          60.0, "the nodes to come up")
+        client.spin_until(
+            lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
+            60.0,
+            "the nodes to come up",
+        )
         seen, measured = planner_subscribers(node, client.spin_until, 2)
         if seen < 2 or not measured:
             raise DemoError("the planner does not see the monitor, the recorder and the robot after 30 s")
         client.spin_until(lambda: node.count_subscribers("/joint_trajectory") >= 2, 30.0, "the stream's subscribers")
         client.set_params("accelerometer", **{"sim.natural_frequency": K, "sim.damping_ratio": ZETA})
         client.set_params("monitor", natural_frequency=K)
-        client.set_params("planner", natural_frequency=K, damping_ratio=ZETA, frequency_uncertainty=0.0,
-                          residual_tolerance_mm=0.5)
+        client.set_params(
+            "planner", natural_frequency=K, damping_ratio=ZETA, frequency_uncertainty=0.0, residual_tolerance_mm=0.5
+        )
         at = -DISTANCE / 2
         for i, (label, what) in enumerate(STEPS):
             echo(f"[{i + 1}/{len(STEPS)}] {label}: {what} ...", end="")
@@ -74,9 +84,16 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
                 name = move_name(stamp_ns(resp.plan.poses[0].header.stamp))
             client.spin_until(lambda: name in statuses, 60.0, f"the monitor's report of {name}")
             v = values_of(statuses[name])
-            rows.append({"step": label, "move": what, "duration_s": float(v["move_duration_s"]),
-                         "residual_mm": float(v["amplitude_mm"]), "level": level_name(statuses[name].level),
-                         "start_state": records.get(name, {}).get("start_state", "")})
+            rows.append(
+                {
+                    "step": label,
+                    "move": what,
+                    "duration_s": float(v["move_duration_s"]),
+                    "residual_mm": float(v["amplitude_mm"]),
+                    "level": level_name(statuses[name].level),
+                    "start_state": records.get(name, {}).get("start_state", ""),
+                }
+            )
             echo(f" ±{rows[-1]['residual_mm']:.3g} mm ({rows[-1]['duration_s']:.3f} s)")
     finally:
         rec = close_session(node, nodes)
@@ -95,14 +112,22 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
 
 def _newest(client, records: dict, profile: str) -> str:
     """The name of the newest planned_move record of ``profile``."""
-    client.spin_until(lambda: any(v.get("profile") == profile for v in records.values()), 10.0,
-                      f"the planner's record of the {profile} move")
+    client.spin_until(
+        lambda: any(v.get("profile") == profile for v in records.values()),
+        10.0,
+        f"the planner's record of the {profile} move",
+    )
     return max((n for n, v in records.items() if v.get("profile") == profile), key=lambda n: records[n]["move_start"])
 
 
 def markdown(rows) -> str:
-    lines = ["| step | move | duration (s) | residual (mm, monitor) | level | planned from |",
-             "| --- | --- | --- | --- | --- | --- |"]
-    lines += [f"| {r['step']} | {r['move']} | {r['duration_s']:.3f} | ±{r['residual_mm']:.3f} | {r['level']} | "
-              f"{r['start_state'] or 'rest'} |" for r in rows]
+    lines = [
+        "| step | move | duration (s) | residual (mm, monitor) | level | planned from |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    lines += [
+        f"| {r['step']} | {r['move']} | {r['duration_s']:.3f} | ±{r['residual_mm']:.3f} | {r['level']} | "
+        f"{r['start_state'] or 'rest'} |"
+        for r in rows
+    ]
     return "\n".join(lines)

@@ -37,9 +37,14 @@ class Proc:
     """A child process whose output is captured (or discarded)."""
 
     def __init__(self, args, env, capture=True):
-        self.p = subprocess.Popen(args, env=env, stdout=subprocess.PIPE if capture else subprocess.DEVNULL,
-                                  stderr=subprocess.PIPE if capture else subprocess.DEVNULL, text=True,
-                                  start_new_session=True)
+        self.p = subprocess.Popen(
+            args,
+            env=env,
+            stdout=subprocess.PIPE if capture else subprocess.DEVNULL,
+            stderr=subprocess.PIPE if capture else subprocess.DEVNULL,
+            text=True,
+            start_new_session=True,
+        )
 
     def finish(self, timeout=30.0) -> str:
         """Wait up to ``timeout`` s (then end it); its stdout.  RuntimeError with its stderr if it failed."""

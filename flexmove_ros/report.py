@@ -74,8 +74,10 @@ def load_session(path, axis: str = "x") -> Session:
         plan_topic = find_topic(bag.topics, "planned_trajectory")
         missing = [n for n, t in (("accel", accel_topic), ("planned_trajectory", plan_topic)) if t is None]
         if missing:
-            raise BagError(f"{path}: no {' and no '.join(missing)} topic in the bag (it has: "
-                           f"{', '.join(sorted(bag.topics)) or 'nothing'})")
+            raise BagError(
+                f"{path}: no {' and no '.join(missing)} topic in the bag (it has: "
+                f"{', '.join(sorted(bag.topics)) or 'nothing'})"
+            )
         status_topic = find_topic(bag.topics, "residual_oscillation")
         diag_topic = find_topic(bag.topics, "/diagnostics")
         info_topic = find_topic(bag.topics, "planned_move")
@@ -100,10 +102,12 @@ def load_session(path, axis: str = "x") -> Session:
                 start = stamp_ns(m.header.stamp)
                 pts = m.points
                 moves[start] = Move(
-                    start, np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts]),
+                    start,
+                    np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts]),
                     np.array([p.positions for p in pts], dtype=float),
                     np.array([p.velocities for p in pts], dtype=float),
-                    np.array([p.accelerations for p in pts], dtype=float))
+                    np.array([p.accelerations for p in pts], dtype=float),
+                )
             elif msg.topic == info_topic:
                 v = values_of(bag.deserialize(msg))
                 if "move_start" in v:
@@ -150,8 +154,14 @@ class MoveReport:
     curves: dict
 
 
-def analyse(session: Session, robot, fallback_k: float = 5.78, window_periods: float = 3.0,
-            order: int = 4, cutoff_hz: float = 20.0) -> list[MoveReport]:
+def analyse(
+    session: Session,
+    robot,
+    fallback_k: float = 5.78,
+    window_periods: float = 3.0,
+    order: int = 4,
+    cutoff_hz: float = 20.0,
+) -> list[MoveReport]:
     t_ns, a = session.accel_t, session.accel
     fs = 1e9 / float(np.median(np.diff(t_ns))) if t_ns.size > 1 else float("nan")
     if not math.isfinite(fs) or cutoff_hz >= fs / 2:
@@ -188,31 +198,73 @@ def analyse(session: Session, robot, fallback_k: float = 5.78, window_periods: f
         uu = np.interp(tt, mv.t, u, right=0.0)
         states, a_rel_abs = SingleModePlant(k_rel, min(max(zeta, 0.0), 0.99)).simulate(uu, dt)
         span = (t_ns >= mv.start_ns - round(0.5 * NS)) & (t_ns <= w1)
-        curves = {"t": mv.t, "s": s, "v": v, "u": u, "t_rel": tt, "x_r": states[:, 0], "v_r": states[:, 1],
-                  "a_r": a_rel_abs - uu, "t_acc": (t_ns[span] - mv.start_ns) * 1e-9, "acc": a[span],
-                  "acc_zero_phase": zero_phase(a[span], fs, order, cutoff_hz) if np.count_nonzero(span) > 30
-                  else a[span], "window": (mv.t[-1], mv.t[-1] + window)}
+        curves = {
+            "t": mv.t,
+            "s": s,
+            "v": v,
+            "u": u,
+            "t_rel": tt,
+            "x_r": states[:, 0],
+            "v_r": states[:, 1],
+            "a_r": a_rel_abs - uu,
+            "t_acc": (t_ns[span] - mv.start_ns) * 1e-9,
+            "acc": a[span],
+            "acc_zero_phase": zero_phase(a[span], fs, order, cutoff_hz) if np.count_nonzero(span) > 30 else a[span],
+            "window": (mv.t[-1], mv.t[-1] + window),
+        }
         profile = mv.details.get("profile", "?")
-        reports.append(MoveReport(
-            i, mv, profile, mv.details.get("periods", ""), float(mv.t[-1]),
-            metrics.amplitude_mm if metrics else float("nan"),
-            metrics.frequency_hz if metrics else float("nan"),
-            metrics.damping_ratio if metrics else float("nan"),
-            energy, float(mv.monitor.get("amplitude_mm", "nan")), window, curves))
+        reports.append(
+            MoveReport(
+                i,
+                mv,
+                profile,
+                mv.details.get("periods", ""),
+                float(mv.t[-1]),
+                metrics.amplitude_mm if metrics else float("nan"),
+                metrics.frequency_hz if metrics else float("nan"),
+                metrics.damping_ratio if metrics else float("nan"),
+                energy,
+                float(mv.monitor.get("amplitude_mm", "nan")),
+                window,
+                curves,
+            )
+        )
     return reports
 
 
-HEADER = ["move", "start", "profile", "n", "duration [s]", "amplitude [±mm]", "monitor [±mm]", "frequency [Hz]",
-          "damping", "∫u² dt [m²/s³]"]
+HEADER = [
+    "move",
+    "start",
+    "profile",
+    "n",
+    "duration [s]",
+    "amplitude [±mm]",
+    "monitor [±mm]",
+    "frequency [Hz]",
+    "damping",
+    "∫u² dt [m²/s³]",
+]
 
 
 def table_rows(reports) -> list[list[str]]:
     def f(x, fmt):
         return format(x, fmt) if math.isfinite(x) else "nan"
 
-    return [[str(r.index), r.move.name.split()[1], r.profile, r.periods, f(r.duration_s, ".3f"),
-             f(r.amplitude_mm, ".3f"), f(r.monitor_mm, ".3f"), f(r.frequency_hz, ".4f"), f(r.damping_ratio, ".4f"),
-             f(r.energy, ".4g")] for r in reports]
+    return [
+        [
+            str(r.index),
+            r.move.name.split()[1],
+            r.profile,
+            r.periods,
+            f(r.duration_s, ".3f"),
+            f(r.amplitude_mm, ".3f"),
+            f(r.monitor_mm, ".3f"),
+            f(r.frequency_hz, ".4f"),
+            f(r.damping_ratio, ".4f"),
+            f(r.energy, ".4g"),
+        ]
+        for r in reports
+    ]
 
 
 def markdown(header, rows) -> str:
@@ -254,8 +306,9 @@ def plot_move(path, r: MoveReport) -> None:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=8)
         ax.set_xlabel("t from the move's start [s]")
-    fig.suptitle(f"{r.move.name}: duration {r.duration_s:.3f} s, residual ±{r.amplitude_mm:.3f} mm "
-                 "(shaded: evaluation window)")
+    fig.suptitle(
+        f"{r.move.name}: duration {r.duration_s:.3f} s, residual ±{r.amplitude_mm:.3f} mm (shaded: evaluation window)"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
@@ -298,11 +351,18 @@ def compare(bag_a, bag_b, axis="x", params_file=None, echo=print) -> None:
         a = ra[i] if i < len(ra) else None
         b = rb[i] if i < len(rb) else None
         ratio = b.amplitude_mm / a.amplitude_mm if a and b and a.amplitude_mm > 0 else float("nan")
-        rows.append([str(i + 1),
-                     f"{a.profile} {a.periods}".strip() if a else "", f"{a.duration_s:.3f}" if a else "",
-                     f"{a.amplitude_mm:.3f}" if a else "",
-                     f"{b.profile} {b.periods}".strip() if b else "", f"{b.duration_s:.3f}" if b else "",
-                     f"{b.amplitude_mm:.3f}" if b else "", f"{ratio:.2f}" if math.isfinite(ratio) else ""])
+        rows.append(
+            [
+                str(i + 1),
+                f"{a.profile} {a.periods}".strip() if a else "",
+                f"{a.duration_s:.3f}" if a else "",
+                f"{a.amplitude_mm:.3f}" if a else "",
+                f"{b.profile} {b.periods}".strip() if b else "",
+                f"{b.duration_s:.3f}" if b else "",
+                f"{b.amplitude_mm:.3f}" if b else "",
+                f"{ratio:.2f}" if math.isfinite(ratio) else "",
+            ]
+        )
     echo(f"A = {bag_a}\nB = {bag_b}")
     echo(text_table(header, rows))
 
@@ -327,8 +387,10 @@ def plot_object_state(bag, png) -> bool:
 
     t0 = min(v[0][0] for v in got.values() if v)
     fig, ax = plt.subplots(figsize=(10, 4))
-    for label, topic, style in (("rig (truth)", topics["sim/object_state"], "k-"),
-                                ("monitor's estimate", topics["object_state"], "C1--")):
+    for label, topic, style in (
+        ("rig (truth)", topics["sim/object_state"], "k-"),
+        ("monitor's estimate", topics["object_state"], "C1--"),
+    ):
         if topic and got[topic]:
             t, x, std = (np.array(c) for c in zip(*got[topic]))
             ax.plot((t - t0) * 1e-9, x * 1e3, style, lw=1, label=label)

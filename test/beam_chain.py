@@ -1,8 +1,10 @@
 """An independent large-deflection model for the tests: a planar chain of N rigid uniform links joined
-by torsional springs EI / l (2 EI / l at the clamp), the tip mass (and inertia) on its end, the base moved along the lateral axis;
+by torsional springs EI / l (2 EI / l at the clamp), the tip mass (and inertia) on its end, the base
+moved along the lateral axis;
 exact geometry (no small-angle term anywhere), integrated by scipy's DOP853.  Its springs are scaled so
 that its first frequency is the beam's exactly (``stiffness_scale``), the chain's own discretisation
 error set aside; its damping is stiffness-proportional, ``damping_ratio`` at mode 1."""
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -58,12 +60,22 @@ class Chain:
     def run(self, t, u, t_end, state=None, max_step=2e-3):
         """From ``state`` (None: at rest) under the base acceleration ``u`` sampled at ``t`` (linear
         between samples, 0 after), up to ``t_end``."""
+
         def u_of_t(s):
             return np.interp(s, t, u, right=0.0)
 
         y0 = np.zeros(2 * self.n) if state is None else state
-        return solve_ivp(self.rhs, (t[0], t_end), y0, args=(u_of_t,), method="DOP853", rtol=1e-10, atol=1e-12,
-                         max_step=max_step, dense_output=True)
+        return solve_ivp(
+            self.rhs,
+            (t[0], t_end),
+            y0,
+            args=(u_of_t,),
+            method="DOP853",
+            rtol=1e-10,
+            atol=1e-12,
+            max_step=max_step,
+            dense_output=True,
+        )
 
 
 def matched(beam, links=8, damping_ratio=0.0):

@@ -24,8 +24,9 @@ def main() -> None:
     rclpy.init()
     node = rclpy.create_node("burst_client")
     srv_type = GetPlan if kind == "plan" else Trigger
-    client = node.create_client(srv_type, service,
-                                qos_profile=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    client = node.create_client(
+        srv_type, service, qos_profile=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    )
     if not client.wait_for_service(30):
         print(json.dumps({"error": f"{service} not available"}))
         return
@@ -50,8 +51,9 @@ def main() -> None:
         if i in done_at:
             res = fut.result()
             ok = bool(res.plan.poses) if kind == "plan" else bool(res.success)
-            out.append({"answered": True, "success": ok, "s": done_at[i],
-                        "message": "" if kind == "plan" else res.message})
+            out.append(
+                {"answered": True, "success": ok, "s": done_at[i], "message": "" if kind == "plan" else res.message}
+            )
         else:
             out.append({"answered": False})
     print(json.dumps(out))

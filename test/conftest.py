@@ -37,8 +37,11 @@ def probe():
 
 
 def pytest_addoption(parser):
-    parser.addoption("--busy", action="store_true",
-                     help="run the tests with one CPU-bound process competing for the machine (a busy lab PC)")
+    parser.addoption(
+        "--busy",
+        action="store_true",
+        help="run the tests with one CPU-bound process competing for the machine (a busy lab PC)",
+    )
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -60,14 +63,24 @@ def _busy_machine(request):
 
 
 # the longest modules (about 40-100 s each on 2 cores), longest first
-LONGEST_FIRST = ("test_monitor_e2e", "test_calibrate_e2e", "test_faults", "test_ringing_e2e", "test_session",
-                 "test_tuning_e2e", "test_honest_loop", "test_accelerometer_node", "test_busy_rig")
+LONGEST_FIRST = (
+    "test_monitor_e2e",
+    "test_calibrate_e2e",
+    "test_faults",
+    "test_ringing_e2e",
+    "test_session",
+    "test_tuning_e2e",
+    "test_honest_loop",
+    "test_accelerometer_node",
+    "test_busy_rig",
+)
 
 
 def pytest_collection_modifyitems(session, config, items):
     """The longest modules first, then the others that start nodes, the pure ones last: the workers take
     whole modules in this order, so the long ones are spread over them early and the short ones even out
     the end (alphabetical order left a 55 s module for last)."""
+
     def rank(item):
         name = item.module.__name__.rpartition(".")[2]
         if name in LONGEST_FIRST:

@@ -62,7 +62,7 @@ class NodeProcess:
     def __init__(self, module: str, ros_args=(), log_path=None):
         cmd = [sys.executable, "-m", module, "--ros-args", *ros_args]
         self.log_path = log_path
-        self._log = open(log_path, "w") if log_path else subprocess.DEVNULL
+        self._log = open(log_path, "w") if log_path else subprocess.DEVNULL  # noqa: SIM115 - the node's log, open for as long as its process runs
         self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
         self._stopped = False
         _STARTED.append(self)
@@ -143,8 +143,15 @@ class RawBox:
         out = []
         for r in raw:
             m = decode_setpoints(r)
-            out.append((m.stamp_ns, m.offsets_ns[0], m.positions[0], None if m.velocities is None else m.velocities[0],
-                        None if m.accelerations is None else m.accelerations[0]))
+            out.append(
+                (
+                    m.stamp_ns,
+                    m.offsets_ns[0],
+                    m.positions[0],
+                    None if m.velocities is None else m.velocities[0],
+                    None if m.accelerations is None else m.accelerations[0],
+                )
+            )
         return out
 
     def messages(self) -> list:
@@ -270,12 +277,14 @@ def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: in
 
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
-        assert probe.spin_until(lambda: seen["n"] >= subscribers and (seen["fresh"] or not measured), timeout), \
-            f"the planner sees {seen['n']} planned_trajectory subscribers, not {subscribers}" + (
-                "" if seen["fresh"] or not measured else ", and no fresh joint_states")
+        assert probe.spin_until(lambda: seen["n"] >= subscribers and (seen["fresh"] or not measured), timeout), (
+            f"the planner sees {seen['n']} planned_trajectory subscribers, not {subscribers}"
+            + ("" if seen["fresh"] or not measured else ", and no fresh joint_states")
+        )
         if stream:
-            assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= stream, timeout), \
+            assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= stream, timeout), (
                 f"{probe.count_subscribers('/joint_trajectory')} joint_trajectory subscribers, not {stream}"
+            )
             probe.spin_for(1.0)  # the graph shows a subscription a little before the stream has matched it
     finally:
         probe.destroy_subscription(sub)
@@ -286,8 +295,14 @@ class Driver:
     publishes ``joint_states`` (50 Hz, from its own thread) at the last setpoint the stream sent, as
     a drive that follows perfectly would, and at ``home`` before any."""
 
-    def __init__(self, robot, home, joint_names=("actuator_x", "actuator_y", "actuator_z"), topic="/joint_states",
-                 stream="/joint_trajectory"):
+    def __init__(
+        self,
+        robot,
+        home,
+        joint_names=("actuator_x", "actuator_y", "actuator_z"),
+        topic="/joint_states",
+        stream="/joint_trajectory",
+    ):
         import threading
 
         import numpy as np
@@ -326,8 +341,13 @@ class Driver:
             msg = self._decode(data)
             order = [msg.joint_names.index(n) for n in self._names]
             self._position = [msg.points[0].positions[i] for i in order]
-        self._pub.publish(self._msg(header=self._header(stamp=self.node.get_clock().now().to_msg()), name=self._names,
-                                    position=list(self._position)))
+        self._pub.publish(
+            self._msg(
+                header=self._header(stamp=self.node.get_clock().now().to_msg()),
+                name=self._names,
+                position=list(self._position),
+            )
+        )
 
     def close(self) -> None:
         self._tap.close()
@@ -352,8 +372,11 @@ def loop_probe(procs: dict):
     assert probe.spin_until(lambda: len(filtered) > 50, 30), procs["accelerometer"].log() + procs["monitor"].log()
     probe.forget("accel_filtered")
     wait_planner_sees(probe, 1, stream=1)  # the monitor; the simulated robot on the stream
-    state = {"procs": procs, "stream": probe.record_raw(JointTrajectory, "joint_trajectory"),
-             "diags": probe.record(DiagnosticArray, "/diagnostics")}
+    state = {
+        "procs": procs,
+        "stream": probe.record_raw(JointTrajectory, "joint_trajectory"),
+        "diags": probe.record(DiagnosticArray, "/diagnostics"),
+    }
     try:
         yield probe, statuses, state
     finally:

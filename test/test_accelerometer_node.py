@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
+from rosutil import NodeProcess, latest_status, wait_planner_sees
 from sensor_msgs.msg import Imu
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.profiles import SineProfile
-from flexmove_ros.core.simulation import RigConfig, VirtualRig
 from flexmove_ros.core.sensor import SensorModel
+from flexmove_ros.core.simulation import RigConfig, VirtualRig
 from flexmove_ros.io import fa101
-from rosutil import NodeProcess, latest_status, wait_planner_sees
 
 pytestmark = pytest.mark.timeout(300)
 SENSOR = SensorModel(sensitivity_v_per_g=1.0)
@@ -40,18 +40,34 @@ def accel_status(diags):
     return (st, {kv.key: kv.value for kv in st.values}) if st is not None else (None, {})
 
 
-@pytest.mark.parametrize("ratio,noise,follow", [(1.1, 0.001, "planned_trajectory"), (1.0, 0.002, "planned_trajectory"),
-                                                (1.1, 0.001, "joint_trajectory")])
+@pytest.mark.parametrize(
+    "ratio,noise,follow",
+    [(1.1, 0.001, "planned_trajectory"), (1.0, 0.002, "planned_trajectory"), (1.1, 0.001, "joint_trajectory")],
+)
 def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_path, ratio, noise, follow):
     k_plan = 5.78
     k_true = k_plan * ratio
-    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.205, 0.0, 0.0]",
-                                                         "-p", f"natural_frequency:={k_plan}",
-                                                         "-p", "realtime_priority:=10"],
-                          log_path=tmp_path / "planner.log")
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
-        "-p", f"sim.natural_frequency:={k_true}", "-p", "sim.damping_ratio:=0.0", "-p", f"sim.noise_std:={noise}",
-        "-p", f"sim.follow:={follow}", "-p", "sim.home:=[-0.205, 0.0, 0.0]"], log_path=tmp_path / "accel.log")
+    planner = NodeProcess(
+        "flexmove_ros.nodes.planner",
+        ["-p", "home:=[-0.205, 0.0, 0.0]", "-p", f"natural_frequency:={k_plan}", "-p", "realtime_priority:=10"],
+        log_path=tmp_path / "planner.log",
+    )
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer",
+        [
+            "-p",
+            f"sim.natural_frequency:={k_true}",
+            "-p",
+            "sim.damping_ratio:=0.0",
+            "-p",
+            f"sim.noise_std:={noise}",
+            "-p",
+            f"sim.follow:={follow}",
+            "-p",
+            "sim.home:=[-0.205, 0.0, 0.0]",
+        ],
+        log_path=tmp_path / "accel.log",
+    )
     try:
         box = []
         sub = probe.create_subscription(Imu, "accel", box.append, 5000)
@@ -106,7 +122,8 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
             assert np.max(np.abs(a[window])) < 6 * noise  # nothing but noise
         else:
             assert amplitude == pytest.approx(expected, rel=0.02), (
-                f"closed form {prof.residual(k_true):.6g} m; " + planner.log()[-600:] + accel.log()[-600:])
+                f"closed form {prof.residual(k_true):.6g} m; " + planner.log()[-600:] + accel.log()[-600:]
+            )
         # during the move the sensor reads the base acceleration plus the swing
         moving = (t > start_ns) & (t < end_ns)
         assert np.max(np.abs(a[moving])) > 0.5 * prof.peak_acceleration
@@ -118,16 +135,22 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
 
 
 def test_sim_parameters_reconfigure_the_plant(probe, tmp_path):
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "sim.noise_std:=0.0"],
-                        log_path=tmp_path / "accel.log")
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer", ["-p", "sim.noise_std:=0.0"], log_path=tmp_path / "accel.log"
+    )
     try:
         box = []
         probe.create_subscription(Imu, "accel", box.append, 100)
         assert probe.spin_until(lambda: len(box) > 10, 30), accel.log()
         (ok,) = probe.set_params("accelerometer", **{"sim.tip_mass": 0.02})
         assert ok.successful
-        for name, value in [("sim.damping_ratio", 1.5), ("sim.direction", [0.0, 0.0, 0.0]),
-                            ("sim.noise_std", -1.0), ("sensitivity_v_per_g", 0.0), ("axis", "w")]:
+        for name, value in [
+            ("sim.damping_ratio", 1.5),
+            ("sim.direction", [0.0, 0.0, 0.0]),
+            ("sim.noise_std", -1.0),
+            ("sensitivity_v_per_g", 0.0),
+            ("axis", "w"),
+        ]:
             (res,) = probe.set_params("accelerometer", **{name: value})
             assert not res.successful and res.reason, name
         probe.spin_for(0.3)
@@ -138,10 +161,24 @@ def test_sim_parameters_reconfigure_the_plant(probe, tmp_path):
 
 def test_udp_counts_valid_samples_and_drops_every_malformed_kind(probe, tmp_path):
     port = free_port()
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
-        "-p", "source:=udp", "-p", f"udp.port:={port}", "-p", "udp.allowed_sender:=127.0.0.1",
-        "-p", "diagnostics_period:=0.2", "-p", "range_g:=2.0",
-        "-p", "stale_after_s:=1.5"], log_path=tmp_path / "accel.log")
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer",
+        [
+            "-p",
+            "source:=udp",
+            "-p",
+            f"udp.port:={port}",
+            "-p",
+            "udp.allowed_sender:=127.0.0.1",
+            "-p",
+            "diagnostics_period:=0.2",
+            "-p",
+            "range_g:=2.0",
+            "-p",
+            "stale_after_s:=1.5",
+        ],
+        log_path=tmp_path / "accel.log",
+    )
     try:
         box, diags = [], []
         probe.create_subscription(Imu, "accel", box.append, 5000)
@@ -163,12 +200,12 @@ def test_udp_counts_valid_samples_and_drops_every_malformed_kind(probe, tmp_path
             volts_sent.append(v)
         hdr = struct.pack("<4sBBHIQI", fa101.MAGIC, 1, 0, 2, 20, t0, period)
         bad = [
-            b"FA1",                                                   # truncated
-            b"\x00" * (fa101.MAX_DATAGRAM + 8),                        # oversized
-            b"XXXX" + hdr[4:] + b"\x00" * 8,                           # wrong magic
-            hdr + b"\x00" * 4,                                         # wrong count
-            hdr + struct.pack("<ff", 1.0, float("nan")),               # NaN
-            fa101.encode(4, t0, period, np.zeros(5, np.float32)),      # out of order (after 9)
+            b"FA1",  # truncated
+            b"\x00" * (fa101.MAX_DATAGRAM + 8),  # oversized
+            b"XXXX" + hdr[4:] + b"\x00" * 8,  # wrong magic
+            hdr + b"\x00" * 4,  # wrong count
+            hdr + struct.pack("<ff", 1.0, float("nan")),  # NaN
+            fa101.encode(4, t0, period, np.zeros(5, np.float32)),  # out of order (after 9)
         ]
         for data in bad:
             sock.sendto(data, dest)
@@ -211,8 +248,11 @@ def test_csv_replay_publishes_every_row_with_recorded_timing(probe, tmp_path):
     box = []
     arrivals = []
     probe.create_subscription(Imu, "accel", lambda m: (box.append(m), arrivals.append(time.monotonic())), 5000)
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=csv", "-p", f"csv.path:={path}"],
-                        log_path=tmp_path / "accel.log")
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer",
+        ["-p", "source:=csv", "-p", f"csv.path:={path}"],
+        log_path=tmp_path / "accel.log",
+    )
     try:
         assert probe.spin_until(lambda: len(box) >= 400, 30), accel.log()
         probe.spin_for(0.3)

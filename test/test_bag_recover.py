@@ -8,20 +8,21 @@ import sys
 import time
 
 import pytest
+from rosutil import NodeProcess
 from sensor_msgs.msg import Imu
 
 from flexmove_ros.io.bags import is_cut, verify_bag
 from flexmove_ros.io.imu_cdr import ImuWire
 from flexmove_ros.nodes import qos
-from rosutil import NodeProcess
 
 pytestmark = pytest.mark.timeout(240)
 
 
 def _killed_recording(probe, tmp_path, name):
     out = tmp_path / name
-    rec = NodeProcess("flexmove_ros.nodes.recorder", ["-p", f"out:={out}", "-p", "topics:=[accel]"],
-                      log_path=tmp_path / f"{name}.log")
+    rec = NodeProcess(
+        "flexmove_ros.nodes.recorder", ["-p", f"out:={out}", "-p", "topics:=[accel]"], log_path=tmp_path / f"{name}.log"
+    )
     pub = probe.create_publisher(Imu, "/accel", qos.KHZ)
     try:
         assert probe.spin_until(lambda: probe.count_subscribers("/accel") >= 1, 60), rec.log()
@@ -50,8 +51,9 @@ def _mcap_reads(folder) -> int:
 
 
 def _flexmove(*args):
-    return subprocess.run([sys.executable, "-m", "flexmove_ros.cli", *args], capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "flexmove_ros.cli", *args], capture_output=True, text=True, timeout=120
+    )
 
 
 def test_flexmove_bag_recover_makes_a_killed_recorders_bag_whole(probe, tmp_path):

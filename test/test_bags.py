@@ -122,9 +122,9 @@ def test_a_cut_bag_is_recovered_in_place_into_one_every_tool_reads(tmp_path):
 
     cut = _cut_bag(tmp_path)
     assert is_cut(cut)
-    with open(next(cut.glob("*.mcap")), "rb") as fh:  # what the mcap tools make of a cut file
-        with pytest.raises(Exception):
-            list(make_reader(fh).iter_messages())
+    # what the mcap tools make of a cut file: one of the several errors its reader raises
+    with open(next(cut.glob("*.mcap")), "rb") as fh, pytest.raises(Exception):  # noqa: B017
+        list(make_reader(fh).iter_messages())
     readable = verify_bag(cut)  # the package's reader recovers it on the fly
     got = recover_bag(cut)
     assert got == readable and not is_cut(cut) and (cut / "metadata.yaml").is_file()

@@ -42,8 +42,16 @@ def test_stiffness_and_effective_mass():
     assert beam.effective_mass == pytest.approx(0.09 + 0.236 * beam.beam_mass, rel=0.01)
 
 
-@pytest.mark.parametrize("kwargs", [dict(length=0), dict(thickness=-1e-3), dict(tip_mass=-0.1),
-                                    dict(youngs_modulus=float("nan")), dict(tip_inertia=-1e-6)])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(length=0),
+        dict(thickness=-1e-3),
+        dict(tip_mass=-0.1),
+        dict(youngs_modulus=float("nan")),
+        dict(tip_inertia=-1e-6),
+    ],
+)
 def test_bad_beam_refused(kwargs):
     with pytest.raises(ValueError):
         CantileverBeam(**kwargs)
@@ -56,10 +64,31 @@ def fem_modes(beam: CantileverBeam, elements: int = 60, count: int = 3):
     from scipy.linalg import eigh
 
     le, ei, mu = beam.length / elements, beam.bending_stiffness, beam.mass_per_length
-    k_e = ei / le**3 * np.array([[12, 6 * le, -12, 6 * le], [6 * le, 4 * le**2, -6 * le, 2 * le**2],
-                                 [-12, -6 * le, 12, -6 * le], [6 * le, 2 * le**2, -6 * le, 4 * le**2]])
-    m_e = mu * le / 420 * np.array([[156, 22 * le, 54, -13 * le], [22 * le, 4 * le**2, 13 * le, -3 * le**2],
-                                    [54, 13 * le, 156, -22 * le], [-13 * le, -3 * le**2, -22 * le, 4 * le**2]])
+    k_e = (
+        ei
+        / le**3
+        * np.array(
+            [
+                [12, 6 * le, -12, 6 * le],
+                [6 * le, 4 * le**2, -6 * le, 2 * le**2],
+                [-12, -6 * le, 12, -6 * le],
+                [6 * le, 2 * le**2, -6 * le, 4 * le**2],
+            ]
+        )
+    )
+    m_e = (
+        mu
+        * le
+        / 420
+        * np.array(
+            [
+                [156, 22 * le, 54, -13 * le],
+                [22 * le, 4 * le**2, 13 * le, -3 * le**2],
+                [54, 13 * le, 156, -22 * le],
+                [-13 * le, -3 * le**2, -22 * le, 4 * le**2],
+            ]
+        )
+    )
     n = 2 * (elements + 1)
     k, m = np.zeros((n, n)), np.zeros((n, n))
     for e in range(elements):

@@ -30,15 +30,32 @@ def rig(tmp_path_factory):
     rclpy.init()
     logs = tmp_path_factory.mktemp("beam")
     procs = {
-        "planner": NodeProcess("flexmove_ros.nodes.planner", [
-            "-p", f"home:={A}", "-p", f"natural_frequency:={K}", "-p", f"damping_ratio:={ZETA}", "-p", "profile:=optimal",
-            "-p", "beam.modes:=3"], log_path=logs / "planner.log"),
-        "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", [
-            "-p", f"sim.damping_ratio:={ZETA}", "-p", "sim.noise_std:=0.001", "-p", f"sim.home:={A}"],
-            log_path=logs / "accel.log"),
-        "monitor": NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K}",
-                                                              "-p", f"window_periods:={WINDOW_PERIODS}"],
-                               log_path=logs / "monitor.log"),
+        "planner": NodeProcess(
+            "flexmove_ros.nodes.planner",
+            [
+                "-p",
+                f"home:={A}",
+                "-p",
+                f"natural_frequency:={K}",
+                "-p",
+                f"damping_ratio:={ZETA}",
+                "-p",
+                "profile:=optimal",
+                "-p",
+                "beam.modes:=3",
+            ],
+            log_path=logs / "planner.log",
+        ),
+        "accelerometer": NodeProcess(
+            "flexmove_ros.nodes.accelerometer",
+            ["-p", f"sim.damping_ratio:={ZETA}", "-p", "sim.noise_std:=0.001", "-p", f"sim.home:={A}"],
+            log_path=logs / "accel.log",
+        ),
+        "monitor": NodeProcess(
+            "flexmove_ros.nodes.monitor",
+            ["-p", f"natural_frequency:={K}", "-p", f"window_periods:={WINDOW_PERIODS}"],
+            log_path=logs / "monitor.log",
+        ),
     }
     with loop_probe(procs) as (probe, statuses, state):
         state.update(at=A)
@@ -50,8 +67,10 @@ def _truth_mm(state, since: int) -> tuple:
     the setpoints sent since the ``since``-th message."""
     box = state["stream"]
     sent = box.sent_ns()[since:]
-    model = VirtualRig(robot_from_params(default_params("planner")),
-                       RigConfig(natural_frequency=K, damping_ratio=ZETA, beam=BEAM, modes=3, large_deflection=True))
+    model = VirtualRig(
+        robot_from_params(default_params("planner")),
+        RigConfig(natural_frequency=K, damping_ratio=ZETA, beam=BEAM, modes=3, large_deflection=True),
+    )
     model.samples(np.array([sent[0] - 10**7]))
     model.follow(sent, box.setpoints(since))
     model.samples(sent[0] + np.arange(0, int(((sent[-1] - sent[0]) * 1e-9 + 0.3) * 1500)) * 666_667)

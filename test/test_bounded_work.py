@@ -37,15 +37,19 @@ def test_a_tiny_limit_is_refused_at_once_and_small(robot, limits, profile, limit
 def test_the_floor_is_each_limit_alone(robot, limits):
     """Below every rigid time-optimal move (ruckig), and equal to it where one limit alone binds."""
     L = 0.41
-    loose = dict(max_velocity=1e3, max_acceleration=1e5, max_jerk=1e7, actuator_max_velocity=1e3,
-                 actuator_max_acceleration=1e5)
-    for name, value, closed_form in (("max_jerk", 200.0, (32 * L / 200.0) ** (1 / 3)),
-                                     ("max_acceleration", 10.0, 2 * math.sqrt(L / 10.0)),
-                                     ("max_velocity", 0.01, L / 0.01)):
+    loose = dict(
+        max_velocity=1e3, max_acceleration=1e5, max_jerk=1e7, actuator_max_velocity=1e3, actuator_max_acceleration=1e5
+    )
+    for name, value, closed_form in (
+        ("max_jerk", 200.0, (32 * L / 200.0) ** (1 / 3)),
+        ("max_acceleration", 10.0, 2 * math.sqrt(L / 10.0)),
+        ("max_velocity", 0.01, L / 0.01),
+    ):
         lim = Limits(**{**loose, name: value})
         assert duration_floor(robot, lim, START, GOAL) == pytest.approx(closed_form, rel=1e-12)
         assert RigidProfile.move(L, lim.max_velocity, lim.max_acceleration, lim.max_jerk).duration == pytest.approx(
-            closed_form, rel=2e-3)
+            closed_form, rel=2e-3
+        )
     rng = np.random.default_rng(3)
     for _ in range(20):
         lim = Limits(**{name: getattr(limits, name) * 10 ** rng.uniform(-1.5, 0.5) for name in LIMITS})
@@ -72,11 +76,27 @@ def test_a_move_longer_than_max_duration_is_refused_though_the_floor_is_below(ro
         assert move.trajectory.duration <= 49.0
 
 
-@pytest.mark.parametrize("limit", ["--max-acceleration", "--max-jerk", "--max-velocity",
-                                   "--actuator-max-acceleration"])
+@pytest.mark.parametrize("limit", ["--max-acceleration", "--max-jerk", "--max-velocity", "--actuator-max-acceleration"])
 def test_the_cli_refuses_the_same_requests_in_one_line_exit_2(limit):
-    proc = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "plan", "--profile", "auto", "--distance",
-                           "0.41", "--frequency", "5.78", limit, "1e-9"], capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "flexmove_ros.cli",
+            "plan",
+            "--profile",
+            "auto",
+            "--distance",
+            "0.41",
+            "--frequency",
+            "5.78",
+            limit,
+            "1e-9",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "max_duration 60 s" in lines[0], proc.stderr

@@ -11,11 +11,11 @@ import time
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
+from rosutil import NodeProcess, latest_status, wait_planner_sees
 
 from flexmove_ros.client import plan_request
 from flexmove_ros.io.move_info import move_name, values_of
 from flexmove_ros.nodes import qos
-from rosutil import NodeProcess, latest_status, wait_planner_sees
 
 HALF = 0.205
 STALL_S = 2.0
@@ -28,12 +28,16 @@ def loop(probe, tmp_path_factory):
     planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", f"home:={home}"], log_path=logs / "planner.log")
     # no sensor noise: the two residuals are compared within 2 %, and 1 mm/s^2 of noise alone moves
     # the monitor's reading by about 1 %
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={home}", "-p", "sim.noise_std:=0.0"],
-                        log_path=logs / "accel.log")
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer",
+        ["-p", f"sim.home:={home}", "-p", "sim.noise_std:=0.0"],
+        log_path=logs / "accel.log",
+    )
     monitor = NodeProcess("flexmove_ros.nodes.monitor", log_path=logs / "monitor.log")
     statuses = {}
-    probe.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
-                              qos.RECORDS)
+    probe.create_subscription(
+        DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s), qos.RECORDS
+    )
     diags = probe.record(DiagnosticArray, "/diagnostics")
     wait_planner_sees(probe, 1, stream=1)  # the monitor; the rig follows the stream
     yield probe, statuses, diags, accel
@@ -49,6 +53,7 @@ def _move(loop, goal, stall_after_s=None) -> DiagnosticStatus:
     assert resp.plan.poses, "plan_move refused the move"
     name = move_name(resp.plan.poses[0].header.stamp.sec * 10**9 + resp.plan.poses[0].header.stamp.nanosec)
     if stall_after_s is not None:
+
         def stall():
             time.sleep(stall_after_s)
             os.kill(accel.proc.pid, signal.SIGSTOP)

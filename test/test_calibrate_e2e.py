@@ -5,9 +5,9 @@ import sys
 
 import pytest
 import yaml
+from test_tuning_e2e import start, stop, wait_for_samples  # the same node set
 
 from flexmove_ros.core.beam import CantileverBeam
-from test_tuning_e2e import start, stop, wait_for_samples  # the same node set
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -16,14 +16,21 @@ pytestmark = pytest.mark.timeout(600)
 def test_calibrate_finds_k_and_zeta_of_the_simulated_plant(probe, tmp_path, mass):
     k_true = CantileverBeam(tip_mass=mass).natural_frequency
     zeta = 0.01
-    procs = start(tmp_path, ["-p", f"natural_frequency:={0.95 * k_true}"],
-                  ["-p", f"sim.tip_mass:={mass}", "-p", f"sim.damping_ratio:={zeta}", "-p", "sim.noise_std:=0.002"],
-                  monitor=False)
+    procs = start(
+        tmp_path,
+        ["-p", f"natural_frequency:={0.95 * k_true}"],
+        ["-p", f"sim.tip_mass:={mass}", "-p", f"sim.damping_ratio:={zeta}", "-p", "sim.noise_std:=0.002"],
+        monitor=False,
+    )
     try:
         wait_for_samples(probe, procs)
         out = tmp_path / "cal"
-        proc = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "calibrate", "--moves", "2", "--out",
-                               str(out)], capture_output=True, text=True, timeout=300)
+        proc = subprocess.run(
+            [sys.executable, "-m", "flexmove_ros.cli", "calibrate", "--moves", "2", "--out", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert proc.returncode == 0, proc.stdout + proc.stderr
         doc = yaml.safe_load((out / "calibration.yaml").read_text())["planner"]["ros__parameters"]
         assert doc["natural_frequency"] == pytest.approx(k_true, rel=0.005)
@@ -42,8 +49,23 @@ def test_calibrate_refuses_when_there_is_nothing_to_measure(probe, tmp_path):
     try:
         wait_for_samples(probe, procs)
         out = tmp_path / "cal"
-        proc = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "calibrate", "--moves", "2", "--out",
-                               str(out), "--travel", "0.1"], capture_output=True, text=True, timeout=300)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "flexmove_ros.cli",
+                "calibrate",
+                "--moves",
+                "2",
+                "--out",
+                str(out),
+                "--travel",
+                "0.1",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert proc.returncode == 1
         assert "not writing a result" in proc.stderr and "noise" in proc.stderr
         assert not (out / "calibration.yaml").exists()

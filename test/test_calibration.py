@@ -17,12 +17,15 @@ def test_combine_trusts_agreeing_good_fits():
     assert res.k_spread == pytest.approx(0.005 / 6.305, rel=1e-6)
 
 
-@pytest.mark.parametrize("fits,why", [
-    ([fit(6.3), fit(6.9)], "disagree"),
-    ([fit(6.3), fit(6.3, r2=0.5)], "quality"),
-    ([fit(6.3), fit(0, valid=False), fit(0, valid=False)], "only 1 of 3"),
-    ([], "only 0 of 0"),
-])
+@pytest.mark.parametrize(
+    "fits,why",
+    [
+        ([fit(6.3), fit(6.9)], "disagree"),
+        ([fit(6.3), fit(6.3, r2=0.5)], "quality"),
+        ([fit(6.3), fit(0, valid=False), fit(0, valid=False)], "only 1 of 3"),
+        ([], "only 0 of 0"),
+    ],
+)
 def test_combine_refuses_untrustworthy_data(fits, why):
     res = combine(fits)
     assert not res.trusted and why in res.reason
@@ -41,8 +44,13 @@ def test_auto_tune_acts_only_on_good_evidence_and_in_bounded_steps():
     good = {"frequency_hz": "1.0", "damping_ratio": "0.02", "fit_r2": "0.95", "amplitude_mm": "0.8"}
     ev = tuning_evidence(good, False, "", min_fit_quality=0.9, min_amplitude_mm=0.05)
     assert isinstance(ev, Evidence) and ev.natural_frequency == pytest.approx(2 * math.pi)
-    for change, why in [({}, None), ({"fit_r2": "0.5"}, "R^2 = 0.500"), ({"amplitude_mm": "0.01"}, "too small"),
-                        ({"frequency_hz": "nan"}, "not identified"), ({"frequency_hz": "x"}, "not identified")]:
+    for change, why in [
+        ({}, None),
+        ({"fit_r2": "0.5"}, "R^2 = 0.500"),
+        ({"amplitude_mm": "0.01"}, "too small"),
+        ({"frequency_hz": "nan"}, "not identified"),
+        ({"frequency_hz": "x"}, "not identified"),
+    ]:
         got = tuning_evidence({**good, **change}, False, "", 0.9, 0.05)
         assert (why is None and isinstance(got, Evidence)) or (why is not None and why in got), (change, got)
     assert "error (no motion)" in tuning_evidence(good, True, "no motion", 0.9, 0.05)

@@ -34,12 +34,34 @@ def test_plan_plans_every_profile_of_the_planner(capsys, tmp_path, profile):
     )
 
     csv_path = tmp_path / "move.csv"
-    assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--profile", profile, "--damping", "0.005",
-                 "--csv", str(csv_path)]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                "--distance",
+                "0.41",
+                "--frequency",
+                "5.78",
+                "--profile",
+                profile,
+                "--damping",
+                "0.005",
+                "--csv",
+                str(csv_path),
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     d = default_params("planner")
-    move = plan_move(robot_from_params(d), limits_from_params(d), [-0.205, 0, 0], [0.205, 0, 0], profile,
-                     MoveSettings(natural_frequency=5.78, damping_ratio=0.005))
+    move = plan_move(
+        robot_from_params(d),
+        limits_from_params(d),
+        [-0.205, 0, 0],
+        [0.205, 0, 0],
+        profile,
+        MoveSettings(natural_frequency=5.78, damping_ratio=0.005),
+    )
     assert f"{move.trajectory.t[-1]:.6f} s" in out and move.info["profile"] in out
     with open(csv_path) as fh:
         rows = list(csv.DictReader(fh))
@@ -55,15 +77,47 @@ def test_plan_plans_every_profile_of_the_planner(capsys, tmp_path, profile):
 
 def test_plan_draws_the_paper_figures_of_any_profile(tmp_path):
     png = tmp_path / "x.png"
-    assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--profile", "optimal", "--damping", "0.005",
-                 "--plot", str(png)]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                "--distance",
+                "0.41",
+                "--frequency",
+                "5.78",
+                "--profile",
+                "optimal",
+                "--damping",
+                "0.005",
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
 def test_plan_writes_csv_and_png(tmp_path):
     csv_path, png = tmp_path / "move.csv", tmp_path / "move.png"
-    assert main(["plan", "--distance", "0.41", "--frequency", "5.78", "--periods", "3",
-                 "--csv", str(csv_path), "--plot", str(png)]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                "--distance",
+                "0.41",
+                "--frequency",
+                "5.78",
+                "--periods",
+                "3",
+                "--csv",
+                str(csv_path),
+                "--plot",
+                str(png),
+            ]
+        )
+        == 0
+    )
     with open(csv_path) as fh:
         rows = list(csv.DictReader(fh))
     prof = SineProfile(0.41, 5.78, 3)
@@ -74,16 +128,20 @@ def test_plan_writes_csv_and_png(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
-@pytest.mark.parametrize("args", [
-    ["--distance", "-1", "--frequency", "5.78"],
-    ["--distance", "0.41", "--frequency", "nan"],
-    ["--distance", "0.41", "--frequency", "5.78", "--periods", "1"],
-    ["--distance", "0.41"],
-    ["--distance", "0.41", "--frequency", "5.78", "--max-velocity", "0"],
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--distance", "-1", "--frequency", "5.78"],
+        ["--distance", "0.41", "--frequency", "nan"],
+        ["--distance", "0.41", "--frequency", "5.78", "--periods", "1"],
+        ["--distance", "0.41"],
+        ["--distance", "0.41", "--frequency", "5.78", "--max-velocity", "0"],
+    ],
+)
 def test_bad_arguments_exit_nonzero_with_one_line(args):
-    proc = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", "plan", *args],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "flexmove_ros.cli", "plan", *args], capture_output=True, text=True, timeout=60
+    )
     assert proc.returncode != 0
     assert len(proc.stderr.strip().splitlines()) == 1 and "error" in proc.stderr
 
@@ -94,23 +152,27 @@ def test_unplannable_move_exits_nonzero(capsys):
     assert len(err.splitlines()) == 1 and "workspace" in err
 
 
-@pytest.mark.parametrize("command,args,why", [
-    ("plan", ["--distance", "0.41", "--frequency", "1e308"], "--frequency"),
-    ("plan", ["--distance", "0.41", "--frequency", "5.78", "--periods", "1e9"], "--periods"),
-    ("plan", ["--distance", "0.41", "--frequency", "5.78", "--rate-hz", "1e12"], "--rate-hz"),
-    ("plan", ["--distance", "0.41", "--frequency", "5.78", "--rate-hz", "1e-9"], "--rate-hz"),
-    ("plan", ["--distance", "0.41", "--frequency", "5.78", "--params-file", "BAD_YAML"], "not valid YAML"),
-    ("demo", ["--masses", "1e9"], "--masses"),
-    ("demo", ["--profiles", ""], "selects no profile"),
-    ("demo", ["--profiles", " , "], "selects no profile"),
-])
+@pytest.mark.parametrize(
+    "command,args,why",
+    [
+        ("plan", ["--distance", "0.41", "--frequency", "1e308"], "--frequency"),
+        ("plan", ["--distance", "0.41", "--frequency", "5.78", "--periods", "1e9"], "--periods"),
+        ("plan", ["--distance", "0.41", "--frequency", "5.78", "--rate-hz", "1e12"], "--rate-hz"),
+        ("plan", ["--distance", "0.41", "--frequency", "5.78", "--rate-hz", "1e-9"], "--rate-hz"),
+        ("plan", ["--distance", "0.41", "--frequency", "5.78", "--params-file", "BAD_YAML"], "not valid YAML"),
+        ("demo", ["--masses", "1e9"], "--masses"),
+        ("demo", ["--profiles", ""], "selects no profile"),
+        ("demo", ["--profiles", " , "], "selects no profile"),
+    ],
+)
 def test_the_cli_refuses_what_it_cannot_do_in_one_line_before_any_work(tmp_path, command, args, why):
     bad = tmp_path / "bad.yaml"
     bad.write_text("planner:\n  ros__parameters:\n    a: [1, 2\n")
     args = [str(bad) if a == "BAD_YAML" else a for a in args]
     t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "flexmove_ros.cli", command, *args],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "flexmove_ros.cli", command, *args], capture_output=True, text=True, timeout=60
+    )
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0] and why in lines[0], proc.stderr
@@ -160,15 +222,47 @@ def test_plan_on_the_beam_prints_each_mode_and_the_large_deflection(capsys):
     from flexmove_ros.core.beam import CantileverBeam
 
     k = CantileverBeam(tip_mass=0.09).natural_frequency
-    assert main(["plan", "--distance", "0.41", "--frequency", f"{k}", "--profile", "optimal", "--damping", "0.005",
-                 "--beam-modes", "3"]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                "--distance",
+                "0.41",
+                "--frequency",
+                f"{k}",
+                "--profile",
+                "optimal",
+                "--damping",
+                "0.005",
+                "--beam-modes",
+                "3",
+            ]
+        )
+        == 0
+    )
     got = _beam_block(capsys.readouterr().out)
     assert set(got) >= {1, 2, 3, "large", "swing", "stress"}
     assert got["large"] <= 1.0 and got[2][1] <= 1e-3 * k * k  # within the tolerance, mode 2 below what 1 mm reads
     assert 40 < got["swing"] < 100 and 50 < got["stress"] < 250
     # the same move on one linear mode leaves more on this beam
-    assert main(["plan", "--distance", "0.41", "--frequency", f"{k}", "--profile", "optimal", "--damping", "0.005",
-                 "--beam-modes", "3", "--linear"]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                "--distance",
+                "0.41",
+                "--frequency",
+                f"{k}",
+                "--profile",
+                "optimal",
+                "--damping",
+                "0.005",
+                "--beam-modes",
+                "3",
+                "--linear",
+            ]
+        )
+        == 0
+    )
     linear = _beam_block(capsys.readouterr().out)
     assert "large" not in linear and linear[1][0] <= 1.0
-

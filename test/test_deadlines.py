@@ -65,7 +65,7 @@ def test_stall_guard_catches_up_in_bounded_steps_and_ends_a_long_stall():
     g = StallGuard(max_skip=2, max_stall_ticks=10**9)
     published, i, wall = [], 0, 0
     for _ in range(20000):
-        wall += 1 + int(rng.choice([0, 0, 0, 1, 2, 4, 30], p=[.6, .2, .1, .05, .02, .02, .01]))
+        wall += 1 + int(rng.choice([0, 0, 0, 1, 2, 4, 30], p=[0.6, 0.2, 0.1, 0.05, 0.02, 0.02, 0.01]))
         got = g.choose(i, wall)
         published.append(got)
         i = got + 1

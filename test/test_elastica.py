@@ -91,7 +91,8 @@ def test_root_stress_of_a_static_tip_deflection():
     """sigma = E (t/2) kappa; a tip deflection d under an end load has root curvature 3 d / l^2."""
     d = 0.01
     assert float(root_stress(BEAM, 3 * d / BEAM.length**2)) == pytest.approx(
-        BEAM.youngs_modulus * BEAM.thickness / 2 * 3 * d / BEAM.length**2)
+        BEAM.youngs_modulus * BEAM.thickness / 2 * 3 * d / BEAM.length**2
+    )
     # the mode's own root curvature is near the static end-load shape's (a heavy tip mass)
     mode = BEAM.modes(1)[0]
     assert mode.curvature[0] == pytest.approx(3 / BEAM.length**2, rel=0.03)

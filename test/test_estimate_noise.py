@@ -12,8 +12,9 @@ pytestmark = pytest.mark.timeout(120)
 def test_a_noisier_sensor_than_assumed_still_gives_object_state(probe, tmp_path, noise):
     """With 0.002 m/s^2 assumed, a 0.02 m/s^2 sensor kept the filter's consistency near 100 and
     object_state was never published; measured, it is published and consistent."""
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", f"sim.noise_std:={noise}"],
-                        log_path=tmp_path / "accel.log")
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer", ["-p", f"sim.noise_std:={noise}"], log_path=tmp_path / "accel.log"
+    )
     monitor = NodeProcess("flexmove_ros.nodes.monitor", [], log_path=tmp_path / "monitor.log")
     try:
         states = probe.record(JointState, "object_state")

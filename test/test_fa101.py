@@ -19,17 +19,20 @@ def _header(magic=fa101.MAGIC, version=1, count=2, seq=1, t0=0, period=1000):
     return struct.pack("<4sBBHIQI", magic, version, 0, count, seq, t0, period)
 
 
-@pytest.mark.parametrize("data,kind", [
-    (b"FA1D\x01", "truncated"),
-    (_header() + b"\x00" * 4, "count"),                       # says 2, carries 1
-    (_header(count=1) + b"\x00" * 8, "count"),                # says 1, carries 2
-    (_header(magic=b"XXXX") + b"\x00" * 8, "magic"),
-    (_header(version=2) + b"\x00" * 8, "version"),
-    (_header(period=0) + b"\x00" * 8, "period"),
-    (_header(count=0), "count"),
-    (_header() + struct.pack("<ff", 1.0, math.nan), "nonfinite"),
-    (_header(count=2000) + b"\x00" * 8000, "oversized"),
-])
+@pytest.mark.parametrize(
+    "data,kind",
+    [
+        (b"FA1D\x01", "truncated"),
+        (_header() + b"\x00" * 4, "count"),  # says 2, carries 1
+        (_header(count=1) + b"\x00" * 8, "count"),  # says 1, carries 2
+        (_header(magic=b"XXXX") + b"\x00" * 8, "magic"),
+        (_header(version=2) + b"\x00" * 8, "version"),
+        (_header(period=0) + b"\x00" * 8, "period"),
+        (_header(count=0), "count"),
+        (_header() + struct.pack("<ff", 1.0, math.nan), "nonfinite"),
+        (_header(count=2000) + b"\x00" * 8000, "oversized"),
+    ],
+)
 def test_malformed_rejected_with_kind(data, kind):
     with pytest.raises(fa101.DatagramError) as exc:
         fa101.decode(data)
@@ -38,7 +41,7 @@ def test_malformed_rejected_with_kind(data, kind):
 
 def test_sequence_tracker_gaps_and_out_of_order():
     tr = fa101.SequenceTracker()
-    mk = lambda s: fa101.Packet(s, 0, 1, np.zeros(1, np.float32))  # noqa: E731
+    mk = lambda s: fa101.Packet(s, 0, 1, np.zeros(1, np.float32))
     assert tr.accept(mk(10)) and tr.accept(mk(11))
     assert tr.accept(mk(14)) and tr.gaps == 2
     assert not tr.accept(mk(12)) and not tr.accept(mk(14))
@@ -68,11 +71,16 @@ def test_every_header_field_at_its_extremes_decodes_or_is_malformed():
 
     from flexmove_ros.io.fa101 import HEADER, MAX_TIME_NS, DatagramError, Packet, decode
 
-    u8, u16, u32, u64 = (0, 1, 2, 255), (0, 1, 2, 1024, 1025, 65535), (0, 1, 2**31, 2**32 - 1), \
-        (0, 1, MAX_TIME_NS, MAX_TIME_NS + 1, 3 * 10**18, 2**63 - 1, 2**64 - 1)
+    u8, u16, u32, u64 = (
+        (0, 1, 2, 255),
+        (0, 1, 2, 1024, 1025, 65535),
+        (0, 1, 2**31, 2**32 - 1),
+        (0, 1, MAX_TIME_NS, MAX_TIME_NS + 1, 3 * 10**18, 2**63 - 1, 2**64 - 1),
+    )
     decoded = refused = 0
-    for version, flags, count, seq, t0, period in itertools.product((1, 0, 255), u8[:2], u16, u32[:2] + u32[3:],
-                                                                    u64, u32):
+    for version, flags, count, seq, t0, period in itertools.product(
+        (1, 0, 255), u8[:2], u16, u32[:2] + u32[3:], u64, u32
+    ):
         for n in {max(0, min(count, 1024)), 3}:
             data = HEADER.pack(b"FA1D", version, flags, count, seq, t0, period) + struct.pack(f"<{n}f", *([0.1] * n))
             try:
@@ -107,7 +115,7 @@ def test_a_sender_that_restarts_starts_a_new_session():
 def test_a_sender_restarting_within_the_reorder_window_loses_nothing():
     from flexmove_ros.io.fa101 import Packet, SequenceTracker
 
-    pkt = lambda seq, t0: Packet(seq, t0, 1000, np.zeros(10, dtype=np.float32))  # noqa: E731
+    pkt = lambda seq, t0: Packet(seq, t0, 1000, np.zeros(10, dtype=np.float32))
     tr = SequenceTracker()
     assert all(tr.accept(pkt(s, 10**18 + s * 10_000)) for s in range(30))
     assert not tr.accept(pkt(29, 10**18 + 29 * 10_000))  # the same datagram again: a duplicate
@@ -118,7 +126,7 @@ def test_a_sender_restarting_within_the_reorder_window_loses_nothing():
 def test_each_sender_has_a_session_of_its_own():
     from flexmove_ros.io.fa101 import Packet, Sessions
 
-    pkt = lambda seq, t0: Packet(seq, t0, 1000, np.zeros(10, dtype=np.float32))  # noqa: E731
+    pkt = lambda seq, t0: Packet(seq, t0, 1000, np.zeros(10, dtype=np.float32))
     s = Sessions()
     good, other, stray = ("10.0.0.1", 5000), ("10.0.0.2", 5000), ("10.0.0.1", 6000)
     kept = 0

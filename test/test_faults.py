@@ -15,14 +15,14 @@ from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rosutil import Driver, NodeProcess, free_udp_port, latest_status, wait_planner_sees
+from test_stream_process import children, cmdline
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.whereabouts import Whereabouts
 from flexmove_ros.io.bags import verify_bag
 from flexmove_ros.io.config import default_params, robot_from_params
-from rosutil import Driver, NodeProcess, free_udp_port, latest_status, wait_planner_sees
-from test_stream_process import children, cmdline
 
 D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
 STEP_BOUND = (1 + D["max_skip"]) * D["limits.actuator_max_velocity"] / D["rate_hz"]  # m between two setpoints
@@ -41,13 +41,18 @@ def _plan(probe, x):
 
 
 def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
-    nodes = {"planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]"],
-                                    log_path=tmp_path / "planner.log"),
-             "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "sim.home:=[-0.1, 0.0, 0.0]"],
-                                          log_path=tmp_path / "accel.log"),
-             "monitor": NodeProcess("flexmove_ros.nodes.monitor", [], log_path=tmp_path / "monitor.log"),
-             "recorder": NodeProcess("flexmove_ros.nodes.recorder", ["-p", f"out:={tmp_path / 'bag'}"],
-                                     log_path=tmp_path / "recorder.log")}
+    nodes = {
+        "planner": NodeProcess(
+            "flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]"], log_path=tmp_path / "planner.log"
+        ),
+        "accelerometer": NodeProcess(
+            "flexmove_ros.nodes.accelerometer", ["-p", "sim.home:=[-0.1, 0.0, 0.0]"], log_path=tmp_path / "accel.log"
+        ),
+        "monitor": NodeProcess("flexmove_ros.nodes.monitor", [], log_path=tmp_path / "monitor.log"),
+        "recorder": NodeProcess(
+            "flexmove_ros.nodes.recorder", ["-p", f"out:={tmp_path / 'bag'}"], log_path=tmp_path / "recorder.log"
+        ),
+    }
     try:
         for name in nodes:
             client = probe.create_client(SetParameters, f"/{name}/set_parameters")
@@ -55,11 +60,12 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
             probe.destroy_client(client)
         # the recorder subscribes to a topic when its discovery timer sees it: a move sent before
         # then is recorded only from that point on
-        assert probe.spin_until(lambda: "recording /joint_trajectory" in nodes["recorder"].log(), 30), \
-            nodes["recorder"].log()
+        assert probe.spin_until(lambda: "recording /joint_trajectory" in nodes["recorder"].log(), 30), nodes[
+            "recorder"
+        ].log()
         wait_planner_sees(probe, 0, stream=2)  # the simulated robot and the recorder
         resp = _plan(probe, 0.1)  # the planner is mid-move while it is sent the request
-        for name, node in nodes.items():
+        for name in nodes:
             res = probe.call(SetParameters, f"/{name}/set_parameters", _malformed("rate_hz"), timeout=10)
             assert len(res.results) == 1 and not res.results[0].successful, name
             assert "not a valid" in res.results[0].reason, res.results[0].reason
@@ -89,8 +95,11 @@ def _stream_pid(planner):
 
 @pytest.mark.parametrize("stall_s,level", [(0.1, 1), (0.5, 2)])
 def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
-    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.205, 0.0, 0.0]", "-p", "start_at_home:=true"],
-                          log_path=tmp_path / "planner.log")
+    planner = NodeProcess(
+        "flexmove_ros.nodes.planner",
+        ["-p", "home:=[-0.205, 0.0, 0.0]", "-p", "start_at_home:=true"],
+        log_path=tmp_path / "planner.log",
+    )
     diags = []
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
     try:
@@ -129,7 +138,8 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
             # every setpoint was published or, skipped by a late tick (at most max_skip at once), counted
             assert planned - published <= overruns and "caught up" in log, (planned, published, overruns, log[-1500:])
             assert np.allclose(pos[-1], msgs[-1].points[0].positions) and np.allclose(
-                list(msgs[-1].points[0].velocities), 0.0)
+                list(msgs[-1].points[0].velocities), 0.0
+            )
         else:
             assert "the move ended at setpoint" in log and len(msgs) < planned - 300
             assert np.allclose(list(msgs[-1].points[0].velocities), 0.0)  # held
@@ -140,13 +150,19 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
 
 
 def test_settings_that_cannot_work_are_refused_with_the_reason(probe, tmp_path):
-    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "start_at_home:=true"],
-                          log_path=tmp_path / "planner.log")
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", "udp.port:=0"],
-                        log_path=tmp_path / "accel.log")
-    bad_start = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", "udp.port:=0",
-                                                                "-p", "udp.allowed_sender:=not an address"],
-                            log_path=tmp_path / "bad.log")
+    planner = NodeProcess(
+        "flexmove_ros.nodes.planner",
+        ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "start_at_home:=true"],
+        log_path=tmp_path / "planner.log",
+    )
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", "udp.port:=0"], log_path=tmp_path / "accel.log"
+    )
+    bad_start = NodeProcess(
+        "flexmove_ros.nodes.accelerometer",
+        ["-p", "source:=udp", "-p", "udp.port:=0", "-p", "udp.allowed_sender:=not an address"],
+        log_path=tmp_path / "bad.log",
+    )
     try:
         assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
         refused = {
@@ -194,15 +210,16 @@ def test_no_datagram_silences_the_accelerometer_and_a_restarted_sender_is_heard(
     from flexmove_ros.io import fa101
 
     port = free_udp_port()
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "source:=udp", "-p", f"udp.port:={port}",
-                                                             "-p", "diagnostics_period:=0.2"],
-                        log_path=tmp_path / "accel.log")
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer",
+        ["-p", "source:=udp", "-p", f"udp.port:={port}", "-p", "diagnostics_period:=0.2"],
+        log_path=tmp_path / "accel.log",
+    )
     box, diags = [], []
     sub = probe.create_subscription(Imu, "accel", box.append, 5000)
     dsub = probe.create_subscription(Arr, "/diagnostics", diags.append, 50)
     try:
-        assert probe.spin_until(lambda: latest_status(diags, lambda n: n.startswith("accelerometer")), 30), \
-            accel.log()
+        assert probe.spin_until(lambda: latest_status(diags, lambda n: n.startswith("accelerometer")), 30), accel.log()
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         dest = ("127.0.0.1", port)
         period, t0 = 666_667, time.time_ns()
@@ -210,8 +227,9 @@ def test_no_datagram_silences_the_accelerometer_and_a_restarted_sender_is_heard(
         for seq in range(1000):
             sock.sendto(fa101.encode(seq, t0 + seq * period, period, [0.01]), dest)
         for t_first in (3 * 10**18, 2**63 - 1, 2**64 - 1):
-            sock.sendto(struct.pack("<4sBBHIQI", fa101.MAGIC, 1, 0, 1, 1000, t_first, period)
-                        + struct.pack("<f", 0.5), dest)
+            sock.sendto(
+                struct.pack("<4sBBHIQI", fa101.MAGIC, 1, 0, 1, 1000, t_first, period) + struct.pack("<f", 0.5), dest
+            )
         for seq in range(100):
             sock.sendto(fa101.encode(seq, t0 + (2000 + seq) * period, period, [0.02]), dest)
         sock.close()
@@ -228,8 +246,9 @@ def test_no_datagram_silences_the_accelerometer_and_a_restarted_sender_is_heard(
 
 
 def test_a_source_loop_that_fails_is_restarted_and_said_so(probe):
-    from flexmove_ros.nodes.accelerometer import AccelerometerNode
     from rclpy.parameter import Parameter
+
+    from flexmove_ros.nodes.accelerometer import AccelerometerNode
 
     node = AccelerometerNode(parameter_overrides=[Parameter("source", value="udp"), Parameter("udp.port", value=0)])
     try:
@@ -248,7 +267,9 @@ def test_a_source_loop_that_fails_is_restarted_and_said_so(probe):
         node._diag_pub.publish = got.append  # what the next diagnostics say
         node._publish_diagnostics()
         (status,) = got[0].status
-        assert status.level in (2, b"\x02") and "failed 2 times" in status.message and "unpack requires" in status.message
+        assert (
+            status.level in (2, b"\x02") and "failed 2 times" in status.message and "unpack requires" in status.message
+        )
     finally:
         node.close()
         node.destroy_node()
@@ -258,14 +279,17 @@ class struct_error(Exception):
     pass
 
 
-
 def _burst(service, kind, calls=100, processes=4):
     """``calls`` concurrent calls of ``service`` from ``processes`` client processes at once: each
     call's outcome."""
     at = time.time() + 6.0  # every client has found the service by then
     helper = os.path.join(os.path.dirname(__file__), "burst_client.py")
-    procs = [subprocess.Popen([sys.executable, helper, service, kind, str(calls // processes), str(at)],
-                              stdout=subprocess.PIPE, text=True) for _ in range(processes)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, helper, service, kind, str(calls // processes), str(at)], stdout=subprocess.PIPE, text=True
+        )
+        for _ in range(processes)
+    ]
     try:
         outs = [p.communicate(timeout=60)[0] for p in procs]
     finally:
@@ -282,17 +306,28 @@ def _burst(service, kind, calls=100, processes=4):
 
 def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
     # n = 12: a 13 s move, still streaming when the burst of stops comes
-    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "periods:=12.0",
-                                                         "-p", "max_stall:=5.0"],  # a loaded machine does not end it
-                          log_path=tmp_path / "planner.log")
+    planner = NodeProcess(
+        "flexmove_ros.nodes.planner",
+        [
+            "-p",
+            "home:=[-0.1, 0.0, 0.0]",
+            "-p",
+            "periods:=12.0",
+            "-p",
+            "max_stall:=5.0",
+        ],  # a loaded machine does not end it
+        log_path=tmp_path / "planner.log",
+    )
     driver = Driver(robot_from_params(D), [-0.1, 0.0, 0.0])  # the robot's joint_states
     try:
         wait_planner_sees(probe, 0)  # it has the driver's joint_states
         # 100 plan_move at once: every one answered within 5 s, exactly one move accepted (it streams),
         # the others refused as busy, without planning
         plans = _burst("/plan_move", "plan")
-        assert len(plans) == 100 and all(r["answered"] for r in plans), \
-            (sum(r["answered"] for r in plans), planner.log()[-1500:])
+        assert len(plans) == 100 and all(r["answered"] for r in plans), (
+            sum(r["answered"] for r in plans),
+            planner.log()[-1500:],
+        )
         assert sum(r["success"] for r in plans) == 1, planner.log()[-1500:]
         assert planner.log().count("is streaming; call stop") == 99
         # 100 stop while that move streams: every one answered; the first that reaches it stops the move
@@ -307,8 +342,14 @@ def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
         assert all(r["answered"] for r in runs), sum(r["answered"] for r in runs)
         assert sum(r["success"] for r in runs) == 1, [r["message"] for r in runs if r["success"]]
         assert probe.spin_until(lambda: "move 2 done" in planner.log(), 20), planner.log()[-1500:]
-        print("round trips (s): plan_move max", max(r["s"] for r in plans), "stop max", max(r["s"] for r in stops),
-              "execute max", max(r["s"] for r in runs))
+        print(
+            "round trips (s): plan_move max",
+            max(r["s"] for r in plans),
+            "stop max",
+            max(r["s"] for r in stops),
+            "execute max",
+            max(r["s"] for r in runs),
+        )
     finally:
         driver.close()
         planner.stop()
@@ -327,8 +368,9 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
     robot = robot_from_params(D)
     rig_home = [0.05, 0.02, 0.0]
     args = ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "periods:=2.0"]  # the planner's home is not where the robot is
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={rig_home}"],
-                        log_path=tmp_path / "accel.log")
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={rig_home}"], log_path=tmp_path / "accel.log"
+    )
     planner = NodeProcess("flexmove_ros.nodes.planner", args, log_path=tmp_path / "planner.log")
     stream = probe.record_raw(JointTrajectory, "joint_trajectory")
     try:
@@ -367,8 +409,11 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         planner.stop()
         accel.stop()
     # start_at_home: the first move (and only it) may start from home without joint_states
-    planner = NodeProcess("flexmove_ros.nodes.planner", [*args, "-p", "start_at_home:=true", "-p", "periods:=0.0"],
-                          log_path=tmp_path / "planner3.log")
+    planner = NodeProcess(
+        "flexmove_ros.nodes.planner",
+        [*args, "-p", "start_at_home:=true", "-p", "periods:=0.0"],
+        log_path=tmp_path / "planner3.log",
+    )
     try:
         assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
         resp = _plan(probe, 0.0)

@@ -18,13 +18,13 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from nav_msgs.srv import GetPlan
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from rosutil import NodeProcess, wait_planner_sees
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from flexmove_ros.core.planning import plan_sine
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
 from flexmove_ros.io.move_info import MoveInfo, move_name
 from flexmove_ros.nodes import convert
-from rosutil import NodeProcess, wait_planner_sees
 
 K_PLAN = 5.78
 K_TRUE = K_PLAN * 1.1  # a plant 10 % stiffer than planned: about 9 mm left by an honest stream
@@ -35,23 +35,48 @@ LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durabili
 @pytest.fixture(scope="module")
 def loop(probe, tmp_path_factory):
     logs = tmp_path_factory.mktemp("honest")
-    accel = NodeProcess("flexmove_ros.nodes.accelerometer", [
-        "-p", f"sim.natural_frequency:={K_TRUE}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.001",
-        "-p", "sim.home:=[-0.205, 0.0, 0.0]"],  # where the first streamed move starts
-        log_path=logs / "accel.log")
-    monitor = NodeProcess("flexmove_ros.nodes.monitor", ["-p", "natural_frequency:=1.0"],  # never the fallback
-                          log_path=logs / "monitor.log")
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer",
+        [
+            "-p",
+            f"sim.natural_frequency:={K_TRUE}",
+            "-p",
+            "sim.damping_ratio:=0.0",
+            "-p",
+            "sim.noise_std:=0.001",
+            "-p",
+            "sim.home:=[-0.205, 0.0, 0.0]",
+        ],  # where the first streamed move starts
+        log_path=logs / "accel.log",
+    )
+    monitor = NodeProcess(
+        "flexmove_ros.nodes.monitor",
+        ["-p", "natural_frequency:=1.0"],  # never the fallback
+        log_path=logs / "monitor.log",
+    )
     statuses = {}
-    probe.create_subscription(DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s),
-                              LATCHED)
-    pubs = {"planned": probe.create_publisher(JointTrajectory, "planned_trajectory", QoSProfile(
-                depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)),
-            "info": probe.create_publisher(DiagnosticStatus, "planned_move", LATCHED),
-            "stream": probe.create_publisher(JointTrajectory, "joint_trajectory",
-                                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))}
-    assert probe.spin_until(lambda: pubs["stream"].get_subscription_count() >= 1
-                            and pubs["planned"].get_subscription_count() >= 1
-                            and pubs["info"].get_subscription_count() >= 1, 30), accel.log() + monitor.log()
+    probe.create_subscription(
+        DiagnosticStatus, "residual_oscillation", lambda s: statuses.__setitem__(s.name, s), LATCHED
+    )
+    pubs = {
+        "planned": probe.create_publisher(
+            JointTrajectory,
+            "planned_trajectory",
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+        ),
+        "info": probe.create_publisher(DiagnosticStatus, "planned_move", LATCHED),
+        "stream": probe.create_publisher(
+            JointTrajectory, "joint_trajectory", QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        ),
+    }
+    assert probe.spin_until(
+        lambda: (
+            pubs["stream"].get_subscription_count() >= 1
+            and pubs["planned"].get_subscription_count() >= 1
+            and pubs["info"].get_subscription_count() >= 1
+        ),
+        30,
+    ), accel.log() + monitor.log()
     probe.spin_for(1.0)
     yield probe, pubs, statuses, accel, monitor
     monitor.stop()
@@ -84,20 +109,38 @@ def _move(loop, robot, limits, start, goal, keep=None, zero_fields=False):
     acc = 0 * traj.joint_acceleration if zero_fields else traj.joint_acceleration
     msgs = []
     for i in np.flatnonzero(keep):
-        m = JointTrajectory(joint_names=NAMES, points=[JointTrajectoryPoint(
-            positions=traj.joint_position[i].tolist(), velocities=vel[i].tolist(), accelerations=acc[i].tolist())])
+        m = JointTrajectory(
+            joint_names=NAMES,
+            points=[
+                JointTrajectoryPoint(
+                    positions=traj.joint_position[i].tolist(), velocities=vel[i].tolist(), accelerations=acc[i].tolist()
+                )
+            ],
+        )
         m.header.stamp = convert.stamp(int(stamps[i]))
         msgs.append(serialize_message(m))
-    pubs["planned"].publish(convert.joint_trajectory_message(NAMES, start_ns, traj.t, traj.joint_position,
-                                                              traj.joint_velocity, traj.joint_acceleration))
+    pubs["planned"].publish(
+        convert.joint_trajectory_message(
+            NAMES, start_ns, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration
+        )
+    )
     line = np.asarray(goal, float) - np.asarray(start, float)
-    info = MoveInfo(start_ns=start_ns, duration_s=float(traj.t[-1]), natural_frequency=K_PLAN, damping_ratio=0.0,
-                    profile="sine", periods="2", distance_m=float(np.linalg.norm(line)),
-                    direction=tuple(line / np.linalg.norm(line)),
-                    peak_acceleration=float(np.max(np.abs(traj.acceleration @ (line / np.linalg.norm(line))))),
-                    setpoints=int(traj.t.size), rate_hz=traj.rate_hz)
-    pubs["info"].publish(DiagnosticStatus(name=info.name, values=[KeyValue(key=k, value=v)
-                                                                  for k, v in info.to_values().items()]))
+    info = MoveInfo(
+        start_ns=start_ns,
+        duration_s=float(traj.t[-1]),
+        natural_frequency=K_PLAN,
+        damping_ratio=0.0,
+        profile="sine",
+        periods="2",
+        distance_m=float(np.linalg.norm(line)),
+        direction=tuple(line / np.linalg.norm(line)),
+        peak_acceleration=float(np.max(np.abs(traj.acceleration @ (line / np.linalg.norm(line))))),
+        setpoints=int(traj.t.size),
+        rate_hz=traj.rate_hz,
+    )
+    pubs["info"].publish(
+        DiagnosticStatus(name=info.name, values=[KeyValue(key=k, value=v) for k, v in info.to_values().items()])
+    )
     out = {}
     th = threading.Thread(target=lambda: out.setdefault("sent", _stream(pubs["stream"], msgs, stamps[keep])))
     th.start()
@@ -143,10 +186,14 @@ def _the_four_streams(loop, robot, limits):
     every = np.ones(n, bool)
     every[19::20] = False
     block = np.ones(n, bool)
-    block[n // 2:n // 2 + n // 20] = False
+    block[n // 2 : n // 2 + n // 20] = False
     results, timely = {}, {}
-    for case, (start, goal, keep, zero) in {"honest": (a, b, None, False), "zero_fields": (b, a, None, True),
-                                            "every_20th": (a, b, every, False), "block": (b, a, block, False)}.items():
+    for case, (start, goal, keep, zero) in {
+        "honest": (a, b, None, False),
+        "zero_fields": (b, a, None, True),
+        "every_20th": (a, b, every, False),
+        "block": (b, a, block, False),
+    }.items():
         status, values, model, on_time = _move(loop, robot, limits, start, goal, keep, zero)
         assert values["k_source"] == "planned_move" and float(values["k_planned"]) == pytest.approx(K_PLAN)
         results[case] = (float(values["amplitude_mm"]), model * 1e3, status.message)
@@ -156,13 +203,14 @@ def _the_four_streams(loop, robot, limits):
     # the plant's mismatch, as the closed form says, for the honest stream on its planned times (the
     # test thread's own send times jitter on a loaded machine: once 8.99 mm against 9.08)
     assert timely["honest"] == pytest.approx(9.08, rel=0.01), (timely, log)
-    for case, (measured, model, _) in results.items():
+    for measured, model, _ in results.values():
         assert measured == pytest.approx(model, rel=0.03, abs=0.05), log
     # (a) a position-controlled robot ignores the fields: it answers a stream with zero accelerations as it
     # answers the honest one, each against the model of its own timing (this thread's sends jitter from
     # move to move; with the same times the two are equal to the last digit: test_servo)
     ratio = {case: measured / model for case, (measured, model, _) in results.items()}
     assert ratio["zero_fields"] == pytest.approx(ratio["honest"], rel=0.02), log
+
     # (b) the residual changes by what the model says.  Every 20th setpoint held a tick longer is a
     # 33 us delay, so the model gives no change but that of this thread's own send jitter (exact
     # times: test_servo); 5 % held in one block is a 0.11 s stall and a jump, which doubles it
@@ -181,11 +229,20 @@ def _the_four_streams(loop, robot, limits):
 
 
 def test_a_stream_that_reaches_no_one_leaves_the_object_still(loop, tmp_path):
-    probe, _, statuses, accel, monitor = loop
+    probe, _, statuses, _accel, monitor = loop
     assert probe.set_params("accelerometer", **{"sim.seed": 0})[0].successful
-    planner = NodeProcess("flexmove_ros.nodes.planner", [
-        "-p", "home:=[-0.1, 0.0, 0.0]", "-p", f"natural_frequency:={K_PLAN}", "-r", "joint_trajectory:=/nowhere/joint_trajectory"],
-        log_path=tmp_path / "planner.log")
+    planner = NodeProcess(
+        "flexmove_ros.nodes.planner",
+        [
+            "-p",
+            "home:=[-0.1, 0.0, 0.0]",
+            "-p",
+            f"natural_frequency:={K_PLAN}",
+            "-r",
+            "joint_trajectory:=/nowhere/joint_trajectory",
+        ],
+        log_path=tmp_path / "planner.log",
+    )
     try:
         assert probe.spin_until(lambda: probe.count_publishers("/planned_move") >= 2, 30), planner.log()
         wait_planner_sees(probe, 0)  # it has the robot's joint_states: it plans from where the robot is

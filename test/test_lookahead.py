@@ -5,12 +5,13 @@ import pytest
 
 from flexmove_ros.core.deadlines import StallGuard
 from flexmove_ros.core.lookahead import held_setpoints, pad
+from flexmove_ros.core.planning import plan_sine
+from flexmove_ros.core.simulation import RigConfig, VirtualRig
 
 
 def _held(arrived, stamps, offsets, positions, velocities, accelerations):
     return held_setpoints(arrived, *pad(list(zip(stamps, offsets, positions, velocities, accelerations)), m=2))
-from flexmove_ros.core.planning import plan_sine
-from flexmove_ros.core.simulation import RigConfig, VirtualRig
+
 
 START = 1_800_000_000 * 10**9
 RATE = 1500.0
@@ -21,9 +22,14 @@ def _points(values, n):
 
 
 def test_one_point_messages_are_held_from_their_arrival():
-    t, pos, vel, _ = _held([10, 25, 40], [0, 15, 30], [[0], [0], [0]], [_points([1.0], 1),
-                                    _points([2.0], 1), _points([3.0], 1)], [np.zeros((1, 2))] * 3,
-                                    [np.zeros((1, 2))] * 3)
+    t, pos, _vel, _ = _held(
+        [10, 25, 40],
+        [0, 15, 30],
+        [[0], [0], [0]],
+        [_points([1.0], 1), _points([2.0], 1), _points([3.0], 1)],
+        [np.zeros((1, 2))] * 3,
+        [np.zeros((1, 2))] * 3,
+    )
     assert t.tolist() == [10, 25, 40] and pos[:, 0].tolist() == [1.0, 2.0, 3.0]
 
 
@@ -59,8 +65,18 @@ def _stream(traj, lookahead: int, stall_at: int, stall_ticks: int, latency_ns: i
         stamp = START + round(tick * tick_ns)
         offsets = np.round(np.arange(end - tick) * tick_ns).astype(np.int64)
         arrived = START + round(wall * tick_ns) + latency_ns
-        out.append((arrived, (stamp, offsets, traj.joint_position[tick:end], traj.joint_velocity[tick:end],
-                              traj.joint_acceleration[tick:end])))
+        out.append(
+            (
+                arrived,
+                (
+                    stamp,
+                    offsets,
+                    traj.joint_position[tick:end],
+                    traj.joint_velocity[tick:end],
+                    traj.joint_acceleration[tick:end],
+                ),
+            )
+        )
         i, wall = tick + 1, wall + 1
     return out
 
@@ -81,7 +97,7 @@ def test_a_stall_shorter_than_the_look_ahead_moves_the_object_as_if_on_time(robo
     stalled = _stream(traj, 15, 600, 14)
     rig = VirtualRig(robot, RigConfig(natural_frequency=5.78, damping_ratio=0.0, feed_forward=True))
     for j in range(0, len(stalled), batch):  # as the node takes them: in batches
-        chunk = stalled[j:j + batch]
+        chunk = stalled[j : j + batch]
         rig.follow([a for a, _ in chunk], [m for _, m in chunk])
     grid = START + np.arange(0, round(seconds * 1500)) * 666_667
     assert np.max(np.abs(rig.samples(grid)[2] - on_time)) < 1e-6 * np.max(np.abs(on_time))  # ns roundings

@@ -27,14 +27,28 @@ def rig(tmp_path_factory):
     rclpy.init()
     logs = tmp_path_factory.mktemp("e2e")
     procs = {
-        "planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", f"home:={A}", "-p", f"natural_frequency:={K_PLAN}"],
-                               log_path=logs / "planner.log"),
-        "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", [
-            "-p", f"sim.natural_frequency:={K_PLAN}", "-p", f"sim.damping_ratio:={ZETA}", "-p", "sim.noise_std:=0.001",
-            "-p", f"sim.home:={A}"],
-            log_path=logs / "accel.log"),
-        "monitor": NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K_PLAN}"],
-                               log_path=logs / "monitor.log"),
+        "planner": NodeProcess(
+            "flexmove_ros.nodes.planner",
+            ["-p", f"home:={A}", "-p", f"natural_frequency:={K_PLAN}"],
+            log_path=logs / "planner.log",
+        ),
+        "accelerometer": NodeProcess(
+            "flexmove_ros.nodes.accelerometer",
+            [
+                "-p",
+                f"sim.natural_frequency:={K_PLAN}",
+                "-p",
+                f"sim.damping_ratio:={ZETA}",
+                "-p",
+                "sim.noise_std:=0.001",
+                "-p",
+                f"sim.home:={A}",
+            ],
+            log_path=logs / "accel.log",
+        ),
+        "monitor": NodeProcess(
+            "flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K_PLAN}"], log_path=logs / "monitor.log"
+        ),
     }
     with loop_probe(procs) as (probe, statuses, state):
         state.update(at=A, logs=logs, plant=(K_PLAN, ZETA))
@@ -95,10 +109,12 @@ def streamed(rig, since: int):
     k, zeta = state["plant"]
     stamps = np.array([m[0] for m in messages], dtype=np.int64)
     on_time = _model_mm(np.maximum(stamps, sent[0]), messages, k, zeta)
-    state["how"] = (f"{len(messages)} messages; taken on time they leave {on_time:.4g} mm; sent at most "
-                    f"{(sent - stamps).max() * 1e-6:.2f} ms after their stamp, at most "
-                    f"{np.diff(sent).max(initial=0) * 1e-6:.2f} ms apart; stamps at most "
-                    f"{np.diff(stamps).max(initial=0) * 1e-6:.2f} ms apart")
+    state["how"] = (
+        f"{len(messages)} messages; taken on time they leave {on_time:.4g} mm; sent at most "
+        f"{(sent - stamps).max() * 1e-6:.2f} ms after their stamp, at most "
+        f"{np.diff(sent).max(initial=0) * 1e-6:.2f} ms apart; stamps at most "
+        f"{np.diff(stamps).max(initial=0) * 1e-6:.2f} ms apart"
+    )
     # whether the stream stalled beyond its look-ahead: the planner's stream status for the last move is
     # then WARN (it caught up) or ERROR (it ended held), from its diagnostics
     stalled = _stream_status(probe, state).level != DiagnosticStatus.OK
@@ -120,6 +136,7 @@ def _model_mm(arrived_ns, messages, k, zeta) -> float:
 
 def _stream_status(probe, state):
     """The planner's stream status once the last move has ended."""
+
     def ended():
         st = latest_status(state["diags"], lambda n: n.endswith(": stream"))
         return st is not None and {kv.key: kv.value for kv in st.values}.get("streaming") == "false"
@@ -144,8 +161,9 @@ def reference(rig, since: int, closed_form_mm: float, status) -> tuple[float, bo
 
 def set_plant(rig, k_true, zeta=ZETA):
     probe = rig[0]
-    results = probe.set_params("accelerometer", **{"sim.natural_frequency": float(k_true),
-                                                   "sim.damping_ratio": float(zeta)})
+    results = probe.set_params(
+        "accelerometer", **{"sim.natural_frequency": float(k_true), "sim.damping_ratio": float(zeta)}
+    )
     assert all(r.successful for r in results)
     rig[2]["plant"] = (float(k_true), float(zeta))
     return len(rig[2]["stream"])  # where the next move's setpoints start in the recorded stream
@@ -214,16 +232,26 @@ def test_rigid_and_non_integer_moves_swing_as_physics_predicts(rig):
 
 
 def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
-    probe, statuses, state = rig
+    probe, _statuses, state = rig
     state["procs"]["accelerometer"].stop()
     status, v = move(rig)
     assert status.level == DiagnosticStatus.ERROR
     assert "no accelerometer samples" in status.message or "data missing" in status.message
     assert state["procs"]["monitor"].alive()
-    state["procs"]["accelerometer"] = NodeProcess("flexmove_ros.nodes.accelerometer", [
-        "-p", f"sim.natural_frequency:={K_PLAN}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.001",
-        "-p", f"sim.home:={state['at']}"],  # the robot is where the planner left it
-        log_path=state["logs"] / "accel2.log")
+    state["procs"]["accelerometer"] = NodeProcess(
+        "flexmove_ros.nodes.accelerometer",
+        [
+            "-p",
+            f"sim.natural_frequency:={K_PLAN}",
+            "-p",
+            "sim.damping_ratio:=0.0",
+            "-p",
+            "sim.noise_std:=0.001",
+            "-p",
+            f"sim.home:={state['at']}",
+        ],  # the robot is where the planner left it
+        log_path=state["logs"] / "accel2.log",
+    )
     box = []
     sub = probe.create_subscription(Imu, "accel", box.append, 100)
     assert probe.spin_until(lambda: len(box) > 50, 30)
@@ -242,23 +270,31 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
 MEASURED = 1.02
 
 
-@pytest.mark.parametrize("profile,ratio", [("optimal", 0.95), ("optimal", 0.975), ("optimal", 1.0),
-                                           ("optimal", 1.025), ("optimal", 1.05), ("auto", 0.95)])
+@pytest.mark.parametrize(
+    "profile,ratio",
+    [("optimal", 0.95), ("optimal", 0.975), ("optimal", 1.0), ("optimal", 1.025), ("optimal", 1.05), ("auto", 0.95)],
+)
 def test_robust_profiles_keep_the_residual_within_tolerance_across_the_band(rig, profile, ratio):
     probe = rig[0]
-    assert probe.set_params("planner", profile=profile, damping_ratio=ZETA, frequency_uncertainty=0.05,
-                            residual_tolerance_mm=1.0)[0].successful
+    assert probe.set_params(
+        "planner", profile=profile, damping_ratio=ZETA, frequency_uncertainty=0.05, residual_tolerance_mm=1.0
+    )[0].successful
     try:
         since = set_plant(rig, K_PLAN * ratio)
         status, v = move(rig)
         model_mm, stalled = streamed(rig, since)
-        print(f"{profile} on k x {ratio}: monitor {v['amplitude_mm']} mm, model of the stream {model_mm:.4g} mm, "
-              f"{v['move_duration_s']} s" + (" (stalled)" if stalled else ""))
+        print(
+            f"{profile} on k x {ratio}: monitor {v['amplitude_mm']} mm, model of the stream {model_mm:.4g} mm, "
+            f"{v['move_duration_s']} s" + (" (stalled)" if stalled else "")
+        )
         if stalled:  # beyond its look-ahead: the robot did not follow the plan, and the result says so
             assert status.level == DiagnosticStatus.ERROR and "beyond its look-ahead" in status.message, status.message
         else:
-            assert model_mm <= 1.0 and float(v["amplitude_mm"]) <= 1.0 * MEASURED, (model_mm, status.message,
-                                                                                      rig[2]["how"])
+            assert model_mm <= 1.0 and float(v["amplitude_mm"]) <= 1.0 * MEASURED, (
+                model_mm,
+                status.message,
+                rig[2]["how"],
+            )
         # and much quicker than the paper's profile for the same guarantee (n = 5: 5.4 s), or ZVD's 2.3 s
         assert float(v["move_duration_s"]) < 0.3 * SineProfile(0.41, K_PLAN, 5).duration
         # the same move with the paper's n = 2 leaves several times the tolerance at the band's edges

@@ -7,15 +7,15 @@ import time
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from rosutil import NodeProcess
 from sensor_msgs.msg import Imu
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.core.units import NS
 from flexmove_ros.io import trajectory_cdr
 from flexmove_ros.io.imu_cdr import ImuWire
-from flexmove_ros.nodes import qos
 from flexmove_ros.io.move_info import move_name
-from rosutil import NodeProcess
+from flexmove_ros.nodes import qos
 
 pytestmark = pytest.mark.timeout(240)
 K = 5.78
@@ -41,8 +41,11 @@ def _samples(pub, t0_ns: int, seconds: float, rate=1500.0):
 
 @pytest.fixture(scope="module")
 def monitor(probe, tmp_path_factory):
-    node = NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K}", "-p", "stale_after_s:=1.0"],
-                       log_path=tmp_path_factory.mktemp("monitor") / "monitor.log")
+    node = NodeProcess(
+        "flexmove_ros.nodes.monitor",
+        ["-p", f"natural_frequency:={K}", "-p", "stale_after_s:=1.0"],
+        log_path=tmp_path_factory.mktemp("monitor") / "monitor.log",
+    )
     reports = probe.record(DiagnosticStatus, "residual_oscillation", qos.RECORDS)
     yield node, reports
     node.stop()
@@ -85,8 +88,11 @@ def test_a_monitor_started_after_a_move_says_it_missed_it(probe, tmp_path):
     past = time.time_ns() - 5 * NS
     planned.publish(_plan(past, 0.5))  # latched: a monitor started later still gets it
     probe.spin_for(0.3)
-    node = NodeProcess("flexmove_ros.nodes.monitor", ["-r", "__ns:=/late", "-p", f"natural_frequency:={K}", "-p",
-                                                      "stale_after_s:=1.0"], log_path=tmp_path / "late_monitor.log")
+    node = NodeProcess(
+        "flexmove_ros.nodes.monitor",
+        ["-r", "__ns:=/late", "-p", f"natural_frequency:={K}", "-p", "stale_after_s:=1.0"],
+        log_path=tmp_path / "late_monitor.log",
+    )
     reports = probe.record(DiagnosticStatus, "/late/residual_oscillation", qos.RECORDS)
     try:
         assert probe.spin_until(lambda: probe.count_subscribers("/late/accel") >= 1, 60), node.log()

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
+from rosutil import NodeProcess, latest_status
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.client import path_setpoints
@@ -14,7 +15,6 @@ from flexmove_ros.io.config import default_params, robot_from_params
 from flexmove_ros.io.move_info import values_of
 from flexmove_ros.io.trajectory_cdr import SetpointWire
 from flexmove_ros.nodes import qos
-from rosutil import NodeProcess, latest_status
 
 pytestmark = pytest.mark.timeout(240)
 HOME = [-0.2, 0.0, 0.0]
@@ -28,8 +28,11 @@ def _request(x):
 
 
 def _planner(tmp_path, name="planner"):
-    return NodeProcess("flexmove_ros.nodes.planner", ["-r", f"__node:={name}", "-p", "start_at_home:=true",
-                                                      "-p", f"home:={HOME}"], log_path=tmp_path / f"{name}.log")
+    return NodeProcess(
+        "flexmove_ros.nodes.planner",
+        ["-r", f"__node:={name}", "-p", "start_at_home:=true", "-p", f"home:={HOME}"],
+        log_path=tmp_path / f"{name}.log",
+    )
 
 
 def _diags(probe):
@@ -45,8 +48,12 @@ def test_two_planners_on_one_robot_both_refuse_naming_the_other(probe, tmp_path)
     try:
         assert probe.spin_until(lambda: probe.count_publishers("/joint_trajectory") >= 2, 60), (a.log(), b.log())
         refused = lambda name: latest_status(arrays, lambda n: n == f"{name}: last plan")
-        named = lambda: [refused(n) for n in ("planner", "planner_b") if refused(n) is not None and (
-            "/planner_b_stream" if n == "planner" else "/planner_stream") in refused(n).message]
+        named = lambda: [
+            refused(n)
+            for n in ("planner", "planner_b")
+            if refused(n) is not None
+            and ("/planner_b_stream" if n == "planner" else "/planner_stream") in refused(n).message
+        ]
         for _ in range(5):  # the graph names a publisher's node a little after it lists the publisher
             probe.spin_for(0.5)
             resp = probe.call(GetPlan, "plan_move", _request(0.1), timeout=30)
@@ -76,15 +83,17 @@ def test_a_publisher_appearing_on_the_stream_topic_stops_the_move(probe, tmp_pat
         assert planned > 3000
         probe.spin_for(0.6)
         intruder = probe.create_publisher(JointTrajectory, "/joint_trajectory", qos.KHZ)
-        ended = lambda: (latest_status(arrays, lambda n: n == "planner: stream") is not None
-                         and values_of(latest_status(arrays, lambda n: n == "planner: stream")).get("streaming")
-                         == "false" and "one stream per robot" in latest_status(
-                             arrays, lambda n: n == "planner: stream").message)
+        ended = lambda: (
+            latest_status(arrays, lambda n: n == "planner: stream") is not None
+            and values_of(latest_status(arrays, lambda n: n == "planner: stream")).get("streaming") == "false"
+            and "one stream per robot" in latest_status(arrays, lambda n: n == "planner: stream").message
+        )
         assert probe.spin_until(ended, 10), planner.log()[-1500:]
         st = latest_status(arrays, lambda n: n == "planner: stream")
         # named, or by its endpoint when the graph has not told the node's name yet
-        assert st.level == DiagnosticStatus.ERROR and ("/probe" in st.message or "not yet named (endpoint" in st.message), \
-            st.message
+        assert st.level == DiagnosticStatus.ERROR and (
+            "/probe" in st.message or "not yet named (endpoint" in st.message
+        ), st.message
         msgs = stream.messages()
         assert len(msgs) < 0.8 * planned  # stopped well before its end
         last = msgs[-1].points[0]
@@ -115,9 +124,9 @@ def test_the_simulated_robot_follows_neither_of_two_interleaved_streams(probe, t
                 pub.publish(wire.encode(t0 + i * 666_667 + k * 200_000, target[None, :], zero, zero))
             time.sleep(0.0013)
         rig_status = lambda: latest_status(arrays, lambda n: n.startswith("accelerometer"))
-        assert probe.spin_until(lambda: rig_status() is not None
-                                and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 100, 8), (
-            rig_status(), rig.log()[-1000:])
+        assert probe.spin_until(
+            lambda: rig_status() is not None and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 100, 8
+        ), (rig_status(), rig.log()[-1000:])
         st = rig_status()
         assert st.level == DiagnosticStatus.ERROR and "two streams" in st.message, st.message
         actual = np.array([float(x) for x in values_of(st)["actuator_positions"].split()])

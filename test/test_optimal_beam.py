@@ -21,11 +21,24 @@ ZETA = 0.005
 def _paper_move(uncertainty: float):
     """The paper's 0.41 m move, optimal for the beam's mode 1 (participation, large deflection) and mode 2."""
     modes = BEAM.modes(3)
-    flex = Flexibility(modes[0].tip_participation, ((modes[1].frequency, modes[1].tip_participation),),
-                       large=LargeDeflectionMode(BEAM, modes[0], ZETA))
+    flex = Flexibility(
+        modes[0].tip_participation,
+        ((modes[1].frequency, modes[1].tip_participation),),
+        large=LargeDeflectionMode(BEAM, modes[0], ZETA),
+    )
     p = default_params("planner")
-    traj = plan_optimal(robot_from_params(p), limits_from_params(p), [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0],
-                        modes[0].frequency, ZETA, uncertainty, 1e-3, flex=flex, max_solve_s=60.0)
+    traj = plan_optimal(
+        robot_from_params(p),
+        limits_from_params(p),
+        [-0.205, 0.0, 0.0],
+        [0.205, 0.0, 0.0],
+        modes[0].frequency,
+        ZETA,
+        uncertainty,
+        1e-3,
+        flex=flex,
+        max_solve_s=60.0,
+    )
     return traj, modes
 
 
@@ -100,12 +113,24 @@ def test_a_move_beyond_the_swing_or_stress_limit_is_refused():
     flex = beam_flexibility(beam, 2, True, 2 * np.pi * 40.0, k, 0.005)
     d = default_params("planner")
     settings = {"natural_frequency": k, "damping_ratio": 0.005, "frequency_uncertainty": 0.0, "flexibility": flex}
-    with pytest.raises(PlanningError, match="swing .* mm from the platform during the move, beyond"):
-        plan_move(robot_from_params(d), limits_from_params(d), [-0.205, 0, 0], [0.205, 0, 0], "optimal",
-                  MoveSettings(**settings, max_deflection=0.1))
+    with pytest.raises(PlanningError, match=r"swing .* mm from the platform during the move, beyond"):
+        plan_move(
+            robot_from_params(d),
+            limits_from_params(d),
+            [-0.205, 0, 0],
+            [0.205, 0, 0],
+            "optimal",
+            MoveSettings(**settings, max_deflection=0.1),
+        )
     with pytest.raises(PlanningError, match="MPa during the move, beyond"):
-        plan_move(robot_from_params(d), limits_from_params(d), [-0.205, 0, 0], [0.205, 0, 0], "optimal",
-                  MoveSettings(**settings, max_stress=150e6))
+        plan_move(
+            robot_from_params(d),
+            limits_from_params(d),
+            [-0.205, 0, 0],
+            [0.205, 0, 0],
+            "optimal",
+            MoveSettings(**settings, max_stress=150e6),
+        )
 
 
 @pytest.mark.parametrize("distance", [0.05, 0.2])
@@ -119,8 +144,14 @@ def test_auto_picks_only_a_candidate_that_holds_on_the_beam(distance):
     k = BEAM.natural_frequency
     flex = beam_flexibility(BEAM, 3, True, 2 * np.pi * 40.0, k, ZETA)
     p = default_params("planner")
-    move = plan_move(robot_from_params(p), limits_from_params(p), [-distance / 2, 0, 0], [distance / 2, 0, 0], "auto",
-                     MoveSettings(natural_frequency=k, damping_ratio=ZETA, flexibility=flex))
+    move = plan_move(
+        robot_from_params(p),
+        limits_from_params(p),
+        [-distance / 2, 0, 0],
+        [distance / 2, 0, 0],
+        "auto",
+        MoveSettings(natural_frequency=k, damping_ratio=ZETA, flexibility=flex),
+    )
     u, t = move.trajectory.acceleration[:, 0], move.trajectory.t
     g = BEAM.modes(1)[0].tip_participation
     assert g * max(band_residual(u, t, np.linspace(0.95 * k, 1.05 * k, 81), ZETA)) <= 1e-3 * 1.001

@@ -57,7 +57,7 @@ def test_path_derivatives_against_finite_differences(robot):
         d /= np.linalg.norm(d)
         rho, d1, d2 = robot.path_derivatives(p, d)
         h = 1e-4
-        f = lambda s: robot.inverse(p + s * d)  # noqa: E731
+        f = lambda s: robot.inverse(p + s * d)
         assert np.allclose(rho, f(0.0), atol=1e-15)
         assert np.allclose(d1, (f(h) - f(-h)) / (2 * h), atol=1e-7)
         assert np.allclose(d2, (f(h) - 2 * f(0.0) + f(-h)) / h**2, atol=1e-5)
@@ -103,11 +103,18 @@ def test_nonfinite_and_unreachable_points(robot):
     assert np.all(np.isnan(big.inverse([0.0, 0.09, 0.09])[[0]]))
 
 
-@pytest.mark.parametrize("kwargs", [dict(leg_length=0), dict(workspace_min=(0.3, 0, 0)),
-                                    dict(stroke_min=(1, 1, 1)), dict(transmission_min=1.5)])
+@pytest.mark.parametrize(
+    "kwargs",
+    [dict(leg_length=0), dict(workspace_min=(0.3, 0, 0)), dict(stroke_min=(1, 1, 1)), dict(transmission_min=1.5)],
+)
 def test_bad_geometry_refused(kwargs):
-    base = dict(leg_length=0.5, workspace_min=(-0.2,) * 3, workspace_max=(0.2,) * 3,
-                stroke_min=(0.1,) * 3, stroke_max=(0.8,) * 3)
+    base = dict(
+        leg_length=0.5,
+        workspace_min=(-0.2,) * 3,
+        workspace_max=(0.2,) * 3,
+        stroke_min=(0.1,) * 3,
+        stroke_max=(0.8,) * 3,
+    )
     with pytest.raises(ValueError):
         Orthoglide(**(base | kwargs))
 

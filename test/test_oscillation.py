@@ -37,7 +37,7 @@ def test_the_estimate_follows_a_ringing_object_within_one_period(noise):
     amplitude = 9e-3  # the ring it starts with
     errors = []
     for i in range(0, t.size, 30):  # in batches, as the node feeds it
-        est.update(t[i:i + 30], y[i:i + 30], u[i:i + 30])
+        est.update(t[i : i + 30], y[i : i + 30], u[i : i + 30])
         e = est.estimate()
         if t[i] > period:
             errors.append((abs(e.x - x[i + 29]), abs(e.v - v[i + 29]) / K))

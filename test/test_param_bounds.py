@@ -8,9 +8,9 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters, SetParametersAtomically
+from rosutil import NodeProcess
 
 from flexmove_ros.nodes.params import MAX_ITEMS, MAX_STRING_CHARS, oversized
-from rosutil import NodeProcess
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -27,8 +27,11 @@ def _string(name, value):
     return ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value))
 
 
-NODES = {"accelerometer": "flexmove_ros.nodes.accelerometer", "planner": "flexmove_ros.nodes.planner",
-         "monitor": "flexmove_ros.nodes.monitor"}
+NODES = {
+    "accelerometer": "flexmove_ros.nodes.accelerometer",
+    "planner": "flexmove_ros.nodes.planner",
+    "monitor": "flexmove_ros.nodes.monitor",
+}
 
 
 def test_a_megabyte_frame_id_or_an_empty_name_is_refused(probe, tmp_path):
@@ -38,13 +41,20 @@ def test_a_megabyte_frame_id_or_an_empty_name_is_refused(probe, tmp_path):
             client = probe.create_client(SetParameters, f"/{node}/set_parameters")
             assert client.wait_for_service(60), proc.log()
             probe.destroy_client(client)
-            res = probe.call(SetParameters, f"/{node}/set_parameters", SetParameters.Request(parameters=[
-                _string("frame_id", "f" * 1_000_000), _string("", "x")]), timeout=30)
+            res = probe.call(
+                SetParameters,
+                f"/{node}/set_parameters",
+                SetParameters.Request(parameters=[_string("frame_id", "f" * 1_000_000), _string("", "x")]),
+                timeout=30,
+            )
             assert [r.successful for r in res.results] == [False, False], (node, res.results)
             assert "more than" in res.results[0].reason and "must not be empty" in res.results[1].reason
-            res = probe.call(SetParametersAtomically, f"/{node}/set_parameters_atomically",
-                             SetParametersAtomically.Request(parameters=[_string("frame_id", "f" * 1_000_000)]),
-                             timeout=30)
+            res = probe.call(
+                SetParametersAtomically,
+                f"/{node}/set_parameters_atomically",
+                SetParametersAtomically.Request(parameters=[_string("frame_id", "f" * 1_000_000)]),
+                timeout=30,
+            )
             assert not res.result.successful and "more than" in res.result.reason, node
             assert proc.alive(), node
     finally:
@@ -53,7 +63,11 @@ def test_a_megabyte_frame_id_or_an_empty_name_is_refused(probe, tmp_path):
 
 
 def test_an_oversized_string_on_the_command_line_exits_1_with_the_reason(probe):  # (probe: an isolated domain)
-    proc = subprocess.run([sys.executable, "-m", "flexmove_ros.nodes.accelerometer", "--ros-args", "-p",
-                           f"frame_id:={'f' * 5000}"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "flexmove_ros.nodes.accelerometer", "--ros-args", "-p", f"frame_id:={'f' * 5000}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 1, proc.stderr[-500:]
     assert "frame_id: a string of 5000 characters" in proc.stderr

@@ -8,14 +8,13 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.srv import GetPlan
+from rosutil import LATCHED, Driver, NodeProcess, Probe, isolate, latest_status
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.client import path_setpoints
-from flexmove_ros.core.planning import plan_sine
+from flexmove_ros.core.planning import path_samples, plan_sine
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
-from flexmove_ros.core.planning import path_samples
-from rosutil import LATCHED, Driver, NodeProcess, Probe, isolate, latest_status
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -29,8 +28,9 @@ def ros(tmp_path_factory):
     isolate()
     rclpy.init()
     log = tmp_path_factory.mktemp("planner") / "planner.log"
-    planner = NodeProcess("flexmove_ros.nodes.planner", [
-        "-p", f"home:={HOME}", "-p", "realtime_priority:=10"], log_path=log)
+    planner = NodeProcess(
+        "flexmove_ros.nodes.planner", ["-p", f"home:={HOME}", "-p", "realtime_priority:=10"], log_path=log
+    )
     probe = Probe()
     driver = Driver(robot_from_params(default_params("planner")), HOME)  # the robot's joint_states
     stream = probe.record_raw(JointTrajectory, "joint_trajectory")
@@ -39,8 +39,13 @@ def ros(tmp_path_factory):
     client = probe.create_client(GetPlan, "plan_move")
     assert client.wait_for_service(30), planner.log()
     probe.spin_for(0.5)  # let the subscriptions match
-    assert probe.spin_until(lambda: (stream_status({"diags": diags}) is not None and {
-        kv.key: kv.value for kv in stream_status({"diags": diags}).values}.get("joint_states_fresh") == "true"), 30)
+    assert probe.spin_until(
+        lambda: (
+            stream_status({"diags": diags}) is not None
+            and {kv.key: kv.value for kv in stream_status({"diags": diags}).values}.get("joint_states_fresh") == "true"
+        ),
+        30,
+    )
     yield {"probe": probe, "stream": stream, "planned": planned, "diags": diags, "planner": planner}
     driver.close()
     probe.destroy_node()
@@ -165,23 +170,28 @@ def test_01_paper_move_streams_the_planned_setpoints(ros):
         assert len(m.points) == count
         offsets = [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec for p in m.points]
         assert offsets == [round(j * 1e9 / RATE) for j in range(count)]
-        assert np.array_equal(np.array([list(p.positions) for p in m.points]), pos[i:i + count])
-        assert np.array_equal(np.array([list(p.velocities) for p in m.points]),
-                              np.array([list(p.velocities) for p in whole.points[i:i + count]]))
+        assert np.array_equal(np.array([list(p.positions) for p in m.points]), pos[i : i + count])
+        assert np.array_equal(
+            np.array([list(p.velocities) for p in m.points]),
+            np.array([list(p.velocities) for p in whole.points[i : i + count]]),
+        )
     last = msgs[-1].points[0]
     assert len(msgs[-1].points) == 1
     assert np.array_equal(np.array(last.positions), robot.inverse(np.array(GOAL)))
     assert list(last.velocities) == [0.0, 0.0, 0.0] and list(last.accelerations) == [0.0, 0.0, 0.0]
 
 
-@pytest.mark.parametrize("req,why", [
-    (request([float("nan"), 0, 0]), "not finite"),
-    (request([0.6, 0, 0]), "workspace"),
-    (request([0.25, 0.25, 0.25]), "singularity"),
-    (request(GOAL), "zero-length"),
-    (request([0.0, 0.1, 0.0], frame="map"), "frame"),
-    (request([0.0, 0.1, 0.0], start=[0.1, 0.0, 0.0]), "start"),
-])
+@pytest.mark.parametrize(
+    "req,why",
+    [
+        (request([float("nan"), 0, 0]), "not finite"),
+        (request([0.6, 0, 0]), "workspace"),
+        (request([0.25, 0.25, 0.25]), "singularity"),
+        (request(GOAL), "zero-length"),
+        (request([0.0, 0.1, 0.0], frame="map"), "frame"),
+        (request([0.0, 0.1, 0.0], start=[0.1, 0.0, 0.0]), "start"),
+    ],
+)
 def test_02_refusals_give_empty_path_reason_and_no_motion(ros, req, why):
     probe, stream = ros["probe"], ros["stream"]
     stream.clear()
@@ -189,8 +199,9 @@ def test_02_refusals_give_empty_path_reason_and_no_motion(ros, req, why):
     resp = probe.call(GetPlan, "plan_move", req)
     assert len(resp.plan.poses) == 0
     # a periodic status sent before this refusal may still come first: wait for the one that names it
-    assert probe.spin_until(lambda: last_plan_status(ros) is not None and why in last_plan_status(ros).message, 5), \
+    assert probe.spin_until(lambda: last_plan_status(ros) is not None and why in last_plan_status(ros).message, 5), (
         last_plan_status(ros)
+    )
     status = last_plan_status(ros)
     assert status.message.startswith("refused") and why in status.message
     probe.spin_for(0.3)
@@ -227,8 +238,13 @@ def test_03_stop_brings_the_move_smoothly_to_rest(ros):
 
 def test_04_parameters_refused_or_used_by_the_next_plan(ros):
     probe = ros["probe"]
-    for name, value in [("natural_frequency", -1.0), ("rate_hz", 0.0), ("limits.max_velocity", 0.0),
-                        ("profile", "bogus"), ("periods", 1.5)]:
+    for name, value in [
+        ("natural_frequency", -1.0),
+        ("rate_hz", 0.0),
+        ("limits.max_velocity", 0.0),
+        ("profile", "bogus"),
+        ("periods", 1.5),
+    ]:
         (result,) = probe.set_params("planner", **{name: value})
         assert not result.successful and result.reason, name
     assert probe.get_param("planner", "natural_frequency") == 5.78
@@ -290,8 +306,10 @@ def test_06_path_rate_hz_samples_the_path_of_the_same_move(ros):
         for path_rate in (RATE, 7.3):
             assert probe.set_params("planner", path_rate_hz=path_rate)[0].successful
             resp = probe.call(GetPlan, "plan_move", request(target))
-            paths[path_rate] = (np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
-                                          for p in resp.plan.poses]), stamps(resp.plan.poses))
+            paths[path_rate] = (
+                np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in resp.plan.poses]),
+                stamps(resp.plan.poses),
+            )
         full, ns_full = paths[RATE]
         n = full.shape[0]
         assert n > 1000 and np.allclose(np.diff(ns_full) * 1e-9, 1 / RATE, atol=1e-6)

@@ -48,12 +48,15 @@ def test_fixed_periods_honoured_or_refused(robot, limits):
         plan_sine(robot, tight, START, GOAL, 5.78, periods=2)
 
 
-@pytest.mark.parametrize("start,goal,match", [
-    (START, START, "zero-length"),
-    (START, [0.4, 0, 0], "workspace"),
-    ([np.nan, 0, 0], GOAL, "not finite"),
-    ([0.25, 0.25, 0.0], [0.25, 0.25, 0.25], "singularity"),
-])
+@pytest.mark.parametrize(
+    "start,goal,match",
+    [
+        (START, START, "zero-length"),
+        (START, [0.4, 0, 0], "workspace"),
+        ([np.nan, 0, 0], GOAL, "not finite"),
+        ([0.25, 0.25, 0.0], [0.25, 0.25, 0.25], "singularity"),
+    ],
+)
 def test_bad_moves_refused(robot, limits, start, goal, match):
     with pytest.raises(PlanningError, match=match):
         plan_sine(robot, limits, start, goal, 5.78)

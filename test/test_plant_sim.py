@@ -1,4 +1,3 @@
-
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -62,7 +61,7 @@ def test_rig_residual_matches_closed_form(robot, limits, ratio):
     rig = VirtualRig(robot, RigConfig(natural_frequency=k_true, damping_ratio=0.0))
     rig.add_move(START, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
     grid = START + 333_333 + np.arange(0, 6 * 1500) * 666_667  # another clock's grid
-    measured, volts, true = rig.samples(grid)
+    measured, _volts, true = rig.samples(grid)
     assert np.array_equal(measured, true)  # no noise, no bias
     after = grid > START + traj.t[-1] * 1e9
     amplitude = np.max(np.abs(true[after])) / k_true**2
@@ -77,8 +76,9 @@ def test_rig_residual_matches_closed_form(robot, limits, ratio):
 
 def test_rig_noise_bias_reset_and_direction(robot, limits):
     traj = plan_sine(robot, limits, [0, -0.2, 0], [0, 0.2, 0], 5.78)
-    cfg = RigConfig(natural_frequency=6.3, damping_ratio=0.0, direction=(0.0, 1.0, 0.0), noise_std=0.01,
-                    bias=0.05, seed=3)
+    cfg = RigConfig(
+        natural_frequency=6.3, damping_ratio=0.0, direction=(0.0, 1.0, 0.0), noise_std=0.01, bias=0.05, seed=3
+    )
     rig = VirtualRig(robot, cfg)
     rig.add_move(START, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
     grid = START + np.arange(-1500, 4 * 1500) * 666_667

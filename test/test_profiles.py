@@ -1,3 +1,4 @@
+import itertools
 import math
 
 import numpy as np
@@ -15,8 +16,8 @@ def test_moment_ratios_and_boundaries(L, k, n):
     prof = SineProfile(L, k, n)
     t1 = prof.duration
     assert t1 == pytest.approx(2 * math.pi * n / k, rel=1e-15)
-    u = lambda t: prof.sample(t)[2]  # noqa: E731
-    v = lambda t: prof.sample(t)[1]  # noqa: E731
+    u = lambda t: prof.sample(t)[2]
+    v = lambda t: prof.sample(t)[1]
     assert quad(u, 0, t1, limit=200)[0] == pytest.approx(0.0, abs=1e-12 * L * k)
     assert quad(v, 0, t1, limit=200)[0] == pytest.approx(L, rel=1e-10)
     s, vv, a = prof.sample(np.array([0.0, t1]))
@@ -47,7 +48,7 @@ def test_sample_is_consistent_by_differentiation_and_peaks(L, k, n):
 
 
 def _moments(prof):
-    u = lambda t: prof.sample(t)[2]  # noqa: E731
+    u = lambda t: prof.sample(t)[2]
     k = prof.natural_frequency
     c = quad(lambda t: u(t) * math.cos(k * t), 0, prof.duration, limit=400)[0]
     s = quad(lambda t: u(t) * math.sin(k * t), 0, prof.duration, limit=400)[0]
@@ -77,8 +78,16 @@ def test_periods_below_two_refused(bad):
         SineProfile(0.41, 5.78, bad)
 
 
-@pytest.mark.parametrize("kwargs", [dict(distance=0.0), dict(distance=-1), dict(distance=float("nan")),
-                                    dict(natural_frequency=0.0), dict(natural_frequency=float("inf"))])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(distance=0.0),
+        dict(distance=-1),
+        dict(distance=float("nan")),
+        dict(natural_frequency=0.0),
+        dict(natural_frequency=float("inf")),
+    ],
+)
 def test_bad_distance_or_frequency_refused(kwargs):
     args = dict(distance=0.41, natural_frequency=5.78, periods=2) | kwargs
     with pytest.raises(ValueError):
@@ -117,8 +126,8 @@ def test_residual_grows_as_true_frequency_departs():
     prof = SineProfile(0.41, 5.78, 2)
     above = [prof.residual(5.78 * (1 + e)) for e in (0.0, 0.01, 0.03, 0.05, 0.1)]
     below = [prof.residual(5.78 * (1 - e)) for e in (0.0, 0.01, 0.03, 0.05, 0.1)]
-    assert all(a < b for a, b in zip(above, above[1:]))
-    assert all(a < b for a, b in zip(below, below[1:]))
+    assert all(a < b for a, b in itertools.pairwise(above))
+    assert all(a < b for a, b in itertools.pairwise(below))
 
 
 def test_relative_motion_matches_paper_closed_form():
@@ -193,8 +202,9 @@ def test_minimal_periods_never_below_two_and_jerk_optional():
     assert minimal_periods(0.41, 5.78, 0.2, 10.0) == math.ceil(0.41 * 5.78 / (math.pi * 0.2))
 
 
-@pytest.mark.parametrize("limits", [(0.0, 1.0), (1.0, -1.0), (float("nan"), 1.0), (1.0, 1.0, 0.0),
-                                    (1.0, float("nan"), 1.0)])
+@pytest.mark.parametrize(
+    "limits", [(0.0, 1.0), (1.0, -1.0), (float("nan"), 1.0), (1.0, 1.0, 0.0), (1.0, float("nan"), 1.0)]
+)
 def test_minimal_periods_refuses_bad_limits(limits):
     with pytest.raises(ValueError, match="max_"):
         minimal_periods(0.41, 5.78, *limits)

@@ -13,9 +13,8 @@ def test_core_and_io_modules_do_not_pull_in_ros():
         "import sys\n"
         + "".join(f"import flexmove_ros.{name}\n" for name in PURE)
         + "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-          "('rclpy', 'rosidl_runtime_py', 'trajectory_msgs', 'sensor_msgs', 'nav_msgs', 'std_msgs', "
-          "'geometry_msgs', 'diagnostic_msgs', 'builtin_interfaces', 'std_srvs'))\n"
-        + "print(','.join(bad))\n"
+        "('rclpy', 'rosidl_runtime_py', 'trajectory_msgs', 'sensor_msgs', 'nav_msgs', 'std_msgs', "
+        "'geometry_msgs', 'diagnostic_msgs', 'builtin_interfaces', 'std_srvs'))\n" + "print(','.join(bad))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert sum(n.startswith("core.") for n in PURE) >= 5 and sum(n.startswith("io.") for n in PURE) >= 5

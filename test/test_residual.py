@@ -1,3 +1,4 @@
+import itertools
 import math
 
 import numpy as np
@@ -15,7 +16,7 @@ def _ode_end_state(t, u, k, zeta):
 
     # integrate segment by segment so the kinks of the interpolant are honoured
     y = np.zeros(2)
-    for a, b in zip(t[:-1], t[1:]):
+    for a, b in itertools.pairwise(t):
         y = solve_ivp(rhs, (a, b), y, method="DOP853", rtol=1e-12, atol=1e-15).y[:, -1]
     return y
 
@@ -55,12 +56,15 @@ def test_no_input_no_residual_and_short_inputs():
     assert residual_vibration([1.0], [0.0], 6.0) == 0.0
 
 
-@pytest.mark.parametrize("args", [
-    (np.ones(3), np.array([0.0, 1.0, 1.0]), 5.0),     # not strictly increasing
-    (np.ones(3), np.array([0.0, 1.0]), 5.0),          # length mismatch
-    (np.array([1.0, np.nan]), np.array([0.0, 1.0]), 5.0),
-    (np.ones(2), np.array([0.0, 1.0]), 0.0),          # k <= 0
-])
+@pytest.mark.parametrize(
+    "args",
+    [
+        (np.ones(3), np.array([0.0, 1.0, 1.0]), 5.0),  # not strictly increasing
+        (np.ones(3), np.array([0.0, 1.0]), 5.0),  # length mismatch
+        (np.array([1.0, np.nan]), np.array([0.0, 1.0]), 5.0),
+        (np.ones(2), np.array([0.0, 1.0]), 0.0),  # k <= 0
+    ],
+)
 def test_bad_inputs_refused(args):
     with pytest.raises(ValueError):
         residual_vibration(*args)

@@ -11,12 +11,12 @@ import pytest
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.srv import GetPlan
+from rosutil import LATCHED, RELIABLE, NodeProcess, wait_planner_sees
 from sensor_msgs.msg import Imu, JointState
 from std_srvs.srv import Trigger
 
 from flexmove_ros.core.units import stamp_ns
 from flexmove_ros.io.move_info import values_of
-from rosutil import LATCHED, RELIABLE, NodeProcess, wait_planner_sees
 
 pytestmark = pytest.mark.timeout(600)
 K, ZETA = 5.78, 0.005
@@ -26,14 +26,41 @@ PERIOD = 2 * math.pi / K
 @pytest.fixture(scope="module")
 def ring(probe, tmp_path_factory):
     logs = tmp_path_factory.mktemp("ringing")
-    procs = {"planner": NodeProcess("flexmove_ros.nodes.planner", [
-                 "-p", "home:=[-0.1, 0.0, 0.0]", "-p", f"natural_frequency:={K}", "-p", f"damping_ratio:={ZETA}",
-                 "-p", "frequency_uncertainty:=0.0", "-p", "residual_tolerance_mm:=0.5"], log_path=logs / "planner.log"),
-             "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", [
-                 "-p", "sim.home:=[-0.1, 0.0, 0.0]", "-p", f"sim.natural_frequency:={K}",
-                 "-p", f"sim.damping_ratio:={ZETA}", "-p", "sim.noise_std:=0.002"], log_path=logs / "accel.log"),
-             "monitor": NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K}"],
-                                    log_path=logs / "monitor.log")}
+    procs = {
+        "planner": NodeProcess(
+            "flexmove_ros.nodes.planner",
+            [
+                "-p",
+                "home:=[-0.1, 0.0, 0.0]",
+                "-p",
+                f"natural_frequency:={K}",
+                "-p",
+                f"damping_ratio:={ZETA}",
+                "-p",
+                "frequency_uncertainty:=0.0",
+                "-p",
+                "residual_tolerance_mm:=0.5",
+            ],
+            log_path=logs / "planner.log",
+        ),
+        "accelerometer": NodeProcess(
+            "flexmove_ros.nodes.accelerometer",
+            [
+                "-p",
+                "sim.home:=[-0.1, 0.0, 0.0]",
+                "-p",
+                f"sim.natural_frequency:={K}",
+                "-p",
+                f"sim.damping_ratio:={ZETA}",
+                "-p",
+                "sim.noise_std:=0.002",
+            ],
+            log_path=logs / "accel.log",
+        ),
+        "monitor": NodeProcess(
+            "flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K}"], log_path=logs / "monitor.log"
+        ),
+    }
     statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
     estimate = probe.record(JointState, "object_state", RELIABLE)
     truth = probe.record(JointState, "sim/object_state", RELIABLE)
@@ -98,8 +125,11 @@ def test_the_estimate_follows_the_rig_within_one_period(ring):
     err_x = np.abs(np.interp(t_t[inside], t_e, x_e) - x_t[inside])
     err_v = np.abs(np.interp(t_t[inside], t_e, v_e) - v_t[inside]) / K
     floor = 0.1e-3  # the noise floor of the estimate at this sensor noise, and 50 Hz of interpolation
-    assert np.max(err_x) <= 0.05 * amplitude + floor and np.max(err_v) <= 0.05 * amplitude + floor, \
-        (np.max(err_x), np.max(err_v), amplitude)
+    assert np.max(err_x) <= 0.05 * amplitude + floor and np.max(err_v) <= 0.05 * amplitude + floor, (
+        np.max(err_x),
+        np.max(err_v),
+        amplitude,
+    )
     assert np.max(std) < 0.05 * amplitude
 
 
@@ -109,8 +139,10 @@ def test_cancel_oscillation_ends_the_next_move_at_rest(ring):
     _, from_rest = move(ring, 0.1, profile="optimal", cancel_oscillation=False)
     make_it_ring(ring, -0.1)
     _, cancelled = move(ring, 0.1, profile="optimal", cancel_oscillation=True)
-    print(f"after a ringing start: planned from rest {from_rest['amplitude_mm']} mm, with cancel_oscillation "
-          f"{cancelled['amplitude_mm']} mm ({cancelled['move_duration_s']} s)")
+    print(
+        f"after a ringing start: planned from rest {from_rest['amplitude_mm']} mm, with cancel_oscillation "
+        f"{cancelled['amplitude_mm']} mm ({cancelled['move_duration_s']} s)"
+    )
     assert float(from_rest["amplitude_mm"]) > 2.0, from_rest
     assert float(cancelled["amplitude_mm"]) <= 0.5, (cancelled, procs["planner"].log()[-3000:])
     assert "plan_move: planned from the object's swing" in procs["planner"].log()
@@ -129,16 +161,18 @@ def test_settle_is_refused_while_a_move_streams(ring):
 
 
 def test_settle_stills_the_object_where_the_robot_is(ring):
-    probe, procs, _, _, _, joints = ring
+    probe, _procs, _, _, _, joints = ring
     before = make_it_ring(ring, 0.1)
     probe.spin_for(0.5)
     here = np.array(joints[-1].position)
     resp = probe.call(Trigger, "settle", Trigger.Request(), timeout=20)
     assert resp.success, resp.message
-    assert probe.spin_until(lambda: any(values_of(r)["profile"] == "settle" for r in probe.received["planned_move"]), 10)
+    assert probe.spin_until(
+        lambda: any(values_of(r)["profile"] == "settle" for r in probe.received["planned_move"]), 10
+    )
     record = next(r for r in reversed(probe.received["planned_move"]) if values_of(r)["profile"] == "settle")
     sec, nsec = values_of(record)["move_start"].split(".")
-    s, v = report(ring, Time(sec=int(sec), nanosec=int(nsec)))
+    _s, v = report(ring, Time(sec=int(sec), nanosec=int(nsec)))
     print(f"settle: {before:.3g} mm -> {v['amplitude_mm']} mm in {v['move_duration_s']} s: {resp.message}")
     assert float(v["amplitude_mm"]) <= 0.5, v
     assert float(v["move_duration_s"]) <= 1.5 * PERIOD

@@ -8,15 +8,20 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from builtin_interfaces.msg import Time  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import JointState
 
-from flexmove_ros.core.oscillation import Estimate  # noqa: E402
-from flexmove_ros.nodes.ringing import TIED, RingingStart  # noqa: E402
+from flexmove_ros.core.oscillation import Estimate
+from flexmove_ros.nodes.ringing import TIED, RingingStart
 
 K, ZETA = 5.78, 0.005
-PARAMS = {"cancel_oscillation": True, "cancel.max_age": 0.2, "cancel.max_std_mm": 0.5,
-          "cancel.min_amplitude_mm": 0.05, "cancel.plan_margin": 0.3}
+PARAMS = {
+    "cancel_oscillation": True,
+    "cancel.max_age": 0.2,
+    "cancel.max_std_mm": 0.5,
+    "cancel.min_amplitude_mm": 0.05,
+    "cancel.plan_margin": 0.3,
+}
 
 
 class Stand:
@@ -47,8 +52,16 @@ def test_a_fresh_precise_estimate_is_predicted_to_the_start():
     assert amplitude == pytest.approx(4e-3, rel=1e-3)
 
 
-@pytest.mark.parametrize("case,why", [("old", "old"), ("imprecise", "uncertainty"), ("still", "at rest"),
-                                      ("before the move ended", "before the last move ended"), ("none", "no object")])
+@pytest.mark.parametrize(
+    "case,why",
+    [
+        ("old", "old"),
+        ("imprecise", "uncertainty"),
+        ("still", "at rest"),
+        ("before the move ended", "before the last move ended"),
+        ("none", "no object"),
+    ],
+)
 def test_an_estimate_that_may_not_be_used_says_why(case, why):
     r = RingingStart(Stand())
     now = time.time_ns()

@@ -54,7 +54,7 @@ def test_step_response_is_critically_damped_and_holds_between_setpoints():
 def test_feed_forward_tracks_a_ramp_without_lag():
     """With velocity feed-forward a ramp is followed exactly once the start transient has gone; without
     it, the loop lags by 2/w."""
-    for ff, lag in ((True, 0.0), (False, None)):
+    for ff, _lag in ((True, 0.0), (False, None)):
         servo = ServoAxes(50.0, feed_forward=ff, n=1)
         servo.reset([0.0])
         v = 0.3
@@ -122,8 +122,14 @@ def test_the_rig_obeys_positions_not_the_feed_forward_fields(robot, limits):
     assert honest == pytest.approx(closed / (1 + (k / w) ** 2), rel=1e-4)
     assert _residual(robot, traj, 5.78) < 1e-3 * closed
     # with feed-forward the rig follows the fields too
-    ff = _residual(robot, traj, k, velocities=traj.joint_velocity, accelerations=traj.joint_acceleration,
-                   config={"feed_forward": True})
+    ff = _residual(
+        robot,
+        traj,
+        k,
+        velocities=traj.joint_velocity,
+        accelerations=traj.joint_acceleration,
+        config={"feed_forward": True},
+    )
     assert ff == pytest.approx(closed, rel=1e-3)
 
 
@@ -139,7 +145,7 @@ def test_skipped_setpoints_are_held(robot, limits):
     assert _residual(robot, traj, 5.78, keep=every) < 1e-3 * honest
     block = np.ones(traj.t.size, bool)
     n = traj.t.size
-    block[n // 2:n // 2 + n // 20] = False
+    block[n // 2 : n // 2 + n // 20] = False
     # the stall (0.11 s held) and the jump at its end (43 mm at 0.38 m/s) leave the object swinging
     assert _residual(robot, traj, 5.78, keep=block) > 5e-3
 
@@ -151,8 +157,8 @@ def test_a_command_replaces_the_queued_future_and_late_ones_count(robot, limits)
     assert rig.command(t_ns, traj.joint_position) == traj.t.size
     # a new command from half-way: the rest of the old one is dropped
     half = traj.t.size // 2
-    hold = np.repeat(traj.joint_position[half:half + 1], 10, axis=0)
-    rig.command(t_ns[half:half + 10], hold)
+    hold = np.repeat(traj.joint_position[half : half + 1], 10, axis=0)
+    rig.command(t_ns[half : half + 10], hold)
     rig.samples(START + np.arange(0, 4 * 1500) * 666_667)
     assert rig.actual_positions == pytest.approx(traj.joint_position[half], abs=1e-9)
     assert rig.late == 0
@@ -182,7 +188,7 @@ def test_actuators_at_looks_ahead_as_the_simulation_then_goes(robot, limits):
     grid = np.arange(0, 4 * 10**9, 666_667, dtype=np.int64)
     looked, stopped = [], False
     for i, upto in enumerate(range(0, grid.size, 750)):  # 0.5 s of samples a call, looking 0.3 s ahead
-        chunk = grid[upto:upto + 750]
+        chunk = grid[upto : upto + 750]
         if i == 2:  # a batch replaces the rest of the move: a stop where the robot is
             stop_at = int(chunk[0]) + 100_000_000
             for r in (rig, twin):

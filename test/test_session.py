@@ -9,15 +9,20 @@ import numpy as np
 import pytest
 
 from flexmove_ros.io.bags import BagReader, verify_bag
-from flexmove_ros.report import analyse, load_session, report_bag
 from flexmove_ros.io.config import default_params, robot_from_params
+from flexmove_ros.report import analyse, load_session, report_bag
 
 pytestmark = pytest.mark.timeout(600)
 
 
 def flexmove(*args, timeout=300, env=None):
-    return subprocess.run([sys.executable, "-m", "flexmove_ros.cli", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "flexmove_ros.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -32,10 +37,14 @@ def session(tmp_path_factory):
         proc = flexmove("demo", "--masses", "0.09", "--out", out)
         if proc.returncode == 0:
             return out, proc.stdout
-        rows = list(csv.DictReader(open(out / "table.csv"))) if (out / "table.csv").is_file() else []
+        rows = []
+        if (out / "table.csv").is_file():
+            with open(out / "table.csv") as fh:
+                rows = list(csv.DictReader(fh))
         problems = [r["problem"] for r in rows if r["problem"]]
-        assert proc.returncode == 1 and problems and all("beyond its look-ahead" in p for p in problems), \
+        assert proc.returncode == 1 and problems and all("beyond its look-ahead" in p for p in problems), (
             proc.stdout[-3000:] + proc.stderr[-3000:]
+        )
         print(f"demo attempt {attempt + 1}: the stream fell behind its look-ahead ({problems}); running it again")
     raise AssertionError("the stream fell behind its look-ahead in three demo sessions in a row")
 
@@ -44,7 +53,8 @@ def test_demo_table_shows_the_period_tied_move_far_quieter(session):
     out, stdout = session
     import csv
 
-    rows = list(csv.DictReader(open(out / "table.csv")))
+    with open(out / "table.csv") as fh:
+        rows = list(csv.DictReader(fh))
     by_case = {r["case"]: r for r in rows}
     tied, regardless = float(by_case["tied"]["amplitude_mm"]), float(by_case["regardless"]["amplitude_mm"])
     assert regardless >= 5 * tied
@@ -109,8 +119,13 @@ def test_report_refuses_bad_inputs_with_one_line(session, tmp_path):
     w = Writer(other, version=9, storage_plugin=StoragePlugin.MCAP)
     w.open()
     c = w.add_connection("/chatter", "std_msgs/msg/String", typestore=get_typestore(Stores.ROS2_JAZZY))
-    w.write(c, 1, get_typestore(Stores.ROS2_JAZZY).serialize_cdr(
-        get_typestore(Stores.ROS2_JAZZY).types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"))
+    w.write(
+        c,
+        1,
+        get_typestore(Stores.ROS2_JAZZY).serialize_cdr(
+            get_typestore(Stores.ROS2_JAZZY).types["std_msgs/msg/String"](data="hi"), "std_msgs/msg/String"
+        ),
+    )
     w.close()
     assert verify_bag(other) == {"/chatter": 1}  # a sound bag, just not a session
     # an MCAP file cut inside its first record
@@ -118,8 +133,13 @@ def test_report_refuses_bad_inputs_with_one_line(session, tmp_path):
     cut.mkdir()
     src = next((out / "bag").glob("*.mcap"))
     (cut / "cut_bag.mcap").write_bytes(src.read_bytes()[:20])
-    for bad, why in [(tmp_path / "missing", "no such"), (tmp_path / "notabag.txt", "not a bag"),
-                     (empty, "not a bag"), (other, "no accel"), (cut, "truncated")]:
+    for bad, why in [
+        (tmp_path / "missing", "no such"),
+        (tmp_path / "notabag.txt", "not a bag"),
+        (empty, "not a bag"),
+        (other, "no accel"),
+        (cut, "truncated"),
+    ]:
         proc = flexmove("report", bad, "--out", tmp_path / "x", "--no-plots")
         assert proc.returncode != 0, bad
         lines = proc.stderr.strip().splitlines()
@@ -150,10 +170,25 @@ def test_recorder_closes_the_bag_on_ctrl_c_and_survives_a_kill(tmp_path):
         for name, sig in (("clean", signal.SIGINT), ("killed", signal.SIGKILL)):
             bag = tmp_path / name
             # a kilohertz topic and slower ones, drained in batches: their receive stamps interleave
-            rec = subprocess.Popen([sys.executable, "-m", "flexmove_ros.cli", "record", "--out", str(bag),
-                                    "--topics", "accel", "/diagnostics", "/parameter_events", "/rosout"],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                   start_new_session=True)
+            rec = subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "flexmove_ros.cli",
+                    "record",
+                    "--out",
+                    str(bag),
+                    "--topics",
+                    "accel",
+                    "/diagnostics",
+                    "/parameter_events",
+                    "/rosout",
+                ],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                start_new_session=True,
+            )
             time.sleep(6.0)
             rec.send_signal(sig)
             _, err = rec.communicate(timeout=30)
@@ -184,9 +219,8 @@ def test_the_recorder_subscribes_once_a_publisher_is_there_with_its_qos(tmp_path
     a reliable publisher's bursts and miss what a latched one sent before it matched."""
     import rclpy
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import String
-
     from rosutil import isolate
+    from std_msgs.msg import String
 
     isolate()
     rclpy.init()
@@ -194,8 +228,13 @@ def test_the_recorder_subscribes_once_a_publisher_is_there_with_its_qos(tmp_path
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     node.create_subscription(String, "/early", lambda _m: None, latched)  # the topic exists, no publisher yet
     bag = tmp_path / "bag"
-    rec = subprocess.Popen([sys.executable, "-m", "flexmove_ros.cli", "record", "--out", str(bag), "--topics", "/early"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    rec = subprocess.Popen(
+        [sys.executable, "-m", "flexmove_ros.cli", "record", "--out", str(bag), "--topics", "/early"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
     try:
         time.sleep(4.0)  # the recorder has seen the topic, from the subscription only
         pub = node.create_publisher(String, "/early", latched)
@@ -212,5 +251,7 @@ def test_the_recorder_subscribes_once_a_publisher_is_there_with_its_qos(tmp_path
         rclpy.shutdown()
     assert rec.returncode == 0, err
     assert len(theirs) == 1, theirs
-    assert theirs[0].reliability == ReliabilityPolicy.RELIABLE and theirs[0].durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert (
+        theirs[0].reliability == ReliabilityPolicy.RELIABLE and theirs[0].durability == DurabilityPolicy.TRANSIENT_LOCAL
+    )
     assert verify_bag(bag).get("/early") == 1, err

@@ -6,8 +6,8 @@ import pytest
 from flexmove_ros.core.autoselect import band, plan_auto, plan_shaped, worst_residual
 from flexmove_ros.core.planning import PlanningError
 from flexmove_ros.core.profiles import SineProfile
-from flexmove_ros.core.rigid import RigidProfile, ShapedProfile
 from flexmove_ros.core.residual import residual_band, residual_vibration
+from flexmove_ros.core.rigid import RigidProfile, ShapedProfile
 from flexmove_ros.core.shapers import SHAPERS, residual_ratio
 
 # durations in vibration periods and the band tolerated at 5 % residual (Singer & Seering; Singhose)
@@ -80,7 +80,8 @@ def test_shaped_move_keeps_limits_and_cancels_at_the_design_frequency():
         for f in (k, 1.1 * k):  # superposition: the shaper's curve times the unshaped residual
             shaped = residual_vibration(a, t, f, zeta)
             expected = residual_vibration(base.sample(tb)[2], tb, f, zeta) * residual_ratio(
-                prof.amplitudes, prof.times, f / (2 * math.pi), zeta)
+                prof.amplitudes, prof.times, f / (2 * math.pi), zeta
+            )
             assert shaped == pytest.approx(expected, rel=1e-4, abs=1e-7 * unshaped)
 
 
@@ -109,7 +110,7 @@ def test_auto_is_the_fastest_candidate_within_the_band_and_beats_the_paper(robot
 
 
 def test_auto_refuses_an_impossible_tolerance_with_the_best_it_found(robot, limits):
-    with pytest.raises(PlanningError, match="no candidate .* the best is"):
+    with pytest.raises(PlanningError, match=r"no candidate .* the best is"):
         plan_auto(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78, 0.0, 0.3, 1e-9)
 
 

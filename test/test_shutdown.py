@@ -7,9 +7,8 @@ import time
 import numpy as np
 import pytest
 from nav_msgs.srv import GetPlan
-from trajectory_msgs.msg import JointTrajectory
-
 from rosutil import NodeProcess, wait_planner_sees
+from trajectory_msgs.msg import JointTrajectory
 
 pytestmark = pytest.mark.timeout(240)
 
@@ -19,17 +18,19 @@ def test_sigint_ends_every_node_cleanly_mid_move(probe, tmp_path, twice=True):
     home = "[-0.2, 0.0, 0.0]"
     nodes = {
         "planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", f"home:={home}"], log_path=tmp_path / "p.log"),
-        "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={home}"],
-                                     log_path=tmp_path / "a.log"),
+        "accelerometer": NodeProcess(
+            "flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={home}"], log_path=tmp_path / "a.log"
+        ),
         "monitor": NodeProcess("flexmove_ros.nodes.monitor", [], log_path=tmp_path / "m.log"),
-        "recorder": NodeProcess("flexmove_ros.nodes.recorder", ["-p", f"out:={tmp_path / 'bag'}"],
-                                log_path=tmp_path / "r.log"),
+        "recorder": NodeProcess(
+            "flexmove_ros.nodes.recorder", ["-p", f"out:={tmp_path / 'bag'}"], log_path=tmp_path / "r.log"
+        ),
     }
     stream = probe.record_raw(JointTrajectory, "joint_trajectory")
     try:
-        assert probe.spin_until(lambda: probe.count_subscribers("/accel") >= 2
-                                and probe.count_subscribers("/joint_trajectory") >= 2, 60), \
-            {k: n.log()[-300:] for k, n in nodes.items()}
+        assert probe.spin_until(
+            lambda: probe.count_subscribers("/accel") >= 2 and probe.count_subscribers("/joint_trajectory") >= 2, 60
+        ), {k: n.log()[-300:] for k, n in nodes.items()}
         wait_planner_sees(probe, 2, stream=2)  # the monitor and the recorder; fresh joint_states from the rig
         req = GetPlan.Request()
         req.goal.pose.position.x = 0.2

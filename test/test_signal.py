@@ -4,8 +4,14 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
-from flexmove_ros.core.signal import (StreamingFilter, butter_lowpass, identify_free_oscillation,
-                                      residual_metrics, spectrum_peak, zero_phase)
+from flexmove_ros.core.signal import (
+    StreamingFilter,
+    butter_lowpass,
+    identify_free_oscillation,
+    residual_metrics,
+    spectrum_peak,
+    zero_phase,
+)
 
 FS = 1500.0
 
@@ -18,7 +24,7 @@ def damped(t, amp, k, zeta, phase=0.3):
 def test_butterworth_design_matches_the_specification():
     sos = butter_lowpass(4, 20.0, FS)
     assert sos.shape == (2, 6)
-    w, h = sps.sosfreqz(sos, worN=[0.5, 20.0, 200.0], fs=FS)
+    _w, h = sps.sosfreqz(sos, worN=[0.5, 20.0, 200.0], fs=FS)
     gain = np.abs(h)
     assert gain[0] == pytest.approx(1.0, abs=1e-4)
     assert gain[1] == pytest.approx(1 / math.sqrt(2), rel=1e-3)  # -3 dB at the cut-off
@@ -95,7 +101,7 @@ def test_sample_ring_keeps_the_latest_in_order():
     for start in range(0, 25, 5):
         t = np.arange(start, start + 5, dtype=np.int64)
         ring.extend(t, t * 1.0, t * 2.0)
-    t, raw, filt = ring.window(0, 100)
+    t, _raw, filt = ring.window(0, 100)
     assert t.tolist() == list(range(15, 25)) and np.array_equal(filt, 2.0 * t)
     assert ring.window(17, 19)[0].tolist() == [17, 18, 19]
     assert ring.last_stamp() == 24

@@ -4,7 +4,6 @@ robot is (over real DDS): after a restart it had taken (0, 0, 0) with the robot 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.srv import GetPlan
-
 from rosutil import NodeProcess
 
 pytestmark = pytest.mark.timeout(240)
@@ -26,8 +25,10 @@ CASES = {  # namespace: (parameters, accepted, why)
 
 
 def test_a_start_nothing_confirms_is_refused_unless_unchecked(probe, tmp_path):
-    planners = {ns: NodeProcess("flexmove_ros.nodes.planner", ["-r", f"__ns:={ns}", *args],
-                                log_path=tmp_path / f"{ns[1:]}.log") for ns, (args, _, _) in CASES.items()}
+    planners = {
+        ns: NodeProcess("flexmove_ros.nodes.planner", ["-r", f"__ns:={ns}", *args], log_path=tmp_path / f"{ns[1:]}.log")
+        for ns, (args, _, _) in CASES.items()
+    }
     arrays = []
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 50)
     try:
@@ -38,6 +39,7 @@ def test_a_start_nothing_confirms_is_refused_unless_unchecked(probe, tmp_path):
             resp = probe.call(GetPlan, f"{ns}/plan_move", _request(0.1, [0.0, 0.0, 0.0]), timeout=30)
             assert bool(resp.plan.poses) == accepted, (ns, planners[ns].log()[-600:])
             if not accepted:  # the reason, from this planner's own diagnostics
+
                 def reason():
                     for arr in reversed(arrays):
                         for st in arr.status:

@@ -4,11 +4,11 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.serialization import deserialize_message, serialize_message
 
-from flexmove_ros.io.move_info import level_name, level_of, values_of  # noqa: E402
-from flexmove_ros.nodes import status  # noqa: E402
+from flexmove_ros.io.move_info import level_name, level_of, values_of
+from flexmove_ros.nodes import status
 
 
 @pytest.mark.parametrize("level", [status.OK, status.WARN, status.ERROR, DiagnosticStatus.ERROR])

@@ -5,7 +5,6 @@ import signal
 import time
 
 import pytest
-
 from rosutil import NodeProcess, isolate
 
 pytestmark = pytest.mark.timeout(120)
@@ -101,9 +100,16 @@ def test_a_late_move_skips_at_most_max_skip_a_tick_or_ends_held():
     isolate()
     ctx = multiprocessing.get_context("spawn")
     conn, child = ctx.Pipe()
-    proc = ctx.Process(target=streamer.run, args=(child, streamer.StreamerConfig(
-        node_name="late_stream", namespace="/", topic="/joint_trajectory", joint_names=["a", "b", "c"])),
-        daemon=True)
+    proc = ctx.Process(
+        target=streamer.run,
+        args=(
+            child,
+            streamer.StreamerConfig(
+                node_name="late_stream", namespace="/", topic="/joint_trajectory", joint_names=["a", "b", "c"]
+            ),
+        ),
+        daemon=True,
+    )
     proc.start()
     child.close()
     try:
@@ -114,8 +120,9 @@ def test_a_late_move_skips_at_most_max_skip_a_tick_or_ends_held():
 
         def late_move(move_id, max_skip, max_stall_ticks):
             """A move whose first 30 ticks are already past when it arrives."""
-            conn.send(StreamMove(move_id, time.time_ns() - 30_000_000, rate, rows, rows, rows, max_skip,
-                                 max_stall_ticks))
+            conn.send(
+                StreamMove(move_id, time.time_ns() - 30_000_000, rate, rows, rows, rows, max_skip, max_stall_ticks)
+            )
             got, ticks = [], []
             while conn.poll(10):
                 msg = conn.recv()

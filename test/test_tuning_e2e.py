@@ -1,27 +1,35 @@
 """Closed loop over real DDS: the planner's auto_tune on the simulated plant."""
 
+import itertools
 import math
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.srv import GetPlan
-from sensor_msgs.msg import Imu
-
 from rosutil import LATCHED, NodeProcess, wait_planner_sees
+from sensor_msgs.msg import Imu
 
 pytestmark = pytest.mark.timeout(600)
 K0 = 5.78
 
 
 def start(tmp_path, planner_args=(), accel_args=(), monitor=True):
-    procs = {"planner": NodeProcess("flexmove_ros.nodes.planner", ["-p", "home:=[-0.1, 0.0, 0.0]", *planner_args],
-                                    log_path=tmp_path / "planner.log"),
-             "accelerometer": NodeProcess("flexmove_ros.nodes.accelerometer", ["-p", "sim.home:=[-0.1, 0.0, 0.0]",
-                                                                              *accel_args],
-                                          log_path=tmp_path / "accel.log")}
+    procs = {
+        "planner": NodeProcess(
+            "flexmove_ros.nodes.planner",
+            ["-p", "home:=[-0.1, 0.0, 0.0]", *planner_args],
+            log_path=tmp_path / "planner.log",
+        ),
+        "accelerometer": NodeProcess(
+            "flexmove_ros.nodes.accelerometer",
+            ["-p", "sim.home:=[-0.1, 0.0, 0.0]", *accel_args],
+            log_path=tmp_path / "accel.log",
+        ),
+    }
     if monitor:
-        procs["monitor"] = NodeProcess("flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K0}"],
-                                       log_path=tmp_path / "monitor.log")
+        procs["monitor"] = NodeProcess(
+            "flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K0}"], log_path=tmp_path / "monitor.log"
+        )
     return procs
 
 
@@ -60,8 +68,11 @@ def reset_plant(probe):
 
 def test_auto_tune_converges_within_three_moves(probe, tmp_path):
     k_true = 1.1 * K0
-    procs = start(tmp_path, ["-p", "auto_tune:=true"],
-                  ["-p", f"sim.natural_frequency:={k_true}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.001"])
+    procs = start(
+        tmp_path,
+        ["-p", "auto_tune:=true"],
+        ["-p", f"sim.natural_frequency:={k_true}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.001"],
+    )
     try:
         statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
         wait_for_samples(probe, procs)
@@ -75,7 +86,7 @@ def test_auto_tune_converges_within_three_moves(probe, tmp_path):
             amps.append(float(v["amplitude_mm"]))
             probe.spin_until(lambda: probe.get_param("planner", "natural_frequency") != ks[-1], 3)
             ks.append(probe.get_param("planner", "natural_frequency"))
-        steps = [abs(b - a) / a for a, b in zip(ks, ks[1:])]
+        steps = [abs(b - a) / a for a, b in itertools.pairwise(ks)]
         assert all(s <= 0.1 + 1e-9 for s in steps)
         assert ks[-1] == pytest.approx(k_true, rel=0.005), ks
         # the robot obeys the stream: what is left after tuning includes what the stream's skipped
@@ -88,8 +99,11 @@ def test_auto_tune_converges_within_three_moves(probe, tmp_path):
 
 
 def test_auto_tune_ignores_a_silent_accelerometer_and_pure_noise(probe, tmp_path):
-    procs = start(tmp_path, ["-p", "auto_tune:=true"],
-                  ["-p", f"sim.natural_frequency:={K0}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.002"])
+    procs = start(
+        tmp_path,
+        ["-p", "auto_tune:=true"],
+        ["-p", f"sim.natural_frequency:={K0}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.002"],
+    )
     try:
         statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
         wait_for_samples(probe, procs)

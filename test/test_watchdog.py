@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
+from rosutil import NodeProcess, latest_status
 from std_srvs.srv import Trigger
+from test_stream_process import children, cmdline, wait_for
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.client import path_setpoints
 from flexmove_ros.io.config import default_params
 from flexmove_ros.io.move_info import values_of
-from rosutil import NodeProcess, latest_status
-from test_stream_process import children, cmdline, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
@@ -23,8 +23,11 @@ STEP_BOUND = (1 + D["max_skip"]) * D["limits.actuator_max_velocity"] / D["rate_h
 
 
 def _start(probe, tmp_path):
-    planner = NodeProcess("flexmove_ros.nodes.planner", ["-p", "start_at_home:=true", "-p", "home:=[-0.2, 0.0, 0.0]"],
-                          log_path=tmp_path / "planner.log")
+    planner = NodeProcess(
+        "flexmove_ros.nodes.planner",
+        ["-p", "start_at_home:=true", "-p", "home:=[-0.2, 0.0, 0.0]"],
+        log_path=tmp_path / "planner.log",
+    )
     assert probe.spin_until(lambda: probe.count_publishers("/joint_trajectory") >= 1, 60), planner.log()
     kids = [k for k in children(planner.proc.pid) if b"spawn_main" in cmdline(k)]
     assert len(kids) == 1, kids
@@ -52,8 +55,10 @@ def test_a_hung_stream_process_is_noticed_at_once_and_stop_says_so(probe, tmp_pa
         os.kill(stream_pid, signal.SIGSTOP)
         stopped = time.monotonic()
         try:
-            hung = lambda: (latest_status(arrays, lambda n: n == "planner: stream") is not None
-                            and latest_status(arrays, lambda n: n == "planner: stream").level == DiagnosticStatus.ERROR)
+            hung = lambda: (
+                latest_status(arrays, lambda n: n == "planner: stream") is not None
+                and latest_status(arrays, lambda n: n == "planner: stream").level == DiagnosticStatus.ERROR
+            )
             assert probe.spin_until(hung, 5), planner.log()[-1500:]
             noticed = time.monotonic() - stopped
             st = latest_status(arrays, lambda n: n == "planner: stream")

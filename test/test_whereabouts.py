@@ -25,10 +25,10 @@ def test_fresh_measurements_are_where_a_move_starts_and_what_a_start_is_checked_
 
 def test_without_fresh_measurements_only_a_given_start_or_home_after_start_up():
     w = Whereabouts(HOME, start_at_home=False, timeout=0.5)
-    with pytest.raises(Unknown, match="no joint_states received.*start_at_home"):
+    with pytest.raises(Unknown, match=r"no joint_states received.*start_at_home"):
         w.start_of(None, now=0.0)
     # nothing tells where the robot is: the caller's start alone is taken only when told to (unsafe)
-    with pytest.raises(Unknown, match="cannot be checked.*start_unchecked"):
+    with pytest.raises(Unknown, match=r"cannot be checked.*start_unchecked"):
         w.start_of([0.1, 0.0, 0.0], now=0.0)
     w.start_unchecked = True
     assert w.start_of([0.1, 0.0, 0.0], now=0.0)[1] == "request.start"

@@ -13,15 +13,28 @@ from .common import cpu_seconds, free_udp_port, isolated_env, print_table, recei
 
 def bench_accel(rates_hz, seconds: float) -> int:
 
-
-    print(f"flexmove bench accel: UDP source, {seconds:g} s per rate, 100 datagrams/s, subscriber in another "
-          "process; baseline: the samples sent")
+    print(
+        f"flexmove bench accel: UDP source, {seconds:g} s per rate, 100 datagrams/s, subscriber in another "
+        "process; baseline: the samples sent"
+    )
     rows = []
     for rate in rates_hz:
         env = isolated_env()
         port = free_udp_port()
-        node = Proc([sys.executable, "-m", "flexmove_ros.nodes.accelerometer", "--ros-args", "-p", "source:=udp",
-                     "-p", f"udp.port:={port}"], env, capture=False)
+        node = Proc(
+            [
+                sys.executable,
+                "-m",
+                "flexmove_ros.nodes.accelerometer",
+                "--ros-args",
+                "-p",
+                "source:=udp",
+                "-p",
+                f"udp.port:={port}",
+            ],
+            env,
+            capture=False,
+        )
         sub = Proc(role("subscribe", "accel", seconds + 9.0, "imu"), env)
         try:
             sub.p.stdout.readline()
@@ -36,10 +49,21 @@ def bench_accel(rates_hz, seconds: float) -> int:
             node.end()
             sub.end()
         lost = n - got["received"]
-        rows.append([f"{rate / 1000:g} kHz", str(n), str(got["received"]), str(lost), f"{100 * lost / n:.3f}%",
-                     f"{(got['latency_p50'] or float('nan')) * 1e3:.2f}", f"{(got['latency_p99'] or float('nan')) * 1e3:.2f}",
-                     f"{100 * cpu:.0f}%"])
+        rows.append(
+            [
+                f"{rate / 1000:g} kHz",
+                str(n),
+                str(got["received"]),
+                str(lost),
+                f"{100 * lost / n:.3f}%",
+                f"{(got['latency_p50'] or float('nan')) * 1e3:.2f}",
+                f"{(got['latency_p99'] or float('nan')) * 1e3:.2f}",
+                f"{100 * cpu:.0f}%",
+            ]
+        )
     print_table(["rate", "sent", "received", "lost", "lost %", "latency p50 ms", "latency p99 ms", "CPU"], rows)
-    print("latency: from the sample's own time to its arrival, so it includes the datagram's 10 ms of batching; "
-          "target: zero lost at 3 kHz")
+    print(
+        "latency: from the sample's own time to its arrival, so it includes the datagram's 10 ms of batching; "
+        "target: zero lost at 3 kHz"
+    )
     return 0

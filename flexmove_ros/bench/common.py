@@ -75,8 +75,7 @@ def send_measured(port: int, rate: float, seconds: float, warmup_s: float = 1.5)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         n_w = round(warmup_s * rate)
-        seq = fa101.send_stream(sock, ("127.0.0.1", port), time.time_ns() + 50_000_000, period_ns,
-                                np.zeros(n_w), per)
+        seq = fa101.send_stream(sock, ("127.0.0.1", port), time.time_ns() + 50_000_000, period_ns, np.zeros(n_w), per)
         time.sleep(1.0)
         n = round(seconds * rate)
         t = np.arange(n) * period_ns * 1e-9

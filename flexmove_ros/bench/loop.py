@@ -84,9 +84,14 @@ class _Loop:
         n, spin = self.node, self.client.spin_until
         spin(lambda: n.count_publishers("/accel") > 0 and n.count_subscribers("/accel") >= 2, 60.0, "the nodes")
         spin(lambda: n.count_subscribers("/joint_trajectory") >= 2, 30.0, "the rig and the recorder to subscribe")
-        spin(lambda: self.values(": stream").get("joint_states_fresh") == "true"
-             and int(self.values(": stream").get("planned_trajectory_subscribers", 0)) >= 2, 30.0,
-             "the planner to see the rig and its subscribers")
+        spin(
+            lambda: (
+                self.values(": stream").get("joint_states_fresh") == "true"
+                and int(self.values(": stream").get("planned_trajectory_subscribers", 0)) >= 2
+            ),
+            30.0,
+            "the planner to see the rig and its subscribers",
+        )
 
     def move(self, goal) -> int:
         """One move to ``goal``, waited for to its end; the stream's published count."""
@@ -101,8 +106,11 @@ class _Loop:
         start = stamp_ns(resp.plan.poses[0].header.stamp)
         self.client.spin_until(lambda: start in self.moves, 10.0, "the move's record")
         end = self.moves[start].end_ns
-        self.client.spin_until(lambda: time.time_ns() > end + 300_000_000
-                               and self.values(": stream").get("streaming") == "false", 60.0, "the move to end")
+        self.client.spin_until(
+            lambda: time.time_ns() > end + 300_000_000 and self.values(": stream").get("streaming") == "false",
+            60.0,
+            "the move to end",
+        )
         return int(float(self.values(": stream").get("published", "0")))
 
     def idle(self, seconds: float) -> None:
@@ -122,12 +130,17 @@ def _share(a: dict, b: dict, seconds: float) -> dict:
 def bench_loop(stream_s: float = 20.0, idle_s: float = 10.0, baseline_s: float = 10.0) -> int:
     from ..io.bags import BagError, verify_bag
 
-    print(f"flexmove bench loop: baseline (bare raw publisher/subscriber pair at 1.5 kHz, {baseline_s:g} s) ...",
-          flush=True)
+    print(
+        f"flexmove bench loop: baseline (bare raw publisher/subscriber pair at 1.5 kHz, {baseline_s:g} s) ...",
+        flush=True,
+    )
     base = baseline(baseline_s)
     out = Path(tempfile.mkdtemp(prefix="flexmove-bench-loop-"))
-    print(f"the demo's node set (session {out}): the paper's move back and forth for {stream_s:g} s, then idle "
-          f"{idle_s:g} s ...", flush=True)
+    print(
+        f"the demo's node set (session {out}): the paper's move back and forth for {stream_s:g} s, then idle "
+        f"{idle_s:g} s ...",
+        flush=True,
+    )
     loop = _Loop(out)
     published, moves = 0, 0
     try:
@@ -141,16 +154,22 @@ def bench_loop(stream_s: float = 20.0, idle_s: float = 10.0, baseline_s: float =
         c1, t1 = loop.cpu(), time.monotonic()
         loop.idle(idle_s)
         c2, t2 = loop.cpu(), time.monotonic()
-        rig, recorder, monitor = loop.values("accelerometer: samples"), loop.values("recorder: bag"), \
-            loop.values("object state")
+        rig, recorder, monitor = (
+            loop.values("accelerometer: samples"),
+            loop.values("recorder: bag"),
+            loop.values("object state"),
+        )
     finally:
         rec = loop.close()
     streaming, idle = _share(c0, c1, t1 - t0), _share(c1, c2, t2 - t1)
     three = ("planner", "accelerometer", "monitor")
-    rows = [[name + (" (+stream)" if name == "planner" else ""), f"{100 * streaming[name]:.1f}",
-             f"{100 * idle[name]:.1f}"] for name in NODES]
-    rows.append(["three nodes", f"{100 * sum(streaming[n] for n in three):.1f}",
-                 f"{100 * sum(idle[n] for n in three):.1f}"])
+    rows = [
+        [name + (" (+stream)" if name == "planner" else ""), f"{100 * streaming[name]:.1f}", f"{100 * idle[name]:.1f}"]
+        for name in NODES
+    ]
+    rows.append(
+        ["three nodes", f"{100 * sum(streaming[n] for n in three):.1f}", f"{100 * sum(idle[n] for n in three):.1f}"]
+    )
     rows.append(["whole loop", f"{100 * sum(streaming.values()):.1f}", f"{100 * sum(idle.values()):.1f}"])
     rows.append(["baseline: raw pair 1.5 kHz", f"{100 * base['cpu']:.1f}", ""])
     print()
@@ -158,16 +177,22 @@ def bench_loop(stream_s: float = 20.0, idle_s: float = 10.0, baseline_s: float =
     ratio = sum(streaming.values()) / base["cpu"] if base["cpu"] > 0 else float("nan")
     print(f"\nwhole loop while streaming / baseline pair: {ratio:.2f}x ({moves} moves, {published} setpoints)")
     idle_three = sum(idle[n] for n in three)
-    print(f"targets: three nodes idle {100 * idle_three:.1f} % <= {100 * TARGET_IDLE:.0f} %: "
-          f"{'met' if idle_three <= TARGET_IDLE else 'NOT met'}; whole loop streaming "
-          f"{100 * sum(streaming.values()):.1f} % <= {100 * TARGET_STREAMING:.0f} %: "
-          f"{'met' if sum(streaming.values()) <= TARGET_STREAMING else 'NOT met'}")
-    lost = {k[len("lost "):]: v for k, v in recorder.items() if k.startswith("lost ")}
-    print(f"lost per topic (recorder's sequence gaps): {lost or 'none'}; baseline pair lost {base['lost']} of "
-          f"{base['published']}")
-    print(f"simulated robot: {rig.get('setpoints_late', '?')} setpoints late, {rig.get('setpoints_lost', '?')} lost "
-          f"in transport, {rig.get('setpoints_received', '?')} received; largest lag {rig.get('max_lag_s', '?')} s; "
-          f"monitor: {monitor.get('samples_lost', '?')} samples lost")
+    print(
+        f"targets: three nodes idle {100 * idle_three:.1f} % <= {100 * TARGET_IDLE:.0f} %: "
+        f"{'met' if idle_three <= TARGET_IDLE else 'NOT met'}; whole loop streaming "
+        f"{100 * sum(streaming.values()):.1f} % <= {100 * TARGET_STREAMING:.0f} %: "
+        f"{'met' if sum(streaming.values()) <= TARGET_STREAMING else 'NOT met'}"
+    )
+    lost = {k[len("lost ") :]: v for k, v in recorder.items() if k.startswith("lost ")}
+    print(
+        f"lost per topic (recorder's sequence gaps): {lost or 'none'}; baseline pair lost {base['lost']} of "
+        f"{base['published']}"
+    )
+    print(
+        f"simulated robot: {rig.get('setpoints_late', '?')} setpoints late, {rig.get('setpoints_lost', '?')} lost "
+        f"in transport, {rig.get('setpoints_received', '?')} received; largest lag {rig.get('max_lag_s', '?')} s; "
+        f"monitor: {monitor.get('samples_lost', '?')} samples lost"
+    )
     bad = bool(lost) or rig.get("setpoints_late", "0") != "0" or rig.get("setpoints_lost", "0") != "0"
     try:
         counts = verify_bag(out / "bag")
@@ -175,7 +200,9 @@ def bench_loop(stream_s: float = 20.0, idle_s: float = 10.0, baseline_s: float =
         print(f"bag: {exc}")
         return 1
     held = counts.get("/joint_trajectory", 0)
-    print(f"bag: {sum(counts.values())} messages read back whole by rosbags and mcap; /joint_trajectory holds {held} "
-          f"of the {published} setpoints published (recorder exit {rec})")
+    print(
+        f"bag: {sum(counts.values())} messages read back whole by rosbags and mcap; /joint_trajectory holds {held} "
+        f"of the {published} setpoints published (recorder exit {rec})"
+    )
     bad = bad or held < published
     return 1 if bad else 0

@@ -28,7 +28,7 @@ def bench_monitor(seconds: float) -> int:
     def ours():
         f, ring = StreamingFilter(sos), SampleRing(int(120 * fs))
         for i in range(0, n, batch):
-            ring.extend(t[i:i + batch], x[i:i + batch], f.process(x[i:i + batch]))
+            ring.extend(t[i : i + batch], x[i : i + batch], f.process(x[i : i + batch]))
             if i % int(6 * fs) == 0 and i:  # one move evaluated every 6 s
                 wt, _, wy = ring.window(int(t[i] - 3.3e9), int(t[i]))
                 residual_metrics(wt * 1e-9, wy, 5.78)
@@ -37,7 +37,7 @@ def bench_monitor(seconds: float) -> int:
         zi = sps.sosfilt_zi(sos) * x[0]
         m = n // 10
         for i in range(m):
-            _, zi = sps.sosfilt(sos, x[i:i + 1], zi=zi)
+            _, zi = sps.sosfilt(sos, x[i : i + 1], zi=zi)
         return m
 
     t0 = time.perf_counter()
@@ -47,19 +47,33 @@ def bench_monitor(seconds: float) -> int:
     m = per_sample()
     rate_base = m / (time.perf_counter() - t0)
     print("flexmove bench monitor: in-process filter + metrics on 60 s of 1.5 kHz data")
-    print_table(["method", "samples/s", "x real time at 1.5 kHz"],
-                 [["batched sosfilt (20 ms) + ring + metrics per move", f"{rate_ours:,.0f}", f"{rate_ours / fs:,.0f}"],
-                  ["one sosfilt call per sample (baseline)", f"{rate_base:,.0f}", f"{rate_base / fs:,.0f}"]])
+    print_table(
+        ["method", "samples/s", "x real time at 1.5 kHz"],
+        [
+            ["batched sosfilt (20 ms) + ring + metrics per move", f"{rate_ours:,.0f}", f"{rate_ours / fs:,.0f}"],
+            ["one sosfilt call per sample (baseline)", f"{rate_base:,.0f}", f"{rate_base / fs:,.0f}"],
+        ],
+    )
     print(f"ratio batched / per-sample: {rate_ours / rate_base:.1f}")
-
-
 
     rows = []
     for rate in (1500.0, 3000.0):
         env = isolated_env()
         port = free_udp_port()
-        accel = Proc([sys.executable, "-m", "flexmove_ros.nodes.accelerometer", "--ros-args", "-p", "source:=udp",
-                      "-p", f"udp.port:={port}"], env, capture=False)
+        accel = Proc(
+            [
+                sys.executable,
+                "-m",
+                "flexmove_ros.nodes.accelerometer",
+                "--ros-args",
+                "-p",
+                "source:=udp",
+                "-p",
+                f"udp.port:={port}",
+            ],
+            env,
+            capture=False,
+        )
         mon = Proc([sys.executable, "-m", "flexmove_ros.nodes.monitor"], env, capture=False)
         sub = Proc(role("subscribe", "accel_filtered", seconds + 9.0, "imu"), env)
         try:
@@ -76,8 +90,9 @@ def bench_monitor(seconds: float) -> int:
         finally:
             for p in (accel, mon, sub):
                 p.end()
-        rows.append([f"{rate / 1000:g} kHz", str(count), str(got["received"]), f"{100 * cpu:.0f}%",
-                     f"{100 * cpu_a:.0f}%"])
+        rows.append(
+            [f"{rate / 1000:g} kHz", str(count), str(got["received"]), f"{100 * cpu:.0f}%", f"{100 * cpu_a:.0f}%"]
+        )
     print(f"live pipeline, {seconds:g} s per rate: UDP -> accelerometer -> monitor -> accel_filtered subscriber")
     print_table(["rate", "samples sent", "filtered received", "monitor CPU", "accelerometer CPU"], rows)
     print("target: keeps up at 3 kHz with under half a core")

@@ -12,7 +12,6 @@ from ..client import plan_request
 from ..procs import Proc
 from .common import isolated_env, percentiles, print_table
 
-
 PLAN_GOAL = (0.205, 0.0, 0.0)
 
 
@@ -27,19 +26,53 @@ def bench_plan(calls: int) -> int:
 
     env = isolated_env(join=True)
     common = ["-p", "auto_execute:=false", "-p", "home:=[-0.205, 0.0, 0.0]", "-p", "start_at_home:=true"]
-    planners = {"default": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",
-                                 "-r", "__ns:=/sampled", *common], env, capture=False),
-                "every": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",
-                               "-r", "__ns:=/every", *common, "-p", "path_rate_hz:=4000.0"], env, capture=False),
-                "optimal": Proc([sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args",
-                                 "-r", "__ns:=/optimal", *common, "-p", "profile:=optimal", "-p", "damping_ratio:=0.005"],
-                                env, capture=False)}
+    planners = {
+        "default": Proc(
+            [sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args", "-r", "__ns:=/sampled", *common],
+            env,
+            capture=False,
+        ),
+        "every": Proc(
+            [
+                sys.executable,
+                "-m",
+                "flexmove_ros.nodes.planner",
+                "--ros-args",
+                "-r",
+                "__ns:=/every",
+                *common,
+                "-p",
+                "path_rate_hz:=4000.0",
+            ],
+            env,
+            capture=False,
+        ),
+        "optimal": Proc(
+            [
+                sys.executable,
+                "-m",
+                "flexmove_ros.nodes.planner",
+                "--ros-args",
+                "-r",
+                "__ns:=/optimal",
+                *common,
+                "-p",
+                "profile:=optimal",
+                "-p",
+                "damping_ratio:=0.005",
+            ],
+            env,
+            capture=False,
+        ),
+    }
     rclpy.init()
     node = rclpy.create_node("bench_plan_client")
     try:
-        clients = {"default": node.create_client(GetPlan, "/sampled/plan_move"),
-                   "every": node.create_client(GetPlan, "/every/plan_move"),
-                   "optimal": node.create_client(GetPlan, "/optimal/plan_move")}
+        clients = {
+            "default": node.create_client(GetPlan, "/sampled/plan_move"),
+            "every": node.create_client(GetPlan, "/every/plan_move"),
+            "optimal": node.create_client(GetPlan, "/optimal/plan_move"),
+        }
         trig = node.create_client(Trigger, "/sampled/stop")
         if not (all(c.wait_for_service(30) for c in clients.values()) and trig.wait_for_service(10)):
             print("flexmove bench plan: error: the planners did not come up", file=sys.stderr)
@@ -81,22 +114,31 @@ def bench_plan(calls: int) -> int:
         deserialize_message(raw, GetPlan.Response)
         decodes.append((time.perf_counter() - t) * 1e3)
     base_p99 = float(np.percentile(times["every"], 99))
-    rows = [[label, str(poses.get(key, "-")), *percentiles(times[key]),
-             f"{np.percentile(times[key], 99) / base_p99:.3f}"]
-            for key, label in (("default", "plan_move, path_rate_hz default"),
-                               ("every", "plan_move, every setpoint (baseline)"),
-                               ("optimal", "plan_move, profile optimal"),
-                               ("empty", "stop (empty call)"))]
-    print(f"flexmove bench plan: {calls} calls per row for the 0.41 m move (sine n = 2, 2.17 s; optimal: +-5 %, "
-          "1 mm, zeta 0.005, 1.46 s), an rclpy client in another process, the calls of the planners interleaved")
+    rows = [
+        [label, str(poses.get(key, "-")), *percentiles(times[key]), f"{np.percentile(times[key], 99) / base_p99:.3f}"]
+        for key, label in (
+            ("default", "plan_move, path_rate_hz default"),
+            ("every", "plan_move, every setpoint (baseline)"),
+            ("optimal", "plan_move, profile optimal"),
+            ("empty", "stop (empty call)"),
+        )
+    ]
+    print(
+        f"flexmove bench plan: {calls} calls per row for the 0.41 m move (sine n = 2, 2.17 s; optimal: +-5 %, "
+        "1 mm, zeta 0.005, 1.46 s), an rclpy client in another process, the calls of the planners interleaved"
+    )
     print_table(["call", "poses", "p50 ms", "p99 ms", "max ms", "p99 / baseline p99"], rows)
-    print(f"target: plan_move p99 < 20 ms.  The rclpy client spends {float(np.median(decodes)):.1f} ms of the "
-          "baseline's round trip turning its bytes into Python messages (median of 5 deserialize_message calls, "
-          "in this process)")
+    print(
+        f"target: plan_move p99 < 20 ms.  The rclpy client spends {float(np.median(decodes)):.1f} ms of the "
+        "baseline's round trip turning its bytes into Python messages (median of 5 deserialize_message calls, "
+        "in this process)"
+    )
     ours, theirs = _bench_trajectory_encoding()
-    print(f"planned_trajectory of that move (3263 points): encoded as bytes {ours:.2f} ms, built as rclpy messages "
-          f"and serialized (baseline) {theirs:.1f} ms: {theirs / ours:.0f}x (median of 9 each, in this process; "
-          "target >= 10x)")
+    print(
+        f"planned_trajectory of that move (3263 points): encoded as bytes {ours:.2f} ms, built as rclpy messages "
+        f"and serialized (baseline) {theirs:.1f} ms: {theirs / ours:.0f}x (median of 9 each, in this process; "
+        "target >= 10x)"
+    )
     return 0
 
 
@@ -111,17 +153,27 @@ def _bench_trajectory_encoding() -> tuple[float, float]:
     from ..nodes import convert
 
     d = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
-    traj = plan_move(robot_from_params(d), limits_from_params(d), [-0.205, 0.0, 0.0], list(PLAN_GOAL), "sine",
-                     MoveSettings(5.78)).trajectory
+    traj = plan_move(
+        robot_from_params(d), limits_from_params(d), [-0.205, 0.0, 0.0], list(PLAN_GOAL), "sine", MoveSettings(5.78)
+    ).trajectory
     names = list(d["joint_names"])
     ours, theirs = [], []
     for _ in range(9):
         t = time.perf_counter()
-        trajectory_cdr.encode(0, names, convert.stamps_ns(0, traj.t, traj.t[0]), traj.joint_position,
-                              traj.joint_velocity, traj.joint_acceleration)
+        trajectory_cdr.encode(
+            0,
+            names,
+            convert.stamps_ns(0, traj.t, traj.t[0]),
+            traj.joint_position,
+            traj.joint_velocity,
+            traj.joint_acceleration,
+        )
         ours.append(time.perf_counter() - t)
         t = time.perf_counter()
-        serialize_message(convert.joint_trajectory_message(names, 0, traj.t, traj.joint_position, traj.joint_velocity,
-                                                           traj.joint_acceleration))
+        serialize_message(
+            convert.joint_trajectory_message(
+                names, 0, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration
+            )
+        )
         theirs.append(time.perf_counter() - t)
     return float(np.median(ours)) * 1e3, float(np.median(theirs)) * 1e3

@@ -36,8 +36,12 @@ def role_subscribe(topic: str, seconds: float, kind: str = "joint_trajectory") -
         stamps.append(sec * NS + nanosec)
 
     msg_type = Imu if kind == "imu" else JointTrajectory
-    tap.subscribe(msg_type, tap.node.resolve_topic_name(topic),
-                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE), on_msg)
+    tap.subscribe(
+        msg_type,
+        tap.node.resolve_topic_name(topic),
+        QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE),
+        on_msg,
+    )
     print(json.dumps({"ready": True}), flush=True)
     time.sleep(seconds)
     tap.close()
@@ -47,11 +51,21 @@ def role_subscribe(topic: str, seconds: float, kind: str = "joint_trajectory") -
     lat = (r - s) * 1e-9 if s.size else np.zeros(0)
     import tempfile
 
-    path = tempfile.NamedTemporaryFile(prefix="flexmove-stamps-", suffix=".npy", delete=False).name
-    np.save(path, s)
-    print(json.dumps({"received": int(s.size), "unique": int(np.unique(s).size), "stamps": path,
-                      "latency_p50": float(np.percentile(lat, 50)) if lat.size else None,
-                      "latency_p99": float(np.percentile(lat, 99)) if lat.size else None}), flush=True)
+    with tempfile.NamedTemporaryFile(prefix="flexmove-stamps-", suffix=".npy", delete=False) as fh:
+        np.save(fh, s)
+        path = fh.name
+    print(
+        json.dumps(
+            {
+                "received": int(s.size),
+                "unique": int(np.unique(s).size),
+                "stamps": path,
+                "latency_p50": float(np.percentile(lat, 50)) if lat.size else None,
+                "latency_p99": float(np.percentile(lat, 99)) if lat.size else None,
+            }
+        ),
+        flush=True,
+    )
 
 
 def role_timer_publisher(rate: float, seconds: float, delay: float) -> None:
@@ -65,10 +79,11 @@ def role_timer_publisher(rate: float, seconds: float, delay: float) -> None:
 
     rclpy.init()
     node = rclpy.create_node("bench_timer_publisher")
-    pub = node.create_publisher(JointTrajectory, "joint_trajectory",
-                                QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    pub = node.create_publisher(
+        JointTrajectory, "joint_trajectory", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    )
     period = 1.0 / rate
-    count = int(round(seconds * rate)) + 1
+    count = round(seconds * rate) + 1
     t0 = time.perf_counter() + delay
     start_ns = time.time_ns() + round(delay * NS)
     stats = {"ticks": [], "late": [], "times": []}
@@ -83,9 +98,10 @@ def role_timer_publisher(rate: float, seconds: float, delay: float) -> None:
             timer.cancel()
             return
         ns = start_ns + round(i * 1e9 / rate)
-        msg = JointTrajectory(joint_names=["a", "b", "c"],
-                              points=[JointTrajectoryPoint(positions=[0.0, 0.0, 0.0], velocities=[0.0] * 3,
-                                                           accelerations=[0.0] * 3)])
+        msg = JointTrajectory(
+            joint_names=["a", "b", "c"],
+            points=[JointTrajectoryPoint(positions=[0.0, 0.0, 0.0], velocities=[0.0] * 3, accelerations=[0.0] * 3)],
+        )
         msg.header.stamp.sec, msg.header.stamp.nanosec = ns // NS, ns % NS
         pub.publish(msg)
         stats["ticks"].append(i)
@@ -115,7 +131,7 @@ def role_bare_loop(rate: float, seconds: float, realtime_priority: int) -> None:
     from ..nodes.streamer import set_realtime_priority
 
     refused = set_realtime_priority(realtime_priority)
-    count = int(round(seconds * rate)) + 1
+    count = round(seconds * rate) + 1
     log = TickLog(count)
     clock = DeadlineClock(time.perf_counter() + 0.2, rate)
     cpu0, wall0 = time.process_time(), time.perf_counter()
@@ -169,7 +185,7 @@ def role_raw_pair(rate: float, seconds: float, side: str) -> None:
     wire = SetpointWire(["a", "b", "c"])
     zero = [0.0, 0.0, 0.0]
     time.sleep(1.0)  # discovery
-    count = int(round(seconds * rate))
+    count = round(seconds * rate)
     clock = DeadlineClock(time.perf_counter() + 0.05, rate)
     start_ns = time.time_ns()
     i = 0

@@ -35,7 +35,7 @@ from .shapers import SHAPERS, residual_ratio
 
 BAND_SAMPLES = 81
 SCREEN_RATE_HZ = 500.0  # sampling of a candidate's acceleration for its residual over the band
-SCALES = tuple(float(f"{0.7 ** i:.3g}") for i in range(18))  # 1 ... 0.0023 of acceleration and jerk
+SCALES = tuple(float(f"{0.7**i:.3g}") for i in range(18))  # 1 ... 0.0023 of acceleration and jerk
 EXTRA_SINE_PERIODS = 14
 
 
@@ -93,8 +93,17 @@ def _shaped(length, limits: Limits, scale: float, shaper, k, zeta):
     return ShapedProfile(base, amps, times, name=shaper)
 
 
-def plan_shaped(robot: Orthoglide, limits: Limits, start, goal, natural_frequency: float, shaper: str,
-                damping_ratio: float = 0.0, scale: float = 1.0, rate_hz: float = 1500.0) -> Trajectory:
+def plan_shaped(
+    robot: Orthoglide,
+    limits: Limits,
+    start,
+    goal,
+    natural_frequency: float,
+    shaper: str,
+    damping_ratio: float = 0.0,
+    scale: float = 1.0,
+    rate_hz: float = 1500.0,
+) -> Trajectory:
     """The time-optimal rigid move convolved with ``shaper`` tuned to k and the damping, along the line,
     within the Cartesian limits (acceleration and jerk times ``scale``) and the actuator limits."""
     if shaper not in SHAPERS:
@@ -106,14 +115,28 @@ def plan_shaped(robot: Orthoglide, limits: Limits, start, goal, natural_frequenc
         raise PlanningError(f"natural_frequency must be > 0 rad/s, got {natural_frequency!r}")
 
     def make(s):
-        return _shaped(length, Limits(**{**limits.__dict__, "max_velocity": s * limits.max_velocity}),
-                       scale * s, shaper, k, damping_ratio)
+        return _shaped(
+            length,
+            Limits(**{**limits.__dict__, "max_velocity": s * limits.max_velocity}),
+            scale * s,
+            shaper,
+            k,
+            damping_ratio,
+        )
 
     return _rigid_on_line(robot, limits, start, goal, make, rate_hz)
 
 
-def screen(length: float, limits: Limits, natural_frequency: float, damping_ratio: float, uncertainty: float,
-           tolerance_m: float, n_min: int | None, max_duration: float = math.inf) -> list[Candidate]:
+def screen(
+    length: float,
+    limits: Limits,
+    natural_frequency: float,
+    damping_ratio: float,
+    uncertainty: float,
+    tolerance_m: float,
+    n_min: int | None,
+    max_duration: float = math.inf,
+) -> list[Candidate]:
     """Every candidate's worst-case residual over the band, from its scalar profile alone; a candidate
     longer than ``max_duration`` (s) is not evaluated (infinite residual, and a note saying why)."""
     k = float(natural_frequency)
@@ -135,8 +158,11 @@ def screen(length: float, limits: Limits, natural_frequency: float, damping_rati
         base = RigidProfile.move(length, limits.max_velocity, s * limits.max_acceleration, s * limits.max_jerk)
         shapers = {shaper: design(k / (2 * math.pi), damping_ratio) for shaper, design in SHAPERS.items()}
         names = {shaper: shaper if s == 1.0 else f"{shaper} a,j x{s:g}" for shaper in SHAPERS}
-        shapers = {shaper: (amps, times) for shaper, (amps, times) in shapers.items()
-                   if not too_long(names[shaper], ShapedProfile(base, amps, times, name=shaper))}
+        shapers = {
+            shaper: (amps, times)
+            for shaper, (amps, times) in shapers.items()
+            if not too_long(names[shaper], ShapedProfile(base, amps, times, name=shaper))
+        }
         if not shapers:
             continue
         n = max(8, sample_count(base.duration, SCREEN_RATE_HZ))
@@ -144,16 +170,27 @@ def screen(length: float, limits: Limits, natural_frequency: float, damping_rati
         base_res = residual_band(base.sample(t)[2], t, freqs, damping_ratio)
         for shaper, (amps, times) in shapers.items():
             ratio = residual_ratio(amps, times, freqs / (2 * math.pi), damping_ratio)
-            out.append(Candidate(names[shaper], ShapedProfile(base, amps, times, name=shaper),
-                                 float(np.max(base_res * ratio))))
+            out.append(
+                Candidate(names[shaper], ShapedProfile(base, amps, times, name=shaper), float(np.max(base_res * ratio)))
+            )
     for c in out:
         c.feasible = c.worst_residual <= tolerance_m
     return out
 
 
-def plan_auto(robot: Orthoglide, limits: Limits, start, goal, natural_frequency: float, damping_ratio: float,
-              uncertainty: float, tolerance_m: float, rate_hz: float = 1500.0, max_duration: float = 60.0,
-              flex=None) -> Choice:
+def plan_auto(
+    robot: Orthoglide,
+    limits: Limits,
+    start,
+    goal,
+    natural_frequency: float,
+    damping_ratio: float,
+    uncertainty: float,
+    tolerance_m: float,
+    rate_hz: float = 1500.0,
+    max_duration: float = 60.0,
+    flex=None,
+) -> Choice:
     """The fastest candidate whose worst-case residual over k(1 +- uncertainty) is within
     ``tolerance_m``, that lasts at most ``max_duration`` s and that the robot can follow;
     ``PlanningError`` saying why when none is.  ``flex`` (``optimal.Flexibility``): a candidate must
@@ -167,8 +204,18 @@ def plan_auto(robot: Orthoglide, limits: Limits, start, goal, natural_frequency:
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
     try:
-        n_min = int(plan_sine(robot, limits, start, goal, natural_frequency, 0.0, rate_hz, max_periods=max(
-            2, int(max_duration * natural_frequency / (2 * math.pi)))).profile.periods)
+        n_min = int(
+            plan_sine(
+                robot,
+                limits,
+                start,
+                goal,
+                natural_frequency,
+                0.0,
+                rate_hz,
+                max_periods=max(2, int(max_duration * natural_frequency / (2 * math.pi))),
+            ).profile.periods
+        )
     except PlanningError:  # no sine within the limits and max_duration: the shaped candidates remain
         n_min = None
     cands = screen(length, limits, natural_frequency, damping_ratio, uncertainty, tolerance_m, n_min, max_duration)
@@ -182,8 +229,7 @@ def plan_auto(robot: Orthoglide, limits: Limits, start, goal, natural_frequency:
         else:
             shaper, scale = cand.profile.name, _scale_of(cand.name)
             try:
-                traj = plan_shaped(robot, limits, start, goal, natural_frequency, shaper, damping_ratio, scale,
-                                   rate_hz)
+                traj = plan_shaped(robot, limits, start, goal, natural_frequency, shaper, damping_ratio, scale, rate_hz)
             except PlanningError as exc:
                 cand.note = str(exc)
                 continue
@@ -204,7 +250,8 @@ def plan_auto(robot: Orthoglide, limits: Limits, start, goal, natural_frequency:
     best = min(cands, key=lambda c: c.worst_residual)
     raise PlanningError(
         f"no candidate keeps the residual within {tolerance_m * 1e3:g} mm over k = {natural_frequency:.4g} rad/s "
-        f"± {100 * uncertainty:g} %; the best is {best.name} with {best.worst_residual * 1e3:.3g} mm")
+        f"± {100 * uncertainty:g} %; the best is {best.name} with {best.worst_residual * 1e3:.3g} mm"
+    )
 
 
 def _beam_problem(traj, start, goal, k, zeta, uncertainty, tolerance_m, flex) -> str | None:

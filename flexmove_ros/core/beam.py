@@ -134,8 +134,17 @@ class CantileverBeam:
         modal = mu * float(w @ shape**2) + self.tip_mass + self.tip_inertia * slope[-1] ** 2
         load = mu * float(w @ shape) + self.tip_mass
         frequency = (bl / l) ** 2 * math.sqrt(ei / mu)
-        return Mode(frequency=frequency, tip_participation=load / modal, modal_mass=modal, beta_l=bl,
-                    tip_slope=float(slope[-1]), x=x, shape=shape, slope=slope, curvature=curvature)
+        return Mode(
+            frequency=frequency,
+            tip_participation=load / modal,
+            modal_mass=modal,
+            beta_l=bl,
+            tip_slope=float(slope[-1]),
+            x=x,
+            shape=shape,
+            slope=slope,
+            curvature=curvature,
+        )
 
     @property
     def stiffness(self) -> float:

@@ -25,8 +25,15 @@ class BeamResiduals:
     peak_root_stress: float  # Pa, at the root's surface, from mode 1's curvature at that swing
 
 
-def beam_residuals(u, t, beam: CantileverBeam, modes: int, damping_ratio: float, natural_frequency: float | None = None,
-                   large_deflection: bool = True) -> BeamResiduals:
+def beam_residuals(
+    u,
+    t,
+    beam: CantileverBeam,
+    modes: int,
+    damping_ratio: float,
+    natural_frequency: float | None = None,
+    large_deflection: bool = True,
+) -> BeamResiduals:
     """The residuals ``u(t)`` leaves on the first ``modes`` modes of ``beam`` (mode 1 at
     ``natural_frequency``, default the beam's own, the large-deflection model scaled to it)."""
     u, t = np.asarray(u, dtype=float), np.asarray(t, dtype=float)
@@ -51,5 +58,6 @@ def beam_residuals(u, t, beam: CantileverBeam, modes: int, damping_ratio: float,
             plant.step(u[i - 1], u[i], t[i] - t[i - 1])
             peak = max(peak, abs(plant.state[0]))
     stress = float(root_stress(beam, peak * mode1.curvature[0]))
-    return BeamResiduals(tuple(freqs), tuple(gains), tuple(res), tuple(r * w * w for r, w in zip(res, freqs)), large,
-                         peak, stress)
+    return BeamResiduals(
+        tuple(freqs), tuple(gains), tuple(res), tuple(r * w * w for r, w in zip(res, freqs)), large, peak, stress
+    )

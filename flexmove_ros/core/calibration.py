@@ -24,16 +24,26 @@ class CalibrationResult:
     reason: str  # why not trusted ("" when trusted)
 
 
-def combine(fits: list[Identification], max_k_spread: float = 0.005, min_r2: float = 0.9,
-            min_valid: int = 2) -> CalibrationResult:
+def combine(
+    fits: list[Identification], max_k_spread: float = 0.005, min_r2: float = 0.9, min_valid: int = 2
+) -> CalibrationResult:
     """Mean k and zeta over the fits, trusted only when enough fits are valid, each fits well and
     they agree: relative spread of k at most ``max_k_spread``."""
     good = [f for f in fits if f.valid and math.isfinite(f.natural_frequency)]
     r2 = min((f.r2 for f in good), default=float("nan"))
     if len(good) < min_valid:
-        return CalibrationResult(float("nan"), float("nan"), float("nan"), float("nan"), len(good), len(fits), r2,
-                                 False, f"only {len(good)} of {len(fits)} moves gave a valid fit "
-                                        f"(need {min_valid}): the oscillation was not above the noise")
+        return CalibrationResult(
+            float("nan"),
+            float("nan"),
+            float("nan"),
+            float("nan"),
+            len(good),
+            len(fits),
+            r2,
+            False,
+            f"only {len(good)} of {len(fits)} moves gave a valid fit "
+            f"(need {min_valid}): the oscillation was not above the noise",
+        )
     k = np.array([f.natural_frequency for f in good])
     z = np.array([f.damping_ratio for f in good])
     k_spread = float(np.std(k, ddof=1) / np.mean(k))
@@ -43,8 +53,9 @@ def combine(fits: list[Identification], max_k_spread: float = 0.005, min_r2: flo
         reason = f"a fit's quality R^2 = {r2:.3f} is below {min_r2:g}"
     elif k_spread > max_k_spread:
         reason = f"the fits disagree: k spreads by {100 * k_spread:.2f} % (more than {100 * max_k_spread:g} %)"
-    return CalibrationResult(float(np.mean(k)), float(np.mean(z)), k_spread, z_spread, len(good), len(fits), r2,
-                             not reason, reason)
+    return CalibrationResult(
+        float(np.mean(k)), float(np.mean(z)), k_spread, z_spread, len(good), len(fits), r2, not reason, reason
+    )
 
 
 def bounded_step(current: float, target: float, max_step: float, floor: float = 0.0) -> float:
@@ -63,10 +74,12 @@ class Evidence:
     amplitude_mm: float
 
 
-def tuning_evidence(values: dict, is_error: bool, message: str, min_fit_quality: float,
-                    min_amplitude_mm: float) -> Evidence | str:
+def tuning_evidence(
+    values: dict, is_error: bool, message: str, min_fit_quality: float, min_amplitude_mm: float
+) -> Evidence | str:
     """The evidence in a monitor report (``residual_oscillation`` values as text), or why there is
     none worth acting on."""
+
     def number(key: str) -> float:
         try:
             return float(values.get(key, "nan"))

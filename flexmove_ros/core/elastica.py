@@ -50,12 +50,17 @@ class LargeDeflectionMode:
         for qi in q:
             root = np.sqrt(1.0 - (qi * slope) ** 2)
             # d a(s) / dq, the axial pull-back per unit of q, a cumulative trapezoid integral
-            da = np.concatenate([[0.0], np.cumsum(0.5 * dx * ((qi * slope**2 / root)[1:] + (qi * slope**2 / root)[:-1]))])
+            da = np.concatenate(
+                [[0.0], np.cumsum(0.5 * dx * ((qi * slope**2 / root)[1:] + (qi * slope**2 / root)[:-1]))]
+            )
             rot = slope[-1] / root[-1]  # d theta_tip / dq
-            masses.append(mode.modal_mass + mu * float(w @ da**2) + tip * da[-1] ** 2
-                          + inertia * (rot**2 - slope[-1] ** 2))
+            masses.append(
+                mode.modal_mass + mu * float(w @ da**2) + tip * da[-1] ** 2 + inertia * (rot**2 - slope[-1] ** 2)
+            )
             # V'(q) / q: EI int W''^2 / (1 - q^2 W'^2) + EI q^2 int W''^2 W'^2 / (1 - q^2 W'^2)^2
-            forces.append(ei * float(w @ (curv**2 / root**2)) + ei * qi * qi * float(w @ (curv**2 * slope**2 / root**4)))
+            forces.append(
+                ei * float(w @ (curv**2 / root**2)) + ei * qi * qi * float(w @ (curv**2 * slope**2 / root**4))
+            )
         self._m = np.polynomial.polynomial.polyfit(z, masses, DEGREE)
         self._f = np.polynomial.polynomial.polyfit(z, forces, DEGREE)
         self._dm = np.polynomial.polynomial.polyder(self._m) * (2.0 / self.q_max**2)  # m'(q) = q * this(z)

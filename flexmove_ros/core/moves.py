@@ -64,19 +64,33 @@ class Move:
         prof = self.trajectory.profile
         if getattr(prof, "is_period_tied", True) is not False:
             return None
-        return (f"periods = {prof.periods:g} is not an integer: residual oscillation is expected "
-                f"({prof.residual(prof.natural_frequency) * 1e3:.3g} mm at the nominal k)")
+        return (
+            f"periods = {prof.periods:g} is not an integer: residual oscillation is expected "
+            f"({prof.residual(prof.natural_frequency) * 1e3:.3g} mm at the nominal k)"
+        )
 
 
 def _info(profile: str, s: MoveSettings, periods: str = "") -> dict:
-    return {"profile": profile, "periods": periods, "natural_frequency": f"{s.natural_frequency:.9g}",
-            "damping_ratio": f"{s.damping_ratio:g}"}
+    return {
+        "profile": profile,
+        "periods": periods,
+        "natural_frequency": f"{s.natural_frequency:.9g}",
+        "damping_ratio": f"{s.damping_ratio:g}",
+    }
 
 
 def _sine(robot, limits, start, goal, s: MoveSettings) -> Move:
-    traj = plan_sine(robot, limits, start, goal, s.natural_frequency, s.periods, s.rate_hz,
-                     max_periods=max(2, int(s.max_duration * s.natural_frequency / (2 * math.pi))),
-                     damping_ratio=s.damping_ratio)
+    traj = plan_sine(
+        robot,
+        limits,
+        start,
+        goal,
+        s.natural_frequency,
+        s.periods,
+        s.rate_hz,
+        max_periods=max(2, int(s.max_duration * s.natural_frequency / (2 * math.pi))),
+        damping_ratio=s.damping_ratio,
+    )
     return Move(traj, _info("sine", s, f"{traj.profile.periods:g}"))
 
 
@@ -96,22 +110,41 @@ def _shaped(name: str):
 def _robust_info(name: str, s: MoveSettings, periods: str, worst: float) -> dict:
     k, u = s.natural_frequency, s.frequency_uncertainty
     info = _info(name, s, periods)
-    info.update(worst_residual_mm=f"{worst * 1e3:.4g}", band=f"{k * (1 - u):.5g}..{k * (1 + u):.5g} rad/s",
-                tolerance_mm=f"{s.residual_tolerance * 1e3:g}")
+    info.update(
+        worst_residual_mm=f"{worst * 1e3:.4g}",
+        band=f"{k * (1 - u):.5g}..{k * (1 + u):.5g} rad/s",
+        tolerance_mm=f"{s.residual_tolerance * 1e3:g}",
+    )
     return info
 
 
 def _optimal(robot, limits, start, goal, s: MoveSettings) -> Move:
-    traj = plan_optimal(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
-                        s.residual_tolerance, s.rate_hz, initial=s.initial_state, direction=s.object_axis,
-                        max_duration=s.max_duration, flex=s.flexibility or RIGID_MODE,
-                        max_deflection=s.max_deflection, max_stress=s.max_stress)
+    traj = plan_optimal(
+        robot,
+        limits,
+        start,
+        goal,
+        s.natural_frequency,
+        s.damping_ratio,
+        s.frequency_uncertainty,
+        s.residual_tolerance,
+        s.rate_hz,
+        initial=s.initial_state,
+        direction=s.object_axis,
+        max_duration=s.max_duration,
+        flex=s.flexibility or RIGID_MODE,
+        max_deflection=s.max_deflection,
+        max_stress=s.max_stress,
+    )
     info = _robust_info("optimal", s, "", traj.profile.worst_residual)
     found = getattr(traj.profile, "residuals", None) or {}
     if s.flexibility is not None and s.flexibility.large is not None:
-        info.update(linear_residual_mm=f"{found['linear'] * 1e3:.4g}", large_residual_mm=f"{found['large'] * 1e3:.4g}",
-                    peak_deflection_mm=f"{found['peak_deflection'] * 1e3:.4g}",
-                    peak_root_stress_mpa=f"{found['peak_root_stress'] / 1e6:.4g}")
+        info.update(
+            linear_residual_mm=f"{found['linear'] * 1e3:.4g}",
+            large_residual_mm=f"{found['large'] * 1e3:.4g}",
+            peak_deflection_mm=f"{found['peak_deflection'] * 1e3:.4g}",
+            peak_root_stress_mpa=f"{found['peak_root_stress'] / 1e6:.4g}",
+        )
     if s.flexibility is not None and s.flexibility.higher:
         info["higher_residual_m_s2"] = ", ".join(f"{a:.3g}" for a in found["higher"])
     if s.initial_state is not None:
@@ -131,8 +164,19 @@ def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
     except PlanningError:
         best = None
     try:
-        choice = plan_auto(robot, limits, start, goal, s.natural_frequency, s.damping_ratio, s.frequency_uncertainty,
-                           s.residual_tolerance, s.rate_hz, max_duration=s.max_duration, flex=s.flexibility)
+        choice = plan_auto(
+            robot,
+            limits,
+            start,
+            goal,
+            s.natural_frequency,
+            s.damping_ratio,
+            s.frequency_uncertainty,
+            s.residual_tolerance,
+            s.rate_hz,
+            max_duration=s.max_duration,
+            flex=s.flexibility,
+        )
     except PlanningError:
         if best is None:
             raise
@@ -144,8 +188,13 @@ def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
     return Move(best.trajectory, {**best.info, "profile": "auto: optimal"})
 
 
-PROFILES = {"sine": _sine, "rigid": _rigid, **{name: _shaped(name) for name in SHAPERS}, "optimal": _optimal,
-            "auto": _auto}
+PROFILES = {
+    "sine": _sine,
+    "rigid": _rigid,
+    **{name: _shaped(name) for name in SHAPERS},
+    "optimal": _optimal,
+    "auto": _auto,
+}
 
 
 def plan_move(robot: Orthoglide, limits: Limits, start, goal, profile: str, settings: MoveSettings) -> Move:
@@ -156,7 +205,11 @@ def plan_move(robot: Orthoglide, limits: Limits, start, goal, profile: str, sett
     except KeyError:
         raise PlanningError(f"unknown profile {profile!r}: one of {', '.join(PROFILES)}") from None
     # what the request costs is bounded before any profile sizes a sample grid or a linear program
-    check_duration(duration_floor(robot, limits, start, goal), settings.max_duration, "within these limits the move would take at least")
+    check_duration(
+        duration_floor(robot, limits, start, goal),
+        settings.max_duration,
+        "within these limits the move would take at least",
+    )
     move = plan(robot, limits, start, goal, settings)
     check_duration(move.trajectory.duration, settings.max_duration)
     return move

@@ -98,8 +98,9 @@ RIGID_MODE = Flexibility()
 LARGE_SOLVE_S = 12.0  # s: a plan's search with a large-deflection correction ends (refused) beyond this
 
 
-def beam_flexibility(beam, modes: int, large_deflection: bool, bound_below: float, natural_frequency: float,
-                     damping_ratio: float) -> Flexibility:
+def beam_flexibility(
+    beam, modes: int, large_deflection: bool, bound_below: float, natural_frequency: float, damping_ratio: float
+) -> Flexibility:
     """What a plan knows of ``beam`` (``core.beam.CantileverBeam``): its first ``modes`` modes (0: none,
     ``RIGID_MODE``), mode 1's participation, the higher modes below ``bound_below`` (rad/s) bounded, and
     mode 1 at large deflection (``elastica``) scaled to ``natural_frequency`` (the plan's k, which may be
@@ -166,9 +167,21 @@ def residual_weights(n: int, h: float, frequencies, damping_ratio: float) -> np.
     return c
 
 
-def _least_residual(length: float, duration: float, v_max: float, a_max: float, j_max: float, actuator,
-                    spec: Robustness, knot_s: float, knots: int | None = None, initial=None, reverse: bool = False,
-                    flex: Flexibility = RIGID_MODE, extra=None):
+def _least_residual(
+    length: float,
+    duration: float,
+    v_max: float,
+    a_max: float,
+    j_max: float,
+    actuator,
+    spec: Robustness,
+    knot_s: float,
+    knots: int | None = None,
+    initial=None,
+    reverse: bool = False,
+    flex: Flexibility = RIGID_MODE,
+    extra=None,
+):
     """``(r, h, u)``: of the moves of ``duration`` within the limits, one whose largest residual
     over the band's grid (in the polygon's measure) is least, ``r`` (m); None if none is within the
     limits at all.  ``knots``: how many intervals (default: ``knot_s`` apart at most); ``initial``:
@@ -184,7 +197,9 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
 
     n = knots or max(4, math.ceil(duration / knot_s - 1e-9))
     if n > MAX_KNOTS:
-        raise OptimalError(f"a move of {duration:.4g} s on {knot_s * 1e3:g} ms knots needs {n} knots, more than {MAX_KNOTS}")
+        raise OptimalError(
+            f"a move of {duration:.4g} s on {knot_s * 1e3:g} ms knots needs {n} knots, more than {MAX_KNOTS}"
+        )
     h = duration / n
     m = n + 1
     g1, g2, v_act, a_act = actuator
@@ -197,8 +212,9 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     pair = diags([np.full(n, 0.5), np.full(n, 0.5)], [0, 1], shape=(n, m))  # (x_i + x_{i+1}) / 2
     # equalities: the trapezoid links, v_n = 0 (a bound), s_n = L
     link = bmat([[-h * pair, step]])
-    pos = np.concatenate([h * h / 6 * (2 * np.r_[np.ones(n), 0.0] + np.r_[0.0, np.ones(n)]),
-                          h * np.r_[np.ones(n), 0.0]])
+    pos = np.concatenate(
+        [h * h / 6 * (2 * np.r_[np.ones(n), 0.0] + np.r_[0.0, np.ones(n)]), h * np.r_[np.ones(n), 0.0]]
+    )
     a_eq = bmat([[link, csr_matrix((n, 1))], [csr_matrix(pos[None, :]), csr_matrix((1, 1))]]).tocsr()
     b_eq = np.r_[np.zeros(n), length]
     # inequalities: jerk, mid-interval velocity, actuator acceleration, residual polygon
@@ -228,8 +244,13 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     if hi_rows is not None:  # the higher modes start at rest
         poly, shift = np.vstack([poly, hi_rows]), np.concatenate([shift, np.zeros(hi_rows.shape[0])])
     scale = 1.0 / (max(length, 1e-3) * duration)  # rows of order 1
-    blocks.append([csr_matrix(poly * scale), csr_matrix((poly.shape[0], m)),
-                   csr_matrix(np.full((poly.shape[0], 1), -math.cos(math.pi / POLYGON) * scale))])
+    blocks.append(
+        [
+            csr_matrix(poly * scale),
+            csr_matrix((poly.shape[0], m)),
+            csr_matrix(np.full((poly.shape[0], 1), -math.cos(math.pi / POLYGON) * scale)),
+        ]
+    )
     rhs.append(-shift * scale)
     a_ub = bmat(blocks).tocsr()
     bounds = np.vstack([np.tile([-a_max, a_max], (m, 1)), np.tile([0.0, v_top], (m, 1)), [[0.0, np.inf]]])
@@ -237,9 +258,9 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     # line through them, so interior knots (like the mid-points) keep v >= bulge; on the end intervals
     # v grows from rest as u_1 t^2 / 2h (and ends as -u_{n-1} t^2 / 2h), so u_1 >= 0 >= u_{n-1}
     if reverse:
-        bounds[m:2 * m, 0] = -v_top
+        bounds[m : 2 * m, 0] = -v_top
     else:
-        bounds[m + 1:2 * m - 1, 0] = bulge
+        bounds[m + 1 : 2 * m - 1, 0] = bulge
         bounds[1, 0], bounds[n - 1, 1] = 0.0, 0.0
     bounds[0] = bounds[n] = 0.0  # u at rest at both ends
     bounds[m] = bounds[2 * m - 1] = 0.0  # v at rest at both ends
@@ -247,8 +268,16 @@ def _least_residual(length: float, duration: float, v_max: float, a_max: float, 
     cost[-1] = 1.0
     # dual simplex without presolve: on these small banded problems presolve saves nothing (about 10 %
     # faster without it)
-    res = linprog(cost, A_ub=a_ub, b_ub=np.concatenate(rhs), A_eq=a_eq, b_eq=b_eq, bounds=bounds,
-                  method="highs-ds", options={"presolve": False})
+    res = linprog(
+        cost,
+        A_ub=a_ub,
+        b_ub=np.concatenate(rhs),
+        A_eq=a_eq,
+        b_eq=b_eq,
+        bounds=bounds,
+        method="highs-ds",
+        options={"presolve": False},
+    )
     if res.status != 0:
         return None
     u = res.x[:m].copy()
@@ -278,8 +307,9 @@ def _higher_allowed(spec: Robustness) -> float:
 def higher_grid(frequency: float, band: float, duration: float, density: float = HIGHER_DENSITY) -> np.ndarray:
     """Frequencies across ``frequency (1 +- band)``, ``density`` per 2 pi / duration."""
     span = 2.0 * band * frequency
-    return np.linspace(frequency * (1 - band), frequency * (1 + band), max(9, math.ceil(span * duration / (2 * math.pi)
-                                                                                      * density) + 1))
+    return np.linspace(
+        frequency * (1 - band), frequency * (1 + band), max(9, math.ceil(span * duration / (2 * math.pi) * density) + 1)
+    )
 
 
 def _higher_rows(n: int, h: float, spec: Robustness, flex: Flexibility, theta) -> np.ndarray | None:
@@ -337,12 +367,26 @@ def large_residuals(accel, t, flex: Flexibility, frequencies, initial=None, subs
 KNOT_SUBSTEPS = 4  # RK4 steps per knot interval when a move's large deflection is simulated on its knots
 
 
-def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float, spec: Robustness,
-                         lower_bound: float, actuator=(1.0, 0.0, math.inf, math.inf), knot_s: float = KNOT_S,
-                         resolution: float = 0.002, max_solve_s: float = MAX_SOLVE_S,
-                         allowed: float | None = None, search_knot_s: float = SEARCH_KNOT_S, initial=None,
-                         reverse: bool = False, max_duration: float = 600.0,
-                         flex: Flexibility = RIGID_MODE, extra=None, guess: float | None = None) -> KnotProfile:
+def shortest_robust_move(
+    length: float,
+    v_max: float,
+    a_max: float,
+    j_max: float,
+    spec: Robustness,
+    lower_bound: float,
+    actuator=(1.0, 0.0, math.inf, math.inf),
+    knot_s: float = KNOT_S,
+    resolution: float = 0.002,
+    max_solve_s: float = MAX_SOLVE_S,
+    allowed: float | None = None,
+    search_knot_s: float = SEARCH_KNOT_S,
+    initial=None,
+    reverse: bool = False,
+    max_duration: float = 600.0,
+    flex: Flexibility = RIGID_MODE,
+    extra=None,
+    guess: float | None = None,
+) -> KnotProfile:
     """The shortest ``KnotProfile`` over ``length`` (m) within the limits whose residual over the
     band's grid the solver keeps within ``allowed`` (default ``spec.allowed``; verified on the sampled
     move by ``planning.plan_optimal``, not here).  ``lower_bound``: a duration no robust move can beat
@@ -364,10 +408,24 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
     def excess(duration):
         """log(least residual / allowed) (inf when no move of that duration is within the limits)."""
         if time.thread_time() > deadline:
-            raise OptimalError(f"no optimal move found within {max_solve_s:g} s of search (CPU time of the planning "
-                               "thread: a busy machine does not shorten it)")
-        got = _least_residual(length, duration, v_max, a_max, j_max, actuator, spec, search, initial=initial,
-                              reverse=reverse, flex=flex, extra=extra)
+            raise OptimalError(
+                f"no optimal move found within {max_solve_s:g} s of search (CPU time of the planning "
+                "thread: a busy machine does not shorten it)"
+            )
+        got = _least_residual(
+            length,
+            duration,
+            v_max,
+            a_max,
+            j_max,
+            actuator,
+            spec,
+            search,
+            initial=initial,
+            reverse=reverse,
+            flex=flex,
+            extra=extra,
+        )
         if got is None:
             return math.inf, None
         # floored at 1 % of allowed: an exact zero (frequency known exactly) would pin the secant to
@@ -378,8 +436,9 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
     # first guess of a robust duration, grown until it is one
     lo, f_lo = max(lower_bound, 4 * search), math.inf
     if lo > max_duration:
-        raise OptimalError(f"within the limits the move takes at least {lo:.4g} s, longer than max_duration "
-                           f"{max_duration:g} s")
+        raise OptimalError(
+            f"within the limits the move takes at least {lo:.4g} s, longer than max_duration {max_duration:g} s"
+        )
     hi = min(lo + 2 * math.pi / spec.natural_frequency, max_duration)
     if guess is not None and guess > lo:
         hi = min(guess * 1.01, max_duration)
@@ -392,8 +451,10 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
             lo, f_lo = guess * 0.97, f_near
     while f_hi > 0:
         if hi >= max_duration:
-            raise OptimalError(f"no move within the limits and max_duration {max_duration:g} s keeps the residual "
-                               "within the tolerance over the band")
+            raise OptimalError(
+                f"no move within the limits and max_duration {max_duration:g} s keeps the residual "
+                "within the tolerance over the band"
+            )
         lo, f_lo = hi, f_hi
         hi = min(hi * 1.6, max_duration)
         f_hi, best = excess(hi)
@@ -417,8 +478,21 @@ def shortest_robust_move(length: float, v_max: float, a_max: float, j_max: float
             side = 1
     h, u = best
     if split > 1:
-        fine = _least_residual(length, hi, v_max, a_max, j_max, actuator, spec, knot_s, knots=split * (u.size - 1),
-                               initial=initial, reverse=reverse, flex=flex, extra=extra)
+        fine = _least_residual(
+            length,
+            hi,
+            v_max,
+            a_max,
+            j_max,
+            actuator,
+            spec,
+            knot_s,
+            knots=split * (u.size - 1),
+            initial=initial,
+            reverse=reverse,
+            flex=flex,
+            extra=extra,
+        )
         if fine is not None and fine[0] <= allowed:
             h, u = fine[1:]
     return _knot_profile(h, u, length)
@@ -437,10 +511,24 @@ VERIFY_BAND = 81  # frequencies across the band at which the sampled move's resi
 ATTEMPTS = 4  # searches, each with the solver's tolerance tightened by what the last one missed
 
 
-def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_ratio: float, uncertainty: float,
-                 tolerance_m: float, rate_hz: float = 1500.0, max_solve_s: float | None = None, initial=None,
-                 direction=None, max_duration: float = 600.0, flex: Flexibility = RIGID_MODE,
-                 max_deflection: float = math.inf, max_stress: float = math.inf):
+def plan_optimal(
+    robot,
+    limits,
+    start,
+    goal,
+    natural_frequency: float,
+    damping_ratio: float,
+    uncertainty: float,
+    tolerance_m: float,
+    rate_hz: float = 1500.0,
+    max_solve_s: float | None = None,
+    initial=None,
+    direction=None,
+    max_duration: float = 600.0,
+    flex: Flexibility = RIGID_MODE,
+    max_deflection: float = math.inf,
+    max_stress: float = math.inf,
+):
     """The time-optimal robust move along ``start -> goal`` (a ``planning.Trajectory`` whose profile is
     a ``KnotProfile``), sampled at ``rate_hz`` and checked like every plan; its residual over
     k (1 +- uncertainty) is verified on the samples with the exact residual (``residual_band`` at
@@ -466,20 +554,36 @@ def plan_optimal(robot, limits, start, goal, natural_frequency: float, damping_r
         axis = d if direction is None else np.asarray(direction, dtype=float) / np.linalg.norm(direction)
         coupling = float(d @ axis)
         if abs(coupling) < 0.2:
-            raise PlanningError(f"optimal: the move is across the object's flexible axis (its component along it "
-                                f"{coupling:.2f}): it cannot cancel the oscillation")
+            raise PlanningError(
+                f"optimal: the move is across the object's flexible axis (its component along it "
+                f"{coupling:.2f}): it cannot cancel the oscillation"
+            )
         initial = (float(initial[0]) / coupling, float(initial[1]) / coupling)
     # a move corrected for large deflection is planned to a margin within the tolerance, for what the model
     # leaves out (LARGE_MARGIN)
-    spec, freqs = robustness(natural_frequency, damping_ratio, uncertainty,
-                             tolerance_m * (LARGE_MARGIN if flex.large is not None else 1.0))
+    spec, freqs = robustness(
+        natural_frequency, damping_ratio, uncertainty, tolerance_m * (LARGE_MARGIN if flex.large is not None else 1.0)
+    )
     actuator = _actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d)
     lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
     if max_solve_s is None:
         max_solve_s = MAX_SOLVE_S if flex.large is None else LARGE_SOLVE_S
-    traj = _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, False,
-                              lambda profile: sample_line(robot, start, goal, profile, rate_hz), d,
-                              max_duration=max_duration, flex=flex)
+    traj = _search_and_verify(
+        robot,
+        limits,
+        spec,
+        freqs,
+        length,
+        lower,
+        actuator,
+        max_solve_s,
+        initial,
+        False,
+        lambda profile: sample_line(robot, start, goal, profile, rate_hz),
+        d,
+        max_duration=max_duration,
+        flex=flex,
+    )
     _check_swing(traj.profile.residuals, flex, max_deflection, max_stress)
     return traj
 
@@ -495,11 +599,15 @@ def _check_swing(found: dict, flex: Flexibility, max_deflection: float, max_stre
     stress = float(root_stress(flex.large.beam, flex.large.root_curvature(peak)))
     found["peak_root_stress"] = stress
     if peak > max_deflection:
-        raise PlanningError(f"optimal: the object's tip would swing {peak * 1e3:.3g} mm from the platform during the "
-                            f"move, beyond beam.max_deflection_mm {max_deflection * 1e3:g}")
+        raise PlanningError(
+            f"optimal: the object's tip would swing {peak * 1e3:.3g} mm from the platform during the "
+            f"move, beyond beam.max_deflection_mm {max_deflection * 1e3:g}"
+        )
     if stress > max_stress:
-        raise PlanningError(f"optimal: the beam's root would see {stress / 1e6:.3g} MPa during the move, beyond "
-                            f"beam.max_stress_mpa {max_stress / 1e6:g}")
+        raise PlanningError(
+            f"optimal: the beam's root would see {stress / 1e6:.3g} MPa during the move, beyond "
+            f"beam.max_stress_mpa {max_stress / 1e6:g}"
+        )
 
 
 def robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m) -> tuple:
@@ -520,12 +628,30 @@ def robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m) -> tu
 def _actuator_bounds(robot, limits, line, d) -> tuple:
     """``(g1, g2, v_act, a_act)`` of the actuators over the points ``line`` moving along ``d``."""
     _, d1, d2 = robot.path_derivatives(line, d)
-    return (float(np.max(np.abs(d1))), float(np.max(np.abs(d2))), limits.actuator_max_velocity,
-            limits.actuator_max_acceleration)
+    return (
+        float(np.max(np.abs(d1))),
+        float(np.max(np.abs(d2))),
+        limits.actuator_max_velocity,
+        limits.actuator_max_acceleration,
+    )
 
 
-def _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_solve_s, initial, reverse,
-                       sample, d, max_duration: float = 600.0, flex: Flexibility = RIGID_MODE):
+def _search_and_verify(
+    robot,
+    limits,
+    spec,
+    freqs,
+    length,
+    lower,
+    actuator,
+    max_solve_s,
+    initial,
+    reverse,
+    sample,
+    d,
+    max_duration: float = 600.0,
+    flex: Flexibility = RIGID_MODE,
+):
     """The shortest move the search finds, sampled by ``sample(profile)``, checked, and its residuals
     verified over ``freqs`` (``verify``); the solver's tolerance tightened by what a miss missed,
     ATTEMPTS times.  With ``flex.large``, that move is then corrected for large deflection: simulated on
@@ -540,10 +666,21 @@ def _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_
 
     def search(allowed, extra=None, guess=None):
         try:
-            return shortest_robust_move(length, *limits_args, spec, lower, actuator,
-                                        max_solve_s=max(0.0, deadline - time.thread_time()), allowed=allowed,
-                                        initial=initial, reverse=reverse, max_duration=max_duration, flex=flex,
-                                        extra=extra, guess=guess)
+            return shortest_robust_move(
+                length,
+                *limits_args,
+                spec,
+                lower,
+                actuator,
+                max_solve_s=max(0.0, deadline - time.thread_time()),
+                allowed=allowed,
+                initial=initial,
+                reverse=reverse,
+                max_duration=max_duration,
+                flex=flex,
+                extra=extra,
+                guess=guess,
+            )
         except OptimalError as exc:
             raise PlanningError(f"optimal: {exc}") from None
 
@@ -592,15 +729,29 @@ def _search_and_verify(robot, limits, spec, freqs, length, lower, actuator, max_
             profile = None
             while profile is None:
                 if time.thread_time() > deadline:
-                    raise PlanningError(f"optimal: no move corrected for large deflection within {max_solve_s:g} s "
-                                        "of search (CPU time of the planning thread)")
-                got = _least_residual(length, duration, *limits_args, actuator, spec, KNOT_S, knots=knot_count,
-                                      initial=initial, reverse=reverse, flex=flex, extra=extra)
+                    raise PlanningError(
+                        f"optimal: no move corrected for large deflection within {max_solve_s:g} s "
+                        "of search (CPU time of the planning thread)"
+                    )
+                got = _least_residual(
+                    length,
+                    duration,
+                    *limits_args,
+                    actuator,
+                    spec,
+                    KNOT_S,
+                    knots=knot_count,
+                    initial=initial,
+                    reverse=reverse,
+                    flex=flex,
+                    extra=extra,
+                )
                 if got is not None and got[0] <= allowed:
                     profile = _knot_profile(got[1], got[2], length)
                 elif duration * 1.003 > max_duration:
-                    raise PlanningError(f"optimal: no move within max_duration {max_duration:g} s is corrected for "
-                                        "large deflection")
+                    raise PlanningError(
+                        f"optimal: no move within max_duration {max_duration:g} s is corrected for large deflection"
+                    )
                 else:
                     duration *= 1.003  # too short for this correction: a little longer
         traj, found, knots = judge(profile, True)
@@ -613,10 +764,14 @@ def _refuse(found, spec, flex, tries):
     mode1 = found["large"] if flex.large is not None and math.isfinite(found["large"]) else found["linear"]
     what = [f"{mode1 * 1e3:.3g} mm of mode 1" + (" at large deflection" if flex.large is not None else "")]
     if flex.higher:
-        what.append(f"{max(found['higher']):.3g} m/s^2 of a higher mode ({_higher_allowed(spec) * 1e3:g} mm of mode 1 "
-                    f"reads {_higher_allowed(spec) * spec.natural_frequency**2:.3g} m/s^2)")
-    raise PlanningError(f"optimal: the sampled move leaves {' and '.join(what)} over the band, against "
-                        f"{spec.allowed * 1e3:g} mm, after {tries} searches")
+        what.append(
+            f"{max(found['higher']):.3g} m/s^2 of a higher mode ({_higher_allowed(spec) * 1e3:g} mm of mode 1 "
+            f"reads {_higher_allowed(spec) * spec.natural_frequency**2:.3g} m/s^2)"
+        )
+    raise PlanningError(
+        f"optimal: the sampled move leaves {' and '.join(what)} over the band, against "
+        f"{spec.allowed * 1e3:g} mm, after {tries} searches"
+    )
 
 
 def _large_excess(u, t, spec, flex, frequencies, initial) -> np.ndarray:
@@ -628,8 +783,10 @@ def _large_excess(u, t, spec, flex, frequencies, initial) -> np.ndarray:
     if initial is not None:
         fx, fv = residual.free_state(initial, float(t[-1] - t[0]), frequencies, z)
         x, v = x + fx, v + fv
-    ends = [flex.large.scaled(k / flex.large.natural_frequency).simulate_end(u, t, initial, KNOT_SUBSTEPS)[:2]
-            for k in frequencies]
+    ends = [
+        flex.large.scaled(k / flex.large.natural_frequency).simulate_end(u, t, initial, KNOT_SUBSTEPS)[:2]
+        for k in frequencies
+    ]
     q, qv = np.array([e[0] for e in ends]), np.array([e[1] for e in ends])
     return end_shift((q - x, qv - v), frequencies, z)
 
@@ -649,9 +806,18 @@ def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initia
     large, peak = math.nan, math.nan
     if flex.large is not None:
         band = np.linspace(freqs[0], freqs[-1], 9) if len(freqs) > 1 else np.asarray(freqs, dtype=float)
-        values, peak = (large_residuals(u, t, flex, band, initial) if knots is None else
-                        large_residuals(*knots, flex, band, initial, KNOT_SUBSTEPS))
+        values, peak = (
+            large_residuals(u, t, flex, band, initial)
+            if knots is None
+            else large_residuals(*knots, flex, band, initial, KNOT_SUBSTEPS)
+        )
         large = float(np.max(values))
     worst = max(linear if flex.large is None else large, equivalent)
-    return {"linear": linear, "higher": higher, "higher_equivalent": equivalent, "large": large,
-            "peak_deflection": peak, "worst": worst}
+    return {
+        "linear": linear,
+        "higher": higher,
+        "higher_equivalent": equivalent,
+        "large": large,
+        "peak_deflection": peak,
+        "worst": worst,
+    }

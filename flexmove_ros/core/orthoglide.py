@@ -156,7 +156,8 @@ class Orthoglide:
         if np.any(outside):
             i = int(np.argmax(outside))
             return Violation(
-                "workspace", i,
+                "workspace",
+                i,
                 f"point {fmt_point(pts[i])} m is outside the workspace box "
                 f"{fmt_point(self.workspace_min)}..{fmt_point(self.workspace_max)} m",
             )
@@ -170,7 +171,8 @@ class Orthoglide:
         if np.any(stroke):
             i = int(np.argmax(stroke))
             return Violation(
-                "stroke", i,
+                "stroke",
+                i,
                 f"point {fmt_point(pts[i])} m needs actuator positions {fmt_point(rho[i])} m, outside the "
                 f"strokes {fmt_point(self.stroke_min)}..{fmt_point(self.stroke_max)} m",
             )
@@ -179,7 +181,8 @@ class Orthoglide:
         if np.any(poor):
             i = int(np.argmax(poor))
             return Violation(
-                "singularity", i,
+                "singularity",
+                i,
                 f"point {fmt_point(pts[i])} m is too close to a singularity: velocity transmission factors "
                 f"{tf[i, 0]:.3f}..{tf[i, -1]:.3f} outside "
                 f"[{self.transmission_min:g}, {self.transmission_max:g}]",

@@ -60,9 +60,16 @@ class OscillationEstimator:
     ``u`` (a servo lags its setpoints, most where they change fastest); ``bias_walk`` (m/s^2 per
     sqrt(s))."""
 
-    def __init__(self, natural_frequency: float, damping_ratio: float, accel_noise_std: float,
-                 input_noise_std: float = 0.05, bias_walk: float = 1e-3, initial_std: float = 0.05,
-                 input_noise_ratio: float = 0.2):
+    def __init__(
+        self,
+        natural_frequency: float,
+        damping_ratio: float,
+        accel_noise_std: float,
+        input_noise_std: float = 0.05,
+        bias_walk: float = 1e-3,
+        initial_std: float = 0.05,
+        input_noise_ratio: float = 0.2,
+    ):
         self._plant = SingleModePlant(natural_frequency, damping_ratio)
         self.k, self.zeta = self._plant.natural_frequency, self._plant.damping_ratio
         self.r = positive("accel_noise_std", accel_noise_std, "m/s^2") ** 2
@@ -121,8 +128,16 @@ class OscillationEstimator:
         """The latest estimate, None before the first sample."""
         if self.t is None:
             return None
-        return Estimate(self.t, float(self.s[0]), float(self.s[1]), math.sqrt(max(self.p[0, 0], 0.0)),
-                        math.sqrt(max(self.p[1, 1], 0.0)), self.consistency, self.k, self.zeta)
+        return Estimate(
+            self.t,
+            float(self.s[0]),
+            float(self.s[1]),
+            math.sqrt(max(self.p[0, 0], 0.0)),
+            math.sqrt(max(self.p[1, 1], 0.0)),
+            self.consistency,
+            self.k,
+            self.zeta,
+        )
 
 
 class KnownInput:

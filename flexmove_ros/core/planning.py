@@ -82,8 +82,9 @@ def sample_count(duration: float, rate_hz: float) -> int:
         raise PlanningError(f"the move's duration {duration!r} s is not a finite number")
     count = math.ceil(duration * rate_hz - 1e-9)
     if count + 1 > MAX_SAMPLES:
-        raise TooMuchWork(f"a move of {duration:.4g} s at {rate_hz:g} Hz would take {count + 1:.3g} samples, "
-                            f"more than {MAX_SAMPLES}")
+        raise TooMuchWork(
+            f"a move of {duration:.4g} s at {rate_hz:g} Hz would take {count + 1:.3g} samples, more than {MAX_SAMPLES}"
+        )
     return count
 
 
@@ -118,8 +119,14 @@ def sample_line(robot: Orthoglide, start, goal, profile, rate_hz: float, t0: flo
     t = t + t0
     rho, d1, d2 = robot.path_derivatives(pos, d)
     return Trajectory(
-        profile=profile, start=start, goal=goal, rate_hz=float(rate_hz), t=t,
-        position=pos, velocity=np.outer(v, d), acceleration=np.outer(a, d),
+        profile=profile,
+        start=start,
+        goal=goal,
+        rate_hz=float(rate_hz),
+        t=t,
+        position=pos,
+        velocity=np.outer(v, d),
+        acceleration=np.outer(a, d),
         joint_position=rho,
         joint_velocity=d1 * v[:, None],
         joint_acceleration=d2 * (v * v)[:, None] + d1 * a[:, None],
@@ -130,8 +137,7 @@ def check_trajectory(robot: Orthoglide, limits: Limits, traj: Trajectory) -> Vio
     """Why the sampled move is not allowed (workspace, strokes, singularity, actuator limits), or None."""
     violation = robot.check(traj.position)
     if violation is not None:
-        return Violation(violation.kind, violation.index,
-                         f"sample at t = {traj.t[violation.index]:.4f} s: {violation}")
+        return Violation(violation.kind, violation.index, f"sample at t = {traj.t[violation.index]:.4f} s: {violation}")
     for peaks, limit, name, unit in (
         (np.abs(traj.joint_velocity), limits.actuator_max_velocity, "velocity", "m/s"),
         (np.abs(traj.joint_acceleration), limits.actuator_max_acceleration, "acceleration", "m/s^2"),
@@ -140,8 +146,12 @@ def check_trajectory(robot: Orthoglide, limits: Limits, traj: Trajectory) -> Vio
         if np.any(over):
             i = int(np.argmax(over))
             j = int(np.argmax(peaks[i]))
-            return Violation("actuator", i, f"actuator {j} {name} {peaks[i, j]:.4g} {unit} at t = "
-                             f"{traj.t[i]:.4f} s exceeds actuator_max_{name} {limit:g} {unit}")
+            return Violation(
+                "actuator",
+                i,
+                f"actuator {j} {name} {peaks[i, j]:.4g} {unit} at t = "
+                f"{traj.t[i]:.4f} s exceeds actuator_max_{name} {limit:g} {unit}",
+            )
     return None
 
 
@@ -208,8 +218,9 @@ def plan_sine(
         return traj
 
     try:
-        n = minimal_periods(length, k, limits.max_velocity, limits.max_acceleration, limits.max_jerk,
-                            max_periods=max_periods)
+        n = minimal_periods(
+            length, k, limits.max_velocity, limits.max_acceleration, limits.max_jerk, max_periods=max_periods
+        )
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
     while True:
@@ -243,9 +254,13 @@ def duration_floor(robot: Orthoglide, limits: Limits, start, goal) -> float:
     start, goal, length = _line(start, goal)
     _check_endpoints(robot, start, goal)
     travel = float(np.max(np.abs(robot.inverse(goal) - robot.inverse(start))))
-    return max(length / limits.max_velocity, 2.0 * math.sqrt(length / limits.max_acceleration),
-               (32.0 * length / limits.max_jerk) ** (1.0 / 3.0), travel / limits.actuator_max_velocity,
-               2.0 * math.sqrt(travel / limits.actuator_max_acceleration))
+    return max(
+        length / limits.max_velocity,
+        2.0 * math.sqrt(length / limits.max_acceleration),
+        (32.0 * length / limits.max_jerk) ** (1.0 / 3.0),
+        travel / limits.actuator_max_velocity,
+        2.0 * math.sqrt(travel / limits.actuator_max_acceleration),
+    )
 
 
 def check_duration(duration: float, max_duration: float, what: str = "the move would take") -> None:
@@ -266,8 +281,11 @@ def _rigid_on_line(robot, limits, start, goal, make_profile, rate_hz, t0=0.0, at
         if violation.kind != "actuator":
             raise PlanningError(str(violation))
         vpeak, apeak = traj.actuator_peaks()
-        ratio = min(limits.actuator_max_velocity / float(np.max(vpeak)),
-                    limits.actuator_max_acceleration / float(np.max(apeak)), 0.97)
+        ratio = min(
+            limits.actuator_max_velocity / float(np.max(vpeak)),
+            limits.actuator_max_acceleration / float(np.max(apeak)),
+            0.97,
+        )
         scale *= max(ratio, 0.5)
     raise PlanningError(f"no rigid move within the actuator limits after {attempts} attempts")
 
@@ -279,8 +297,9 @@ def plan_rigid(robot: Orthoglide, limits: Limits, start, goal, rate_hz: float = 
     _check_endpoints(robot, start, goal)
 
     def make(scale):
-        return RigidProfile.move(length, scale * limits.max_velocity, scale * limits.max_acceleration,
-                                 scale * limits.max_jerk)
+        return RigidProfile.move(
+            length, scale * limits.max_velocity, scale * limits.max_acceleration, scale * limits.max_jerk
+        )
 
     return _rigid_on_line(robot, limits, start, goal, make, rate_hz)
 
@@ -300,8 +319,9 @@ def plan_stop(robot: Orthoglide, limits: Limits, traj: Trajectory, index: int) -
     a = float(np.dot(traj.acceleration[index], d))
 
     def make(scale):
-        return RigidProfile.stop(s, v, a, scale * limits.max_velocity, scale * limits.max_acceleration,
-                                 scale * limits.max_jerk)
+        return RigidProfile.stop(
+            s, v, a, scale * limits.max_velocity, scale * limits.max_acceleration, scale * limits.max_jerk
+        )
 
     try:
         return _rigid_on_line(robot, limits, traj.start, traj.goal, make, traj.rate_hz, traj.t[index])
@@ -309,13 +329,20 @@ def plan_stop(robot: Orthoglide, limits: Limits, traj: Trajectory, index: int) -
         return remainder(traj, index)
 
 
-SAMPLE_FIELDS = ("t", "position", "velocity", "acceleration", "joint_position", "joint_velocity",
-                 "joint_acceleration")  # the per-sample arrays of a Trajectory
+SAMPLE_FIELDS = (
+    "t",
+    "position",
+    "velocity",
+    "acceleration",
+    "joint_position",
+    "joint_velocity",
+    "joint_acceleration",
+)  # the per-sample arrays of a Trajectory
 
 
 def remainder(traj: Trajectory, index: int) -> Trajectory:
     """The samples of ``traj`` from ``index`` on."""
-    return Trajectory(**{**traj.__dict__, **{f: getattr(traj, f)[int(index):] for f in SAMPLE_FIELDS}})
+    return Trajectory(**{**traj.__dict__, **{f: getattr(traj, f)[int(index) :] for f in SAMPLE_FIELDS}})
 
 
 def joined(traj: Trajectory, index: int, tail: Trajectory) -> Trajectory:
@@ -328,7 +355,7 @@ def held_at(traj: Trajectory, index: int) -> Trajectory:
     """``traj`` up to and including sample ``index``, where it ends holding: that sample's velocity
     and acceleration are zero (a move whose stream ended there)."""
     end = min(int(index), traj.t.size - 1)
-    cut = {f: getattr(traj, f)[:end + 1].copy() for f in SAMPLE_FIELDS}
+    cut = {f: getattr(traj, f)[: end + 1].copy() for f in SAMPLE_FIELDS}
     for f in ("velocity", "acceleration", "joint_velocity", "joint_acceleration"):
         cut[f][-1] = 0.0
     return dataclasses.replace(traj, goal=cut["position"][-1].copy(), **cut)

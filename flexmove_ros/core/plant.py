@@ -89,8 +89,10 @@ class BeamPlant:
     def __init__(self, modes, damping_ratio: float = 0.0, large=None):
         """``modes``: ``(frequency rad/s, tip participation)`` pairs, or ``beam.Mode``s; ``large``: a
         ``LargeDeflectionMode`` standing for the first of them."""
-        pairs = [(float(m.frequency), float(m.tip_participation)) if hasattr(m, "frequency")
-                 else (float(m[0]), float(m[1])) for m in modes]
+        pairs = [
+            (float(m.frequency), float(m.tip_participation)) if hasattr(m, "frequency") else (float(m[0]), float(m[1]))
+            for m in modes
+        ]
         if not pairs:
             raise ValueError("a beam plant needs at least one mode")
         zeta = float(damping_ratio)
@@ -132,8 +134,11 @@ class BeamPlant:
             mats = []
             for plant, g in zip(self._linear, self._gains):
                 p, a, b = plant._step_matrices(h)
-                mats.append(tuple(float(x) for x in (p[0, 0], p[0, 1], p[1, 0], p[1, 1], g * a[0], g * a[1], g * b[0],
-                                                     g * b[1])))
+                mats.append(
+                    tuple(
+                        float(x) for x in (p[0, 0], p[0, 1], p[1, 0], p[1, 1], g * a[0], g * a[1], g * b[0], g * b[1])
+                    )
+                )
             if len(self._cache) > 64:
                 self._cache.clear()
             self._cache[key] = mats

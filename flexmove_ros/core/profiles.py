@@ -45,14 +45,10 @@ class SineProfile:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "distance", positive("distance", self.distance, "m"))
-        object.__setattr__(
-            self, "natural_frequency", positive("natural_frequency", self.natural_frequency, "rad/s")
-        )
+        object.__setattr__(self, "natural_frequency", positive("natural_frequency", self.natural_frequency, "rad/s"))
         n = positive("periods", self.periods, "")
         if n < 2.0:
-            raise ValueError(
-                f"periods must be >= 2 (n = 1 drives the object at resonance), got {self.periods!r}"
-            )
+            raise ValueError(f"periods must be >= 2 (n = 1 drives the object at resonance), got {self.periods!r}")
         object.__setattr__(self, "periods", n)
 
     @property
@@ -133,9 +129,8 @@ def _sine_response(profile: SineProfile, t, w: float, zeta: float):
     decay = np.exp(-zeta * w * t)
     cos_d, sin_d = np.cos(wd * t), np.sin(wd * t)
     x = c * np.sin(p * t) + d * np.cos(p * t) + decay * (e * cos_d + f * sin_d)
-    v = (
-        p * (c * np.cos(p * t) - d * np.sin(p * t))
-        + decay * ((wd * f - zeta * w * e) * cos_d - (wd * e + zeta * w * f) * sin_d)
+    v = p * (c * np.cos(p * t) - d * np.sin(p * t)) + decay * (
+        (wd * f - zeta * w * e) * cos_d - (wd * e + zeta * w * f) * sin_d
     )
     return x, v
 
@@ -206,16 +201,22 @@ class DampedSineProfile(SineProfile):
 
             basis = [moment("sin", n) - moment("sin", 1) / n, moment("cos", n) - moment("cos", n + 1)]
             rhs = -terms[0][2] * moment("sin", 1)
-            b, c = np.linalg.solve(np.array([[z.real for z in basis], [z.imag for z in basis]]),
-                                   np.array([rhs.real, rhs.imag]))
-            terms = [("sin", 1, terms[0][2] - float(b) / n), ("sin", n, float(b)), ("cos", n, float(c)),
-                     ("cos", n + 1, -float(c))]
+            b, c = np.linalg.solve(
+                np.array([[z.real for z in basis], [z.imag for z in basis]]), np.array([rhs.real, rhs.imag])
+            )
+            terms = [
+                ("sin", 1, terms[0][2] - float(b) / n),
+                ("sin", n, float(b)),
+                ("cos", n, float(c)),
+                ("cos", n + 1, -float(c)),
+            ]
         object.__setattr__(self, "terms", tuple(terms))
         # the peaks, sampled finely (the correction moves them a little off the paper's closed forms)
         t = np.linspace(0.0, self.duration, 4097)
         _, v, a = self.sample(t)
-        object.__setattr__(self, "_peaks", (float(np.max(np.abs(v))), float(np.max(np.abs(a))),
-                                            float(np.max(np.abs(self.jerk(t))))))
+        object.__setattr__(
+            self, "_peaks", (float(np.max(np.abs(v))), float(np.max(np.abs(a))), float(np.max(np.abs(self.jerk(t)))))
+        )
 
     @property
     def peak_velocity(self) -> float:
@@ -288,15 +289,15 @@ def minimal_periods(
     if max_jerk is not None:
         limits["peak_jerk"] = positive("max_jerk", max_jerk, "m/s^3")
     # n >= L k / (pi vmax), n^2 >= L k^2 / (2 pi amax), n^3 >= L k^3 / (2 pi jmax)
-    bounds = [distance * k / (math.pi * limits["peak_velocity"]),
-              math.sqrt(distance * k * k / (TWO_PI * limits["peak_acceleration"]))]
+    bounds = [
+        distance * k / (math.pi * limits["peak_velocity"]),
+        math.sqrt(distance * k * k / (TWO_PI * limits["peak_acceleration"])),
+    ]
     if max_jerk is not None:
         bounds.append((distance * k**3 / (TWO_PI * limits["peak_jerk"])) ** (1.0 / 3.0))
     estimate = max(bounds)
     if not math.isfinite(estimate) or estimate > max_periods:
-        raise ValueError(
-            f"no n <= {max_periods} respects the limits (needs n >= {estimate:.4g}); raise the limits"
-        )
+        raise ValueError(f"no n <= {max_periods} respects the limits (needs n >= {estimate:.4g}); raise the limits")
     n = max(2, math.ceil(estimate) - 1)
 
     def fits(n: int) -> bool:

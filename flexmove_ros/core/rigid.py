@@ -37,19 +37,20 @@ class RigidProfile:
             raise ValueError(f"ruckig could not compute the move: {result}")
         self.duration = float(self._traj.duration)
         self.max_velocity, self.max_acceleration, self.max_jerk = (
-            inp.max_velocity[0], inp.max_acceleration[0], inp.max_jerk[0])
+            inp.max_velocity[0],
+            inp.max_acceleration[0],
+            inp.max_jerk[0],
+        )
         end = self._traj.at_time(self.duration)
         self.distance = float(target) if not stop else float(end[0][0])
 
     @classmethod
-    def move(cls, distance, max_velocity, max_acceleration, max_jerk) -> "RigidProfile":
-        return cls((0.0, 0.0, 0.0), positive("distance", distance, "m"), max_velocity, max_acceleration,
-                   max_jerk)
+    def move(cls, distance, max_velocity, max_acceleration, max_jerk) -> RigidProfile:
+        return cls((0.0, 0.0, 0.0), positive("distance", distance, "m"), max_velocity, max_acceleration, max_jerk)
 
     @classmethod
-    def stop(cls, s, v, a, max_velocity, max_acceleration, max_jerk) -> "RigidProfile":
-        return cls((s, v, a), s, max(max_velocity, abs(v)), max(max_acceleration, abs(a)), max_jerk,
-                   stop=True)
+    def stop(cls, s, v, a, max_velocity, max_acceleration, max_jerk) -> RigidProfile:
+        return cls((s, v, a), s, max(max_velocity, abs(v)), max(max_acceleration, abs(a)), max_jerk, stop=True)
 
     def sample(self, t):
         t = np.atleast_1d(np.asarray(t, dtype=float))

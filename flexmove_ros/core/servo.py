@@ -57,7 +57,7 @@ class ServoAxes:
         self._r = [0.0] * self.n
         self.engaged = False  # False until the first setpoint: the drive holds where it is
 
-    def copy(self) -> "ServoAxes":
+    def copy(self) -> ServoAxes:
         """An independent servo in the same state (to look ahead without moving this one)."""
         other = ServoAxes(self.bandwidth_hz, self.feed_forward, self.n)
         other._p, other._v, other._c, other._r = list(self._p), list(self._v), list(self._c), list(self._r)

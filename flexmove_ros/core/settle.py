@@ -12,9 +12,20 @@ from .residual import free_amplitude
 SETTLE_SPAN_M = 0.05  # how far along the axis a settle's actuator bounds are taken, either side
 
 
-def plan_settle(robot, limits, position, direction, natural_frequency: float, damping_ratio: float,
-                initial, tolerance_m: float, uncertainty: float = 0.0, rate_hz: float = 1500.0,
-                max_solve_s: float = MAX_SOLVE_S, max_duration: float = 60.0):
+def plan_settle(
+    robot,
+    limits,
+    position,
+    direction,
+    natural_frequency: float,
+    damping_ratio: float,
+    initial,
+    tolerance_m: float,
+    uncertainty: float = 0.0,
+    rate_hz: float = 1500.0,
+    max_solve_s: float = MAX_SOLVE_S,
+    max_duration: float = 60.0,
+):
     """The shortest motion along the object's flexible axis ``direction`` that starts and ends at rest at
     ``position`` and leaves the object, ringing with the relative state ``initial = (x, v)``, within
     ``tolerance_m`` (over k (1 +- uncertainty)): active damping by the robot itself.  A ``Trajectory``
@@ -33,7 +44,9 @@ def plan_settle(robot, limits, position, direction, natural_frequency: float, da
     spec, freqs = robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m)
     if max(free_amplitude(*initial, k, spec.damping_ratio) for k in freqs) <= tolerance_m:
         raise PlanningError(f"settle: the object is already still (within {tolerance_m * 1e3:g} mm)")
-    actuator = _actuator_bounds(robot, limits, position + np.outer(np.linspace(-SETTLE_SPAN_M, SETTLE_SPAN_M, 101), d), d)
+    actuator = _actuator_bounds(
+        robot, limits, position + np.outer(np.linspace(-SETTLE_SPAN_M, SETTLE_SPAN_M, 101), d), d
+    )
 
     def sample(profile):
         t = tick_times(profile.duration, rate_hz)
@@ -41,9 +54,32 @@ def plan_settle(robot, limits, position, direction, natural_frequency: float, da
         pos = position + np.outer(s, d)
         pos[-1] = position
         rho, d1, d2 = robot.path_derivatives(pos, d)
-        return Trajectory(profile=profile, start=position.copy(), goal=position.copy(), rate_hz=float(rate_hz), t=t,
-                          position=pos, velocity=np.outer(v, d), acceleration=np.outer(a, d), joint_position=rho,
-                          joint_velocity=d1 * v[:, None], joint_acceleration=d2 * (v * v)[:, None] + d1 * a[:, None])
+        return Trajectory(
+            profile=profile,
+            start=position.copy(),
+            goal=position.copy(),
+            rate_hz=float(rate_hz),
+            t=t,
+            position=pos,
+            velocity=np.outer(v, d),
+            acceleration=np.outer(a, d),
+            joint_position=rho,
+            joint_velocity=d1 * v[:, None],
+            joint_acceleration=d2 * (v * v)[:, None] + d1 * a[:, None],
+        )
 
-    return _search_and_verify(robot, limits, spec, freqs, 0.0, 0.0, actuator, max_solve_s, tuple(initial), True,
-                              sample, d, max_duration=max_duration)
+    return _search_and_verify(
+        robot,
+        limits,
+        spec,
+        freqs,
+        0.0,
+        0.0,
+        actuator,
+        max_solve_s,
+        tuple(initial),
+        True,
+        sample,
+        d,
+        max_duration=max_duration,
+    )

@@ -91,7 +91,7 @@ def spectrum_peak(t, y) -> float:
     spec[0] = 0.0
     i = int(np.argmax(spec))
     if 0 < i < spec.size - 1:
-        a, b, c = np.log(spec[i - 1:i + 2] + 1e-300)
+        a, b, c = np.log(spec[i - 1 : i + 2] + 1e-300)
         i = i + 0.5 * (a - c) / (a - 2 * b + c)
     return 2 * math.pi * i / (n * dt)
 
@@ -119,10 +119,13 @@ def identify_free_oscillation(t, y, min_r2: float = 0.8, min_snr: float = 3.0) -
     basis = np.column_stack([np.cos(w0 * tt), np.sin(w0 * tt), np.ones_like(tt)])
     (a0, b0, c0), *_ = np.linalg.lstsq(basis, y, rcond=None)
     try:
-        fit = least_squares(lambda p: model(p) - y, [a0, b0, 0.0, w0, c0],
-                            bounds=([-np.inf, -np.inf, -0.5 * w0, 0.5 * w0, -np.inf],
-                                    [np.inf, np.inf, 0.5 * w0, 2.0 * w0, np.inf]),
-                            x_scale="jac", max_nfev=200)
+        fit = least_squares(
+            lambda p: model(p) - y,
+            [a0, b0, 0.0, w0, c0],
+            bounds=([-np.inf, -np.inf, -0.5 * w0, 0.5 * w0, -np.inf], [np.inf, np.inf, 0.5 * w0, 2.0 * w0, np.inf]),
+            x_scale="jac",
+            max_nfev=200,
+        )
     except (ValueError, np.linalg.LinAlgError):
         return NAN_ID
     a, b, s, w, c = fit.x
@@ -154,11 +157,18 @@ class ResidualMetrics:
     higher_rms_accel: float = float("nan")  # m/s^2 rms of what it took out: the higher modes (and noise)
 
     def as_dict(self) -> dict:
-        return {"amplitude_mm": self.amplitude_mm, "peak_to_peak_mm": self.peak_to_peak_mm,
-                "rms_accel": self.rms_accel, "frequency_hz": self.frequency_hz,
-                "damping_ratio": self.damping_ratio, "k_used": self.k_used, "samples": self.samples,
-                "fit_r2": self.identification.r2, "mode1_cutoff_hz": self.mode1_cutoff_hz,
-                "higher_rms_accel": self.higher_rms_accel}
+        return {
+            "amplitude_mm": self.amplitude_mm,
+            "peak_to_peak_mm": self.peak_to_peak_mm,
+            "rms_accel": self.rms_accel,
+            "frequency_hz": self.frequency_hz,
+            "damping_ratio": self.damping_ratio,
+            "k_used": self.k_used,
+            "samples": self.samples,
+            "fit_r2": self.identification.r2,
+            "mode1_cutoff_hz": self.mode1_cutoff_hz,
+            "higher_rms_accel": self.higher_rms_accel,
+        }
 
 
 def mode1_only(t, accel, cutoff_hz: float) -> np.ndarray:
@@ -172,8 +182,9 @@ def mode1_only(t, accel, cutoff_hz: float) -> np.ndarray:
     return sps.sosfiltfilt(sos, a, padtype="even", padlen=min(a.size - 1, int(3 * fs / cutoff_hz)))
 
 
-def residual_metrics(t, accel, fallback_frequency: float, min_r2: float = 0.8,
-                     mode1_cutoff_hz: float | None = None) -> ResidualMetrics:
+def residual_metrics(
+    t, accel, fallback_frequency: float, min_r2: float = 0.8, mode1_cutoff_hz: float | None = None
+) -> ResidualMetrics:
     """Metrics of the free oscillation in a window of (filtered) tip acceleration samples;
     ``mode1_cutoff_hz``: first keep mode 1 alone (``mode1_only``, when below half the sample rate)."""
     t = np.asarray(t, dtype=float)
@@ -202,11 +213,17 @@ def residual_metrics(t, accel, fallback_frequency: float, min_r2: float = 0.8,
     x = -centred / (k * k)
     p2p = float(np.max(x) - np.min(x))
     return ResidualMetrics(
-        amplitude_mm=0.5 * p2p * 1e3, peak_to_peak_mm=p2p * 1e3,
+        amplitude_mm=0.5 * p2p * 1e3,
+        peak_to_peak_mm=p2p * 1e3,
         rms_accel=float(np.sqrt(np.mean(centred**2))),
         frequency_hz=ident.natural_frequency / (2 * math.pi) if ident.valid else float("nan"),
         damping_ratio=ident.damping_ratio if ident.valid else float("nan"),
-        k_used=k, samples=int(a.size), identification=ident, mode1_cutoff_hz=cutoff, higher_rms_accel=higher)
+        k_used=k,
+        samples=int(a.size),
+        identification=ident,
+        mode1_cutoff_hz=cutoff,
+        higher_rms_accel=higher,
+    )
 
 
 class SampleRing:

@@ -4,7 +4,8 @@ The rig is driven as a real robot is, by actuator setpoints.  Each actuator is a
 (``servo.ServoAxes``) that tracks the latest setpoint it received and holds it when none arrives.
 The platform's motion comes from the actuators' actual positions and velocities through the forward
 kinematics.  The object's plant (one linear mode, or a beam's modes, ``RigConfig.plant``) is driven by
-the platform's acceleration along the object's flexible axis, and the tip is read through the sensor model (noise, bias, ADC quantisation).
+the platform's acceleration along the object's flexible axis, and the tip is read through the sensor
+model (noise, bias, ADC quantisation).
 
 Between two output samples ``h`` apart, the plant sees the base acceleration that varies linearly
 over the interval and moves the base exactly as the servo did: the same change of velocity and the
@@ -75,9 +76,11 @@ class RigConfig:
         if self.beam is None:
             return f"k = {self.natural_frequency:.5g} rad/s, zeta = {self.damping_ratio:g}, one linear mode"
         freqs = ", ".join(f"{m.frequency:.4g}" for m in self.beam.modes(self.modes))
-        return (f"k = {self.natural_frequency:.5g} rad/s, zeta = {self.damping_ratio:g}, the beam's {self.modes} "
-                f"mode{'s' if self.modes > 1 else ''} ({freqs} rad/s)"
-                + (", the first at large deflection" if self.large_deflection else ""))
+        return (
+            f"k = {self.natural_frequency:.5g} rad/s, zeta = {self.damping_ratio:g}, the beam's {self.modes} "
+            f"mode{'s' if self.modes > 1 else ''} ({freqs} rad/s)"
+            + (", the first at large deflection" if self.large_deflection else "")
+        )
 
 
 def platform_motion(robot: Orthoglide, rho, rho_dot, rho_ddot):
@@ -183,8 +186,9 @@ class VirtualRig:
         if k_total == 0:
             return 0
         counts = np.asarray(counts).reshape(-1)
-        pos, vel, acc = (np.asarray(a, dtype=float).reshape(k_total, -1, 3) for a in (positions, velocities,
-                                                                                   accelerations))
+        pos, vel, acc = (
+            np.asarray(a, dtype=float).reshape(k_total, -1, 3) for a in (positions, velocities, accelerations)
+        )
         valid = np.arange(pos.shape[1])[None, :] < counts[:, None]
         ok_points = self._reachable(pos[valid], vel[valid], acc[valid])
         bad = np.zeros((k_total, pos.shape[1]), dtype=bool)
@@ -205,8 +209,7 @@ class VirtualRig:
     def _reachable(self, pos, vel, acc) -> np.ndarray:
         """Per setpoint: finite, and a position the robot can be at."""
         with np.errstate(invalid="ignore"):
-            ok = (np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(vel), axis=1)
-                  & np.all(np.isfinite(acc), axis=1))
+            ok = np.all(np.isfinite(pos), axis=1) & np.all(np.isfinite(vel), axis=1) & np.all(np.isfinite(acc), axis=1)
             ok &= np.all(np.isfinite(self.robot.forward(np.where(ok[:, None], pos, 0.0))), axis=1)
         return ok
 
@@ -229,8 +232,9 @@ class VirtualRig:
         ahead = t_ns > self.simulated_until()  # what has been simulated already happened as planned
         if not np.any(ahead):
             return 0
-        return self.command(t_ns[ahead], np.asarray(rho)[ahead], np.asarray(rho_dot)[ahead],
-                            np.asarray(rho_ddot)[ahead])
+        return self.command(
+            t_ns[ahead], np.asarray(rho)[ahead], np.asarray(rho_dot)[ahead], np.asarray(rho_ddot)[ahead]
+        )
 
     @property
     def actual_positions(self) -> np.ndarray | None:

@@ -59,8 +59,9 @@ class Watermark:
     @property
     def streaming(self) -> bool:
         """Whether a move is announced and not yet streamed whole, or setpoints of no ended move arrive."""
-        return bool(self._moves) or (self.newest is not None and self.newest > self.done_until
-                                     and self._quiet < self.quiet_s)
+        return bool(self._moves) or (
+            self.newest is not None and self.newest > self.done_until and self._quiet < self.quiet_s
+        )
 
     def advance(self, now_ns: int, awake_s: float) -> int:
         """The watermark at the clock ``now_ns``, the rig having been awake ``awake_s`` since the last

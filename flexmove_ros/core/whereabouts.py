@@ -55,8 +55,12 @@ class Whereabouts:
         age = now - self.measured_at
         if age <= self.timeout:
             return self.measured
-        if (age <= self.rest_timeout and self.left_at is not None and self.measured_at > self.left_time
-                and float(np.linalg.norm(self.measured - self.left_at)) <= self.tolerance):
+        if (
+            age <= self.rest_timeout
+            and self.left_at is not None
+            and self.measured_at > self.left_time
+            and float(np.linalg.norm(self.measured - self.left_at)) <= self.tolerance
+        ):
             return self.measured
         return None
 
@@ -81,8 +85,10 @@ class Whereabouts:
                 return measured.copy(), self.source
             gap = float(np.linalg.norm(given - measured))
             if gap > self.tolerance:
-                raise Unknown(f"start {given.tolist()} is {gap:.4g} m from the measured position "
-                              f"{measured.tolist()} (start_tolerance {self.tolerance:g} m)")
+                raise Unknown(
+                    f"start {given.tolist()} is {gap:.4g} m from the measured position "
+                    f"{measured.tolist()} (start_tolerance {self.tolerance:g} m)"
+                )
             return given, "request.start"
         if given is not None:
             return self._checked_start(given), "request.start"
@@ -112,14 +118,18 @@ class Whereabouts:
             return given
         where, what = self.last_known()
         if where is None:
-            raise Unknown(f"start {given.tolist()} cannot be checked: no fresh {self.source} and no move or "
-                          "measurement since start-up tell where the robot is (start_unchecked:=true takes "
-                          "request.start on your word: unsafe)")
+            raise Unknown(
+                f"start {given.tolist()} cannot be checked: no fresh {self.source} and no move or "
+                "measurement since start-up tell where the robot is (start_unchecked:=true takes "
+                "request.start on your word: unsafe)"
+            )
         gap = float(np.linalg.norm(given - where))
         if gap > self.tolerance:
-            raise Unknown(f"start {given.tolist()} is {gap:.4g} m from {what}, {np.asarray(where).tolist()} "
-                          f"(start_tolerance {self.tolerance:g} m; no fresh {self.source}; start_unchecked:=true "
-                          "takes request.start on your word: unsafe)")
+            raise Unknown(
+                f"start {given.tolist()} is {gap:.4g} m from {what}, {np.asarray(where).tolist()} "
+                f"(start_tolerance {self.tolerance:g} m; no fresh {self.source}; start_unchecked:=true "
+                "takes request.start on your word: unsafe)"
+            )
         return given
 
     def may_stream(self, first, origin: str, now: float) -> str | None:

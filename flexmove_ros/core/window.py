@@ -32,8 +32,9 @@ MOTION_MIN_RATIO = 0.1  # measured swing during the move / planned peak accelera
 MODE1_RATIO = 5.0  # the monitor's default mode1_ratio (config/monitor.yaml): mode 1 read apart from higher modes
 
 
-def window_bounds(end_ns: int, natural_frequency: float, window_s: float = 0.0,
-                  window_periods: float = 3.0) -> tuple[int, int]:
+def window_bounds(
+    end_ns: int, natural_frequency: float, window_s: float = 0.0, window_periods: float = 3.0
+) -> tuple[int, int]:
     """``(from, to)`` in ns: ``window_s`` after ``end_ns``, or ``window_periods`` periods of k when 0."""
     length = float(window_s)
     if not length > 0:
@@ -69,8 +70,10 @@ def motion_problem(t_ns, filtered, start_ns: int, end_ns: int, expected_peak: fl
     lo, hi = np.percentile(y, [1.0, 99.0])
     measured = 0.5 * float(hi - lo)
     if measured < MOTION_MIN_RATIO * expected_peak:
-        return (f"no motion: the tip swung {measured:.3g} m/s^2 during the move against a planned "
-                f"{expected_peak:.3g} m/s^2 along the sensor's axis (is the stream reaching the robot?)"), measured
+        return (
+            f"no motion: the tip swung {measured:.3g} m/s^2 during the move against a planned "
+            f"{expected_peak:.3g} m/s^2 along the sensor's axis (is the stream reaching the robot?)"
+        ), measured
     return None, measured
 
 
@@ -85,26 +88,48 @@ def stamp_gaps(t_ns, fs_hz: float) -> int:
     return int(np.sum(np.round(big) - 1)) if big.size else 0
 
 
-def evaluate(t_ns, filtered, t_from: int, t_to: int, fs_hz: float, natural_frequency: float,
-             min_r2: float = 0.8, mode1_ratio: float = 0.0) -> WindowResult:
+def evaluate(
+    t_ns,
+    filtered,
+    t_from: int,
+    t_to: int,
+    fs_hz: float,
+    natural_frequency: float,
+    min_r2: float = 0.8,
+    mode1_ratio: float = 0.0,
+) -> WindowResult:
     """Residual metrics of the window ``[t_from, t_to]`` of (filtered) tip acceleration samples;
     ``mode1_ratio`` > 0: of mode 1 alone, the window filtered again (zero-phase) at that many times
     ``natural_frequency`` (as Hz), higher modes reported apart (``signal.residual_metrics``)."""
     t, y = select(t_ns, filtered, t_from, t_to)
     expected = (t_to - t_from) * 1e-9 * (fs_hz if math.isfinite(fs_hz) else 0.0)
     if t.size == 0:
-        return WindowResult(None, "no accelerometer samples in the evaluation window (accelerometer silent or "
-                            "stale)", 0, expected)
+        return WindowResult(
+            None, "no accelerometer samples in the evaluation window (accelerometer silent or stale)", 0, expected
+        )
     if t.size < MIN_SAMPLES or t.size < MIN_COVERAGE * expected:
-        return WindowResult(None, f"data missing: {t.size} of about {expected:.0f} samples in the evaluation "
-                            "window", int(t.size), expected)
+        return WindowResult(
+            None,
+            f"data missing: {t.size} of about {expected:.0f} samples in the evaluation window",
+            int(t.size),
+            expected,
+        )
     missing = stamp_gaps(t, fs_hz)
     if missing:  # a filter run across a gap, and a fit with holes: no result to trust
-        return WindowResult(None, f"data missing: {missing} samples lost inside the evaluation window (gaps in "
-                            "their stamps)", int(t.size), expected)
+        return WindowResult(
+            None,
+            f"data missing: {missing} samples lost inside the evaluation window (gaps in their stamps)",
+            int(t.size),
+            expected,
+        )
     try:
-        metrics = residual_metrics(t * 1e-9, y, natural_frequency, min_r2=min_r2,
-                                   mode1_cutoff_hz=mode1_ratio * natural_frequency / (2 * math.pi) or None)
+        metrics = residual_metrics(
+            t * 1e-9,
+            y,
+            natural_frequency,
+            min_r2=min_r2,
+            mode1_cutoff_hz=mode1_ratio * natural_frequency / (2 * math.pi) or None,
+        )
     except ValueError as exc:
         return WindowResult(None, f"evaluation failed: {exc}", int(t.size), expected)
     return WindowResult(metrics, None, int(t.size), expected)

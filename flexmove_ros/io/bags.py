@@ -40,8 +40,17 @@ def _rosbags_qos(q: QosSpec):
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
     zero = QosTime(0, 0)
-    return Qos(QosHistory(q.history), q.depth, QosReliability(q.reliability), QosDurability(q.durability), zero,
-               zero, QosLiveliness(q.liveliness), zero, False)
+    return Qos(
+        QosHistory(q.history),
+        q.depth,
+        QosReliability(q.reliability),
+        QosDurability(q.durability),
+        zero,
+        zero,
+        QosLiveliness(q.liveliness),
+        zero,
+        False,
+    )
 
 
 class BagWriter:
@@ -69,7 +78,8 @@ class BagWriter:
             if topic in self._connections:
                 return
             self._connections[topic] = self._writer.add_connection(
-                topic, msgtype, typestore=self._typestore, offered_qos_profiles=[_rosbags_qos(q) for q in qos])
+                topic, msgtype, typestore=self._typestore, offered_qos_profiles=[_rosbags_qos(q) for q in qos]
+            )
             self.counts[topic] = 0
 
     def has_topic(self, topic: str) -> bool:
@@ -156,11 +166,15 @@ class BagReader:
         try:
             self._reader = Reader(folder)
             self._reader.open()
-        except Exception as exc:  # rosbags raises several kinds for damaged bags
+        except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds for damaged bags
             raise BagError(f"{folder}: not a readable rosbag2 bag ({_one_line(exc)})") from None
         self.topics = {c.topic: c.msgtype for c in self._reader.connections}
-        self._iter = lambda topics: ((c.topic, c.msgtype, t, d) for c, t, d in self._reader.messages(
-            connections=[c for c in self._reader.connections if topics is None or c.topic in topics]))
+        self._iter = lambda topics: (
+            (c.topic, c.msgtype, t, d)
+            for c, t, d in self._reader.messages(
+                connections=[c for c in self._reader.connections if topics is None or c.topic in topics]
+            )
+        )
 
     def _open_bare(self, folder: Path) -> None:
         """A folder whose metadata.yaml is missing: a bag cut short while being recorded."""
@@ -178,17 +192,23 @@ class BagReader:
             shutil.copyfile(src, fixed)
         else:
             kept = recover_mcap(src, fixed)
-            self.warning = (f"{src} was cut short (no footer, no metadata.yaml): reading the "
-                            f"{kept} of {len(data)} bytes up to its last complete record")
+            self.warning = (
+                f"{src} was cut short (no footer, no metadata.yaml): reading the "
+                f"{kept} of {len(data)} bytes up to its last complete record"
+            )
         self.file = fixed
         try:
             self._reader = McapReader(fixed)
             self._reader.open()
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - whatever the reader raised, it is reported as a damaged file
             raise BagError(f"{src}: not a readable MCAP bag ({_one_line(exc)})") from None
         self.topics = {c.topic: c.msgtype for c in self._reader.connections}
-        self._iter = lambda topics: ((c.topic, c.msgtype, t, d) for c, t, d in self._reader.messages(
-            [c for c in self._reader.connections if topics is None or c.topic in topics]))
+        self._iter = lambda topics: (
+            (c.topic, c.msgtype, t, d)
+            for c, t, d in self._reader.messages(
+                [c for c in self._reader.connections if topics is None or c.topic in topics]
+            )
+        )
 
     def written_counts(self) -> dict[str, int] | None:
         """Messages per topic as the writer counted them, read from ``metadata.yaml`` itself; None for a
@@ -216,7 +236,7 @@ class BagReader:
                 yield Message(topic, msgtype, t, bytes(data))
         except BagError:
             raise
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - whatever the reader raised, it is reported as a damaged file
             raise BagError(f"{self.path}: damaged while reading ({_one_line(exc)})") from None
 
     def deserialize(self, msg: Message):
@@ -247,14 +267,15 @@ def mcap_counts(path) -> dict[str, int]:
     try:
         with open(path, "rb") as fh:
             for _schema, channel, message in NonSeekingReader(fh, validate_crcs=True).iter_messages(
-                    log_time_order=False):
+                log_time_order=False
+            ):
                 if last is not None and message.log_time < last:
                     raise BagError(f"{path}: log times go backwards ({message.log_time} after {last})")
                 last = message.log_time
                 counts[channel.topic] = counts.get(channel.topic, 0) + 1
     except BagError:
         raise
-    except Exception as exc:  # the mcap reader raises several kinds for damaged files
+    except Exception as exc:  # noqa: BLE001 - the mcap reader raises several kinds for damaged files
         raise BagError(f"{path}: the mcap reader cannot read it ({_one_line(exc)})") from None
     return counts
 
@@ -284,8 +305,10 @@ def verify_bag(path, expected: dict | None = None, published: dict | None = None
             raise BagError(f"{path}: holds {by_rosbags}, the recorder wrote {want}")
     short = {t: (by_rosbags.get(t, 0), n) for t, n in (published or {}).items() if by_rosbags.get(t, 0) < n}
     if short:
-        raise BagError(f"{path}: lost messages: " + ", ".join(f"{t} holds {have} of {n} published"
-                                                               for t, (have, n) in sorted(short.items())))
+        raise BagError(
+            f"{path}: lost messages: "
+            + ", ".join(f"{t} holds {have} of {n} published" for t, (have, n) in sorted(short.items()))
+        )
     return by_rosbags
 
 
@@ -317,8 +340,9 @@ def recover_bag(path) -> dict[str, int]:
             for c in bag._reader.connections:
                 qos = list(getattr(getattr(c, "ext", None), "offered_qos_profiles", []) or [])
                 try:
-                    conns[c.topic] = writer.add_connection(c.topic, c.msgtype, typestore=typestore,
-                                                           offered_qos_profiles=qos)
+                    conns[c.topic] = writer.add_connection(
+                        c.topic, c.msgtype, typestore=typestore, offered_qos_profiles=qos
+                    )
                 except Exception:  # noqa: BLE001 - QoS the cut file could not carry: recorded without it
                     conns[c.topic] = writer.add_connection(c.topic, c.msgtype, typestore=typestore)
                 counts[c.topic] = 0
@@ -349,5 +373,15 @@ def find_topic(topics, name: str) -> str | None:
     return matches[0] if matches else None
 
 
-__all__ = ["BagError", "BagReader", "BagWriter", "QosSpec", "find_topic", "is_cut", "mcap_counts", "recover_bag",
-           "recover_mcap", "verify_bag"]
+__all__ = [
+    "BagError",
+    "BagReader",
+    "BagWriter",
+    "QosSpec",
+    "find_topic",
+    "is_cut",
+    "mcap_counts",
+    "recover_bag",
+    "recover_mcap",
+    "verify_bag",
+]

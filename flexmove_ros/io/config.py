@@ -17,10 +17,22 @@ from ..core.orthoglide import Orthoglide
 from ..core.planning import Limits
 
 PACKAGE = "flexmove_ros"
-ROBOT_KEYS = ("robot.leg_length", "robot.workspace_min", "robot.workspace_max", "robot.stroke_min",
-              "robot.stroke_max", "robot.transmission_min", "robot.transmission_max")
-LIMIT_KEYS = ("limits.max_velocity", "limits.max_acceleration", "limits.max_jerk",
-              "limits.actuator_max_velocity", "limits.actuator_max_acceleration")
+ROBOT_KEYS = (
+    "robot.leg_length",
+    "robot.workspace_min",
+    "robot.workspace_max",
+    "robot.stroke_min",
+    "robot.stroke_max",
+    "robot.transmission_min",
+    "robot.transmission_max",
+)
+LIMIT_KEYS = (
+    "limits.max_velocity",
+    "limits.max_acceleration",
+    "limits.max_jerk",
+    "limits.actuator_max_velocity",
+    "limits.actuator_max_acceleration",
+)
 
 
 def config_dirs() -> list[Path]:
@@ -30,7 +42,7 @@ def config_dirs() -> list[Path]:
         from ament_index_python.packages import get_package_share_directory
 
         dirs.append(Path(get_package_share_directory(PACKAGE)) / "config")
-    except Exception:  # not installed with ament, or no ament index at all
+    except Exception:  # noqa: BLE001, S110 - not installed with ament, or no ament index at all
         pass
     dirs.append(Path(__file__).resolve().parents[2] / "config")
     dirs.append(Path(sys.prefix) / "share" / PACKAGE / "config")

@@ -212,8 +212,17 @@ def read_csv(path):
     return t, np.array(values), unit
 
 
-def send_stream(sock, address, t0_ns: int, period_ns: int, volts, per_datagram: int = 15, sequence: int = 0,
-                pace: bool = True, stop=None) -> int:
+def send_stream(
+    sock,
+    address,
+    t0_ns: int,
+    period_ns: int,
+    volts,
+    per_datagram: int = 15,
+    sequence: int = 0,
+    pace: bool = True,
+    stop=None,
+) -> int:
     """Send ``volts`` as consecutive datagrams of ``per_datagram`` samples to ``address``.
 
     With ``pace`` each datagram leaves when its last sample is due (``t0_ns`` on the system clock),
@@ -226,7 +235,7 @@ def send_stream(sock, address, t0_ns: int, period_ns: int, volts, per_datagram: 
     for i in range(0, volts.size, per_datagram):
         if stop is not None and stop():
             break
-        chunk = volts[i:i + per_datagram]
+        chunk = volts[i : i + per_datagram]
         first_ns = t0_ns + i * period_ns
         if pace:
             due = first_ns + (chunk.size - 1) * period_ns

@@ -28,7 +28,7 @@ class ImuWire:
         buf = bytearray(self._base + 8 * self.DOUBLES)
         buf[0:4] = b"\x00\x01\x00\x00"  # CDR, little endian
         struct.pack_into("<I", buf, 12, len(fid))
-        buf[16:16 + len(fid)] = fid
+        buf[16 : 16 + len(fid)] = fid
         doubles = [0.0] * self.DOUBLES
         doubles[3] = 1.0  # orientation w
         doubles[4] = -1.0  # orientation unknown
@@ -50,4 +50,4 @@ class ImuWire:
         head = 12 + n
         base = 4 + head + (-head) % 8
         accel = struct.unpack_from(order + "3d", data, base + 8 * cls.ACCEL)
-        return sec * NS + nanosec, accel, data[16:16 + n - 1].decode("utf-8", "replace")
+        return sec * NS + nanosec, accel, data[16 : 16 + n - 1].decode("utf-8", "replace")

@@ -68,18 +68,26 @@ class MoveInfo:
         return self.start_ns + round(self.duration_s * NS)
 
     def to_values(self) -> dict:
-        values = {"move_start": move_id(self.start_ns), "duration_s": f"{self.duration_s:.9g}",
-                  "natural_frequency": f"{self.natural_frequency:.9g}", "damping_ratio": f"{self.damping_ratio:.9g}",
-                  "profile": self.profile, "periods": self.periods, "distance_m": f"{self.distance_m:.9g}",
-                  "direction": " ".join(f"{x:.9g}" for x in self.direction),
-                  "peak_acceleration": f"{self.peak_acceleration:.9g}", "setpoints": str(int(self.setpoints)),
-                  "rate_hz": f"{self.rate_hz:.9g}", "stopped": str(bool(self.stopped)).lower(),
-                  "stalled_s": f"{self.stalled_s:.9g}"}
+        values = {
+            "move_start": move_id(self.start_ns),
+            "duration_s": f"{self.duration_s:.9g}",
+            "natural_frequency": f"{self.natural_frequency:.9g}",
+            "damping_ratio": f"{self.damping_ratio:.9g}",
+            "profile": self.profile,
+            "periods": self.periods,
+            "distance_m": f"{self.distance_m:.9g}",
+            "direction": " ".join(f"{x:.9g}" for x in self.direction),
+            "peak_acceleration": f"{self.peak_acceleration:.9g}",
+            "setpoints": str(int(self.setpoints)),
+            "rate_hz": f"{self.rate_hz:.9g}",
+            "stopped": str(bool(self.stopped)).lower(),
+            "stalled_s": f"{self.stalled_s:.9g}",
+        }
         values.update({k: str(v) for k, v in self.extra.items() if k not in values})
         return values
 
     @classmethod
-    def from_values(cls, values: dict) -> "MoveInfo":
+    def from_values(cls, values: dict) -> MoveInfo:
         """The record of a ``planned_move`` status's values; ``ValueError`` if it is not one."""
         try:
             sec, nsec = values["move_start"].split(".")
@@ -87,14 +95,21 @@ class MoveInfo:
             k = float(values["natural_frequency"])
             duration = float(values["duration_s"])
             direction = tuple(float(x) for x in values.get("direction", "nan nan nan").split())
-            info = cls(start_ns=start, duration_s=duration, natural_frequency=k,
-                       damping_ratio=float(values.get("damping_ratio", "nan")), profile=values.get("profile", ""),
-                       periods=values.get("periods", ""), distance_m=float(values.get("distance_m", "nan")),
-                       direction=direction if len(direction) == 3 else (float("nan"),) * 3,
-                       peak_acceleration=float(values.get("peak_acceleration", "nan")),
-                       setpoints=int(values.get("setpoints", "0")), rate_hz=float(values.get("rate_hz", "nan")),
-                       stopped=values.get("stopped", "false") == "true",
-                       stalled_s=float(values.get("stalled_s", "0")))
+            info = cls(
+                start_ns=start,
+                duration_s=duration,
+                natural_frequency=k,
+                damping_ratio=float(values.get("damping_ratio", "nan")),
+                profile=values.get("profile", ""),
+                periods=values.get("periods", ""),
+                distance_m=float(values.get("distance_m", "nan")),
+                direction=direction if len(direction) == 3 else (float("nan"),) * 3,
+                peak_acceleration=float(values.get("peak_acceleration", "nan")),
+                setpoints=int(values.get("setpoints", "0")),
+                rate_hz=float(values.get("rate_hz", "nan")),
+                stopped=values.get("stopped", "false") == "true",
+                stalled_s=float(values.get("stalled_s", "0")),
+            )
         except (KeyError, ValueError, AttributeError) as exc:
             raise ValueError(f"not a planned_move record: {exc}") from None
         if not (math.isfinite(k) and k > 0 and math.isfinite(duration) and duration >= 0):
@@ -109,22 +124,34 @@ def record(traj, start_ns: int, info: dict, stopped: bool = False, stalled_s: fl
     length = float(np.linalg.norm(line))
     direction = line / length if length > 0 else np.full(3, np.nan)
     peak = float(np.max(np.abs(traj.acceleration @ direction))) if length > 0 else 0.0
-    return MoveInfo(start_ns=int(start_ns), duration_s=float(traj.t[-1] - traj.t[0]),
-                    natural_frequency=float(info.get("natural_frequency", "nan")),
-                    damping_ratio=float(info.get("damping_ratio", "nan")), profile=info.get("profile", ""),
-                    periods=info.get("periods", ""), distance_m=length, direction=tuple(direction.tolist()),
-                    peak_acceleration=peak, setpoints=int(traj.t.size), rate_hz=float(traj.rate_hz),
-                    stopped=bool(stopped), stalled_s=float(stalled_s),
-                    extra={k: info[k] for k in ("start_state",) if k in info})
+    return MoveInfo(
+        start_ns=int(start_ns),
+        duration_s=float(traj.t[-1] - traj.t[0]),
+        natural_frequency=float(info.get("natural_frequency", "nan")),
+        damping_ratio=float(info.get("damping_ratio", "nan")),
+        profile=info.get("profile", ""),
+        periods=info.get("periods", ""),
+        distance_m=length,
+        direction=tuple(direction.tolist()),
+        peak_acceleration=peak,
+        setpoints=int(traj.t.size),
+        rate_hz=float(traj.rate_hz),
+        stopped=bool(stopped),
+        stalled_s=float(stalled_s),
+        extra={k: info[k] for k in ("start_state",) if k in info},
+    )
 
 
 def describe(traj, info: dict) -> str:
     """One line of a planned move: profile, duration, setpoints, start -> goal, worst-case residual."""
     name = info["profile"] + (f" n = {info['periods']}" if info.get("periods") else "")
-    text = (f"{name}, {traj.profile.duration:.4f} s, {traj.t.size} setpoints, "
-            f"{fmt_point(traj.start)} -> {fmt_point(traj.goal)} m")
+    text = (
+        f"{name}, {traj.profile.duration:.4f} s, {traj.t.size} setpoints, "
+        f"{fmt_point(traj.start)} -> {fmt_point(traj.goal)} m"
+    )
     if "worst_residual_mm" in info:
-        text += (f", worst-case residual {info['worst_residual_mm']} mm over k = {info['band']} "
-                 f"(tolerance {info['tolerance_mm']} mm)")
+        text += (
+            f", worst-case residual {info['worst_residual_mm']} mm over k = {info['band']} "
+            f"(tolerance {info['tolerance_mm']} mm)"
+        )
     return text
-

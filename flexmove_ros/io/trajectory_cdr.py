@@ -44,7 +44,7 @@ class DecodedTrajectory:
 
 
 class _Cursor:
-    __slots__ = ("data", "pos", "order")
+    __slots__ = ("data", "order", "pos")
 
     def __init__(self, data: bytes):
         if len(data) < 4:
@@ -70,7 +70,7 @@ class _Cursor:
         end = self.pos + n
         if n == 0 or end > len(self.data):
             raise TrajectoryDecodeError("bad string")
-        text = self.data[self.pos:end - 1].decode("utf-8", "replace")
+        text = self.data[self.pos : end - 1].decode("utf-8", "replace")
         self.pos = end
         return text
 
@@ -110,8 +110,17 @@ def _point_dtype(m: int, padded: bool) -> np.dtype:
     names = ["pc", "p", "vc", "v", "ac", "a", "ec", "sec", "nsec"]
     formats = ["<u4", ("<f8", (m,)), "<u4", ("<f8", (m,)), "<u4", ("<f8", (m,)), "<u4", "<i4", "<u4"]
     d = 8 * m
-    offsets = [0, first, first + d, first + d + 8, first + 2 * d + 8, first + 2 * d + 16, first + 3 * d + 16,
-               first + 3 * d + 20, first + 3 * d + 24]
+    offsets = [
+        0,
+        first,
+        first + d,
+        first + d + 8,
+        first + 2 * d + 8,
+        first + 2 * d + 16,
+        first + 3 * d + 16,
+        first + 3 * d + 20,
+        first + 3 * d + 24,
+    ]
     return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": first + 3 * d + 28})
 
 
@@ -121,8 +130,9 @@ def _string(out: bytearray, text: str) -> None:
     out += struct.pack("<I", len(raw)) + raw
 
 
-def encode(stamp_ns: int, joint_names, time_from_start_ns, positions, velocities, accelerations,
-           frame_id: str = "") -> bytes:
+def encode(
+    stamp_ns: int, joint_names, time_from_start_ns, positions, velocities, accelerations, frame_id: str = ""
+) -> bytes:
     """A serialized JointTrajectory (little-endian CDR) of n points of m joints: ``time_from_start_ns``
     (n,) int, ``positions``/``velocities``/``accelerations`` (n, m); effort empty."""
     pos = np.asarray(positions, dtype=np.float64)
@@ -144,8 +154,11 @@ def encode(stamp_ns: int, joint_names, time_from_start_ns, positions, velocities
     rest = np.zeros(n - 1, dtype=_point_dtype(m, padded=False))  # every later point starts at 4 mod 8
     for arr, sl in ((head, slice(0, 1)), (rest, slice(1, n))):
         arr["pc"] = arr["vc"] = arr["ac"] = m
-        arr["p"], arr["v"], arr["a"] = pos[sl], np.asarray(velocities, dtype=np.float64)[sl], \
-            np.asarray(accelerations, dtype=np.float64)[sl]
+        arr["p"], arr["v"], arr["a"] = (
+            pos[sl],
+            np.asarray(velocities, dtype=np.float64)[sl],
+            np.asarray(accelerations, dtype=np.float64)[sl],
+        )
         arr["sec"], arr["nsec"] = tfs[sl] // NS, tfs[sl] % NS
     return bytes(out) + head.tobytes() + rest.tobytes()
 
@@ -247,8 +260,9 @@ def _uniform(joined: bytes, count: int, dtype: np.dtype, names: tuple) -> Setpoi
     for part in (head, rest):
         if part is None:
             continue
-        if not (np.all(part["pc"] == m) and np.all(part["vc"] == m) and np.all(part["ac"] == m)
-                and not part["ec"].any()):
+        if not (
+            np.all(part["pc"] == m) and np.all(part["vc"] == m) and np.all(part["ac"] == m) and not part["ec"].any()
+        ):
             return None
 
     def column(key, scale=None):
@@ -256,8 +270,9 @@ def _uniform(joined: bytes, count: int, dtype: np.dtype, names: tuple) -> Setpoi
         return a.astype(np.int64) if scale is None else a
 
     offsets = column("sec") * NS + column("nsec")
-    return Setpoints(names, arr["sec"].astype(np.int64) * NS + arr["nsec"], offsets, column("p", 1),
-                     column("v", 1), column("a", 1))
+    return Setpoints(
+        names, arr["sec"].astype(np.int64) * NS + arr["nsec"], offsets, column("p", 1), column("v", 1), column("a", 1)
+    )
 
 
 def decode_setpoints(data: bytes) -> Setpoints:
@@ -322,10 +337,14 @@ def _general(data: bytes, names: tuple) -> Setpoints:
     pos = field([p.positions for p in msg.points], "positions")
     if pos is None:
         pos = np.zeros((1, 0, m))
-    return Setpoints(names, np.array([msg.stamp_ns], dtype=np.int64),
-                     np.array([[p.time_from_start_ns for p in msg.points]], dtype=np.int64).reshape(1, -1), pos,
-                     field([p.velocities for p in msg.points], "velocities"),
-                     field([p.accelerations for p in msg.points], "accelerations"))
+    return Setpoints(
+        names,
+        np.array([msg.stamp_ns], dtype=np.int64),
+        np.array([[p.time_from_start_ns for p in msg.points]], dtype=np.int64).reshape(1, -1),
+        pos,
+        field([p.velocities for p in msg.points], "velocities"),
+        field([p.accelerations for p in msg.points], "accelerations"),
+    )
 
 
 def encode_move(start_ns: int, joint_names, traj) -> bytes:

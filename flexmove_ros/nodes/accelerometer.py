@@ -24,8 +24,8 @@ from ..io.imu_cdr import ImuWire
 from ..io.move_info import MoveInfo, values_of
 from . import accelerometer_params as ap
 from . import convert, params
-from . import status as diag
 from . import qos as qos_profiles  # (a local `qos` names a profile below)
+from . import status as diag
 from .object_state import axis_name
 from .tap import RawTap, SequenceGaps
 
@@ -59,11 +59,18 @@ class Counters:
 
     def as_values(self, tracker) -> dict:
         with self.lock:
-            values = {"published": self.published, "dropped": self.dropped,
-                      "malformed": sum(self.malformed.values()), "out_of_order": self.out_of_order,
-                      "rejected_sender": self.rejected_sender, "sequence_gaps": tracker.gaps,
-                      "sender_restarts": tracker.restarts, "senders": tracker.senders, "saturated": self.saturated,
-                      "loop_failures": self.loop_failures}
+            values = {
+                "published": self.published,
+                "dropped": self.dropped,
+                "malformed": sum(self.malformed.values()),
+                "out_of_order": self.out_of_order,
+                "rejected_sender": self.rejected_sender,
+                "sequence_gaps": tracker.gaps,
+                "sender_restarts": tracker.restarts,
+                "senders": tracker.senders,
+                "saturated": self.saturated,
+                "loop_failures": self.loop_failures,
+            }
             values.update({f"malformed.{k}": v for k, v in sorted(self.malformed.items())})
         return values
 
@@ -104,8 +111,9 @@ class AccelerometerNode(Node):
         else:
             raise ValueError(f"source must be one of {', '.join(ap.SOURCES)}, got {self._source!r}")
         self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
-        self.get_logger().info(f"accelerometer ready: source {self._source} {self._detail}, publishing "
-                               f"{self.resolve_topic_name('accel')}")
+        self.get_logger().info(
+            f"accelerometer ready: source {self._source} {self._detail}, publishing {self.resolve_topic_name('accel')}"
+        )
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, changes):
@@ -156,8 +164,7 @@ class AccelerometerNode(Node):
         violation = self._robot.check(np.asarray(home, dtype=float))
         if violation is not None:
             raise ValueError(f"sim.home {home} is not a position the robot can be at: {violation}")
-        self._rig = VirtualRig(self._robot, ap.rig_config(params.values(self, ap.SIM_PARAMS)), self._sensor,
-                               home=home)
+        self._rig = VirtualRig(self._robot, ap.rig_config(params.values(self, ap.SIM_PARAMS)), self._sensor, home=home)
         follow = self.get_parameter("sim.follow").value
         self._joints = list(self.get_parameter("sim.joint_names").value)
         if len(self._joints) != 3 or len(set(self._joints)) != 3:
@@ -195,8 +202,10 @@ class AccelerometerNode(Node):
         self._next_ns = (time.time_ns() // self._period_ns) * self._period_ns
         self._next_joint_ns = 0
         self._spawn(self._sim_loop, "sim")
-        self._detail = (f"({self._rig.config.describe()}, servos {self._rig.config.servo_bandwidth_hz:g} Hz"
-                        f"{' with feed-forward' if self._rig.config.feed_forward else ''}, following {follow})")
+        self._detail = (
+            f"({self._rig.config.describe()}, servos {self._rig.config.servo_bandwidth_hz:g} Hz"
+            f"{' with feed-forward' if self._rig.config.feed_forward else ''}, following {follow})"
+        )
 
     def _on_planned(self, msg: JointTrajectory) -> None:
         if not msg.points:
@@ -214,8 +223,10 @@ class AccelerometerNode(Node):
                 return
             self._rig.add_move(start_ns, t, pos, vel, acc)
         if simulated > start_ns:
-            self.get_logger().warning(f"a move arrived {(simulated - start_ns) * 1e-6:.0f} ms after its start had "
-                                      "been simulated: the simulated object missed that part of it")
+            self.get_logger().warning(
+                f"a move arrived {(simulated - start_ns) * 1e-6:.0f} ms after its start had "
+                "been simulated: the simulated object missed that part of it"
+            )
 
     def _on_setpoint(self, _topic: str, data: bytes, info: dict) -> None:
         """A message of the stream takes effect when it was sent (its DDS source timestamp), and the
@@ -230,8 +241,11 @@ class AccelerometerNode(Node):
             with self._counters.lock:
                 self._counters.setpoints_lost += lost
                 self._counters.last_loss_wall = time.monotonic()
-            self.get_logger().error(f"{lost} setpoints of the stream were lost in transport: the simulated robot "
-                                    "did not feel them, and the move's result is invalid", throttle_duration_sec=2.0)
+            self.get_logger().error(
+                f"{lost} setpoints of the stream were lost in transport: the simulated robot "
+                "did not feel them, and the move's result is invalid",
+                throttle_duration_sec=2.0,
+            )
 
     def _stream_batch(self, buf):
         """The messages of ``buf`` that name every joint once, padded for ``VirtualRig.follow_batch``
@@ -249,8 +263,16 @@ class AccelerometerNode(Node):
                 continue
             zeros = np.zeros_like(sp.positions[..., order])
             pick = lambda values: zeros if values is None else values[..., order]
-            parts.append((indices, sp.stamps_ns, sp.offsets_ns, sp.positions[..., order], pick(sp.velocities),
-                          pick(sp.accelerations)))
+            parts.append(
+                (
+                    indices,
+                    sp.stamps_ns,
+                    sp.offsets_ns,
+                    sp.positions[..., order],
+                    pick(sp.velocities),
+                    pick(sp.accelerations),
+                )
+            )
         if malformed:
             with self._counters.lock:
                 self._counters.setpoints_malformed += len(malformed)
@@ -263,10 +285,13 @@ class AccelerometerNode(Node):
             return np.pad(a, width, constant_values=fill)
 
         arrived = np.array([buf[i][0] for p in parts for i in p[0]], dtype=np.int64)
-        return (arrived, np.concatenate([p[1] for p in parts]),
-                np.concatenate([padded(p[2], NEVER) for p in parts]),
-                np.concatenate([np.full(len(p[0]), p[2].shape[1]) for p in parts]),
-                *(np.concatenate([padded(p[k], 0.0) for p in parts]) for k in (3, 4, 5)))
+        return (
+            arrived,
+            np.concatenate([p[1] for p in parts]),
+            np.concatenate([padded(p[2], NEVER) for p in parts]),
+            np.concatenate([np.full(len(p[0]), p[2].shape[1]) for p in parts]),
+            *(np.concatenate([padded(p[k], 0.0) for p in parts]) for k in (3, 4, 5)),
+        )
 
     def _interleaved(self, seqs) -> bool:
         """Two publishers on the stream topic (graph API) are two streams that may reach this robot; so are
@@ -290,9 +315,11 @@ class AccelerometerNode(Node):
             if now - c.last_interleaved_wall >= INTERLEAVED_S:
                 return False
             c.setpoints_interleaved += len(seqs)
-        self.get_logger().error("two streams reach the simulated robot (their publishers' sequence numbers "
-                                "interleave): it follows neither and holds; the moves' results are invalid",
-                                throttle_duration_sec=2.0)
+        self.get_logger().error(
+            "two streams reach the simulated robot (their publishers' sequence numbers "
+            "interleave): it follows neither and holds; the moves' results are invalid",
+            throttle_duration_sec=2.0,
+        )
         return True
 
     def _flush_stream(self) -> None:
@@ -307,7 +334,9 @@ class AccelerometerNode(Node):
         if self._interleaved([b[2] for b in buf]):
             return
         if self._rig.simulated_until() >= int(batch[0][0]):
-            self.get_logger().warning("setpoints arrived after their time had been simulated", throttle_duration_sec=5.0)
+            self.get_logger().warning(
+                "setpoints arrived after their time had been simulated", throttle_duration_sec=5.0
+            )
         self._rig.follow_batch(*batch)
 
     def _on_move_record(self, record: DiagnosticStatus) -> None:
@@ -345,8 +374,11 @@ class AccelerometerNode(Node):
         if state is None:
             return
         pos, vel = state
-        self._joint_pub.publish(JointState(header=Header(stamp=convert.stamp(at)), name=self._joints,
-                                           position=pos.tolist(), velocity=vel.tolist()))
+        self._joint_pub.publish(
+            JointState(
+                header=Header(stamp=convert.stamp(at)), name=self._joints, position=pos.tolist(), velocity=vel.tolist()
+            )
+        )
 
     def _simulate(self, awake_s: float) -> None:
         now = time.time_ns()
@@ -366,8 +398,14 @@ class AccelerometerNode(Node):
         direction = self._rig.config.direction
         if self._truth_axis[0] != direction:
             self._truth_axis = (direction, axis_name(direction) or "axis")
-        self._truth_pub.publish(JointState(header=Header(stamp=convert.stamp(int(t_ns[-1]))),
-                                           name=[self._truth_axis[1]], position=[x], velocity=[v]))
+        self._truth_pub.publish(
+            JointState(
+                header=Header(stamp=convert.stamp(int(t_ns[-1]))),
+                name=[self._truth_axis[1]],
+                position=[x],
+                velocity=[v],
+            )
+        )
 
     # ------------------------------------------------------------------ UDP source
     def _start_udp(self) -> None:
@@ -385,7 +423,7 @@ class AccelerometerNode(Node):
         while not self._stop.is_set():
             try:
                 data, (sender, port) = self._sock.recvfrom(fa101.MAX_DATAGRAM + 1)[:2]
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 break
@@ -407,14 +445,18 @@ class AccelerometerNode(Node):
                 with c.lock:
                     c.malformed["clock"] = c.malformed.get("clock", 0) + 1
                     c.dropped += 1
-                self.get_logger().warning(f"a datagram from {sender}:{port} {why_not(int(times[-1]), time.time_ns()) or ''}"
-                                          "; dropped", throttle_duration_sec=5.0)
+                self.get_logger().warning(
+                    f"a datagram from {sender}:{port} {why_not(int(times[-1]), time.time_ns()) or ''}; dropped",
+                    throttle_duration_sec=5.0,
+                )
                 continue
             keep, new = self._tracker.accept((sender, port), packet)
             if new and self._tracker.senders > 1:
-                self.get_logger().warning(f"a second sender, {sender}:{port}, sends FA101 datagrams to this port "
-                                          f"({self._tracker.senders} senders); each has its own sequence. Name the one "
-                                          "to take in udp.allowed_sender (ADDRESS:PORT)")
+                self.get_logger().warning(
+                    f"a second sender, {sender}:{port}, sends FA101 datagrams to this port "
+                    f"({self._tracker.senders} senders); each has its own sequence. Name the one "
+                    "to take in udp.allowed_sender (ADDRESS:PORT)"
+                )
             if not keep:
                 with c.lock:
                     c.out_of_order += 1
@@ -427,8 +469,7 @@ class AccelerometerNode(Node):
         path = self.get_parameter("csv.path").value
         t, values, unit = fa101.read_csv(path)
         self._csv = (t, values if unit == "V" else self._sensor.to_volts(values))
-        self._detail = (f"replaying {path} ({t.size} samples, {t[-1] - t[0]:.3f} s, {unit}) once a subscriber "
-                        "is there")
+        self._detail = f"replaying {path} ({t.size} samples, {t[-1] - t[0]:.3f} s, {unit}) once a subscriber is there"
         self._spawn(self._csv_loop)
 
     def _csv_loop(self) -> None:
@@ -454,8 +495,9 @@ class AccelerometerNode(Node):
 
     # ------------------------------------------------------------------ common
     def _spawn(self, target, what: str = "") -> None:
-        th = threading.Thread(target=self._supervised, args=(target,), daemon=True,
-                              name=f"accelerometer-{what or self._source}")
+        th = threading.Thread(
+            target=self._supervised, args=(target,), daemon=True, name=f"accelerometer-{what or self._source}"
+        )
         th.start()
         self._threads.append(th)
 
@@ -485,13 +527,19 @@ class AccelerometerNode(Node):
         age = None if last is None else time.monotonic() - last
         if age is None or age > stale_after:
             level = diag.ERROR
-            message = ("stale: no sample yet" if age is None else f"stale: no sample for {age:.2f} s") + \
-                f" (source {self._source})"
+            message = (
+                "stale: no sample yet" if age is None else f"stale: no sample for {age:.2f} s"
+            ) + f" (source {self._source})"
         elif saturated:
             level, message = diag.WARN, f"{saturated} saturated samples (source {self._source})"
         elif self._tracker.senders > 1:
-            level, message = diag.WARN, (f"{self._tracker.senders} senders send to this port (source {self._source}); "
-                                         "name one in udp.allowed_sender")
+            level, message = (
+                diag.WARN,
+                (
+                    f"{self._tracker.senders} senders send to this port (source {self._source}); "
+                    "name one in udp.allowed_sender"
+                ),
+            )
         else:
             level, message = diag.OK, f"source {self._source}"
         with c.lock:
@@ -504,10 +552,15 @@ class AccelerometerNode(Node):
             with self._lock:
                 rig, mark = self._rig, self._mark
                 actual = rig.actual_positions
-                values.update(setpoints_received=rig.received, setpoints_rejected=rig.rejected, setpoints_late=rig.late,
-                              actuator_positions="" if actual is None else " ".join(f"{x:.9g}" for x in actual),
-                              lag_s=f"{mark.lag_s(now):.3f}", max_lag_s=f"{mark.max_lag_ns * 1e-9:.3f}",
-                              streaming=str(mark.streaming).lower())
+                values.update(
+                    setpoints_received=rig.received,
+                    setpoints_rejected=rig.rejected,
+                    setpoints_late=rig.late,
+                    actuator_positions="" if actual is None else " ".join(f"{x:.9g}" for x in actual),
+                    lag_s=f"{mark.lag_s(now):.3f}",
+                    max_lag_s=f"{mark.max_lag_ns * 1e-9:.3f}",
+                    streaming=str(mark.streaming).lower(),
+                )
             with c.lock:
                 values["setpoints_malformed"] = c.setpoints_malformed
                 values["setpoints_lost"] = lost = c.setpoints_lost
@@ -518,14 +571,21 @@ class AccelerometerNode(Node):
             recent = time.monotonic() - max(c.last_loss_wall, self._late_wall) < FAILURE_SHOWN_S
             if recent and (lost or rig.late):
                 level = diag.ERROR
-                message += (f"; the simulated robot missed setpoints ({lost} lost in transport, {rig.late} arrived "
-                            "after their time was simulated): the results of those moves are invalid")
+                message += (
+                    f"; the simulated robot missed setpoints ({lost} lost in transport, {rig.late} arrived "
+                    "after their time was simulated): the results of those moves are invalid"
+                )
             if interleaving:
                 level = diag.ERROR
-                message += (f"; two streams reached the simulated robot ({interleaved} setpoints refused): it followed "
-                            "neither")
-        self._diag_pub.publish(diag.array(self, [diag.status(f"{self.get_name()}: samples",
-                                                             self.get_fully_qualified_name(), level, message, values)]))
+                message += (
+                    f"; two streams reached the simulated robot ({interleaved} setpoints refused): it followed neither"
+                )
+        self._diag_pub.publish(
+            diag.array(
+                self,
+                [diag.status(f"{self.get_name()}: samples", self.get_fully_qualified_name(), level, message, values)],
+            )
+        )
 
     def close(self) -> None:
         self._stop.set()

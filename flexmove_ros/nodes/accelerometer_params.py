@@ -17,10 +17,26 @@ from .params import Spec
 
 SOURCES = ("simulated", "udp", "csv")
 FOLLOW = ("joint_trajectory", "planned_trajectory")
-SIM_PARAMS = ("sim.natural_frequency", "sim.tip_mass", "sim.beam.length", "sim.beam.width", "sim.beam.thickness",
-              "sim.beam.youngs_modulus", "sim.beam.density", "sim.beam.tip_inertia", "sim.modes", "sim.large_deflection",
-              "sim.damping_ratio", "sim.direction",
-              "sim.noise_std", "sim.bias", "sim.quantize", "sim.seed", "sim.servo_bandwidth_hz", "sim.feed_forward")
+SIM_PARAMS = (
+    "sim.natural_frequency",
+    "sim.tip_mass",
+    "sim.beam.length",
+    "sim.beam.width",
+    "sim.beam.thickness",
+    "sim.beam.youngs_modulus",
+    "sim.beam.density",
+    "sim.beam.tip_inertia",
+    "sim.modes",
+    "sim.large_deflection",
+    "sim.damping_ratio",
+    "sim.direction",
+    "sim.noise_std",
+    "sim.bias",
+    "sim.quantize",
+    "sim.seed",
+    "sim.servo_bandwidth_hz",
+    "sim.feed_forward",
+)
 SENSOR_PARAMS = ("sensitivity_v_per_g", "offset_v", "range_g")
 CHECKED = SIM_PARAMS + SENSOR_PARAMS + ("axis", "udp.allowed_sender")  # what refusal() reads
 RO = {"read_only": True}
@@ -40,19 +56,41 @@ TABLE = (
     Spec("udp.allowed_sender", str, "only datagrams from this sender: ADDRESS or ADDRESS:PORT ('' = any)"),
     Spec("csv.path", str, "CSV file to replay", **RO),
     Spec("csv.loop", bool, "replay the CSV file over and over", **RO),
-    Spec("sim.follow", str, "what the simulated robot obeys: joint_trajectory (the setpoint stream) | "
-         "planned_trajectory (whole moves, for a machine that cannot stream)", **RO),
-    Spec("sim.servo_bandwidth_hz", float, "-3 dB bandwidth of each simulated actuator's position loop (Hz)",
-         0.1, 5000.0),
+    Spec(
+        "sim.follow",
+        str,
+        "what the simulated robot obeys: joint_trajectory (the setpoint stream) | "
+        "planned_trajectory (whole moves, for a machine that cannot stream)",
+        **RO,
+    ),
+    Spec(
+        "sim.servo_bandwidth_hz", float, "-3 dB bandwidth of each simulated actuator's position loop (Hz)", 0.1, 5000.0
+    ),
     Spec("sim.feed_forward", bool, "the setpoints' velocities and accelerations feed the simulated servo loops too"),
     Spec("sim.joint_names", list, "the simulated actuators x, y, z in the setpoints", **RO),
     Spec("sim.home", "floats", "platform position (m) of the simulated robot when the node starts", **RO),
-    Spec("sim.joint_states_rate_hz", float, "rate of the simulated drive's joint_states (Hz), its actuators' actual "
-         "positions; 0 = none", 0.0, 1000.0, **RO),
-    Spec("sim.natural_frequency", float, "true k of the simulated object (rad/s), one linear mode of tip participation 1; "
-         "0 = the beam's modes (sim.modes, sim.large_deflection)", 0.0, 1e4),
+    Spec(
+        "sim.joint_states_rate_hz",
+        float,
+        "rate of the simulated drive's joint_states (Hz), its actuators' actual positions; 0 = none",
+        0.0,
+        1000.0,
+        **RO,
+    ),
+    Spec(
+        "sim.natural_frequency",
+        float,
+        "true k of the simulated object (rad/s), one linear mode of tip participation 1; "
+        "0 = the beam's modes (sim.modes, sim.large_deflection)",
+        0.0,
+        1e4,
+    ),
     Spec("sim.modes", int, "bending modes of the beam simulated (with sim.natural_frequency 0)", 1, 6),
-    Spec("sim.large_deflection", bool, "the beam's first mode at large deflection (elastica; with sim.natural_frequency 0)"),
+    Spec(
+        "sim.large_deflection",
+        bool,
+        "the beam's first mode at large deflection (elastica; with sim.natural_frequency 0)",
+    ),
     Spec("sim.tip_mass", float, "tip mass (kg)", 0.0, 1e3),
     *params.beam_specs("sim.beam."),
     Spec("sim.damping_ratio", float, "damping ratio of the object", 0.0, 0.99),
@@ -73,17 +111,27 @@ def rig_config(p: dict) -> RigConfig:
     if k == 0.0:
         beam = CantileverBeam(*params.beam_values(p, "sim.beam.", p["sim.tip_mass"]))
         k = beam.natural_frequency
-    return RigConfig(natural_frequency=k, damping_ratio=float(p["sim.damping_ratio"]),
-                     direction=tuple(float(x) for x in p["sim.direction"]), noise_std=float(p["sim.noise_std"]),
-                     bias=float(p["sim.bias"]), quantize=bool(p["sim.quantize"]), seed=int(p["sim.seed"]),
-                     servo_bandwidth_hz=float(p["sim.servo_bandwidth_hz"]), feed_forward=bool(p["sim.feed_forward"]),
-                     beam=beam, modes=int(p["sim.modes"]), large_deflection=bool(p["sim.large_deflection"]))
+    return RigConfig(
+        natural_frequency=k,
+        damping_ratio=float(p["sim.damping_ratio"]),
+        direction=tuple(float(x) for x in p["sim.direction"]),
+        noise_std=float(p["sim.noise_std"]),
+        bias=float(p["sim.bias"]),
+        quantize=bool(p["sim.quantize"]),
+        seed=int(p["sim.seed"]),
+        servo_bandwidth_hz=float(p["sim.servo_bandwidth_hz"]),
+        feed_forward=bool(p["sim.feed_forward"]),
+        beam=beam,
+        modes=int(p["sim.modes"]),
+        large_deflection=bool(p["sim.large_deflection"]),
+    )
 
 
 def sensor(p: dict) -> SensorModel:
     """The FA101 of the sensor values."""
-    return SensorModel(sensitivity_v_per_g=float(p["sensitivity_v_per_g"]), offset_v=float(p["offset_v"]),
-                       range_g=float(p["range_g"]))
+    return SensorModel(
+        sensitivity_v_per_g=float(p["sensitivity_v_per_g"]), offset_v=float(p["offset_v"]), range_g=float(p["range_g"])
+    )
 
 
 def refusal(new: dict) -> str | None:

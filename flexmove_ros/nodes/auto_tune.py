@@ -33,8 +33,13 @@ class AutoTune:
             return
         self._expected.discard(report.name)
         log = self._node.get_logger()
-        evidence = tuning_evidence(values_of(report), level_of(report.level) == status.ERROR,
-                                   report.message, self._p("tune.min_fit_quality"), self._p("tune.min_amplitude_mm"))
+        evidence = tuning_evidence(
+            values_of(report),
+            level_of(report.level) == status.ERROR,
+            report.message,
+            self._p("tune.min_fit_quality"),
+            self._p("tune.min_amplitude_mm"),
+        )
         if isinstance(evidence, str):
             log.info(f"auto_tune: {report.name}: no update, {evidence}")
             return
@@ -53,13 +58,16 @@ class AutoTune:
         self._pending.clear()
         step, k_old, z_old = self._p("tune.max_step"), self._p("natural_frequency"), self._p("damping_ratio")
         k_new, z_new = tuned(k_old, z_old, ev, step)
-        results = self._node.set_parameters([Parameter("natural_frequency", value=float(k_new)),
-                                             Parameter("damping_ratio", value=float(z_new))])
+        results = self._node.set_parameters(
+            [Parameter("natural_frequency", value=float(k_new)), Parameter("damping_ratio", value=float(z_new))]
+        )
         log = self._node.get_logger()
         if all(r.successful for r in results):
-            log.info(f"auto_tune: natural_frequency {k_old:.6g} -> {k_new:.6g} rad/s, damping_ratio {z_old:.4g} -> "
-                     f"{z_new:.4g} (evidence: {name} identified k = {ev.natural_frequency:.6g} rad/s, zeta = "
-                     f"{ev.damping_ratio:.4g}, R^2 = {ev.r2:.4f}, residual ±{ev.amplitude_mm:.3g} mm; step bound "
-                     f"{100 * step:g} %)")
+            log.info(
+                f"auto_tune: natural_frequency {k_old:.6g} -> {k_new:.6g} rad/s, damping_ratio {z_old:.4g} -> "
+                f"{z_new:.4g} (evidence: {name} identified k = {ev.natural_frequency:.6g} rad/s, zeta = "
+                f"{ev.damping_ratio:.4g}, R^2 = {ev.r2:.4f}, residual ±{ev.amplitude_mm:.3g} mm; step bound "
+                f"{100 * step:g} %)"
+            )
         else:
             log.warning(f"auto_tune: update refused: {'; '.join(r.reason for r in results)}")

@@ -5,7 +5,6 @@ from __future__ import annotations
 from array import array
 
 import numpy as np
-
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
 from nav_msgs.msg import Path
@@ -61,9 +60,11 @@ def path_message(frame_id: str, stamp_ns: int, stamps, positions) -> Path:
     poses = [
         _pose_stamped(
             header=_header(stamp=_time(sec=ns // NS, nanosec=ns % NS), frame_id=frame_id),
-            pose=_pose(position=_point(x=x, y=y, z=z), orientation=identity))
-        for ns, (x, y, z) in zip(np.asarray(stamps, dtype=np.int64).tolist(),
-                                 np.asarray(positions, dtype=float).reshape(-1, 3).tolist())
+            pose=_pose(position=_point(x=x, y=y, z=z), orientation=identity),
+        )
+        for ns, (x, y, z) in zip(
+            np.asarray(stamps, dtype=np.int64).tolist(), np.asarray(positions, dtype=float).reshape(-1, 3).tolist()
+        )
     ]
     return Path(header=Header(frame_id=frame_id, stamp=stamp(stamp_ns)), poses=poses)
 
@@ -73,11 +74,19 @@ def joint_trajectory_message(joint_names, start_ns: int, t, positions, velocitie
     offsets = stamps_ns(0, t, t[0]).tolist()
     empty = array("d")
     points = [
-        _jt_point(positions=array("d", p), velocities=array("d", v), accelerations=array("d", a),
-                  effort=empty, time_from_start=_duration(sec=ns // NS, nanosec=ns % NS))
-        for ns, p, v, a in zip(offsets, np.asarray(positions, dtype=float).tolist(),
-                               np.asarray(velocities, dtype=float).tolist(),
-                               np.asarray(accelerations, dtype=float).tolist())
+        _jt_point(
+            positions=array("d", p),
+            velocities=array("d", v),
+            accelerations=array("d", a),
+            effort=empty,
+            time_from_start=_duration(sec=ns // NS, nanosec=ns % NS),
+        )
+        for ns, p, v, a in zip(
+            offsets,
+            np.asarray(positions, dtype=float).tolist(),
+            np.asarray(velocities, dtype=float).tolist(),
+            np.asarray(accelerations, dtype=float).tolist(),
+        )
     ]
     return JointTrajectory(header=Header(stamp=stamp(start_ns)), joint_names=list(joint_names), points=points)
 
@@ -107,8 +116,9 @@ def plan_request_points(request, frame_id: str):
     start = None
     if request.start.header.frame_id:
         if request.start.header.frame_id != frame_id:
-            raise ValueError(f"start frame_id {request.start.header.frame_id!r} is not the planner's frame "
-                             f"{frame_id!r}")
+            raise ValueError(
+                f"start frame_id {request.start.header.frame_id!r} is not the planner's frame {frame_id!r}"
+            )
         p = request.start.pose.position
         start = np.array([p.x, p.y, p.z], dtype=float)
         if not np.all(np.isfinite(start)):

@@ -52,23 +52,64 @@ class MonitorNode(Node):
         D(self, "axis", d["axis"], "component of the Imu's linear_acceleration to use: x | y | z")
         D(self, "filter.order", int(d["filter.order"]), "Butterworth order", lo=1, hi=16)
         D(self, "filter.cutoff_hz", float(d["filter.cutoff_hz"]), "Butterworth cut-off (Hz)", lo=0.01, hi=1e5)
-        D(self, "natural_frequency", float(d["natural_frequency"]),
-          "k (rad/s) for a move whose planned_move record is unknown (else the move's own k is used), and "
-          "when identification fails", lo=1e-3, hi=1e4)
-        D(self, "sensor_direction", [float(x) for x in d["sensor_direction"]],
-          "direction in the robot frame along which the sensor's axis measures (for the motion check)")
-        D(self, "window_s", float(d["window_s"]),
-          "evaluation window after each move (s); 0 = window_periods natural periods", lo=0.0, hi=MAX_WINDOW_S)
-        D(self, "window_periods", float(d["window_periods"]), "window length in natural periods when window_s is 0",
-          lo=1.0, hi=1000.0)
+        D(
+            self,
+            "natural_frequency",
+            float(d["natural_frequency"]),
+            "k (rad/s) for a move whose planned_move record is unknown (else the move's own k is used), and "
+            "when identification fails",
+            lo=1e-3,
+            hi=1e4,
+        )
+        D(
+            self,
+            "sensor_direction",
+            [float(x) for x in d["sensor_direction"]],
+            "direction in the robot frame along which the sensor's axis measures (for the motion check)",
+        )
+        D(
+            self,
+            "window_s",
+            float(d["window_s"]),
+            "evaluation window after each move (s); 0 = window_periods natural periods",
+            lo=0.0,
+            hi=MAX_WINDOW_S,
+        )
+        D(
+            self,
+            "window_periods",
+            float(d["window_periods"]),
+            "window length in natural periods when window_s is 0",
+            lo=1.0,
+            hi=1000.0,
+        )
         D(self, "threshold_mm", float(d["threshold_mm"]), "amplitude above which a move is WARN (mm)", lo=0.0, hi=1e4)
-        D(self, "min_fit_quality", float(d["min_fit_quality"]), "R^2 below which identification gives NaN",
-          lo=0.0, hi=1.0)
-        D(self, "mode1_ratio", float(d["mode1_ratio"]), "the window filtered again, zero-phase, at this many times the "
-          "move's k (as Hz): the residual is mode 1's alone, higher modes reported apart; 0 = every mode through the "
-          "filter", lo=0.0, hi=100.0)
-        D(self, "stale_after_s", float(d["stale_after_s"]),
-          "wait this long past a window's end for its samples before reporting missing data (s)", lo=0.01, hi=600.0)
+        D(
+            self,
+            "min_fit_quality",
+            float(d["min_fit_quality"]),
+            "R^2 below which identification gives NaN",
+            lo=0.0,
+            hi=1.0,
+        )
+        D(
+            self,
+            "mode1_ratio",
+            float(d["mode1_ratio"]),
+            "the window filtered again, zero-phase, at this many times the "
+            "move's k (as Hz): the residual is mode 1's alone, higher modes reported apart; 0 = every mode through the "
+            "filter",
+            lo=0.0,
+            hi=100.0,
+        )
+        D(
+            self,
+            "stale_after_s",
+            float(d["stale_after_s"]),
+            "wait this long past a window's end for its samples before reporting missing data (s)",
+            lo=0.01,
+            hi=600.0,
+        )
         self._state = ObjectState(self, d, self.get_parameter("natural_frequency").value)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -108,15 +149,29 @@ class MonitorNode(Node):
         self.create_timer(1.0, self._evaluate_late)  # windows whose samples never came
         self.create_timer(1.0, self._publish_state_diagnostics)
         self.get_logger().info(
-            f"monitor ready: {self.resolve_topic_name('accel')} -> {self.resolve_topic_name('residual_oscillation')}")
+            f"monitor ready: {self.resolve_topic_name('accel')} -> {self.resolve_topic_name('residual_oscillation')}"
+        )
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, changes):
-        new = params.merged(self, ("axis", "filter.order", "filter.cutoff_hz", "natural_frequency",
-                                   "sensor_direction", "window_s", "window_periods"), changes)
+        new = params.merged(
+            self,
+            (
+                "axis",
+                "filter.order",
+                "filter.cutoff_hz",
+                "natural_frequency",
+                "sensor_direction",
+                "window_s",
+                "window_periods",
+            ),
+            changes,
+        )
         if not new["window_s"] and new["window_periods"] * 2 * math.pi / new["natural_frequency"] > MAX_WINDOW_S:
-            return params.refuse(f"window_periods {new['window_periods']:g} of k = {new['natural_frequency']:g} rad/s "
-                                 f"last more than {MAX_WINDOW_S:g} s, more than this monitor keeps with a move")
+            return params.refuse(
+                f"window_periods {new['window_periods']:g} of k = {new['natural_frequency']:g} rad/s "
+                f"last more than {MAX_WINDOW_S:g} s, more than this monitor keeps with a move"
+            )
         if new["axis"] not in AXES:
             return params.refuse(f"axis must be x, y or z, got {new['axis']!r}")
         d = new["sensor_direction"]
@@ -149,8 +204,9 @@ class MonitorNode(Node):
         lost = self._gaps.add(info)
         if lost:
             self._losses = self._losses[-999:] + [(ns, lost)]
-            self.get_logger().error(f"{lost} accelerometer samples were lost in transport before {ns} ns",
-                                    throttle_duration_sec=2.0)
+            self.get_logger().error(
+                f"{lost} accelerometer samples were lost in transport before {ns} ns", throttle_duration_sec=2.0
+            )
         if frame != self._frame:
             self._frame, self._wire = frame, ImuWire(frame)
         self._pending.append((ns, accel[self._axis]))
@@ -178,8 +234,10 @@ class MonitorNode(Node):
             if not np.all(sane):
                 bad = int(np.count_nonzero(~sane))
                 self._implausible += bad
-                self.get_logger().warning(f"{bad} accelerometer samples {why_not(int(t[~sane][0]), time.time_ns())}: "
-                                          "dropped", throttle_duration_sec=5.0)
+                self.get_logger().warning(
+                    f"{bad} accelerometer samples {why_not(int(t[~sane][0]), time.time_ns())}: dropped",
+                    throttle_duration_sec=5.0,
+                )
                 keep &= sane
             if self._last_raw_ns is not None:
                 keep &= t > self._last_raw_ns  # drop repeats and reordering
@@ -198,8 +256,9 @@ class MonitorNode(Node):
             self._ring = SampleRing(int(BUFFER_S * self._fs) + 1)
             self.get_logger().info(f"accelerometer at {self._fs:.1f} Hz")
         if self._filter is None:
-            sos = butter_lowpass(self.get_parameter("filter.order").value,
-                                 self.get_parameter("filter.cutoff_hz").value, self._fs)
+            sos = butter_lowpass(
+                self.get_parameter("filter.order").value, self.get_parameter("filter.cutoff_hz").value, self._fs
+            )
             self._filter = StreamingFilter(sos)
         y = self._filter.process(x)
         self._ring.extend(t, x, y)
@@ -243,7 +302,9 @@ class MonitorNode(Node):
             v = values_of(st)
             if "setpoints_lost" in v and "setpoints_late" in v:
                 try:
-                    missed = int(v["setpoints_lost"]) + int(v["setpoints_late"]) + int(v.get("setpoints_interleaved", 0))
+                    missed = (
+                        int(v["setpoints_lost"]) + int(v["setpoints_late"]) + int(v.get("setpoints_interleaved", 0))
+                    )
                 except ValueError:
                     continue
                 with self._lock:
@@ -262,8 +323,12 @@ class MonitorNode(Node):
         return info.end_ns if info is not None else move.end_ns
 
     def _bounds(self, move: Move) -> tuple[int, int]:
-        return window.window_bounds(self._end_ns(move), self._move_k(move)[0], self.get_parameter("window_s").value,
-                                    self.get_parameter("window_periods").value)
+        return window.window_bounds(
+            self._end_ns(move),
+            self._move_k(move)[0],
+            self.get_parameter("window_s").value,
+            self.get_parameter("window_periods").value,
+        )
 
     def _evaluate_due(self) -> None:
         if not self._moves:
@@ -281,12 +346,26 @@ class MonitorNode(Node):
     def _publish_state_diagnostics(self) -> None:
         with self._lock:
             values = self._state.values(time.monotonic())
-            values.update(samples_lost=self._gaps.missing, samples_received=self._gaps.received,
-                          samples_implausible=self._implausible)
+            values.update(
+                samples_lost=self._gaps.missing,
+                samples_received=self._gaps.received,
+                samples_implausible=self._implausible,
+            )
         level = diag.OK if values["estimate"] == "ok" else diag.WARN
-        self._diag_pub.publish(diag.array(self, [diag.status(
-            f"{self.get_name()}: object state", self.get_fully_qualified_name(), level,
-            f"object state: {values['estimate']}", values)]))
+        self._diag_pub.publish(
+            diag.array(
+                self,
+                [
+                    diag.status(
+                        f"{self.get_name()}: object state",
+                        self.get_fully_qualified_name(),
+                        level,
+                        f"object state: {values['estimate']}",
+                        values,
+                    )
+                ],
+            )
+        )
 
     def close(self) -> None:
         self._tap.close()
@@ -296,11 +375,15 @@ class MonitorNode(Node):
         window's start), or None."""
         first = self._first_ns
         if first is not None and first > t_from - round(FILTER_SETTLE_S * NS):
-            return (f"not evaluated: this monitor's samples begin {(first - t_from) * 1e-9:+.2f} s from the start of "
-                    "the move's window (the monitor started after the move), not a fault of the accelerometer")
+            return (
+                f"not evaluated: this monitor's samples begin {(first - t_from) * 1e-9:+.2f} s from the start of "
+                "the move's window (the monitor started after the move), not a fault of the accelerometer"
+            )
         if first is None and self._end_ns(move) < self._started_ns:
-            return (f"not evaluated: the move ended {(self._started_ns - self._end_ns(move)) * 1e-9:.2f} s before this "
-                    "monitor started")
+            return (
+                f"not evaluated: the move ended {(self._started_ns - self._end_ns(move)) * 1e-9:.2f} s before this "
+                "monitor started"
+            )
         return None
 
     def _overlap(self, move: Move, t_to: int) -> str | None:
@@ -309,9 +392,11 @@ class MonitorNode(Node):
         if not starts:
             return None
         nxt = min(starts)
-        return (f"invalid: the evaluation window overlaps the next move ({move_name(nxt)} starts "
-                f"{(nxt - self._end_ns(move)) * 1e-9:.2f} s after this one ended, inside the "
-                f"{(t_to - self._end_ns(move)) * 1e-9:.2f} s window): its swing is not this move's residual")
+        return (
+            f"invalid: the evaluation window overlaps the next move ({move_name(nxt)} starts "
+            f"{(nxt - self._end_ns(move)) * 1e-9:.2f} s after this one ended, inside the "
+            f"{(t_to - self._end_ns(move)) * 1e-9:.2f} s window): its swing is not this move's residual"
+        )
 
     def _loss_problem(self, move: Move, t, t_to: int) -> str | None:
         """Why the move's result is invalid because something was lost on the way, or None."""
@@ -323,12 +408,16 @@ class MonitorNode(Node):
             return f"invalid: {gaps} accelerometer samples missing during the move or its window (gaps in their stamps)"
         missed = sum(self._rig_missed.values()) - move.rig_missed
         if missed > 0:
-            return (f"invalid: the simulated robot missed {missed} setpoints (lost in transport, late, or refused "
-                    "as two streams interleaved) during the move")
+            return (
+                f"invalid: the simulated robot missed {missed} setpoints (lost in transport, late, or refused "
+                "as two streams interleaved) during the move"
+            )
         info = self._infos.get(move.start_ns)
         if info is not None and info.stalled_s > 0:
-            return (f"invalid: the stream fell {info.stalled_s * 1e3:.0f} ms behind, beyond its look-ahead: the robot "
-                    "held its setpoint instead of following the plan")
+            return (
+                f"invalid: the stream fell {info.stalled_s * 1e3:.0f} ms behind, beyond its look-ahead: the robot "
+                "held its setpoint instead of following the plan"
+            )
         return None
 
     def _report(self, move: Move, t_from: int, t_to: int) -> None:
@@ -341,15 +430,27 @@ class MonitorNode(Node):
             filt = np.zeros(0)
         else:
             t, _, filt = self._ring.window(min(t_from, move.start_ns), t_to)
-        result = window.evaluate(t, filt, t_from, t_to, self._fs or float("nan"), k,
-                                 min_r2=self.get_parameter("min_fit_quality").value,
-                                 mode1_ratio=self.get_parameter("mode1_ratio").value)
-        problem = self._missed(move, t_from) or result.problem or self._loss_problem(move, t, t_to) or \
-            self._overlap(move, t_to)
+        result = window.evaluate(
+            t,
+            filt,
+            t_from,
+            t_to,
+            self._fs or float("nan"),
+            k,
+            min_r2=self.get_parameter("min_fit_quality").value,
+            mode1_ratio=self.get_parameter("mode1_ratio").value,
+        )
+        problem = (
+            self._missed(move, t_from)
+            or result.problem
+            or self._loss_problem(move, t, t_to)
+            or self._overlap(move, t_to)
+        )
         info = self._infos.get(move.start_ns)
         if problem is None and info is not None:
-            expected = window.expected_motion(info.peak_acceleration, info.direction,
-                                              self.get_parameter("sensor_direction").value)
+            expected = window.expected_motion(
+                info.peak_acceleration, info.direction, self.get_parameter("sensor_direction").value
+            )
             problem, motion = window.motion_problem(t, filt, move.start_ns, end_ns, expected)
             values.update(motion_accel=motion, expected_motion_accel=expected)
         if problem is not None:  # no residual; a move this monitor started too late for is no failure
@@ -361,15 +462,28 @@ class MonitorNode(Node):
             values.update(m.as_dict())
             threshold = self.get_parameter("threshold_mm").value
             level = diag.OK if m.amplitude_mm <= threshold else diag.WARN
-            of = (f"mode 1, higher modes {m.higher_rms_accel:.3g} m/s^2 rms apart" if math.isfinite(m.mode1_cutoff_hz)
-                  else "every mode through the filter")
-            message = (f"residual ±{m.amplitude_mm:.3f} mm ({of}; {'at rest' if level == diag.OK else 'above'} "
-                       f"threshold {threshold:g} mm), "
-                       + (f"{m.frequency_hz:.4f} Hz, zeta {m.damping_ratio:.4f}"
-                          if math.isfinite(m.frequency_hz) else "frequency not identified (below noise)"))
+            of = (
+                f"mode 1, higher modes {m.higher_rms_accel:.3g} m/s^2 rms apart"
+                if math.isfinite(m.mode1_cutoff_hz)
+                else "every mode through the filter"
+            )
+            message = (
+                f"residual ±{m.amplitude_mm:.3f} mm ({of}; {'at rest' if level == diag.OK else 'above'} "
+                f"threshold {threshold:g} mm), "
+                + (
+                    f"{m.frequency_hz:.4f} Hz, zeta {m.damping_ratio:.4f}"
+                    if math.isfinite(m.frequency_hz)
+                    else "frequency not identified (below noise)"
+                )
+            )
             self.get_logger().info(f"{move.name} ({duration:.3f} s): {message}")
-        status = diag.status(move.name, self.get_fully_qualified_name(), level, message,
-                             {**{k: diag.number(v) for k, v in values.items()}, "k_source": k_source})
+        status = diag.status(
+            move.name,
+            self.get_fully_qualified_name(),
+            level,
+            message,
+            {**{k: diag.number(v) for k, v in values.items()}, "k_source": k_source},
+        )
         self._status_pub.publish(status)
         self._diag_pub.publish(diag.array(self, [status]))
 

@@ -33,15 +33,38 @@ EVERY = 3  # the estimate takes every third raw sample (500 Hz from the FA101's 
 
 TABLE = (
     Spec("estimate.rate_hz", float, "rate of object_state (Hz)", 1.0, 1000.0, read_only=True),
-    Spec("estimate.accel_noise_std", float, "the accelerometer's white noise for the estimate (m/s^2); 0 = measured "
-         "from the first second of raw samples", 0.0, 100.0, read_only=True),
-    Spec("estimate.input_noise_std", float, "how far the base's acceleration may stray from the plan at rest (m/s^2)",
-         0.0, 100.0, read_only=True),
-    Spec("estimate.input_noise_ratio", float, "and, beyond that, this fraction of the planned acceleration (a servo "
-         "lags its setpoints)", 0.0, 10.0, read_only=True),
+    Spec(
+        "estimate.accel_noise_std",
+        float,
+        "the accelerometer's white noise for the estimate (m/s^2); 0 = measured from the first second of raw samples",
+        0.0,
+        100.0,
+        read_only=True,
+    ),
+    Spec(
+        "estimate.input_noise_std",
+        float,
+        "how far the base's acceleration may stray from the plan at rest (m/s^2)",
+        0.0,
+        100.0,
+        read_only=True,
+    ),
+    Spec(
+        "estimate.input_noise_ratio",
+        float,
+        "and, beyond that, this fraction of the planned acceleration (a servo lags its setpoints)",
+        0.0,
+        10.0,
+        read_only=True,
+    ),
     Spec("estimate.damping_ratio", float, "damping ratio until a planned_move record gives the object's", 0.0, 0.99),
-    Spec("estimate.max_consistency", float, "mean normalised innovation above which the estimate has diverged "
-         "(about 1 when the model holds)", 1.0, 1e6),
+    Spec(
+        "estimate.max_consistency",
+        float,
+        "mean normalised innovation above which the estimate has diverged (about 1 when the model holds)",
+        1.0,
+        1e6,
+    ),
 )
 
 
@@ -103,9 +126,13 @@ class ObjectState:
 
     def _make(self) -> None:
         k, z = self._model
-        self._filter = OscillationEstimator(k, z, self._noise,
-                                            self._p("estimate.input_noise_std"),
-                                            input_noise_ratio=self._p("estimate.input_noise_ratio"))
+        self._filter = OscillationEstimator(
+            k,
+            z,
+            self._noise,
+            self._p("estimate.input_noise_std"),
+            input_noise_ratio=self._p("estimate.input_noise_ratio"),
+        )
 
     def samples(self, t_ns, accel, wall: float) -> None:
         """A batch of raw tip accelerations (along the sensor's axis) at the stamps ``t_ns``."""
@@ -117,9 +144,11 @@ class ObjectState:
             # no smaller than a 16-bit ADC step of the FA101's +-5 g over 10 V (a noiseless simulation)
             self._noise = max(white_noise_std(self._noise_samples), 1e-4)
             self._noise_samples = []
-            self._node.get_logger().info(f"object_state: the accelerometer's white noise is {self._noise:.3g} m/s^2 "
-                                         f"(measured from the first {NOISE_SAMPLES} samples; "
-                                         "estimate.accel_noise_std sets it instead)")
+            self._node.get_logger().info(
+                f"object_state: the accelerometer's white noise is {self._noise:.3g} m/s^2 "
+                f"(measured from the first {NOISE_SAMPLES} samples; "
+                "estimate.accel_noise_std sets it instead)"
+            )
         if self._filter is None:
             self._make()
         if self._epoch is None:
@@ -133,13 +162,18 @@ class ObjectState:
         """The estimate and why it may not be used (None when it may)."""
         est = None if self._filter is None else self._filter.estimate()
         if est is None:
-            return None, ("measuring the accelerometer's noise" if self._noise is None and self._noise_samples
-                          else "no sample yet")
+            return None, (
+                "measuring the accelerometer's noise"
+                if self._noise is None and self._noise_samples
+                else "no sample yet"
+            )
         if now_wall - self._last_sample_wall > stale_s:
             return est, f"no sample for {now_wall - self._last_sample_wall:.2f} s"
         if not est.consistency <= self._p("estimate.max_consistency"):
-            return est, (f"diverged: consistency {est.consistency:.3g} above {self._p('estimate.max_consistency'):g} "
-                         "(the object is not what the model says)")
+            return est, (
+                f"diverged: consistency {est.consistency:.3g} above {self._p('estimate.max_consistency'):g} "
+                "(the object is not what the model says)"
+            )
         return est, None
 
     def publish_due(self, now_wall: float) -> None:
@@ -156,14 +190,27 @@ class ObjectState:
         if why is not None or name is None:
             return
         stamp = self._epoch + round(est.t * NS)
-        self._pub.publish(JointState(header=Header(stamp=convert.stamp(stamp)), name=[name], position=[est.x],
-                                     velocity=[est.v], effort=[est.x_std]))
+        self._pub.publish(
+            JointState(
+                header=Header(stamp=convert.stamp(stamp)),
+                name=[name],
+                position=[est.x],
+                velocity=[est.v],
+                effort=[est.x_std],
+            )
+        )
 
     def values(self, now_wall: float) -> dict:
         """Diagnostics of the estimate."""
         est, why = self.current(now_wall, self._p("stale_after_s"))
         if est is None:
             return {"estimate": why}
-        return {"estimate": why or "ok", "accel_noise_std": f"{self._noise:.3g}", "amplitude_mm": f"{est.amplitude * 1e3:.4g}",
-                "x_std_mm": f"{est.x_std * 1e3:.3g}", "v_std_mm_s": f"{est.v_std * 1e3:.3g}",
-                "consistency": f"{est.consistency:.3g}", "k_estimate": f"{est.natural_frequency:.6g}"}
+        return {
+            "estimate": why or "ok",
+            "accel_noise_std": f"{self._noise:.3g}",
+            "amplitude_mm": f"{est.amplitude * 1e3:.4g}",
+            "x_std_mm": f"{est.x_std * 1e3:.3g}",
+            "v_std_mm_s": f"{est.v_std * 1e3:.3g}",
+            "consistency": f"{est.consistency:.3g}",
+            "k_estimate": f"{est.natural_frequency:.6g}",
+        }

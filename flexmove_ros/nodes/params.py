@@ -47,8 +47,15 @@ class Spec:
 def declare_table(node, defaults: dict, table) -> None:
     """Declare every parameter of ``table`` (Specs) with its default from ``defaults``."""
     for spec in table:
-        declare(node, spec.name, spec.default(defaults[spec.name]), spec.description, lo=spec.lo, hi=spec.hi,
-                read_only=spec.read_only)
+        declare(
+            node,
+            spec.name,
+            spec.default(defaults[spec.name]),
+            spec.description,
+            lo=spec.lo,
+            hi=spec.hi,
+            read_only=spec.read_only,
+        )
 
 
 def values(node, names) -> dict:
@@ -88,8 +95,10 @@ BEAM_SHAPE = ("length", "width", "thickness", "youngs_modulus", "density")
 
 def beam_specs(prefix: str) -> tuple:
     """The beam's geometry and material (SI) and its tip's rotary inertia, as parameters under ``prefix``."""
-    return (*(Spec(f"{prefix}{name}", float, f"beam {name} (SI)", 1e-12, 1e15) for name in BEAM_SHAPE),
-            Spec(f"{prefix}tip_inertia", float, "the tip mass's rotary inertia about its centre (kg m^2)", 0.0, 1e3))
+    return (
+        *(Spec(f"{prefix}{name}", float, f"beam {name} (SI)", 1e-12, 1e15) for name in BEAM_SHAPE),
+        Spec(f"{prefix}tip_inertia", float, "the tip mass's rotary inertia about its centre (kg m^2)", 0.0, 1e3),
+    )
 
 
 def beam_values(p: dict, prefix: str, tip_mass: float) -> tuple:
@@ -104,9 +113,13 @@ def declare_robot(node, defaults: dict, read_only: bool) -> None:
 
     for name in ROBOT_KEYS:
         value = defaults[name]
-        declare(node, name, [float(x) for x in value] if isinstance(value, list) else float(value),
-                "Orthoglide geometry (m; transmission bounds unitless), see config/orthoglide.yaml",
-                read_only=read_only)
+        declare(
+            node,
+            name,
+            [float(x) for x in value] if isinstance(value, list) else float(value),
+            "Orthoglide geometry (m; transmission bounds unitless), see config/orthoglide.yaml",
+            read_only=read_only,
+        )
 
 
 MAX_STRING_CHARS = 1024  # a string parameter, or one item of a string array (a frame id, a path)
@@ -147,8 +160,9 @@ def _set_parameters(node, request, response):
         try:
             param = Parameter.from_parameter_msg(msg)
             why = oversized(msg.name, param.value)
-            result = SetParametersResult(successful=False, reason=why) if why else \
-                node.set_parameters_atomically([param])
+            result = (
+                SetParametersResult(successful=False, reason=why) if why else node.set_parameters_atomically([param])
+            )
         except (ParameterNotDeclaredException, ValueError, TypeError) as exc:
             result = SetParametersResult(successful=False, reason=f"{msg.name}: {exc}")
         response.results.append(result)
@@ -162,8 +176,9 @@ def _set_parameters_atomically(node, request, response):
     try:
         params = [Parameter.from_parameter_msg(m) for m in request.parameters]
         why = next((w for w in (oversized(p.name, p.value) for p in params) if w), None)
-        response.result = SetParametersResult(successful=False, reason=why) if why else \
-            node.set_parameters_atomically(params)
+        response.result = (
+            SetParametersResult(successful=False, reason=why) if why else node.set_parameters_atomically(params)
+        )
     except (ParameterNotDeclaredException, ValueError, TypeError) as exc:
         response.result = SetParametersResult(successful=False, reason=str(exc))
     return response
@@ -194,6 +209,7 @@ def _answering(node, srv, callback):
         return fresh
 
     if inspect.iscoroutinefunction(callback):  # answered when it is done; the executor goes on meanwhile
+
         async def call_async(request, response):
             try:
                 return await callback(request, response)
@@ -217,7 +233,7 @@ def spin_guarded(node, executor) -> None:
     while True:
         try:
             executor.spin_once(timeout_sec=0.5)
-        except Exception as exc:  # noqa: BLE001 - no input may kill a node
+        except Exception as exc:
             from rclpy.executors import ExternalShutdownException
 
             if isinstance(exc, ExternalShutdownException):
@@ -269,6 +285,6 @@ def run_node(factory, name: str, args=None) -> None:
                 pass
             try:
                 node.destroy_node()
-            except Exception:  # noqa: BLE001 - the context is already gone: nothing left to release
+            except Exception:  # noqa: BLE001, S110 - the context is already gone: nothing left to release
                 pass
         rclpy.try_shutdown()

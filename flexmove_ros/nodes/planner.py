@@ -74,8 +74,9 @@ class PlannerNode(Node):
         # joint_states and object_state arrive at 50 Hz: taken by a thread of their own, the newest of
         # each batch, so that they never wake the executor (see tap.RawTap.subscribe_latest)
         self._state_tap = RawTap(self.get_name() + "_states", self.get_namespace(), 0.02)
-        self._state_tap.subscribe_latest(JointState, self.resolve_topic_name("joint_states"), qos_profile_sensor_data,
-                                         self._on_joint_states)
+        self._state_tap.subscribe_latest(
+            JointState, self.resolve_topic_name("joint_states"), qos_profile_sensor_data, self._on_joint_states
+        )
         # planned_trajectory is published from this guard condition, after the reply that started it
         self._planned_wake = self.create_guard_condition(self._publish_pending)
         self._diag_wake = self.create_guard_condition(self._publish_diagnostics)  # a plan's, after its reply
@@ -87,18 +88,29 @@ class PlannerNode(Node):
         self.create_service(Trigger, "execute", self._on_execute, qos_profile=qos.SERVICES)
 
         self._tuner = AutoTune(self, lambda: self._stream.active is None)
-        self._ringing = RingingStart(self, lambda cb: self._state_tap.subscribe_latest(
-            JointState, self.resolve_topic_name("object_state"), qos_profile_sensor_data, cb))
+        self._ringing = RingingStart(
+            self,
+            lambda cb: self._state_tap.subscribe_latest(
+                JointState, self.resolve_topic_name("object_state"), qos_profile_sensor_data, cb
+            ),
+        )
         self.create_service(Trigger, "settle", self._on_settle, qos_profile=qos.SERVICES)
-        self._stream = StreamProcess(streamer.StreamerConfig(
-            node_name=self.get_name() + "_stream", namespace=self.get_namespace(),
-            topic=self.resolve_topic_name("joint_trajectory"), joint_names=self._joint_names,
-            realtime_priority=int(self._p("realtime_priority"))), self.get_logger(), self._on_done)
+        self._stream = StreamProcess(
+            streamer.StreamerConfig(
+                node_name=self.get_name() + "_stream",
+                namespace=self.get_namespace(),
+                topic=self.resolve_topic_name("joint_trajectory"),
+                joint_names=self._joint_names,
+                realtime_priority=int(self._p("realtime_priority")),
+            ),
+            self.get_logger(),
+            self._on_done,
+        )
         self._hung_wake = self.create_guard_condition(self._on_hung)
         self._stream.watch(self.create_guard_condition(self._stream.drain).trigger, self._hung_wake.trigger)
         self.create_timer(0.5, self._stream.drain)  # a stop's answer that never comes times out
         # one stream per robot: a move streaming when another publisher appears on its topic is stopped
-        self._stream_node = (self.get_namespace().rstrip("/") + "/" + self.get_name() + "_stream")
+        self._stream_node = self.get_namespace().rstrip("/") + "/" + self.get_name() + "_stream"
         self.create_timer(0.1, self._guard_stream, callback_group=self._stop_group)
         self.create_timer(float(self._p("diagnostics_period")), self._publish_diagnostics)
         # what exists now lives as long as the node: out of the collector's way, so that a full
@@ -107,7 +119,8 @@ class PlannerNode(Node):
         gc.freeze()
         self.get_logger().info(
             f"planner ready: plan_move on {self.resolve_service_name('plan_move')}, stream on "
-            f"{self.resolve_topic_name('joint_trajectory')} at {self._p('rate_hz'):g} Hz")
+            f"{self.resolve_topic_name('joint_trajectory')} at {self._p('rate_hz'):g} Hz"
+        )
 
     def _p(self, name: str):
         return self.get_parameter(name).value
@@ -138,24 +151,30 @@ class PlannerNode(Node):
     def _plan(self, request) -> Plan:
         """The move a request asks for, planned and checked; ValueError (or PlanningError) says why not."""
         if self._stream.active is not None:
-            raise ValueError(f"move {self._stream.active.id} is streaming; call stop or wait for it to end "
-                             "(requests are not queued)")
+            raise ValueError(
+                f"move {self._stream.active.id} is streaming; call stop or wait for it to end (requests are not queued)"
+            )
         others = self._other_streams()
         if others:
-            raise ValueError(f"another node publishes on {self.resolve_topic_name('joint_trajectory')}: "
-                             f"{', '.join(others)}; one stream per robot")
+            raise ValueError(
+                f"another node publishes on {self.resolve_topic_name('joint_trajectory')}: "
+                f"{', '.join(others)}; one stream per robot"
+            )
         goal, start = convert.plan_request_points(request, self._p("frame_id"))
         current, origin = self._where.start_of(start, time.monotonic())
         length = float(np.linalg.norm(goal - current))
         if length < self._p("min_distance"):
-            raise ValueError(f"zero-length move: the goal is {length:.3g} m from the start {fmt_point(current)} m "
-                             f"(min_distance {self._p('min_distance'):g} m)")
+            raise ValueError(
+                f"zero-length move: the goal is {length:.3g} m from the start {fmt_point(current)} m "
+                f"(min_distance {self._p('min_distance'):g} m)"
+            )
         k, zeta, profile = self._p("natural_frequency"), self._p("damping_ratio"), self._p("profile")
 
         def attempt(margin_s):
             start_ns, state, axis, note = self._ringing.initial_for(profile, self._p("start_delay"), k, zeta, margin_s)
-            move = plan_move(self._robot, self._limits(), current, goal, profile,
-                             planner_params.move_settings(self._p, state, axis))
+            move = plan_move(
+                self._robot, self._limits(), current, goal, profile, planner_params.move_settings(self._p, state, axis)
+            )
             if start_ns is not None:  # from the object's predicted swing: ready before that start
                 self._ringing.in_time(start_ns)
             return start_ns, note, move
@@ -190,8 +209,9 @@ class PlannerNode(Node):
         self.get_logger().info(f"plan_move: {desc}")
         self._diag_wake.trigger()
         keep = path_samples(traj.t.size, traj.rate_hz, self._p("path_rate_hz"))
-        response.plan = convert.path_message(frame, plan.start_ns, convert.stamps_ns(plan.start_ns, traj.t[keep],
-                                                                                     traj.t[0]), traj.position[keep])
+        response.plan = convert.path_message(
+            frame, plan.start_ns, convert.stamps_ns(plan.start_ns, traj.t[keep], traj.t[0]), traj.position[keep]
+        )
         return response
 
     def _execute_last(self, start_ns: int) -> ActiveMove:
@@ -200,13 +220,21 @@ class PlannerNode(Node):
         plan.executed, plan.start_ns = True, start_ns
         self._tuner.expect(move_name(start_ns))
         self._where.moved, self._where.left_at = True, None  # the robot moves: no rest to rely on
-        active = self._stream.start(plan.traj, start_ns, plan.info, self._p("max_skip"), self._p("max_stall"),
-                                    self._p("lookahead_points"), stop_with=(self._robot, self._limits()))
+        active = self._stream.start(
+            plan.traj,
+            start_ns,
+            plan.info,
+            self._p("max_skip"),
+            self._p("max_stall"),
+            self._p("lookahead_points"),
+            stop_with=(self._robot, self._limits()),
+        )
         self._publish_later(plan)
         return active
 
-    def _publish_later(self, plan: Plan, record_only: bool = False, stopped: bool = False,
-                       stalled_s: float = 0.0) -> None:
+    def _publish_later(
+        self, plan: Plan, record_only: bool = False, stopped: bool = False, stalled_s: float = 0.0
+    ) -> None:
         self._pending = (plan, record_only, stopped, stalled_s)
         self._planned_wake.trigger()  # runs after the executor has sent the reply of this callback
 
@@ -216,8 +244,11 @@ class PlannerNode(Node):
         (plan, record_only, stopped, stalled_s), self._pending = self._pending, None
         if not record_only:  # bytes: ~50x faster than rclpy messages
             self._planned_pub.publish(trajectory_cdr.encode_move(plan.start_ns, self._joint_names, plan.traj))
-        self._move_pub.publish(status.move_record(record(plan.traj, plan.start_ns, plan.info, stopped, stalled_s),
-                                                  self.get_fully_qualified_name()))
+        self._move_pub.publish(
+            status.move_record(
+                record(plan.traj, plan.start_ns, plan.info, stopped, stalled_s), self.get_fully_qualified_name()
+            )
+        )
 
     def _on_done(self, move: ActiveMove, out: Outcome) -> None:
         """The stream has ended ``move``: where the robot is now, and how the stream went."""
@@ -230,8 +261,9 @@ class PlannerNode(Node):
         self._guarded = None
         if out.level == status.ERROR:  # ended held: its record again, with the real, earlier end
             self.get_logger().error(out.text)
-            self._publish_later(Plan(out.held, move.start_ns, move.info), record_only=True, stopped=True,
-                                stalled_s=out.stalled_s)
+            self._publish_later(
+                Plan(out.held, move.start_ns, move.info), record_only=True, stopped=True, stalled_s=out.stalled_s
+            )
         elif out.level == status.WARN:  # felt by the robot: its record again, saying how far the stream fell behind
             self.get_logger().warning(out.text)
             self._publish_later(Plan(move.traj, move.start_ns, move.info), record_only=True, stalled_s=out.stalled_s)
@@ -264,11 +296,21 @@ class PlannerNode(Node):
         try:
             if self._stream.active is not None:
                 raise ValueError(f"move {self._stream.active.id} is streaming")
-            start_ns, traj, info = self._ringing.planned_in_time(lambda margin_s: self._ringing.settle(
-                self._robot, self._limits(), lambda: self._where.start_of(None, time.monotonic()),
-                self._p("natural_frequency"), self._p("damping_ratio"), self._p("residual_tolerance_mm") * 1e-3,
-                self._p("start_delay"), self._p("rate_hz"), margin_s, max_duration=self._p("max_duration"),
-                uncertainty=self._p("settle.frequency_uncertainty")))
+            start_ns, traj, info = self._ringing.planned_in_time(
+                lambda margin_s: self._ringing.settle(
+                    self._robot,
+                    self._limits(),
+                    lambda: self._where.start_of(None, time.monotonic()),
+                    self._p("natural_frequency"),
+                    self._p("damping_ratio"),
+                    self._p("residual_tolerance_mm") * 1e-3,
+                    self._p("start_delay"),
+                    self._p("rate_hz"),
+                    margin_s,
+                    max_duration=self._p("max_duration"),
+                    uncertainty=self._p("settle.frequency_uncertainty"),
+                )
+            )
         except (PlanningError, ValueError) as exc:
             response.success, response.message = False, f"settle refused: {exc}"
         else:
@@ -315,8 +357,11 @@ class PlannerNode(Node):
             name = i.node_namespace.rstrip("/") + "/" + i.node_name
             if (own and tuple(i.endpoint_gid) == own) or (not own and name == self._stream_node):
                 continue
-            others.add(name if "_UNKNOWN_" not in name else
-                       "a node not yet named (endpoint " + "".join(f"{b:02x}" for b in i.endpoint_gid[:12]) + ")")
+            others.add(
+                name
+                if "_UNKNOWN_" not in name
+                else "a node not yet named (endpoint " + "".join(f"{b:02x}" for b in i.endpoint_gid[:12]) + ")"
+            )
         return sorted(others)
 
     async def _guard_stream(self) -> None:
@@ -326,11 +371,13 @@ class PlannerNode(Node):
         others = self._other_streams()
         if not others:
             return
-        why = (f"another node publishes on {self.resolve_topic_name('joint_trajectory')}: {', '.join(others)}; "
-               f"one stream per robot: stopping move {self._stream.active.id}")
+        why = (
+            f"another node publishes on {self.resolve_topic_name('joint_trajectory')}: {', '.join(others)}; "
+            f"one stream per robot: stopping move {self._stream.active.id}"
+        )
         self.get_logger().error(why)
         self._guarded = (self._stream.active.id, why)
-        ok, text = await self._stop_move()
+        _ok, text = await self._stop_move()
         self.get_logger().error(f"stop: {text}")
 
     # ------------------------------------------------------------------ diagnostics
@@ -338,23 +385,38 @@ class PlannerNode(Node):
         active, me, (level, problem) = self._stream.active, self.get_fully_qualified_name(), self._stream_state
         hung = self._stream.hung_text()
         measured = self._where.fresh(time.monotonic())
-        values = {**self._stream.values(), "planned_trajectory_subscribers": self._planned_pub.get_subscription_count(),
-                  "joint_states_fresh": str(measured is not None).lower(),
-                  "object_state_ignored": self._ringing.implausible,
-                  "measured_position": "" if measured is None else fmt_point(measured)}
+        values = {
+            **self._stream.values(),
+            "planned_trajectory_subscribers": self._planned_pub.get_subscription_count(),
+            "joint_states_fresh": str(measured is not None).lower(),
+            "object_state_ignored": self._ringing.implausible,
+            "measured_position": "" if measured is None else fmt_point(measured),
+        }
         if hung is not None:
             stream = status.status(f"{self.get_name()}: stream", me, status.ERROR, f"hung: {hung}", values)
         else:
-            stream = status.status(f"{self.get_name()}: stream", me, level, (f"streaming move {active.id}" if active
-                                   else "idle") + (f"; last move: {problem}" if problem else ""), values)
+            stream = status.status(
+                f"{self.get_name()}: stream",
+                me,
+                level,
+                (f"streaming move {active.id}" if active else "idle") + (f"; last move: {problem}" if problem else ""),
+                values,
+            )
         result, text, level = self._last_result
         values, plan = {"result": result, "reason": text}, self._last_plan
         if result == "OK" and plan is not None:
-            values.update({"move_start": move_id(plan.start_ns), "executed": str(plan.executed).lower(), **plan.info,
-                           "duration_s": f"{plan.traj.profile.duration:.9g}",
-                           "distance_m": f"{plan.traj.profile.distance:.9g}"})
-        last = status.status(f"{self.get_name()}: last plan", me, level,
-                             f"{result}: {text}" if result != "OK" else text, values)
+            values.update(
+                {
+                    "move_start": move_id(plan.start_ns),
+                    "executed": str(plan.executed).lower(),
+                    **plan.info,
+                    "duration_s": f"{plan.traj.profile.duration:.9g}",
+                    "distance_m": f"{plan.traj.profile.distance:.9g}",
+                }
+            )
+        last = status.status(
+            f"{self.get_name()}: last plan", me, level, f"{result}: {text}" if result != "OK" else text, values
+        )
         self._diag_pub.publish(status.array(self, [stream, last]))
 
     def close(self) -> None:

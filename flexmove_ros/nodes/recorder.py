@@ -17,8 +17,18 @@ from . import status as diag
 from .qos import KHZ_DEPTH
 from .tap import RawTap, SequenceGaps
 
-DEFAULT_TOPICS = ["joint_trajectory", "planned_trajectory", "planned_move", "accel", "accel_filtered", "residual_oscillation",
-                  "object_state", "sim/object_state", "/diagnostics", "/parameter_events"]
+DEFAULT_TOPICS = [
+    "joint_trajectory",
+    "planned_trajectory",
+    "planned_move",
+    "accel",
+    "accel_filtered",
+    "residual_oscillation",
+    "object_state",
+    "sim/object_state",
+    "/diagnostics",
+    "/parameter_events",
+]
 
 
 def message_class(type_name: str):
@@ -34,15 +44,22 @@ def default_out() -> str:
 class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__("recorder", **kwargs)
-        params.declare(self, "topics", list(DEFAULT_TOPICS), "topics to record (relative names resolve in the "
-                       "recorder's namespace)", read_only=True)
+        params.declare(
+            self,
+            "topics",
+            list(DEFAULT_TOPICS),
+            "topics to record (relative names resolve in the recorder's namespace)",
+            read_only=True,
+        )
         params.declare(self, "out", "", "bag folder to create; '' = flexmove_session/<time>/bag", read_only=True)
         out = self.get_parameter("out").value or default_out()
         if is_cut(out):  # a recorder before this one was killed: its bag is made whole, never written over
             counts = recover_bag(out)
-            raise BagError(f"{out} was cut short (a recorder killed before closing it); recovered it in place, "
-                           f"{sum(counts.values())} messages on {len(counts)} topics, readable by every tool; "
-                           "choose a new bag folder to record")
+            raise BagError(
+                f"{out} was cut short (a recorder killed before closing it); recovered it in place, "
+                f"{sum(counts.values())} messages on {len(counts)} topics, readable by every tool; "
+                "choose a new bag folder to record"
+            )
         self._writer = BagWriter(out)
         self.out = out
         self._wanted = {self.resolve_topic_name(t): t for t in self.get_parameter("topics").value}
@@ -72,21 +89,32 @@ class RecorderNode(Node):
                 self._subs[topic] = None
                 continue
             pubs = self.get_publishers_info_by_topic(topic)
-            offered = [QosSpec(history=int(p.qos_profile.history), depth=int(p.qos_profile.depth),
-                               reliability=int(p.qos_profile.reliability), durability=int(p.qos_profile.durability),
-                               liveliness=int(p.qos_profile.liveliness)) for p in pubs]
+            offered = [
+                QosSpec(
+                    history=int(p.qos_profile.history),
+                    depth=int(p.qos_profile.depth),
+                    reliability=int(p.qos_profile.reliability),
+                    durability=int(p.qos_profile.durability),
+                    liveliness=int(p.qos_profile.liveliness),
+                )
+                for p in pubs
+            ]
             latched = bool(offered) and all(q.durability == int(DurabilityPolicy.TRANSIENT_LOCAL) for q in offered)
             reliable = bool(offered) and all(q.reliability == int(ReliabilityPolicy.RELIABLE) for q in offered)
-            qos = QoSProfile(depth=KHZ_DEPTH if not latched else 100,
-                             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            qos = QoSProfile(
+                depth=KHZ_DEPTH if not latched else 100,
+                reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+            )
             self._writer.add_topic(topic, type_name, offered)
             self._gaps[topic] = SequenceGaps()
             self._single[topic] = len(pubs) == 1
             self._tap.subscribe(cls, topic, qos, self._on_message)
             self._subs[topic] = type_name
-            self.get_logger().info(f"recording {topic} ({type_name}, {'reliable' if reliable else 'best effort'}"
-                                   f"{', latched' if latched else ''})")
+            self.get_logger().info(
+                f"recording {topic} ({type_name}, {'reliable' if reliable else 'best effort'}"
+                f"{', latched' if latched else ''})"
+            )
         for topic in self._subs:  # gaps in sequence numbers mean loss only with one publisher
             self._single[topic] = self.count_publishers(topic) == 1
 
@@ -99,8 +127,10 @@ class RecorderNode(Node):
         return {t: g.missing for t, g in self._gaps.items()}
 
     def summary(self) -> str:
-        parts = [f"{t}: {n}" + (f" ({self._lost.get(t, 0)} lost)" if self._lost.get(t) else "")
-                 for t, n in sorted(self._writer.counts.items())]
+        parts = [
+            f"{t}: {n}" + (f" ({self._lost.get(t, 0)} lost)" if self._lost.get(t) else "")
+            for t, n in sorted(self._writer.counts.items())
+        ]
         missing = sorted(t for t in self._wanted if t not in self._subs)
         text = ", ".join(parts) or "nothing recorded"
         if missing:
@@ -109,11 +139,24 @@ class RecorderNode(Node):
 
     def _publish_diagnostics(self) -> None:
         lost = sum(self._lost.values())
-        values = {**dict(sorted(self._writer.counts.items())),
-                  **{f"lost {t}": n for t, n in sorted(self._lost.items()) if n}}
-        self._diag_pub.publish(diag.array(self, [diag.status(
-            f"{self.get_name()}: bag", self.get_fully_qualified_name(), diag.WARN if lost else diag.OK,
-            f"{self.out}: {lost} messages lost" if lost else self.out, values)]))
+        values = {
+            **dict(sorted(self._writer.counts.items())),
+            **{f"lost {t}": n for t, n in sorted(self._lost.items()) if n},
+        }
+        self._diag_pub.publish(
+            diag.array(
+                self,
+                [
+                    diag.status(
+                        f"{self.get_name()}: bag",
+                        self.get_fully_qualified_name(),
+                        diag.WARN if lost else diag.OK,
+                        f"{self.out}: {lost} messages lost" if lost else self.out,
+                        values,
+                    )
+                ],
+            )
+        )
 
     def close(self) -> None:
         self._tap.close()

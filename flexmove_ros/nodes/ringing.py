@@ -22,15 +22,31 @@ from ..core.units import AXES, NS, stamp_ns
 from .params import Spec
 
 TABLE = (
-    Spec("cancel_oscillation", bool, "optimal (and auto) moves start from the object's estimated oscillation "
-         "(object_state) and end with it at rest; false: every move assumes the object at rest"),
+    Spec(
+        "cancel_oscillation",
+        bool,
+        "optimal (and auto) moves start from the object's estimated oscillation "
+        "(object_state) and end with it at rest; false: every move assumes the object at rest",
+    ),
     Spec("cancel.max_age", float, "object_state older than this (s) is not used", 0.001, 10.0),
     Spec("cancel.max_std_mm", float, "an estimate less precise than this (mm, position) is not used", 1e-6, 1e3),
     Spec("cancel.min_amplitude_mm", float, "a swing below this (mm) counts as at rest", 0.0, 1e3),
-    Spec("cancel.plan_margin", float, "a move from the object's state starts this long (s) after start_delay, so "
-         "that its plan is ready before the state it was planned from", 0.0, 5.0),
-    Spec("settle.frequency_uncertainty", float, "settle: the object is left still for every k in k (1 +- this); 0 = "
-         "at k only, shortest (at k (1 +- 0.05) it then leaves 1.9 mm of a 20 mm swing)", 0.0, 0.5),
+    Spec(
+        "cancel.plan_margin",
+        float,
+        "a move from the object's state starts this long (s) after start_delay, so "
+        "that its plan is ready before the state it was planned from",
+        0.0,
+        5.0,
+    ),
+    Spec(
+        "settle.frequency_uncertainty",
+        float,
+        "settle: the object is left still for every k in k (1 +- this); 0 = "
+        "at k only, shortest (at k (1 +- 0.05) it then leaves 1.9 mm of a 20 mm swing)",
+        0.0,
+        0.5,
+    ),
 )
 
 
@@ -80,8 +96,14 @@ class RingingStart:
         if age > self._p("cancel.max_age"):
             return None, f"object_state is {age:.2f} s old (cancel.max_age {self._p('cancel.max_age'):g} s)", 0.0
         if stamp < self.moved_until:  # predicted freely, it would miss the rest of that move
-            return None, (f"object_state is from {(self.moved_until - stamp) * 1e-9:.2f} s before the last move "
-                          "ended (the monitor's samples lag the clock): wait for a newer one"), 0.0
+            return (
+                None,
+                (
+                    f"object_state is from {(self.moved_until - stamp) * 1e-9:.2f} s before the last move "
+                    "ended (the monitor's samples lag the clock): wait for a newer one"
+                ),
+                0.0,
+            )
         if not std * 1e3 <= self._p("cancel.max_std_mm"):
             return None, f"the estimate's uncertainty {std * 1e3:.3g} mm is above cancel.max_std_mm", 0.0
         est = Estimate(stamp * 1e-9, x, v, std, math.nan, 1.0, natural_frequency, damping_ratio)
@@ -101,8 +123,14 @@ class RingingStart:
         """When a move planned from the object's state starts: after the planning it needs."""
         return time.time_ns() + round((delay_s + (self.margin() if margin_s is None else margin_s)) * NS)
 
-    def initial_for(self, profile: str, start_delay: float, natural_frequency: float, damping_ratio: float,
-                    margin_s: float | None = None):
+    def initial_for(
+        self,
+        profile: str,
+        start_delay: float,
+        natural_frequency: float,
+        damping_ratio: float,
+        margin_s: float | None = None,
+    ):
         """``(start_ns, initial state, axis, note)`` for a move about to be planned with ``profile``:
         the object's predicted state when cancel_oscillation applies, else None; ``note`` (``{}``
         without cancel_oscillation) is the plan's ``start_state``, what it started from and why."""
@@ -113,8 +141,15 @@ class RingingStart:
         if state is None:
             return None, None, None, {"start_state": f"rest: {axis}"}
         if profile not in ("optimal", "auto"):
-            return None, None, None, {"start_state": f"rest: the object swings ±{amplitude * 1e3:.3g} mm, and only "
-                                                     f"optimal and auto moves can start from that (profile {profile})"}
+            return (
+                None,
+                None,
+                None,
+                {
+                    "start_state": f"rest: the object swings ±{amplitude * 1e3:.3g} mm, and only "
+                    f"optimal and auto moves can start from that (profile {profile})"
+                },
+            )
         return start_ns, state, axis, {"start_state": f"the object's swing, ±{amplitude * 1e3:.3g} mm", TIED: "true"}
 
     @staticmethod
@@ -125,8 +160,20 @@ class RingingStart:
             why = "the plan started from the object's swing at a time now past: plan again"
         return (planned_ns if info.get(TIED) else now_ns), why
 
-    def settle(self, robot, limits, where, natural_frequency, damping_ratio, tolerance_m, start_delay, rate_hz,
-               margin_s=None, max_duration: float = 60.0, uncertainty: float = 0.0):
+    def settle(
+        self,
+        robot,
+        limits,
+        where,
+        natural_frequency,
+        damping_ratio,
+        tolerance_m,
+        start_delay,
+        rate_hz,
+        margin_s=None,
+        max_duration: float = 60.0,
+        uncertainty: float = 0.0,
+    ):
         """``(start_ns, trajectory, info)`` of a settle from the object's predicted state, where the robot
         is (``where()``: position and origin, as ``Whereabouts.start_of``); ``info``: its record, with
         ``start_state`` saying what it does.  ValueError (a PlanningError) says why there is none."""
@@ -137,21 +184,46 @@ class RingingStart:
         if state is None:
             raise ValueError(f"nothing to settle from: {axis}")
         position, origin = where()
-        traj = plan_settle(robot, limits, position, axis, natural_frequency, damping_ratio, state, tolerance_m,
-                           uncertainty=uncertainty, rate_hz=rate_hz, max_duration=max_duration)
+        traj = plan_settle(
+            robot,
+            limits,
+            position,
+            axis,
+            natural_frequency,
+            damping_ratio,
+            state,
+            tolerance_m,
+            uncertainty=uncertainty,
+            rate_hz=rate_hz,
+            max_duration=max_duration,
+        )
         self.in_time(start_ns)
-        text = (f"settling a swing of ±{amplitude * 1e3:.3g} mm in {traj.t[-1]:.3f} s of motion along "
-                f"{'xyz'[int(np.argmax(np.abs(axis)))]}")
-        return start_ns, traj, {"profile": "settle", "periods": "", "natural_frequency": f"{natural_frequency:.9g}",
-                                "damping_ratio": f"{damping_ratio:g}", "start_state": text, TIED: "true",
-                                "origin": origin}
+        text = (
+            f"settling a swing of ±{amplitude * 1e3:.3g} mm in {traj.t[-1]:.3f} s of motion along "
+            f"{'xyz'[int(np.argmax(np.abs(axis)))]}"
+        )
+        return (
+            start_ns,
+            traj,
+            {
+                "profile": "settle",
+                "periods": "",
+                "natural_frequency": f"{natural_frequency:.9g}",
+                "damping_ratio": f"{damping_ratio:g}",
+                "start_state": text,
+                TIED: "true",
+                "origin": origin,
+            },
+        )
 
     def in_time(self, start_ns: int) -> None:
         """TooLate if a plan from the object's state was not ready well before its start."""
         left = (start_ns - time.time_ns()) * 1e-9
         if left < 0.01:
-            raise TooLate(f"planning from the object's state took longer than its margin "
-                          f"(cancel.plan_margin {self._p('cancel.plan_margin'):g} s; {-left:.3f} s late)")
+            raise TooLate(
+                f"planning from the object's state took longer than its margin "
+                f"(cancel.plan_margin {self._p('cancel.plan_margin'):g} s; {-left:.3f} s late)"
+            )
 
     def planned_in_time(self, plan, attempts: int = 3):
         """``plan(margin_s)`` (which calls ``in_time``) with ``cancel.plan_margin``; when it was too late

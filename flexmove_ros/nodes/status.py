@@ -21,8 +21,13 @@ def status(name: str, hardware_id: str, level, message: str, values: dict | None
     items, each written with ``str``."""
     if not isinstance(level, (bytes, bytearray)):
         level = bytes([int(level)])
-    return DiagnosticStatus(name=name, hardware_id=hardware_id, level=level, message=message,
-                            values=[KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()])
+    return DiagnosticStatus(
+        name=name,
+        hardware_id=hardware_id,
+        level=level,
+        message=message,
+        values=[KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()],
+    )
 
 
 def array(node, statuses) -> DiagnosticArray:
@@ -43,5 +48,11 @@ def number(value, scale: float = 1.0) -> str:
 
 def move_record(info, hardware_id: str) -> DiagnosticStatus:
     """The ``planned_move`` record of a move (an ``io.move_info.MoveInfo``)."""
-    return status(info.name, hardware_id, OK, f"{info.profile}, {info.duration_s:.4f} s, k = "
-                  f"{info.natural_frequency:.6g} rad/s" + (" (stopped)" if info.stopped else ""), info.to_values())
+    return status(
+        info.name,
+        hardware_id,
+        OK,
+        f"{info.profile}, {info.duration_s:.4f} s, k = "
+        f"{info.natural_frequency:.6g} rad/s" + (" (stopped)" if info.stopped else ""),
+        info.to_values(),
+    )

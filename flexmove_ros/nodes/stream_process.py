@@ -66,8 +66,10 @@ def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float, 
     most ``lookahead`` ticks is ridden through by a drive that follows each message's look-ahead."""
     s = move.stats.summary()
     traj, rate = move.traj, move.traj.rate_hz
-    text = (f"move {done.move_id} done: {s['published']} setpoints, {s['overruns']} overruns, "
-            f"lateness p99 {s['lateness_p99'] * 1e6:.0f} us")
+    text = (
+        f"move {done.move_id} done: {s['published']} setpoints, {s['overruns']} overruns, "
+        f"lateness p99 {s['lateness_p99'] * 1e6:.0f} us"
+    )
     last = min(done.last_tick, traj.t.size - 1)
     ends = {"last_tick": done.last_tick, "move_samples": traj.t.size, "end_ns": move.start_ns + round(last / rate * NS)}
     if not (done.stalls or done.ended):
@@ -75,15 +77,21 @@ def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float, 
     longest = max((ticks for _, ticks in done.stalls), default=0)
     text += f"; the stream stalled {len(done.stalls)} times, the longest {1e3 * longest / rate:.0f} ms"
     if not done.ended and longest <= lookahead:
-        return Outcome(0, text + f", within its messages' look-ahead of {1e3 * lookahead / rate:.0f} ms: the robot "
-                       "followed the plan", **ends)
+        return Outcome(
+            0,
+            text + f", within its messages' look-ahead of {1e3 * lookahead / rate:.0f} ms: the robot followed the plan",
+            **ends,
+        )
     if not done.ended:
         text += f", beyond its messages' look-ahead of {1e3 * lookahead / rate:.0f} ms: the robot held its setpoint"
-        return Outcome(1, text + f", and caught up at most {max_skip} setpoints a tick", stalled_s=longest / rate,
-                       **ends)
+        return Outcome(
+            1, text + f", and caught up at most {max_skip} setpoints a tick", stalled_s=longest / rate, **ends
+        )
     held = held_at(traj, done.last_tick)
-    text += (f"; beyond max_stall {max_stall:g} s the move ended at setpoint {held.t.size - 1} of {traj.t.size}, "
-             f"held at {fmt_point(held.position[-1])} m")
+    text += (
+        f"; beyond max_stall {max_stall:g} s the move ended at setpoint {held.t.size - 1} of {traj.t.size}, "
+        f"held at {fmt_point(held.position[-1])} m"
+    )
     return Outcome(2, text, held, longest / rate, **ends)
 
 
@@ -103,8 +111,9 @@ class StreamProcess:
         self._progress = ctx.RawValue("q", -1)  # the last tick the stream published (-1: none this move)
         self.hung: tuple | None = None  # (since when, monotonic; the last tick published) while no progress
         self.gid: tuple = ()  # the stream publisher's endpoint GID (from its Ready)
-        self._proc = ctx.Process(target=streamer.run, args=(child, config, self._progress), name="flexmove-stream",
-                                 daemon=True)
+        self._proc = ctx.Process(
+            target=streamer.run, args=(child, config, self._progress), name="flexmove-stream", daemon=True
+        )
         self._proc.start()
         child.close()
         if not self._conn.poll(start_timeout):
@@ -158,15 +167,25 @@ class StreamProcess:
         hung, active = self.hung, self.active
         if hung is None or active is None:
             return None
-        return (f"the stream process has published nothing for {(time.monotonic() - hung[0]) * 1e3:.0f} ms, at "
-                f"setpoint {max(hung[1], 0)} of {active.traj.t.size} of move {active.id}: the robot holds there")
+        return (
+            f"the stream process has published nothing for {(time.monotonic() - hung[0]) * 1e3:.0f} ms, at "
+            f"setpoint {max(hung[1], 0)} of {active.traj.t.size} of move {active.id}: the robot holds there"
+        )
 
     @property
     def last_id(self) -> int:
         return self._next_id
 
-    def start(self, traj: Trajectory, start_ns: int, info: dict, max_skip: int, max_stall: float,
-              lookahead: int = 0, stop_with: tuple | None = None) -> ActiveMove:
+    def start(
+        self,
+        traj: Trajectory,
+        start_ns: int,
+        info: dict,
+        max_skip: int,
+        max_stall: float,
+        lookahead: int = 0,
+        stop_with: tuple | None = None,
+    ) -> ActiveMove:
         """Stream ``traj`` from ``start_ns``, each message with the next ``lookahead`` setpoints; a
         stream that falls more than ``max_stall`` s behind ends.  ``stop_with``: (robot, limits), with
         which the stream process stops the move by itself if the planner dies during it."""
@@ -176,10 +195,20 @@ class StreamProcess:
         self.stats = self.active.stats
         self._progress.value = -1
         self.hung = None
-        self._conn.send(link.StreamMove(self._next_id, int(start_ns), traj.rate_hz, traj.joint_position,
-                                        traj.joint_velocity, traj.joint_acceleration, self.max_skip,
-                                        round(self.max_stall * traj.rate_hz), self.lookahead,
-                                        None if stop_with is None else (*stop_with, replace(traj, profile=None))))
+        self._conn.send(
+            link.StreamMove(
+                self._next_id,
+                int(start_ns),
+                traj.rate_hz,
+                traj.joint_position,
+                traj.joint_velocity,
+                traj.joint_acceleration,
+                self.max_skip,
+                round(self.max_stall * traj.rate_hz),
+                self.lookahead,
+                None if stop_with is None else (*stop_with, replace(traj, profile=None)),
+            )
+        )
         return self.active
 
     def replace_tail(self, from_tick: int, tail: Trajectory) -> Future:
@@ -189,8 +218,11 @@ class StreamProcess:
         if self._reply is not None:  # one at a time: an earlier request is answered as unanswered
             self._reply[0].set_result(None)
         self._reply = (future, time.monotonic() + REPLY_TIMEOUT_S)
-        self._conn.send(link.ReplaceTail(self.active.id, int(from_tick), tail.joint_position, tail.joint_velocity,
-                                         tail.joint_acceleration))
+        self._conn.send(
+            link.ReplaceTail(
+                self.active.id, int(from_tick), tail.joint_position, tail.joint_velocity, tail.joint_acceleration
+            )
+        )
         return future
 
     async def stop(self, robot, limits, lead_s: float, attempts: int = 3):
@@ -234,7 +266,7 @@ class StreamProcess:
         except (EOFError, OSError):
             self._logger.error("the stream process ended unexpectedly")
             self.active = None
-            raise SystemExit(1)
+            raise SystemExit(1) from None
         if self._reply is not None and time.monotonic() > self._reply[1]:
             self._reply[0].set_result(None)
             self._reply = None
@@ -262,11 +294,17 @@ class StreamProcess:
     def values(self) -> dict:
         """The stream's numbers for diagnostics: streaming, and the statistics of the last move."""
         s = self.stats.summary()
-        return {"streaming": str(self.active is not None).lower(),
-                **{key: status.number(s.get(key)) for key in ("rate_hz", "published", "overruns", "stalls",
-                                                              "longest_stall")},
-                **{f"{key}_us": status.number(s.get(key), 1e6)
-                   for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")}}
+        return {
+            "streaming": str(self.active is not None).lower(),
+            **{
+                key: status.number(s.get(key))
+                for key in ("rate_hz", "published", "overruns", "stalls", "longest_stall")
+            },
+            **{
+                f"{key}_us": status.number(s.get(key), 1e6)
+                for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")
+            },
+        }
 
     def _relay(self, msg: link.Log) -> None:
         # one call site per severity: rclpy refuses a call site that changes its severity
@@ -289,4 +327,3 @@ class StreamProcess:
         if self._proc.is_alive():
             self._proc.terminate()
             self._proc.join(timeout=2.0)
-

@@ -2,7 +2,8 @@
 
 The planner hands each planned move (actuator positions, velocities, accelerations per control tick
 and the absolute start time) to this process over a pipe.  Here one thread does nothing but pace the
-ticks to absolute deadlines and publish one prepared ``JointTrajectory`` per tick (its bytes, ``SetpointWire``: the tick's
+ticks to absolute deadlines and publish one prepared ``JointTrajectory`` per tick (its bytes,
+``SetpointWire``: the tick's
 setpoint and the next ``lookahead`` of the move, which a drive follows while the stream is late): no
 executor, no callbacks, no other Python code competing for the GIL, garbage collection off during a
 move, and optionally SCHED_FIFO.  Messages are built a few dozen ticks ahead in the slack after each
@@ -33,8 +34,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.deadlines import DeadlineClock, StallGuard, TickLog
+from ..io.stream_link import Done, Log, Quit, Ready, Replaced, ReplaceTail, Started, StreamMove, Ticks
 from ..io.trajectory_cdr import SetpointWire
-from ..io.stream_link import Done, Log, Quit, Ready, ReplaceTail, Replaced, Started, StreamMove, Ticks
 
 PREPARE_AHEAD = 48  # ticks of messages kept built ahead of the stream
 ORPHAN_LEAD_S = 0.1  # how far ahead of the stream the stop of an orphaned move takes over
@@ -71,8 +72,9 @@ class _Move:
         self.start_ns = int(cmd.start_ns)
         self.rate_hz = float(cmd.rate_hz)
         self.lookahead = max(int(cmd.lookahead), 0)
-        self.pos, self.vel, self.acc = (np.array(a, dtype=float) for a in (cmd.positions, cmd.velocities,
-                                                                         cmd.accelerations))
+        self.pos, self.vel, self.acc = (
+            np.array(a, dtype=float) for a in (cmd.positions, cmd.velocities, cmd.accelerations)
+        )
         self.ready: dict = {}
         self.guard = StallGuard(cmd.max_skip, cmd.max_stall_ticks)
         self.stop_with = cmd.stop_with
@@ -82,9 +84,11 @@ class _Move:
     def count(self) -> int:
         return len(self.pos)
 
-    def replace(self, tail: "_Tail") -> None:
-        self.pos, self.vel, self.acc = (np.concatenate([old[:tail.from_tick], new]) for old, new in
-                                        ((self.pos, tail.pos), (self.vel, tail.vel), (self.acc, tail.acc)))
+    def replace(self, tail: _Tail) -> None:
+        self.pos, self.vel, self.acc = (
+            np.concatenate([old[: tail.from_tick], new])
+            for old, new in ((self.pos, tail.pos), (self.vel, tail.vel), (self.acc, tail.acc))
+        )
         # a message built ahead looks ahead into the tail it replaces
         for key in [k for k in self.ready if k + self.lookahead >= tail.from_tick]:
             del self.ready[key]
@@ -132,8 +136,11 @@ class _Inbox:
                 if tail is not None:
                     self._queue.put(tail)
             elif isinstance(cmd, ReplaceTail):
-                cmd = _Tail(cmd.move_id, cmd.from_tick, *(np.array(a, dtype=float) for a in (
-                    cmd.positions, cmd.velocities, cmd.accelerations)))
+                cmd = _Tail(
+                    cmd.move_id,
+                    cmd.from_tick,
+                    *(np.array(a, dtype=float) for a in (cmd.positions, cmd.velocities, cmd.accelerations)),
+                )
             self._queue.put(cmd)
 
     def get(self, timeout: float | None = None):
@@ -200,7 +207,7 @@ class _Streamer:
             self._wire = SetpointWire(self._names, move.rate_hz)
         stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
         if hold:
-            return self._wire.encode(stamp_ns, move.pos[i:i + 1], self._rest, self._rest)
+            return self._wire.encode(stamp_ns, move.pos[i : i + 1], self._rest, self._rest)
         end = min(i + 1 + move.lookahead, move.count)
         return self._wire.encode(stamp_ns, move.pos[i:end], move.vel[i:end], move.acc[i:end])
 
@@ -213,7 +220,7 @@ class _Streamer:
                 built += 1
             j += 1
 
-    def stop_tail(self) -> "_Tail | None":
+    def stop_tail(self) -> _Tail | None:
         """When the planner is gone mid-move (called by the inbox thread): the same smooth stop a
         ``stop`` would stream, from ORPHAN_LEAD_S ahead, as a tail; None when there is nothing to stop,
         the move is already being stopped, or it came without what a stop needs."""
@@ -245,8 +252,11 @@ class _Streamer:
             if cmd.move_id != move.move_id:
                 self._out.send(Replaced(cmd.move_id, False, cmd.from_tick, "that move is not streaming"))
             elif cmd.from_tick < next_tick:
-                self._out.send(Replaced(cmd.move_id, False, cmd.from_tick,
-                                        f"tick {cmd.from_tick} already published (at {next_tick})"))
+                self._out.send(
+                    Replaced(
+                        cmd.move_id, False, cmd.from_tick, f"tick {cmd.from_tick} already published (at {next_tick})"
+                    )
+                )
             else:
                 move.replace(cmd)
                 move.replaced = True
@@ -275,8 +285,13 @@ class _Streamer:
                 held = max(i - 1, 0)
                 self._pub.publish(self.build(move, held, hold=True))
                 log.add(held, late, time.perf_counter())
-                out.send(Log("error", f"move {move.move_id}: the stream fell {1e3 * (due - i) / move.rate_hz:.0f}"
-                             f" ms behind; the move ends at setpoint {held} of {move.count}, held"))
+                out.send(
+                    Log(
+                        "error",
+                        f"move {move.move_id}: the stream fell {1e3 * (due - i) / move.rate_hz:.0f}"
+                        f" ms behind; the move ends at setpoint {held} of {move.count}, held",
+                    )
+                )
                 i = held + 1
                 break
             tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
@@ -286,9 +301,14 @@ class _Streamer:
             now = time.perf_counter()
             log.add(tick, late, now)
             if i == 0 and tick > 0 and tick == due:
-                out.send(Log("warn", f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
-                             f"late: its first {tick} setpoints were skipped; a longer start_delay or "
-                             "realtime_priority gives the stream the time it needs"))
+                out.send(
+                    Log(
+                        "warn",
+                        f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
+                        f"late: its first {tick} setpoints were skipped; a longer start_delay or "
+                        "realtime_priority gives the stream the time it needs",
+                    )
+                )
             skipped, i = tick - i, tick + 1
             # slack: drop what a late tick skipped, build the next messages, answer the planner
             if skipped:
@@ -360,9 +380,7 @@ def run(conn, config: StreamerConfig, progress=None) -> None:
     from rclpy.signals import SignalHandlerOptions
     from trajectory_msgs.msg import JointTrajectory
 
-    from .qos import KHZ
-
-    from .qos import deep_queues
+    from .qos import KHZ, deep_queues
 
     deep_queues()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
@@ -386,7 +404,7 @@ def run(conn, config: StreamerConfig, progress=None) -> None:
             from rclpy.duration import Duration
 
             pub.wait_for_all_acked(Duration(seconds=1.0))
-        except Exception:  # noqa: BLE001 - the context may already be gone
+        except Exception:  # noqa: BLE001, S110 - the context may already be gone
             pass
         node.destroy_node()
         rclpy.try_shutdown()

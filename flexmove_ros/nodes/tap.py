@@ -22,10 +22,10 @@ IDLE_WAIT_NS = 500_000_000  # a blocked wait returns this often to see new subsc
 
 
 class RawTap:
-    def __init__(self, name: str, namespace: str = "/", period_s: float = 0.02, after_drain=None,
-                 thread: bool = True):
-        self.node = rclpy.create_node(name, namespace=namespace or "/",
-                                      start_parameter_services=False, enable_rosout=False)
+    def __init__(self, name: str, namespace: str = "/", period_s: float = 0.02, after_drain=None, thread: bool = True):
+        self.node = rclpy.create_node(
+            name, namespace=namespace or "/", start_parameter_services=False, enable_rosout=False
+        )
         self._subs: list = []
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -127,7 +127,7 @@ class RawTap:
         self._stop.set()
         try:
             self._wake.trigger()
-        except Exception:  # the context is already shut down
+        except Exception:  # noqa: BLE001, S110 - the context is already shut down
             pass
         if self._thread is not None:
             self._thread.join(timeout=2.0)
@@ -135,11 +135,11 @@ class RawTap:
             self.drain()
             if self._after is not None:
                 self._after()
-        except Exception:  # the context is already shut down: nothing more can be taken
+        except Exception:  # noqa: BLE001, S110 - the context is already shut down: nothing more can be taken
             pass
         try:
             self.node.destroy_node()
-        except Exception:  # the context is already shut down
+        except Exception:  # noqa: BLE001, S110 - the context is already shut down
             pass
 
 
