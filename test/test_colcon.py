@@ -41,6 +41,7 @@ def test_colcon_build_installs_runnable_executables(tmp_path):
     share = ws / "install" / "flexmove_ros" / "share" / "flexmove_ros"
     assert (share / "package.xml").is_file()
     assert (share / "config" / "orthoglide.yaml").is_file()
+    assert (share / "launch" / "flexmove.launch.py").is_file()
     assert (
         ws / "install" / "flexmove_ros" / "share" / "ament_index" / "resource_index" / "packages" / "flexmove_ros"
     ).is_file()
