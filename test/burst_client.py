@@ -1,6 +1,7 @@
-"""One process of a burst: ``python burst_client.py SERVICE KIND N AT`` sends N concurrent calls of
-SERVICE (KIND plan | trigger) at the epoch time AT and prints, as JSON, each call's outcome: answered
-within 5 s or not, its success and its round trip (s).
+"""One process of a burst: ``python burst_client.py SERVICE KIND N`` finds SERVICE, prints ``ready``,
+reads an epoch time from its stdin (the parent sends it once every client is ready), sends N
+concurrent calls of SERVICE (KIND plan | trigger) at that time and prints, as JSON, each call's
+outcome: answered within 5 s or not, its success and its round trip (s).
 
 The client's response queue is 1000 deep, as the planner's request queue: rmw keeps only ``depth``
 replies that a client has not taken yet (10 by default), and in a burst from several processes a
@@ -20,7 +21,7 @@ ANSWER_WITHIN = 5.0
 
 
 def main() -> None:
-    service, kind, n, at = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
+    service, kind, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
     rclpy.init()
     node = rclpy.create_node("burst_client")
     srv_type = GetPlan if kind == "plan" else Trigger
@@ -31,6 +32,8 @@ def main() -> None:
         print(json.dumps({"error": f"{service} not available"}))
         return
     node.get_clock()
+    print("ready", flush=True)
+    at = float(sys.stdin.readline())
     time.sleep(max(0.0, at - time.time()))
     sent, futures = time.monotonic(), []
     for _ in range(n):

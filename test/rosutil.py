@@ -264,7 +264,7 @@ def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: in
     joiners late.  ``measured``: and the planner has fresh joint_states (it knows where the robot is)."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    seen = {"n": -1, "fresh": False}
+    seen = {"n": -1, "fresh": False, "matched": -1}
 
     def on_diag(arr):
         for st in arr.status:
@@ -274,6 +274,8 @@ def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: in
                         seen["n"] = int(kv.value)
                     elif kv.key == "joint_states_fresh":
                         seen["fresh"] = kv.value == "true"
+                    elif kv.key == "stream_subscribers":
+                        seen["matched"] = int(kv.value)
 
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
@@ -285,7 +287,13 @@ def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: in
             assert probe.spin_until(lambda: probe.count_subscribers("/joint_trajectory") >= stream, timeout), (
                 f"{probe.count_subscribers('/joint_trajectory')} joint_trajectory subscribers, not {stream}"
             )
-            probe.spin_for(1.0)  # the graph shows a subscription a little before the stream has matched it
+            # the graph shows a subscription before the stream's publisher has matched it, and a move
+            # streamed meanwhile would reach it late: until the publisher says it has matched them all
+            seen["matched"] = -1
+            assert probe.spin_until(lambda: seen["matched"] >= probe.count_subscribers("/joint_trajectory"), timeout), (
+                f"the stream has matched {seen['matched']} of "
+                f"{probe.count_subscribers('/joint_trajectory')} subscribers"
+            )
     finally:
         probe.destroy_subscription(sub)
 

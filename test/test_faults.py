@@ -282,16 +282,21 @@ class struct_error(Exception):
 def _burst(service, kind, calls=100, processes=4):
     """``calls`` concurrent calls of ``service`` from ``processes`` client processes at once: each
     call's outcome."""
-    at = time.time() + 6.0  # every client has found the service by then
     helper = os.path.join(os.path.dirname(__file__), "burst_client.py")
     procs = [
         subprocess.Popen(
-            [sys.executable, helper, service, kind, str(calls // processes), str(at)], stdout=subprocess.PIPE, text=True
+            [sys.executable, helper, service, kind, str(calls // processes)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
         )
         for _ in range(processes)
     ]
     try:
-        outs = [p.communicate(timeout=60)[0] for p in procs]
+        for p in procs:  # every client has found the service: then all call at once
+            assert p.stdout.readline().strip() == "ready", p.communicate(timeout=60)[0]
+        at = time.time() + 0.3
+        outs = [p.communicate(f"{at}\n", timeout=60)[0] for p in procs]
     finally:
         for p in procs:
             if p.poll() is None:

@@ -173,7 +173,7 @@ def test_matched_frequency_leaves_no_oscillation(rig):
     since = set_plant(rig, K_PLAN, zeta=0.0)  # the paper's model: no damping
     status, v = move(rig)
     ref, stalled = reference(rig, since, 0.0, status)
-    assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref)
+    assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref, status.message, rig[2]["how"])
     assert expected_level(ref) in (None, status.level), (ref, stalled, status.message)
     # a stream that fell behind catches up: the move ends on time either way
     assert float(v["move_duration_s"]) == pytest.approx(SineProfile(0.41, K_PLAN, 2).duration, abs=2e-3)
@@ -261,7 +261,7 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
     since = len(state["stream"])
     status, v = move(rig)
     ref, stalled = reference(rig, since, 0.0, status)  # a stall of the stream on a loaded machine leaves some
-    assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref)
+    assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref, status.message, rig[2]["how"])
     assert expected_level(ref) in (None, status.level), (ref, stalled, status.message)
 
 
@@ -270,10 +270,9 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
 MEASURED = 1.02
 
 
-@pytest.mark.parametrize(
-    "profile,ratio",
-    [("optimal", 0.95), ("optimal", 0.975), ("optimal", 1.0), ("optimal", 1.025), ("optimal", 1.05), ("auto", 0.95)],
-)
+# the band's edges, where a robust move leaves the most (test_optimal checks the whole band offline),
+# and its middle
+@pytest.mark.parametrize("profile,ratio", [("optimal", 0.95), ("optimal", 1.0), ("optimal", 1.05), ("auto", 0.95)])
 def test_robust_profiles_keep_the_residual_within_tolerance_across_the_band(rig, profile, ratio):
     probe = rig[0]
     assert probe.set_params(

@@ -94,10 +94,11 @@ def test_a_publisher_appearing_on_the_stream_topic_stops_the_move(probe, tmp_pat
         assert st.level == DiagnosticStatus.ERROR and (
             "/probe" in st.message or "not yet named (endpoint" in st.message
         ), st.message
-        msgs = stream.messages()
-        assert len(msgs) < 0.8 * planned  # stopped well before its end
-        last = msgs[-1].points[0]
-        assert np.allclose(list(last.velocities), 0.0, atol=1e-12)  # brought to rest, not frozen at speed
+        # brought to rest, not frozen at speed (the stop's last messages may still be on their way to
+        # this probe's tap when the planner says idle)
+        at_rest = lambda: np.allclose(list(stream[-1].points[0].velocities), 0.0, atol=1e-12)
+        assert probe.spin_until(at_rest, 5), list(stream[-1].points[0].velocities)
+        assert len(stream.messages()) < 0.8 * planned  # stopped well before its end
         # and while the intruder is there, nothing more is planned
         assert len(probe.call(GetPlan, "plan_move", _request(-0.1), timeout=30).plan.poses) == 0
     finally:

@@ -28,7 +28,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 STEEL_DENSITY = 7850.0  # kg/m^3
 STEEL_YOUNGS_MODULUS = 2.1e11  # Pa
@@ -80,6 +79,8 @@ class CantileverBeam:
     def beta_l(self) -> float:
         """Smallest positive root of the frequency equation (the only one in (0, pi))."""
         ratio = self.tip_mass / self.beam_mass
+        from scipy.optimize import brentq  # here: a node that never asks for a mode starts 0.3 s sooner
+
         return brentq(frequency_equation, 1e-9, math.pi, args=(ratio,), xtol=1e-15, rtol=1e-15, maxiter=200)
 
     @property
@@ -109,6 +110,8 @@ class CantileverBeam:
 
     def modes(self, count: int = 3) -> list:
         """The first ``count`` bending modes (``Mode``), in rising frequency."""
+        from scipy.optimize import brentq
+
         if not (isinstance(count, int) and 1 <= count <= 12):
             raise ValueError(f"count must be an integer in 1..12, got {count!r}")
         roots, step, x = [], 0.01, 0.01

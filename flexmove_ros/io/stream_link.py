@@ -61,6 +61,14 @@ class Started:
 
 
 @dataclass(frozen=True)
+class Matched:
+    """How many subscriptions the stream's publisher has matched (sent when it changes, while idle): a
+    reader the graph lists but the publisher has not matched yet would miss the start of a move."""
+
+    count: int
+
+
+@dataclass(frozen=True)
 class Replaced:
     """The answer to a ReplaceTail: ``ok``, or why not."""
 

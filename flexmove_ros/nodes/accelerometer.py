@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import socket
 import threading
 import time
@@ -21,7 +22,7 @@ from ..core.watermark import Watermark
 from ..io import fa101, trajectory_cdr
 from ..io.config import ROBOT_KEYS, default_params, robot_from_params
 from ..io.imu_cdr import ImuWire
-from ..io.move_info import MoveInfo, values_of
+from ..io.move_info import MoveInfo, move_name, values_of
 from . import accelerometer_params as ap
 from . import convert, params
 from . import qos as qos_profiles  # (a local `qos` names a profile below)
@@ -182,6 +183,8 @@ class AccelerometerNode(Node):
         self._late_seen, self._late_wall = 0, -1e9  # rig.late as diagnostics last saw it, and when it grew
         # event time: the simulation runs up to the newest setpoint while a move streams (core.watermark)
         self._mark = Watermark(round(SIM_LAG_S * NS), STREAM_QUIET_S)
+        self._first_seen: tuple | None = None  # (stamp ns, points) of the first stream message received
+        self._not_begun: dict = {}  # start ns -> (rate Hz, end ns) of announced moves whose first message is due
         self._last_seq: int | None = None  # the last stream message's publication sequence number
         self._backs: list = []  # when the sequence last stepped back (a new or another publisher)
         self._stream_tap = None
@@ -331,6 +334,7 @@ class AccelerometerNode(Node):
         if batch is None:
             return
         self._mark.setpoint(int(batch[0].max()))
+        self._missed_starts(batch[1], batch[3])
         if self._interleaved([b[2] for b in buf]):
             return
         if self._rig.simulated_until() >= int(batch[0][0]):
@@ -339,6 +343,33 @@ class AccelerometerNode(Node):
             )
         self._rig.follow_batch(*batch)
 
+    def _missed_starts(self, stamps, counts) -> None:
+        """The first message of an announced move (or the first this robot ever received): the
+        setpoints due before it never reached this robot (a reader the stream had not matched yet
+        when it began, a robot started mid-move, or a loss in transport); called with the lock held."""
+        if self._first_seen is None:
+            self._first_seen = (int(stamps[0]), int(counts[0]))
+        for start in [s for s in self._not_begun if int(stamps.max()) >= s]:
+            rate, end = self._not_begun.pop(start)
+            first = int(np.argmax(stamps >= start))
+            self._missed_start(start, end, rate, int(stamps[first]), int(counts[first]))
+
+    def _missed_start(self, start: int, end: int, rate: float, first: int, count: int) -> None:
+        """Setpoints of the move from ``start`` to ``end`` before its first message here, at ``first``
+        with ``count`` points: beyond that message's own look-ahead they are counted as lost (a first
+        message past the move's end: that move never streamed, a later one does)."""
+        missing = round((first - start) * 1e-9 * rate)
+        if first > end or missing <= count - 1:
+            return
+        with self._counters.lock:
+            self._counters.setpoints_lost += missing
+            self._counters.last_loss_wall = time.monotonic()
+        self.get_logger().error(
+            f"the first {missing} setpoints of {move_name(start)} never reached the simulated robot "
+            "(the stream began before it had matched this robot, or they were lost): it held its "
+            "position meanwhile, and the move's result is invalid"
+        )
+
     def _on_move_record(self, record: DiagnosticStatus) -> None:
         try:
             info = MoveInfo.from_values(values_of(record))
@@ -346,6 +377,13 @@ class AccelerometerNode(Node):
             return
         with self._lock:
             self._mark.announce(info.start_ns, info.end_ns)
+            # a move not over yet whose stream has not reached this robot: its first message is awaited
+            due = info.end_ns > time.time_ns() and math.isfinite(info.rate_hz) and info.rate_hz > 0
+            if due and (self._mark.newest is None or self._mark.newest < info.start_ns):
+                self._not_begun[info.start_ns] = (info.rate_hz, info.end_ns)
+            elif due and self._first_seen is not None and info.start_ns < self._first_seen[0] <= info.end_ns:
+                # this robot's very first message came in the middle of this move, before its record
+                self._missed_start(info.start_ns, info.end_ns, info.rate_hz, *self._first_seen)
 
     def _sim_loop(self) -> None:
         """The simulated source's one thread: every SIM_PERIOD_S it takes the setpoints that have

@@ -6,7 +6,6 @@ from __future__ import annotations
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.parameter import Parameter
 
-from ..core.calibration import tuned, tuning_evidence
 from ..io.move_info import level_of, values_of
 from . import qos, status
 
@@ -33,6 +32,8 @@ class AutoTune:
             return
         self._expected.discard(report.name)
         log = self._node.get_logger()
+        from ..core.calibration import tuning_evidence  # here: scipy.signal costs a planner 0.35 s at start-up
+
         evidence = tuning_evidence(
             values_of(report),
             level_of(report.level) == status.ERROR,
@@ -57,6 +58,8 @@ class AutoTune:
         name, ev = self._pending[-1]
         self._pending.clear()
         step, k_old, z_old = self._p("tune.max_step"), self._p("natural_frequency"), self._p("damping_ratio")
+        from ..core.calibration import tuned
+
         k_new, z_new = tuned(k_old, z_old, ev, step)
         results = self._node.set_parameters(
             [Parameter("natural_frequency", value=float(k_new)), Parameter("damping_ratio", value=float(z_new))]

@@ -377,7 +377,7 @@ class MonitorNode(Node):
         if first is not None and first > t_from - round(FILTER_SETTLE_S * NS):
             return (
                 f"not evaluated: this monitor's samples begin {(first - t_from) * 1e-9:+.2f} s from the start of "
-                "the move's window (the monitor started after the move), not a fault of the accelerometer"
+                "the move's window (the monitor, or the accelerometer, started after the move)"
             )
         if first is None and self._end_ns(move) < self._started_ns:
             return (

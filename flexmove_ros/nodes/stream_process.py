@@ -111,6 +111,7 @@ class StreamProcess:
         self._progress = ctx.RawValue("q", -1)  # the last tick the stream published (-1: none this move)
         self.hung: tuple | None = None  # (since when, monotonic; the last tick published) while no progress
         self.gid: tuple = ()  # the stream publisher's endpoint GID (from its Ready)
+        self.matched = 0  # subscriptions the stream's publisher has matched (its last Matched)
         self._proc = ctx.Process(
             target=streamer.run, args=(child, config, self._progress), name="flexmove-stream", daemon=True
         )
@@ -287,6 +288,8 @@ class StreamProcess:
             if self._reply is not None:
                 self._reply[0].set_result(msg)
                 self._reply = None
+        elif isinstance(msg, link.Matched):
+            self.matched = msg.count
         elif isinstance(msg, link.Ready):
             self.gid = tuple(msg.gid)
             self._logger.debug(f"stream process {msg.pid} ready")
@@ -296,6 +299,7 @@ class StreamProcess:
         s = self.stats.summary()
         return {
             "streaming": str(self.active is not None).lower(),
+            "stream_subscribers": self.matched,
             **{
                 key: status.number(s.get(key))
                 for key in ("rate_hz", "published", "overruns", "stalls", "longest_stall")

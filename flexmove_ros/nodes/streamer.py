@@ -16,7 +16,7 @@ move catches up in bounded steps and still ends on time; a move that lags by mor
 Consecutive setpoints never differ by more than ``1 + max_skip`` ticks of the move.
 
 The messages over the pipe are the dataclasses of ``io.stream_link`` (StreamMove, ReplaceTail, Quit
-in; Ready, Started, Replaced, Ticks every STATS_PERIOD_S, Done, Log out).  Statistics are the
+in; Ready, Started, Replaced, Ticks every STATS_PERIOD_S, Done, Log, and Matched while idle, out).  Statistics are the
 planner's job: this process only measures.  Commands are received, unpickled and turned into row
 lists by a helper thread (``_Inbox``), so a stop's new tail costs the tick loop one array splice.
 """
@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.deadlines import DeadlineClock, StallGuard, TickLog
-from ..io.stream_link import Done, Log, Quit, Ready, Replaced, ReplaceTail, Started, StreamMove, Ticks
+from ..io.stream_link import Done, Log, Matched, Quit, Ready, Replaced, ReplaceTail, Started, StreamMove, Ticks
 from ..io.trajectory_cdr import SetpointWire
 
 PREPARE_AHEAD = 48  # ticks of messages kept built ahead of the stream
@@ -329,12 +329,17 @@ class _Streamer:
         return keep_going
 
     def serve(self, parent: int) -> None:
-        """Wait for moves and stream them, until Quit, the pipe closes or the planner is gone."""
+        """Wait for moves and stream them, until Quit, the pipe closes or the planner is gone; while
+        idle, say how many subscriptions the publisher has matched whenever that changes."""
+        matched = None
         while True:
-            cmd = self._inbox.get(timeout=0.2)
+            cmd = self._inbox.get(timeout=0.1)
             if cmd is None:
                 if os.getppid() != parent:  # the planner is gone (re-parented to init or a subreaper)
                     return
+                if self._pub.get_subscription_count() != matched:
+                    matched = self._pub.get_subscription_count()
+                    self._out.send(Matched(matched))
                 continue
             if cmd is _GONE or isinstance(cmd, Quit):
                 return
