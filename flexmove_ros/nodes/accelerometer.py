@@ -354,11 +354,18 @@ class AccelerometerNode(Node):
             first = int(np.argmax(stamps >= start))
             self._missed_start(start, end, rate, int(stamps[first]), int(counts[first]))
 
+    def _never_reached(self, now_ns: int) -> None:
+        """Announced moves that have ended without a single message here: every setpoint of theirs
+        is lost to this robot (called with the lock held)."""
+        for start in [s for s, (_, end) in self._not_begun.items() if end + self._mark.lag_ns < now_ns]:
+            rate, end = self._not_begun.pop(start)
+            self._missed_start(start, end, rate, end, 1)
+
     def _missed_start(self, start: int, end: int, rate: float, first: int, count: int) -> None:
         """Setpoints of the move from ``start`` to ``end`` before its first message here, at ``first``
         with ``count`` points: beyond that message's own look-ahead they are counted as lost (a first
         message past the move's end: that move never streamed, a later one does)."""
-        missing = round((first - start) * 1e-9 * rate)
+        missing = round((first - start) * 1e-9 * rate) + (first == end)
         if first > end or missing <= count - 1:
             return
         with self._counters.lock:
@@ -423,6 +430,7 @@ class AccelerometerNode(Node):
         with self._lock:
             self._flush_stream()
             upto = self._mark.advance(now, awake_s)
+            self._never_reached(now)
             if self._joint_period_ns and now >= self._next_joint_ns:
                 self._next_joint_ns = now + self._joint_period_ns
                 self._publish_joint_states(now)
