@@ -8,7 +8,7 @@ DEMO_ARGS ?=
 
 # the end-to-end tests again, one test at a time, with one CPU-bound process competing (conftest --busy)
 E2E_TESTS ?= test/test_busy_rig.py test/test_monitor_e2e.py test/test_honest_loop.py test/test_session.py \
-	test/test_ringing_e2e.py test/test_beam_e2e.py
+	test/test_ringing_e2e.py test/test_beam_e2e.py test/test_late_robot.py
 
 .PHONY: demo lint test test-busy venv clean
 

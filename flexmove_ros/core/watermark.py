@@ -56,6 +56,10 @@ class Watermark:
                 del self._moves[start]
                 self.done_until = max(self.done_until, self.newest)
 
+    def announced(self, start_ns: int) -> bool:
+        """Whether the move from ``start_ns`` is announced and neither streamed whole nor given up."""
+        return int(start_ns) in self._moves
+
     @property
     def streaming(self) -> bool:
         """Whether a move is announced and not yet streamed whole, or setpoints of no ended move arrive."""

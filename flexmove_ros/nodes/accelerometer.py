@@ -354,10 +354,11 @@ class AccelerometerNode(Node):
             first = int(np.argmax(stamps >= start))
             self._missed_start(start, end, rate, int(stamps[first]), int(counts[first]))
 
-    def _never_reached(self, now_ns: int) -> None:
-        """Announced moves that have ended without a single message here: every setpoint of theirs
-        is lost to this robot (called with the lock held)."""
-        for start in [s for s, (_, end) in self._not_begun.items() if end + self._mark.lag_ns < now_ns]:
+    def _never_reached(self) -> None:
+        """Announced moves the watermark has given up (no setpoint for quiet_s of this process's own
+        awake time past their start) without a single message here: every setpoint of theirs is lost
+        to this robot (called with the lock held)."""
+        for start in [s for s in self._not_begun if not self._mark.announced(s)]:
             rate, end = self._not_begun.pop(start)
             self._missed_start(start, end, rate, end, 1)
 
@@ -385,10 +386,11 @@ class AccelerometerNode(Node):
         with self._lock:
             self._mark.announce(info.start_ns, info.end_ns)
             # a move not over yet whose stream has not reached this robot: its first message is awaited
-            due = info.end_ns > time.time_ns() and math.isfinite(info.rate_hz) and info.rate_hz > 0
+            rated = math.isfinite(info.rate_hz) and info.rate_hz > 0
+            due = rated and info.end_ns > time.time_ns()
             if due and (self._mark.newest is None or self._mark.newest < info.start_ns):
                 self._not_begun[info.start_ns] = (info.rate_hz, info.end_ns)
-            elif due and self._first_seen is not None and info.start_ns < self._first_seen[0] <= info.end_ns:
+            elif rated and self._first_seen is not None and info.start_ns < self._first_seen[0] <= info.end_ns:
                 # this robot's very first message came in the middle of this move, before its record
                 self._missed_start(info.start_ns, info.end_ns, info.rate_hz, *self._first_seen)
 
@@ -430,7 +432,7 @@ class AccelerometerNode(Node):
         with self._lock:
             self._flush_stream()
             upto = self._mark.advance(now, awake_s)
-            self._never_reached(now)
+            self._never_reached()
             if self._joint_period_ns and now >= self._next_joint_ns:
                 self._next_joint_ns = now + self._joint_period_ns
                 self._publish_joint_states(now)
