@@ -333,7 +333,7 @@ class _Streamer:
         idle, say how many subscriptions the publisher has matched whenever that changes."""
         matched = None
         while True:
-            cmd = self._inbox.get(timeout=0.1)
+            cmd = self._inbox.get(timeout=0.2)
             if cmd is None:
                 if os.getppid() != parent:  # the planner is gone (re-parented to init or a subreaper)
                     return
