@@ -241,7 +241,7 @@ def run(
     # the simulated robot's setpoint counters and the stream's count of the last move, from diagnostics
     rig = {"stamp": 0, "received": None, "lost": 0, "late": 0, "published": 0}
     recorded: dict = {}  # the recorder's own counts per topic, from its diagnostics
-    stream = {"stamp": 0, "published": -1}
+    stream = {"stamp": 0, "published": -1, "matched": -1}
 
     def on_diag(arr):
         for st in arr.status:
@@ -258,7 +258,11 @@ def run(
                 recorded.update({t: int(n) for t, n in v.items() if t.startswith("/") and n.isdigit()})
             elif st.name.endswith(": stream") and v.get("streaming") == "false":
                 try:
-                    stream.update(stamp=stamp_ns(arr.header.stamp), published=int(float(v.get("published", "-1"))))
+                    stream.update(
+                        stamp=stamp_ns(arr.header.stamp),
+                        published=int(float(v.get("published", "-1"))),
+                        matched=int(v.get("stream_subscribers", "-1")),
+                    )
                 except ValueError:
                     pass
 
@@ -294,6 +298,13 @@ def run(
             lambda: node.count_subscribers("/joint_trajectory") >= 2,
             30.0,
             "the simulated robot and the recorder to subscribe to the stream",
+        )
+        # the graph lists a subscription before the stream's publisher has matched it: a move streamed
+        # meanwhile would reach the robot late (and be reported invalid)
+        spin_until(
+            lambda: stream["matched"] >= node.count_subscribers("/joint_trajectory"),
+            30.0,
+            "the stream to match the simulated robot and the recorder",
         )
         spin_until(lambda: rig["received"] is not None, 10.0, "the simulated robot's diagnostics")
         before = first = dict(rig)

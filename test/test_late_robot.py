@@ -19,7 +19,7 @@ def test_a_rig_that_joins_a_move_late_counts_what_it_missed(probe, tmp_path):
     home = f"[{-HALF / 2}, 0.0, 0.0]"
     planner = NodeProcess(
         "flexmove_ros.nodes.planner",
-        ["-p", f"home:={home}", "-p", "start_at_home:=true", "-p", "periods:=9.0"],  # a 9.8 s move
+        ["-p", f"home:={home}", "-p", "start_at_home:=true", "-p", "periods:=7.0"],  # a 7.6 s move
         log_path=tmp_path / "planner.log",
     )
     monitor = NodeProcess("flexmove_ros.nodes.monitor", log_path=tmp_path / "monitor.log")
