@@ -16,8 +16,8 @@ move catches up in bounded steps and still ends on time; a move that lags by mor
 Consecutive setpoints never differ by more than ``1 + max_skip`` ticks of the move.
 
 The messages over the pipe are the dataclasses of ``io.stream_link`` (StreamMove, ReplaceTail, Quit
-in; Ready, Started, Replaced, Ticks every STATS_PERIOD_S, Done, Log, and Matched while idle, out).  Statistics are the
-planner's job: this process only measures.  Commands are received, unpickled and turned into row
+in; Ready, Started, Replaced, Ticks every STATS_PERIOD_S, Done, Log, and Matched while idle, out).
+Statistics are the planner's job: this process only measures.  Commands are received, unpickled and turned into row
 lists by a helper thread (``_Inbox``), so a stop's new tail costs the tick loop one array splice.
 """
 
@@ -337,9 +337,10 @@ class _Streamer:
             if cmd is None:
                 if os.getppid() != parent:  # the planner is gone (re-parented to init or a subreaper)
                     return
-                if self._pub.get_subscription_count() != matched:
-                    matched = self._pub.get_subscription_count()
-                    self._out.send(Matched(matched))
+                count = self._pub.get_subscription_count()
+                if count != matched:
+                    matched = count
+                    self._out.send(Matched(count))
                 continue
             if cmd is _GONE or isinstance(cmd, Quit):
                 return
