@@ -409,27 +409,20 @@ def run(
             )
         set_params("planner", profile="sine", periods=0.0, auto_tune=False)
 
-        # the recorder may lag the publishers on a busy machine: what they say they sent has reached it
-        # before it is stopped (what was in flight when it closed would be missing from the bag)
-        def taken() -> bool:
-            sent_now = {
-                "/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows),
-                "/accel": rig["published"] - first["published"],
-            }
-            return all(recorded.get(t, 0) >= n for t, n in sent_now.items())  # what the bag check asks
-
+        # the recorder may lag the publishers on a busy machine: what they say they had sent by the rig's
+        # first diagnostics after the last move (a count that no longer grows) has reached it before it
+        # is stopped; what was in flight when it closed would be missing from the bag
+        sent = {"/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows), "/accel": 0}
+        if rows:
+            since = rig["stamp"]
+            spin_until(lambda: rig["stamp"] > since, 10.0, "the simulated robot's diagnostics")
+            sent["/accel"] = rig["published"] - first["published"]
         try:
-            spin_until(taken, 10.0, "the recorder to take what was published")
+            spin_until(lambda: all(recorded.get(t, 0) >= n for t, n in sent.items()), 30.0, "")
         except DemoError:
             pass  # the bag check below says what is missing
     finally:
         rec = close_session(node, nodes)
-    # what the publishers say they sent while the recorder listened: every move's setpoints, and the
-    # samples the accelerometer published between the diagnostics before the first move and after the last
-    sent = {
-        "/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows),
-        "/accel": rig["published"] - first["published"] if rows else 0,
-    }
     try:
         check_bag(out / "bag", rec, nodes, echo, sent)
         bag_problem = None
