@@ -93,9 +93,26 @@ _NODE_MARKS = (
 )
 
 
+# modules that name ROS or start nodes but stream nothing in real time (parameters, refusals, documents,
+# message builders, bags written in-process): they may run beside two sets of streaming nodes
+LIGHT = (
+    "test_bags",
+    "test_cli",
+    "test_convert",
+    "test_docs",
+    "test_launch",
+    "test_param_bounds",
+    "test_purity",
+    "test_ringing_rules",
+)
+
+
 @functools.cache
 def starts_nodes(path: str) -> bool:
-    """Whether the test module at ``path`` starts ROS nodes or runs something that does."""
+    """Whether the test module at ``path`` starts ROS nodes that work in real time (streams, samples),
+    or runs something that does."""
+    if Path(path).stem in LIGHT:
+        return False
     text = Path(path).read_text()
     return any(mark in text for mark in _NODE_MARKS)
 

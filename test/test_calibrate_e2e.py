@@ -44,8 +44,14 @@ def test_calibrate_finds_k_and_zeta_of_the_simulated_plant(probe, tmp_path, mass
 
 
 def test_calibrate_refuses_when_there_is_nothing_to_measure(probe, tmp_path):
-    # the beam flexes across the moves: the accelerometer sees noise only
-    procs = start(tmp_path, [], ["-p", "sim.direction:=[0.0, 1.0, 0.0]", "-p", "sim.noise_std:=0.002"], monitor=False)
+    # the beam flexes across the moves: the accelerometer sees noise only, whatever k is planned with (a
+    # stiffer one than the rig's makes the moves and their windows short)
+    procs = start(
+        tmp_path,
+        ["-p", "natural_frequency:=20.0"],
+        ["-p", "sim.direction:=[0.0, 1.0, 0.0]", "-p", "sim.noise_std:=0.002"],
+        monitor=False,
+    )
     try:
         wait_for_samples(probe, procs)
         out = tmp_path / "cal"

@@ -372,7 +372,9 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
     joint_states it plans only from request.start (or from home right after start-up if told so)."""
     robot = robot_from_params(D)
     rig_home = [0.05, 0.02, 0.0]
-    args = ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "periods:=2.0"]  # the planner's home is not where the robot is
+    # the planner's home is not where the robot is; its k is not the rig's (where the moves start is all this
+    # test judges, and a stiffer k makes them short)
+    args = ["-p", "home:=[-0.1, 0.0, 0.0]", "-p", "periods:=2.0", "-p", "natural_frequency:=20.0"]
     accel = NodeProcess(
         "flexmove_ros.nodes.accelerometer", ["-p", f"sim.home:={rig_home}"], log_path=tmp_path / "accel.log"
     )
@@ -384,6 +386,13 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         resp = _plan(probe, 0.15)
         assert np.allclose(_first_pose(resp), rig_home, atol=1e-9), _first_pose(resp)
         assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
+        # the probe's tap may still be draining the move: until its last setpoint is at the goal
+        goal = np.array([0.15, 0.0, 0.0])
+
+        def at_goal():
+            return np.linalg.norm(robot.forward(np.array(list(stream[-1].points[0].positions))) - goal) < 1e-6
+
+        assert probe.spin_until(at_goal, 10), robot.forward(np.array(list(stream[-1].points[0].positions)))
         before = np.array(list(stream[-1].points[0].positions))
         # a restarted planner (its home still wrong) goes on from where the robot is
         planner.stop()

@@ -170,28 +170,36 @@ def test_recorder_closes_the_bag_on_ctrl_c_and_survives_a_kill(tmp_path):
         for name, sig in (("clean", signal.SIGINT), ("killed", signal.SIGKILL)):
             bag = tmp_path / name
             # a kilohertz topic and slower ones, drained in batches: their receive stamps interleave
-            rec = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "flexmove_ros.cli",
-                    "record",
-                    "--out",
-                    str(bag),
-                    "--topics",
-                    "accel",
-                    "/diagnostics",
-                    "/parameter_events",
-                    "/rosout",
-                ],
-                stdout=subprocess.PIPE,
-                stderr=subprocess.PIPE,
-                text=True,
-                start_new_session=True,
-            )
-            time.sleep(6.0)
+            log = tmp_path / f"{name}.err"
+            with log.open("w") as err_file:
+                rec = subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "flexmove_ros.cli",
+                        "record",
+                        "--out",
+                        str(bag),
+                        "--topics",
+                        "accel",
+                        "/diagnostics",
+                        "/parameter_events",
+                        "/rosout",
+                    ],
+                    stdout=subprocess.DEVNULL,
+                    stderr=err_file,
+                    text=True,
+                    start_new_session=True,
+                )
+            # until the writer has put its first chunk (about 1 MB, some 3000 samples) in the file: what a
+            # kill leaves is then more than the header
+            end = time.monotonic() + 60.0
+            while time.monotonic() < end and sum(f.stat().st_size for f in bag.glob("*.mcap")) < 500_000:
+                assert rec.poll() is None, log.read_text()
+                time.sleep(0.1)
             rec.send_signal(sig)
-            _, err = rec.communicate(timeout=30)
+            rec.wait(timeout=30)
+            err = log.read_text()
             if sig == signal.SIGINT:
                 assert rec.returncode == 0, err
                 assert (bag / "metadata.yaml").is_file() and "bag closed" in err
@@ -236,14 +244,26 @@ def test_the_recorder_subscribes_once_a_publisher_is_there_with_its_qos(tmp_path
         start_new_session=True,
     )
     try:
-        time.sleep(4.0)  # the recorder has seen the topic, from the subscription only
+        # the recorder has seen the topic, from the subscription only: it is in the graph, and its
+        # discovery (every 0.25 s) has run a few times since
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end and "recorder" not in node.get_node_names():
+            rclpy.spin_once(node, timeout_sec=0.05)
+        time.sleep(1.5)
         pub = node.create_publisher(String, "/early", latched)
         pub.publish(String(data="sent before the recorder matched"))
-        end = time.monotonic() + 4.0
+
+        def theirs():
+            return [i for i in node.get_subscriptions_info_by_topic("/early") if i.node_name != "qos_probe"]
+
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end and not theirs():
+            rclpy.spin_once(node, timeout_sec=0.05)
+        end = time.monotonic() + 1.0  # the latched message reaches it
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
         # the recorder's subscription, as the graph shows it: the publisher's reliability and durability
-        theirs = [i.qos_profile for i in node.get_subscriptions_info_by_topic("/early") if i.node_name != "qos_probe"]
+        theirs = [i.qos_profile for i in theirs()]
     finally:
         rec.send_signal(signal.SIGINT)
         _, err = rec.communicate(timeout=30)

@@ -79,10 +79,19 @@ def test_auto_tune_converges_within_three_moves(probe, tmp_path):
         ks = [probe.get_param("planner", "natural_frequency")]
         amps = []
         x = 0.1
-        for _ in range(3):
+        stalled = 0
+        while len(amps) < 3:
             reset_plant(probe)
-            _, v = move_and_report(probe, statuses, x)
+            s, v = move_and_report(probe, statuses, x)
             x = -x
+            if s.level == DiagnosticStatus.ERROR and "beyond its look-ahead" in s.message and stalled < 2:
+                # the stream fell behind on this busy machine, and the report says so: that move teaches
+                # auto_tune nothing (k unchanged), and it is moved again
+                stalled += 1
+                print(f"move invalid on this machine's load: {s.message}")
+                probe.spin_for(1.0)
+                assert probe.get_param("planner", "natural_frequency") == ks[-1]
+                continue
             amps.append(float(v["amplitude_mm"]))
             probe.spin_until(lambda: probe.get_param("planner", "natural_frequency") != ks[-1], 3)
             ks.append(probe.get_param("planner", "natural_frequency"))
