@@ -54,10 +54,10 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "flexmove = flexmove_ros.cli:main",
-            "planner = flexmove_ros.nodes.planner:main",
-            "accelerometer = flexmove_ros.nodes.accelerometer:main",
-            "monitor = flexmove_ros.nodes.monitor:main",
+            "flexmove = flexmove_ros.tools.cli:main",
+            "planner = flexmove_ros.nodes.planner.node:main",
+            "accelerometer = flexmove_ros.nodes.accelerometer.node:main",
+            "monitor = flexmove_ros.nodes.monitor.node:main",
             "recorder = flexmove_ros.nodes.recorder:main",
         ],
     },

@@ -85,7 +85,7 @@ _NODE_MARKS = (
     "probe",
     "NodeProcess",
     "flexmove_ros.nodes",
-    "flexmove_ros.bench",
+    "flexmove_ros.tools.bench",
     '"demo"',
     '"record"',
     '"calibrate"',

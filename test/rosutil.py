@@ -19,7 +19,7 @@ def isolate() -> int:
     """Claim a ROS domain no other process here uses (``client.claim_domain``: test workers, a demo
     or a benchmark running at the same time) and keep discovery on this machine (call before
     rclpy.init); the domain this process claimed before is released."""
-    from flexmove_ros.client import claim_domain, release_domain
+    from flexmove_ros.tools.client import claim_domain, release_domain
 
     old = os.environ.get("ROS_DOMAIN_ID")
     domain = claim_domain(1, 100)

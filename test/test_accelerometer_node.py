@@ -13,11 +13,11 @@ from rosutil import NodeProcess, latest_status, wait_planner_sees
 from sensor_msgs.msg import Imu
 from trajectory_msgs.msg import JointTrajectory
 
-from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.sensor import SensorModel
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
 from flexmove_ros.io import fa101
+from flexmove_ros.tools.client import path_setpoints
 
 pytestmark = pytest.mark.timeout(300)
 SENSOR = SensorModel(sensitivity_v_per_g=1.0)

@@ -52,7 +52,7 @@ def _mcap_reads(folder) -> int:
 
 def _flexmove(*args):
     return subprocess.run(
-        [sys.executable, "-m", "flexmove_ros.cli", *args], capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "flexmove_ros.tools.cli", *args], capture_output=True, text=True, timeout=120
     )
 
 

@@ -7,7 +7,7 @@ import sys
 
 def test_bare_loop_accounts_for_every_tick():
     out = subprocess.run(
-        [sys.executable, "-m", "flexmove_ros.bench", "bare-loop", "1000", "0.3", "0"],
+        [sys.executable, "-m", "flexmove_ros.tools.bench", "bare-loop", "1000", "0.3", "0"],
         capture_output=True,
         text=True,
         timeout=60,
@@ -22,7 +22,7 @@ def test_bare_loop_accounts_for_every_tick():
 
 def test_bench_plan_compares_the_sampled_path_with_every_setpoint():
     out = subprocess.run(
-        [sys.executable, "-m", "flexmove_ros.cli", "bench", "plan", "--calls", "3"],
+        [sys.executable, "-m", "flexmove_ros.tools.cli", "bench", "plan", "--calls", "3"],
         capture_output=True,
         text=True,
         timeout=240,
@@ -49,7 +49,17 @@ def test_bench_plan_compares_the_sampled_path_with_every_setpoint():
 
 def test_bench_profiles_puts_the_optimal_move_beside_the_candidates():
     out = subprocess.run(
-        [sys.executable, "-m", "flexmove_ros.cli", "bench", "profiles", "--distance", "0.41", "--frequency", "5.78"],
+        [
+            sys.executable,
+            "-m",
+            "flexmove_ros.tools.cli",
+            "bench",
+            "profiles",
+            "--distance",
+            "0.41",
+            "--frequency",
+            "5.78",
+        ],
         capture_output=True,
         text=True,
         timeout=240,

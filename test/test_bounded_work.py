@@ -82,7 +82,7 @@ def test_the_cli_refuses_the_same_requests_in_one_line_exit_2(limit):
         [
             sys.executable,
             "-m",
-            "flexmove_ros.cli",
+            "flexmove_ros.tools.cli",
             "plan",
             "--profile",
             "auto",

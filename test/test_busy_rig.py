@@ -13,9 +13,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from rosutil import NodeProcess, latest_status, wait_planner_sees
 
-from flexmove_ros.client import plan_request
 from flexmove_ros.io.move_info import move_name, values_of
 from flexmove_ros.nodes import qos
+from flexmove_ros.tools.client import plan_request
 
 HALF = 0.205
 STALL_S = 2.0

@@ -26,7 +26,7 @@ def test_calibrate_finds_k_and_zeta_of_the_simulated_plant(probe, tmp_path, mass
         wait_for_samples(probe, procs)
         out = tmp_path / "cal"
         proc = subprocess.run(
-            [sys.executable, "-m", "flexmove_ros.cli", "calibrate", "--moves", "2", "--out", str(out)],
+            [sys.executable, "-m", "flexmove_ros.tools.cli", "calibrate", "--moves", "2", "--out", str(out)],
             capture_output=True,
             text=True,
             timeout=300,
@@ -59,7 +59,7 @@ def test_calibrate_refuses_when_there_is_nothing_to_measure(probe, tmp_path):
             [
                 sys.executable,
                 "-m",
-                "flexmove_ros.cli",
+                "flexmove_ros.tools.cli",
                 "calibrate",
                 "--moves",
                 "2",

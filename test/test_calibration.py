@@ -75,7 +75,7 @@ class _Arriving(list):
 
 
 def test_calibrate_cuts_its_window_from_a_snapshot_while_samples_arrive():
-    from flexmove_ros.calibrate import _window
+    from flexmove_ros.tools.calibrate import _window
 
     samples = _Arriving((i, 0.1 * i) for i in range(100))
     for _ in range(5):

@@ -6,8 +6,8 @@ import time
 import numpy as np
 import pytest
 
-from flexmove_ros.cli import main
 from flexmove_ros.core.profiles import SineProfile
+from flexmove_ros.tools.cli import main
 
 
 def test_plan_prints_the_paper_case(capsys):
@@ -140,7 +140,7 @@ def test_plan_writes_csv_and_png(tmp_path):
 )
 def test_bad_arguments_exit_nonzero_with_one_line(args):
     proc = subprocess.run(
-        [sys.executable, "-m", "flexmove_ros.cli", "plan", *args], capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "flexmove_ros.tools.cli", "plan", *args], capture_output=True, text=True, timeout=60
     )
     assert proc.returncode != 0
     assert len(proc.stderr.strip().splitlines()) == 1 and "error" in proc.stderr
@@ -171,7 +171,7 @@ def test_the_cli_refuses_what_it_cannot_do_in_one_line_before_any_work(tmp_path,
     args = [str(bad) if a == "BAD_YAML" else a for a in args]
     t0 = time.monotonic()
     proc = subprocess.run(
-        [sys.executable, "-m", "flexmove_ros.cli", command, *args], capture_output=True, text=True, timeout=60
+        [sys.executable, "-m", "flexmove_ros.tools.cli", command, *args], capture_output=True, text=True, timeout=60
     )
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from flexmove_ros.demo import physics_mm
+from flexmove_ros.tools.demo import physics_mm
 
 
 @pytest.mark.parametrize("periods,k_plant", [(2.0, 5.666), (2.5, 5.666), (2.0, 11.27 * 1.03)])

@@ -80,9 +80,9 @@ def _declared():
     import rclpy
     from rosutil import isolate
 
-    from flexmove_ros.nodes.accelerometer import AccelerometerNode
-    from flexmove_ros.nodes.monitor import MonitorNode
-    from flexmove_ros.nodes.planner import PlannerNode
+    from flexmove_ros.nodes.accelerometer.node import AccelerometerNode
+    from flexmove_ros.nodes.monitor.node import MonitorNode
+    from flexmove_ros.nodes.planner.node import PlannerNode
     from flexmove_ros.nodes.recorder import RecorderNode
 
     isolate()

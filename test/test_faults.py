@@ -19,10 +19,10 @@ from rosutil import Driver, NodeProcess, free_udp_port, latest_status, wait_plan
 from test_stream_process import children, cmdline
 from trajectory_msgs.msg import JointTrajectory
 
-from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.whereabouts import Whereabouts
 from flexmove_ros.io.bags import verify_bag
 from flexmove_ros.io.config import default_params, robot_from_params
+from flexmove_ros.tools.client import path_setpoints
 
 D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
 STEP_BOUND = (1 + D["max_skip"]) * D["limits.actuator_max_velocity"] / D["rate_hz"]  # m between two setpoints
@@ -248,7 +248,7 @@ def test_no_datagram_silences_the_accelerometer_and_a_restarted_sender_is_heard(
 def test_a_source_loop_that_fails_is_restarted_and_said_so(probe):
     from rclpy.parameter import Parameter
 
-    from flexmove_ros.nodes.accelerometer import AccelerometerNode
+    from flexmove_ros.nodes.accelerometer.node import AccelerometerNode
 
     node = AccelerometerNode(parameter_overrides=[Parameter("source", value="udp"), Parameter("udp.port", value=0)])
     try:

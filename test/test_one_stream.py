@@ -10,11 +10,11 @@ from nav_msgs.srv import GetPlan
 from rosutil import NodeProcess, latest_status
 from trajectory_msgs.msg import JointTrajectory
 
-from flexmove_ros.client import path_setpoints
 from flexmove_ros.io.config import default_params, robot_from_params
 from flexmove_ros.io.move_info import values_of
 from flexmove_ros.io.trajectory_cdr import SetpointWire
 from flexmove_ros.nodes import qos
+from flexmove_ros.tools.client import path_setpoints
 
 pytestmark = pytest.mark.timeout(240)
 HOME = [-0.2, 0.0, 0.0]

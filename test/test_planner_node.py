@@ -12,9 +12,9 @@ from rosutil import LATCHED, Driver, NodeProcess, Probe, isolate, latest_status
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from flexmove_ros.client import path_setpoints
 from flexmove_ros.core.planning import path_samples, plan_sine
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+from flexmove_ros.tools.client import path_setpoints
 
 pytestmark = pytest.mark.timeout(300)
 

@@ -1,4 +1,4 @@
-"""The planner's rules for using the monitor's object_state (nodes.ringing), on a stand-in node."""
+"""The planner's rules for using the monitor's object_state (nodes.planner.ringing), on a stand-in node."""
 
 import math
 import time
@@ -12,7 +12,7 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
 from flexmove_ros.core.oscillation import Estimate
-from flexmove_ros.nodes.ringing import TIED, RingingStart
+from flexmove_ros.nodes.planner.ringing import TIED, RingingStart
 
 K, ZETA = 5.78, 0.005
 PARAMS = {
@@ -107,7 +107,7 @@ def test_a_plan_too_slow_for_its_margin_is_planned_again_for_a_start_that_leaves
 
 
 def test_a_plan_that_is_always_too_late_is_refused_after_its_attempts():
-    from flexmove_ros.nodes.ringing import TooLate
+    from flexmove_ros.nodes.planner.ringing import TooLate
 
     r = RingingStart(Stand())
     calls = []

@@ -10,14 +10,14 @@ import pytest
 
 from flexmove_ros.io.bags import BagReader, verify_bag
 from flexmove_ros.io.config import default_params, robot_from_params
-from flexmove_ros.report import analyse, load_session, report_bag
+from flexmove_ros.tools.report import analyse, load_session, report_bag
 
 pytestmark = pytest.mark.timeout(600)
 
 
 def flexmove(*args, timeout=300, env=None):
     return subprocess.run(
-        [sys.executable, "-m", "flexmove_ros.cli", *map(str, args)],
+        [sys.executable, "-m", "flexmove_ros.tools.cli", *map(str, args)],
         capture_output=True,
         text=True,
         timeout=timeout,
@@ -176,7 +176,7 @@ def test_recorder_closes_the_bag_on_ctrl_c_and_survives_a_kill(tmp_path):
                     [
                         sys.executable,
                         "-m",
-                        "flexmove_ros.cli",
+                        "flexmove_ros.tools.cli",
                         "record",
                         "--out",
                         str(bag),
@@ -237,7 +237,7 @@ def test_the_recorder_subscribes_once_a_publisher_is_there_with_its_qos(tmp_path
     node.create_subscription(String, "/early", lambda _m: None, latched)  # the topic exists, no publisher yet
     bag = tmp_path / "bag"
     rec = subprocess.Popen(
-        [sys.executable, "-m", "flexmove_ros.cli", "record", "--out", str(bag), "--topics", "/early"],
+        [sys.executable, "-m", "flexmove_ros.tools.cli", "record", "--out", str(bag), "--topics", "/early"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -95,7 +95,7 @@ def test_a_late_move_skips_at_most_max_skip_a_tick_or_ends_held():
     import numpy as np
 
     from flexmove_ros.io.stream_link import Done, Log, Quit, Ready, StreamMove, Ticks
-    from flexmove_ros.nodes import streamer
+    from flexmove_ros.nodes.planner import stream_process as streamer
 
     isolate()
     ctx = multiprocessing.get_context("spawn")
@@ -167,7 +167,7 @@ def test_a_stop_refused_for_a_tick_already_published_is_planned_again_further_ah
     from flexmove_ros.core.planning import plan_sine
     from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
     from flexmove_ros.io.stream_link import Replaced
-    from flexmove_ros.nodes.stream_process import ActiveMove, StreamProcess
+    from flexmove_ros.nodes.planner.stream_client import ActiveMove, StreamProcess
 
     d = default_params("planner")
     robot, limits = robot_from_params(d), limits_from_params(d)
@@ -197,7 +197,7 @@ def test_a_stop_refused_for_a_tick_already_published_is_planned_again_further_ah
 def test_a_stall_within_the_look_ahead_is_on_time_beyond_it_felt(robot, limits):
     from flexmove_ros.core.planning import plan_sine
     from flexmove_ros.io.stream_link import Done
-    from flexmove_ros.nodes.stream_process import ActiveMove, outcome
+    from flexmove_ros.nodes.planner.stream_client import ActiveMove, outcome
 
     traj = plan_sine(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78)
     move = ActiveMove(7, traj, 10**18, {})

@@ -13,9 +13,9 @@ from std_srvs.srv import Trigger
 from test_stream_process import children, cmdline, wait_for
 from trajectory_msgs.msg import JointTrajectory
 
-from flexmove_ros.client import path_setpoints
 from flexmove_ros.io.config import default_params
 from flexmove_ros.io.move_info import values_of
+from flexmove_ros.tools.client import path_setpoints
 
 pytestmark = pytest.mark.timeout(240)
 D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))

@@ -3,6 +3,8 @@ quantity (a natural frequency, a distance, a limit) is checked, how a position i
 
 import math
 
+import numpy as np
+
 NS = 1_000_000_000  # ns in a second: times are int ns on the system clock, durations float s
 AXES = {"x": 0, "y": 1, "z": 2}  # an axis name -> its index in a position (x, y, z)
 
@@ -26,3 +28,11 @@ def positive(name: str, value, unit: str = "") -> float:
     if not (math.isfinite(value) and value > 0.0):
         raise ValueError(f"{name} must be a finite number > 0 {unit}".rstrip() + f", got {value!r}")
     return value
+
+
+def axis_name(direction) -> str | None:
+    """``x``, ``y`` or ``z`` when ``direction`` is along one robot axis, else None."""
+    d = np.asarray(direction, dtype=float)
+    d = d / np.linalg.norm(d)
+    i = int(np.argmax(np.abs(d)))
+    return "xyz"[i] if abs(d[i]) > 1 - 1e-9 else None

@@ -1,5 +1,0 @@
-"""``python -m flexmove_ros.bench ROLE ...``: a helper role of a benchmark."""
-
-from .roles import main
-
-main()

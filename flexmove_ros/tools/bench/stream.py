@@ -1,0 +1,170 @@
+"""``flexmove bench stream``: the planner's setpoint stream against an rclpy timer publisher and a bare
+paced loop at the same rate, in the same run."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+
+from ...io.move_info import values_of
+from ..client import plan_request
+from ..procs import Proc
+from .common import cpu_seconds, isolated_env, print_table, role, stolen_seconds
+
+
+def _stream_row(name, summary, expected, cpu, sub) -> list:
+    us = lambda k: f"{summary.get(k, float('nan')) * 1e6:.0f}"
+    return [
+        name,
+        f"{summary['rate_hz']:.2f}",
+        us("lateness_p50"),
+        us("lateness_p99"),
+        us("lateness_p999"),
+        us("lateness_max"),
+        str(summary["overruns"]),
+        f"{summary['stalls']} / {1e3 * summary['longest_stall'] / float(summary['rate_nominal']):.1f}",
+        f"{100 * cpu:.0f}%",
+        f"{sub['received']}/{expected}",
+    ]
+
+
+def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from nav_msgs.srv import GetPlan
+
+    from ..client import path_setpoints
+
+    env = isolated_env(join=True)
+    k = 5.78
+    periods = max(2, round(seconds * k / (2 * math.pi)))
+    duration = 2 * math.pi * periods / k
+    print(
+        f"flexmove bench stream: {duration:.2f} s move at {rate:g} Hz (sine n = {periods}), "
+        f"realtime_priority {realtime_priority}; baseline: rclpy timer publisher, same rate and length"
+    )
+
+    planner = Proc(
+        [
+            sys.executable,
+            "-m",
+            "flexmove_ros.nodes.planner",
+            "--ros-args",
+            "-p",
+            f"periods:={float(periods)}",
+            "-p",
+            f"rate_hz:={float(rate)}",
+            "-p",
+            f"realtime_priority:={realtime_priority}",
+            "-p",
+            "home:=[-0.2, 0.0, 0.0]",
+            "-p",
+            "start_at_home:=true",
+            "-p",
+            "start_delay:=0.5",
+        ],
+        env,
+        capture=False,
+    )
+    rclpy.init()
+    node = rclpy.create_node("bench_stream_client")
+    last = {}
+
+    def on_diag(arr):
+        for st in arr.status:
+            if st.name.endswith(": stream"):
+                last.update(values_of(st), message=st.message)
+
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    try:
+        cli = node.create_client(GetPlan, "plan_move")
+        if not cli.wait_for_service(30):
+            print("flexmove bench stream: error: the planner did not come up", file=sys.stderr)
+            return 1
+        sub = Proc(role("subscribe", "joint_trajectory", duration + 3.0), env)
+        sub.p.stdout.readline()
+        time.sleep(1.0)
+        cpu0, wall0, steal0 = cpu_seconds(planner.p.pid), time.perf_counter(), stolen_seconds()
+        fut = cli.call_async(plan_request([0.2, 0.0, 0.0], "world"))
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=30)
+        n = path_setpoints(fut.result().plan, rate)  # the setpoints the move streams (its path is sampled)
+        end = time.monotonic() + duration + 2.0
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        cpu = (cpu_seconds(planner.p.pid) - cpu0) / (time.perf_counter() - wall0)
+        steal = stolen_seconds() - steal0
+        ours_sub = json.loads(sub.finish().strip().splitlines()[-1])
+        ours = {
+            "rate_hz": float(last.get("rate_hz", "nan")),
+            "overruns": int(last.get("overruns", -1)),
+            "stalls": int(last.get("stalls", -1)),
+            "longest_stall": int(last.get("longest_stall", -1)),
+            "rate_nominal": rate,
+            **{
+                key: float(last.get(f"{key}_us", "nan")) * 1e-6
+                for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")
+            },
+        }
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        planner.end()
+
+    # the baseline, alone on its own domain in the same run
+    env_b = isolated_env()
+    sub = Proc(role("subscribe", "joint_trajectory", duration + 4.0), env_b)
+    sub.p.stdout.readline()
+    steal0 = stolen_seconds()
+    base = Proc(role("timer-publisher", rate, duration, 1.0), env_b)
+    base_out = json.loads(base.finish(timeout=duration + 60).strip().splitlines()[-1])
+    base_out["rate_nominal"] = rate
+    base_steal = stolen_seconds() - steal0
+    base_sub = json.loads(sub.finish(timeout=duration + 60).strip().splitlines()[-1])
+    for result in (ours_sub, base_sub):
+        os.unlink(result.pop("stamps"))
+    floor = Proc(role("bare-loop", rate, duration, realtime_priority), env_b)
+    floor_out = json.loads(floor.finish(timeout=duration + 60).strip().splitlines()[-1])
+    floor_out["rate_nominal"] = rate
+
+    header = [
+        "publisher",
+        "rate Hz",
+        "p50 us",
+        "p99 us",
+        "p99.9 us",
+        "max us",
+        "overruns",
+        "stalls / longest ms",
+        "CPU",
+        "received",
+    ]
+    rows = [
+        _stream_row("flexmove stream", ours, n, cpu, ours_sub),
+        _stream_row("rclpy timer", base_out, base_out["expected"], base_out["cpu"], base_sub),
+        _stream_row("bare loop, no ROS", floor_out, floor_out["expected"], floor_out["cpu"], {"received": "-"}),
+    ]
+    print_table(header, rows)
+    err = abs(ours["rate_hz"] - rate) / rate
+    lost = n - ours["overruns"] - ours_sub["received"]
+    print(
+        f"flexmove: mean rate error {100 * err:.4f} % (target < 0.05 %), p99 lateness "
+        f"{ours['lateness_p99'] * 1e6:.0f} us (target < 100 us with realtime_priority), "
+        f"{lost} published setpoints lost in transport (target 0)"
+    )
+    print(
+        f"ratio to baseline: rate {ours['rate_hz'] / base_out['rate_hz']:.4f}, p99 lateness "
+        f"{ours['lateness_p99'] / base_out['lateness_p99']:.3f}, overruns {ours['overruns']} vs {base_out['overruns']}"
+    )
+    floor_err = abs(floor_out["rate_hz"] - rate) / rate
+    print(
+        f"machine floor: the bare deadline loop skipped {floor_out['overruns']} ticks "
+        f"(rate error {100 * floor_err:.4f} %); a publisher here cannot expect fewer"
+    )
+    print(
+        f"CPU time the hypervisor gave to other guests meanwhile: {1e3 * steal:.0f} ms (flexmove run), "
+        f"{1e3 * base_steal:.0f} ms (baseline run); a stall of the whole machine costs both alike"
+    )
+    return 0

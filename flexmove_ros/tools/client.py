@@ -1,0 +1,135 @@
+"""A small synchronous client of the flexmove nodes, for the tools that drive them (demo, calibrate)."""
+
+from __future__ import annotations
+
+import os
+import random
+import time
+
+from ..core.units import stamp_ns
+
+ISOLATION_KEYS = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")
+
+
+_CLAIMS: dict = {}  # domain -> the open lock file that claims it for this process
+
+
+def claim_domain(lo: int, hi: int) -> int:
+    """A ROS domain in [lo, hi], chosen at random among those no other process on this machine has
+    claimed: each claim is an exclusive lock on a file in the temporary folder, held while this
+    process lives (or until ``release_domain``), so that two tools, or two test workers, running at
+    once never share a domain."""
+    import fcntl
+    import tempfile
+
+    ids = list(range(int(lo), int(hi) + 1))
+    random.SystemRandom().shuffle(ids)
+    for domain in ids:
+        if domain in _CLAIMS:
+            continue
+        fh = open(os.path.join(tempfile.gettempdir(), f"flexmove-ros-domain-{domain}.lock"), "a")  # noqa: SIM115 - held open for as long as the domain is claimed (its lock)
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            continue
+        _CLAIMS[domain] = fh
+        return domain
+    raise RuntimeError(f"every ROS domain in {lo}..{hi} is claimed by another process on this machine")
+
+
+def release_domain(domain: int) -> None:
+    fh = _CLAIMS.pop(int(domain), None)
+    if fh is not None:
+        fh.close()
+
+
+def isolated_env(lo: int, hi: int, join: bool = False) -> dict:
+    """A copy of the environment on a ROS domain in [lo, hi] of this process's own (``claim_domain``),
+    discovery kept on this machine, for the node processes a tool starts; ``join``: this process uses
+    that domain too (before ``rclpy.init``)."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(claim_domain(lo, hi))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    if join:
+        os.environ.update({k: env[k] for k in ISOLATION_KEYS})
+    return env
+
+
+def plan_request(goal, frame_id: str = ""):
+    """A plan_move request to ``goal`` (m) from the current position (an empty frame_id: the
+    planner's own frame)."""
+    from nav_msgs.srv import GetPlan
+
+    req = GetPlan.Request()
+    req.goal.header.frame_id = frame_id
+    req.goal.pose.position.x, req.goal.pose.position.y, req.goal.pose.position.z = map(float, goal)
+    return req
+
+
+def path_setpoints(path, rate_hz: float) -> int:
+    """How many setpoints the move of a plan_move path streams at ``rate_hz``: the path is sampled
+    (``path_rate_hz``) but keeps the first and the last setpoint, so its stamps span the move."""
+    if not path.poses:
+        return 0
+    return round((stamp_ns(path.poses[-1].header.stamp) - stamp_ns(path.poses[0].header.stamp)) * 1e-9 * rate_hz) + 1
+
+
+class ClientError(RuntimeError):
+    """A node that does not answer, or refuses what it is asked."""
+
+
+class NodeClient:
+    """Calls services and sets or gets parameters of other nodes, spinning its own node meanwhile.
+
+    ``check`` (optional) is called while waiting, e.g. to notice that a node process has ended.
+    """
+
+    def __init__(self, node, check=None, error=ClientError):
+        self.node = node
+        self._check = check
+        self._error = error
+
+    def spin_until(self, predicate, timeout: float, what: str) -> None:
+        import rclpy
+
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+            if self._check is not None:
+                self._check()
+        if not predicate():
+            raise self._error(f"timed out waiting for {what}")
+
+    def call(self, srv_type, name: str, request, timeout: float = 20.0, wait: float = 30.0):
+        cli = self.node.create_client(srv_type, name)
+        try:
+            self.spin_until(cli.service_is_ready, wait, f"service {name} (is the node running?)")
+            fut = cli.call_async(request)
+            self.spin_until(fut.done, timeout, f"{name} to answer")
+            return fut.result()
+        finally:
+            self.node.destroy_client(cli)
+
+    def get_params(self, target: str, names, wait: float = 30.0) -> dict:
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+
+        names = list(names)
+        res = self.call(GetParameters, f"/{target}/get_parameters", GetParameters.Request(names=names), wait=wait)
+        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+
+    def get_param(self, target: str, name: str, wait: float = 30.0):
+        return self.get_params(target, [name], wait)[name]
+
+    def set_params(self, target: str, **values) -> None:
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+        bad = [r.reason for r in self.call(SetParameters, f"/{target}/set_parameters", req).results if not r.successful]
+        if bad:
+            raise self._error(f"{target} refused {values}: {'; '.join(bad)}")
