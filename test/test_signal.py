@@ -132,3 +132,14 @@ def test_the_residual_of_mode_1_is_read_apart_from_mode_2(mode2_accel):
     assert math.isnan(mixed.higher_rms_accel)
     if mode2_accel > 0:  # mode 2 read as part of mode 1, or taken for the object's mode: not mode 1's residual
         assert abs(mixed.amplitude_mm / truth - 1) > 0.1
+
+
+def test_sample_rate_from_the_median_spacing():
+    from flexmove_ros.core.signal import sample_rate
+
+    t = np.arange(0, 3000) * 666_667  # 1.5 kHz in ns
+    t_lossy = np.delete(t, [10, 11, 500])  # a few lost, one late
+    t_lossy[100] += 400_000
+    assert sample_rate(t) == pytest.approx(1e9 / 666_667, rel=1e-12)
+    assert sample_rate(t_lossy) == pytest.approx(1e9 / 666_667, rel=1e-12)
+    assert math.isnan(sample_rate(t[:1])) and math.isnan(sample_rate([5, 5, 5]))

@@ -15,16 +15,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import checks
 from .orthoglide import Orthoglide
 from .planning import (
     Limits,
     PlanningError,
     Trajectory,
-    _check_endpoints,
-    _line,
-    _rigid_on_line,
+    check_endpoints,
     check_trajectory,
+    line_of,
     plan_sine,
+    rigid_on_line,
     sample_count,
     sample_line,
 )
@@ -40,8 +41,7 @@ EXTRA_SINE_PERIODS = 14
 
 
 def band(natural_frequency: float, uncertainty: float, count: int = BAND_SAMPLES) -> np.ndarray:
-    if not (math.isfinite(uncertainty) and 0 <= uncertainty < 1):
-        raise ValueError(f"frequency_uncertainty must lie in [0, 1), got {uncertainty!r}")
+    uncertainty = checks.fraction("frequency_uncertainty", uncertainty)
     return natural_frequency * np.linspace(1 - uncertainty, 1 + uncertainty, count if uncertainty else 1)
 
 
@@ -108,8 +108,8 @@ def plan_shaped(
     within the Cartesian limits (acceleration and jerk times ``scale``) and the actuator limits."""
     if shaper not in SHAPERS:
         raise PlanningError(f"unknown shaper {shaper!r}; one of {', '.join(SHAPERS)}")
-    start, goal, length = _line(start, goal)
-    _check_endpoints(robot, start, goal)
+    start, goal, length = line_of(start, goal)
+    check_endpoints(robot, start, goal)
     k = float(natural_frequency)
     if not (math.isfinite(k) and k > 0):
         raise PlanningError(f"natural_frequency must be > 0 rad/s, got {natural_frequency!r}")
@@ -124,7 +124,7 @@ def plan_shaped(
             damping_ratio,
         )
 
-    return _rigid_on_line(robot, limits, start, goal, make, rate_hz)
+    return rigid_on_line(robot, limits, start, goal, make, rate_hz)
 
 
 def screen(
@@ -195,8 +195,8 @@ def plan_auto(
     ``tolerance_m``, that lasts at most ``max_duration`` s and that the robot can follow;
     ``PlanningError`` saying why when none is.  ``flex`` (``optimal.Flexibility``): a candidate must
     also hold on the object's participation, higher modes and large deflection (``optimal.verify``)."""
-    start, goal, length = _line(start, goal)
-    _check_endpoints(robot, start, goal)
+    start, goal, length = line_of(start, goal)
+    check_endpoints(robot, start, goal)
     if not (math.isfinite(tolerance_m) and tolerance_m > 0):
         raise PlanningError(f"residual tolerance must be > 0, got {tolerance_m!r}")
     try:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import checks
 from .signal import Identification
 
 
@@ -104,5 +105,5 @@ def tuned(k: float, zeta: float, evidence: Evidence, max_step: float) -> tuple[f
     k_new = bounded_step(k, evidence.natural_frequency, max_step)
     z_new = zeta
     if math.isfinite(evidence.damping_ratio):
-        z_new = min(max(0.0, bounded_step(zeta, evidence.damping_ratio, max_step, floor=0.01)), 0.99)
+        z_new = min(max(0.0, bounded_step(zeta, evidence.damping_ratio, max_step, floor=0.01)), checks.DAMPING_RATIO[1])
     return k_new, z_new

@@ -544,11 +544,11 @@ def plan_optimal(
     residuals found are stored in ``profile.residuals`` (``verify``); with a large-deflection model, a
     move whose tip swings beyond ``max_deflection`` (m) or whose root stress passes ``max_stress`` (Pa)
     is refused.  ``max_solve_s``: None is MAX_SOLVE_S, LARGE_SOLVE_S with a large-deflection model."""
-    from .planning import PlanningError, _check_endpoints, _line, sample_line
+    from .planning import PlanningError, check_endpoints, line_of, sample_line
     from .rigid import RigidProfile
 
-    start, goal, length = _line(start, goal)
-    _check_endpoints(robot, start, goal)
+    start, goal, length = line_of(start, goal)
+    check_endpoints(robot, start, goal)
     d = (goal - start) / length
     if initial is not None:
         axis = d if direction is None else np.asarray(direction, dtype=float) / np.linalg.norm(direction)
@@ -564,23 +564,23 @@ def plan_optimal(
     spec, freqs = robustness(
         natural_frequency, damping_ratio, uncertainty, tolerance_m * (LARGE_MARGIN if flex.large is not None else 1.0)
     )
-    actuator = _actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d)
+    actuator = actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d)
     lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
     if max_solve_s is None:
         max_solve_s = MAX_SOLVE_S if flex.large is None else LARGE_SOLVE_S
-    traj = _search_and_verify(
+    traj = search_and_verify(
         robot,
         limits,
         spec,
         freqs,
-        length,
-        lower,
-        actuator,
-        max_solve_s,
-        initial,
-        False,
         lambda profile: sample_line(robot, start, goal, profile, rate_hz),
-        d,
+        length=length,
+        lower=lower,
+        actuator=actuator,
+        max_solve_s=max_solve_s,
+        initial=initial,
+        reverse=False,
+        d=d,
         max_duration=max_duration,
         flex=flex,
     )
@@ -625,7 +625,7 @@ def robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m) -> tu
         raise PlanningError(str(exc)) from None
 
 
-def _actuator_bounds(robot, limits, line, d) -> tuple:
+def actuator_bounds(robot, limits, line, d) -> tuple:
     """``(g1, g2, v_act, a_act)`` of the actuators over the points ``line`` moving along ``d``."""
     _, d1, d2 = robot.path_derivatives(line, d)
     return (
@@ -636,18 +636,19 @@ def _actuator_bounds(robot, limits, line, d) -> tuple:
     )
 
 
-def _search_and_verify(
+def search_and_verify(
     robot,
     limits,
     spec,
     freqs,
+    sample,
+    *,
     length,
     lower,
     actuator,
     max_solve_s,
     initial,
     reverse,
-    sample,
     d,
     max_duration: float = 600.0,
     flex: Flexibility = RIGID_MODE,

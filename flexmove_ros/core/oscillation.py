@@ -20,9 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import positive
 from .plant import SingleModePlant
 from .residual import free_amplitude, free_state
-from .units import NS, positive
+from .units import NS
 
 CONSISTENCY_SAMPLES = 256  # the innovations the consistency is the mean of
 

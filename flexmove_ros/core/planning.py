@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import checks
 from .orthoglide import Orthoglide, Violation
 from .profiles import DampedSineProfile, SineProfile, minimal_periods
 from .rigid import RigidProfile
@@ -93,7 +94,8 @@ def tick_times(duration: float, rate_hz: float) -> np.ndarray:
     return np.arange(sample_count(duration, rate_hz) + 1) / rate_hz
 
 
-def _point(name: str, value) -> np.ndarray:
+def as_point(name: str, value) -> np.ndarray:
+    """``value`` as a finite 3-vector (m), else PlanningError naming ``name``."""
     arr = np.asarray(value, dtype=float).ravel()
     if arr.shape != (3,):
         raise PlanningError(f"{name} must have 3 coordinates, got {arr.size}")
@@ -109,21 +111,29 @@ def sample_line(robot: Orthoglide, start, goal, profile, rate_hz: float, t0: flo
     reached at the last tick, exactly (the goal itself when the profile covers the whole line).
     Sample times run from 0; ``t0`` shifts them (a move that continues another one).
     """
-    start, goal, length = _line(start, goal)
+    start, goal, length = line_of(start, goal)
     d = (goal - start) / length
+    end = goal if profile.distance == length else start + profile.distance * d
+    return on_line(robot, profile, rate_hz, start, d, end, t0=t0, goal=goal)
+
+
+def on_line(robot: Orthoglide, profile, rate_hz: float, origin, d, end, *, t0: float = 0.0, goal=None) -> Trajectory:
+    """``profile`` sampled at ``rate_hz`` along the unit direction ``d`` from ``origin`` (its distance
+    from there), through the inverse kinematics to the actuators; the last tick holds ``end`` exactly,
+    whatever the rounding of the distance; ``goal`` (default ``end``) is the line's end it records.
+    The kinematics of every move on a line (``sample_line``, ``settle``), written once."""
+    origin, d = np.asarray(origin, dtype=float), np.asarray(d, dtype=float)
     t = tick_times(profile.duration, rate_hz)
     s, v, a = profile.sample(t)
-    pos = start + np.outer(s, d)
-    # the last tick holds the end point exactly, whatever the rounding of s
-    pos[-1] = goal if profile.distance == length else start + profile.distance * d
-    t = t + t0
+    pos = origin + np.outer(s, d)
+    pos[-1] = end
     rho, d1, d2 = robot.path_derivatives(pos, d)
     return Trajectory(
         profile=profile,
-        start=start,
-        goal=goal,
+        start=origin.copy(),
+        goal=np.asarray(end if goal is None else goal, dtype=float).copy(),
         rate_hz=float(rate_hz),
-        t=t,
+        t=t + t0,
         position=pos,
         velocity=np.outer(v, d),
         acceleration=np.outer(a, d),
@@ -155,7 +165,8 @@ def check_trajectory(robot: Orthoglide, limits: Limits, traj: Trajectory) -> Vio
     return None
 
 
-def _check_endpoints(robot: Orthoglide, start: np.ndarray, goal: np.ndarray) -> None:
+def check_endpoints(robot: Orthoglide, start: np.ndarray, goal: np.ndarray) -> None:
+    """PlanningError if the start or the goal is a point the robot may not be at."""
     for name, point in (("start", start), ("goal", goal)):
         violation = robot.check(point)
         if violation is not None:
@@ -180,9 +191,11 @@ def plan_sine(
     ``damping_ratio > 0`` with an integer n: the profile corrected to leave the damped mode at k at
     rest (``DampedSineProfile``, same duration).
     """
-    zeta = float(damping_ratio)
-    if not (math.isfinite(zeta) and 0.0 <= zeta < 1.0):
-        raise PlanningError(f"damping_ratio must lie in [0, 1), got {damping_ratio!r}")
+    try:
+        zeta, k = checks.damping_ratio(damping_ratio), checks.natural_frequency(natural_frequency)
+        periods = checks.periods(periods)
+    except ValueError as exc:
+        raise PlanningError(str(exc)) from None
 
     def make(n):
         return DampedSineProfile(length, k, n, zeta) if zeta > 0 else SineProfile(length, k, n)
@@ -197,14 +210,8 @@ def plan_sine(
                 return f"n = {profile.periods:g} needs peak {name} {peak:.4g}, above the limit {limit:g}"
         return None
 
-    start, goal, length = _line(start, goal)
-    _check_endpoints(robot, start, goal)
-    k = float(natural_frequency)
-    if not (math.isfinite(k) and k > 0):
-        raise PlanningError(f"natural_frequency must be > 0 rad/s, got {natural_frequency!r}")
-    periods = float(periods)
-    if not math.isfinite(periods) or (periods != 0.0 and periods < 2.0):
-        raise PlanningError(f"periods must be 0 (smallest allowed) or >= 2, got {periods!r}")
+    start, goal, length = line_of(start, goal)
+    check_endpoints(robot, start, goal)
 
     if periods:
         profile = make(periods)
@@ -238,8 +245,9 @@ def plan_sine(
         n += 1
 
 
-def _line(start, goal) -> tuple[np.ndarray, np.ndarray, float]:
-    start, goal = _point("start", start), _point("goal", goal)
+def line_of(start, goal) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(start, goal, length)`` of a move's line, checked (3 finite coordinates each, not zero long)."""
+    start, goal = as_point("start", start), as_point("goal", goal)
     length = float(np.linalg.norm(goal - start))
     if length <= 0.0:
         raise PlanningError("zero-length move: the goal is the start")
@@ -251,8 +259,8 @@ def duration_floor(robot: Orthoglide, limits: Limits, start, goal) -> float:
     alone: along the line ``L / v``, ``2 sqrt(L / a)`` and ``(32 L / j)^(1/3)`` (bang-bang jerk), and for
     each actuator's travel ``|d rho| / v`` and ``2 sqrt(|d rho| / a)``.  Closed form, so what a request
     would cost is known before anything is allocated; ``PlanningError`` for endpoints that are not a move."""
-    start, goal, length = _line(start, goal)
-    _check_endpoints(robot, start, goal)
+    start, goal, length = line_of(start, goal)
+    check_endpoints(robot, start, goal)
     travel = float(np.max(np.abs(robot.inverse(goal) - robot.inverse(start))))
     return max(
         length / limits.max_velocity,
@@ -269,7 +277,7 @@ def check_duration(duration: float, max_duration: float, what: str = "the move w
         raise TooMuchWork(f"{what} {duration:.4g} s, longer than max_duration {max_duration:g} s")
 
 
-def _rigid_on_line(robot, limits, start, goal, make_profile, rate_hz, t0=0.0, attempts=20) -> Trajectory:
+def rigid_on_line(robot, limits, start, goal, make_profile, rate_hz, t0=0.0, attempts=20) -> Trajectory:
     """Sample ``make_profile(scale)`` (scalar limits multiplied by ``scale``), lowering the scale until
     the actuator limits hold along the line."""
     scale = 1.0
@@ -293,15 +301,15 @@ def _rigid_on_line(robot, limits, start, goal, make_profile, rate_hz, t0=0.0, at
 def plan_rigid(robot: Orthoglide, limits: Limits, start, goal, rate_hz: float = 1500.0) -> Trajectory:
     """Time-optimal jerk-limited move along start -> goal (ruckig), within the Cartesian limits and,
     through the path derivatives, the actuator limits; it ignores the object's flexibility."""
-    start, goal, length = _line(start, goal)
-    _check_endpoints(robot, start, goal)
+    start, goal, length = line_of(start, goal)
+    check_endpoints(robot, start, goal)
 
     def make(scale):
         return RigidProfile.move(
             length, scale * limits.max_velocity, scale * limits.max_acceleration, scale * limits.max_jerk
         )
 
-    return _rigid_on_line(robot, limits, start, goal, make, rate_hz)
+    return rigid_on_line(robot, limits, start, goal, make, rate_hz)
 
 
 def plan_stop(robot: Orthoglide, limits: Limits, traj: Trajectory, index: int) -> Trajectory:
@@ -324,7 +332,7 @@ def plan_stop(robot: Orthoglide, limits: Limits, traj: Trajectory, index: int) -
         )
 
     try:
-        return _rigid_on_line(robot, limits, traj.start, traj.goal, make, traj.rate_hz, traj.t[index])
+        return rigid_on_line(robot, limits, traj.start, traj.goal, make, traj.rate_hz, traj.t[index])
     except (PlanningError, ValueError):
         return remainder(traj, index)
 

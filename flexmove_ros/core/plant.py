@@ -8,19 +8,15 @@ hold), from the matrix exponential of the system augmented with the input and it
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy.linalg import expm
 
-from .units import positive
+from . import checks
 
 
 class SingleModePlant:
     def __init__(self, natural_frequency: float, damping_ratio: float = 0.0):
-        k, zeta = positive("natural_frequency", natural_frequency, "rad/s"), float(damping_ratio)
-        if not (math.isfinite(zeta) and 0 <= zeta < 1):
-            raise ValueError(f"damping_ratio must lie in [0, 1), got {damping_ratio!r}")
+        k, zeta = checks.natural_frequency(natural_frequency), checks.damping_ratio(damping_ratio)
         self.natural_frequency, self.damping_ratio = k, zeta
         self._a = np.array([[0.0, 1.0], [-k * k, -2.0 * zeta * k]])
         self._cache: dict = {}

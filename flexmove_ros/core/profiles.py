@@ -18,8 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import checks
+from .checks import positive
 from .residual import free_amplitude
-from .units import positive
 
 TWO_PI = 2.0 * math.pi
 
@@ -45,11 +46,8 @@ class SineProfile:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "distance", positive("distance", self.distance, "m"))
-        object.__setattr__(self, "natural_frequency", positive("natural_frequency", self.natural_frequency, "rad/s"))
-        n = positive("periods", self.periods, "")
-        if n < 2.0:
-            raise ValueError(f"periods must be >= 2 (n = 1 drives the object at resonance), got {self.periods!r}")
-        object.__setattr__(self, "periods", n)
+        object.__setattr__(self, "natural_frequency", checks.natural_frequency(self.natural_frequency))
+        object.__setattr__(self, "periods", checks.periods(self.periods, choose=False))
 
     @property
     def p(self) -> float:
@@ -110,9 +108,8 @@ def _sine_response(profile: SineProfile, t, w: float, zeta: float):
 
     ``t`` is clipped to [0, t1].  Particular solution C sin + D cos, homogeneous part fitted to rest.
     """
-    w = positive("true_frequency", w, "rad/s")
-    if not (math.isfinite(zeta) and 0.0 <= zeta < 1.0):
-        raise ValueError(f"damping_ratio must lie in [0, 1), got {zeta!r}")
+    w = checks.natural_frequency(w, "true_frequency")
+    zeta = checks.damping_ratio(zeta)
     a_amp, p = profile.amplitude, profile.p
     t = np.clip(np.asarray(t, dtype=float), 0.0, profile.duration)
     wd = w * math.sqrt(1.0 - zeta * zeta)
@@ -185,9 +182,7 @@ class DampedSineProfile(SineProfile):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        zeta = float(self.damping_ratio)
-        if not (math.isfinite(zeta) and 0.0 <= zeta < 1.0):
-            raise ValueError(f"damping_ratio must lie in [0, 1), got {self.damping_ratio!r}")
+        zeta = checks.damping_ratio(self.damping_ratio)
         object.__setattr__(self, "damping_ratio", zeta)
         # (sin or cos, harmonic j, coefficient) of the acceleration
         terms = [("sin", 1, self.distance * self.p**2 / TWO_PI)]
@@ -281,7 +276,7 @@ def minimal_periods(
     ``max_periods``.
     """
     distance = positive("distance", distance, "m")
-    k = positive("natural_frequency", natural_frequency, "rad/s")
+    k = checks.natural_frequency(natural_frequency)
     limits = {
         "peak_velocity": positive("max_velocity", max_velocity, "m/s"),
         "peak_acceleration": positive("max_acceleration", max_acceleration, "m/s^2"),

@@ -15,12 +15,12 @@ import math
 
 import numpy as np
 
+from . import checks
+
 
 def _check_oscillator(natural_frequency: float, damping_ratio: float) -> None:
-    if not (math.isfinite(natural_frequency) and natural_frequency > 0.0):
-        raise ValueError(f"natural_frequency must be a finite number > 0 rad/s, got {natural_frequency!r}")
-    if not (math.isfinite(damping_ratio) and 0.0 <= damping_ratio < 1.0):
-        raise ValueError(f"damping_ratio must lie in [0, 1), got {damping_ratio!r}")
+    checks.natural_frequency(natural_frequency)
+    checks.damping_ratio(damping_ratio)
 
 
 def _check_samples(accel, t):

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .units import positive
+from .checks import positive
 
 
 class RigidProfile:

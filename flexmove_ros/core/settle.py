@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .optimal import MAX_SOLVE_S, _actuator_bounds, _search_and_verify, robustness
+from .optimal import MAX_SOLVE_S, actuator_bounds, robustness, search_and_verify
 from .residual import free_amplitude
 
 SETTLE_SPAN_M = 0.05  # how far along the axis a settle's actuator bounds are taken, either side
@@ -31,10 +31,10 @@ def plan_settle(
     ``tolerance_m`` (over k (1 +- uncertainty)): active damping by the robot itself.  A ``Trajectory``
     whose profile is a ``KnotProfile`` of distance 0, checked like every plan, at most ``max_duration``
     s long; PlanningError says why when there is none."""
-    from .planning import PlanningError, Trajectory, _point, tick_times
+    from .planning import PlanningError, as_point, on_line
 
-    position = _point("position", position)
-    d = _point("direction", direction)
+    position = as_point("position", position)
+    d = as_point("direction", direction)
     if not np.linalg.norm(d) > 0:
         raise PlanningError("settle: the flexible axis must be a non-zero vector")
     d = d / np.linalg.norm(d)
@@ -44,42 +44,25 @@ def plan_settle(
     spec, freqs = robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m)
     if max(free_amplitude(*initial, k, spec.damping_ratio) for k in freqs) <= tolerance_m:
         raise PlanningError(f"settle: the object is already still (within {tolerance_m * 1e3:g} mm)")
-    actuator = _actuator_bounds(
+    actuator = actuator_bounds(
         robot, limits, position + np.outer(np.linspace(-SETTLE_SPAN_M, SETTLE_SPAN_M, 101), d), d
     )
 
-    def sample(profile):
-        t = tick_times(profile.duration, rate_hz)
-        s, v, a = profile.sample(t)
-        pos = position + np.outer(s, d)
-        pos[-1] = position
-        rho, d1, d2 = robot.path_derivatives(pos, d)
-        return Trajectory(
-            profile=profile,
-            start=position.copy(),
-            goal=position.copy(),
-            rate_hz=float(rate_hz),
-            t=t,
-            position=pos,
-            velocity=np.outer(v, d),
-            acceleration=np.outer(a, d),
-            joint_position=rho,
-            joint_velocity=d1 * v[:, None],
-            joint_acceleration=d2 * (v * v)[:, None] + d1 * a[:, None],
-        )
+    def sample(profile):  # out along d and back: it ends where it started
+        return on_line(robot, profile, rate_hz, position, d, position)
 
-    return _search_and_verify(
+    return search_and_verify(
         robot,
         limits,
         spec,
         freqs,
-        0.0,
-        0.0,
-        actuator,
-        max_solve_s,
-        tuple(initial),
-        True,
         sample,
-        d,
+        length=0.0,
+        lower=0.0,
+        actuator=actuator,
+        max_solve_s=max_solve_s,
+        initial=tuple(initial),
+        reverse=True,
+        d=d,
         max_duration=max_duration,
     )

@@ -12,14 +12,15 @@ import math
 
 import numpy as np
 
+from . import checks
+
 VIBRATION_TOLERANCE = 0.05  # residual allowed at the design frequency by the EI family
 
 
 def _base(frequency_hz: float, damping_ratio: float, spacing: float = 1.0):
     if not (math.isfinite(frequency_hz) and frequency_hz > 0):
         raise ValueError(f"shaper frequency must be > 0 Hz, got {frequency_hz!r}")
-    if not (math.isfinite(damping_ratio) and 0 <= damping_ratio < 1):
-        raise ValueError(f"damping_ratio must lie in [0, 1), got {damping_ratio!r}")
+    damping_ratio = checks.damping_ratio(damping_ratio)
     df = math.sqrt(1.0 - damping_ratio**2)
     k = math.exp(-spacing * damping_ratio * math.pi / df)
     t_d = 1.0 / (frequency_hz * df)  # damped period

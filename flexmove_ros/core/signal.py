@@ -17,6 +17,16 @@ from scipy import signal as sps
 from scipy.optimize import least_squares
 
 
+def sample_rate(t_ns) -> float:
+    """The rate (Hz) of samples stamped ``t_ns`` (int ns), from their median spacing: robust to a few
+    late or lost ones; NaN with fewer than two samples or no positive spacing."""
+    t_ns = np.asarray(t_ns)
+    if t_ns.size < 2:
+        return math.nan
+    step = float(np.median(np.diff(t_ns)))
+    return 1e9 / step if step > 0 else math.nan
+
+
 def butter_lowpass(order: int, cutoff_hz: float, fs_hz: float) -> np.ndarray:
     """Second-order sections of a Butterworth low-pass."""
     if not (isinstance(order, (int, np.integer)) and 1 <= order <= 16):

@@ -1,7 +1,5 @@
-"""Conventions shared by every layer: nanoseconds per second, the names of the axes, how a positive
-quantity (a natural frequency, a distance, a limit) is checked, how a position is written."""
-
-import math
+"""Conventions shared by every layer: nanoseconds per second, the names of the axes, how a position is
+written, which axis a direction is along (the checks of a value: ``core.checks``)."""
 
 import numpy as np
 
@@ -17,17 +15,6 @@ def stamp_ns(stamp) -> int:
 def fmt_point(v) -> str:
     """A position for a message: ``(x, y, z)`` to 4 significant digits."""
     return "(" + ", ".join(f"{float(x):.4g}" for x in v) + ")"
-
-
-def positive(name: str, value, unit: str = "") -> float:
-    """``value`` as a float, if it is a finite number > 0; else ValueError naming ``name`` and ``unit``."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f"{name} must be a finite number > 0 {unit}".rstrip() + f", got {value!r}")
-    return value
 
 
 def axis_name(direction) -> str | None:

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import positive
 from .signal import ResidualMetrics, residual_metrics
-from .units import NS, positive
+from .units import NS
 
 MIN_SAMPLES = 16  # fewer samples than this are no window
 MIN_COVERAGE = 0.9  # share of the expected samples that must be there

@@ -117,6 +117,21 @@ class MoveInfo:
         return info
 
 
+def end_of(record: MoveInfo | None, planned_end_ns: int) -> int:
+    """When a move ended (int ns): at its latest ``planned_move`` record's end (a stopped move, or one
+    whose stream stalled, is republished with its real end), else where its plan ends.  The one rule of
+    the monitor, the session report and calibration."""
+    return record.end_ns if record is not None else int(planned_end_ns)
+
+
+def record_of(values) -> MoveInfo | None:
+    """The record of a ``planned_move`` status's values, or None where there is none or it is not one."""
+    try:
+        return MoveInfo.from_values(values) if values else None
+    except ValueError:
+        return None
+
+
 def record(traj, start_ns: int, info: dict, stopped: bool = False, stalled_s: float = 0.0) -> MoveInfo:
     """The record of a sampled move (``core.planning.Trajectory``) streamed from ``start_ns``, planned
     with ``info`` (the plan's own description: profile, k, ...)."""

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 
-from ..core import units
+from ..core import checks
 
 
 def declare(node, name: str, default, description: str, *, lo=None, hi=None, read_only=False):
@@ -80,14 +80,8 @@ def accept() -> SetParametersResult:
 
 
 def positive(value) -> bool:
-    """Whether a parameter's value is a finite number > 0 (``core.units.positive``; a bool is not)."""
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        return False
-    try:
-        units.positive("value", value)
-    except ValueError:
-        return False
-    return True
+    """Whether a parameter's value is a finite number > 0 (``core.checks.positive``; a bool is not)."""
+    return checks.why_not(checks.positive, "value", value) is None
 
 
 BEAM_SHAPE = ("length", "width", "thickness", "youngs_modulus", "density")

@@ -16,11 +16,11 @@ import numpy as np
 
 from ..core import window as post_move
 from ..core.calibration import CalibrationResult, combine
-from ..core.signal import NAN_ID, Identification, StreamingFilter, butter_lowpass
+from ..core.signal import NAN_ID, Identification, StreamingFilter, butter_lowpass, sample_rate
 from ..core.units import AXES, NS, stamp_ns
 from ..io.config import ROBOT_KEYS, robot_from_params
 from ..io.imu_cdr import ImuWire
-from ..io.move_info import MoveInfo, move_name, values_of
+from ..io.move_info import MoveInfo, end_of, move_name, values_of
 from .client import NodeClient, plan_request
 
 
@@ -120,17 +120,18 @@ def run(
             first = resp.plan.poses[0].header.stamp
             name = move_name(stamp_ns(first))
             end = resp.plan.poses[-1].header.stamp
-            end_ns, k_move = stamp_ns(end), k_guess
+            k_move = k_guess
             try:  # the move's own record (a stalled stream republishes it with its real end)
                 spin_until(lambda: name in records and time.time_ns() > records[name].end_ns + 300_000_000, 60.0, "")
-                end_ns, k_move = records[name].end_ns, records[name].natural_frequency
+                k_move = records[name].natural_frequency
             except CalibrationError:
                 say(f"  move {i + 1}: no planned_move record from the planner; using its path and k = {k_guess:.5g}")
+            end_ns = end_of(records.get(name), stamp_ns(end))
             w_from, w_to = post_move.window_bounds(end_ns, k_move, window_periods=window_periods)
             spin_until(lambda: time.time_ns() > w_to + 1.5 * NS, 120.0, f"move {i + 1} to settle")
             position = goal
             allt, alla = _window(samples, end_ns - 3 * NS, w_to)
-            fs = 1e9 / float(np.median(np.diff(allt))) if allt.size > 1 else float("nan")
+            fs = sample_rate(allt)
             result = None
             if math.isfinite(fs):
                 filt = StreamingFilter(butter_lowpass(4, min(20.0, 0.45 * fs), fs)).process(alla)
@@ -169,6 +170,8 @@ def run(
 
     result = combine(fits, max_k_spread=max_k_spread, min_r2=min_r2)
     out.mkdir(parents=True, exist_ok=True)
+    from .plots import plot_fits
+
     plot_fits(out / "fits.png", windows)
     say(summary(result))
     if not result.trusted:
@@ -268,33 +271,3 @@ def snippet(result: CalibrationResult, node: str = "planner") -> str:
         f"    natural_frequency: {result.natural_frequency:.6g}\n"
         f"    damping_ratio: {result.damping_ratio:.4g}\n"
     )
-
-
-def plot_fits(path, windows) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    n = max(1, len(windows))
-    fig, axes = plt.subplots(n, 1, figsize=(9, 2.2 * n), squeeze=False)
-    for ax, (t_ns, a, fit) in zip(axes[:, 0], windows):
-        t = t_ns * 1e-9
-        ax.plot(t, a, lw=0.8, label="filtered tip acceleration")
-        if fit.valid:
-            s = fit.damping_ratio * fit.natural_frequency
-            wd = fit.natural_frequency * math.sqrt(max(0.0, 1 - fit.damping_ratio**2))
-            basis = np.column_stack([np.exp(-s * t) * np.cos(wd * t), np.exp(-s * t) * np.sin(wd * t), np.ones_like(t)])
-            coef, *_ = np.linalg.lstsq(basis, a, rcond=None)
-            ax.plot(
-                t,
-                basis @ coef,
-                "--",
-                label=f"fit: k = {fit.natural_frequency:.5g} rad/s, ζ = {fit.damping_ratio:.4g}, R² = {fit.r2:.4f}",
-            )
-        ax.legend(loc="upper right", fontsize=8)
-        ax.grid(True, alpha=0.3)
-    axes[-1, 0].set_xlabel("t after the move [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)

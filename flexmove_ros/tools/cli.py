@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 
+from ..core import checks
 from ..core.units import AXES
 from .cli_args import OneLineParser, finite, in_range, positive
 from .cli_plan import add_plan_parser
@@ -94,7 +95,9 @@ def add_demo_parser(sub) -> None:
         "2hump_ei, optimal, auto; default sine",
     )
     p.add_argument("--distance", type=in_range(1e-3, 0.5, "m"), default=0.41, help="travel (m), default 0.41")
-    p.add_argument("--damping", type=in_range(0.0, 0.99), default=0.005, help="the simulated object's damping ratio")
+    p.add_argument(
+        "--damping", type=in_range(*checks.DAMPING_RATIO), default=0.005, help="the simulated object's damping ratio"
+    )
     p.add_argument(
         "--noise", type=in_range(0.0, 10.0, "m/s^2"), default=0.002, help="the simulated sensor's noise (m/s^2)"
     )

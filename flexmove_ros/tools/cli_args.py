@@ -7,6 +7,8 @@ import argparse
 import math
 import sys
 
+from ..core import checks
+
 
 class OneLineParser(argparse.ArgumentParser):
     """argparse that reports a bad argument as one line on stderr and exits with status 2."""
@@ -49,8 +51,10 @@ def in_range(lo: float, hi: float, unit: str = ""):
 
 def periods_arg(text: str) -> float:
     value = finite(text)
-    if value != 0 and not 2 <= value <= 1000:
-        raise argparse.ArgumentTypeError(f"{text!r}: periods must be 0 (smallest allowed) or in [2, 1000]")
+    if checks.why_not(checks.periods, value) or value > checks.PERIODS[1]:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: periods must be 0 (smallest allowed) or in [{checks.PERIODS[0]:g}, {checks.PERIODS[1]:g}]"
+        )
     return value
 
 

@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 
+from ..core import checks
 from ..core.units import AXES
 from .cli_args import finite, in_range, periods_arg, positive, read_params_or_exit
 
@@ -26,7 +27,7 @@ def add_plan_parser(sub) -> None:
     p.add_argument("--distance", type=in_range(1e-6, 10.0, "m"), required=True, help="travel L (m)")
     p.add_argument(
         "--frequency",
-        type=in_range(0.01, 1e4, "rad/s"),
+        type=in_range(*checks.NATURAL_FREQUENCY, "rad/s"),
         required=True,
         help="natural frequency k of the object (rad/s)",
     )
@@ -46,12 +47,12 @@ def add_plan_parser(sub) -> None:
     )
     p.add_argument(
         "--true-frequency",
-        type=in_range(0.01, 1e4, "rad/s"),
+        type=in_range(*checks.NATURAL_FREQUENCY, "rad/s"),
         help="the object's actual frequency (rad/s) for the relative motion; default k",
     )
     p.add_argument(
         "--damping",
-        type=in_range(0.0, 0.99, ""),
+        type=in_range(*checks.DAMPING_RATIO, ""),
         default=0.0,
         help="damping ratio of the object: the shapers and auto design for it, the residual includes it",
     )

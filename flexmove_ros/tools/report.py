@@ -16,15 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import checks
 from ..core import window as post_move
 from ..core.plant import SingleModePlant
-from ..core.signal import StreamingFilter, butter_lowpass, zero_phase
+from ..core.signal import StreamingFilter, butter_lowpass, sample_rate, zero_phase
 from ..core.simulation import platform_motion
 from ..core.units import AXES, NS, stamp_ns
 from ..io.bags import BagError, BagReader, find_topic
 from ..io.config import default_params, read_params, robot_from_params
 from ..io.imu_cdr import ImuWire
-from ..io.move_info import move_id, move_name, values_of
+from ..io.move_info import end_of, move_id, move_name, record_of, values_of
 
 
 @dataclass
@@ -163,7 +164,7 @@ def analyse(
     cutoff_hz: float = 20.0,
 ) -> list[MoveReport]:
     t_ns, a = session.accel_t, session.accel
-    fs = 1e9 / float(np.median(np.diff(t_ns))) if t_ns.size > 1 else float("nan")
+    fs = sample_rate(t_ns)
     if not math.isfinite(fs) or cutoff_hz >= fs / 2:
         raise BagError(f"the accel samples ({t_ns.size}, {fs:.4g} Hz) are too few or too slow to analyse")
     sos = butter_lowpass(order, cutoff_hz, fs)
@@ -177,10 +178,7 @@ def analyse(
         if not (math.isfinite(k) and k > 0):
             k = fallback_k
         window = float(mv.monitor.get("window_s", "nan"))
-        try:  # the move's record gives its actual end (a stalled stream ends it later than planned)
-            end_ns = mv.start_ns + round(float(mv.record["duration_s"]) * NS)
-        except (TypeError, KeyError, ValueError):
-            end_ns = mv.end_ns
+        end_ns = end_of(record_of(mv.record), mv.end_ns)
         w0, w1 = post_move.window_bounds(end_ns, k, window if math.isfinite(window) else 0.0, window_periods)
         window = (w1 - w0) / NS
         # mode 1 alone, as the monitor reads it by default
@@ -196,7 +194,7 @@ def analyse(
         dt = 1.0 / fs
         tt = np.arange(0.0, mv.t[-1] + window, dt)
         uu = np.interp(tt, mv.t, u, right=0.0)
-        states, a_rel_abs = SingleModePlant(k_rel, min(max(zeta, 0.0), 0.99)).simulate(uu, dt)
+        states, a_rel_abs = SingleModePlant(k_rel, min(max(zeta, 0.0), checks.DAMPING_RATIO[1])).simulate(uu, dt)
         span = (t_ns >= mv.start_ns - round(0.5 * NS)) & (t_ns <= w1)
         curves = {
             "t": mv.t,
@@ -278,42 +276,6 @@ def text_table(header, rows) -> str:
     return "\n".join("  ".join(str(c).rjust(w) for c, w in zip(r, widths)) for r in [header, *rows])
 
 
-def plot_move(path, r: MoveReport) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    c = r.curves
-    fig, axes = plt.subplots(2, 2, figsize=(12, 7))
-    ax = axes[0, 0]
-    for key, label in (("s", "s_e [m]"), ("v", "v_e [m/s]"), ("u", "u_e [m/s²]")):
-        ax.plot(c["t"], c[key], label=label)
-    ax.set_title(f"Fig. 1 — translational motion ({r.profile} {r.periods})".strip())
-    ax = axes[0, 1]
-    ax.plot(c["t_rel"], 1e3 * c["x_r"], label="x_r [mm]")
-    ax.plot(c["t_rel"], c["v_r"], label="v_r [m/s]")
-    ax.plot(c["t_rel"], c["a_r"], label="a_r [m/s²]")
-    ax.set_title("Fig. 2 — relative motion (model, identified k and ζ)")
-    ax = axes[1, 0]
-    ax.plot(c["t_acc"], c["acc"], lw=0.6, label="tip acceleration [m/s²]")
-    ax.set_title("Fig. 4 — tip oscillation, unfiltered")
-    ax = axes[1, 1]
-    ax.plot(c["t_acc"], c["acc_zero_phase"], label="tip acceleration [m/s²]")
-    ax.set_title("Fig. 5 — zero-phase Butterworth, 4th order, 20 Hz")
-    for ax in axes.ravel():
-        ax.axvspan(*c["window"], color="0.9", zorder=0)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-        ax.set_xlabel("t from the move's start [s]")
-    fig.suptitle(
-        f"{r.move.name}: duration {r.duration_s:.3f} s, residual ±{r.amplitude_mm:.3f} mm (shaded: evaluation window)"
-    )
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
 def report_bag(bag, out=None, axis="x", params_file=None, plots=True, echo=print) -> list[MoveReport]:
     params = default_params("planner")
     if params_file:
@@ -332,6 +294,8 @@ def report_bag(bag, out=None, axis="x", params_file=None, plots=True, echo=print
     (out / "summary.md").write_text(markdown(HEADER, rows) + "\n", encoding="utf-8")
     if plots:
         for r in reports:
+            from .plots import plot_move
+
             plot_move(out / f"move_{r.index:02d}.png", r)
     echo(text_table(HEADER, rows))
     echo(f"wrote {out}/summary.csv, summary.md" + (f" and {len(reports)} figures" if plots else ""))
@@ -369,7 +333,7 @@ def compare(bag_a, bag_b, axis="x", params_file=None, echo=print) -> None:
 
 def plot_object_state(bag, png) -> bool:
     """The monitor's ``object_state`` beside the simulated rig's ``sim/object_state`` (its truth), as
-    a figure; False when the bag has neither."""
+    a figure (``plots.plot_object_state``); False when the bag has neither."""
     with BagReader(bag) as reader:
         topics = {name: find_topic(reader.topics, name) for name in ("object_state", "sim/object_state")}
         wanted = [t for t in topics.values() if t]
@@ -380,27 +344,14 @@ def plot_object_state(bag, png) -> bool:
             m = reader.deserialize(msg)
             if len(m.position):
                 got[msg.topic].append((stamp_ns(m.header.stamp), m.position[0], m.effort[0] if len(m.effort) else 0.0))
-    import matplotlib
+    from .plots import plot_object_state as draw
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    t0 = min(v[0][0] for v in got.values() if v)
-    fig, ax = plt.subplots(figsize=(10, 4))
-    for label, topic, style in (
-        ("rig (truth)", topics["sim/object_state"], "k-"),
-        ("monitor's estimate", topics["object_state"], "C1--"),
-    ):
-        if topic and got[topic]:
-            t, x, std = (np.array(c) for c in zip(*got[topic]))
-            ax.plot((t - t0) * 1e-9, x * 1e3, style, lw=1, label=label)
-            if topic == topics["object_state"]:
-                ax.fill_between((t - t0) * 1e-9, (x - 3 * std) * 1e3, (x + 3 * std) * 1e3, color="C1", alpha=0.2)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("tip relative to the platform (mm)")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    Path(png).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    series = {
+        label: got[topics[name]]
+        for label, name in (("truth", "sim/object_state"), ("estimate", "object_state"))
+        if topics[name] and got[topics[name]]
+    }
+    if not series:
+        return False
+    draw(png, series)
     return True

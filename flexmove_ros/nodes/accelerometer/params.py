@@ -7,10 +7,10 @@ of ``config/orthoglide.yaml``); the README's accelerometer table lists the same.
 
 from __future__ import annotations
 
+from ...core import checks
 from ...core.beam import CantileverBeam
 from ...core.sensor import SensorModel
 from ...core.simulation import RigConfig
-from ...core.units import AXES
 from ...io import fa101
 from .. import params
 from ..params import Spec
@@ -93,7 +93,7 @@ TABLE = (
     ),
     Spec("sim.tip_mass", float, "tip mass (kg)", 0.0, 1e3),
     *params.beam_specs("sim.beam."),
-    Spec("sim.damping_ratio", float, "damping ratio of the object", 0.0, 0.99),
+    Spec("sim.damping_ratio", float, "damping ratio of the object", *checks.DAMPING_RATIO),
     Spec("sim.direction", "floats", "flexible axis of the beam (unit 3-vector)"),
     Spec("sim.noise_std", float, "white sensor noise (m/s^2)", 0.0, 1e3),
     Spec("sim.bias", float, "sensor bias (m/s^2)", -1e3, 1e3),
@@ -137,8 +137,8 @@ def sensor(p: dict) -> SensorModel:
 def refusal(new: dict) -> str | None:
     """Why the merged values ``new`` (of CHECKED) are refused, or None; the rig itself is checked by
     the node, which knows the robot."""
-    if new["axis"] not in AXES:
-        return f"axis must be x, y or z, got {new['axis']!r}"
+    if why := checks.why_not(checks.axis, new["axis"]):
+        return why
     try:
         fa101.sender_rule(new["udp.allowed_sender"])
     except ValueError as exc:

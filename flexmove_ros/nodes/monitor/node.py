@@ -14,13 +14,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu
 from trajectory_msgs.msg import JointTrajectory
 
-from ...core import window
-from ...core.signal import SampleRing, StreamingFilter, butter_lowpass
+from ...core import checks, window
+from ...core.signal import SampleRing, StreamingFilter, butter_lowpass, sample_rate
 from ...core.timecheck import plausible, why_not
 from ...core.units import AXES, NS
 from ...io.config import default_params
 from ...io.imu_cdr import ImuWire
-from ...io.move_info import MoveInfo, move_name, values_of
+from ...io.move_info import MoveInfo, end_of, move_name, values_of
 from .. import convert, params, qos
 from .. import status as diag
 from ..tap import RawTap, SequenceGaps
@@ -58,8 +58,8 @@ class MonitorNode(Node):
             float(d["natural_frequency"]),
             "k (rad/s) for a move whose planned_move record is unknown (else the move's own k is used), and "
             "when identification fails",
-            lo=1e-3,
-            hi=1e4,
+            lo=checks.NATURAL_FREQUENCY[0],
+            hi=checks.NATURAL_FREQUENCY[1],
         )
         D(
             self,
@@ -172,13 +172,13 @@ class MonitorNode(Node):
                 f"window_periods {new['window_periods']:g} of k = {new['natural_frequency']:g} rad/s "
                 f"last more than {MAX_WINDOW_S:g} s, more than this monitor keeps with a move"
             )
-        if new["axis"] not in AXES:
-            return params.refuse(f"axis must be x, y or z, got {new['axis']!r}")
+        if why := checks.why_not(checks.axis, new["axis"]):
+            return params.refuse(why)
         d = new["sensor_direction"]
         if not (len(d) == 3 and all(math.isfinite(x) for x in d) and any(x != 0 for x in d)):
             return params.refuse(f"sensor_direction must be a non-zero 3-vector, got {list(d)!r}")
-        if not params.positive(new["natural_frequency"]):
-            return params.refuse("natural_frequency must be > 0 rad/s")
+        if why := checks.why_not(checks.natural_frequency, new["natural_frequency"]):
+            return params.refuse(why)
         if self._fs is not None:
             try:
                 butter_lowpass(new["filter.order"], new["filter.cutoff_hz"], self._fs)
@@ -250,9 +250,10 @@ class MonitorNode(Node):
 
     def _filter_and_publish(self, t, x) -> None:
         if self._fs is None:
-            if t.size < 2:
+            fs = sample_rate(t)
+            if not math.isfinite(fs):
                 return
-            self._fs = 1e9 / float(np.median(np.diff(t)))
+            self._fs = fs
             self._ring = SampleRing(int(BUFFER_S * self._fs) + 1)
             self.get_logger().info(f"accelerometer at {self._fs:.1f} Hz")
         if self._filter is None:
@@ -319,8 +320,7 @@ class MonitorNode(Node):
 
     def _end_ns(self, move: Move) -> int:
         """The move's end: its latest planned_move record's (a stalled stream ends it later), else its plan's."""
-        info = self._infos.get(move.start_ns)
-        return info.end_ns if info is not None else move.end_ns
+        return end_of(self._infos.get(move.start_ns), move.end_ns)
 
     def _bounds(self, move: Move) -> tuple[int, int]:
         return window.window_bounds(

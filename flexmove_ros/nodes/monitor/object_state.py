@@ -17,6 +17,7 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
+from ...core import checks
 from ...core.oscillation import (
     NOISE_SAMPLES,
     KnownInput,
@@ -57,7 +58,12 @@ TABLE = (
         10.0,
         read_only=True,
     ),
-    Spec("estimate.damping_ratio", float, "damping ratio until a planned_move record gives the object's", 0.0, 0.99),
+    Spec(
+        "estimate.damping_ratio",
+        float,
+        "damping ratio until a planned_move record gives the object's",
+        *checks.DAMPING_RATIO,
+    ),
     Spec(
         "estimate.max_consistency",
         float,

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from ...core import checks
 from ...core.beam import CantileverBeam
 from ...core.moves import PROFILES, MoveSettings
 from ...core.units import fmt_point
@@ -21,23 +22,29 @@ RO = {"read_only": True}
 TABLE = (
     Spec("frame_id", str, "frame of plan_move's start, goal and of the returned path"),
     Spec("profile", str, "motion profile: " + " | ".join(PROFILES)),
-    Spec("natural_frequency", float, "first natural frequency k of the carried object (rad/s)", 0.05, 1e4),
+    Spec(
+        "natural_frequency", float, "first natural frequency k of the carried object (rad/s)", *checks.NATURAL_FREQUENCY
+    ),
     Spec(
         "periods",
         float,
         "n of the sine profile: 0 = smallest integer n >= 2 within the limits, else n >= 2",
         0.0,
-        1000.0,
+        checks.PERIODS[1],
     ),
     Spec(
         "damping_ratio",
         float,
         "damping ratio of the object: the sine (integer n) is corrected for it, the "
         "shapers, optimal and auto design for it; 0 = the paper's profile",
-        0.0,
-        0.99,
+        *checks.DAMPING_RATIO,
     ),
-    Spec("frequency_uncertainty", float, "auto: the true k may lie anywhere in k (1 +- this)", 0.0, 0.9),
+    Spec(
+        "frequency_uncertainty",
+        float,
+        "auto: the true k may lie anywhere in k (1 +- this)",
+        *checks.FREQUENCY_UNCERTAINTY,
+    ),
     Spec("residual_tolerance_mm", float, "auto: largest residual accepted over that band (mm)", 1e-6, 1e4),
     Spec("rate_hz", float, "control rate of the setpoint stream (Hz)", 10.0, 4000.0),
     Spec("auto_execute", bool, "start streaming as soon as a plan succeeds"),
@@ -168,9 +175,8 @@ def refusal(new: dict) -> str | None:
     for name in ("natural_frequency", "rate_hz") + LIMIT_KEYS:
         if not positive(new[name]):
             return f"{name} must be a finite number > 0, got {new[name]!r}"
-    n = new["periods"]
-    if not (isinstance(n, float) and math.isfinite(n) and (n == 0.0 or n >= 2.0)):
-        return f"periods must be 0 (smallest allowed) or >= 2, got {n!r}"
+    if why := checks.why_not(checks.periods, new["periods"]):
+        return why
     try:
         _beam(*params.beam_values(new, "beam.", new["beam.tip_mass"]))
     except (ValueError, TypeError) as exc:
