@@ -5,32 +5,29 @@ from __future__ import annotations
 import atexit
 import contextlib
 import os
-import signal
-import subprocess
-import sys
 import time
 
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from flexmove_ros.tools.client import NodeClient
+from flexmove_ros.tools.procs import Proc, node_command
+
 
 def isolate() -> int:
-    """Claim a ROS domain no other process here uses (``client.claim_domain``: test workers, a demo
-    or a benchmark running at the same time) and keep discovery on this machine (call before
-    rclpy.init); the domain this process claimed before is released."""
-    from flexmove_ros.tools.client import claim_domain, release_domain
+    """This process on a ROS domain no other process here uses, discovery kept on this machine
+    (``client.isolated_env``: test workers, a demo or a benchmark running at the same time never share
+    one; call before rclpy.init), the kilohertz topics' depth as every node has it; the domain this
+    process claimed before is released."""
+    from flexmove_ros.nodes.qos import deep_queues
+    from flexmove_ros.tools.client import isolated_env, release_domain
 
     old = os.environ.get("ROS_DOMAIN_ID")
-    domain = claim_domain(1, 100)
+    domain = int(isolated_env(1, 100, join=True)["ROS_DOMAIN_ID"])
     if old and old.isdigit() and int(old) != domain:
         release_domain(int(old))
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    from flexmove_ros.nodes.qos import deep_queues
-
     deep_queues()  # as every node does: the kilohertz topics' depth holds in this test's readers too
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ.pop("ROS_LOCALHOST_ONLY", None)
     return domain
 
 
@@ -56,44 +53,20 @@ def stop_all() -> None:
 atexit.register(stop_all)
 
 
-class NodeProcess:
-    """A node run as ``python -m module --ros-args ...``; ended with SIGINT, then SIGKILL."""
+class NodeProcess(Proc):
+    """A node run as ``python -m module --ros-args ...`` in a session of its own, its output in
+    ``log_path``; ``stop`` ends it with SIGINT, then SIGKILL to everything it started (``tools.procs``,
+    the one way the tools and the tests start and end processes)."""
 
     def __init__(self, module: str, ros_args=(), log_path=None):
-        cmd = [sys.executable, "-m", module, "--ros-args", *ros_args]
-        self.log_path = log_path
-        self._log = open(log_path, "w") if log_path else subprocess.DEVNULL  # noqa: SIM115 - the node's log, open for as long as its process runs
-        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
+        super().__init__(node_command(module, ros_args=ros_args), capture=False, log_path=log_path)
         self._stopped = False
         _STARTED.append(self)
 
-    def log(self) -> str:
-        if not self.log_path:
-            return ""
-        with open(self.log_path) as fh:
-            return fh.read()
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
     def stop(self, timeout: float = 10.0) -> int:
-        if self._stopped:
-            return self.proc.returncode
-        self._stopped = True
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(5)
-        # nothing the node started may outlive it
-        try:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        if self._log is not subprocess.DEVNULL:
-            self._log.close()
+        if not self._stopped:
+            self._stopped = True
+            self.end(timeout)
         return self.proc.returncode
 
 
@@ -215,25 +188,26 @@ class Probe(Node):
         while time.monotonic() < end:
             rclpy.spin_once(self, timeout_sec=0.01)
 
+    @property
+    def client(self) -> NodeClient:
+        """This node's service and parameter client (``tools.client``, the tools' own), failing a test
+        with AssertionError."""
+        if getattr(self, "_client", None) is None:
+            self._client = NodeClient(self, error=AssertionError, step=0.01)
+        return self._client
+
     def spin_until(self, predicate, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if predicate():
-                return True
-            rclpy.spin_once(self, timeout_sec=0.01)
-        return predicate()
+        try:
+            self.client.spin_until(predicate, timeout, "")
+        except AssertionError:
+            return False
+        return True
 
     def call(self, srv_type, name, request, timeout=10.0):
-        client = self.create_client(srv_type, name)
-        try:
-            assert client.wait_for_service(timeout), f"service {name} not available"
-            future = client.call_async(request)
-            assert self.spin_until(future.done, timeout), f"{name} did not answer"
-            return future.result()
-        finally:
-            self.destroy_client(client)
+        return self.client.call(srv_type, name, request, timeout=timeout, wait=timeout)
 
     def set_params(self, node, **values):
+        """Each parameter's SetParametersResult (a refusal is returned, not raised)."""
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
 
@@ -241,11 +215,7 @@ class Probe(Node):
         return self.call(SetParameters, f"/{node}/set_parameters", req).results
 
     def get_param(self, node, name):
-        from rcl_interfaces.srv import GetParameters
-        from rclpy.parameter import parameter_value_to_python
-
-        res = self.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=[name]))
-        return parameter_value_to_python(res.values[0])
+        return self.client.get_param(node, name, wait=10.0)
 
 
 def latest_status(arrays, matches):

@@ -54,6 +54,7 @@ def isolated_env(lo: int, hi: int, join: bool = False) -> dict:
     env.pop("ROS_LOCALHOST_ONLY", None)
     if join:
         os.environ.update({k: env[k] for k in ISOLATION_KEYS})
+        os.environ.pop("ROS_LOCALHOST_ONLY", None)
     return env
 
 
@@ -86,10 +87,11 @@ class NodeClient:
     ``check`` (optional) is called while waiting, e.g. to notice that a node process has ended.
     """
 
-    def __init__(self, node, check=None, error=ClientError):
+    def __init__(self, node, check=None, error=ClientError, step: float = 0.05):
         self.node = node
         self._check = check
         self._error = error
+        self._step = step  # s, the longest a spin waits for work before the predicate is asked again
 
     def spin_until(self, predicate, timeout: float, what: str) -> None:
         import rclpy
@@ -98,7 +100,7 @@ class NodeClient:
         while time.monotonic() < end:
             if predicate():
                 return
-            rclpy.spin_once(self.node, timeout_sec=0.05)
+            rclpy.spin_once(self.node, timeout_sec=self._step)
             if self._check is not None:
                 self._check()
         if not predicate():

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import csv
 import math
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -145,7 +144,7 @@ class Nodes:
         self.env = isolated_env(1, 100, join=True)
         self.logs = out / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
-        self.procs: dict[str, subprocess.Popen] = {}
+        self.procs: dict[str, procs.Proc] = {}
         half = distance / 2
         self._start("planner", "flexmove_ros.nodes.planner", [f"home:=[{-half}, 0.0, 0.0]"])
         self._start(
@@ -157,24 +156,18 @@ class Nodes:
         self._start("recorder", "flexmove_ros.nodes.recorder", [f"out:={out / 'bag'}"])
 
     def _start(self, name, module, params) -> None:
-        log = open(self.logs / f"{name}.log", "w")  # noqa: SIM115 - the node's log, open for as long as its process runs
-        self.procs[name] = subprocess.Popen(
-            procs.node_command(module, params),
-            env=self.env,
-            stdout=log,
-            stderr=subprocess.STDOUT,
-            start_new_session=True,
-        )
+        log = self.logs / f"{name}.log"
+        self.procs[name] = procs.Proc(procs.node_command(module, params), self.env, capture=False, log_path=log)
 
     def check(self) -> None:
         for name, p in self.procs.items():
-            if p.poll() is not None:
-                tail = (self.logs / f"{name}.log").read_text()[-1500:]
-                raise DemoError(f"the {name} node ended (exit {p.returncode}); its log ends with:\n{tail}")
+            if not p.alive():
+                tail = p.log()[-1500:]
+                raise DemoError(f"the {name} node ended (exit {p.proc.returncode}); its log ends with:\n{tail}")
 
     def stop(self, name: str, timeout: float = 10.0) -> int | None:
         p = self.procs.get(name)
-        return None if p is None else procs.end(p, timeout)
+        return None if p is None else p.end(timeout)
 
     def stop_all(self) -> None:
         for name in ("recorder", "monitor", "accelerometer", "planner"):

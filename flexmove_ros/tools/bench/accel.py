@@ -4,10 +4,9 @@ in another process receives, latency and CPU."""
 from __future__ import annotations
 
 import json
-import sys
 import time
 
-from ..procs import Proc
+from ..procs import Proc, node_command
 from .common import cpu_seconds, free_udp_port, isolated_env, print_table, received_between, role, send_measured
 
 
@@ -22,27 +21,18 @@ def bench_accel(rates_hz, seconds: float) -> int:
         env = isolated_env()
         port = free_udp_port()
         node = Proc(
-            [
-                sys.executable,
-                "-m",
-                "flexmove_ros.nodes.accelerometer",
-                "--ros-args",
-                "-p",
-                "source:=udp",
-                "-p",
-                f"udp.port:={port}",
-            ],
+            node_command("flexmove_ros.nodes.accelerometer", ["source:=udp", f"udp.port:={port}"]),
             env,
             capture=False,
         )
         sub = Proc(role("subscribe", "accel", seconds + 9.0, "imu"), env)
         try:
-            sub.p.stdout.readline()
+            sub.proc.stdout.readline()
             time.sleep(2.0)  # node up
-            cpu0, wall0 = cpu_seconds(node.p.pid), time.perf_counter()
+            cpu0, wall0 = cpu_seconds(node.pid), time.perf_counter()
             t0, t1, n = send_measured(port, rate, seconds)
             time.sleep(0.5)
-            cpu = (cpu_seconds(node.p.pid) - cpu0) / (time.perf_counter() - wall0)
+            cpu = (cpu_seconds(node.pid) - cpu0) / (time.perf_counter() - wall0)
             got = json.loads(sub.finish(timeout=seconds + 30).strip().splitlines()[-1])
             got["received"] = received_between(got, t0, t1)
         finally:

@@ -29,10 +29,10 @@ def baseline(seconds: float, rate: float = 1500.0) -> dict:
     processes) while publishing, and what arrived."""
     env = isolated_env()
     sub = Proc(role("raw-pair", rate, seconds + 3.0, "sub"), env)
-    sub.p.stdout.readline()  # ready
+    sub.proc.stdout.readline()  # ready
     pub = Proc(role("raw-pair", rate, seconds, "pub"), env)
     time.sleep(1.2)  # its discovery pause
-    pids = (pub.p.pid, sub.p.pid)
+    pids = (pub.pid, sub.pid)
     c0, t0 = sum(cpu_seconds(p) for p in pids), time.monotonic()
     time.sleep(seconds * 0.9)
     c1, t1 = sum(cpu_seconds(p) for p in pids), time.monotonic()

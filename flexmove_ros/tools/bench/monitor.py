@@ -4,12 +4,11 @@ throughput and CPU at the sensor's rate."""
 from __future__ import annotations
 
 import json
-import sys
 import time
 
 import numpy as np
 
-from ..procs import Proc
+from ..procs import Proc, node_command
 from .common import cpu_seconds, free_udp_port, isolated_env, print_table, received_between, role, send_measured
 
 
@@ -61,30 +60,21 @@ def bench_monitor(seconds: float) -> int:
         env = isolated_env()
         port = free_udp_port()
         accel = Proc(
-            [
-                sys.executable,
-                "-m",
-                "flexmove_ros.nodes.accelerometer",
-                "--ros-args",
-                "-p",
-                "source:=udp",
-                "-p",
-                f"udp.port:={port}",
-            ],
+            node_command("flexmove_ros.nodes.accelerometer", ["source:=udp", f"udp.port:={port}"]),
             env,
             capture=False,
         )
-        mon = Proc([sys.executable, "-m", "flexmove_ros.nodes.monitor"], env, capture=False)
+        mon = Proc(node_command("flexmove_ros.nodes.monitor"), env, capture=False)
         sub = Proc(role("subscribe", "accel_filtered", seconds + 9.0, "imu"), env)
         try:
-            sub.p.stdout.readline()
+            sub.proc.stdout.readline()
             time.sleep(2.0)
-            cpu0, cpu_a0, wall0 = cpu_seconds(mon.p.pid), cpu_seconds(accel.p.pid), time.perf_counter()
+            cpu0, cpu_a0, wall0 = cpu_seconds(mon.pid), cpu_seconds(accel.pid), time.perf_counter()
             t0, t1, count = send_measured(port, rate, seconds)
             time.sleep(0.5)
             wall = time.perf_counter() - wall0
-            cpu = (cpu_seconds(mon.p.pid) - cpu0) / wall
-            cpu_a = (cpu_seconds(accel.p.pid) - cpu_a0) / wall
+            cpu = (cpu_seconds(mon.pid) - cpu0) / wall
+            cpu_a = (cpu_seconds(accel.pid) - cpu_a0) / wall
             got = json.loads(sub.finish(timeout=seconds + 30).strip().splitlines()[-1])
             got["received"] = received_between(got, t0, t1)
         finally:

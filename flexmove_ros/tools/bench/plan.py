@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from ..client import plan_request
-from ..procs import Proc
+from ..procs import Proc, node_command
 from .common import isolated_env, percentiles, print_table
 
 PLAN_GOAL = (0.205, 0.0, 0.0)
@@ -28,39 +28,23 @@ def bench_plan(calls: int) -> int:
     common = ["-p", "auto_execute:=false", "-p", "home:=[-0.205, 0.0, 0.0]", "-p", "start_at_home:=true"]
     planners = {
         "default": Proc(
-            [sys.executable, "-m", "flexmove_ros.nodes.planner", "--ros-args", "-r", "__ns:=/sampled", *common],
+            node_command("flexmove_ros.nodes.planner", ros_args=["-r", "__ns:=/sampled", *common]),
             env,
             capture=False,
         ),
         "every": Proc(
-            [
-                sys.executable,
-                "-m",
-                "flexmove_ros.nodes.planner",
-                "--ros-args",
-                "-r",
-                "__ns:=/every",
-                *common,
-                "-p",
-                "path_rate_hz:=4000.0",
-            ],
+            node_command(
+                "flexmove_ros.nodes.planner", ["path_rate_hz:=4000.0"], ros_args=["-r", "__ns:=/every", *common]
+            ),
             env,
             capture=False,
         ),
         "optimal": Proc(
-            [
-                sys.executable,
-                "-m",
+            node_command(
                 "flexmove_ros.nodes.planner",
-                "--ros-args",
-                "-r",
-                "__ns:=/optimal",
-                *common,
-                "-p",
-                "profile:=optimal",
-                "-p",
-                "damping_ratio:=0.005",
-            ],
+                ["profile:=optimal", "damping_ratio:=0.005"],
+                ros_args=["-r", "__ns:=/optimal", *common],
+            ),
             env,
             capture=False,
         ),

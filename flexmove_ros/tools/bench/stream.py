@@ -11,7 +11,7 @@ import time
 
 from ...io.move_info import values_of
 from ..client import plan_request
-from ..procs import Proc
+from ..procs import Proc, node_command
 from .common import cpu_seconds, isolated_env, print_table, role, stolen_seconds
 
 
@@ -48,24 +48,17 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
     )
 
     planner = Proc(
-        [
-            sys.executable,
-            "-m",
+        node_command(
             "flexmove_ros.nodes.planner",
-            "--ros-args",
-            "-p",
-            f"periods:={float(periods)}",
-            "-p",
-            f"rate_hz:={float(rate)}",
-            "-p",
-            f"realtime_priority:={realtime_priority}",
-            "-p",
-            "home:=[-0.2, 0.0, 0.0]",
-            "-p",
-            "start_at_home:=true",
-            "-p",
-            "start_delay:=0.5",
-        ],
+            [
+                f"periods:={float(periods)}",
+                f"rate_hz:={float(rate)}",
+                f"realtime_priority:={realtime_priority}",
+                "home:=[-0.2, 0.0, 0.0]",
+                "start_at_home:=true",
+                "start_delay:=0.5",
+            ],
+        ),
         env,
         capture=False,
     )
@@ -85,16 +78,16 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
             print("flexmove bench stream: error: the planner did not come up", file=sys.stderr)
             return 1
         sub = Proc(role("subscribe", "joint_trajectory", duration + 3.0), env)
-        sub.p.stdout.readline()
+        sub.proc.stdout.readline()
         time.sleep(1.0)
-        cpu0, wall0, steal0 = cpu_seconds(planner.p.pid), time.perf_counter(), stolen_seconds()
+        cpu0, wall0, steal0 = cpu_seconds(planner.pid), time.perf_counter(), stolen_seconds()
         fut = cli.call_async(plan_request([0.2, 0.0, 0.0], "world"))
         rclpy.spin_until_future_complete(node, fut, timeout_sec=30)
         n = path_setpoints(fut.result().plan, rate)  # the setpoints the move streams (its path is sampled)
         end = time.monotonic() + duration + 2.0
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
-        cpu = (cpu_seconds(planner.p.pid) - cpu0) / (time.perf_counter() - wall0)
+        cpu = (cpu_seconds(planner.pid) - cpu0) / (time.perf_counter() - wall0)
         steal = stolen_seconds() - steal0
         ours_sub = json.loads(sub.finish().strip().splitlines()[-1])
         ours = {
@@ -116,7 +109,7 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
     # the baseline, alone on its own domain in the same run
     env_b = isolated_env()
     sub = Proc(role("subscribe", "joint_trajectory", duration + 4.0), env_b)
-    sub.p.stdout.readline()
+    sub.proc.stdout.readline()
     steal0 = stolen_seconds()
     base = Proc(role("timer-publisher", rate, duration, 1.0), env_b)
     base_out = json.loads(base.finish(timeout=duration + 60).strip().splitlines()[-1])
