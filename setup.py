@@ -34,6 +34,7 @@ setup(
         "test": [
             "pytest",
             "pytest-timeout",
+            "hypothesis",  # property tests (test_properties)
             "pytest-xdist",  # the suite runs on two workers (each ROS test claims a domain of its own)
             "ruff==0.17.7",  # lint and format (pyproject.toml), run by make test; pinned: its defaults move
             "mcap-ros2-support",
