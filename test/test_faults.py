@@ -324,6 +324,7 @@ def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
         log_path=tmp_path / "planner.log",
     )
     driver = Driver(robot_from_params(D), [-0.1, 0.0, 0.0])  # the robot's joint_states
+    diags = probe.record(DiagnosticArray, "/diagnostics")
     try:
         wait_planner_sees(probe, 0)  # it has the driver's joint_states
         # 100 plan_move at once: every one answered within 5 s, exactly one move accepted (it streams),
@@ -334,7 +335,13 @@ def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
             planner.log()[-1500:],
         )
         assert sum(r["success"] for r in plans) == 1, planner.log()[-1500:]
-        assert planner.log().count("is streaming; call stop") == 99
+
+        def refusals():  # the planner's own count, in its last-plan diagnostics
+            st = latest_status(diags, lambda name: name.endswith(": last plan"))
+            v = {kv.key: kv.value for kv in st.values} if st else {}
+            return v.get("refused"), v.get("refused_busy")
+
+        assert probe.spin_until(lambda: refusals() == ("99", "99"), 10), refusals()
         # 100 stop while that move streams: every one answered; the first that reaches it stops the move
         stops = _burst("/stop", "trigger")
         assert all(r["answered"] for r in stops), sum(r["answered"] for r in stops)

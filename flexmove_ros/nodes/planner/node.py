@@ -52,6 +52,10 @@ class Plan:
     executed: bool = False
 
 
+class Busy(ValueError):
+    """A plan_move while a move streams: refused before any planning (requests are not queued)."""
+
+
 class PlannerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("planner", **kwargs)
@@ -65,6 +69,7 @@ class PlannerNode(Node):
         self._robot = robot_from_params(params.values(self, ROBOT_KEYS))
         self._last_plan: Plan | None = None
         self._last_result = ("OK", "no plan yet", status.OK)
+        self._refused = {"refused": 0, "refused_busy": 0}  # plan_move refusals since start, and of them busy
         self._stream_state = (status.OK, "")  # of the last move: OK, WARN (stalled), ERROR (ended)
         self._pending: tuple | None = None  # (plan, record_only, stopped, stalled_s) to publish
         self._stopping = False  # a stop waits for the stream's answer
@@ -153,7 +158,7 @@ class PlannerNode(Node):
     def _plan(self, request) -> Plan:
         """The move a request asks for, planned and checked; ValueError (or PlanningError) says why not."""
         if self._stream.active is not None:
-            raise ValueError(
+            raise Busy(
                 f"move {self._stream.active.id} is streaming; call stop or wait for it to end (requests are not queued)"
             )
         others = self._other_streams()
@@ -198,6 +203,8 @@ class PlannerNode(Node):
         except (PlanningError, ValueError) as exc:  # (Unknown is a ValueError)
             self.get_logger().warning(f"plan_move refused: {exc}")
             self._last_result = ("refused", str(exc), status.WARN)
+            self._refused["refused"] += 1
+            self._refused["refused_busy"] += isinstance(exc, Busy)
             self._diag_wake.trigger()
             response.plan = convert.path_message(frame, self.get_clock().now().nanoseconds, [], np.empty((0, 3)))
             return response
@@ -405,7 +412,7 @@ class PlannerNode(Node):
                 values,
             )
         result, text, level = self._last_result
-        values, plan = {"result": result, "reason": text}, self._last_plan
+        values, plan = {"result": result, "reason": text, **self._refused}, self._last_plan
         if result == "OK" and plan is not None:
             values.update(
                 {
