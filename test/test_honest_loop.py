@@ -182,7 +182,9 @@ def test_the_monitor_reports_what_the_stream_did(loop, robot, limits):
 
 def _the_four_streams(loop, robot, limits):
     a, b = [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0]
-    n = 3263
+    plan = plan_sine(robot, limits, a, b, K_PLAN)
+    n = plan.t.size  # setpoints of each move
+    closed_mm = plan.profile.residual(K_TRUE) * 1e3  # the paper's closed form, the rig's plant 10 % stiffer
     every = np.ones(n, bool)
     every[19::20] = False
     block = np.ones(n, bool)
@@ -200,9 +202,10 @@ def _the_four_streams(loop, robot, limits):
         timely[case] = on_time * 1e3
     log = "; ".join(f"{c}: monitor {m:.4g} mm, model {r:.4g} mm" for c, (m, r, _) in results.items())
     honest = results["honest"][0]
-    # the plant's mismatch, as the closed form says, for the honest stream on its planned times (the
-    # test thread's own send times jitter on a loaded machine: once 8.99 mm against 9.08)
-    assert timely["honest"] == pytest.approx(9.08, rel=0.01), (timely, log)
+    # the plant's mismatch, as the closed form says, for the honest stream on its planned times through
+    # the rig's own servos (the rig's model; the test thread's own send times jitter on a loaded machine:
+    # once 8.99 mm against 9.08)
+    assert timely["honest"] == pytest.approx(closed_mm, rel=0.01), (timely, closed_mm, log)
     for measured, model, _ in results.values():
         assert measured == pytest.approx(model, rel=0.03, abs=0.05), log
     # (a) a position-controlled robot ignores the fields: it answers a stream with zero accelerations as it
