@@ -11,6 +11,8 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from flexmove_ros.io.diagnostics import STREAM, is_part
+from flexmove_ros.io.diagnostics import latest as latest_status  # noqa: F401 - the tests import it from here
 from flexmove_ros.tools.client import NodeClient
 from flexmove_ros.tools.procs import Proc, node_command
 
@@ -218,15 +220,6 @@ class Probe(Node):
         return self.client.get_param(node, name, wait=10.0)
 
 
-def latest_status(arrays, matches):
-    """The newest DiagnosticStatus among recorded DiagnosticArrays whose name ``matches(name)``."""
-    for arr in reversed(arrays):
-        for st in arr.status:
-            if matches(st.name):
-                return st
-    return None
-
-
 def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: int = 0, measured: bool = True) -> None:
     """Until the planner's planned_trajectory has ``subscribers`` matched subscriptions (from its
     diagnostics), and its joint_trajectory stream ``stream`` subscribers besides this probe's (the
@@ -238,7 +231,7 @@ def wait_planner_sees(probe, subscribers: int, timeout: float = 30.0, stream: in
 
     def on_diag(arr):
         for st in arr.status:
-            if st.name.endswith(": stream"):
+            if is_part(st.name, STREAM):
                 for kv in st.values:
                     if kv.key == "planned_trajectory_subscribers":
                         seen["n"] = int(kv.value)

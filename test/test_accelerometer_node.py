@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
-from rosutil import NodeProcess, latest_status, wait_planner_sees
+from rosutil import NodeProcess, wait_planner_sees
 from sensor_msgs.msg import Imu
 from trajectory_msgs.msg import JointTrajectory
 
@@ -17,6 +17,7 @@ from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.sensor import SensorModel
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
 from flexmove_ros.io import fa101
+from flexmove_ros.io.diagnostics import SAMPLES, latest
 from flexmove_ros.tools.client import path_setpoints
 
 pytestmark = pytest.mark.timeout(300)
@@ -36,7 +37,7 @@ def samples(msgs):
 
 
 def accel_status(diags):
-    st = latest_status(diags, lambda name: name.startswith("accelerometer"))
+    st = latest(diags, SAMPLES)
     return (st, {kv.key: kv.value for kv in st.values}) if st is not None else (None, {})
 
 

@@ -11,8 +11,9 @@ import time
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
-from rosutil import NodeProcess, latest_status, wait_planner_sees
+from rosutil import NodeProcess, wait_planner_sees
 
+from flexmove_ros.io.diagnostics import SAMPLES, latest
 from flexmove_ros.io.move_info import move_name, values_of
 from flexmove_ros.nodes import qos
 from flexmove_ros.tools.client import plan_request
@@ -92,6 +93,6 @@ def test_a_rig_stopped_for_2_s_mid_move_gives_the_same_residual(loop):
     assert 0.3 < a < 10.0  # the move's residual on the damped object, not noise
     assert abs(b - a) < 0.02 * a, f"undisturbed ±{a:.4f} mm, stalled 2 s ±{b:.4f} mm"
     probe.spin_for(1.5)
-    rig = values_of(latest_status(diags, lambda n: n.startswith("accelerometer")))
+    rig = values_of(latest(diags, SAMPLES))
     assert rig["setpoints_lost"] == "0" and rig["setpoints_late"] == "0", rig
     assert float(rig["max_lag_s"]) > 1.5, rig  # it says how far behind it fell

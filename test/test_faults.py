@@ -15,13 +15,14 @@ from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rosutil import Driver, NodeProcess, free_udp_port, latest_status, wait_planner_sees
+from rosutil import Driver, NodeProcess, free_udp_port, wait_planner_sees
 from test_stream_process import children, cmdline
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.core.whereabouts import Whereabouts
 from flexmove_ros.io.bags import verify_bag
 from flexmove_ros.io.config import default_params, robot_from_params
+from flexmove_ros.io.diagnostics import LAST_PLAN, SAMPLES, STREAM, latest
 from flexmove_ros.tools.client import path_setpoints
 
 D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
@@ -126,7 +127,7 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
         # accounted for: every setpoint published but for a few skipped by late ticks, or (beyond
         # max_stall) the move ended where it was, held
         assert "the stream stalled" in log, log[-1500:]
-        status = latest_status(diags, lambda name: name.endswith(": stream"))
+        status = latest(diags, STREAM)
         assert status is not None
         got = status.level[0] if isinstance(status.level, bytes) else int(status.level)
         assert got == level, (got, status.message)
@@ -219,7 +220,7 @@ def test_no_datagram_silences_the_accelerometer_and_a_restarted_sender_is_heard(
     sub = probe.create_subscription(Imu, "accel", box.append, 5000)
     dsub = probe.create_subscription(Arr, "/diagnostics", diags.append, 50)
     try:
-        assert probe.spin_until(lambda: latest_status(diags, lambda n: n.startswith("accelerometer")), 30), accel.log()
+        assert probe.spin_until(lambda: latest(diags, SAMPLES), 30), accel.log()
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         dest = ("127.0.0.1", port)
         period, t0 = 666_667, time.time_ns()
@@ -235,7 +236,7 @@ def test_no_datagram_silences_the_accelerometer_and_a_restarted_sender_is_heard(
         sock.close()
         assert probe.spin_until(lambda: len(box) >= 1100, 10), (len(box), accel.log()[-800:])
         probe.spin_for(0.5)
-        st = latest_status(diags, lambda n: n.startswith("accelerometer"))
+        st = latest(diags, SAMPLES)
         v = {kv.key: kv.value for kv in st.values}
         assert v["malformed.time"] == "3" and v["sender_restarts"] == "1" and v["loop_failures"] == "0", v
         assert accel.alive()
@@ -337,7 +338,7 @@ def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
         assert sum(r["success"] for r in plans) == 1, planner.log()[-1500:]
 
         def refusals():  # the planner's own count, in its last-plan diagnostics
-            st = latest_status(diags, lambda name: name.endswith(": last plan"))
+            st = latest(diags, LAST_PLAN)
             v = {kv.key: kv.value for kv in st.values} if st else {}
             return v.get("refused"), v.get("refused_busy")
 

@@ -3,8 +3,9 @@ never gets that move's first setpoints, holds, then jumps, and it must say so.""
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
-from rosutil import NodeProcess, latest_status, wait_planner_sees
+from rosutil import NodeProcess, wait_planner_sees
 
+from flexmove_ros.io.diagnostics import SAMPLES, latest
 from flexmove_ros.io.move_info import move_name, values_of
 from flexmove_ros.nodes import qos
 from flexmove_ros.tools.client import plan_request
@@ -45,7 +46,7 @@ def test_a_rig_that_joins_a_move_late_counts_what_it_missed(probe, tmp_path):
         report = statuses[name]
         assert report.level == DiagnosticStatus.ERROR or values_of(report)["amplitude_mm"] == "nan", report.message
         probe.spin_for(1.5)  # a diagnostics period
-        rig = values_of(latest_status(diags, lambda n: n.startswith("accelerometer")))
+        rig = values_of(latest(diags, SAMPLES))
         assert int(rig["setpoints_lost"]) >= 1.5 * 1500, rig  # at least the 1.5 s before it was started
     finally:
         for node in (accel, monitor, planner):

@@ -7,13 +7,14 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.srv import GetPlan
-from rosutil import NodeProcess, isolate, latest_status, loop_probe, wait_planner_sees
+from rosutil import NodeProcess, isolate, loop_probe, wait_planner_sees
 from sensor_msgs.msg import Imu
 
 from flexmove_ros.core.planning import plan_rigid
 from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.residual import residual_vibration
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+from flexmove_ros.io.diagnostics import SAMPLES, STREAM, latest
 
 pytestmark = pytest.mark.timeout(400)
 K_PLAN = 5.78
@@ -78,7 +79,7 @@ def move(rig):
         if where:
             state["at"] = [float(x) for x in where.strip("()").split(",")]
     # nothing lost or late on the way: the simulated robot's own counts, from its diagnostics
-    rig_status = latest_status(state["diags"], lambda n: n.startswith("accelerometer"))
+    rig_status = latest(state["diags"], SAMPLES)
     if rig_status is not None:
         counts = {kv.key: kv.value for kv in rig_status.values}
         assert counts.get("setpoints_lost") == "0" and counts.get("setpoints_late") == "0", counts
@@ -138,11 +139,11 @@ def _stream_status(probe, state):
     """The planner's stream status once the last move has ended."""
 
     def ended():
-        st = latest_status(state["diags"], lambda n: n.endswith(": stream"))
+        st = latest(state["diags"], STREAM)
         return st is not None and {kv.key: kv.value for kv in st.values}.get("streaming") == "false"
 
     assert probe.spin_until(ended, 10)
-    return latest_status(state["diags"], lambda n: n.endswith(": stream"))
+    return latest(state["diags"], STREAM)
 
 
 def reference(rig, since: int, closed_form_mm: float, status) -> tuple[float, bool]:

@@ -11,6 +11,7 @@ from rosutil import NodeProcess, latest_status
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.io.config import default_params, robot_from_params
+from flexmove_ros.io.diagnostics import SAMPLES, latest
 from flexmove_ros.io.move_info import values_of
 from flexmove_ros.io.trajectory_cdr import SetpointWire
 from flexmove_ros.nodes import qos
@@ -124,7 +125,7 @@ def test_the_simulated_robot_follows_neither_of_two_interleaved_streams(probe, t
                 target = home + np.array([0.005 * (k + 1), 0.0, 0.0])
                 pub.publish(wire.encode(t0 + i * 666_667 + k * 200_000, target[None, :], zero, zero))
             time.sleep(0.0013)
-        rig_status = lambda: latest_status(arrays, lambda n: n.startswith("accelerometer"))
+        rig_status = lambda: latest(arrays, SAMPLES)
         assert probe.spin_until(
             lambda: rig_status() is not None and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 100, 8
         ), (rig_status(), rig.log()[-1000:])

@@ -12,6 +12,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
 
 from flexmove_ros.io import fa101
+from flexmove_ros.io.diagnostics import SAMPLES, latest
 from flexmove_ros.io.imu_cdr import ImuWire
 from flexmove_ros.io.move_info import values_of
 from flexmove_ros.nodes import convert, qos
@@ -81,7 +82,7 @@ def test_a_datagram_from_the_future_is_counted_and_dropped(probe, tmp_path):
                 )
                 time.sleep(0.002)
         assert probe.spin_until(lambda: len(got) == 750, 10), len(got)
-        st = lambda: latest_status(arrays, lambda n: n.startswith("accelerometer"))
+        st = lambda: latest(arrays, SAMPLES)
         assert probe.spin_until(lambda: st() is not None and values_of(st()).get("malformed.clock") == "1", 5), st()
         stamps = [convert.to_ns(m.header.stamp) for m in got.messages()]
         assert max(stamps) < time.time_ns() + 2 * 10**9  # nothing from 2036 was published
@@ -160,7 +161,7 @@ def test_a_second_sender_disturbs_nothing_and_is_reported(probe, tmp_path):
         good_ones = lambda: sum(1 for m in got.messages() if m.linear_acceleration.x == 0.0)
         assert probe.spin_until(lambda: len(got) >= 1500, 10), len(got)
         assert good_ones() == 750
-        st = lambda: latest_status(arrays, lambda n: n.startswith("accelerometer"))
+        st = lambda: latest(arrays, SAMPLES)
         assert probe.spin_until(lambda: st() is not None and values_of(st()).get("senders") == "2", 5), st()
         assert st().level == DiagnosticStatus.WARN and "udp.allowed_sender" in st().message, st().message
     finally:

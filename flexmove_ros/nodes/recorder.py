@@ -11,6 +11,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from ..io import diagnostics as names
 from ..io.bags import BagError, BagWriter, QosSpec, is_cut, recover_bag
 from . import params
 from . import status as diag
@@ -148,7 +149,7 @@ class RecorderNode(Node):
                 self,
                 [
                     diag.status(
-                        f"{self.get_name()}: bag",
+                        names.name(self.get_name(), names.BAG),
                         self.get_fully_qualified_name(),
                         diag.WARN if lost else diag.OK,
                         f"{self.out}: {lost} messages lost" if lost else self.out,

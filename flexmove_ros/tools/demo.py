@@ -24,6 +24,7 @@ from ..core.beam import CantileverBeam
 from ..core.moves import MoveSettings, plan_move
 from ..core.planning import PlanningError
 from ..core.units import stamp_ns
+from ..io import diagnostics as names
 from ..io.config import default_params, limits_from_params, robot_from_params
 from ..io.move_info import MoveInfo, level_name, move_name, values_of
 from . import procs
@@ -239,7 +240,7 @@ def run(
     def on_diag(arr):
         for st in arr.status:
             v = values_of(st)
-            if st.name.startswith("accelerometer") and "setpoints_received" in v:
+            if names.is_part(st.name, names.SAMPLES) and "setpoints_received" in v:
                 rig.update(
                     stamp=stamp_ns(arr.header.stamp),
                     received=int(v["setpoints_received"]),
@@ -247,9 +248,9 @@ def run(
                     late=int(v.get("setpoints_late", 0)),
                     published=int(v.get("published", 0)),
                 )
-            elif st.name.endswith(": bag"):
+            elif names.is_part(st.name, names.BAG):
                 recorded.update({t: int(n) for t, n in v.items() if t.startswith("/") and n.isdigit()})
-            elif st.name.endswith(": stream") and v.get("streaming") == "false":
+            elif names.is_part(st.name, names.STREAM) and v.get("streaming") == "false":
                 try:
                     stream.update(
                         stamp=stamp_ns(arr.header.stamp),
@@ -500,7 +501,7 @@ def planner_subscribers(node, spin_until, wanted: int) -> tuple[int, bool]:
 
     def on_diag(arr):
         for st in arr.status:
-            if st.name.endswith(": stream"):
+            if names.is_part(st.name, names.STREAM):
                 values = values_of(st)
                 seen["n"] = int(values.get("planned_trajectory_subscribers", -1))
                 seen["fresh"] = values.get("joint_states_fresh") == "true"

@@ -19,6 +19,7 @@ from ...core.simulation import VirtualRig
 from ...core.timecheck import plausible, why_not
 from ...core.units import AXES, NS, axis_name
 from ...core.watermark import Watermark
+from ...io import diagnostics as names
 from ...io import fa101, trajectory_cdr
 from ...io.config import ROBOT_KEYS, default_params, robot_from_params
 from ...io.imu_cdr import ImuWire
@@ -630,7 +631,15 @@ class AccelerometerNode(Node):
         self._diag_pub.publish(
             diag.array(
                 self,
-                [diag.status(f"{self.get_name()}: samples", self.get_fully_qualified_name(), level, message, values)],
+                [
+                    diag.status(
+                        names.name(self.get_name(), names.SAMPLES),
+                        self.get_fully_qualified_name(),
+                        level,
+                        message,
+                        values,
+                    )
+                ],
             )
         )
 

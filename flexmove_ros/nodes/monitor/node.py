@@ -18,6 +18,7 @@ from ...core import checks, window
 from ...core.signal import SampleRing, StreamingFilter, butter_lowpass, sample_rate
 from ...core.timecheck import plausible, why_not
 from ...core.units import AXES, NS
+from ...io import diagnostics as names
 from ...io.config import default_params
 from ...io.imu_cdr import ImuWire
 from ...io.move_info import MoveInfo, end_of, move_name, values_of
@@ -357,7 +358,7 @@ class MonitorNode(Node):
                 self,
                 [
                     diag.status(
-                        f"{self.get_name()}: object state",
+                        names.name(self.get_name(), names.OBJECT_STATE),
                         self.get_fully_qualified_name(),
                         level,
                         f"object state: {values['estimate']}",

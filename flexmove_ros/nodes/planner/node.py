@@ -27,6 +27,7 @@ from ...core.moves import plan_move
 from ...core.planning import PlanningError, Trajectory, path_samples
 from ...core.units import NS, fmt_point
 from ...core.whereabouts import Whereabouts
+from ...io import diagnostics as names
 from ...io import trajectory_cdr
 from ...io.config import LIMIT_KEYS, ROBOT_KEYS, limits_from_params, robot_from_params
 from ...io.move_info import describe, move_id, move_name, record
@@ -402,10 +403,10 @@ class PlannerNode(Node):
             "measured_position": "" if measured is None else fmt_point(measured),
         }
         if hung is not None:
-            stream = status.status(f"{self.get_name()}: stream", me, status.ERROR, f"hung: {hung}", values)
+            stream = status.status(names.name(self.get_name(), names.STREAM), me, status.ERROR, f"hung: {hung}", values)
         else:
             stream = status.status(
-                f"{self.get_name()}: stream",
+                names.name(self.get_name(), names.STREAM),
                 me,
                 level,
                 (f"streaming move {active.id}" if active else "idle") + (f"; last move: {problem}" if problem else ""),
@@ -424,7 +425,11 @@ class PlannerNode(Node):
                 }
             )
         last = status.status(
-            f"{self.get_name()}: last plan", me, level, f"{result}: {text}" if result != "OK" else text, values
+            names.name(self.get_name(), names.LAST_PLAN),
+            me,
+            level,
+            f"{result}: {text}" if result != "OK" else text,
+            values,
         )
         self._diag_pub.publish(status.array(self, [stream, last]))
 

@@ -16,6 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from ...io import diagnostics as names
 from ..procs import Proc
 from .common import cpu_seconds, isolated_env, print_table, role
 
@@ -74,8 +75,8 @@ class _Loop:
         self.node.create_subscription(DiagnosticStatus, "planned_move", on_move, qos.RECORDS)
         self.client = NodeClient(self.node, check=self.nodes.check)
 
-    def values(self, suffix: str) -> dict:
-        return next((v for name, v in self.diag.items() if name.endswith(suffix)), {})
+    def values(self, part: str) -> dict:
+        return next((v for name, v in self.diag.items() if names.is_part(name, part)), {})
 
     def cpu(self) -> dict:
         return {name: cpu_seconds(p.pid) for name, p in self.nodes.procs.items()}
@@ -86,8 +87,8 @@ class _Loop:
         spin(lambda: n.count_subscribers("/joint_trajectory") >= 2, 30.0, "the rig and the recorder to subscribe")
         spin(
             lambda: (
-                self.values(": stream").get("joint_states_fresh") == "true"
-                and int(self.values(": stream").get("planned_trajectory_subscribers", 0)) >= 2
+                self.values(names.STREAM).get("joint_states_fresh") == "true"
+                and int(self.values(names.STREAM).get("planned_trajectory_subscribers", 0)) >= 2
             ),
             30.0,
             "the planner to see the rig and its subscribers",
@@ -107,11 +108,11 @@ class _Loop:
         self.client.spin_until(lambda: start in self.moves, 10.0, "the move's record")
         end = self.moves[start].end_ns
         self.client.spin_until(
-            lambda: time.time_ns() > end + 300_000_000 and self.values(": stream").get("streaming") == "false",
+            lambda: time.time_ns() > end + 300_000_000 and self.values(names.STREAM).get("streaming") == "false",
             60.0,
             "the move to end",
         )
-        return int(float(self.values(": stream").get("published", "0")))
+        return int(float(self.values(names.STREAM).get("published", "0")))
 
     def idle(self, seconds: float) -> None:
         end = time.monotonic() + seconds

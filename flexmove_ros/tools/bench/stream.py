@@ -9,6 +9,7 @@ import os
 import sys
 import time
 
+from ...io import diagnostics as names
 from ...io.move_info import values_of
 from ..client import plan_request
 from ..procs import Proc, node_command
@@ -68,7 +69,7 @@ def bench_stream(seconds: float, rate: float, realtime_priority: int) -> int:
 
     def on_diag(arr):
         for st in arr.status:
-            if st.name.endswith(": stream"):
+            if names.is_part(st.name, names.STREAM):
                 last.update(values_of(st), message=st.message)
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
