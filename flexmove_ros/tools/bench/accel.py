@@ -6,8 +6,17 @@ from __future__ import annotations
 import json
 import time
 
-from ..procs import Proc, node_command
-from .common import cpu_seconds, free_udp_port, isolated_env, print_table, received_between, role, send_measured
+from ..procs import Proc
+from .common import (
+    cpu_seconds,
+    free_udp_port,
+    isolated_env,
+    print_table,
+    received_between,
+    role,
+    send_measured,
+    udp_accelerometer,
+)
 
 
 def bench_accel(rates_hz, seconds: float) -> int:
@@ -20,11 +29,7 @@ def bench_accel(rates_hz, seconds: float) -> int:
     for rate in rates_hz:
         env = isolated_env()
         port = free_udp_port()
-        node = Proc(
-            node_command("flexmove_ros.nodes.accelerometer", ["source:=udp", f"udp.port:={port}"]),
-            env,
-            capture=False,
-        )
+        node = udp_accelerometer(env, port)
         sub = Proc(role("subscribe", "accel", seconds + 9.0, "imu"), env)
         try:
             sub.proc.stdout.readline()

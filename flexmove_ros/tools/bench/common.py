@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from ..client import isolated_env as _isolated_env
+from ..procs import Proc, node_command
 
 
 def isolated_env(join: bool = False) -> dict:
@@ -53,6 +54,13 @@ def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def udp_accelerometer(env: dict, port: int) -> Proc:
+    """An accelerometer node taking FA101 datagrams on ``port`` (what ``send_measured`` sends)."""
+    return Proc(
+        node_command("flexmove_ros.nodes.accelerometer", ["source:=udp", f"udp.port:={port}"]), env, capture=False
+    )
 
 
 def received_between(sub_result: dict, t0_ns: int, t1_ns: int) -> int:

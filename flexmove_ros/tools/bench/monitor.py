@@ -9,7 +9,16 @@ import time
 import numpy as np
 
 from ..procs import Proc, node_command
-from .common import cpu_seconds, free_udp_port, isolated_env, print_table, received_between, role, send_measured
+from .common import (
+    cpu_seconds,
+    free_udp_port,
+    isolated_env,
+    print_table,
+    received_between,
+    role,
+    send_measured,
+    udp_accelerometer,
+)
 
 
 def bench_monitor(seconds: float) -> int:
@@ -59,11 +68,7 @@ def bench_monitor(seconds: float) -> int:
     for rate in (1500.0, 3000.0):
         env = isolated_env()
         port = free_udp_port()
-        accel = Proc(
-            node_command("flexmove_ros.nodes.accelerometer", ["source:=udp", f"udp.port:={port}"]),
-            env,
-            capture=False,
-        )
+        accel = udp_accelerometer(env, port)
         mon = Proc(node_command("flexmove_ros.nodes.monitor"), env, capture=False)
         sub = Proc(role("subscribe", "accel_filtered", seconds + 9.0, "imu"), env)
         try:
