@@ -199,49 +199,53 @@ def plan_cases(masses, k_error: float, profiles, distance: float, tune_moves: in
     return out
 
 
-def run(
-    masses=(0.02, 0.06, 0.075, 0.09),
-    k_error: float = 0.0,
-    profiles=("tied", "regardless"),
-    out=None,
-    distance: float = 0.41,
-    damping: float = 0.005,
-    noise: float = 0.002,
-    window_periods: float = 3.0,
-    report: bool = True,
-    quiet: bool = False,
-    tune_moves: int = 0,
-    rig_model: str = "beam",
-) -> tuple[list[Row], Path]:
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-    from nav_msgs.srv import GetPlan
+@dataclass(frozen=True)
+class DemoSettings:
+    """What a demo session does: the tip masses, the error in the planner's k, the profiles, the move,
+    the simulated plant (damping, sensor noise, ``rig_model`` ``beam`` or one linear mode), the
+    monitor's window, and ``tune_moves`` period-tied moves per mass learnt by auto_tune instead."""
 
-    from ..nodes import qos
+    masses: tuple = (0.02, 0.06, 0.075, 0.09)
+    k_error: float = 0.0
+    profiles: tuple = ("tied", "regardless")
+    out: object = None
+    distance: float = 0.41
+    damping: float = 0.005
+    noise: float = 0.002
+    window_periods: float = 3.0
+    report: bool = True
+    quiet: bool = False
+    tune_moves: int = 0
+    rig_model: str = "beam"
 
-    cases = plan_cases(masses, k_error, profiles, distance, tune_moves)
-    out, nodes, node, statuses = open_session(out, "%Y%m%d-%H%M%S", "flexmove_demo", distance, damping, noise)
-    t_start = time.monotonic()
-    latched = qos.RECORDS
-    planned: dict[str, MoveInfo] = {}
 
-    def on_planned_move(st):
+class _Watch:
+    """What the session's nodes say of themselves: each move's ``planned_move`` record, the simulated
+    robot's setpoint counters, the recorder's counts per topic and the stream's count of its last move."""
+
+    def __init__(self, node):
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+        from ..nodes import qos
+
+        self.planned: dict[str, MoveInfo] = {}
+        self.rig = {"stamp": 0, "received": None, "lost": 0, "late": 0, "published": 0}
+        self.recorded: dict = {}
+        self.stream = {"stamp": 0, "published": -1, "matched": -1}
+        node.create_subscription(DiagnosticStatus, "planned_move", self._on_planned_move, qos.RECORDS)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+
+    def _on_planned_move(self, st) -> None:
         try:
-            planned[st.name] = MoveInfo.from_values(values_of(st))
+            self.planned[st.name] = MoveInfo.from_values(values_of(st))
         except ValueError:
             pass
 
-    node.create_subscription(DiagnosticStatus, "planned_move", on_planned_move, latched)
-    # the simulated robot's setpoint counters and the stream's count of the last move, from diagnostics
-    rig = {"stamp": 0, "received": None, "lost": 0, "late": 0, "published": 0}
-    recorded: dict = {}  # the recorder's own counts per topic, from its diagnostics
-    stream = {"stamp": 0, "published": -1, "matched": -1}
-
-    def on_diag(arr):
+    def _on_diag(self, arr) -> None:
         for st in arr.status:
             v = values_of(st)
             if names.is_part(st.name, names.SAMPLES) and "setpoints_received" in v:
-                rig.update(
+                self.rig.update(
                     stamp=stamp_ns(arr.header.stamp),
                     received=int(v["setpoints_received"]),
                     lost=int(v.get("setpoints_lost", 0)),
@@ -249,10 +253,10 @@ def run(
                     published=int(v.get("published", 0)),
                 )
             elif names.is_part(st.name, names.BAG):
-                recorded.update({t: int(n) for t, n in v.items() if t.startswith("/") and n.isdigit()})
+                self.recorded.update({t: int(n) for t, n in v.items() if t.startswith("/") and n.isdigit()})
             elif names.is_part(st.name, names.STREAM) and v.get("streaming") == "false":
                 try:
-                    stream.update(
+                    self.stream.update(
                         stamp=stamp_ns(arr.header.stamp),
                         published=int(float(v.get("published", "-1"))),
                         matched=int(v.get("stream_subscribers", "-1")),
@@ -260,29 +264,43 @@ def run(
                 except ValueError:
                     pass
 
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
-    rows: list[Row] = []
 
-    def echo(text="", end="\n"):
-        if not quiet:
+class _Session:
+    """One demo session: its nodes, what they say, and one step per stage (ready, each move, the
+    recorder caught up, the tables and the bag check)."""
+
+    def __init__(self, settings: DemoSettings):
+        s = self.s = settings
+        self.cases = plan_cases(s.masses, s.k_error, s.profiles, s.distance, s.tune_moves)
+        self.out, self.nodes, self.node, self.statuses = open_session(
+            s.out, "%Y%m%d-%H%M%S", "flexmove_demo", distance=s.distance, damping=s.damping, noise=s.noise
+        )
+        self.t_start = time.monotonic()
+        self.watch = _Watch(self.node)
+        self.client = NodeClient(self.node, check=self.nodes.check, error=DemoError)
+        self.rows: list[Row] = []
+        self.first = self.before = {}
+        self.at = -s.distance / 2
+
+    def echo(self, text="", end="\n") -> None:
+        if not self.s.quiet:
             print(text, end=end, flush=True)
 
-    client = NodeClient(node, check=nodes.check, error=DemoError)
-    spin_until, call, get_param, set_params = client.spin_until, client.call, client.get_param, client.set_params
-
-    try:
-        echo(
-            f"flexmove demo: {len(cases)} moves of {distance:g} m, masses {', '.join(f'{m:g}' for m in masses)} kg, "
-            f"k error {k_error:+.1%}, plant damping {damping:g}, "
-            + ("the beam's 3 modes, mode 1 at large deflection" if rig_model == "beam" else "one linear mode")
-            + f"; session in {out}"
+    def wait_ready(self) -> None:
+        """Until every node is up and has discovered the others: a move planned before then reaches
+        them late."""
+        s, node, spin_until, watch = self.s, self.node, self.client.spin_until, self.watch
+        self.echo(
+            f"flexmove demo: {len(self.cases)} moves of {s.distance:g} m, masses "
+            f"{', '.join(f'{m:g}' for m in s.masses)} kg, k error {s.k_error:+.1%}, plant damping {s.damping:g}, "
+            + ("the beam's 3 modes, mode 1 at large deflection" if s.rig_model == "beam" else "one linear mode")
+            + f"; session in {self.out}"
         )
         spin_until(
             lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
             60.0,
             "the nodes to come up",
         )
-        # a move planned before the nodes have discovered each other reaches them late
         seen, measured = planner_subscribers(node, spin_until, 2)  # the monitor and the recorder
         if seen < 2:
             raise DemoError(f"the planner sees {seen} of 2 subscribers of planned_trajectory after 30 s")
@@ -296,147 +314,184 @@ def run(
         # the graph lists a subscription before the stream's publisher has matched it: a move streamed
         # meanwhile would reach the robot late (and be reported invalid)
         spin_until(
-            lambda: stream["matched"] >= node.count_subscribers("/joint_trajectory"),
+            lambda: watch.stream["matched"] >= node.count_subscribers("/joint_trajectory"),
             30.0,
             "the stream to match the simulated robot and the recorder",
         )
-        spin_until(lambda: rig["received"] is not None, 10.0, "the simulated robot's diagnostics")
-        before = first = dict(rig)
-        at = -distance / 2
-        if tune_moves:
-            set_params("planner", auto_tune=True, damping_ratio=0.0)
-        remaining = [(d + (window_periods + 1.5) * 2 * math.pi / kp + 1.5) for _, _, kp, _, _, d in cases]
-        for i, (m, k_plant, k_plan, case, periods, _) in enumerate(cases):
-            left = sum(remaining[i:])
-            first_of_mass = i == 0 or cases[i - 1][0] != m
-            if case == "tune" and not first_of_mass:
-                k_plan = get_param("planner", "natural_frequency")  # what auto_tune has learnt so far
-            label = f"m = {m:g} kg, {CASES[case]}" + (f" (n = {periods:g})" if periods else "")
-            echo(
-                f"[{i + 1}/{len(cases)}] {label}: k = {k_plant:.4g} rad/s, planner k = {k_plan:.4g} rad/s, "
-                f"about {left:.0f} s left ...",
-                end="",
-            )
-            # at rest: the beam of this tip mass (its modes, the first at large deflection), or its k as one
-            # linear mode of participation 1
+        spin_until(lambda: watch.rig["received"] is not None, 10.0, "the simulated robot's diagnostics")
+        self.before = self.first = dict(watch.rig)
+        if s.tune_moves:
+            self.client.set_params("planner", auto_tune=True, damping_ratio=0.0)
+
+    def _configure(self, case_of, k_plan: float, first_of_mass: bool) -> None:
+        """The rig at rest with this tip mass's beam (its modes, the first at large deflection) or its k as
+        one linear mode, the monitor's window, and the planner's profile for the case."""
+        s, set_params = self.s, self.client.set_params
+        m, k_plant, _, case, periods, _ = case_of
+        set_params(
+            "accelerometer",
+            **{"sim.tip_mass": float(m), "sim.natural_frequency": 0.0 if s.rig_model == "beam" else float(k_plant)},
+        )
+        set_params("monitor", natural_frequency=float(k_plan), window_periods=float(s.window_periods))
+        if case == "tune":
+            if first_of_mass:
+                set_params("planner", profile="sine", periods=0.0, natural_frequency=float(k_plan))
+        elif periods is None:  # rigid, a shaper or auto
+            set_params("planner", profile=case, natural_frequency=float(k_plan), damping_ratio=float(s.damping))
+        else:  # the paper's own profile: not corrected for the damping
             set_params(
-                "accelerometer",
-                **{"sim.tip_mass": float(m), "sim.natural_frequency": 0.0 if rig_model == "beam" else float(k_plant)},
+                "planner", profile="sine", natural_frequency=float(k_plan), periods=float(periods), damping_ratio=0.0
             )
-            set_params("monitor", natural_frequency=float(k_plan), window_periods=float(window_periods))
-            if case == "tune":
-                if first_of_mass:
-                    set_params("planner", profile="sine", periods=0.0, natural_frequency=float(k_plan))
-            elif periods is None:  # rigid, a shaper or auto
-                set_params("planner", profile=case, natural_frequency=float(k_plan), damping_ratio=float(damping))
-            else:
-                # the paper's own profile: not corrected for the damping
-                set_params(
-                    "planner",
-                    profile="sine",
-                    natural_frequency=float(k_plan),
-                    periods=float(periods),
-                    damping_ratio=0.0,
-                )
-            at = -at
-            resp = call(GetPlan, "plan_move", plan_request([at, 0.0, 0.0]))
-            if not resp.plan.poses:
-                raise DemoError(f"plan_move refused the move ({label}); see {nodes.logs / 'planner.log'}")
-            st = resp.plan.poses[0].header.stamp
-            name = move_name(stamp_ns(st))
-            spin_until(lambda: name in statuses, 60.0, f"the monitor's report of {name}")
-            spin_until(lambda: name in planned, 5.0, f"the planner's planned_move record of {name}")
-            info = planned[name]
-            after = info.end_ns + 200_000_000
-            spin_until(
-                lambda: rig["stamp"] > after and stream["stamp"] > after,
-                10.0,
-                "the simulated robot's and the planner's diagnostics",
-            )
-            received, lost, late = (rig[key] - before[key] for key in ("received", "lost", "late"))
-            before = dict(rig)
-            s = statuses[name]
-            v = values_of(s)
-            level = level_name(s.level)
-            case_name = case
-            if case == "tune":  # give auto_tune its moment to apply what the monitor reported
-                end = time.monotonic() + 2.0
-                while time.monotonic() < end and get_param("planner", "natural_frequency") == k_plan:
-                    rclpy.spin_once(node, timeout_sec=0.1)
-            if case == "auto":
-                details = plan_details(node, spin_until)
-                case_name = details.get("profile", "auto")
-            row = Row(
-                m,
-                k_plant,
-                k_plan,
-                case_name,
-                f"{periods:g}" if periods else "",
-                float(v["move_duration_s"]),
-                float(v["amplitude_mm"]),
-                float(v.get("frequency_hz", "nan")),
-                float(v.get("damping_ratio", "nan")),
+
+    def move(self, i: int) -> Row:
+        """Move ``i`` of the session: configured, planned, streamed and reported; its row."""
+        from nav_msgs.srv import GetPlan
+
+        s, client, watch = self.s, self.client, self.watch
+        m, k_plant, k_plan, case, periods, _ = self.cases[i]
+        first_of_mass = i == 0 or self.cases[i - 1][0] != m
+        if case == "tune" and not first_of_mass:
+            k_plan = client.get_param("planner", "natural_frequency")  # what auto_tune has learnt so far
+        label = f"m = {m:g} kg, {CASES[case]}" + (f" (n = {periods:g})" if periods else "")
+        left = sum(d + (s.window_periods + 1.5) * 2 * math.pi / kp + 1.5 for _, _, kp, _, _, d in self.cases[i:])
+        self.echo(
+            f"[{i + 1}/{len(self.cases)}] {label}: k = {k_plant:.4g} rad/s, planner k = {k_plan:.4g} rad/s, "
+            f"about {left:.0f} s left ...",
+            end="",
+        )
+        self._configure(self.cases[i], k_plan, first_of_mass)
+        self.at = -self.at
+        resp = client.call(GetPlan, "plan_move", plan_request([self.at, 0.0, 0.0]))
+        if not resp.plan.poses:
+            raise DemoError(f"plan_move refused the move ({label}); see {self.nodes.logs / 'planner.log'}")
+        name = move_name(stamp_ns(resp.plan.poses[0].header.stamp))
+        client.spin_until(lambda: name in self.statuses, 60.0, f"the monitor's report of {name}")
+        client.spin_until(lambda: name in watch.planned, 5.0, f"the planner's planned_move record of {name}")
+        info = watch.planned[name]
+        after = info.end_ns + 200_000_000
+        client.spin_until(
+            lambda: watch.rig["stamp"] > after and watch.stream["stamp"] > after,
+            10.0,
+            "the simulated robot's and the planner's diagnostics",
+        )
+        counts = {key: watch.rig[key] - self.before[key] for key in ("received", "lost", "late")}
+        self.before = dict(watch.rig)
+        if case == "tune":
+            self._wait_tuned(k_plan)
+        row = self._row(self.cases[i], k_plan, self.statuses[name], info, counts)
+        self.echo(
+            f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {counts['received']}/"
+            f"{watch.stream['published']} setpoints)" + ("" if row.valid else f" INVALID: {row.problem}")
+        )
+        return row
+
+    def _wait_tuned(self, k_plan: float) -> None:
+        """auto_tune's moment to apply what the monitor reported."""
+        import rclpy
+
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end and self.client.get_param("planner", "natural_frequency") == k_plan:
+            rclpy.spin_once(self.node, timeout_sec=0.1)
+
+    def _row(self, case_of, k_plan: float, st, info: MoveInfo, counts: dict) -> Row:
+        s, published = self.s, self.watch.stream["published"]
+        m, k_plant, _, case, periods, _ = case_of
+        v, level = values_of(st), level_name(st.level)
+        beam = CantileverBeam(tip_mass=m) if s.rig_model == "beam" else None
+        return Row(
+            mass=m,
+            k_plant=k_plant,
+            k_plan=k_plan,
+            case=plan_details(self.node, self.client.spin_until).get("profile", "auto") if case == "auto" else case,
+            periods=f"{periods:g}" if periods else "",
+            duration_s=float(v["move_duration_s"]),
+            amplitude_mm=float(v["amplitude_mm"]),
+            frequency_hz=float(v.get("frequency_hz", "nan")),
+            damping_ratio=float(v.get("damping_ratio", "nan")),
+            level=level,
+            message=st.message,
+            setpoints_received=counts["received"],
+            setpoints_planned=info.setpoints,
+            setpoints_published=published,
+            setpoints_lost=counts["lost"],
+            setpoints_late=counts["late"],
+            problem=row_problem(
                 level,
-                s.message,
-                received,
-                info.setpoints,
-                stream["published"],
-                lost,
-                late,
-                row_problem(level, s.message, received, stream["published"], lost, late),
-                physics_mm(
-                    distance,
-                    k_plan,
-                    periods,
-                    k_plant,
-                    damping,
-                    window_periods,
-                    CantileverBeam(tip_mass=m) if rig_model == "beam" else None,
-                )
-                if periods
-                else math.nan,
+                st.message,
+                received=counts["received"],
+                published=published,
+                lost=counts["lost"],
+                late=counts["late"],
+            ),
+            physics_mm=physics_mm(
+                s.distance,
+                k_plan,
+                periods,
+                k_plant=k_plant,
+                damping=s.damping,
+                window_periods=s.window_periods,
+                beam=beam,
             )
-            rows.append(row)
-            echo(
-                f" ±{row.amplitude_mm:.3g} mm ({row.duration_s:.2f} s, {received}/{stream['published']} setpoints)"
-                + ("" if row.valid else f" INVALID: {row.problem}")
-            )
-        set_params("planner", profile="sine", periods=0.0, auto_tune=False)
+            if periods
+            else math.nan,
+        )
 
-        # the recorder may lag the publishers on a busy machine: what they say they had sent by the rig's
-        # first diagnostics after the last move (a count that no longer grows) has reached it before it
-        # is stopped; what was in flight when it closed would be missing from the bag
-        sent = {"/joint_trajectory": sum(max(r.setpoints_published, 0) for r in rows), "/accel": 0}
-        if rows:
-            since = rig["stamp"]
-            spin_until(lambda: rig["stamp"] > since, 10.0, "the simulated robot's diagnostics")
-            sent["/accel"] = rig["published"] - first["published"]
+    def wait_recorded(self) -> dict:
+        """What the publishers say they had sent by the rig's first diagnostics after the last move (a
+        count that no longer grows), once the recorder holds it or after 30 s: the recorder may lag
+        them on a busy machine, and what was in flight when it closed would be missing from the bag."""
+        watch, spin_until = self.watch, self.client.spin_until
+        self.client.set_params("planner", profile="sine", periods=0.0, auto_tune=False)
+        sent = {"/joint_trajectory": sum(max(r.setpoints_published, 0) for r in self.rows), "/accel": 0}
+        if self.rows:
+            since = watch.rig["stamp"]
+            spin_until(lambda: watch.rig["stamp"] > since, 10.0, "the simulated robot's diagnostics")
+            sent["/accel"] = watch.rig["published"] - self.first["published"]
         try:
-            spin_until(lambda: all(recorded.get(t, 0) >= n for t, n in sent.items()), 30.0, "")
+            spin_until(lambda: all(watch.recorded.get(t, 0) >= n for t, n in sent.items()), 30.0, "")
         except DemoError:
-            pass  # the bag check below says what is missing
-    finally:
-        rec = close_session(node, nodes)
-    try:
-        check_bag(out / "bag", rec, nodes, echo, sent)
-        bag_problem = None
-    except DemoError as exc:  # the table is still printed, then the demo fails with it
-        bag_problem = exc
-    write_tables(rows, out)
-    echo()
-    echo(markdown_table(rows))
-    if report:
-        from .report import report_bag
+            pass  # the bag check says what is missing
+        return sent
 
-        report_bag(out / "bag", out / "report", echo=lambda *a, **k: None)
-    echo(
-        f"\nsession: {out} (bag/, table.csv, table.md"
-        + (", report/" if report else "")
-        + f"); {time.monotonic() - t_start:.0f} s"
-    )
-    if bag_problem is not None:
-        raise bag_problem
-    return rows, out
+    def finish(self, recorder_exit, sent: dict) -> None:
+        """The bag checked against what was sent, the tables written and printed, the report drawn; the
+        bag's problem raised after the table is out."""
+        out, echo = self.out, self.echo
+        try:
+            check_bag(out / "bag", recorder_exit, self.nodes, echo, sent)
+            bag_problem = None
+        except DemoError as exc:
+            bag_problem = exc
+        write_tables(self.rows, out)
+        echo()
+        echo(markdown_table(self.rows))
+        if self.s.report:
+            from .report import report_bag
+
+            report_bag(out / "bag", out / "report", echo=lambda *a, **k: None)
+        echo(
+            f"\nsession: {out} (bag/, table.csv, table.md"
+            + (", report/" if self.s.report else "")
+            + f"); {time.monotonic() - self.t_start:.0f} s"
+        )
+        if bag_problem is not None:
+            raise bag_problem
+
+
+def run(**settings) -> tuple[list[Row], Path]:
+    """A demo session (``DemoSettings``): the nodes started, every move made and reported, the bag
+    checked; its rows and folder.  DemoError when it cannot go on, or when its bag is not whole."""
+    session = _Session(DemoSettings(**settings))
+    sent: dict = {}
+    try:
+        session.wait_ready()
+        for i in range(len(session.cases)):
+            session.rows.append(session.move(i))
+        sent = session.wait_recorded()
+    finally:
+        rec = close_session(session.node, session.nodes)
+    session.finish(rec, sent)
+    return session.rows, session.out
 
 
 def open_session(out, name_format: str, node_name: str, distance: float, damping: float, noise: float):
