@@ -82,3 +82,34 @@ def test_calibrate_cuts_its_window_from_a_snapshot_while_samples_arrive():
         t, a = _window(samples, 10, 10**9)
         assert t.size == a.size > 0
         assert (a[t < 100] == 0.1 * t[t < 100]).all()  # each value beside its own stamp
+
+
+def test_a_move_whose_stream_stalled_or_was_stopped_is_not_fitted():
+    """Calibration fits only moves that went as planned: a stream that stalled beyond its look-ahead held
+    the robot and jumped (the higher modes ring: a 0.02 kg beam's mode 2 was once fitted as k = 129 rad/s),
+    a stopped move is not the planned one; its record says so."""
+    from dataclasses import replace
+
+    from flexmove_ros.io.move_info import MoveInfo
+    from flexmove_ros.tools.calibrate import disturbed
+
+    rec = MoveInfo(
+        start_ns=10**18,
+        duration_s=1.4,
+        natural_frequency=11.27,
+        damping_ratio=0.0,
+        profile="sine",
+        periods="2.5",
+        distance_m=0.2,
+        direction=(1.0, 0.0, 0.0),
+        peak_acceleration=1.0,
+        setpoints=2093,
+        rate_hz=1500.0,
+    )
+    assert disturbed(None) is None and disturbed(rec) is None
+    assert "11 ms beyond its look-ahead" in disturbed(replace(rec, stalled_s=0.011))
+    assert "stopped" in disturbed(replace(rec, stopped=True))
+    # what the planner publishes is what calibration reads
+    assert disturbed(MoveInfo.from_values(replace(rec, stalled_s=0.011).to_values())) == disturbed(
+        replace(rec, stalled_s=0.011)
+    )

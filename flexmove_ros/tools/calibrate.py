@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,158 +29,223 @@ class CalibrationError(RuntimeError):
     pass
 
 
-def run(
-    axis: str = "x",
-    travel: float = 0.2,
-    moves: int = 4,
-    periods: float = 2.5,
-    window_periods: float = 4.0,
-    out=None,
-    planner: str = "planner",
-    accelerometer: str = "accelerometer",
-    max_k_spread: float = 0.005,
-    min_r2: float = 0.9,
-    settle_s: float = 60.0,
-    quiet: bool = False,
-):
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticStatus
-    from nav_msgs.srv import GetPlan
-    from sensor_msgs.msg import Imu
+MAX_REDONE = 2  # identification moves made again because the stream did not follow the plan
 
-    from ..nodes import qos
-    from ..nodes.tap import RawTap
 
-    def say(text=""):
-        if not quiet:
-            print(text, flush=True)
+def disturbed(record: MoveInfo | None) -> str | None:
+    """Why a move's swing is not the plan's (its stream stalled beyond the look-ahead, or it was
+    stopped: the robot held and jumped, which rings the higher modes too), from its latest
+    ``planned_move`` record; None when it went as planned (or nothing says otherwise)."""
+    if record is None:
+        return None
+    if record.stopped:
+        return "the move was stopped"
+    if record.stalled_s > 0:
+        return f"the stream stalled {record.stalled_s * 1e3:.0f} ms beyond its look-ahead"
+    return None
 
-    out = Path(out or time.strftime("flexmove_calibration/%Y%m%d-%H%M%S"))
-    qos.deep_queues()  # its tap takes /accel at 1.5 kHz
-    rclpy.init()
-    node = rclpy.create_node("flexmove_calibrate")
-    tap = RawTap("flexmove_calibrate_tap")
-    samples: list = []
-    axis_i = AXES[axis]
 
-    def on_accel(_topic, data, _info):
+@dataclass(frozen=True)
+class CalibrationSettings:
+    """The identification moves (axis, travel, count, the sine's non-integer n), the window fitted after
+    each, the nodes' names, what the fits must agree to, and how long a real object may take to settle."""
+
+    axis: str = "x"
+    travel: float = 0.2
+    moves: int = 4
+    periods: float = 2.5
+    window_periods: float = 4.0
+    out: object = None
+    planner: str = "planner"
+    accelerometer: str = "accelerometer"
+    max_k_spread: float = 0.005
+    min_r2: float = 0.9
+    settle_s: float = 60.0
+    quiet: bool = False
+
+
+class _Calibration:
+    """A calibration against the live nodes: its tap on /accel, the planner's records, one step per
+    identification move, the planner's parameters put back at the end."""
+
+    def __init__(self, settings: CalibrationSettings):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from sensor_msgs.msg import Imu
+
+        from ..nodes import qos
+        from ..nodes.tap import RawTap
+
+        s = self.s = settings
+        self.out = Path(s.out or time.strftime("flexmove_calibration/%Y%m%d-%H%M%S"))
+        qos.deep_queues()  # its tap takes /accel at 1.5 kHz
+        rclpy.init()
+        self.node = rclpy.create_node("flexmove_calibrate")
+        self.tap = RawTap("flexmove_calibrate_tap")
+        self.samples: list = []
+        self.axis = AXES[s.axis]
+        self.tap.subscribe(Imu, "/accel", qos.KHZ, self._on_accel)
+        self.records: dict[str, MoveInfo] = {}  # each move's planned_move record: its k, its end
+        self.node.create_subscription(DiagnosticStatus, "/planned_move", self._on_record, qos.RECORDS)
+        self.client = NodeClient(self.node, error=CalibrationError)
+        self.fits: list[Identification] = []
+        self.windows: list = []
+        self.saved = None
+        self.redone = 0
+
+    def _on_accel(self, _topic, data, _info) -> None:
         ns, acc, _ = ImuWire.decode(data)
-        samples.append((ns, acc[axis_i]))
+        self.samples.append((ns, acc[self.axis]))
 
-    tap.subscribe(Imu, "/accel", qos.KHZ, on_accel)
-    records: dict[str, MoveInfo] = {}  # each move's planned_move record: the k it was planned with, its end
-
-    def on_record(status):
+    def _on_record(self, status) -> None:
         try:
-            records[status.name] = MoveInfo.from_values(values_of(status))
+            self.records[status.name] = MoveInfo.from_values(values_of(status))
         except ValueError:
             pass
 
-    node.create_subscription(DiagnosticStatus, "/planned_move", on_record, qos.RECORDS)
+    def say(self, text="") -> None:
+        if not self.s.quiet:
+            print(text, flush=True)
 
-    client = NodeClient(node, error=CalibrationError)
-    spin_until, call, get, set_ = client.spin_until, client.call, client.get_params, client.set_params
+    def start(self) -> None:
+        """The planner's parameters saved, where the robot is, and the planner set to stream sines."""
+        s, client = self.s, self.client
+        self.saved = client.get_params(
+            s.planner, ["profile", "periods", "natural_frequency", "auto_execute", "home", "joint_names"]
+        )
+        self.k_guess = float(self.saved["natural_frequency"])
+        self.simulated = _is_simulated(client, s.accelerometer)
+        self.position = _current_position(
+            self.node,
+            client.spin_until,
+            robot_from_params(client.get_params(s.planner, ROBOT_KEYS)),
+            np.array(self.saved["home"], dtype=float),
+            list(self.saved["joint_names"]),
+        )
+        self.direction = np.zeros(3)
+        self.direction[self.axis] = 1.0
+        self.say(
+            f"flexmove calibrate: {s.moves} moves of {s.travel:g} m along {s.axis} (sine n = {s.periods:g}, not "
+            f"tied to the period on purpose), starting from k = {self.k_guess:.5g} rad/s; "
+            + ("simulated plant: reset between moves" if self.simulated else "waiting for the object to settle")
+        )
+        client.set_params(s.planner, profile="sine", auto_execute=True)
 
-    fits: list[Identification] = []
-    windows = []
-    saved = None
-    try:
-        saved = get(planner, ["profile", "periods", "natural_frequency", "auto_execute", "home", "joint_names"])
-        k_guess = float(saved["natural_frequency"])
-        simulated = _is_simulated(client, accelerometer)
-        position = _current_position(
-            node,
-            spin_until,
-            robot_from_params(get(planner, ROBOT_KEYS)),
-            np.array(saved["home"], dtype=float),
-            list(saved["joint_names"]),
+    def move(self, i: int) -> None:
+        """Identification move ``i``: from rest, planned with the current guess of k, its free swing
+        fitted; a valid fit's k is the next guess."""
+        from nav_msgs.srv import GetPlan
+
+        s, client = self.s, self.client
+        if self.simulated:
+            seed = client.get_params(s.accelerometer, ["sim.seed"])["sim.seed"]
+            client.set_params(s.accelerometer, **{"sim.seed": int(seed)})  # any sim.* change resets the plant
+        else:
+            _wait_settled(self.samples, client.spin_until, s.settle_s)
+        client.set_params(s.planner, periods=float(s.periods), natural_frequency=float(self.k_guess))
+        goal = self.position + (1.0 if i % 2 == 0 else -1.0) * s.travel * self.direction
+        resp = client.call(GetPlan, "/plan_move", plan_request(goal))
+        if not resp.plan.poses:
+            raise CalibrationError(
+                f"plan_move refused move {i + 1} to {goal.tolist()} (see the planner's log); "
+                "choose another --travel or --axis"
+            )
+        name = move_name(stamp_ns(resp.plan.poses[0].header.stamp))
+        k_move, records = self.k_guess, self.records
+        try:  # the move's own record (a stalled stream republishes it with its real end)
+            client.spin_until(lambda: name in records and time.time_ns() > records[name].end_ns + 300_000_000, 60.0, "")
+            k_move = records[name].natural_frequency
+        except CalibrationError:
+            self.say(
+                f"  move {i + 1}: no planned_move record from the planner; using its path and k = {self.k_guess:.5g}"
+            )
+        end_ns = end_of(records.get(name), stamp_ns(resp.plan.poses[-1].header.stamp))
+        self.position = goal
+        why = disturbed(records.get(name))
+        if why is not None:
+            if self.redone >= MAX_REDONE:
+                raise CalibrationError(f"move {i + 1}: {why}, in {self.redone + 1} moves: this machine is too busy")
+            self.redone += 1
+            self.say(f"  move {i + 1}: {why}; its swing is not the plan's, moved again")
+            return
+        fit = self._fit(i, end_ns, k_move)
+        if fit.valid:
+            self.k_guess = fit.natural_frequency
+        self.fits.append(fit)
+
+    def _fit(self, i: int, end_ns: int, k_move: float) -> Identification:
+        """The damped sinusoid fitted to the filtered swing in the window after the move (NAN_ID if none)."""
+        w_from, w_to = post_move.window_bounds(end_ns, k_move, window_periods=self.s.window_periods)
+        self.client.spin_until(lambda: time.time_ns() > w_to + 1.5 * NS, 120.0, f"move {i + 1} to settle")
+        allt, alla = _window(self.samples, end_ns - 3 * NS, w_to)
+        fs = sample_rate(allt)
+        result = None
+        if math.isfinite(fs):
+            filt = StreamingFilter(butter_lowpass(4, min(20.0, 0.45 * fs), fs)).process(alla)
+            result = post_move.evaluate(allt, filt, w_from, w_to, fs, k_move, min_r2=self.s.min_r2)
+        if result is None or result.metrics is None:
+            self.say(f"  move {i + 1}: " + (result.problem if result else "no accelerometer samples in the window"))
+            return NAN_ID
+        fit = result.metrics.identification
+        sel = (allt >= w_from) & (allt <= w_to)
+        self.windows.append((allt[sel] - end_ns, filt[sel], fit))
+        self.say(
+            f"  move {i + 1}: k = {fit.natural_frequency:.5g} rad/s, zeta = {fit.damping_ratio:.4g}, "
+            f"R^2 = {fit.r2:.4f}, amplitude {fit.amplitude:.3g} m/s^2"
+            if fit.valid
+            else f"  move {i + 1}: no valid fit (R^2 = {fit.r2:.3f}, signal not above the noise)"
         )
-        direction = np.zeros(3)
-        direction[axis_i] = 1.0
-        say(
-            f"flexmove calibrate: {moves} moves of {travel:g} m along {axis} (sine n = {periods:g}, not tied to "
-            f"the period on purpose), starting from k = {k_guess:.5g} rad/s; "
-            + ("simulated plant: reset between moves" if simulated else "waiting for the object to settle")
-        )
-        set_(planner, profile="sine", auto_execute=True)
-        for i in range(moves):
-            if simulated:
-                seed = get(accelerometer, ["sim.seed"])["sim.seed"]
-                set_(accelerometer, **{"sim.seed": int(seed)})  # any sim.* change resets the plant to rest
-            else:
-                _wait_settled(samples, spin_until, settle_s)
-            set_(planner, periods=float(periods), natural_frequency=float(k_guess))
-            sign = 1.0 if i % 2 == 0 else -1.0
-            goal = position + sign * travel * direction
-            resp = call(GetPlan, "/plan_move", plan_request(goal))
-            if not resp.plan.poses:
-                raise CalibrationError(
-                    f"plan_move refused move {i + 1} to {goal.tolist()} (see the planner's log); "
-                    "choose another --travel or --axis"
-                )
-            first = resp.plan.poses[0].header.stamp
-            name = move_name(stamp_ns(first))
-            end = resp.plan.poses[-1].header.stamp
-            k_move = k_guess
-            try:  # the move's own record (a stalled stream republishes it with its real end)
-                spin_until(lambda: name in records and time.time_ns() > records[name].end_ns + 300_000_000, 60.0, "")
-                k_move = records[name].natural_frequency
-            except CalibrationError:
-                say(f"  move {i + 1}: no planned_move record from the planner; using its path and k = {k_guess:.5g}")
-            end_ns = end_of(records.get(name), stamp_ns(end))
-            w_from, w_to = post_move.window_bounds(end_ns, k_move, window_periods=window_periods)
-            spin_until(lambda: time.time_ns() > w_to + 1.5 * NS, 120.0, f"move {i + 1} to settle")
-            position = goal
-            allt, alla = _window(samples, end_ns - 3 * NS, w_to)
-            fs = sample_rate(allt)
-            result = None
-            if math.isfinite(fs):
-                filt = StreamingFilter(butter_lowpass(4, min(20.0, 0.45 * fs), fs)).process(alla)
-                result = post_move.evaluate(allt, filt, w_from, w_to, fs, k_move, min_r2=min_r2)
-            if result is None or result.metrics is None:
-                fit = NAN_ID
-                say(f"  move {i + 1}: " + (result.problem if result else "no accelerometer samples in the window"))
-            else:
-                fit = result.metrics.identification
-                sel = (allt >= w_from) & (allt <= w_to)
-                windows.append((allt[sel] - end_ns, filt[sel], fit))
-                say(
-                    f"  move {i + 1}: k = {fit.natural_frequency:.5g} rad/s, zeta = {fit.damping_ratio:.4g}, "
-                    f"R^2 = {fit.r2:.4f}, amplitude {fit.amplitude:.3g} m/s^2"
-                    if fit.valid
-                    else f"  move {i + 1}: no valid fit (R^2 = {fit.r2:.3f}, signal not above the noise)"
-                )
-                if fit.valid:
-                    k_guess = fit.natural_frequency
-            fits.append(fit)
-    finally:
-        if saved is not None:
+        return fit
+
+    def close(self) -> None:
+        """The planner's parameters as they were; the tap and the node gone."""
+        import rclpy
+
+        if self.saved is not None:
             try:
-                set_(
-                    planner,
-                    profile=saved["profile"],
-                    periods=float(saved["periods"]),
-                    natural_frequency=float(saved["natural_frequency"]),
-                    auto_execute=bool(saved["auto_execute"]),
+                self.client.set_params(
+                    self.s.planner,
+                    profile=self.saved["profile"],
+                    periods=float(self.saved["periods"]),
+                    natural_frequency=float(self.saved["natural_frequency"]),
+                    auto_execute=bool(self.saved["auto_execute"]),
                 )
             except CalibrationError:
                 pass
-        tap.close()
-        node.destroy_node()
+        self.tap.close()
+        self.node.destroy_node()
         rclpy.try_shutdown()
 
-    result = combine(fits, max_k_spread=max_k_spread, min_r2=min_r2)
-    out.mkdir(parents=True, exist_ok=True)
-    from .plots import plot_fits
+    def finish(self) -> tuple[CalibrationResult, Path]:
+        """The fits combined, plotted and, when they agree, written as a planner parameter file."""
+        s, out = self.s, self.out
+        result = combine(self.fits, max_k_spread=s.max_k_spread, min_r2=s.min_r2)
+        out.mkdir(parents=True, exist_ok=True)
+        from .plots import plot_fits
 
-    plot_fits(out / "fits.png", windows)
-    say(summary(result))
-    if not result.trusted:
-        raise CalibrationError(f"not writing a result: {result.reason} (fits plotted in {out / 'fits.png'})")
-    path = out / "calibration.yaml"
-    path.write_text(snippet(result, planner), encoding="utf-8")
-    say(f"wrote {path} (use: planner --ros-args --params-file {path}) and {out / 'fits.png'}")
-    return result, out
+        plot_fits(out / "fits.png", self.windows)
+        self.say(summary(result))
+        if not result.trusted:
+            raise CalibrationError(f"not writing a result: {result.reason} (fits plotted in {out / 'fits.png'})")
+        path = out / "calibration.yaml"
+        path.write_text(snippet(result, s.planner), encoding="utf-8")
+        self.say(f"wrote {path} (use: planner --ros-args --params-file {path}) and {out / 'fits.png'}")
+        return result, out
+
+
+def run(**settings) -> tuple[CalibrationResult, Path]:
+    """A calibration (``CalibrationSettings``) against the live nodes: its result and folder;
+    CalibrationError when it cannot go on or its fits do not agree."""
+    cal = _Calibration(CalibrationSettings(**settings))
+    try:
+        cal.start()
+        i = 0
+        while len(cal.fits) < cal.s.moves:  # a disturbed move is made again (MAX_REDONE at most)
+            cal.move(i)
+            i += 1
+    finally:
+        cal.close()
+    return cal.finish()
 
 
 def _current_position(node, spin_until, robot, home, joint_names):
