@@ -68,6 +68,15 @@ def add_plan_parser(sub) -> None:
         default=1.0,
         help="auto: largest residual over that band (mm), default 1",
     )
+    _add_limit_and_beam_args(p)
+    p.add_argument("--params-file", help="a ROS 2 parameter file overriding config/orthoglide.yaml")
+    p.add_argument("--csv", metavar="FILE", help="write the sampled move as CSV")
+    p.add_argument("--plot", metavar="FILE", help="write the paper's Fig. 1 and Fig. 2 curves as PNG")
+    p.set_defaults(func=cmd_plan)
+
+
+def _add_limit_and_beam_args(p) -> None:
+    """``flexmove plan``'s limits, robust band and beam options."""
     p.add_argument("--max-velocity", type=positive, help="platform limit (m/s)")
     p.add_argument("--max-acceleration", type=positive, help="platform limit (m/s^2)")
     p.add_argument("--max-jerk", type=positive, help="platform limit (m/s^3)")
@@ -103,19 +112,13 @@ def add_plan_parser(sub) -> None:
         help="higher modes below this are bounded (Hz, default 40: twice the monitor's cut-off)",
     )
     p.add_argument("--linear", action="store_true", help="with --beam-modes: no large-deflection correction")
-    p.add_argument("--params-file", help="a ROS 2 parameter file overriding config/orthoglide.yaml")
-    p.add_argument("--csv", metavar="FILE", help="write the sampled move as CSV")
-    p.add_argument("--plot", metavar="FILE", help="write the paper's Fig. 1 and Fig. 2 curves as PNG")
-    p.set_defaults(func=cmd_plan)
 
 
-def cmd_plan(args) -> int:
-    from ..core.moves import MoveSettings, plan_move
-    from ..core.planning import Limits, PlanningError, TooMuchWork
-    from ..core.profiles import relative_motion
+def _setup(args):
+    """``(robot, limits, start, goal, beam, settings)`` of ``flexmove plan``'s arguments."""
+    from ..core.moves import MoveSettings
+    from ..core.planning import Limits
     from ..io.config import default_params, limits_from_params, robot_from_params
-
-    sine = args.profile == "sine" and args.damping == 0  # the paper's profile, in closed form
 
     params = default_params("planner")
     if args.params_file:
@@ -147,19 +150,32 @@ def cmd_plan(args) -> int:
         max_duration=args.max_duration,
         flexibility=flex,
     )
+    return robot, limits, start, goal, beam, settings
+
+
+def cmd_plan(args) -> int:
+    from ..core.moves import plan_move
+    from ..core.planning import PlanningError, TooMuchWork
+
+    robot, limits, start, goal, beam, settings = _setup(args)
     try:
         move = plan_move(robot, limits, start, goal, args.profile, settings)
     except PlanningError as exc:
         print(f"flexmove plan: error: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, TooMuchWork) else 1
-    traj = move.trajectory
-    prof = traj.profile
     true_k = args.true_frequency or args.frequency
-    if not sine:
-        code = _print_other_move(args, move, start, goal, limits, true_k)
-        if beam is not None:
-            _print_beam(traj, (goal - start) / np.linalg.norm(goal - start), beam, args)
-        return code
+    if args.profile == "sine" and args.damping == 0:  # the paper's profile, in closed form
+        code = _print_sine(args, move.trajectory, (start, goal), limits, true_k)
+    else:
+        code = _print_other_move(args, move, (start, goal), limits, true_k)
+    if beam is not None:
+        _print_beam(move.trajectory, (goal - start) / np.linalg.norm(goal - start), beam, args)
+    return code
+
+
+def _print_sine(args, traj, line, limits, true_k) -> int:
+    """The paper's move: its figures, the actuators, the residual in closed form; CSV and plot if asked."""
+    prof, (start, goal) = traj.profile, line
     chosen = "given" if args.periods else "smallest integer n >= 2 within the limits"
     print(
         f"profile            sine, n = {prof.periods:g} ({chosen})"
@@ -183,7 +199,14 @@ def cmd_plan(args) -> int:
         f"residual at k_true {prof.residual(true_k, args.damping) * 1e3:.4g} mm (k_true = {true_k:g} rad/s, "
         f"damping {args.damping:g}, one linear mode of participation 1)"
     )
+    _write_sine_files(args, traj, true_k)
+    return 0
 
+
+def _write_sine_files(args, traj, true_k) -> None:
+    from ..core.profiles import relative_motion
+
+    prof = traj.profile
     if args.csv:
         from ..io.tables import write_columns_csv
 
@@ -204,9 +227,6 @@ def cmd_plan(args) -> int:
             title=f"L = {prof.distance:g} m, k = {prof.natural_frequency:g} rad/s, n = {prof.periods:g}",
         )
         print(f"wrote {args.plot}")
-    if beam is not None:
-        _print_beam(traj, (goal - start) / np.linalg.norm(goal - start), beam, args)
-    return 0
 
 
 def _print_beam(traj, line, beam, args) -> None:
@@ -233,8 +253,9 @@ def _print_beam(traj, line, beam, args) -> None:
     print(f"  peak root stress {r.peak_root_stress / 1e6:.4g} MPa")
 
 
-def _print_other_move(args, move, start, goal, limits, true_k) -> int:
+def _print_other_move(args, move, line, limits, true_k) -> int:
     """``flexmove plan`` for a profile other than the paper's: its figures from the sampled move."""
+    start, goal = line
     from ..core.residual import residual_vibration
 
     traj = move.trajectory
