@@ -20,10 +20,21 @@ def bench_plan(calls: int) -> int:
     ``path_rate_hz``) against the baseline of a path with every setpoint (``path_rate_hz`` = the
     control rate), two planners of the same run with their calls interleaved, beside an empty service
     call (stop, nothing moving) on the first."""
-    import rclpy
-    from nav_msgs.srv import GetPlan
-    from std_srvs.srv import Trigger
+    planners = _start_planners()
+    try:
+        timed = _time_calls(calls)
+    finally:
+        for proc in planners.values():
+            proc.end()
+    if timed is None:
+        print("flexmove bench plan: error: the planners did not come up", file=sys.stderr)
+        return 1
+    _print_plan(calls, *timed)
+    return 0
 
+
+def _start_planners() -> dict:
+    """Three planners on this process's private domain: the default path, every setpoint, optimal."""
     env = isolated_env(join=True)
     common = ["-p", "auto_execute:=false", "-p", "home:=[-0.205, 0.0, 0.0]", "-p", "start_at_home:=true"]
     planners = {
@@ -49,6 +60,16 @@ def bench_plan(calls: int) -> int:
             capture=False,
         ),
     }
+    return planners
+
+
+def _time_calls(calls: int):
+    """``(times ms by call, poses by planner, the last every-setpoint reply)`` of ``calls`` rounds, their
+    calls interleaved (the first 3 rounds warm up both sides); None if the planners did not come up."""
+    import rclpy
+    from nav_msgs.srv import GetPlan
+    from std_srvs.srv import Trigger
+
     rclpy.init()
     node = rclpy.create_node("bench_plan_client")
     try:
@@ -59,8 +80,7 @@ def bench_plan(calls: int) -> int:
         }
         trig = node.create_client(Trigger, "/sampled/stop")
         if not (all(c.wait_for_service(30) for c in clients.values()) and trig.wait_for_service(10)):
-            print("flexmove bench plan: error: the planners did not come up", file=sys.stderr)
-            return 1
+            return None
 
         def call(client, request):
             fut = client.call_async(request)
@@ -87,8 +107,11 @@ def bench_plan(calls: int) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-        for proc in planners.values():
-            proc.end()
+    return times, poses, response
+
+
+def _print_plan(calls: int, times: dict, poses: dict, response) -> None:
+    from nav_msgs.srv import GetPlan
     from rclpy.serialization import deserialize_message, serialize_message
 
     raw = serialize_message(response)  # the last reply, of every setpoint
@@ -123,7 +146,6 @@ def bench_plan(calls: int) -> int:
         f"and serialized (baseline) {theirs:.1f} ms: {theirs / ours:.0f}x (median of 9 each, in this process; "
         "target >= 10x)"
     )
-    return 0
 
 
 def _bench_trajectory_encoding() -> tuple[float, float]:
