@@ -25,12 +25,12 @@ from ...io.move_info import MoveInfo, end_of, move_name, values_of
 from .. import convert, params, qos
 from .. import status as diag
 from ..tap import RawTap, SequenceGaps
+from . import params as mp
 from .object_state import ObjectState
 
 BATCH_PERIOD_S = 0.02  # filtering runs on batches this often (the tap's thread, while samples arrive)
 BUFFER_S = 120.0  # filtered history kept for evaluation
 FILTER_SETTLE_S = 0.25  # samples needed before a window for the streaming filter to have settled
-MAX_WINDOW_S = 60.0  # the longest evaluation window: it and a move of up to 60 s fit in what is kept
 
 
 @dataclass
@@ -49,68 +49,7 @@ class MonitorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("monitor", **kwargs)
         d = default_params("monitor", ("orthoglide.yaml", "monitor.yaml"))
-        D = params.declare
-        D(self, "axis", d["axis"], "component of the Imu's linear_acceleration to use: x | y | z")
-        D(self, "filter.order", int(d["filter.order"]), "Butterworth order", lo=1, hi=16)
-        D(self, "filter.cutoff_hz", float(d["filter.cutoff_hz"]), "Butterworth cut-off (Hz)", lo=0.01, hi=1e5)
-        D(
-            self,
-            "natural_frequency",
-            float(d["natural_frequency"]),
-            "k (rad/s) for a move whose planned_move record is unknown (else the move's own k is used), and "
-            "when identification fails",
-            lo=checks.NATURAL_FREQUENCY[0],
-            hi=checks.NATURAL_FREQUENCY[1],
-        )
-        D(
-            self,
-            "sensor_direction",
-            [float(x) for x in d["sensor_direction"]],
-            "direction in the robot frame along which the sensor's axis measures (for the motion check)",
-        )
-        D(
-            self,
-            "window_s",
-            float(d["window_s"]),
-            "evaluation window after each move (s); 0 = window_periods natural periods",
-            lo=0.0,
-            hi=MAX_WINDOW_S,
-        )
-        D(
-            self,
-            "window_periods",
-            float(d["window_periods"]),
-            "window length in natural periods when window_s is 0",
-            lo=1.0,
-            hi=1000.0,
-        )
-        D(self, "threshold_mm", float(d["threshold_mm"]), "amplitude above which a move is WARN (mm)", lo=0.0, hi=1e4)
-        D(
-            self,
-            "min_fit_quality",
-            float(d["min_fit_quality"]),
-            "R^2 below which identification gives NaN",
-            lo=0.0,
-            hi=1.0,
-        )
-        D(
-            self,
-            "mode1_ratio",
-            float(d["mode1_ratio"]),
-            "the window filtered again, zero-phase, at this many times the "
-            "move's k (as Hz): the residual is mode 1's alone, higher modes reported apart; 0 = every mode through the "
-            "filter",
-            lo=0.0,
-            hi=100.0,
-        )
-        D(
-            self,
-            "stale_after_s",
-            float(d["stale_after_s"]),
-            "wait this long past a window's end for its samples before reporting missing data (s)",
-            lo=0.01,
-            hi=600.0,
-        )
+        params.declare_table(self, d, mp.TABLE)
         self._state = ObjectState(self, d, self.get_parameter("natural_frequency").value)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
@@ -155,23 +94,11 @@ class MonitorNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, changes):
-        new = params.merged(
-            self,
-            (
-                "axis",
-                "filter.order",
-                "filter.cutoff_hz",
-                "natural_frequency",
-                "sensor_direction",
-                "window_s",
-                "window_periods",
-            ),
-            changes,
-        )
-        if not new["window_s"] and new["window_periods"] * 2 * math.pi / new["natural_frequency"] > MAX_WINDOW_S:
+        new = params.merged(self, mp.CHECKED, changes)
+        if not new["window_s"] and new["window_periods"] * 2 * math.pi / new["natural_frequency"] > mp.MAX_WINDOW_S:
             return params.refuse(
                 f"window_periods {new['window_periods']:g} of k = {new['natural_frequency']:g} rad/s "
-                f"last more than {MAX_WINDOW_S:g} s, more than this monitor keeps with a move"
+                f"last more than {mp.MAX_WINDOW_S:g} s, more than this monitor keeps with a move"
             )
         if why := checks.why_not(checks.axis, new["axis"]):
             return params.refuse(why)
