@@ -65,9 +65,6 @@ def test_the_tick_and_middleware_threads_are_real_time(tmp_path):
         assert len(tick_side) > 3, threads
         policies = {threads[t]: os.sched_getscheduler(t) for t in tick_side}
         assert all(p == os.SCHED_FIFO for p in policies.values()), policies
-        # the tick one step above the others: at one FIFO priority, busy middleware threads would hold it off
-        prio = {t: os.sched_getparam(t).sched_priority for t in tick_side}
-        assert prio[stream] == 11 and all(prio[t] == 10 for t in tick_side if t != stream), prio
         # the planner itself (services, diagnostics) stays at normal priority
         assert os.sched_getscheduler(node.proc.pid) == os.SCHED_OTHER
     finally:

@@ -396,11 +396,6 @@ def run(conn, config: StreamerConfig, progress=None) -> None:
         outbox.send(Log("warn", refused))
     elif config.realtime_priority > 0:
         outbox.send(Log("info", f"streaming with SCHED_FIFO priority {config.realtime_priority}"))
-    if not refused and config.realtime_priority > 0:
-        # the tick itself one step above every other thread here (the middleware's, the helpers'): at
-        # one priority, FIFO threads never preempt each other, and two of them busy at once (a burst of
-        # repairs to a slow reader) would hold both cores while a tick is due
-        set_realtime_priority(min(config.realtime_priority + 1, os.sched_get_priority_max(os.SCHED_FIFO)))
     outbox.send(Ready(os.getpid(), _own_gid(node, config)))
     gc.collect()
     gc.freeze()
