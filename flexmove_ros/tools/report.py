@@ -22,6 +22,7 @@ from ..core.plant import SingleModePlant
 from ..core.signal import StreamingFilter, butter_lowpass, sample_rate, zero_phase
 from ..core.simulation import platform_motion
 from ..core.units import AXES, NS, stamp_ns
+from ..io import diagnostics as names
 from ..io.bags import BagError, BagReader, find_topic
 from ..io.config import default_params, read_params, robot_from_params
 from ..io.imu_cdr import ImuWire
@@ -67,76 +68,104 @@ def _progress(done: int, total: int, stream=sys.stderr) -> None:
     stream.flush()
 
 
+class _Gathered:
+    """What a session's bag holds, gathered message by message: the accelerometer's samples along one
+    axis, each planned move, its planned_move record, the planner's last-plan details and the
+    monitor's report."""
+
+    NAMES = ("accel", "planned_trajectory", "residual_oscillation", "/diagnostics", "planned_move")
+
+    def __init__(self, bag, axis_i: int):
+        self.bag, self.axis = bag, axis_i
+        self.topics = {name: find_topic(bag.topics, name) for name in self.NAMES}
+        self.at, self.av = [], []
+        self.moves: dict[int, Move] = {}
+        self.planned: dict[str, dict] = {}
+        self.details: dict[str, dict] = {}
+        self.monitor: dict[str, dict] = {}
+        self._take = {
+            self.topics["accel"]: self._accel,
+            self.topics["planned_trajectory"]: self._plan,
+            self.topics["planned_move"]: self._record,
+            self.topics["residual_oscillation"]: self._report,
+            self.topics["/diagnostics"]: self._diagnostics,
+        }
+        self._take.pop(None, None)
+
+    @property
+    def wanted(self) -> list:
+        return list(self._take)
+
+    def take(self, msg) -> None:
+        self._take[msg.topic](msg)
+
+    def _accel(self, msg) -> None:
+        ns, acc, _ = ImuWire.decode(msg.data)
+        self.at.append(ns)
+        self.av.append(acc[self.axis])
+
+    def _plan(self, msg) -> None:
+        m = self.bag.deserialize(msg)
+        if not m.points:
+            return
+        start, pts = stamp_ns(m.header.stamp), m.points
+        self.moves[start] = Move(
+            start,
+            np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts]),
+            np.array([p.positions for p in pts], dtype=float),
+            np.array([p.velocities for p in pts], dtype=float),
+            np.array([p.accelerations for p in pts], dtype=float),
+        )
+
+    def _record(self, msg) -> None:
+        v = values_of(self.bag.deserialize(msg))
+        if "move_start" in v:
+            self.planned[v["move_start"]] = v  # a republished move (after a stop) replaces its record
+
+    def _report(self, msg) -> None:
+        s = self.bag.deserialize(msg)
+        self.monitor[s.name] = {**values_of(s), "level": int(s.level), "message": s.message}
+
+    def _diagnostics(self, msg) -> None:
+        for s in self.bag.deserialize(msg).status:
+            v = values_of(s)
+            if names.is_part(s.name, names.LAST_PLAN) and "move_start" in v:
+                self.details[v["move_start"]] = v
+
+    def session(self, warning) -> Session:
+        order = np.argsort(np.array(self.at, dtype=np.int64), kind="stable")
+        out = []
+        for start in sorted(self.moves):
+            mv, key = self.moves[start], move_id(start)
+            mv.details = {**self.details.get(key, {}), **self.planned.get(key, {})}
+            mv.record = self.planned.get(key)  # the planner's planned_move record, when the bag has it
+            mv.monitor = self.monitor.get(mv.name, {})
+            out.append(mv)
+        return Session(out, np.array(self.at, dtype=np.int64)[order], np.array(self.av)[order], warning)
+
+
 def load_session(path, axis: str = "x") -> Session:
     """Moves, accelerometer samples and recorded statuses of a bag; ``BagError`` when it lacks them."""
-    axis_i = AXES[axis]
     with BagReader(path) as bag:
-        accel_topic = find_topic(bag.topics, "accel")
-        plan_topic = find_topic(bag.topics, "planned_trajectory")
-        missing = [n for n, t in (("accel", accel_topic), ("planned_trajectory", plan_topic)) if t is None]
+        got = _Gathered(bag, AXES[axis])
+        missing = [n for n in ("accel", "planned_trajectory") if got.topics[n] is None]
         if missing:
             raise BagError(
                 f"{path}: no {' and no '.join(missing)} topic in the bag (it has: "
                 f"{', '.join(sorted(bag.topics)) or 'nothing'})"
             )
-        status_topic = find_topic(bag.topics, "residual_oscillation")
-        diag_topic = find_topic(bag.topics, "/diagnostics")
-        info_topic = find_topic(bag.topics, "planned_move")
-        wanted = [t for t in (accel_topic, plan_topic, status_topic, diag_topic, info_topic) if t]
-        planned: dict[str, dict] = {}
         total = getattr(getattr(bag, "_reader", None), "message_count", 0) or 0
-        moves: dict[int, Move] = {}
-        details: dict[str, dict] = {}
-        monitor: dict[str, dict] = {}
-        at, av = [], []
-        for i, msg in enumerate(bag.messages(wanted)):
+        for i, msg in enumerate(bag.messages(got.wanted)):
             if i % 5000 == 0:
                 _progress(i, total)
-            if msg.topic == accel_topic:
-                ns, acc, _ = ImuWire.decode(msg.data)
-                at.append(ns)
-                av.append(acc[axis_i])
-            elif msg.topic == plan_topic:
-                m = bag.deserialize(msg)
-                if not m.points:
-                    continue
-                start = stamp_ns(m.header.stamp)
-                pts = m.points
-                moves[start] = Move(
-                    start,
-                    np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in pts]),
-                    np.array([p.positions for p in pts], dtype=float),
-                    np.array([p.velocities for p in pts], dtype=float),
-                    np.array([p.accelerations for p in pts], dtype=float),
-                )
-            elif msg.topic == info_topic:
-                v = values_of(bag.deserialize(msg))
-                if "move_start" in v:
-                    planned[v["move_start"]] = v  # a republished move (after a stop) replaces its record
-            elif msg.topic == status_topic:
-                s = bag.deserialize(msg)
-                monitor[s.name] = {**values_of(s), "level": int(s.level), "message": s.message}
-            elif msg.topic == diag_topic:
-                for s in bag.deserialize(msg).status:
-                    v = values_of(s)
-                    if s.name.endswith("last plan") and "move_start" in v:
-                        details[v["move_start"]] = v
+            got.take(msg)
         _progress(total, total)
         warning = bag.warning
-    if not at:
+    if not got.at:
         raise BagError(f"{path}: the accel topic holds no samples")
-    if not moves:
+    if not got.moves:
         raise BagError(f"{path}: the planned_trajectory topic holds no move")
-    order = np.argsort(np.array(at, dtype=np.int64), kind="stable")
-    out = []
-    for start in sorted(moves):
-        mv = moves[start]
-        key = move_id(start)
-        mv.details = {**details.get(key, {}), **planned.get(key, {})}
-        mv.record = planned.get(key)  # the planner's planned_move record, when the bag has it
-        mv.monitor = monitor.get(mv.name, {})
-        out.append(mv)
-    return Session(out, np.array(at, dtype=np.int64)[order], np.array(av)[order], warning)
+    return got.session(warning)
 
 
 @dataclass
@@ -167,67 +196,85 @@ def analyse(
     fs = sample_rate(t_ns)
     if not math.isfinite(fs) or cutoff_hz >= fs / 2:
         raise BagError(f"the accel samples ({t_ns.size}, {fs:.4g} Hz) are too few or too slow to analyse")
-    sos = butter_lowpass(order, cutoff_hz, fs)
-    causal = StreamingFilter(sos).process(a)  # as the monitor filtered them
-    reports = []
-    for i, mv in enumerate(session.moves, start=1):
-        try:
-            k = float(mv.details.get("natural_frequency", fallback_k) or fallback_k)
-        except ValueError:
-            k = fallback_k
-        if not (math.isfinite(k) and k > 0):
-            k = fallback_k
-        window = float(mv.monitor.get("window_s", "nan"))
-        end_ns = end_of(record_of(mv.record), mv.end_ns)
-        w0, w1 = post_move.window_bounds(end_ns, k, window if math.isfinite(window) else 0.0, window_periods)
-        window = (w1 - w0) / NS
-        # mode 1 alone, as the monitor reads it by default
-        metrics = post_move.evaluate(t_ns, causal, w0, w1, fs, k, mode1_ratio=post_move.MODE1_RATIO).metrics
-        p, pd, pdd = platform_motion(robot, mv.rho, mv.rho_dot, mv.rho_ddot)
-        d = p[-1] - p[0]
-        d = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else np.array([1.0, 0.0, 0.0])
-        s, v, u = (p - p[0]) @ d, pd @ d, pdd @ d
-        energy = float(np.trapezoid(u * u, mv.t))
-        # the model's relative motion over the move and the window, with the identified k and zeta
-        k_rel = metrics.k_used if metrics else k
-        zeta = metrics.damping_ratio if metrics and math.isfinite(metrics.damping_ratio) else 0.0
-        dt = 1.0 / fs
-        tt = np.arange(0.0, mv.t[-1] + window, dt)
-        uu = np.interp(tt, mv.t, u, right=0.0)
-        states, a_rel_abs = SingleModePlant(k_rel, min(max(zeta, 0.0), checks.DAMPING_RATIO[1])).simulate(uu, dt)
-        span = (t_ns >= mv.start_ns - round(0.5 * NS)) & (t_ns <= w1)
-        curves = {
-            "t": mv.t,
-            "s": s,
-            "v": v,
-            "u": u,
-            "t_rel": tt,
-            "x_r": states[:, 0],
-            "v_r": states[:, 1],
-            "a_r": a_rel_abs - uu,
-            "t_acc": (t_ns[span] - mv.start_ns) * 1e-9,
-            "acc": a[span],
-            "acc_zero_phase": zero_phase(a[span], fs, order, cutoff_hz) if np.count_nonzero(span) > 30 else a[span],
-            "window": (mv.t[-1], mv.t[-1] + window),
+    causal = StreamingFilter(butter_lowpass(order, cutoff_hz, fs)).process(a)  # as the monitor filtered them
+    signal = _Signal(t_ns, a, causal, fs, order, cutoff_hz)
+    return [
+        _analyse_move(i, mv, robot, signal, k=_move_k(mv, fallback_k), window_periods=window_periods)
+        for i, mv in enumerate(session.moves, start=1)
+    ]
+
+
+@dataclass(frozen=True)
+class _Signal:
+    """The session's accelerometer samples (int ns, m/s^2), filtered causally as the monitor did, and
+    the filter."""
+
+    t_ns: np.ndarray
+    raw: np.ndarray
+    causal: np.ndarray
+    fs: float
+    order: int
+    cutoff_hz: float
+
+
+def _move_k(mv: Move, fallback_k: float) -> float:
+    """The k the move was planned with, from the planner's details, else ``fallback_k``."""
+    try:
+        k = float(mv.details.get("natural_frequency", fallback_k) or fallback_k)
+    except ValueError:
+        return fallback_k
+    return k if math.isfinite(k) and k > 0 else fallback_k
+
+
+def _analyse_move(i: int, mv: Move, robot, sig: _Signal, *, k: float, window_periods: float) -> MoveReport:
+    window = float(mv.monitor.get("window_s", "nan"))
+    end_ns = end_of(record_of(mv.record), mv.end_ns)
+    w0, w1 = post_move.window_bounds(end_ns, k, window if math.isfinite(window) else 0.0, window_periods)
+    window = (w1 - w0) / NS
+    # mode 1 alone, as the monitor reads it by default
+    metrics = post_move.evaluate(sig.t_ns, sig.causal, w0, w1, sig.fs, k, mode1_ratio=post_move.MODE1_RATIO).metrics
+    p, pd, pdd = platform_motion(robot, mv.rho, mv.rho_dot, mv.rho_ddot)
+    d = p[-1] - p[0]
+    d = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else np.array([1.0, 0.0, 0.0])
+    s, v, u = (p - p[0]) @ d, pd @ d, pdd @ d
+    curves = {"t": mv.t, "s": s, "v": v, "u": u, "window": (mv.t[-1], mv.t[-1] + window)}
+    curves.update(_model_curves(mv, u, metrics, k=k, window=window, fs=sig.fs))
+    span = (sig.t_ns >= mv.start_ns - round(0.5 * NS)) & (sig.t_ns <= w1)
+    curves.update(
+        {
+            "t_acc": (sig.t_ns[span] - mv.start_ns) * 1e-9,
+            "acc": sig.raw[span],
+            "acc_zero_phase": zero_phase(sig.raw[span], sig.fs, sig.order, sig.cutoff_hz)
+            if np.count_nonzero(span) > 30
+            else sig.raw[span],
         }
-        profile = mv.details.get("profile", "?")
-        reports.append(
-            MoveReport(
-                i,
-                mv,
-                profile,
-                mv.details.get("periods", ""),
-                float(mv.t[-1]),
-                metrics.amplitude_mm if metrics else float("nan"),
-                metrics.frequency_hz if metrics else float("nan"),
-                metrics.damping_ratio if metrics else float("nan"),
-                energy,
-                float(mv.monitor.get("amplitude_mm", "nan")),
-                window,
-                curves,
-            )
-        )
-    return reports
+    )
+    nan = float("nan")
+    return MoveReport(
+        index=i,
+        move=mv,
+        profile=mv.details.get("profile", "?"),
+        periods=mv.details.get("periods", ""),
+        duration_s=float(mv.t[-1]),
+        amplitude_mm=metrics.amplitude_mm if metrics else nan,
+        frequency_hz=metrics.frequency_hz if metrics else nan,
+        damping_ratio=metrics.damping_ratio if metrics else nan,
+        energy=float(np.trapezoid(u * u, mv.t)),
+        monitor_mm=float(mv.monitor.get("amplitude_mm", "nan")),
+        window_s=window,
+        curves=curves,
+    )
+
+
+def _model_curves(mv: Move, u, metrics, *, k: float, window: float, fs: float) -> dict:
+    """The model's relative motion over the move and the window, with the identified k and zeta."""
+    k_rel = metrics.k_used if metrics else k
+    zeta = metrics.damping_ratio if metrics and math.isfinite(metrics.damping_ratio) else 0.0
+    dt = 1.0 / fs
+    tt = np.arange(0.0, mv.t[-1] + window, dt)
+    uu = np.interp(tt, mv.t, u, right=0.0)
+    states, a_rel_abs = SingleModePlant(k_rel, min(max(zeta, 0.0), checks.DAMPING_RATIO[1])).simulate(uu, dt)
+    return {"t_rel": tt, "x_r": states[:, 0], "v_r": states[:, 1], "a_r": a_rel_abs - uu}
 
 
 HEADER = [
