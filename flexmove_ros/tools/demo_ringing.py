@@ -31,8 +31,6 @@ STEPS = (  # (label, what it does)
 
 def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False) -> tuple[list[dict], Path]:
     from diagnostic_msgs.msg import DiagnosticStatus
-    from nav_msgs.srv import GetPlan
-    from std_srvs.srv import Trigger
 
     from ..nodes import qos
 
@@ -49,39 +47,13 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
     rows: list[dict] = []
     try:
         echo(f"flexmove demo --scenario ringing: {DISTANCE:g} m moves, k = {K} rad/s, zeta = {ZETA}; session in {out}")
-        client.spin_until(
-            lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
-            60.0,
-            "the nodes to come up",
-        )
-        seen, measured = planner_subscribers(node, client.spin_until, 2)
-        if seen < 2 or not measured:
-            raise DemoError("the planner does not see the monitor, the recorder and the robot after 30 s")
-        client.spin_until(lambda: node.count_subscribers("/joint_trajectory") >= 2, 30.0, "the stream's subscribers")
-        client.set_params("accelerometer", **{"sim.natural_frequency": K, "sim.damping_ratio": ZETA})
-        client.set_params("monitor", natural_frequency=K)
-        client.set_params(
-            "planner", natural_frequency=K, damping_ratio=ZETA, frequency_uncertainty=0.0, residual_tolerance_mm=0.5
-        )
+        _ready(node, client)
         at = -DISTANCE / 2
         for i, (label, what) in enumerate(STEPS):
             echo(f"[{i + 1}/{len(STEPS)}] {label}: {what} ...", end="")
-            if label == "settle":
-                resp = client.call(Trigger, "settle", Trigger.Request())
-                if not resp.success:
-                    raise DemoError(f"settle refused: {resp.message}")
-                name = _newest(client, records, "settle")
-            else:
-                if label == "ring":
-                    client.set_params("accelerometer", **{"sim.seed": 0})  # the object at rest
-                    client.set_params("planner", profile="sine", periods=2.5, cancel_oscillation=False)
-                else:
-                    client.set_params("planner", profile="optimal", cancel_oscillation=label == "cancel_oscillation")
+            if label != "settle":
                 at = -at
-                resp = client.call(GetPlan, "plan_move", plan_request([at, 0.0, 0.0]))
-                if not resp.plan.poses:
-                    raise DemoError(f"plan_move refused the move ({label}); see {nodes.logs / 'planner.log'}")
-                name = move_name(stamp_ns(resp.plan.poses[0].header.stamp))
+            name = _step(client, label, at, records, nodes)
             client.spin_until(lambda: name in statuses, 60.0, f"the monitor's report of {name}")
             v = values_of(statuses[name])
             rows.append(
@@ -98,6 +70,52 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
     finally:
         rec = close_session(node, nodes)
     check_bag(out / "bag", rec, nodes, echo)
+    _finish(rows, out, report, echo)
+    echo(f"\nsession: {out}; {time.monotonic() - t_start:.0f} s")
+    return rows, out
+
+
+def _ready(node, client) -> None:
+    """Until the nodes are up and see each other; the rig, the monitor and the planner set to this k."""
+    client.spin_until(
+        lambda: node.count_publishers("/accel") > 0 and node.count_subscribers("/accel") >= 2,
+        60.0,
+        "the nodes to come up",
+    )
+    seen, measured = planner_subscribers(node, client.spin_until, 2)
+    if seen < 2 or not measured:
+        raise DemoError("the planner does not see the monitor, the recorder and the robot after 30 s")
+    client.spin_until(lambda: node.count_subscribers("/joint_trajectory") >= 2, 30.0, "the stream's subscribers")
+    client.set_params("accelerometer", **{"sim.natural_frequency": K, "sim.damping_ratio": ZETA})
+    client.set_params("monitor", natural_frequency=K)
+    client.set_params(
+        "planner", natural_frequency=K, damping_ratio=ZETA, frequency_uncertainty=0.0, residual_tolerance_mm=0.5
+    )
+
+
+def _step(client, label: str, at: float, records: dict, nodes) -> str:
+    """One step of the scenario, started: settle where the robot is, or a move to ``at`` on x (from rest
+    with a non-integer sine, or optimal, with or without cancel_oscillation); the move's name."""
+    from nav_msgs.srv import GetPlan
+    from std_srvs.srv import Trigger
+
+    if label == "settle":
+        resp = client.call(Trigger, "settle", Trigger.Request())
+        if not resp.success:
+            raise DemoError(f"settle refused: {resp.message}")
+        return _newest(client, records, "settle")
+    if label == "ring":
+        client.set_params("accelerometer", **{"sim.seed": 0})  # the object at rest
+        client.set_params("planner", profile="sine", periods=2.5, cancel_oscillation=False)
+    else:
+        client.set_params("planner", profile="optimal", cancel_oscillation=label == "cancel_oscillation")
+    resp = client.call(GetPlan, "plan_move", plan_request([at, 0.0, 0.0]))
+    if not resp.plan.poses:
+        raise DemoError(f"plan_move refused the move ({label}); see {nodes.logs / 'planner.log'}")
+    return move_name(stamp_ns(resp.plan.poses[0].header.stamp))
+
+
+def _finish(rows, out: Path, report: bool, echo) -> None:
     table = markdown(rows)
     (out / "table.md").write_text(table + "\n", encoding="utf-8")
     echo("\n" + table)
@@ -106,8 +124,6 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
 
         if plot_object_state(out / "bag", out / "report" / "object_state.png"):
             echo(f"the estimate beside the rig's truth: {out / 'report' / 'object_state.png'}")
-    echo(f"\nsession: {out}; {time.monotonic() - t_start:.0f} s")
-    return rows, out
 
 
 def _newest(client, records: dict, profile: str) -> str:
