@@ -76,6 +76,27 @@ class PlannerNode(Node):
         self._stopping = False  # a stop waits for the stream's answer
         self._guarded: tuple | None = None  # (move id, why) of a move stopped for another stream on its topic
 
+        self._create_interface()
+        self._stream = self._start_stream()
+        self._hung_wake = self.create_guard_condition(self._on_hung)
+        self._stream.watch(self.create_guard_condition(self._stream.drain).trigger, self._hung_wake.trigger)
+        self.create_timer(0.5, self._stream.drain)  # a stop's answer that never comes times out
+        # one stream per robot: a move streaming when another publisher appears on its topic is stopped
+        self._stream_node = self.get_namespace().rstrip("/") + "/" + self.get_name() + "_stream"
+        self.create_timer(0.1, self._guard_stream, callback_group=self._stop_group)
+        self.create_timer(float(self._p("diagnostics_period")), self._publish_diagnostics)
+        # what exists now lives as long as the node: out of the collector's way, so that a full
+        # collection during a plan (thousands of objects per path) does not walk it all
+        gc.collect()
+        gc.freeze()
+        self.get_logger().info(
+            f"planner ready: plan_move on {self.resolve_service_name('plan_move')}, stream on "
+            f"{self.resolve_topic_name('joint_trajectory')} at {self._p('rate_hz'):g} Hz"
+        )
+
+    def _create_interface(self) -> None:
+        """Its publishers, the taps of joint_states and object_state, its services, auto_tune and the
+        rules for moves from a ringing object."""
         self._planned_pub = self.create_publisher(JointTrajectory, "planned_trajectory", qos.TRAJECTORY)
         self._move_pub = self.create_publisher(DiagnosticStatus, "planned_move", qos.RECORDS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -103,7 +124,10 @@ class PlannerNode(Node):
             ),
         )
         self.create_service(Trigger, "settle", self._on_settle, qos_profile=qos.SERVICES)
-        self._stream = StreamProcess(
+
+    def _start_stream(self) -> StreamProcess:
+        """The stream process, its publisher on joint_trajectory (remapped as this node's names are)."""
+        return StreamProcess(
             stream_process.StreamerConfig(
                 node_name=self.get_name() + "_stream",
                 namespace=self.get_namespace(),
@@ -113,21 +137,6 @@ class PlannerNode(Node):
             ),
             self.get_logger(),
             self._on_done,
-        )
-        self._hung_wake = self.create_guard_condition(self._on_hung)
-        self._stream.watch(self.create_guard_condition(self._stream.drain).trigger, self._hung_wake.trigger)
-        self.create_timer(0.5, self._stream.drain)  # a stop's answer that never comes times out
-        # one stream per robot: a move streaming when another publisher appears on its topic is stopped
-        self._stream_node = self.get_namespace().rstrip("/") + "/" + self.get_name() + "_stream"
-        self.create_timer(0.1, self._guard_stream, callback_group=self._stop_group)
-        self.create_timer(float(self._p("diagnostics_period")), self._publish_diagnostics)
-        # what exists now lives as long as the node: out of the collector's way, so that a full
-        # collection during a plan (thousands of objects per path) does not walk it all
-        gc.collect()
-        gc.freeze()
-        self.get_logger().info(
-            f"planner ready: plan_move on {self.resolve_service_name('plan_move')}, stream on "
-            f"{self.resolve_topic_name('joint_trajectory')} at {self._p('rate_hz'):g} Hz"
         )
 
     def _p(self, name: str):
