@@ -14,6 +14,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.core.planning import path_samples, plan_sine
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
+from flexmove_ros.io.diagnostics import LAST_PLAN, STREAM
 from flexmove_ros.tools.client import path_setpoints
 
 pytestmark = pytest.mark.timeout(300)
@@ -77,11 +78,11 @@ def wait_idle(ros, timeout=20.0):
 
 
 def stream_status(ros):
-    return latest_status(ros["diags"], lambda name: name.endswith("stream"))
+    return latest_status(ros["diags"], STREAM)
 
 
 def last_plan_status(ros):
-    return latest_status(ros["diags"], lambda name: name.endswith("last plan"))
+    return latest_status(ros["diags"], LAST_PLAN)
 
 
 def stream_stats(ros):

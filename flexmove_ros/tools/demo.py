@@ -579,7 +579,7 @@ def plan_details(node, spin_until) -> dict:
 
     def on_diag(arr):
         for st in arr.status:
-            if st.name.endswith("last plan"):
+            if names.is_part(st.name, names.LAST_PLAN):
                 got.update(values_of(st))
 
     sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)

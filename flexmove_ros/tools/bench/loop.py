@@ -156,9 +156,9 @@ def bench_loop(stream_s: float = 20.0, idle_s: float = 10.0, baseline_s: float =
         loop.idle(idle_s)
         c2, t2 = loop.cpu(), time.monotonic()
         rig, recorder, monitor = (
-            loop.values("accelerometer: samples"),
-            loop.values("recorder: bag"),
-            loop.values("object state"),
+            loop.values(names.SAMPLES),
+            loop.values(names.BAG),
+            loop.values(names.OBJECT_STATE),
         )
     finally:
         rec = loop.close()
