@@ -129,8 +129,6 @@ def _share(a: dict, b: dict, seconds: float) -> dict:
 
 
 def bench_loop(stream_s: float = 20.0, idle_s: float = 10.0, baseline_s: float = 10.0) -> int:
-    from ...io.bags import BagError, verify_bag
-
     print(
         f"flexmove bench loop: baseline (bare raw publisher/subscriber pair at 1.5 kHz, {baseline_s:g} s) ...",
         flush=True,
@@ -143,47 +141,74 @@ def bench_loop(stream_s: float = 20.0, idle_s: float = 10.0, baseline_s: float =
         flush=True,
     )
     loop = _Loop(out)
-    published, moves = 0, 0
     try:
-        loop.wait_ready()
-        loop.idle(2.0)  # start-up's own work done
-        c0, t0 = loop.cpu(), time.monotonic()
-        at = 0.205
-        while time.monotonic() - t0 < stream_s:
-            published += loop.move([at, 0.0, 0.0])
-            moves, at = moves + 1, -at
-        c1, t1 = loop.cpu(), time.monotonic()
-        loop.idle(idle_s)
-        c2, t2 = loop.cpu(), time.monotonic()
-        rig, recorder, monitor = (
-            loop.values(names.SAMPLES),
-            loop.values(names.BAG),
-            loop.values(names.OBJECT_STATE),
-        )
+        run = _measure(loop, stream_s, idle_s)
     finally:
         rec = loop.close()
-    streaming, idle = _share(c0, c1, t1 - t0), _share(c1, c2, t2 - t1)
-    three = ("planner", "accelerometer", "monitor")
+    _print_shares(run, base)
+    return _print_losses(run, base, out, rec)
+
+
+def _measure(loop: _Loop, stream_s: float, idle_s: float) -> dict:
+    """The nodes' CPU while the paper's move goes back and forth for ``stream_s`` and then while idle,
+    the setpoints published, and what the rig, the recorder and the monitor say at the end."""
+    loop.wait_ready()
+    loop.idle(2.0)  # start-up's own work done
+    published, moves = 0, 0
+    c0, t0 = loop.cpu(), time.monotonic()
+    at = 0.205
+    while time.monotonic() - t0 < stream_s:
+        published += loop.move([at, 0.0, 0.0])
+        moves, at = moves + 1, -at
+    c1, t1 = loop.cpu(), time.monotonic()
+    loop.idle(idle_s)
+    c2, t2 = loop.cpu(), time.monotonic()
+    return {
+        "streaming": _share(c0, c1, t1 - t0),
+        "idle": _share(c1, c2, t2 - t1),
+        "published": published,
+        "moves": moves,
+        "rig": loop.values(names.SAMPLES),
+        "recorder": loop.values(names.BAG),
+        "monitor": loop.values(names.OBJECT_STATE),
+    }
+
+
+THREE = ("planner", "accelerometer", "monitor")
+
+
+def _print_shares(run: dict, base: dict) -> None:
+    streaming, idle = run["streaming"], run["idle"]
     rows = [
         [name + (" (+stream)" if name == "planner" else ""), f"{100 * streaming[name]:.1f}", f"{100 * idle[name]:.1f}"]
         for name in NODES
     ]
     rows.append(
-        ["three nodes", f"{100 * sum(streaming[n] for n in three):.1f}", f"{100 * sum(idle[n] for n in three):.1f}"]
+        ["three nodes", f"{100 * sum(streaming[n] for n in THREE):.1f}", f"{100 * sum(idle[n] for n in THREE):.1f}"]
     )
     rows.append(["whole loop", f"{100 * sum(streaming.values()):.1f}", f"{100 * sum(idle.values()):.1f}"])
     rows.append(["baseline: raw pair 1.5 kHz", f"{100 * base['cpu']:.1f}", ""])
     print()
     print_table(["process", "streaming [% of a core]", "idle [% of a core]"], rows)
     ratio = sum(streaming.values()) / base["cpu"] if base["cpu"] > 0 else float("nan")
-    print(f"\nwhole loop while streaming / baseline pair: {ratio:.2f}x ({moves} moves, {published} setpoints)")
-    idle_three = sum(idle[n] for n in three)
+    print(
+        f"\nwhole loop while streaming / baseline pair: {ratio:.2f}x ({run['moves']} moves, "
+        f"{run['published']} setpoints)"
+    )
+    idle_three = sum(idle[n] for n in THREE)
     print(
         f"targets: three nodes idle {100 * idle_three:.1f} % <= {100 * TARGET_IDLE:.0f} %: "
         f"{'met' if idle_three <= TARGET_IDLE else 'NOT met'}; whole loop streaming "
         f"{100 * sum(streaming.values()):.1f} % <= {100 * TARGET_STREAMING:.0f} %: "
         f"{'met' if sum(streaming.values()) <= TARGET_STREAMING else 'NOT met'}"
     )
+
+
+def _print_losses(run: dict, base: dict, out: Path, rec) -> int:
+    """What was lost or late on the way, and the bag read back; 1 if anything was."""
+    from ...io.bags import BagError, verify_bag
+
+    rig, recorder, monitor, published = run["rig"], run["recorder"], run["monitor"], run["published"]
     lost = {k[len("lost ") :]: v for k, v in recorder.items() if k.startswith("lost ")}
     print(
         f"lost per topic (recorder's sequence gaps): {lost or 'none'}; baseline pair lost {base['lost']} of "
@@ -205,5 +230,4 @@ def bench_loop(stream_s: float = 20.0, idle_s: float = 10.0, baseline_s: float =
         f"bag: {sum(counts.values())} messages read back whole by rosbags and mcap; /joint_trajectory holds {held} "
         f"of the {published} setpoints published (recorder exit {rec})"
     )
-    bad = bad or held < published
-    return 1 if bad else 0
+    return 1 if bad or held < published else 0

@@ -22,6 +22,17 @@ from .common import (
 
 
 def bench_monitor(seconds: float) -> int:
+    _offline()
+    rows = [_live(rate, seconds) for rate in (1500.0, 3000.0)]
+    print(f"live pipeline, {seconds:g} s per rate: UDP -> accelerometer -> monitor -> accel_filtered subscriber")
+    print_table(["rate", "samples sent", "filtered received", "monitor CPU", "accelerometer CPU"], rows)
+    print("target: keeps up at 3 kHz with under half a core")
+    return 0
+
+
+def _offline() -> None:
+    """The filter and the metrics in this process, batched as the node runs them, against one scipy
+    call per sample."""
     from scipy import signal as sps
 
     from ...core.signal import SampleRing, StreamingFilter, butter_lowpass, residual_metrics
@@ -64,31 +75,27 @@ def bench_monitor(seconds: float) -> int:
     )
     print(f"ratio batched / per-sample: {rate_ours / rate_base:.1f}")
 
-    rows = []
-    for rate in (1500.0, 3000.0):
-        env = isolated_env()
-        port = free_udp_port()
-        accel = udp_accelerometer(env, port)
-        mon = Proc(node_command("flexmove_ros.nodes.monitor"), env, capture=False)
-        sub = Proc(role("subscribe", "accel_filtered", seconds + 9.0, "imu"), env)
-        try:
-            sub.proc.stdout.readline()
-            time.sleep(2.0)
-            cpu0, cpu_a0, wall0 = cpu_seconds(mon.pid), cpu_seconds(accel.pid), time.perf_counter()
-            t0, t1, count = send_measured(port, rate, seconds)
-            time.sleep(0.5)
-            wall = time.perf_counter() - wall0
-            cpu = (cpu_seconds(mon.pid) - cpu0) / wall
-            cpu_a = (cpu_seconds(accel.pid) - cpu_a0) / wall
-            got = json.loads(sub.finish(timeout=seconds + 30).strip().splitlines()[-1])
-            got["received"] = received_between(got, t0, t1)
-        finally:
-            for p in (accel, mon, sub):
-                p.end()
-        rows.append(
-            [f"{rate / 1000:g} kHz", str(count), str(got["received"]), f"{100 * cpu:.0f}%", f"{100 * cpu_a:.0f}%"]
-        )
-    print(f"live pipeline, {seconds:g} s per rate: UDP -> accelerometer -> monitor -> accel_filtered subscriber")
-    print_table(["rate", "samples sent", "filtered received", "monitor CPU", "accelerometer CPU"], rows)
-    print("target: keeps up at 3 kHz with under half a core")
-    return 0
+
+def _live(rate: float, seconds: float) -> list:
+    """UDP datagrams at ``rate`` to an accelerometer, its samples through the monitor to a subscriber:
+    its table row (sent, received, the monitor's and the accelerometer's CPU)."""
+    env = isolated_env()
+    port = free_udp_port()
+    accel = udp_accelerometer(env, port)
+    mon = Proc(node_command("flexmove_ros.nodes.monitor"), env, capture=False)
+    sub = Proc(role("subscribe", "accel_filtered", seconds + 9.0, "imu"), env)
+    try:
+        sub.proc.stdout.readline()
+        time.sleep(2.0)
+        cpu0, cpu_a0, wall0 = cpu_seconds(mon.pid), cpu_seconds(accel.pid), time.perf_counter()
+        t0, t1, count = send_measured(port, rate, seconds)
+        time.sleep(0.5)
+        wall = time.perf_counter() - wall0
+        cpu = (cpu_seconds(mon.pid) - cpu0) / wall
+        cpu_a = (cpu_seconds(accel.pid) - cpu_a0) / wall
+        got = json.loads(sub.finish(timeout=seconds + 30).strip().splitlines()[-1])
+        got["received"] = received_between(got, t0, t1)
+    finally:
+        for p in (accel, mon, sub):
+            p.end()
+    return [f"{rate / 1000:g} kHz", str(count), str(got["received"]), f"{100 * cpu:.0f}%", f"{100 * cpu_a:.0f}%"]

@@ -107,7 +107,12 @@ def _run_ours(rate: float, periods: int, duration: float, realtime_priority: int
         node.destroy_node()
         rclpy.try_shutdown()
         planner.end()
-    ours = {
+    return {"out": _summary(last, rate), "sub": ours_sub, "n": n, "cpu": cpu, "steal": steal}
+
+
+def _summary(last: dict, rate: float) -> dict:
+    """The stream's rate, overruns, stalls and lateness (s) from its last diagnostics' values."""
+    return {
         "rate_hz": float(last.get("rate_hz", "nan")),
         "overruns": int(last.get("overruns", -1)),
         "stalls": int(last.get("stalls", -1)),
@@ -118,7 +123,6 @@ def _run_ours(rate: float, periods: int, duration: float, realtime_priority: int
             for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")
         },
     }
-    return {"out": ours, "sub": ours_sub, "n": n, "cpu": cpu, "steal": steal}
 
 
 def _run_baseline(rate: float, duration: float, realtime_priority: int) -> dict:
