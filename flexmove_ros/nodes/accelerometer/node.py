@@ -567,6 +567,17 @@ class AccelerometerNode(Node):
                 self._stop.wait(0.1)
 
     def _publish_diagnostics(self) -> None:
+        level, message = self._source_state()
+        values = {"source": self._source, **self._counters.as_values(self._tracker)}
+        if self._source == "simulated":
+            level, message = self._rig_state(level, message, values)
+        status = diag.status(
+            names.name(self.get_name(), names.SAMPLES), self.get_fully_qualified_name(), level, message, values
+        )
+        self._diag_pub.publish(diag.array(self, [status]))
+
+    def _source_state(self) -> tuple:
+        """The samples' level and message: stale, saturated, several senders, or a failed source loop."""
         c = self._counters
         stale_after = self.get_parameter("stale_after_s").value
         with c.lock:
@@ -594,54 +605,44 @@ class AccelerometerNode(Node):
             failures, failure, when = c.loop_failures, c.last_failure, c.last_failure_wall
         if time.monotonic() - when < FAILURE_SHOWN_S:  # the source loop failed and was restarted
             level, message = diag.ERROR, f"{message}; the {self._source} loop failed {failures} times, last: {failure}"
-        values = {"source": self._source, **c.as_values(self._tracker)}
-        if self._source == "simulated":
-            now = time.time_ns()
-            with self._lock:
-                rig, mark = self._rig, self._mark
-                actual = rig.actual_positions
-                values.update(
-                    setpoints_received=rig.received,
-                    setpoints_rejected=rig.rejected,
-                    setpoints_late=rig.late,
-                    actuator_positions="" if actual is None else " ".join(f"{x:.9g}" for x in actual),
-                    lag_s=f"{mark.lag_s(now):.3f}",
-                    max_lag_s=f"{mark.max_lag_ns * 1e-9:.3f}",
-                    streaming=str(mark.streaming).lower(),
-                )
-            with c.lock:
-                values["setpoints_malformed"] = c.setpoints_malformed
-                values["setpoints_lost"] = lost = c.setpoints_lost
-                values["setpoints_interleaved"] = interleaved = c.setpoints_interleaved
-                interleaving = time.monotonic() - c.last_interleaved_wall < FAILURE_SHOWN_S
-            if rig.late > self._late_seen:
-                self._late_seen, self._late_wall = rig.late, time.monotonic()
-            recent = time.monotonic() - max(c.last_loss_wall, self._late_wall) < FAILURE_SHOWN_S
-            if recent and (lost or rig.late):
-                level = diag.ERROR
-                message += (
-                    f"; the simulated robot missed setpoints ({lost} lost in transport, {rig.late} arrived "
-                    "after their time was simulated): the results of those moves are invalid"
-                )
-            if interleaving:
-                level = diag.ERROR
-                message += (
-                    f"; two streams reached the simulated robot ({interleaved} setpoints refused): it followed neither"
-                )
-        self._diag_pub.publish(
-            diag.array(
-                self,
-                [
-                    diag.status(
-                        names.name(self.get_name(), names.SAMPLES),
-                        self.get_fully_qualified_name(),
-                        level,
-                        message,
-                        values,
-                    )
-                ],
+        return level, message
+
+    def _rig_state(self, level, message: str, values: dict) -> tuple:
+        """The simulated robot's counters and lag into ``values``; ERROR while it missed setpoints or two
+        streams reached it."""
+        c, now = self._counters, time.time_ns()
+        with self._lock:
+            rig, mark = self._rig, self._mark
+            actual = rig.actual_positions
+            values.update(
+                setpoints_received=rig.received,
+                setpoints_rejected=rig.rejected,
+                setpoints_late=rig.late,
+                actuator_positions="" if actual is None else " ".join(f"{x:.9g}" for x in actual),
+                lag_s=f"{mark.lag_s(now):.3f}",
+                max_lag_s=f"{mark.max_lag_ns * 1e-9:.3f}",
+                streaming=str(mark.streaming).lower(),
             )
-        )
+        with c.lock:
+            values["setpoints_malformed"] = c.setpoints_malformed
+            values["setpoints_lost"] = lost = c.setpoints_lost
+            values["setpoints_interleaved"] = interleaved = c.setpoints_interleaved
+            interleaving = time.monotonic() - c.last_interleaved_wall < FAILURE_SHOWN_S
+        if rig.late > self._late_seen:
+            self._late_seen, self._late_wall = rig.late, time.monotonic()
+        recent = time.monotonic() - max(c.last_loss_wall, self._late_wall) < FAILURE_SHOWN_S
+        if recent and (lost or rig.late):
+            level = diag.ERROR
+            message += (
+                f"; the simulated robot missed setpoints ({lost} lost in transport, {rig.late} arrived "
+                "after their time was simulated): the results of those moves are invalid"
+            )
+        if interleaving:
+            level = diag.ERROR
+            message += (
+                f"; two streams reached the simulated robot ({interleaved} setpoints refused): it followed neither"
+            )
+        return level, message
 
     def close(self) -> None:
         self._stop.set()

@@ -386,24 +386,8 @@ class MonitorNode(Node):
             values.update(samples=result.samples, amplitude_mm=float("nan"))
             self.get_logger().error(f"{move.name}: {problem}")
         else:
-            m = result.metrics
-            values.update(m.as_dict())
-            threshold = self.get_parameter("threshold_mm").value
-            level = diag.OK if m.amplitude_mm <= threshold else diag.WARN
-            of = (
-                f"mode 1, higher modes {m.higher_rms_accel:.3g} m/s^2 rms apart"
-                if math.isfinite(m.mode1_cutoff_hz)
-                else "every mode through the filter"
-            )
-            message = (
-                f"residual ±{m.amplitude_mm:.3f} mm ({of}; {'at rest' if level == diag.OK else 'above'} "
-                f"threshold {threshold:g} mm), "
-                + (
-                    f"{m.frequency_hz:.4f} Hz, zeta {m.damping_ratio:.4f}"
-                    if math.isfinite(m.frequency_hz)
-                    else "frequency not identified (below noise)"
-                )
-            )
+            values.update(result.metrics.as_dict())
+            level, message = self._verdict(result.metrics)
             self.get_logger().info(f"{move.name} ({duration:.3f} s): {message}")
         status = diag.status(
             move.name,
@@ -414,6 +398,26 @@ class MonitorNode(Node):
         )
         self._status_pub.publish(status)
         self._diag_pub.publish(diag.array(self, [status]))
+
+    def _verdict(self, m) -> tuple:
+        """OK or WARN by the threshold, and the message, of a move's residual metrics."""
+        threshold = self.get_parameter("threshold_mm").value
+        level = diag.OK if m.amplitude_mm <= threshold else diag.WARN
+        of = (
+            f"mode 1, higher modes {m.higher_rms_accel:.3g} m/s^2 rms apart"
+            if math.isfinite(m.mode1_cutoff_hz)
+            else "every mode through the filter"
+        )
+        message = (
+            f"residual ±{m.amplitude_mm:.3f} mm ({of}; {'at rest' if level == diag.OK else 'above'} "
+            f"threshold {threshold:g} mm), "
+            + (
+                f"{m.frequency_hz:.4f} Hz, zeta {m.damping_ratio:.4f}"
+                if math.isfinite(m.frequency_hz)
+                else "frequency not identified (below noise)"
+            )
+        )
+        return level, message
 
 
 def main(args=None) -> None:
