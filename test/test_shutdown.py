@@ -55,3 +55,30 @@ def test_sigint_ends_every_node_cleanly_mid_move(probe, tmp_path, twice=True):
     finally:
         for n in nodes.values():
             n.stop()
+
+
+def test_a_ctrl_c_while_sigint_is_being_ignored_is_ignored_too(monkeypatch):
+    """The second Ctrl-C can land inside ``signal.signal`` itself (a node's clean-up began a moment
+    before): the handler then raises there, before SIG_IGN is set; it is set again, no traceback."""
+    import signal as sig
+
+    from flexmove_ros.nodes import params
+
+    real, calls = sig.signal, []
+
+    def interrupted_once(num, handler):
+        calls.append(handler)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+        return real(num, handler)
+
+    old = sig.getsignal(sig.SIGINT)
+    monkeypatch.setattr(sig, "signal", interrupted_once)
+    try:
+        try:
+            params._ignore_sigint()
+        except KeyboardInterrupt:
+            pytest.fail("a Ctrl-C while SIGINT was being ignored escaped")
+        assert calls == [sig.SIG_IGN, sig.SIG_IGN] and sig.getsignal(sig.SIGINT) == sig.SIG_IGN
+    finally:
+        real(sig.SIGINT, old)

@@ -239,6 +239,19 @@ def spin_guarded(node, executor) -> None:
             node.get_logger().error(f"a callback failed and was dropped: {type(exc).__name__}: {exc}")
 
 
+def _ignore_sigint() -> None:
+    """SIGINT ignored from now on, even when one arrives while it is being set (the handler then raises
+    KeyboardInterrupt inside ``signal.signal`` itself, before the new disposition is in place)."""
+    import signal
+
+    while True:
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            return
+        except KeyboardInterrupt:
+            continue
+
+
 def run_node(factory, name: str, args=None) -> None:
     """``main()`` of a node: init, spin until Ctrl-C or an external shutdown, then the node's own
     ``close()`` and shutdown.  A configuration that cannot work exits 1 with a one-line reason at
@@ -255,23 +268,24 @@ def run_node(factory, name: str, args=None) -> None:
     node = None
     try:
         try:
-            node = factory()
-            check_declared(node)
-        except (ValueError, OSError, RuntimeError) as exc:
-            print(f"{name}: error: {exc}", file=sys.stderr)
-            raise SystemExit(1) from None
-        guard_services(node)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin_guarded(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
+            try:
+                node = factory()
+                check_declared(node)
+            except (ValueError, OSError, RuntimeError) as exc:
+                print(f"{name}: error: {exc}", file=sys.stderr)
+                raise SystemExit(1) from None
+            guard_services(node)
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            spin_guarded(node, executor)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+    except KeyboardInterrupt:  # a second Ctrl-C while the first one was unwinding
         pass
     finally:
         # ending: a second Ctrl-C (ros2 launch sends one to each process) must not cut the clean-up
         # short with a traceback; it is bounded (a move brought to rest, threads joined, the bag closed)
-        import signal
-
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        _ignore_sigint()
         if node is not None:
             try:
                 node.close()
