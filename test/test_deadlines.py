@@ -72,3 +72,21 @@ def test_stall_guard_catches_up_in_bounded_steps_and_ends_a_long_stall():
     steps = np.diff(published)
     assert steps.max() <= 3 and steps.min() == 1
     assert wall - published[-1] < 200  # it keeps up with the clock
+
+
+def test_a_stall_that_deepens_while_catching_up_counts_its_deepest_lag():
+    """A loop that falls 3 ticks behind, then keeps waking later than it catches up (a busy machine):
+    the stall is one, and its size is how far behind it got, not where it began (reported as 2 ms,
+    a 54 ms stall had been called "within the look-ahead: the robot followed the plan")."""
+    g = StallGuard(max_skip=2, max_stall_ticks=1000)
+    i, due = 10, 13  # 3 behind
+    lags = []
+    for _ in range(30):  # each tick wakes 4 ticks later, and catches up 3
+        got = g.choose(i, due)
+        lags.append(due - i)
+        i, due = got + 1, due + 4
+    assert len(g.stalls) == 1 and g.stalls[0] == (10, max(lags)) and max(lags) > 30
+    # caught up, then behind again: a second stall, counted apart
+    g.choose(i, i)
+    g.choose(i + 1, i + 6)
+    assert len(g.stalls) == 2 and g.stalls[1] == (i + 1, 5)

@@ -138,7 +138,7 @@ class StallGuard:
     def __init__(self, max_skip: int, max_stall_ticks: int):
         self.max_skip = max(0, int(max_skip))
         self.max_stall_ticks = max(0, int(max_stall_ticks))
-        self.stalls: list[tuple[int, int]] = []  # (setpoint index where the loop fell behind, ticks behind)
+        self.stalls: list[tuple[int, int]] = []  # (setpoint index where the loop fell behind, most ticks behind)
         self.ended = False
         self._behind = False
 
@@ -153,6 +153,8 @@ class StallGuard:
         if lag > self.max_skip:
             if not self._behind:
                 self.stalls.append((expected, lag))
+            elif lag > self.stalls[-1][1]:  # a stall that deepens while it catches up: its deepest lag
+                self.stalls[-1] = (self.stalls[-1][0], lag)
             self._behind = True
             return expected + self.max_skip
         self._behind = False
