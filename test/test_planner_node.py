@@ -15,6 +15,7 @@ from trajectory_msgs.msg import JointTrajectory
 from flexmove_ros.core.planning import path_samples, plan_sine
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
 from flexmove_ros.io.diagnostics import LAST_PLAN, STREAM
+from flexmove_ros.io.move_info import values_of
 from flexmove_ros.tools.client import path_setpoints
 
 pytestmark = pytest.mark.timeout(300)
@@ -205,6 +206,21 @@ def test_02_refusals_give_empty_path_reason_and_no_motion(ros, req, why):
     )
     status = last_plan_status(ros)
     assert status.message.startswith("refused") and why in status.message
+    probe.spin_for(0.3)
+    assert stream == []
+
+
+def test_02b_the_tools_client_asks_again_then_names_the_planners_reason(ros):
+    probe, stream = ros["probe"], ros["stream"]
+    stream.clear()
+    said = []
+    refused = lambda: int(values_of(last_plan_status(ros))["refused"])
+    before = refused() if last_plan_status(ros) is not None else None
+    with pytest.raises(AssertionError, match=r"plan_move refused the far move: .*workspace"):
+        probe.client.plan_move([0.6, 0.0, 0.0], "the far move", retries=1, pause_s=0.2, say=said.append)
+    assert len(said) == 1 and "workspace" in said[0] and "asking again" in said[0]
+    if before is not None:  # the planner counted both requests
+        assert probe.spin_until(lambda: refused() >= before + 2, 5)
     probe.spin_for(0.3)
     assert stream == []
 

@@ -18,11 +18,11 @@ import numpy as np
 from ..core import window as post_move
 from ..core.calibration import CalibrationResult, combine
 from ..core.signal import NAN_ID, Identification, StreamingFilter, butter_lowpass, sample_rate
-from ..core.units import AXES, NS, stamp_ns
+from ..core.units import AXES, NS, fmt_point, stamp_ns
 from ..io.config import ROBOT_KEYS, robot_from_params
 from ..io.imu_cdr import ImuWire
 from ..io.move_info import MoveInfo, end_of, move_name, values_of
-from .client import NodeClient, plan_request
+from .client import NodeClient
 
 
 class CalibrationError(RuntimeError):
@@ -134,7 +134,6 @@ class _Calibration:
     def move(self, i: int) -> None:
         """Identification move ``i``: from rest, planned with the current guess of k, its free swing
         fitted; a valid fit's k is the next guess."""
-        from nav_msgs.srv import GetPlan
 
         s, client = self.s, self.client
         if self.simulated:
@@ -144,12 +143,7 @@ class _Calibration:
             _wait_settled(self.samples, client.spin_until, s.settle_s)
         client.set_params(s.planner, periods=float(s.periods), natural_frequency=float(self.k_guess))
         goal = self.position + (1.0 if i % 2 == 0 else -1.0) * s.travel * self.direction
-        resp = client.call(GetPlan, "/plan_move", plan_request(goal))
-        if not resp.plan.poses:
-            raise CalibrationError(
-                f"plan_move refused move {i + 1} to {goal.tolist()} (see the planner's log); "
-                "choose another --travel or --axis"
-            )
+        resp = client.plan_move(goal, f"move {i + 1} to {fmt_point(goal)} m", service="/plan_move", say=self.say)
         name = move_name(stamp_ns(resp.plan.poses[0].header.stamp))
         k_move, records = self.k_guess, self.records
         try:  # the move's own record (a stalled stream republishes it with its real end)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import random
+import sys
 import time
 
 from ..core.units import stamp_ns
@@ -92,6 +93,7 @@ class NodeClient:
         self._check = check
         self._error = error
         self._step = step  # s, the longest a spin waits for work before the predicate is asked again
+        self._last_plan: dict | None = None  # the planner's newest "last plan" diagnostics (plan_move)
 
     def spin_until(self, predicate, timeout: float, what: str) -> None:
         import rclpy
@@ -135,3 +137,56 @@ class NodeClient:
         bad = [r.reason for r in self.call(SetParameters, f"/{target}/set_parameters", req).results if not r.successful]
         if bad:
             raise self._error(f"{target} refused {values}: {'; '.join(bad)}")
+
+    def plan_move(self, goal, what: str, service: str = "plan_move", retries: int = 1, pause_s: float = 1.0, say=None):
+        """plan_move's reply for a move to ``goal`` (m) with a path.  A refusal is asked again ``retries``
+        times after ``pause_s`` (a busy moment: a stream still ending, joint_states late, planning slower
+        than its margin), each said with ``say`` (default: on stderr); the last one raises this client's
+        error with ``what`` and the planner's reason (from its "last plan" diagnostics, published as it
+        refuses)."""
+        from nav_msgs.srv import GetPlan
+
+        if self._last_plan is None:
+            from diagnostic_msgs.msg import DiagnosticArray
+
+            from ..io import diagnostics
+            from ..io.move_info import values_of
+
+            def on_diag(arr):
+                for st in arr.status:
+                    if diagnostics.is_part(st.name, diagnostics.LAST_PLAN):
+                        self._last_plan = values_of(st)
+
+            self._last_plan = {}
+            self.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+        for attempt in range(retries + 1):
+            before = _refusals(self._last_plan)
+            resp = self.call(GetPlan, service, plan_request(goal))
+            if resp.plan.poses:
+                return resp
+            try:
+                self.spin_until(
+                    lambda: self._last_plan.get("result") == "refused" and _refusals(self._last_plan) > before,
+                    3.0,
+                    "the planner's diagnostics",
+                )
+                reason = self._last_plan.get("reason", "")
+            except self._error:
+                reason = "(no diagnostics from the planner: see its log)"
+            if attempt < retries:
+                (say or _stderr)(f"plan_move refused {what}: {reason}; asking again in {pause_s:g} s")
+                until = time.monotonic() + pause_s
+                self.spin_until(lambda: time.monotonic() >= until, pause_s + 1.0, "")
+        raise self._error(f"plan_move refused {what}: {reason}")
+
+
+def _stderr(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _refusals(values: dict | None) -> int:
+    """The planner's count of refused plan_move requests in its diagnostics (-1 before any)."""
+    try:
+        return int((values or {}).get("refused", -1))
+    except ValueError:
+        return -1

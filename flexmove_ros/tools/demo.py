@@ -28,7 +28,7 @@ from ..io import diagnostics as names
 from ..io.config import default_params, limits_from_params, robot_from_params
 from ..io.move_info import MoveInfo, level_name, move_name, values_of
 from . import procs
-from .client import NodeClient, isolated_env, plan_request
+from .client import NodeClient, isolated_env
 
 # The paper's Table 1: amplitude of the tip's oscillation after the move (mm)
 PAPER = {0.02: ("± 7 ÷ 9", "± 2 ÷ 3"), 0.06: ("± 6 ÷ 8", "± 1"), 0.075: ("± 5 ÷ 6", "± 0.5"), 0.09: ("± 3 ÷ 4", "0.0")}
@@ -345,7 +345,6 @@ class _Session:
 
     def move(self, i: int) -> Row:
         """Move ``i`` of the session: configured, planned, streamed and reported; its row."""
-        from nav_msgs.srv import GetPlan
 
         s, client, watch = self.s, self.client, self.watch
         m, k_plant, k_plan, case, periods, _ = self.cases[i]
@@ -361,9 +360,7 @@ class _Session:
         )
         self._configure(self.cases[i], k_plan, first_of_mass)
         self.at = -self.at
-        resp = client.call(GetPlan, "plan_move", plan_request([self.at, 0.0, 0.0]))
-        if not resp.plan.poses:
-            raise DemoError(f"plan_move refused the move ({label}); see {self.nodes.logs / 'planner.log'}")
+        resp = client.plan_move([self.at, 0.0, 0.0], f"the move ({label})", say=self.echo)
         name = move_name(stamp_ns(resp.plan.poses[0].header.stamp))
         client.spin_until(lambda: name in self.statuses, 60.0, f"the monitor's report of {name}")
         client.spin_until(lambda: name in watch.planned, 5.0, f"the planner's planned_move record of {name}")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from ..core.units import stamp_ns
 from ..io.move_info import level_name, move_name, values_of
-from .client import NodeClient, plan_request
+from .client import NodeClient
 from .demo import DemoError, check_bag, close_session, open_session, planner_subscribers
 
 K, ZETA, DISTANCE = 5.78, 0.005, 0.2
@@ -96,7 +96,6 @@ def _ready(node, client) -> None:
 def _step(client, label: str, at: float, records: dict, nodes) -> str:
     """One step of the scenario, started: settle where the robot is, or a move to ``at`` on x (from rest
     with a non-integer sine, or optimal, with or without cancel_oscillation); the move's name."""
-    from nav_msgs.srv import GetPlan
     from std_srvs.srv import Trigger
 
     if label == "settle":
@@ -109,9 +108,7 @@ def _step(client, label: str, at: float, records: dict, nodes) -> str:
         client.set_params("planner", profile="sine", periods=2.5, cancel_oscillation=False)
     else:
         client.set_params("planner", profile="optimal", cancel_oscillation=label == "cancel_oscillation")
-    resp = client.call(GetPlan, "plan_move", plan_request([at, 0.0, 0.0]))
-    if not resp.plan.poses:
-        raise DemoError(f"plan_move refused the move ({label}); see {nodes.logs / 'planner.log'}")
+    resp = client.plan_move([at, 0.0, 0.0], f"the move ({label})")
     return move_name(stamp_ns(resp.plan.poses[0].header.stamp))
 
 

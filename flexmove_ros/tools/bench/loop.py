@@ -96,14 +96,10 @@ class _Loop:
 
     def move(self, goal) -> int:
         """One move to ``goal``, waited for to its end; the stream's published count."""
-        from nav_msgs.srv import GetPlan
 
         from ...core.units import stamp_ns
-        from ..client import plan_request
 
-        resp = self.client.call(GetPlan, "plan_move", plan_request(goal))
-        if not resp.plan.poses:
-            raise RuntimeError("plan_move refused the paper's move; see the planner's log in the session folder")
+        resp = self.client.plan_move(goal, "the paper's move")
         start = stamp_ns(resp.plan.poses[0].header.stamp)
         self.client.spin_until(lambda: start in self.moves, 10.0, "the move's record")
         end = self.moves[start].end_ns
