@@ -135,7 +135,9 @@ def test_a_late_move_skips_at_most_max_skip_a_tick_or_ends_held():
 
         # a late tick may skip up to max_skip setpoints: with 100, the first ~30 are skipped, as before
         got, ticks = late_move(1, 100, 1000)
-        assert got[-1] == Done(1, n - 1, [], False)
+        done = got[-1]
+        assert (done.move_id, done.last_tick, done.stalls, done.ended) == (1, n - 1, [], False)
+        assert 0.0 < done.slowest_publish_s < 1.0  # what one publish call took, measured
         assert ticks[0] >= 30 and ticks[-1] == n - 1 and np.all(np.diff(ticks) > 0)
         warnings = [m.text for m in got if isinstance(m, Log) and m.level == "warn"]
         assert any(f"first {ticks[0]} setpoints were skipped" in w for w in warnings), got
@@ -205,7 +207,8 @@ def test_a_stall_within_the_look_ahead_is_on_time_beyond_it_felt(robot, limits):
     assert calm.level == 0 and calm.stalled_s == 0.0
     ridden = outcome(move, Done(7, traj.t.size - 1, [(600, 15), (900, 4)], False), 2, 0.25, 15)
     assert ridden.level == 0 and ridden.stalled_s == 0.0 and "within its messages' look-ahead of 10 ms" in ridden.text
-    felt = outcome(move, Done(7, traj.t.size - 1, [(600, 16)], False), 2, 0.25, 15)
+    felt = outcome(move, Done(7, traj.t.size - 1, [(600, 16)], False, 0.0934), 2, 0.25, 15)
     assert felt.level == 1 and felt.stalled_s == pytest.approx(16 / 1500.0) and "held its setpoint" in felt.text
+    assert "its slowest publish call 93.4 ms" in felt.text  # a writer blocked, told from a late wake-up
     ended = outcome(move, Done(7, 650, [(600, 400)], True), 2, 0.25, 15)
     assert ended.level == 2 and ended.held.t.size == 651

@@ -92,12 +92,14 @@ class Ticks:
 class Done:
     """The move's stream ended at ``last_tick``; ``stalls``: (tick where it fell behind, ticks
     behind) for each stall beyond ``max_skip``; ``ended``: a stall beyond ``max_stall_ticks`` ended
-    it, held at its last published setpoint."""
+    it, held at its last published setpoint; ``slowest_publish_s``: the longest one ``publish`` call
+    took (a writer blocked in the middleware, rather than a tick woken late)."""
 
     move_id: int
     last_tick: int
     stalls: list = field(default_factory=list)
     ended: bool = False
+    slowest_publish_s: float = 0.0
 
 
 @dataclass(frozen=True)

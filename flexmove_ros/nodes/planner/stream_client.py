@@ -76,7 +76,10 @@ def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float, 
     if not (done.stalls or done.ended):
         return Outcome(0, text, **ends)
     longest = max((ticks for _, ticks in done.stalls), default=0)
-    text += f"; the stream stalled {len(done.stalls)} times, the longest {1e3 * longest / rate:.0f} ms"
+    text += (
+        f"; the stream stalled {len(done.stalls)} times, the longest {1e3 * longest / rate:.0f} ms "
+        f"(its slowest publish call {1e3 * done.slowest_publish_s:.1f} ms)"
+    )
     if not done.ended and longest <= lookahead:
         return Outcome(
             0,

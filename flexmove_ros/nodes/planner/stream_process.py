@@ -275,7 +275,7 @@ class _Streamer:
         self._current, self._next_tick = move, 0
         out.send(Started(move.move_id))
         next_stats = time.perf_counter() + STATS_PERIOD_S
-        i, keep_going = 0, True
+        i, keep_going, slowest = 0, True, 0.0
         wall = 0  # the next wall-clock tick: one setpoint is published per tick
         while i < move.count:
             due, late = clock.wait(wall)
@@ -295,10 +295,13 @@ class _Streamer:
                 i = held + 1
                 break
             tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
-            self._pub.publish(move.ready.pop(tick, None) or self.build(move, tick))
+            data = move.ready.pop(tick, None) or self.build(move, tick)
+            before = time.perf_counter()
+            self._pub.publish(data)
             if self._progress is not None:
                 self._progress.value = tick
             now = time.perf_counter()
+            slowest = max(slowest, now - before)
             log.add(tick, late, now)
             if i == 0 and tick > 0 and tick == due:
                 out.send(
@@ -322,7 +325,7 @@ class _Streamer:
                 out.send(Ticks(move.move_id, *log.take()))
                 next_stats = now + STATS_PERIOD_S
         out.send(Ticks(move.move_id, *log.take()))
-        out.send(Done(move.move_id, i - 1, list(guard.stalls), guard.ended))
+        out.send(Done(move.move_id, i - 1, list(guard.stalls), guard.ended, slowest))
         self._current = None
         if self._progress is not None:
             self._progress.value = -1
