@@ -34,7 +34,7 @@ def session(tmp_path_factory):
 
     for attempt in range(3):
         out = tmp_path_factory.mktemp("demo") / "session"
-        proc = flexmove("demo", "--masses", "0.09", "--out", out)
+        proc = flexmove("demo", "--masses", "0.02", "--out", out)  # the stiffest: the shortest moves
         if proc.returncode == 0:
             return out, proc.stdout
         rows = []
@@ -62,7 +62,7 @@ def test_demo_table_shows_the_period_tied_move_far_quieter(session):
         assert r["problem"] == "" and float(r["amplitude_mm"]) == pytest.approx(float(r["physics_mm"]), rel=0.03), r
     assert by_case["tied"]["periods"] == "2" and by_case["regardless"]["periods"] == "2.5"
     assert "[1/2]" in stdout and "[2/2]" in stdout and "left" in stdout  # progress
-    assert "± 3 ÷ 4" in (out / "table.md").read_text()  # the paper's value beside ours
+    assert "± 7 ÷ 9" in (out / "table.md").read_text()  # the paper's value beside ours (0.02 kg)
     assert (out / "bag" / "metadata.yaml").is_file()
     assert len(list((out / "report").glob("move_*.png"))) == 2
 
@@ -92,7 +92,8 @@ def test_report_reads_sqlite3_bags_like_ros2_bag_record(session, tmp_path):
         writer = Writer(dest, version=8, storage_plugin=StoragePlugin.SQLITE3)
         writer.open()
         conns = {}
-        for msg in src.messages(["/accel", "/planned_trajectory"]):
+        # what the report reads: the samples, the plans, each move's record (its k) and the monitor's report
+        for msg in src.messages(["/accel", "/planned_trajectory", "/planned_move", "/residual_oscillation"]):
             if msg.topic not in conns:
                 conns[msg.topic] = writer.add_connection(msg.topic, msg.msgtype, typestore=store)
             writer.write(conns[msg.topic], msg.timestamp, msg.data)
@@ -100,10 +101,46 @@ def test_report_reads_sqlite3_bags_like_ros2_bag_record(session, tmp_path):
     assert list(dest.glob("*.db3"))
     a = analyse(load_session(out / "bag"), robot_from_params(default_params("planner")))
     b = analyse(load_session(dest), robot_from_params(default_params("planner")))
-    # only accel and planned_trajectory: the window is the default 3 periods, not the monitor's own
     assert [r.amplitude_mm for r in a] == pytest.approx([r.amplitude_mm for r in b], rel=2e-3)
+    assert all(np.isfinite(r.amplitude_mm) for r in b)
     proc = flexmove("report", "--compare", out / "bag", dest)
     assert proc.returncode == 0 and "B / A" in proc.stdout
+
+
+def test_a_bag_without_move_records_gives_no_residual_where_the_window_reaches_the_next_move(session, tmp_path):
+    """Only the samples and the plans: each move is read with the k it is given (the planner's default
+    is the 0.09 kg beam's, half the 0.02 kg one's), and a window that then reaches into the next move
+    gives no number rather than the next move's swing."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from flexmove_ros.core.beam import CantileverBeam
+
+    out, _ = session
+    store, dest = get_typestore(Stores.ROS2_JAZZY), tmp_path / "bare_bag"
+    with BagReader(out / "bag") as src:
+        writer = Writer(dest, version=8)
+        writer.open()
+        conns = {}
+        for msg in src.messages(["/accel", "/planned_trajectory"]):
+            if msg.topic not in conns:
+                conns[msg.topic] = writer.add_connection(msg.topic, msg.msgtype, typestore=store)
+            writer.write(conns[msg.topic], msg.timestamp, msg.data)
+        writer.close()
+    robot = robot_from_params(default_params("planner"))
+    full = analyse(load_session(out / "bag"), robot)
+    k_default = default_params("planner", ("planner.yaml",))["natural_frequency"]
+    k_true = CantileverBeam(tip_mass=0.02).natural_frequency
+    gap_s = (full[1].move.start_ns - full[0].move.end_ns) * 1e-9
+    assert 3 * 2 * np.pi / k_default > gap_s > 3 * 2 * np.pi / k_true  # what makes the default k's window too long
+    bare = analyse(load_session(dest), robot)
+    assert np.isnan(bare[0].amplitude_mm) and "into the next move" in bare[0].problem
+    assert "no planned_move record" in bare[0].problem
+    assert bare[1].problem == "" and np.isfinite(bare[1].amplitude_mm)  # the last move: nothing follows it
+    told = analyse(load_session(dest), robot, fallback_k=k_true)
+    assert [r.amplitude_mm for r in told] == pytest.approx([r.amplitude_mm for r in full], rel=0.02)
+    proc = flexmove("report", dest, "--out", tmp_path / "rep", "--no-plots")
+    assert proc.returncode == 0 and "move 1: no residual" in proc.stderr
 
 
 def test_report_refuses_bad_inputs_with_one_line(session, tmp_path):

@@ -182,25 +182,31 @@ class MoveReport:
     monitor_mm: float
     window_s: float
     curves: dict
+    problem: str = ""  # why there is no residual, when there is none (amplitude NaN)
 
 
 def analyse(
     session: Session,
     robot,
-    fallback_k: float = 5.78,
+    fallback_k: float | None = None,
     window_periods: float = 3.0,
     order: int = 4,
     cutoff_hz: float = 20.0,
 ) -> list[MoveReport]:
+    """Each move's report; a move without a record of its k is read with ``fallback_k`` (default: the
+    planner's default k)."""
+    if fallback_k is None:
+        fallback_k = _planner_k({})
     t_ns, a = session.accel_t, session.accel
     fs = sample_rate(t_ns)
     if not math.isfinite(fs) or cutoff_hz >= fs / 2:
         raise BagError(f"the accel samples ({t_ns.size}, {fs:.4g} Hz) are too few or too slow to analyse")
     causal = StreamingFilter(butter_lowpass(order, cutoff_hz, fs)).process(a)  # as the monitor filtered them
     signal = _Signal(t_ns, a, causal, fs, order, cutoff_hz)
+    nexts = [mv.start_ns for mv in session.moves[1:]] + [None]
     return [
-        _analyse_move(i, mv, robot, signal, k=_move_k(mv, fallback_k), window_periods=window_periods)
-        for i, mv in enumerate(session.moves, start=1)
+        _analyse_move(i, mv, robot, signal, k=_move_k(mv, fallback_k), window_periods=window_periods, until_ns=until)
+        for (i, mv), until in zip(enumerate(session.moves, start=1), nexts)
     ]
 
 
@@ -217,6 +223,13 @@ class _Signal:
     cutoff_hz: float
 
 
+def _planner_k(params: dict) -> float:
+    """The planner's k in ``params`` (a --params file), else its packaged default (config/planner.yaml)."""
+    if "natural_frequency" in params:
+        return float(params["natural_frequency"])
+    return float(default_params("planner", ("planner.yaml",))["natural_frequency"])
+
+
 def _move_k(mv: Move, fallback_k: float) -> float:
     """The k the move was planned with, from the planner's details, else ``fallback_k``."""
     try:
@@ -226,13 +239,25 @@ def _move_k(mv: Move, fallback_k: float) -> float:
     return k if math.isfinite(k) and k > 0 else fallback_k
 
 
-def _analyse_move(i: int, mv: Move, robot, sig: _Signal, *, k: float, window_periods: float) -> MoveReport:
+def _analyse_move(
+    i: int, mv: Move, robot, sig: _Signal, *, k: float, window_periods: float, until_ns: int | None = None
+) -> MoveReport:
+    """Move ``i``'s report; no residual when its window reaches ``until_ns`` (the next move's start):
+    that swing is the next move's too."""
     window = float(mv.monitor.get("window_s", "nan"))
     end_ns = end_of(record_of(mv.record), mv.end_ns)
     w0, w1 = post_move.window_bounds(end_ns, k, window if math.isfinite(window) else 0.0, window_periods)
     window = (w1 - w0) / NS
-    # mode 1 alone, as the monitor reads it by default
-    metrics = post_move.evaluate(sig.t_ns, sig.causal, w0, w1, sig.fs, k, mode1_ratio=post_move.MODE1_RATIO).metrics
+    problem = ""
+    if until_ns is not None and w1 > until_ns:
+        problem = (
+            f"its window ({window:.3g} s, {window_periods:g} periods of k = {k:.4g} rad/s) reaches "
+            f"{(w1 - until_ns) * 1e-9:.3g} s into the next move"
+            + ("" if mv.record else "; the bag has no planned_move record of the move's k")
+        )
+        metrics = None
+    else:  # mode 1 alone, as the monitor reads it by default
+        metrics = post_move.evaluate(sig.t_ns, sig.causal, w0, w1, sig.fs, k, mode1_ratio=post_move.MODE1_RATIO).metrics
     p, pd, pdd = platform_motion(robot, mv.rho, mv.rho_dot, mv.rho_ddot)
     d = p[-1] - p[0]
     d = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else np.array([1.0, 0.0, 0.0])
@@ -263,6 +288,7 @@ def _analyse_move(i: int, mv: Move, robot, sig: _Signal, *, k: float, window_per
         monitor_mm=float(mv.monitor.get("amplitude_mm", "nan")),
         window_s=window,
         curves=curves,
+        problem=problem,
     )
 
 
@@ -330,7 +356,10 @@ def report_bag(bag, out=None, axis="x", params_file=None, plots=True, echo=print
     session = load_session(bag, axis)
     if session.warning:
         print(f"flexmove report: warning: {session.warning}", file=sys.stderr)
-    reports = analyse(session, robot_from_params(params))
+    reports = analyse(session, robot_from_params(params), fallback_k=_planner_k(params))
+    for r in reports:
+        if r.problem:
+            print(f"flexmove report: move {r.index}: no residual: {r.problem}", file=sys.stderr)
     out = Path(out) if out else Path(bag).resolve().parent / "report"
     out.mkdir(parents=True, exist_ok=True)
     rows = table_rows(reports)
@@ -354,8 +383,9 @@ def compare(bag_a, bag_b, axis="x", params_file=None, echo=print) -> None:
     if params_file:
         params.update(read_params(params_file, "planner"))
     robot = robot_from_params(params)
-    ra = analyse(load_session(bag_a, axis), robot)
-    rb = analyse(load_session(bag_b, axis), robot)
+    k = _planner_k(params)
+    ra = analyse(load_session(bag_a, axis), robot, fallback_k=k)
+    rb = analyse(load_session(bag_b, axis), robot, fallback_k=k)
     header = ["move", "A profile", "A duration [s]", "A ±mm", "B profile", "B duration [s]", "B ±mm", "B / A"]
     rows = []
     for i in range(max(len(ra), len(rb))):
