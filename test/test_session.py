@@ -108,9 +108,8 @@ def test_report_reads_sqlite3_bags_like_ros2_bag_record(session, tmp_path):
 
 
 def test_a_bag_without_move_records_gives_no_residual_where_the_window_reaches_the_next_move(session, tmp_path):
-    """Only the samples and the plans: each move is read with the k it is given (the planner's default
-    is the 0.09 kg beam's, half the 0.02 kg one's), and a window that then reaches into the next move
-    gives no number rather than the next move's swing."""
+    """Only the samples and the plans: each move is read with the k it is given, and a window that then
+    reaches into the next move gives no number rather than the next move's swing."""
     from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -129,18 +128,21 @@ def test_a_bag_without_move_records_gives_no_residual_where_the_window_reaches_t
         writer.close()
     robot = robot_from_params(default_params("planner"))
     full = analyse(load_session(out / "bag"), robot)
-    k_default = default_params("planner", ("planner.yaml",))["natural_frequency"]
     k_true = CantileverBeam(tip_mass=0.02).natural_frequency
     gap_s = (full[1].move.start_ns - full[0].move.end_ns) * 1e-9
-    assert 3 * 2 * np.pi / k_default > gap_s > 3 * 2 * np.pi / k_true  # what makes the default k's window too long
-    bare = analyse(load_session(dest), robot)
+    k_soft = 3 * 2 * np.pi / (2 * gap_s)  # a k whose 3 periods last twice the time between the moves
+    bare = analyse(load_session(dest), robot, fallback_k=k_soft)
     assert np.isnan(bare[0].amplitude_mm) and "into the next move" in bare[0].problem
     assert "no planned_move record" in bare[0].problem
-    assert bare[1].problem == "" and np.isfinite(bare[1].amplitude_mm)  # the last move: nothing follows it
+    assert np.isnan(bare[1].amplitude_mm) and "the recording ends" in bare[1].problem  # nothing follows it
     told = analyse(load_session(dest), robot, fallback_k=k_true)
+    assert all(r.problem == "" for r in told)
     assert [r.amplitude_mm for r in told] == pytest.approx([r.amplitude_mm for r in full], rel=0.02)
-    proc = flexmove("report", dest, "--out", tmp_path / "rep", "--no-plots")
-    assert proc.returncode == 0 and "move 1: no residual" in proc.stderr
+    # the command line takes the k of its --params-file
+    params = tmp_path / "planner.yaml"
+    params.write_text(f"planner:\n  ros__parameters:\n    natural_frequency: {k_soft}\n")
+    proc = flexmove("report", dest, "--out", tmp_path / "rep", "--no-plots", "--params-file", params)
+    assert proc.returncode == 0 and "move 1: no residual" in proc.stderr and "move 2: no residual" in proc.stderr
 
 
 def test_report_refuses_bad_inputs_with_one_line(session, tmp_path):

@@ -242,8 +242,8 @@ def _move_k(mv: Move, fallback_k: float) -> float:
 def _analyse_move(
     i: int, mv: Move, robot, sig: _Signal, *, k: float, window_periods: float, until_ns: int | None = None
 ) -> MoveReport:
-    """Move ``i``'s report; no residual when its window reaches ``until_ns`` (the next move's start):
-    that swing is the next move's too."""
+    """Move ``i``'s report; no residual when its window reaches ``until_ns`` (the next move's start:
+    that swing is the next move's too) or past the last sample."""
     window = float(mv.monitor.get("window_s", "nan"))
     end_ns = end_of(record_of(mv.record), mv.end_ns)
     w0, w1 = post_move.window_bounds(end_ns, k, window if math.isfinite(window) else 0.0, window_periods)
@@ -255,6 +255,9 @@ def _analyse_move(
             f"{(w1 - until_ns) * 1e-9:.3g} s into the next move"
             + ("" if mv.record else "; the bag has no planned_move record of the move's k")
         )
+        metrics = None
+    elif sig.t_ns.size and w1 > sig.t_ns[-1]:
+        problem = f"the recording ends {(w1 - sig.t_ns[-1]) * 1e-9:.3g} s before its window ({window:.3g} s) does"
         metrics = None
     else:  # mode 1 alone, as the monitor reads it by default
         metrics = post_move.evaluate(sig.t_ns, sig.causal, w0, w1, sig.fs, k, mode1_ratio=post_move.MODE1_RATIO).metrics
