@@ -13,7 +13,7 @@ pytestmark = pytest.mark.timeout(600)
 K0 = 5.78
 
 
-def start(tmp_path, planner_args=(), accel_args=(), monitor=True):
+def start(tmp_path, planner_args=(), accel_args=(), monitor=True, monitor_k=K0):
     procs = {
         "planner": NodeProcess(
             "flexmove_ros.nodes.planner",
@@ -28,7 +28,7 @@ def start(tmp_path, planner_args=(), accel_args=(), monitor=True):
     }
     if monitor:
         procs["monitor"] = NodeProcess(
-            "flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={K0}"], log_path=tmp_path / "monitor.log"
+            "flexmove_ros.nodes.monitor", ["-p", f"natural_frequency:={monitor_k}"], log_path=tmp_path / "monitor.log"
         )
     return procs
 
@@ -67,11 +67,15 @@ def reset_plant(probe):
 
 
 def test_auto_tune_converges_within_three_moves(probe, tmp_path):
-    k_true = 1.1 * K0
+    # an object twice as stiff as the paper's: the same residual for the same relative error of k (the
+    # sine's swing is L / (2 pi n^2) whatever k is), in moves and windows half as long
+    k0 = 2 * K0
+    k_true = 1.1 * k0
     procs = start(
         tmp_path,
-        ["-p", "auto_tune:=true"],
+        ["-p", "auto_tune:=true", "-p", f"natural_frequency:={k0}"],
         ["-p", f"sim.natural_frequency:={k_true}", "-p", "sim.damping_ratio:=0.0", "-p", "sim.noise_std:=0.001"],
+        monitor_k=k0,
     )
     try:
         statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
@@ -102,7 +106,7 @@ def test_auto_tune_converges_within_three_moves(probe, tmp_path):
         # ticks did to the object (0.22 mm seen once on a loaded 2-core machine)
         assert amps[0] > 1.0 and amps[-1] < 0.3, amps
         log = procs["planner"].log()
-        assert "auto_tune: natural_frequency 5.78 ->" in log and "evidence" in log
+        assert f"auto_tune: natural_frequency {k0:g} ->" in log and "evidence" in log
     finally:
         stop(procs)
 
