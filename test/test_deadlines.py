@@ -3,7 +3,7 @@ import time
 import numpy as np
 import pytest
 
-from flexmove_ros.core.deadlines import DeadlineClock, LatenessStats, StallGuard, TickLog
+from flexmove_ros.core.deadlines import SPIN_S, DeadlineClock, LatenessStats, StallGuard, TickLog, wake_spin
 
 
 def test_wait_reaches_each_deadline_and_catches_up_when_late():
@@ -13,6 +13,18 @@ def test_wait_reaches_each_deadline_and_catches_up_when_late():
     time.sleep(0.0105)  # miss about ten ticks
     tick, late = clock.wait(first + 1)
     assert tick >= first + 10 and 0 <= late < clock.period
+
+
+def test_without_a_spin_a_wait_still_never_returns_before_its_deadline():
+    clock = DeadlineClock(time.perf_counter() + 0.005, 1000.0, spin_s=0.0)
+    for i in range(20):
+        tick, late = clock.wait(i)
+        assert tick >= i and late >= 0.0 and time.perf_counter() >= clock.deadline(tick)
+
+
+def test_a_stream_spins_only_when_each_message_is_the_drives_only_setpoint():
+    assert wake_spin(0) == SPIN_S > 0.0
+    assert wake_spin(1) == wake_spin(15) == 0.0
 
 
 def test_stats_count_skipped_ticks_and_rate():

@@ -7,6 +7,16 @@ import time
 
 import numpy as np
 
+SPIN_S = 150e-6  # the last stretch before a deadline spun rather than slept: wakes within microseconds
+
+
+def wake_spin(lookahead: int) -> float:
+    """How long a stream spins before each deadline: ``SPIN_S`` when each message is the drive's only
+    setpoint (``lookahead`` 0: its arrival time is when the robot moves), none when each message also
+    carries the next ones (the drive follows their own times: a message woken 0.2 ms late changes
+    nothing, and the spin would cost about 15 % of a core at 1.5 kHz)."""
+    return SPIN_S if int(lookahead) <= 0 else 0.0
+
 
 class DeadlineClock:
     """Ticks ``i = 0, 1, ...`` due at ``t0 + i / rate_hz`` on ``time.perf_counter``.
@@ -16,7 +26,7 @@ class DeadlineClock:
     late loop catches up instead of bursting stale ticks.
     """
 
-    def __init__(self, t0: float, rate_hz: float, spin_s: float = 150e-6):
+    def __init__(self, t0: float, rate_hz: float, spin_s: float = SPIN_S):
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
         self.t0 = float(t0)

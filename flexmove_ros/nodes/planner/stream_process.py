@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...core.deadlines import DeadlineClock, StallGuard, TickLog
+from ...core.deadlines import DeadlineClock, StallGuard, TickLog, wake_spin
 from ...io.stream_link import Done, Log, Matched, Quit, Ready, Replaced, ReplaceTail, Started, StreamMove, Ticks
 from ...io.trajectory_cdr import SetpointWire
 
@@ -268,7 +268,9 @@ class _Streamer:
     def stream(self, move: _Move) -> bool:
         """Publish the move tick by tick; False when told to quit."""
         # map the move's absolute start time (system clock) onto perf_counter
-        clock = DeadlineClock(time.perf_counter() + (move.start_ns - time.time_ns()) * 1e-9, move.rate_hz)
+        clock = DeadlineClock(
+            time.perf_counter() + (move.start_ns - time.time_ns()) * 1e-9, move.rate_hz, wake_spin(move.lookahead)
+        )
         log, out, guard = TickLog(move.count), self._out, move.guard
         for i in range(min(PREPARE_AHEAD, move.count)):
             move.ready[i] = self.build(move, i)

@@ -122,6 +122,15 @@ def role_timer_publisher(rate: float, seconds: float, delay: float) -> None:
     print(json.dumps({**st.summary(), "cpu": cpu, "expected": count}), flush=True)
 
 
+def _stream_spin() -> float:
+    """The spin before each deadline of the planner's stream with its default look-ahead, so that a
+    baseline paces as the stream does (``deadlines.wake_spin``)."""
+    from ...core.deadlines import wake_spin
+    from ...io.config import default_params
+
+    return wake_spin(default_params("planner", ("planner.yaml",))["lookahead_points"])
+
+
 def role_bare_loop(rate: float, seconds: float, realtime_priority: int) -> None:
     """The machine's floor: the stream's deadline loop with nothing to publish, no ROS, no other
     thread, at the same rate, length and priority.  Whatever it skips, any publisher here skips."""
@@ -133,7 +142,7 @@ def role_bare_loop(rate: float, seconds: float, realtime_priority: int) -> None:
     refused = set_realtime_priority(realtime_priority)
     count = round(seconds * rate) + 1
     log = TickLog(count)
-    clock = DeadlineClock(time.perf_counter() + 0.2, rate)
+    clock = DeadlineClock(time.perf_counter() + 0.2, rate, _stream_spin())
     cpu0, wall0 = time.process_time(), time.perf_counter()
     gc.disable()
     i = 0
@@ -186,7 +195,7 @@ def role_raw_pair(rate: float, seconds: float, side: str) -> None:
     zero = [0.0, 0.0, 0.0]
     time.sleep(1.0)  # discovery
     count = round(seconds * rate)
-    clock = DeadlineClock(time.perf_counter() + 0.05, rate)
+    clock = DeadlineClock(time.perf_counter() + 0.05, rate, _stream_spin())
     start_ns = time.time_ns()
     i = 0
     while i < count:
