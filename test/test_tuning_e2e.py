@@ -4,10 +4,13 @@ import itertools
 import math
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
-from rosutil import LATCHED, NodeProcess, wait_planner_sees
+from rosutil import LATCHED, NodeProcess, latest_status, wait_planner_sees
 from sensor_msgs.msg import Imu
+
+from flexmove_ros.io.diagnostics import LAST_PLAN
+from flexmove_ros.io.move_info import values_of
 
 pytestmark = pytest.mark.timeout(600)
 K0 = 5.78
@@ -62,6 +65,13 @@ def move_and_report(probe, statuses, goal_x):
     return s, {kv.key: kv.value for kv in s.values}
 
 
+def tuning_of(probe, diags, done, timeout=10.0) -> dict:
+    """The planner's last-plan diagnostics once ``done(values)`` holds for them (auto_tune's counts)."""
+    values = lambda: values_of(st) if (st := latest_status(diags, LAST_PLAN)) is not None else {}
+    assert probe.spin_until(lambda: "auto_tune_updates" in values() and done(values()), timeout), values()
+    return values()
+
+
 def reset_plant(probe):
     assert probe.set_params("accelerometer", **{"sim.seed": 0})[0].successful
 
@@ -79,6 +89,7 @@ def test_auto_tune_converges_within_three_moves(probe, tmp_path):
     )
     try:
         statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
+        diags = probe.record(DiagnosticArray, "/diagnostics")
         wait_for_samples(probe, procs)
         ks = [probe.get_param("planner", "natural_frequency")]
         amps = []
@@ -105,8 +116,14 @@ def test_auto_tune_converges_within_three_moves(probe, tmp_path):
         # the robot obeys the stream: what is left after tuning includes what the stream's skipped
         # ticks did to the object (0.22 mm seen once on a loaded 2-core machine)
         assert amps[0] > 1.0 and amps[-1] < 0.3, amps
-        log = procs["planner"].log()
-        assert f"auto_tune: natural_frequency {k0:g} ->" in log and "evidence" in log
+        # every report decided once: a step for each change of k, nothing for a stalled move's
+        decided = lambda v: int(v["auto_tune_updates"]) + int(v["auto_tune_ignored"]) >= len(amps) + stalled
+        tuning = tuning_of(probe, diags, decided)
+        changes = [(a, b) for a, b in itertools.pairwise(ks) if b != a]
+        assert int(tuning["auto_tune_updates"]) == len(changes) >= 1, tuning
+        assert int(tuning["auto_tune_ignored"]) == len(amps) + stalled - len(changes), tuning
+        if ks[-1] != ks[-2]:
+            assert f"natural_frequency {ks[-2]:.6g} -> {ks[-1]:.6g} rad/s" in tuning["auto_tune_last"], tuning
     finally:
         stop(procs)
 
@@ -119,18 +136,21 @@ def test_auto_tune_ignores_a_silent_accelerometer_and_pure_noise(probe, tmp_path
     )
     try:
         statuses = probe.record(DiagnosticStatus, "residual_oscillation", LATCHED)
+        diags = probe.record(DiagnosticArray, "/diagnostics")
         wait_for_samples(probe, procs)
         # matched plant: the residual is below the noise, nothing to identify.  The robot obeys the
         # stream, so a stall of T s at speed v leaves about k v T^2 / 2 (0.1 mm for 10 ms of a 0.2 m
         # move): a 2 cm move keeps that well below the noise whatever this machine does
         s, v = move_and_report(probe, statuses, -0.08)
         assert math.isnan(float(v["frequency_hz"])), v
+        tuning = tuning_of(probe, diags, lambda t: int(t["auto_tune_ignored"]) >= 1)
+        assert "no update" in tuning["auto_tune_last"] and "not identified" in tuning["auto_tune_last"]
         procs["accelerometer"].stop()
         s, v = move_and_report(probe, statuses, -0.1)
         assert s.level == DiagnosticStatus.ERROR
-        probe.spin_for(1.0)
+        tuning = tuning_of(probe, diags, lambda t: int(t["auto_tune_ignored"]) >= 2)
+        assert "no update" in tuning["auto_tune_last"] and "error" in tuning["auto_tune_last"]
+        assert tuning["auto_tune_updates"] == "0" and tuning["auto_tune_ignored"] == "2"
         assert probe.get_param("planner", "natural_frequency") == K0
-        log = procs["planner"].log()
-        assert log.count("no update") >= 2 and "not identified" in log and "error" in log
     finally:
         stop(procs)

@@ -17,6 +17,7 @@ class AutoTune:
         self._node, self._idle = node, idle
         self._expected: set[str] = set()  # residual_oscillation names of the moves this planner streamed
         self._pending: list = []  # identifications waiting for the robot to be idle
+        self.updates, self.ignored, self.last = 0, 0, ""  # its decisions so far, and the last one
         node.create_subscription(DiagnosticStatus, "residual_oscillation", self._on_report, qos.RECORDS)
 
     def _p(self, name: str):
@@ -42,7 +43,9 @@ class AutoTune:
             self._p("tune.min_amplitude_mm"),
         )
         if isinstance(evidence, str):
-            log.info(f"auto_tune: {report.name}: no update, {evidence}")
+            self.ignored += 1
+            self.last = f"{report.name}: no update, {evidence}"
+            log.info(f"auto_tune: {self.last}")
             return
         self._pending.append((report.name, evidence))
         if self._idle():
@@ -66,11 +69,19 @@ class AutoTune:
         )
         log = self._node.get_logger()
         if all(r.successful for r in results):
-            log.info(
-                f"auto_tune: natural_frequency {k_old:.6g} -> {k_new:.6g} rad/s, damping_ratio {z_old:.4g} -> "
-                f"{z_new:.4g} (evidence: {name} identified k = {ev.natural_frequency:.6g} rad/s, zeta = "
+            self.updates += 1
+            self.last = (
+                f"{name}: natural_frequency {k_old:.6g} -> {k_new:.6g} rad/s, damping_ratio {z_old:.4g} -> "
+                f"{z_new:.4g} (identified k = {ev.natural_frequency:.6g} rad/s, zeta = "
                 f"{ev.damping_ratio:.4g}, R^2 = {ev.r2:.4f}, residual ±{ev.amplitude_mm:.3g} mm; step bound "
                 f"{100 * step:g} %)"
             )
+            log.info(f"auto_tune: {self.last}")
         else:
-            log.warning(f"auto_tune: update refused: {'; '.join(r.reason for r in results)}")
+            self.ignored += 1
+            self.last = f"{name}: update refused: {'; '.join(r.reason for r in results)}"
+            log.warning(f"auto_tune: {self.last}")
+
+    def values(self) -> dict:
+        """Its decisions for the planner's diagnostics: updates made, reports that changed nothing, the last."""
+        return {"auto_tune_updates": self.updates, "auto_tune_ignored": self.ignored, "auto_tune_last": self.last}

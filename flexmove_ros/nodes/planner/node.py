@@ -422,7 +422,7 @@ class PlannerNode(Node):
                 values,
             )
         result, text, level = self._last_result
-        values, plan = {"result": result, "reason": text, **self._refused}, self._last_plan
+        values, plan = {"result": result, "reason": text, **self._refused, **self._tuner.values()}, self._last_plan
         if result == "OK" and plan is not None:
             values.update(
                 {
