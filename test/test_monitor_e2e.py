@@ -199,7 +199,8 @@ def test_frequency_error_gives_the_predicted_residual(rig, error):
     expected_mm, _ = reference(rig, since, SineProfile(0.41, K_PLAN, 2).residual(k_true, ZETA) * 1e3, status)
     assert float(v["amplitude_mm"]) == pytest.approx(expected_mm, rel=0.10)
     assert float(v["frequency_hz"]) == pytest.approx(k_true / (2 * math.pi), rel=0.01)
-    assert float(v["damping_ratio"]) == pytest.approx(ZETA, abs=0.003)
+    # the swing decays as the plant's own damping says (identified within 1.1 % in six runs here)
+    assert float(v["damping_ratio"]) == pytest.approx(ZETA, rel=0.05)
     assert status.level == (DiagnosticStatus.WARN if expected_mm > 0.5 else DiagnosticStatus.OK)
 
 
