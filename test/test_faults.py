@@ -23,6 +23,7 @@ from flexmove_ros.core.whereabouts import Whereabouts
 from flexmove_ros.io.bags import verify_bag
 from flexmove_ros.io.config import default_params, robot_from_params
 from flexmove_ros.io.diagnostics import LAST_PLAN, SAMPLES, STREAM, latest
+from flexmove_ros.io.move_info import level_of, values_of
 from flexmove_ros.tools.client import path_setpoints
 
 D = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
@@ -104,9 +105,8 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
     diags = []
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
     try:
-        assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
         stream = probe.record_raw(JointTrajectory, "joint_trajectory")
-        assert probe.spin_until(lambda: probe.count_publishers("/joint_trajectory") >= 1, 30)
+        assert probe.spin_until(lambda: probe.count_publishers("/joint_trajectory") >= 1, 60), planner.log()
         probe.spin_for(1.0)
         pid = _stream_pid(planner)
         resp = _plan(probe, 0.205)
@@ -117,32 +117,40 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
         os.kill(pid, signal.SIGSTOP)
         time.sleep(stall_s)
         os.kill(pid, signal.SIGCONT)
-        assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()
-        probe.spin_for(1.5)  # a diagnostics period
+
+        def ended():  # the stream's status after the move: idle, and what the stall did
+            status = latest(diags, STREAM)
+            return status is not None and status.message.startswith("idle; last move")
+
+        assert probe.spin_until(ended, 20), planner.log()
+        probe.spin_for(0.3)  # the tap drains the last messages
+        status = latest(diags, STREAM)
+        values = values_of(status)
         msgs = stream.messages()
         pos = np.array([list(m.points[0].positions) for m in msgs])
         steps = np.max(np.abs(np.diff(pos, axis=0)), axis=1)
-        log = planner.log()
-        assert steps.max() <= STEP_BOUND * 1.001, (steps.max(), STEP_BOUND, log[-1500:])
+        assert steps.max() <= STEP_BOUND * 1.001, (steps.max(), STEP_BOUND, status.message)
         # accounted for: every setpoint published but for a few skipped by late ticks, or (beyond
         # max_stall) the move ended where it was, held
-        assert "the stream stalled" in log, log[-1500:]
-        status = latest(diags, STREAM)
-        assert status is not None
-        got = status.level[0] if isinstance(status.level, bytes) else int(status.level)
-        assert got == level, (got, status.message)
-        assert "stalled" in status.message
-        done = re.search(r"move 1 done: (\d+) setpoints, (\d+) overruns", log)
-        published, overruns = int(done.group(1)), int(done.group(2))
+        assert level_of(status.level) == level, status.message
+        assert int(values["stalls"]) >= 1 and "the stream stalled" in status.message, values
+        # as far behind as the process was stopped (the catch-up's short runs of overruns are one lag)
+        assert float(values["longest_lag_ms"]) >= 0.9 * stall_s * 1e3, values
+        published, overruns = int(values["published"]), int(values["overruns"])
         assert published == len(msgs), (published, len(msgs))  # every one published was received
         if level == 1:
             # every setpoint was published or, skipped by a late tick (at most max_skip at once), counted
-            assert planned - published <= overruns and "caught up" in log, (planned, published, overruns, log[-1500:])
+            assert planned - published <= overruns and "caught up" in status.message, (
+                planned,
+                published,
+                overruns,
+                status.message,
+            )
             assert np.allclose(pos[-1], msgs[-1].points[0].positions) and np.allclose(
                 list(msgs[-1].points[0].velocities), 0.0
             )
         else:
-            assert "the move ended at setpoint" in log and len(msgs) < planned - 300
+            assert "the move ended at setpoint" in status.message and len(msgs) < planned - 300
             assert np.allclose(list(msgs[-1].points[0].velocities), 0.0)  # held
             assert np.allclose(pos[-1], pos[-2])  # where the robot was holding
     finally:

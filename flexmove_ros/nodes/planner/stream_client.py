@@ -107,6 +107,10 @@ class StreamProcess:
         self._logger, self._on_done = logger, on_done
         self.active: ActiveMove | None = None
         self.stats = LatenessStats()  # of the move streaming now, or of the last one
+        # of the last move that ended: how far the stream fell behind its schedule at most (s; a stall
+        # caught up a few setpoints a tick is one run of lag, however many short runs of overruns it
+        # made), and the longest one publish call took (s)
+        self.lag_s, self.slowest_publish_s = 0.0, 0.0
         self.max_skip, self.max_stall, self.lookahead = 2, 0.25, 0
         self._next_id = 0
         self._reply: tuple[Future, float] | None = None  # a replace_tail waiting for its answer
@@ -285,6 +289,8 @@ class StreamProcess:
         elif isinstance(msg, link.Done):
             if active and active.id == msg.move_id:
                 self.active = None
+                self.lag_s = max((ticks for _, ticks in msg.stalls), default=0) / active.traj.rate_hz
+                self.slowest_publish_s = msg.slowest_publish_s
                 self._on_done(active, outcome(active, msg, self.max_skip, self.max_stall, self.lookahead))
         elif isinstance(msg, link.Log):
             self._relay(msg)
@@ -312,6 +318,8 @@ class StreamProcess:
                 f"{key}_us": status.number(s.get(key), 1e6)
                 for key in ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")
             },
+            "longest_lag_ms": status.number(self.lag_s, 1e3),
+            "slowest_publish_ms": status.number(self.slowest_publish_s, 1e3),
         }
 
     def _relay(self, msg: link.Log) -> None:
