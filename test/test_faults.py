@@ -427,8 +427,8 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         accel.stop()
         probe.spin_for(Whereabouts.rest_timeout + 0.3)
         count = len(stream)
-        assert not _plan_or_none(probe, 0.1)
-        assert "where the robot is is not known" in planner.log()
+        with pytest.raises(AssertionError, match="where the robot is is not known"):  # the planner's reason
+            probe.client.plan_move([0.1, 0.0, 0.0], "a move without joint_states", retries=0)
         req = GetPlan.Request()
         req.goal.pose.position.x = 0.1
         req.start.header.frame_id = "world"
@@ -449,13 +449,8 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         resp = _plan(probe, 0.0)
         assert np.allclose(_first_pose(resp), [-0.1, 0.0, 0.0])
         assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
-        assert not _plan_or_none(probe, 0.1)
-        assert "where the robot is is not known" in planner.log()
+        with pytest.raises(AssertionError, match="where the robot is is not known"):  # the second move
+            probe.client.plan_move([0.1, 0.0, 0.0], "a second move without joint_states", retries=0)
     finally:
         planner.stop()
 
-
-def _plan_or_none(probe, x):
-    req = GetPlan.Request()
-    req.goal.pose.position.x = x
-    return probe.call(GetPlan, "plan_move", req, timeout=30).plan.poses
