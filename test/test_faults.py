@@ -453,4 +453,3 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
             probe.client.plan_move([0.1, 0.0, 0.0], "a second move without joint_states", retries=0)
     finally:
         planner.stop()
-
