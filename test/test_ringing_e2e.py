@@ -65,13 +65,13 @@ def ring(probe, tmp_path_factory):
     estimate = probe.record(JointState, "object_state", RELIABLE)
     truth = probe.record(JointState, "sim/object_state", RELIABLE)
     diags = probe.record(JointState, "joint_states", RELIABLE)  # where the robot's actuators are
-    probe.record(DiagnosticStatus, "planned_move", LATCHED)
+    records = probe.record(DiagnosticStatus, "planned_move", LATCHED)
     box = []
     sub = probe.create_subscription(Imu, "accel", box.append, 100)
     assert probe.spin_until(lambda: len(box) > 20, 30), procs["accelerometer"].log()
     probe.destroy_subscription(sub)
     wait_planner_sees(probe, 1, stream=1)  # the monitor on planned_trajectory, the robot on the stream
-    yield probe, procs, statuses, estimate, truth, diags
+    yield probe, procs, statuses, estimate, truth, diags, records
     for p in procs.values():
         p.stop()
 
@@ -95,6 +95,13 @@ def report(ring, stamp):
     return s, values_of(s)
 
 
+def start_state(ring, name) -> str:
+    """What the planner says move ``name`` started from (its planned_move record)."""
+    probe, records = ring[0], ring[6]
+    assert probe.spin_until(lambda: any(r.name == name for r in records), 10), name
+    return values_of(next(r for r in records if r.name == name)).get("start_state", "")
+
+
 def make_it_ring(ring, goal_x):
     """From rest (the rig's object reset), a sine move with n = 2.5: the ring it leaves (mm)."""
     for _ in range(3):
@@ -111,7 +118,7 @@ def make_it_ring(ring, goal_x):
 
 
 def test_the_estimate_follows_the_rig_within_one_period(ring):
-    probe, _, _, estimate, truth, _ = ring
+    probe, _, _, estimate, truth, _, _ = ring
     make_it_ring(ring, 0.1)
     since_e, since_t = len(estimate), len(truth)
     probe.spin_for(2 * PERIOD)
@@ -138,14 +145,14 @@ def test_cancel_oscillation_ends_the_next_move_at_rest(ring):
     make_it_ring(ring, -0.1)
     _, from_rest = move(ring, 0.1, profile="optimal", cancel_oscillation=False)
     make_it_ring(ring, -0.1)
-    _, cancelled = move(ring, 0.1, profile="optimal", cancel_oscillation=True)
+    status, cancelled = move(ring, 0.1, profile="optimal", cancel_oscillation=True)
     print(
         f"after a ringing start: planned from rest {from_rest['amplitude_mm']} mm, with cancel_oscillation "
         f"{cancelled['amplitude_mm']} mm ({cancelled['move_duration_s']} s)"
     )
     assert float(from_rest["amplitude_mm"]) > 2.0, from_rest
     assert float(cancelled["amplitude_mm"]) <= 0.5, (cancelled, procs["planner"].log()[-3000:])
-    assert "plan_move: planned from the object's swing" in procs["planner"].log()
+    assert start_state(ring, status.name).startswith("the object's swing, ±"), status.name
 
 
 def test_settle_is_refused_while_a_move_streams(ring):
@@ -161,7 +168,7 @@ def test_settle_is_refused_while_a_move_streams(ring):
 
 
 def test_settle_stills_the_object_where_the_robot_is(ring):
-    probe, _procs, _, _, _, joints = ring
+    probe, _procs, _, _, _, joints, _ = ring
     before = make_it_ring(ring, 0.1)
     probe.spin_for(0.5)
     here = np.array(joints[-1].position)
@@ -195,6 +202,8 @@ def test_a_stale_estimate_is_never_used(ring):
     req.goal.pose.position.x = 0.1
     req.start.header.frame_id = "world"  # joint_states stopped with the rig: the caller says where
     req.start.pose.position.x = -0.1
-    assert probe.call(GetPlan, "plan_move", req, timeout=30).plan.poses
-    log = procs["planner"].log()
-    assert "planned from rest: object_state is" in log or "planned from rest: no object_state" in log, log[-2000:]
+    resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+    assert resp.plan.poses
+    st = resp.plan.poses[0].header.stamp
+    state = start_state(ring, f"move {st.sec}.{st.nanosec:09d}")
+    assert state.startswith(("rest: object_state is", "rest: no object_state")), state
