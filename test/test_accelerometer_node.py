@@ -13,6 +13,7 @@ from rosutil import NodeProcess, wait_planner_sees
 from sensor_msgs.msg import Imu
 from trajectory_msgs.msg import JointTrajectory
 
+from flexmove_ros.core.beam import CantileverBeam
 from flexmove_ros.core.profiles import SineProfile
 from flexmove_ros.core.sensor import SensorModel
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
@@ -139,12 +140,21 @@ def test_sim_parameters_reconfigure_the_plant(probe, tmp_path):
     accel = NodeProcess(
         "flexmove_ros.nodes.accelerometer", ["-p", "sim.noise_std:=0.0"], log_path=tmp_path / "accel.log"
     )
+    diags = probe.record(DiagnosticArray, "/diagnostics")
+
+    def plant():  # what the rig says it carries
+        st = latest(diags, SAMPLES)
+        return "" if st is None else {kv.key: kv.value for kv in st.values}.get("plant", "")
+
     try:
         box = []
         probe.create_subscription(Imu, "accel", box.append, 100)
         assert probe.spin_until(lambda: len(box) > 10, 30), accel.log()
         (ok,) = probe.set_params("accelerometer", **{"sim.tip_mass": 0.02})
         assert ok.successful
+        light = f"k = {CantileverBeam(tip_mass=0.02).natural_frequency:.5g} rad/s"
+        diags.clear()
+        assert probe.spin_until(lambda: plant().startswith(light), 5), plant()
         for name, value in [
             ("sim.damping_ratio", 1.5),
             ("sim.direction", [0.0, 0.0, 0.0]),
@@ -154,8 +164,8 @@ def test_sim_parameters_reconfigure_the_plant(probe, tmp_path):
         ]:
             (res,) = probe.set_params("accelerometer", **{name: value})
             assert not res.successful and res.reason, name
-        probe.spin_for(0.3)
-        assert "reconfigured" in accel.log()
+        diags.clear()  # the refused values changed nothing
+        assert probe.spin_until(lambda: plant() != "", 5) and plant().startswith(light), plant()
     finally:
         accel.stop()
 

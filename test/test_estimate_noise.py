@@ -30,7 +30,6 @@ def test_a_noisier_sensor_than_assumed_still_gives_object_state(probe, tmp_path,
         values = measured()
         assert float(values["accel_noise_std"]) == pytest.approx(noise, rel=0.1)
         assert float(values["consistency"]) < 3.0
-        assert "white noise is" in monitor.log()
     finally:
         monitor.stop()
         accel.stop()

@@ -622,6 +622,7 @@ class AccelerometerNode(Node):
                 lag_s=f"{mark.lag_s(now):.3f}",
                 max_lag_s=f"{mark.max_lag_ns * 1e-9:.3f}",
                 streaming=str(mark.streaming).lower(),
+                plant=rig.config.describe(),
             )
         with c.lock:
             values["setpoints_malformed"] = c.setpoints_malformed
