@@ -2,7 +2,6 @@
 
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -55,6 +54,7 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
             "flexmove_ros.nodes.recorder", ["-p", f"out:={tmp_path / 'bag'}"], log_path=tmp_path / "recorder.log"
         ),
     }
+    diags = probe.record(DiagnosticArray, "/diagnostics")
     try:
         for name in nodes:
             client = probe.create_client(SetParameters, f"/{name}/set_parameters")
@@ -76,8 +76,17 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
         end = resp.plan.poses[-1].header.stamp
         while time.time_ns() < end.sec * 10**9 + end.nanosec + 500_000_000:
             probe.spin_for(0.1)
-        log = nodes["planner"].log()
-        assert re.search(r"move 1 done: \d+ setpoints", log), log[-1500:]  # the move went on to its end
+        # the move went on to its end: the stream idle, every setpoint published or skipped by a late tick
+        planned = path_setpoints(resp.plan, D["rate_hz"])
+
+        def ended():
+            st = latest(diags, STREAM)
+            return st is not None and values_of(st)["streaming"] == "false" and int(values_of(st)["published"]) > 0
+
+        diags.clear()
+        assert probe.spin_until(ended, 10), nodes["planner"].log()[-1500:]
+        v = values_of(latest(diags, STREAM))
+        assert int(v["published"]) + int(v["overruns"]) >= planned, (v, planned)
         # still working: a valid parameter and a second move
         ok = probe.set_params("planner", rate_hz=1500.0)
         assert ok[0].successful
