@@ -1,5 +1,6 @@
 """The planner's stream process: real-time threads when asked, and gone when the planner is."""
 
+import asyncio
 import os
 import signal
 import time
@@ -169,31 +170,35 @@ def test_a_stop_refused_for_a_tick_already_published_is_planned_again_further_ah
     from flexmove_ros.core.planning import plan_sine
     from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
     from flexmove_ros.io.stream_link import Replaced
-    from flexmove_ros.nodes.planner.stream_client import ActiveMove, StreamProcess
+    from flexmove_ros.nodes.planner.stream_client import ActiveMove, stop_move
 
     d = default_params("planner")
     robot, limits = robot_from_params(d), limits_from_params(d)
     traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
-    sp = StreamProcess.__new__(StreamProcess)
-    sp.active = ActiveMove(1, traj, time.time_ns() - 500_000_000, {})
-    sp.hung = None  # the watchdog sees the stream making progress
+    active = ActiveMove(1, traj, time.time_ns() - 500_000_000, {})
     asked = []
 
-    async def replace_tail(index, tail):
+    async def replace_tail(index, tail):  # the stream: the first stop's tick is already out
         asked.append(index)
         if len(asked) == 1:
             return Replaced(1, False, index, f"tick {index} already published (at {index + 3})")
         return Replaced(1, True, index)
 
-    sp.replace_tail = replace_tail
-    try:
-        sp.stop(robot, limits, 0.02).send(None)
-    except StopIteration as done:
-        ok, text, changed = done.value
-    assert ok and text.startswith("stopping") and changed is sp.active, text
+    ok, text, changed = asyncio.run(stop_move(active, robot, limits, 0.02, replace_tail, lambda: True))
+    assert ok and text.startswith("stopping") and changed is active, text
     # the second plan starts further ahead: its lead twice the first's (plus the time between them)
-    assert asked[1] - asked[0] >= round(0.02 * traj.rate_hz)
+    assert len(asked) == 2 and asked[1] - asked[0] >= round(0.02 * traj.rate_hz)
     assert np.all(np.isfinite(changed.traj.joint_position)) and np.allclose(changed.traj.velocity[-1], 0.0)
+    # refused every time: no change, and the stream's reason
+    asked.clear()
+    never = lambda index, tail: _answer(Replaced(1, False, index, "tick already published"))
+    fresh = ActiveMove(2, traj, time.time_ns() - 500_000_000, {})
+    ok, text, changed = asyncio.run(stop_move(fresh, robot, limits, 0.02, never, lambda: True))
+    assert not ok and changed is None and "already published" in text and fresh.traj is traj
+
+
+async def _answer(reply):
+    return reply
 
 
 def test_a_stall_within_the_look_ahead_is_on_time_beyond_it_felt(robot, limits):

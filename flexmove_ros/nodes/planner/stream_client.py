@@ -99,6 +99,35 @@ def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float, 
     return Outcome(2, text, held, longest / rate, **ends)
 
 
+async def stop_move(active: ActiveMove, robot, limits, lead_s: float, replace_tail, streaming, attempts: int = 3):
+    """The shortest stop within ``limits`` of ``active`` from ``lead_s`` ahead of now, through
+    ``await replace_tail(index, stop)`` (a ``Replaced``, None when the stream did not answer) while
+    ``streaming()``: ``(ok, what happened, the move changed or None)``.  A stop refused because its tick
+    went out meanwhile (a loaded machine) is planned again from further ahead, the lead doubled, up to
+    ``attempts`` times."""
+    for _ in range(attempts):
+        if not streaming():
+            return True, "the move ended meanwhile", None
+        traj = active.traj
+        elapsed = (time.time_ns() - active.start_ns) * 1e-9
+        index = max(0, math.ceil((elapsed + lead_s) * traj.rate_hz))  # the tick the stop takes over
+        if index >= traj.t.size - 1:
+            return True, "the move is already ending", None
+        stop = plan_stop(robot, limits, traj, index)
+        reply = await replace_tail(index, stop)
+        if reply is None:
+            return False, "the stream did not answer", None
+        if reply.ok:
+            break
+        lead_s *= 2
+    else:
+        return False, f"stop refused: {reply.reason}", None
+    if not streaming():
+        return True, "the move ended meanwhile", None
+    active.traj = joined(traj, index, stop)
+    return True, f"stopping at {fmt_point(stop.position[-1])} m within {stop.t[-1] - stop.t[0]:.3f} s", active
+
+
 class StreamProcess:
     """The stream's child process and the pipe to it.  ``logger`` gets the stream's log lines;
     ``on_done(move, outcome)`` is called when the move it streamed has ended."""
@@ -245,27 +274,9 @@ class StreamProcess:
         hung = self.hung_text()
         if hung is not None:
             return False, f"{hung}; no stop can be streamed until it goes on", None
-        for _ in range(attempts):
-            if self.active is not active:
-                return True, "the move ended meanwhile", None
-            traj = active.traj
-            elapsed = (time.time_ns() - active.start_ns) * 1e-9
-            index = max(0, math.ceil((elapsed + lead_s) * traj.rate_hz))  # the tick the stop takes over
-            if index >= traj.t.size - 1:
-                return True, "the move is already ending", None
-            stop = plan_stop(robot, limits, traj, index)
-            reply = await self.replace_tail(index, stop)
-            if reply is None:
-                return False, "the stream did not answer", None
-            if reply.ok:
-                break
-            lead_s *= 2
-        else:
-            return False, f"stop refused: {reply.reason}", None
-        if self.active is not active:
-            return True, "the move ended meanwhile", None
-        active.traj = joined(traj, index, stop)
-        return True, f"stopping at {fmt_point(stop.position[-1])} m within {stop.t[-1] - stop.t[0]:.3f} s", active
+        return await stop_move(
+            active, robot, limits, lead_s, self.replace_tail, lambda: self.active is active, attempts=attempts
+        )
 
     def drain(self) -> None:
         """Handle what the stream has sent; SystemExit when the process has ended."""
