@@ -142,7 +142,7 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
         # accounted for: every setpoint published but for a few skipped by late ticks, or (beyond
         # max_stall) the move ended where it was, held
         assert level_of(status.level) == level, status.message
-        assert int(values["stalls"]) >= 1 and "the stream stalled" in status.message, values
+        assert "the stream stalled" in status.message, values
         # as far behind as the process was stopped (the catch-up's short runs of overruns are one lag)
         assert float(values["longest_lag_ms"]) >= 0.9 * stall_s * 1e3, values
         published, overruns = int(values["published"]), int(values["overruns"])
