@@ -101,6 +101,11 @@ class Done:
     ended: bool = False
     slowest_publish_s: float = 0.0
 
+    @property
+    def longest_stall(self) -> int:
+        """How many ticks the stream fell behind at most (0 without a stall beyond ``max_skip``)."""
+        return max((ticks for _, ticks in self.stalls), default=0)
+
 
 @dataclass(frozen=True)
 class Log:

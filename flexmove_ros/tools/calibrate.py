@@ -134,7 +134,6 @@ class _Calibration:
     def move(self, i: int) -> None:
         """Identification move ``i``: from rest, planned with the current guess of k, its free swing
         fitted; a valid fit's k is the next guess."""
-
         s, client = self.s, self.client
         if self.simulated:
             seed = client.get_params(s.accelerometer, ["sim.seed"])["sim.seed"]

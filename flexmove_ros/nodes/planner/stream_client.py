@@ -75,7 +75,7 @@ def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float, 
     ends = {"last_tick": done.last_tick, "move_samples": traj.t.size, "end_ns": move.start_ns + round(last / rate * NS)}
     if not (done.stalls or done.ended):
         return Outcome(0, text, **ends)
-    longest = max((ticks for _, ticks in done.stalls), default=0)
+    longest = done.longest_stall
     text += (
         f"; the stream stalled {len(done.stalls)} times, the longest {1e3 * longest / rate:.0f} ms "
         f"(its slowest publish call {1e3 * done.slowest_publish_s:.1f} ms)"
@@ -300,7 +300,7 @@ class StreamProcess:
         elif isinstance(msg, link.Done):
             if active and active.id == msg.move_id:
                 self.active = None
-                self.lag_s = max((ticks for _, ticks in msg.stalls), default=0) / active.traj.rate_hz
+                self.lag_s = msg.longest_stall / active.traj.rate_hz
                 self.slowest_publish_s = msg.slowest_publish_s
                 self._on_done(active, outcome(active, msg, self.max_skip, self.max_stall, self.lookahead))
         elif isinstance(msg, link.Log):

@@ -96,7 +96,6 @@ class _Loop:
 
     def move(self, goal) -> int:
         """One move to ``goal``, waited for to its end; the stream's published count."""
-
         from ...core.units import stamp_ns
 
         resp = self.client.plan_move(goal, "the paper's move")
