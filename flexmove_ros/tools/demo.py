@@ -345,7 +345,6 @@ class _Session:
 
     def move(self, i: int) -> Row:
         """Move ``i`` of the session: configured, planned, streamed and reported; its row."""
-
         s, client, watch = self.s, self.client, self.watch
         m, k_plant, k_plan, case, periods, _ = self.cases[i]
         first_of_mass = i == 0 or self.cases[i - 1][0] != m

@@ -251,7 +251,7 @@ def _analyse_move(
     problem = ""
     if until_ns is not None and w1 > until_ns:
         problem = (
-            f"its window ({window:.3g} s, {window_periods:g} periods of k = {k:.4g} rad/s) reaches "
+            f"its window ({window:.3g} s, read with k = {k:.4g} rad/s) reaches "
             f"{(w1 - until_ns) * 1e-9:.3g} s into the next move"
             + ("" if mv.record else "; the bag has no planned_move record of the move's k")
         )
