@@ -26,7 +26,8 @@ from flexmove_ros.core.simulation import RigConfig, VirtualRig
 from flexmove_ros.io.move_info import MoveInfo, move_name
 from flexmove_ros.nodes import convert
 
-K_PLAN = 2 * 5.78  # an object twice as stiff as the paper's: the same mm for the same relative error, moves half as long
+# an object twice as stiff as the paper's: the same mm for the same relative error of k, moves half as long
+K_PLAN = 2 * 5.78
 K_TRUE = K_PLAN * 1.1  # a plant 10 % stiffer than planned: about 9 mm left by an honest stream
 NAMES = ["actuator_x", "actuator_y", "actuator_z"]
 LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
