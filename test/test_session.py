@@ -80,24 +80,32 @@ def test_report_of_the_recorded_session_reproduces_the_monitor(session, tmp_path
     assert "amplitude" in proc.stdout and len(proc.stdout.strip().splitlines()) >= 4
 
 
-def test_report_reads_sqlite3_bags_like_ros2_bag_record(session, tmp_path):
-    """Rewrite the session with the other storage plugin, as `ros2 bag record -s sqlite3` would."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
+def copy_bag(src, dest, topics, storage) -> None:
+    """``topics`` of the bag ``src`` written to a new bag ``dest`` with the storage plugin ``storage``."""
+    from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
 
-    out, _ = session
     store = get_typestore(Stores.ROS2_JAZZY)
-    dest = tmp_path / "sqlite_bag"
-    with BagReader(out / "bag") as src:
-        writer = Writer(dest, version=8, storage_plugin=StoragePlugin.SQLITE3)
+    with BagReader(src) as reader:
+        writer = Writer(dest, version=8, storage_plugin=storage)
         writer.open()
         conns = {}
-        # what the report reads: the samples, the plans, each move's record (its k) and the monitor's report
-        for msg in src.messages(["/accel", "/planned_trajectory", "/planned_move", "/residual_oscillation"]):
+        for msg in reader.messages(topics):
             if msg.topic not in conns:
                 conns[msg.topic] = writer.add_connection(msg.topic, msg.msgtype, typestore=store)
             writer.write(conns[msg.topic], msg.timestamp, msg.data)
         writer.close()
+
+
+def test_report_reads_sqlite3_bags_like_ros2_bag_record(session, tmp_path):
+    """Rewrite the session with the other storage plugin, as `ros2 bag record -s sqlite3` would."""
+    from rosbags.rosbag2 import StoragePlugin
+
+    out, _ = session
+    dest = tmp_path / "sqlite_bag"
+    # what the report reads: the samples, the plans, each move's record (its k) and the monitor's report
+    topics = ["/accel", "/planned_trajectory", "/planned_move", "/residual_oscillation"]
+    copy_bag(out / "bag", dest, topics, StoragePlugin.SQLITE3)
     assert list(dest.glob("*.db3"))
     a = analyse(load_session(out / "bag"), robot_from_params(default_params("planner")))
     b = analyse(load_session(dest), robot_from_params(default_params("planner")))
@@ -110,22 +118,14 @@ def test_report_reads_sqlite3_bags_like_ros2_bag_record(session, tmp_path):
 def test_a_bag_without_move_records_gives_no_residual_where_the_window_reaches_the_next_move(session, tmp_path):
     """Only the samples and the plans: each move is read with the k it is given, and a window that then
     reaches into the next move gives no number rather than the next move's swing."""
-    from rosbags.rosbag2 import Writer
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.rosbag2 import StoragePlugin
 
     from flexmove_ros.core.beam import CantileverBeam
 
     out, _ = session
-    store, dest = get_typestore(Stores.ROS2_JAZZY), tmp_path / "bare_bag"
-    with BagReader(out / "bag") as src:
-        writer = Writer(dest, version=8)
-        writer.open()
-        conns = {}
-        for msg in src.messages(["/accel", "/planned_trajectory"]):
-            if msg.topic not in conns:
-                conns[msg.topic] = writer.add_connection(msg.topic, msg.msgtype, typestore=store)
-            writer.write(conns[msg.topic], msg.timestamp, msg.data)
-        writer.close()
+    dest = tmp_path / "bare_bag"
+    copy_bag(out / "bag", dest, ["/accel", "/planned_trajectory"], StoragePlugin.MCAP)
+    assert set(verify_bag(dest)) == {"/accel", "/planned_trajectory"}  # read back by rosbags and mcap
     robot = robot_from_params(default_params("planner"))
     full = analyse(load_session(out / "bag"), robot)
     k_true = CantileverBeam(tip_mass=0.02).natural_frequency
