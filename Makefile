@@ -10,7 +10,7 @@ DEMO_ARGS ?=
 E2E_TESTS ?= test/test_busy_rig.py test/test_monitor_e2e.py test/test_honest_loop.py test/test_session.py \
 	test/test_ringing_e2e.py test/test_beam_e2e.py test/test_late_robot.py
 
-.PHONY: demo lint test test-busy venv clean
+.PHONY: demo lint test test-busy mutation venv clean
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -40,5 +40,12 @@ test: lint
 test-busy: $(VENV)/.test
 	$(PY) -m pytest -n 0 --busy $(PYTEST_ARGS) $(E2E_TESTS)
 
+# mutation testing of flexmove_ros/core (mutmut, pyproject.toml); MUTANTS: a glob of mutant names, e.g.
+# 'flexmove_ros.core.deadlines*'; the scores afterwards: .venv/bin/mutmut results
+MUTANTS ?=
+mutation: $(VENV)/.test
+	$(PIP) install 'mutmut==3.10.0'
+	$(VENV)/bin/mutmut run --max-children 2 $(MUTANTS)
+
 clean:
-	rm -rf $(VENV) build install log *.egg-info
+	rm -rf $(VENV) build install log mutants *.egg-info

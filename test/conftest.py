@@ -46,6 +46,21 @@ def pytest_addoption(parser):
         action="store_true",
         help="run the tests with one CPU-bound process competing for the machine (a busy lab PC)",
     )
+    parser.addoption(
+        "--no-ros",
+        action="store_true",
+        help="only the modules that need no ROS at all (the core's own tests; what mutation testing runs)",
+    )
+
+
+def pytest_ignore_collect(collection_path, config):
+    """With --no-ros, a test module that names ROS, starts nodes (``starts_nodes``, ``LIGHT``) or runs
+    other programs (colcon) is not collected."""
+    if not config.getoption("--no-ros") or not collection_path.name.startswith("test_"):
+        return None
+    path = str(collection_path)
+    needs_more = collection_path.stem in LIGHT or starts_nodes(path) or "subprocess" in Path(path).read_text()
+    return True if needs_more else None
 
 
 @pytest.fixture(scope="session", autouse=True)

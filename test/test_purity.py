@@ -19,3 +19,20 @@ def test_core_and_io_modules_do_not_pull_in_ros():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert sum(n.startswith("core.") for n in PURE) >= 5 and sum(n.startswith("io.") for n in PURE) >= 5
     assert out.strip() == ""
+
+
+def test_the_tests_that_need_no_ros_run_without_it():
+    """``--no-ros`` (what mutation testing runs) collects the core's tests and none that names ROS."""
+    root = PKG.parent
+    out = subprocess.run(
+        [sys.executable, "-m", "pytest", "--no-ros", "-n0", "--collect-only", "-q", "-p", "no:cacheprovider"],
+        capture_output=True,
+        text=True,
+        cwd=root,
+        check=True,
+    ).stdout
+    modules = {line.split("::")[0] for line in out.splitlines() if "::" in line}
+    assert {"test/test_deadlines.py", "test/test_signal.py", "test/test_properties.py"} <= modules, modules
+    for module in modules:
+        text = (root / module).read_text()
+        assert not any(mark in text for mark in ("rclpy", "rosutil", "NodeProcess", "subprocess")), module
