@@ -19,6 +19,7 @@ from flexmove_ros.core.sensor import SensorModel
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
 from flexmove_ros.io import fa101
 from flexmove_ros.io.diagnostics import SAMPLES, latest
+from flexmove_ros.io.move_info import values_of
 from flexmove_ros.tools.client import path_setpoints
 
 pytestmark = pytest.mark.timeout(300)
@@ -39,7 +40,7 @@ def samples(msgs):
 
 def accel_status(diags):
     st = latest(diags, SAMPLES)
-    return (st, {kv.key: kv.value for kv in st.values}) if st is not None else (None, {})
+    return (st, values_of(st)) if st is not None else (None, {})
 
 
 @pytest.mark.parametrize(
@@ -144,7 +145,7 @@ def test_sim_parameters_reconfigure_the_plant(probe, tmp_path):
 
     def plant():  # what the rig says it carries
         st = latest(diags, SAMPLES)
-        return "" if st is None else {kv.key: kv.value for kv in st.values}.get("plant", "")
+        return "" if st is None else values_of(st).get("plant", "")
 
     try:
         box = []

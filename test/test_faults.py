@@ -81,7 +81,8 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
 
         def ended():
             st = latest(diags, STREAM)
-            return st is not None and values_of(st)["streaming"] == "false" and int(values_of(st)["published"]) > 0
+            v = values_of(st) if st is not None else {}
+            return v.get("streaming") == "false" and int(v.get("published", 0)) > 0
 
         diags.clear()
         assert probe.spin_until(ended, 10), nodes["planner"].log()[-1500:]
@@ -254,7 +255,7 @@ def test_no_datagram_silences_the_accelerometer_and_a_restarted_sender_is_heard(
         assert probe.spin_until(lambda: len(box) >= 1100, 10), (len(box), accel.log()[-800:])
         probe.spin_for(0.5)
         st = latest(diags, SAMPLES)
-        v = {kv.key: kv.value for kv in st.values}
+        v = values_of(st)
         assert v["malformed.time"] == "3" and v["sender_restarts"] == "1" and v["loop_failures"] == "0", v
         assert accel.alive()
     finally:
@@ -356,7 +357,7 @@ def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
 
         def refusals():  # the planner's own count, in its last-plan diagnostics
             st = latest(diags, LAST_PLAN)
-            v = {kv.key: kv.value for kv in st.values} if st else {}
+            v = values_of(st) if st else {}
             return v.get("refused"), v.get("refused_busy")
 
         assert probe.spin_until(lambda: refusals() == ("99", "99"), 10), refusals()
