@@ -185,10 +185,12 @@ def test_setpoint_bytes_with_lookahead_are_the_multi_point_message():
 
     for names in (["actuator_x", "actuator_y", "actuator_z"], ["a", "b"], ["j"]):
         wire = SetpointWire(names, rate_hz=1500.0)
-        for n in (1, 2, 16):
+        # the next setpoints one per tick, or a sparse tail after them (core.lookahead.LookAhead)
+        for ticks in (None, None, None, (0, 1, 2, 17, 32, 40)):
+            n = len(ticks) if ticks else RNG.choice([1, 2, 16])
             p, v, a = (RNG.normal(size=(n, len(names))) for _ in range(3))
-            msg = deserialize_message(wire.encode(START, p, v, a), JointTrajectory)
-            offsets = [round(k * 1e9 / 1500.0) for k in range(n)]
+            msg = deserialize_message(wire.encode(START, p, v, a, ticks), JointTrajectory)
+            offsets = [round(k * 1e9 / 1500.0) for k in (ticks or range(n))]
             assert msg == JointTrajectory(
                 header=Header(stamp=Time(sec=START // 10**9, nanosec=START % 10**9)),
                 joint_names=names,

@@ -105,7 +105,9 @@ def _stream_pid(planner):
     return kids[0]
 
 
-@pytest.mark.parametrize("stall_s,level", [(0.1, 1), (0.5, 2)])
+# 50 ms: within the messages' look-ahead (110 ms), the robot followed the plan (OK); 0.2 s: beyond it,
+# held and caught up (WARN); 0.5 s: beyond max_stall, the move ended held (ERROR)
+@pytest.mark.parametrize("stall_s,level", [(0.05, 0), (0.2, 1), (0.5, 2)])
 def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
     planner = NodeProcess(
         "flexmove_ros.nodes.planner",
@@ -130,7 +132,11 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
 
         def ended():  # the stream's status after the move: idle, and what the stall did
             status = latest(diags, STREAM)
-            return status is not None and status.message.startswith("idle; last move")
+            return (
+                status is not None
+                and status.message.startswith("idle")
+                and values_of(status).get("published") not in (None, "", "0")
+            )
 
         assert probe.spin_until(ended, 20), planner.log()
         probe.spin_for(0.3)  # the tap drains the last messages
@@ -143,14 +149,16 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
         # accounted for: every setpoint published but for a few skipped by late ticks, or (beyond
         # max_stall) the move ended where it was, held
         assert level_of(status.level) == level, status.message
-        assert "the stream stalled" in status.message, values
+        # a stall within the look-ahead leaves the stream OK and says nothing of the move but its numbers
+        assert ("the stream stalled" in status.message) == (level > 0), values
+        assert level > 0 or int(values["stalls"]) >= 1, values  # counted, though ridden through
         # as far behind as the process was stopped (the catch-up's short runs of overruns are one lag)
         assert float(values["longest_lag_ms"]) >= 0.9 * stall_s * 1e3, values
         published, overruns = int(values["published"]), int(values["overruns"])
         assert published == len(msgs), (published, len(msgs))  # every one published was received
-        if level == 1:
+        if level <= 1:
             # every setpoint was published or, skipped by a late tick (at most max_skip at once), counted
-            assert planned - published <= overruns and "caught up" in status.message, (
+            assert planned - published <= overruns and ("caught up" in status.message) == (level == 1), (
                 planned,
                 published,
                 overruns,

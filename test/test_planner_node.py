@@ -164,18 +164,24 @@ def test_01_paper_move_streams_the_planned_setpoints(ros):
     assert np.all(np.diff(ns) > 0)
     ticks = (ns - pose_ns[0]) * RATE / 1e9
     assert np.allclose(ticks, np.round(ticks), atol=1e-3) and round(ticks[-1]) == n - 1
-    # each message: its tick's setpoint, then the next lookahead_points of the move at k / rate_hz
-    look = int(default_params("planner", ("orthoglide.yaml", "planner.yaml"))["lookahead_points"])
-    assert look > 0
+    # each message: its tick's setpoint, the next lookahead_points of the move, then
+    # lookahead_tail_points more lookahead_tail_step ticks apart, and the move's last once they reach
+    # it; setpoint k ticks on at time_from_start k / rate_hz
+    defaults = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
+    look, tail, step = (int(defaults[k]) for k in ("lookahead_points", "lookahead_tail_points", "lookahead_tail_step"))
+    assert look > 0 and tail > 0 and step > 1
     for m, i in zip(msgs, np.round(ticks).astype(int)):
-        count = min(look + 1, n - i)
-        assert len(m.points) == count
+        want = list(range(i, min(i + look + 1, n)))
+        if want[-1] < n - 1:
+            want += [j for j in range(i + look + step, i + look + tail * step + 1, step) if j < n - 1]
+            want += [n - 1] if i + look + tail * step >= n - 1 else []
+        assert len(m.points) == len(want)
         offsets = [p.time_from_start.sec * 10**9 + p.time_from_start.nanosec for p in m.points]
-        assert offsets == [round(j * 1e9 / RATE) for j in range(count)]
-        assert np.array_equal(np.array([list(p.positions) for p in m.points]), pos[i : i + count])
+        assert offsets == [round((j - i) * 1e9 / RATE) for j in want]
+        assert np.array_equal(np.array([list(p.positions) for p in m.points]), pos[want])
         assert np.array_equal(
             np.array([list(p.velocities) for p in m.points]),
-            np.array([list(p.velocities) for p in whole.points[i : i + count]]),
+            np.array([list(whole.points[j].velocities) for j in want]),
         )
     last = msgs[-1].points[0]
     assert len(msgs[-1].points) == 1
@@ -261,6 +267,7 @@ def test_04_parameters_refused_or_used_by_the_next_plan(ros):
         ("limits.max_velocity", 0.0),
         ("profile", "bogus"),
         ("periods", 1.5),
+        ("lookahead_points", 0),  # the tail's points need a dense one: its spacing is the drive's tick
     ]:
         (result,) = probe.set_params("planner", **{name: value})
         assert not result.successful and result.reason, name

@@ -11,12 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core.lookahead import OWN_ONLY, LookAhead
+
 
 # ---------------------------------------------------------------- planner -> stream
 @dataclass(frozen=True)
 class StreamMove:
-    """Stream this move: one message per tick from ``start_ns``, the tick's setpoint and the next
-    ``lookahead`` ones."""
+    """Stream this move: one message per tick from ``start_ns``, the tick's setpoint and the later
+    ones ``lookahead`` names."""
 
     move_id: int
     start_ns: int
@@ -26,7 +28,7 @@ class StreamMove:
     accelerations: np.ndarray  # (n, 3) m/s^2
     max_skip: int = 2  # setpoints a late tick may skip
     max_stall_ticks: int = 375  # beyond this lag the move ends, held
-    lookahead: int = 0  # setpoints of the move after its own that each tick's message carries
+    lookahead: LookAhead = OWN_ONLY  # setpoints of the move after its own that each tick's message carries
     # (robot, limits, the move's planning.Trajectory): with them the stream brings the move to rest by
     # itself, as a stop would, when the planner is gone mid-move; None: it ends where it is
     stop_with: tuple | None = None

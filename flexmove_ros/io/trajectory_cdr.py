@@ -165,32 +165,39 @@ def encode(
 
 class SetpointWire:
     """The stream's JointTrajectory messages as bytes: the setpoint of one tick, optionally followed by
-    the next ``lookahead`` ones of the move (``time_from_start`` k / rate), which a drive follows while
-    the stream is late.  One template per point count, with the stamp and the points' positions,
-    velocities and accelerations written in place (a few us, against tens for an rclpy message)."""
+    later ones of the move (``time_from_start`` k / rate for the setpoint k ticks on; the next few,
+    then sparser: ``core.lookahead.LookAhead``), which a drive follows while the stream is late.  One
+    template per layout of ticks, with the stamp and the points' positions, velocities and
+    accelerations written in place (a few us, against tens for an rclpy message)."""
 
     def __init__(self, joint_names, rate_hz: float = 1.0, frame_id: str = ""):
         self.names, self.m, self.frame_id = list(joint_names), len(joint_names), frame_id
         self.rate_hz = float(rate_hz)
         self._templates: dict = {}
 
-    def _template(self, n: int):
-        t = self._templates.get(n)
+    def _template(self, ticks: tuple):
+        t = self._templates.get(ticks)
         if t is None:
-            m = self.m
+            m, n = self.m, len(ticks)
             zeros = np.zeros((n, m))
-            offsets = np.round(np.arange(n) * (NS / self.rate_hz)).astype(np.int64)
+            offsets = np.round(np.asarray(ticks, dtype=float) * (NS / self.rate_hz)).astype(np.int64)
             raw = encode(0, self.names, offsets, zeros, zeros, zeros, self.frame_id)
             head = len(encode(0, self.names, [], np.zeros((0, m)), zeros[:0], zeros[:0], self.frame_id))
             first = _point_dtype(m, padded=(head - 4) % 8 == 0)
-            t = self._templates[n] = (raw, head, first, _point_dtype(m, padded=False))
+            t = self._templates[ticks] = (raw, head, first, _point_dtype(m, padded=False))
         return t
 
-    def encode(self, stamp_ns: int, positions, velocities, accelerations) -> bytes:
-        """One message of n points: ``positions``/``velocities``/``accelerations`` (n, m) or (m,)."""
+    def encode(self, stamp_ns: int, positions, velocities, accelerations, ticks=None) -> bytes:
+        """One message of n points: ``positions``/``velocities``/``accelerations`` (n, m) or (m,), the
+        points ``ticks`` (n ints, the first 0) ticks after the stamp; None: 0, 1, ..., n - 1."""
         pos = np.asarray(positions, dtype=np.float64).reshape(-1, self.m)
         n = pos.shape[0]
-        raw, head, first, rest = self._template(n)
+        ticks = (
+            tuple(range(n)) if ticks is None else ticks if isinstance(ticks, tuple) else tuple(int(k) for k in ticks)
+        )
+        if len(ticks) != n:
+            raise ValueError(f"{n} points at {len(ticks)} ticks")
+        raw, head, first, rest = self._template(ticks)
         buf = bytearray(raw)
         struct.pack_into("<iI", buf, 4, stamp_ns // NS, stamp_ns % NS)
         a = np.frombuffer(buf, dtype=first, count=1, offset=head)

@@ -245,7 +245,7 @@ class PlannerNode(Node):
             plan.info,
             self._p("max_skip"),
             self._p("max_stall"),
-            self._p("lookahead_points"),
+            planner_params.lookahead({n: self._p(n) for n in planner_params.LOOKAHEAD}),
             stop_with=(self._robot, self._limits()),
         )
         self._publish_later(plan)

@@ -11,6 +11,7 @@ import numpy as np
 
 from ...core import checks
 from ...core.beam import CantileverBeam
+from ...core.lookahead import LookAhead
 from ...core.moves import PROFILES, MoveSettings
 from ...core.units import fmt_point
 from ...io.config import LIMIT_KEYS, default_params, robot_from_params
@@ -58,11 +59,20 @@ TABLE = (
     Spec(
         "lookahead_points",
         int,
-        "setpoints of the move after its own that each stream message carries: a drive "
-        "follows them while the stream is late, so a stall shorter than this many ticks changes nothing",
+        "setpoints of the move after its own that each stream message carries, one per tick: a drive "
+        "follows them while the stream is late, so a stall shorter than the look-ahead changes nothing",
         0,
         375,
     ),
+    Spec(
+        "lookahead_tail_points",
+        int,
+        "setpoints after those that each stream message also carries, lookahead_tail_step ticks apart "
+        "(a drive follows the quintic between them): they reach far for a few points",
+        0,
+        100,
+    ),
+    Spec("lookahead_tail_step", int, "ticks between the look-ahead's tail points", 1, 375),
     Spec(
         "max_duration",
         float,
@@ -164,7 +174,9 @@ BEAM = (
     "beam.tip_mass",
     "beam.tip_inertia",
 )
-CHECKED = ("profile", "periods", "natural_frequency", "rate_hz") + LIMIT_KEYS + BEAM  # what refusal() reads
+LOOKAHEAD = ("lookahead_points", "lookahead_tail_points", "lookahead_tail_step")
+# what refusal() reads
+CHECKED = ("profile", "periods", "natural_frequency", "rate_hz") + LIMIT_KEYS + BEAM + LOOKAHEAD
 
 
 def refusal(new: dict) -> str | None:
@@ -177,6 +189,8 @@ def refusal(new: dict) -> str | None:
             return f"{name} must be a finite number > 0, got {new[name]!r}"
     if why := checks.why_not(checks.periods, new["periods"]):
         return why
+    if new["lookahead_tail_points"] > 0 and new["lookahead_points"] < 1:
+        return "lookahead_tail_points need lookahead_points >= 1: a drive interpolates the tail at their spacing"
     try:
         _beam(*params.beam_values(new, "beam.", new["beam.tip_mass"]))
     except (ValueError, TypeError) as exc:
@@ -268,3 +282,8 @@ def move_settings(value, initial_state=None, object_axis=None) -> MoveSettings:
         max_deflection=deflection * 1e-3 if deflection > 0 else math.inf,
         max_stress=stress * 1e6 if stress > 0 else math.inf,
     )
+
+
+def lookahead(values: dict) -> LookAhead:
+    """The stream messages' look-ahead the parameters ``values`` set."""
+    return LookAhead(*(int(values[name]) for name in LOOKAHEAD))

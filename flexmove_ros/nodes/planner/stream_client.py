@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 from rclpy.task import Future
 
 from ...core.deadlines import LatenessStats
+from ...core.lookahead import OWN_ONLY, LookAhead
 from ...core.planning import Trajectory, held_at, joined, plan_stop
 from ...core.units import NS, fmt_point
 from ...io import stream_link as link
@@ -64,7 +65,8 @@ class Outcome:
 
 def outcome(move: ActiveMove, done: link.Done, max_skip: int, max_stall: float, lookahead: int = 0) -> Outcome:
     """What ``done`` says of ``move``: its summary line, and whether and how it stalled; a stall of at
-    most ``lookahead`` ticks is ridden through by a drive that follows each message's look-ahead."""
+    most ``lookahead`` ticks (the messages' horizon) is ridden through by a drive that follows each
+    message's look-ahead."""
     s = move.stats.summary()
     traj, rate = move.traj, move.traj.rate_hz
     text = (
@@ -140,7 +142,7 @@ class StreamProcess:
         # caught up a few setpoints a tick is one run of lag, however many short runs of overruns it
         # made), and the longest one publish call took (s)
         self.lag_s, self.slowest_publish_s = 0.0, 0.0
-        self.max_skip, self.max_stall, self.lookahead = 2, 0.25, 0
+        self.max_skip, self.max_stall, self.lookahead = 2, 0.25, OWN_ONLY
         self._next_id = 0
         self._reply: tuple[Future, float] | None = None  # a replace_tail waiting for its answer
         ctx = multiprocessing.get_context("spawn")
@@ -221,14 +223,14 @@ class StreamProcess:
         info: dict,
         max_skip: int,
         max_stall: float,
-        lookahead: int = 0,
+        lookahead: LookAhead = OWN_ONLY,
         stop_with: tuple | None = None,
     ) -> ActiveMove:
-        """Stream ``traj`` from ``start_ns``, each message with the next ``lookahead`` setpoints; a
+        """Stream ``traj`` from ``start_ns``, each message with the later setpoints ``lookahead`` names; a
         stream that falls more than ``max_stall`` s behind ends.  ``stop_with``: (robot, limits), with
         which the stream process stops the move by itself if the planner dies during it."""
         self._next_id += 1
-        self.max_skip, self.max_stall, self.lookahead = int(max_skip), float(max_stall), int(lookahead)
+        self.max_skip, self.max_stall, self.lookahead = int(max_skip), float(max_stall), lookahead
         self.active = ActiveMove(self._next_id, traj, int(start_ns), info)
         self.stats = self.active.stats
         self._progress.value = -1
@@ -302,7 +304,7 @@ class StreamProcess:
                 self.active = None
                 self.lag_s = msg.longest_stall / active.traj.rate_hz
                 self.slowest_publish_s = msg.slowest_publish_s
-                self._on_done(active, outcome(active, msg, self.max_skip, self.max_stall, self.lookahead))
+                self._on_done(active, outcome(active, msg, self.max_skip, self.max_stall, self.lookahead.horizon))
         elif isinstance(msg, link.Log):
             self._relay(msg)
         elif isinstance(msg, link.Replaced):

@@ -4,7 +4,8 @@ The planner hands each planned move (actuator positions, velocities, acceleratio
 and the absolute start time) to this process over a pipe.  Here one thread does nothing but pace the
 ticks to absolute deadlines and publish one prepared ``JointTrajectory`` per tick (its bytes,
 ``SetpointWire``: the tick's
-setpoint and the next ``lookahead`` of the move, which a drive follows while the stream is late): no
+setpoint and later ones of the move, ``core.lookahead.LookAhead``, which a drive follows while the
+stream is late): no
 executor, no callbacks, no other Python code competing for the GIL, garbage collection off during a
 move, and optionally SCHED_FIFO.  Messages are built a few dozen ticks ahead in the slack after each
 publish, so a tick only publishes; its reports to the planner leave through a helper thread, so that
@@ -71,7 +72,7 @@ class _Move:
         self.move_id = cmd.move_id
         self.start_ns = int(cmd.start_ns)
         self.rate_hz = float(cmd.rate_hz)
-        self.lookahead = max(int(cmd.lookahead), 0)
+        self.lookahead = cmd.lookahead
         self.pos, self.vel, self.acc = (
             np.array(a, dtype=float) for a in (cmd.positions, cmd.velocities, cmd.accelerations)
         )
@@ -90,7 +91,7 @@ class _Move:
             for old, new in ((self.pos, tail.pos), (self.vel, tail.vel), (self.acc, tail.acc))
         )
         # a message built ahead looks ahead into the tail it replaces
-        for key in [k for k in self.ready if k + self.lookahead >= tail.from_tick]:
+        for key in [k for k in self.ready if k + self.lookahead.horizon >= tail.from_tick]:
             del self.ready[key]
 
 
@@ -201,15 +202,17 @@ class _Streamer:
         self._rest = np.zeros((1, len(joint_names)))
 
     def build(self, move: _Move, i: int, hold: bool = False) -> bytes:
-        """Tick ``i``'s message (serialized), stamped with its tick: its setpoint and the next
-        ``lookahead`` of the move; ``hold``: setpoint ``i`` alone, at rest there."""
+        """Tick ``i``'s message (serialized), stamped with its tick: its setpoint and the later ones
+        of the move its look-ahead names; ``hold``: setpoint ``i`` alone, at rest there."""
         if self._wire.rate_hz != move.rate_hz:
             self._wire = SetpointWire(self._names, move.rate_hz)
         stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
         if hold:
             return self._wire.encode(stamp_ns, move.pos[i : i + 1], self._rest, self._rest)
-        end = min(i + 1 + move.lookahead, move.count)
-        return self._wire.encode(stamp_ns, move.pos[i:end], move.vel[i:end], move.acc[i:end])
+        ticks = move.lookahead.ticks(i, move.count)
+        return self._wire.encode(
+            stamp_ns, move.pos[ticks], move.vel[ticks], move.acc[ticks], tuple((ticks - i).tolist())
+        )
 
     def _prepare(self, move: _Move, i: int) -> None:
         """Build up to PREPARE_PER_TICK of the next PREPARE_AHEAD messages from tick ``i``."""
@@ -269,7 +272,9 @@ class _Streamer:
         """Publish the move tick by tick; False when told to quit."""
         # map the move's absolute start time (system clock) onto perf_counter
         clock = DeadlineClock(
-            time.perf_counter() + (move.start_ns - time.time_ns()) * 1e-9, move.rate_hz, wake_spin(move.lookahead)
+            time.perf_counter() + (move.start_ns - time.time_ns()) * 1e-9,
+            move.rate_hz,
+            wake_spin(move.lookahead.horizon),
         )
         log, out, guard = TickLog(move.count), self._out, move.guard
         for i in range(min(PREPARE_AHEAD, move.count)):
