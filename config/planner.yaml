@@ -19,8 +19,8 @@ planner:
     auto_execute: true           # start streaming as soon as a plan succeeds
     max_duration: 60.0           # s; a longer move is refused
     max_skip: 2                  # setpoints a tick may skip to catch up after a stall (steps <= 1 + max_skip ticks)
-    lookahead_points: 15         # setpoints after its own in each stream message, one per tick (10 ms)
-    lookahead_tail_points: 10    # and 10 more, 15 ticks apart: a stall under 110 ms changes nothing
+    lookahead_points: 1          # setpoints after its own in each stream message, one per tick
+    lookahead_tail_points: 11    # and 11 more, 15 ticks apart: a stall under 110 ms changes nothing
     lookahead_tail_step: 15      # ticks
     max_stall: 0.25              # s; a move whose stream falls more behind ends, holding its last setpoint
     start_tolerance: 0.001       # m, how far a move's first setpoint may be from the measured position

@@ -7,6 +7,7 @@ from flexmove_ros.core.deadlines import StallGuard
 from flexmove_ros.core.lookahead import LookAhead, held_setpoints, pad, quintic
 from flexmove_ros.core.planning import plan_sine
 from flexmove_ros.core.simulation import RigConfig, VirtualRig
+from flexmove_ros.io.config import default_params, lookahead_from_params
 
 
 def _held(arrived, stamps, offsets, positions, velocities, accelerations):
@@ -112,9 +113,10 @@ def test_a_stall_shorter_than_the_look_ahead_moves_the_object_as_if_on_time(robo
 
 @pytest.mark.parametrize("batch", [1, 7, 10_000])
 def test_a_stall_within_the_sparse_tail_moves_the_object_as_if_on_time(robot, limits, batch):
-    # 100 ms held back: beyond the 15 dense points, within the tail's 165 ticks; the drive follows the
+    # 100 ms held back: beyond the dense points, within the default tail's reach; the drive follows the
     # quintic between tail points, which is the plan to within its sixth derivative
-    look = LookAhead(15, 10, 15)
+    look = lookahead_from_params(default_params("planner", ("planner.yaml",)))
+    assert look.dense < 150 < look.horizon < 200
     traj = plan_sine(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78, rate_hz=RATE)
     seconds = traj.t[-1] + 1.0
     on_time = _residual(robot, _stream(traj, 15, 0, 0), 5.78, seconds)
@@ -126,7 +128,7 @@ def test_a_stall_within_the_sparse_tail_moves_the_object_as_if_on_time(robot, li
     grid = START + np.arange(0, round(seconds * 1500)) * 666_667
     assert np.max(np.abs(rig.samples(grid)[2] - on_time)) < 1e-6 * np.max(np.abs(on_time))
     # the dense points alone, or a stall beyond the tail, are felt
-    for look_, stall in ((LookAhead(15), 150), (look, 200)):
+    for look_, stall in ((LookAhead(look.dense), 150), (look, 200)):
         felt = _residual(robot, _stream(traj, look_, 600, stall), 5.78, seconds)
         assert np.max(np.abs(felt - on_time)) > 1e-3 * np.max(np.abs(on_time))
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import yaml
 
+from ..core.lookahead import LookAhead
 from ..core.orthoglide import Orthoglide
 from ..core.planning import Limits
 
@@ -112,3 +113,11 @@ def robot_from_params(params: dict) -> Orthoglide:
 
 def limits_from_params(params: dict) -> Limits:
     return Limits(**{name: float(params[f"limits.{name}"]) for name in Limits.__dataclass_fields__})
+
+
+LOOKAHEAD_KEYS = ("lookahead_points", "lookahead_tail_points", "lookahead_tail_step")
+
+
+def lookahead_from_params(params: dict) -> LookAhead:
+    """The stream messages' look-ahead the planner's parameters set."""
+    return LookAhead(*(int(params[name]) for name in LOOKAHEAD_KEYS))

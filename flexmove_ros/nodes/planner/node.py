@@ -29,7 +29,14 @@ from ...core.units import NS, fmt_point
 from ...core.whereabouts import Whereabouts
 from ...io import diagnostics as names
 from ...io import trajectory_cdr
-from ...io.config import LIMIT_KEYS, ROBOT_KEYS, limits_from_params, robot_from_params
+from ...io.config import (
+    LIMIT_KEYS,
+    LOOKAHEAD_KEYS,
+    ROBOT_KEYS,
+    limits_from_params,
+    lookahead_from_params,
+    robot_from_params,
+)
 from ...io.move_info import describe, move_id, move_name, record
 from .. import convert, params, qos, status
 from ..tap import RawTap
@@ -245,7 +252,7 @@ class PlannerNode(Node):
             plan.info,
             self._p("max_skip"),
             self._p("max_stall"),
-            planner_params.lookahead({n: self._p(n) for n in planner_params.LOOKAHEAD}),
+            lookahead_from_params(params.values(self, LOOKAHEAD_KEYS)),
             stop_with=(self._robot, self._limits()),
         )
         self._publish_later(plan)

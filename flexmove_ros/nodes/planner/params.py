@@ -11,10 +11,9 @@ import numpy as np
 
 from ...core import checks
 from ...core.beam import CantileverBeam
-from ...core.lookahead import LookAhead
 from ...core.moves import PROFILES, MoveSettings
 from ...core.units import fmt_point
-from ...io.config import LIMIT_KEYS, default_params, robot_from_params
+from ...io.config import LIMIT_KEYS, LOOKAHEAD_KEYS, default_params, robot_from_params
 from .. import params
 from ..params import Spec, positive
 
@@ -174,9 +173,8 @@ BEAM = (
     "beam.tip_mass",
     "beam.tip_inertia",
 )
-LOOKAHEAD = ("lookahead_points", "lookahead_tail_points", "lookahead_tail_step")
 # what refusal() reads
-CHECKED = ("profile", "periods", "natural_frequency", "rate_hz") + LIMIT_KEYS + BEAM + LOOKAHEAD
+CHECKED = ("profile", "periods", "natural_frequency", "rate_hz") + LIMIT_KEYS + BEAM + LOOKAHEAD_KEYS
 
 
 def refusal(new: dict) -> str | None:
@@ -282,8 +280,3 @@ def move_settings(value, initial_state=None, object_axis=None) -> MoveSettings:
         max_deflection=deflection * 1e-3 if deflection > 0 else math.inf,
         max_stress=stress * 1e6 if stress > 0 else math.inf,
     )
-
-
-def lookahead(values: dict) -> LookAhead:
-    """The stream messages' look-ahead the parameters ``values`` set."""
-    return LookAhead(*(int(values[name]) for name in LOOKAHEAD))
