@@ -142,6 +142,10 @@ def test_the_ticks_a_message_carries():
     assert look.ticks(80, 100).tolist() == [80, 81, 82, 83, 88, 93, 98, 99]
     assert look.ticks(90, 100).tolist() == [90, 91, 92, 93, 98, 99]
     assert look.ticks(97, 100).tolist() == [97, 98, 99]
+    for i in range(100):  # every message: its own tick first, increasing, within the move and the horizon
+        got = look.ticks(i, 100)
+        assert got[0] == i and np.all(np.diff(got) > 0) and got[-1] <= min(99, i + 23)
+        assert (got[-1] == 99) == (i + 23 >= 99)
     assert LookAhead(3).ticks(10, 100).tolist() == [10, 11, 12, 13]
     assert LookAhead().ticks(10, 100).tolist() == [10]
     for bad in ((-1, 0, 1), (0, 2, 5), (2, 1, 0)):

@@ -21,6 +21,7 @@ A batch is padded arrays (``pad`` builds them from a list of messages): stamps (
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,9 +49,16 @@ class LookAhead:
         """How many ticks after its own a message reaches: a stall up to this long changes nothing."""
         return self.dense + self.sparse * self.step
 
+    @functools.cached_property
+    def _offsets(self) -> np.ndarray:
+        """The ticks after its own that a message far from the move's end carries."""
+        return np.concatenate([np.arange(self.dense + 1), self.dense + self.step * np.arange(1, self.sparse + 1)])
+
     def ticks(self, i: int, count: int) -> np.ndarray:
         """The ticks of the move of ``count`` setpoints that tick ``i``'s message carries, from ``i``
         itself; the move's last setpoint is among them whenever the horizon reaches it."""
+        if i + self.horizon < count - 1:
+            return i + self._offsets
         dense = np.arange(i, min(i + 1 + self.dense, count))
         if not self.sparse or dense[-1] >= count - 1:
             return dense
