@@ -7,8 +7,6 @@ from dataclasses import dataclass
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 
-from ..core import checks
-
 
 def declare(node, name: str, default, description: str, *, lo=None, hi=None, read_only=False):
     """Declare ``name`` with ``default`` and a descriptor; ``lo``/``hi`` give an inclusive range."""
@@ -77,11 +75,6 @@ def refuse(reason: str) -> SetParametersResult:
 
 def accept() -> SetParametersResult:
     return SetParametersResult(successful=True)
-
-
-def positive(value) -> bool:
-    """Whether a parameter's value is a finite number > 0 (``core.checks.positive``; a bool is not)."""
-    return checks.why_not(checks.positive, "value", value) is None
 
 
 BEAM_SHAPE = ("length", "width", "thickness", "youngs_modulus", "density")

@@ -15,7 +15,7 @@ from ...core.moves import PROFILES, MoveSettings
 from ...core.units import fmt_point
 from ...io.config import LIMIT_KEYS, LOOKAHEAD_KEYS, default_params, robot_from_params
 from .. import params
-from ..params import Spec, positive
+from ..params import Spec
 
 RO = {"read_only": True}
 
@@ -183,8 +183,8 @@ def refusal(new: dict) -> str | None:
     if new["profile"] not in PROFILES:
         return f"profile must be one of {', '.join(PROFILES)}, got {new['profile']!r}"
     for name in ("natural_frequency", "rate_hz") + LIMIT_KEYS:
-        if not positive(new[name]):
-            return f"{name} must be a finite number > 0, got {new[name]!r}"
+        if why := checks.why_not(checks.positive, name, new[name]):
+            return why
     if why := checks.why_not(checks.periods, new["periods"]):
         return why
     if new["lookahead_tail_points"] > 0 and new["lookahead_points"] < 1:
