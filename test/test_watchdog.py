@@ -69,12 +69,17 @@ def test_a_hung_stream_process_is_noticed_at_once_and_stop_says_so(probe, tmp_pa
             assert not res.success and "published nothing" in res.message, res.message
         finally:
             os.kill(stream_pid, signal.SIGCONT)
+
         # once it goes on (here beyond max_stall: the move ends held), it is no longer hung
-        assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
-        probe.spin_for(1.5)
+        def ended():
+            st = latest_status(arrays, lambda n: n == "planner: stream")
+            return values_of(st)["streaming"] == "false" and not st.message.startswith("hung")
+
+        assert probe.spin_until(ended, 20), planner.log()[-1500:]
+        probe.spin_for(1.5)  # and stays so
         st = latest_status(arrays, lambda n: n == "planner: stream")
         assert not st.message.startswith("hung"), st.message
-        assert values_of(st)["streaming"] == "false"
+        assert values_of(st)["streaming"] == "false" and "ended at setpoint" in st.message, st.message
     finally:
         probe.destroy_subscription(sub)
         planner.stop()
