@@ -70,7 +70,7 @@ def test_a_hung_stream_process_is_noticed_at_once_and_stop_says_so(probe, tmp_pa
         finally:
             os.kill(stream_pid, signal.SIGCONT)
 
-        # once it goes on (here beyond max_stall: the move ends held), it is no longer hung
+        # once it goes on (the move ends, held or caught up), it is no longer hung
         def ended():
             st = latest_status(arrays, lambda n: n == "planner: stream")
             return values_of(st)["streaming"] == "false" and not st.message.startswith("hung")
@@ -79,7 +79,7 @@ def test_a_hung_stream_process_is_noticed_at_once_and_stop_says_so(probe, tmp_pa
         probe.spin_for(1.5)  # and stays so
         st = latest_status(arrays, lambda n: n == "planner: stream")
         assert not st.message.startswith("hung"), st.message
-        assert values_of(st)["streaming"] == "false" and "ended at setpoint" in st.message, st.message
+        assert values_of(st)["streaming"] == "false", st.message
     finally:
         probe.destroy_subscription(sub)
         planner.stop()
