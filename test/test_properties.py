@@ -1,7 +1,8 @@
 """Properties that hold for every input, searched by hypothesis: the Orthoglide's kinematics invert
 each other over the admissible workspace, the wire formats (FA101 datagrams, Imu and JointTrajectory
-CDR) give back what was written, and the stall guard never jumps, never goes back and ends every move
-on time or says it ended it."""
+CDR) give back what was written, the stall guard never jumps, never goes back and ends every move
+on time or says it ended it, and a drive that follows the stream's look-ahead is on the move at every
+tick whenever a stall is within its horizon."""
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from hypothesis import assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from flexmove_ros.core.deadlines import StallGuard  # noqa: E402
+from flexmove_ros.core.lookahead import LookAhead, held_setpoints, pad  # noqa: E402
 from flexmove_ros.io import fa101  # noqa: E402
 from flexmove_ros.io.config import default_params, robot_from_params  # noqa: E402
 from flexmove_ros.io.imu_cdr import ImuWire  # noqa: E402
@@ -123,3 +125,55 @@ def test_the_stall_guard_never_jumps_and_ends_at_the_goal_or_says_it_ended(max_s
     assert published == sorted(set(published))  # never back, never the same setpoint twice
     if not guard.ended:
         assert published[-1] == n - 1 and worst <= max_stall
+
+
+@PROPS
+@given(
+    st.integers(1, 6),  # dense look-ahead points
+    st.integers(0, 8),  # tail points
+    st.integers(2, 12),  # ticks between them
+    st.integers(2, 160),  # setpoints of the move
+    st.integers(0, 150),  # the tick where the stream stalls
+    st.integers(0, 120),  # how many ticks it stalls
+    st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6),  # the move: a quintic in time
+)
+def test_a_drive_following_the_look_ahead_is_on_the_move_at_every_tick_within_its_horizon(
+    dense, sparse, step, n, stall_at, stall, coeffs
+):
+    """Messages of a quintic move (a degree-5 polynomial, which the drive's quintic reproduces exactly)
+    on one joint, and the clock on another (its position the tick, a line), one per wall tick with a
+    stall and the StallGuard's catch-up: the drive holds the move's setpoint of every tick at that tick
+    exactly when no message had to reach further than the look-ahead's horizon before the next one
+    arrived; otherwise it holds an earlier one for at least a tick."""
+    look, tick_ns = LookAhead(dense, sparse, step), 1000
+    span = n * tick_ns * 1e-9
+    poly = np.polynomial.Polynomial(coeffs)
+
+    def move(t_ns, d):  # the d-th derivative of both joints at t_ns: (len, 2)
+        t_ns = np.asarray(t_ns, dtype=float)
+        clock = [t_ns / tick_ns, np.full_like(t_ns, 1e9 / tick_ns), np.zeros_like(t_ns)][d]
+        return np.stack([poly.deriv(d)(t_ns * 1e-9 / span) / span**d, clock], axis=1)
+
+    guard, messages, walls, ats, i, wall = StallGuard(2, 10**6), [], [], [], 0, 0
+    while i < n:
+        if wall == stall_at:
+            wall += stall
+        at = min(guard.choose(i, wall), n - 1)
+        due = look.ticks(at, n) * tick_ns
+        messages.append((at * tick_ns, due - at * tick_ns, *(move(due, d) for d in range(3))))
+        walls.append(wall)
+        ats.append(at)
+        i, wall = at + 1, wall + 1
+    t, p, v, _ = held_setpoints(np.array(walls) * tick_ns, *pad(messages, m=2))
+    assert np.all(np.diff(t) > 0)
+    # how far each message had to reach: to the tick before the next one arrived (or the move's end)
+    reach = max(min(w - 1, n - 1) - a for w, a in zip(walls[1:] + [n], ats))
+    ticks = np.arange(walls[0], n)
+    held = p[np.searchsorted(t, ticks * tick_ns, side="right") - 1]
+    on_the_move = np.allclose(held[:, 1], ticks, rtol=0, atol=1e-6)
+    assert on_the_move == (reach <= look.horizon), (reach, look.horizon)
+    if on_the_move:
+        scale = 1.0 + np.max(np.abs(coeffs))
+        end = np.minimum(t, (n - 1) * tick_ns)  # after its last setpoint, the move holds its end
+        assert np.allclose(p[:, 0], move(end, 0)[:, 0], rtol=0, atol=1e-9 * scale)
+        assert np.allclose(v[:, 0], move(end, 1)[:, 0], rtol=0, atol=1e-6 * scale / span)
