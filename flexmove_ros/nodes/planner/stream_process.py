@@ -268,19 +268,51 @@ class _Streamer:
             self._out.send(Log("error", "a move arrived while another is streaming; ignored"))
         return not (cmd is _GONE or isinstance(cmd, Quit))
 
-    def stream(self, move: _Move) -> bool:
-        """Publish the move tick by tick; False when told to quit."""
-        # map the move's absolute start time (system clock) onto perf_counter
-        clock = DeadlineClock(
+    def _begin(self, move: _Move) -> DeadlineClock:
+        """Before the first tick: its first messages built, the planner told; the move's absolute
+        start time (system clock) mapped onto perf_counter."""
+        for i in range(min(PREPARE_AHEAD, move.count)):
+            move.ready[i] = self.build(move, i)
+        self._current, self._next_tick = move, 0
+        self._out.send(Started(move.move_id))
+        return DeadlineClock(
             time.perf_counter() + (move.start_ns - time.time_ns()) * 1e-9,
             move.rate_hz,
             wake_spin(move.lookahead.horizon),
         )
+
+    def _end_held(self, move: _Move, i: int, due: int, late: float, log: TickLog) -> int:
+        """Stalled beyond max_stall: the move ends where the robot has been holding, at rest there;
+        returns that setpoint."""
+        held = max(i - 1, 0)
+        self._pub.publish(self.build(move, held, hold=True))
+        log.add(held, late, time.perf_counter())
+        behind_ms = 1e3 * (due - i) / move.rate_hz
+        text = f"the stream fell {behind_ms:.0f} ms behind; the move ends at setpoint {held} of {move.count}, held"
+        self._out.send(Log("error", f"move {move.move_id}: {text}"))
+        return held
+
+    def _started_late(self, move: _Move, skipped: int, late_s: float) -> None:
+        self._out.send(
+            Log(
+                "warn",
+                f"move {move.move_id} started {1e3 * late_s:.0f} ms late: its first {skipped} setpoints were "
+                "skipped; a longer start_delay or realtime_priority gives the stream the time it needs",
+            )
+        )
+
+    def _finish(self, move: _Move, last: int, log: TickLog, slowest: float) -> None:
+        """After the last tick: the planner told how the move went; nothing is streaming."""
+        self._out.send(Ticks(move.move_id, *log.take()))
+        self._out.send(Done(move.move_id, last, list(move.guard.stalls), move.guard.ended, slowest))
+        self._current = None
+        if self._progress is not None:
+            self._progress.value = -1
+
+    def stream(self, move: _Move) -> bool:
+        """Publish the move tick by tick; False when told to quit."""
+        clock = self._begin(move)
         log, out, guard = TickLog(move.count), self._out, move.guard
-        for i in range(min(PREPARE_AHEAD, move.count)):
-            move.ready[i] = self.build(move, i)
-        self._current, self._next_tick = move, 0
-        out.send(Started(move.move_id))
         next_stats = time.perf_counter() + STATS_PERIOD_S
         i, keep_going, slowest = 0, True, 0.0
         wall = 0  # the next wall-clock tick: one setpoint is published per tick
@@ -289,17 +321,7 @@ class _Streamer:
             wall = due + 1
             tick = guard.choose(i, due)  # never a jump: at most max_skip beyond the next unpublished one
             if guard.ended:  # stalled too long: the move ends where the robot has been holding
-                held = max(i - 1, 0)
-                self._pub.publish(self.build(move, held, hold=True))
-                log.add(held, late, time.perf_counter())
-                out.send(
-                    Log(
-                        "error",
-                        f"move {move.move_id}: the stream fell {1e3 * (due - i) / move.rate_hz:.0f}"
-                        f" ms behind; the move ends at setpoint {held} of {move.count}, held",
-                    )
-                )
-                i = held + 1
+                i = self._end_held(move, i, due, late, log) + 1
                 break
             tick = min(tick, move.count - 1)  # however late, the move ends on its last setpoint
             data = move.ready.pop(tick, None) or self.build(move, tick)
@@ -311,14 +333,7 @@ class _Streamer:
             slowest = max(slowest, now - before)
             log.add(tick, late, now)
             if i == 0 and tick > 0 and tick == due:
-                out.send(
-                    Log(
-                        "warn",
-                        f"move {move.move_id} started {1e3 * (now - clock.deadline(0)):.0f} ms "
-                        f"late: its first {tick} setpoints were skipped; a longer start_delay or "
-                        "realtime_priority gives the stream the time it needs",
-                    )
-                )
+                self._started_late(move, tick, now - clock.deadline(0))
             skipped, i = tick - i, tick + 1
             # slack: drop what a late tick skipped, build the next messages, answer the planner
             if skipped:
@@ -331,11 +346,7 @@ class _Streamer:
             if now >= next_stats:
                 out.send(Ticks(move.move_id, *log.take()))
                 next_stats = now + STATS_PERIOD_S
-        out.send(Ticks(move.move_id, *log.take()))
-        out.send(Done(move.move_id, i - 1, list(guard.stalls), guard.ended, slowest))
-        self._current = None
-        if self._progress is not None:
-            self._progress.value = -1
+        self._finish(move, i - 1, log, slowest)
         return keep_going
 
     def serve(self, parent: int) -> None:
