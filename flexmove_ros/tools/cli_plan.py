@@ -222,8 +222,8 @@ def _write_sine_files(args, traj, true_k) -> None:
         plot_profile(
             args.plot,
             t,
-            *prof.sample(t),
-            *relative_motion(prof, t, true_k),
+            prof.sample(t),
+            relative_motion(prof, t, true_k),
             title=f"L = {prof.distance:g} m, k = {prof.natural_frequency:g} rad/s, n = {prof.periods:g}",
         )
         print(f"wrote {args.plot}")
@@ -261,7 +261,6 @@ def _print_other_move(args, move, line, limits, true_k) -> int:
     traj = move.trajectory
     line = (goal - start) / np.linalg.norm(goal - start)
     v, a = traj.velocity @ line, traj.acceleration @ line
-    jerk = np.diff(a) * args.rate_hz
     extra = "".join(
         f", {key} {move.info[key]}" for key in ("worst_residual_mm", "band", "tolerance_mm") if key in move.info
     )
@@ -275,6 +274,26 @@ def _print_other_move(args, move, line, limits, true_k) -> int:
         f"k = {args.frequency:g} rad/s"
     )
     print(f"duration           {traj.t[-1] - traj.t[0]:.6f} s ({traj.t.size} samples at {args.rate_hz:g} Hz)")
+    _print_peaks(traj, v, a, limits, args.rate_hz)
+    left = residual_vibration(a, traj.t, true_k, args.damping)
+    print(
+        f"residual at k_true {left * 1e3:.4g} mm (k_true = {true_k:g} rad/s, damping {args.damping:g}, one linear mode "
+        "of participation 1)"
+    )
+    if args.csv:
+        from ..io.tables import write_columns_csv
+
+        write_columns_csv(args.csv, _columns(traj, {"s": (traj.position - start) @ line, "v": v, "u": a}))
+        print(f"wrote {args.csv}")
+    if args.plot:
+        _plot_other_move(args, traj, move.info["profile"], true_k)
+    return 0
+
+
+def _print_peaks(traj, v, a, limits, rate_hz: float) -> None:
+    """The move's peak velocity, acceleration and jerk along its line against the limits, and each
+    actuator's travel and peaks."""
+    jerk = np.diff(a) * rate_hz
     print(f"peak velocity      {np.max(np.abs(v)):.6g} m/s      (limit {limits.max_velocity:g})")
     print(f"peak acceleration  {np.max(np.abs(a)):.6g} m/s^2    (limit {limits.max_acceleration:g})")
     print(
@@ -287,38 +306,20 @@ def _print_other_move(args, move, line, limits, true_k) -> int:
             f"actuator {name}         travel {traj.joint_position[0, i]:.4f} -> {traj.joint_position[-1, i]:.4f} m, "
             f"peak |v| {vpeak[i]:.4g} m/s, peak |a| {apeak[i]:.4g} m/s^2"
         )
-    left = residual_vibration(a, traj.t, true_k, args.damping)
-    print(
-        f"residual at k_true {left * 1e3:.4g} mm (k_true = {true_k:g} rad/s, damping {args.damping:g}, one linear mode "
-        "of participation 1)"
-    )
-    if args.csv:
-        from ..io.tables import write_columns_csv
 
-        write_columns_csv(args.csv, _columns(traj, {"s": (traj.position - start) @ line, "v": v, "u": a}))
-        print(f"wrote {args.csv}")
-    if args.plot:
-        from ..core.plant import SingleModePlant
-        from .plots import plot_profile
 
-        # the relative motion by the exact discrete plant (the sine's has a closed form), two natural
-        # periods after the move
-        t = np.arange(0.0, traj.profile.duration + 2 * 2 * math.pi / true_k, 1.0 / args.rate_hz)
-        s_, v_, u_ = traj.profile.sample(t)
-        states, tip = SingleModePlant(true_k, args.damping).simulate(u_, 1.0 / args.rate_hz)
-        plot_profile(
-            args.plot,
-            t,
-            s_,
-            v_,
-            u_,
-            states[:, 0],
-            states[:, 1],
-            tip - u_,
-            title=f"L = {traj.profile.distance:g} m, k = {args.frequency:g} rad/s, {move.info['profile']}",
-        )
-        print(f"wrote {args.plot}")
-    return 0
+def _plot_other_move(args, traj, profile: str, true_k: float) -> None:
+    """The paper's figures for the sampled move, its relative motion by the exact discrete plant (the
+    sine's has a closed form), two natural periods after the move."""
+    from ..core.plant import SingleModePlant
+    from .plots import plot_profile
+
+    t = np.arange(0.0, traj.profile.duration + 2 * 2 * math.pi / true_k, 1.0 / args.rate_hz)
+    s_, v_, u_ = traj.profile.sample(t)
+    states, tip = SingleModePlant(true_k, args.damping).simulate(u_, 1.0 / args.rate_hz)
+    title = f"L = {traj.profile.distance:g} m, k = {args.frequency:g} rad/s, {profile}"
+    plot_profile(args.plot, t, (s_, v_, u_), (states[:, 0], states[:, 1], tip - u_), title=title)
+    print(f"wrote {args.plot}")
 
 
 def _columns(traj, along: dict) -> dict:

@@ -14,8 +14,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 
-def plot_profile(path, t, s, v, u, x_r, v_r, a_r, title: str = "") -> None:
-    """Fig. 1 (translational s, v, u) over Fig. 2 (relative x_r, v_r, a_r) of the paper, one PNG."""
+def plot_profile(path, t, translational, relative, title: str = "") -> None:
+    """Fig. 1 (``translational``: s, v, u) over Fig. 2 (``relative``: x_r, v_r, a_r) of the paper, one PNG."""
+    (s, v, u), (x_r, v_r, a_r) = translational, relative
     rows = (
         ("Translational motion", ((s, "s_e [m]"), (v, "v_e [m/s]"), (u, "u_e [m/s²]"))),
         ("Relative motion", ((x_r * 1e3, "x_r [mm]"), (v_r, "v_r [m/s]"), (a_r, "a_r [m/s²]"))),
