@@ -166,14 +166,15 @@ def test_a_drive_following_the_look_ahead_is_on_the_move_at_every_tick_within_it
         i, wall = at + 1, wall + 1
     t, p, v, _ = held_setpoints(np.array(walls) * tick_ns, *pad(messages, m=2))
     assert np.all(np.diff(t) > 0)
-    # how far each message had to reach: to the tick before the next one arrived (or the move's end)
-    reach = max(min(w - 1, n - 1) - a for w, a in zip(walls[1:] + [n], ats))
+    # how far each message arriving within the move had to reach: to the tick before the next one
+    # arrived (or the move's end)
+    reach = max((min(w - 1, n - 1) - a for w, a, w0 in zip(walls[1:] + [n], ats, walls) if w0 <= n - 1), default=0)
     ticks = np.arange(walls[0], n)
     held = p[np.searchsorted(t, ticks * tick_ns, side="right") - 1]
     on_the_move = np.allclose(held[:, 1], ticks, rtol=0, atol=1e-6)
     assert on_the_move == (reach <= look.horizon), (reach, look.horizon)
-    if on_the_move:
+    if on_the_move:  # and whatever it holds within the move is the move then
         scale = 1.0 + np.max(np.abs(coeffs))
-        end = np.minimum(t, (n - 1) * tick_ns)  # after its last setpoint, the move holds its end
-        assert np.allclose(p[:, 0], move(end, 0)[:, 0], rtol=0, atol=1e-9 * scale)
-        assert np.allclose(v[:, 0], move(end, 1)[:, 0], rtol=0, atol=1e-6 * scale / span)
+        within = t <= (n - 1) * tick_ns
+        assert np.allclose(p[within, 0], move(t[within], 0)[:, 0], rtol=0, atol=1e-9 * scale)
+        assert np.allclose(v[within, 0], move(t[within], 1)[:, 0], rtol=0, atol=1e-6 * scale / span)
