@@ -121,10 +121,10 @@ def plan_shaped(
             scale * s,
             shaper,
             k,
-            damping_ratio,
+            zeta=damping_ratio,
         )
 
-    return rigid_on_line(robot, limits, start, goal, make, rate_hz)
+    return rigid_on_line(robot, limits, start, goal, make, rate_hz=rate_hz)
 
 
 def screen(
@@ -211,14 +211,23 @@ def plan_auto(
                 start,
                 goal,
                 natural_frequency,
-                0.0,
-                rate_hz,
+                periods=0.0,
+                rate_hz=rate_hz,
                 max_periods=max(2, int(max_duration * natural_frequency / (2 * math.pi))),
             ).profile.periods
         )
     except PlanningError:  # no sine within the limits and max_duration: the shaped candidates remain
         n_min = None
-    cands = screen(length, limits, natural_frequency, damping_ratio, uncertainty, tolerance_m, n_min, max_duration)
+    cands = screen(
+        length,
+        limits,
+        natural_frequency,
+        damping_ratio,
+        uncertainty,
+        tolerance_m=tolerance_m,
+        n_min=n_min,
+        max_duration=max_duration,
+    )
     for cand in sorted((c for c in cands if c.feasible), key=lambda c: c.duration):
         if isinstance(cand.profile, SineProfile):
             traj = sample_line(robot, start, goal, cand.profile, rate_hz)
@@ -229,7 +238,17 @@ def plan_auto(
         else:
             shaper, scale = cand.profile.name, _scale_of(cand.name)
             try:
-                traj = plan_shaped(robot, limits, start, goal, natural_frequency, shaper, damping_ratio, scale, rate_hz)
+                traj = plan_shaped(
+                    robot,
+                    limits,
+                    start,
+                    goal,
+                    natural_frequency,
+                    shaper=shaper,
+                    damping_ratio=damping_ratio,
+                    scale=scale,
+                    rate_hz=rate_hz,
+                )
             except PlanningError as exc:
                 cand.note = str(exc)
                 continue
@@ -241,7 +260,16 @@ def plan_auto(
                     cand.note = "slowed for the actuator limits, then above the tolerance"
                     continue
         if flex is not None:
-            problem = _beam_problem(traj, start, goal, natural_frequency, damping_ratio, uncertainty, tolerance_m, flex)
+            problem = _beam_problem(
+                traj,
+                start,
+                goal,
+                natural_frequency,
+                damping_ratio,
+                uncertainty=uncertainty,
+                tolerance_m=tolerance_m,
+                flex=flex,
+            )
             if problem is not None:
                 cand.feasible, cand.note = False, problem
                 continue

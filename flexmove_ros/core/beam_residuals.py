@@ -59,5 +59,11 @@ def beam_residuals(
             peak = max(peak, abs(plant.state[0]))
     stress = float(root_stress(beam, peak * mode1.curvature[0]))
     return BeamResiduals(
-        tuple(freqs), tuple(gains), tuple(res), tuple(r * w * w for r, w in zip(res, freqs)), large, peak, stress
+        tuple(freqs),
+        tuple(gains),
+        tuple(res),
+        tuple(r * w * w for r, w in zip(res, freqs)),
+        large,
+        peak_deflection=peak,
+        peak_root_stress=stress,
     )

@@ -39,10 +39,10 @@ def combine(
             float("nan"),
             float("nan"),
             len(good),
-            len(fits),
-            r2,
-            False,
-            f"only {len(good)} of {len(fits)} moves gave a valid fit "
+            total=len(fits),
+            min_r2=r2,
+            trusted=False,
+            reason=f"only {len(good)} of {len(fits)} moves gave a valid fit "
             f"(need {min_valid}): the oscillation was not above the noise",
         )
     k = np.array([f.natural_frequency for f in good])
@@ -55,7 +55,15 @@ def combine(
     elif k_spread > max_k_spread:
         reason = f"the fits disagree: k spreads by {100 * k_spread:.2f} % (more than {100 * max_k_spread:g} %)"
     return CalibrationResult(
-        float(np.mean(k)), float(np.mean(z)), k_spread, z_spread, len(good), len(fits), r2, not reason, reason
+        float(np.mean(k)),
+        float(np.mean(z)),
+        k_spread,
+        z_spread,
+        len(good),
+        total=len(fits),
+        min_r2=r2,
+        trusted=not reason,
+        reason=reason,
     )
 
 

@@ -126,7 +126,7 @@ def held_setpoints(arrived_ns, stamps_ns, offsets_ns, counts, positions, velocit
     # two arrivals in the same ns: the later message still takes effect (strictly increasing times)
     idx = np.arange(t.size)
     t = np.maximum.accumulate(t - idx) + idx
-    return _between(t, events, due, offsets, positions, velocities, accelerations)
+    return _between(t, events, due, offsets, positions, velocities=velocities, accelerations=accelerations)
 
 
 def _between(t, events, due, offsets, positions, velocities, accelerations):

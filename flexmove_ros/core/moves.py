@@ -86,8 +86,8 @@ def _sine(robot, limits, start, goal, s: MoveSettings) -> Move:
         start,
         goal,
         s.natural_frequency,
-        s.periods,
-        s.rate_hz,
+        periods=s.periods,
+        rate_hz=s.rate_hz,
         max_periods=max(2, int(s.max_duration * s.natural_frequency / (2 * math.pi))),
         damping_ratio=s.damping_ratio,
     )
@@ -100,7 +100,17 @@ def _rigid(robot, limits, start, goal, s: MoveSettings) -> Move:
 
 def _shaped(name: str):
     def plan(robot, limits, start, goal, s: MoveSettings) -> Move:
-        traj = plan_shaped(robot, limits, start, goal, s.natural_frequency, name, s.damping_ratio, 1.0, s.rate_hz)
+        traj = plan_shaped(
+            robot,
+            limits,
+            start,
+            goal,
+            s.natural_frequency,
+            shaper=name,
+            damping_ratio=s.damping_ratio,
+            scale=1.0,
+            rate_hz=s.rate_hz,
+        )
         return Move(traj, _info(name, s))
 
     plan.__doc__ = f"A time-optimal rigid move through the {name} input shaper."
@@ -125,10 +135,10 @@ def _optimal(robot, limits, start, goal, s: MoveSettings) -> Move:
         start,
         goal,
         s.natural_frequency,
-        s.damping_ratio,
-        s.frequency_uncertainty,
-        s.residual_tolerance,
-        s.rate_hz,
+        damping_ratio=s.damping_ratio,
+        uncertainty=s.frequency_uncertainty,
+        tolerance_m=s.residual_tolerance,
+        rate_hz=s.rate_hz,
         initial=s.initial_state,
         direction=s.object_axis,
         max_duration=s.max_duration,
@@ -170,10 +180,10 @@ def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
             start,
             goal,
             s.natural_frequency,
-            s.damping_ratio,
-            s.frequency_uncertainty,
-            s.residual_tolerance,
-            s.rate_hz,
+            damping_ratio=s.damping_ratio,
+            uncertainty=s.frequency_uncertainty,
+            tolerance_m=s.residual_tolerance,
+            rate_hz=s.rate_hz,
             max_duration=s.max_duration,
             flex=s.flexibility,
         )

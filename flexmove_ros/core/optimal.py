@@ -418,9 +418,9 @@ def shortest_robust_move(
             v_max,
             a_max,
             j_max,
-            actuator,
-            spec,
-            search,
+            actuator=actuator,
+            spec=spec,
+            knot_s=search,
             initial=initial,
             reverse=reverse,
             flex=flex,
@@ -484,9 +484,9 @@ def shortest_robust_move(
             v_max,
             a_max,
             j_max,
-            actuator,
-            spec,
-            knot_s,
+            actuator=actuator,
+            spec=spec,
+            knot_s=knot_s,
             knots=split * (u.size - 1),
             initial=initial,
             reverse=reverse,
@@ -694,7 +694,7 @@ def search_and_verify(
         # large deflection is simulated on the move's knots while it is being corrected, on its samples
         # when it is judged: the acceleration is linear between knots, so the two differ by the sampling
         knots = (profile.knots, np.arange(profile.knots.size) * profile.h)
-        found = verify(u, traj.t, spec, freqs, flex, initial, knots=knots if on_knots else None)
+        found = verify(u, traj.t, spec, freqs, flex, initial=initial, knots=knots if on_knots else None)
         profile.worst_residual, profile.residuals = found["worst"], found
         return traj, found, knots
 
@@ -800,7 +800,7 @@ def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initia
     model), ``peak_deflection`` (m, large-deflection model; NaN without) and ``worst`` (what the move is
     judged by).  ``knots``: ``(accelerations, times)`` of the move's knots, on which large deflection is
     simulated instead of the samples (``KNOT_SUBSTEPS``)."""
-    linear = float(np.max(mode1_residuals(u, t, freqs, spec.damping_ratio, flex.participation, initial)))
+    linear = float(np.max(mode1_residuals(u, t, freqs, spec.damping_ratio, flex.participation, initial=initial)))
     higher = higher_residuals(u, t, flex, spec.damping_ratio)
     k = spec.natural_frequency
     equivalent = max(higher, default=0.0) / (k * k) * spec.allowed / _higher_allowed(spec)

@@ -135,9 +135,9 @@ class OscillationEstimator:
             float(self.s[1]),
             math.sqrt(max(self.p[0, 0], 0.0)),
             math.sqrt(max(self.p[1, 1], 0.0)),
-            self.consistency,
-            self.k,
-            self.zeta,
+            consistency=self.consistency,
+            natural_frequency=self.k,
+            damping_ratio=self.zeta,
         )
 
 

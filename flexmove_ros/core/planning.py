@@ -114,7 +114,7 @@ def sample_line(robot: Orthoglide, start, goal, profile, rate_hz: float, t0: flo
     start, goal, length = line_of(start, goal)
     d = (goal - start) / length
     end = goal if profile.distance == length else start + profile.distance * d
-    return on_line(robot, profile, rate_hz, start, d, end, t0=t0, goal=goal)
+    return on_line(robot, profile, rate_hz, start, d, end=end, t0=t0, goal=goal)
 
 
 def on_line(robot: Orthoglide, profile, rate_hz: float, origin, d, end, *, t0: float = 0.0, goal=None) -> Trajectory:
@@ -282,7 +282,7 @@ def rigid_on_line(robot, limits, start, goal, make_profile, rate_hz, t0=0.0, att
     the actuator limits hold along the line."""
     scale = 1.0
     for _ in range(attempts):
-        traj = sample_line(robot, start, goal, make_profile(scale), rate_hz, t0)
+        traj = sample_line(robot, start, goal, make_profile(scale), rate_hz, t0=t0)
         violation = check_trajectory(robot, limits, traj)
         if violation is None:
             return traj
@@ -309,7 +309,7 @@ def plan_rigid(robot: Orthoglide, limits: Limits, start, goal, rate_hz: float = 
             length, scale * limits.max_velocity, scale * limits.max_acceleration, scale * limits.max_jerk
         )
 
-    return rigid_on_line(robot, limits, start, goal, make, rate_hz)
+    return rigid_on_line(robot, limits, start, goal, make, rate_hz=rate_hz)
 
 
 def plan_stop(robot: Orthoglide, limits: Limits, traj: Trajectory, index: int) -> Trajectory:
@@ -328,11 +328,11 @@ def plan_stop(robot: Orthoglide, limits: Limits, traj: Trajectory, index: int) -
 
     def make(scale):
         return RigidProfile.stop(
-            s, v, a, scale * limits.max_velocity, scale * limits.max_acceleration, scale * limits.max_jerk
+            s, v, a, scale * limits.max_velocity, scale * limits.max_acceleration, max_jerk=scale * limits.max_jerk
         )
 
     try:
-        return rigid_on_line(robot, limits, traj.start, traj.goal, make, traj.rate_hz, traj.t[index])
+        return rigid_on_line(robot, limits, traj.start, traj.goal, make, rate_hz=traj.rate_hz, t0=traj.t[index])
     except (PlanningError, ValueError):
         return remainder(traj, index)
 

@@ -90,7 +90,7 @@ class SineProfile:
         s = gain * (phase - np.sin(phase))
         v = gain * self.p * (1.0 - np.cos(phase))
         a = gain * self.p**2 * np.sin(phase)
-        return _held(t, self.duration, self.distance, s, v, a)
+        return _held(t, self.duration, self.distance, s, v, a=a)
 
     def jerk(self, t):
         t = np.asarray(t, dtype=float)
@@ -241,7 +241,7 @@ class DampedSineProfile(SineProfile):
                 a = a + c * np.cos(w * tc)
                 v = v + c * np.sin(w * tc) / w
                 s = s + c * (1.0 - np.cos(w * tc)) / (w * w)
-        return _held(t, self.duration, self.distance, s, v, a)
+        return _held(t, self.duration, self.distance, s, v, a=a)
 
     def jerk(self, t):
         t = np.asarray(t, dtype=float)

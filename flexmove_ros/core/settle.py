@@ -49,7 +49,7 @@ def plan_settle(
     )
 
     def sample(profile):  # out along d and back: it ends where it started
-        return on_line(robot, profile, rate_hz, position, d, position)
+        return on_line(robot, profile, rate_hz, position, d, end=position)
 
     return search_and_verify(
         robot,

@@ -88,7 +88,7 @@ class Identification:
         return np.exp(-s * tt) * (a * np.cos(w * tt) + b * np.sin(w * tt))
 
 
-NAN_ID = Identification(float("nan"), float("nan"), float("nan"), float("nan"), float("nan"), False)
+NAN_ID = Identification(float("nan"), float("nan"), float("nan"), float("nan"), float("nan"), valid=False)
 
 
 def spectrum_peak(t, y) -> float:
@@ -149,8 +149,8 @@ def identify_free_oscillation(t, y, min_r2: float = 0.8, min_snr: float = 3.0) -
     valid = bool(r2 >= min_r2 and amplitude >= min_snr * noise and fit.success)
     params = (float(a), float(b), float(s), float(w), float(c), float(t[0]))
     if not valid:
-        return Identification(float("nan"), float("nan"), amplitude, r2, noise, False, params)
-    return Identification(k, zeta, amplitude, r2, noise, True, params)
+        return Identification(float("nan"), float("nan"), amplitude, r2, noise, valid=False, params=params)
+    return Identification(k, zeta, amplitude, r2, noise, valid=True, params=params)
 
 
 @dataclass(frozen=True)

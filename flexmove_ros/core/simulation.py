@@ -201,7 +201,7 @@ class VirtualRig:
             arrived, counts, pos, vel, acc = arrived[ok], counts[ok], pos[ok], vel[ok], acc[ok]
             stamps_ns, offsets_ns = np.asarray(stamps_ns)[ok], np.asarray(offsets_ns)[ok]
         self.late += int(np.count_nonzero(arrived <= self.simulated_until()))
-        t_ns, p, v, a = held_setpoints(arrived, stamps_ns, offsets_ns, counts, pos, vel, acc)
+        t_ns, p, v, a = held_setpoints(arrived, stamps_ns, offsets_ns, counts, pos, velocities=vel, accelerations=acc)
         self._enqueue(t_ns, p, v, a)
         self.received += int(arrived.size)
         return int(arrived.size)

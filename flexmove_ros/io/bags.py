@@ -41,15 +41,15 @@ def _rosbags_qos(q: QosSpec):
 
     zero = QosTime(0, 0)
     return Qos(
-        QosHistory(q.history),
-        q.depth,
-        QosReliability(q.reliability),
-        QosDurability(q.durability),
-        zero,
-        zero,
-        QosLiveliness(q.liveliness),
-        zero,
-        False,
+        history=QosHistory(q.history),
+        depth=q.depth,
+        reliability=QosReliability(q.reliability),
+        durability=QosDurability(q.durability),
+        deadline=zero,
+        lifespan=zero,
+        liveliness=QosLiveliness(q.liveliness),
+        liveliness_lease_duration=zero,
+        avoid_ros_namespace_conventions=False,
     )
 
 

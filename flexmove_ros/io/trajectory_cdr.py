@@ -181,8 +181,10 @@ class SetpointWire:
             m, n = self.m, len(ticks)
             zeros = np.zeros((n, m))
             offsets = np.round(np.asarray(ticks, dtype=float) * (NS / self.rate_hz)).astype(np.int64)
-            raw = encode(0, self.names, offsets, zeros, zeros, zeros, self.frame_id)
-            head = len(encode(0, self.names, [], np.zeros((0, m)), zeros[:0], zeros[:0], self.frame_id))
+            raw = encode(0, self.names, offsets, zeros, zeros, accelerations=zeros, frame_id=self.frame_id)
+            head = len(
+                encode(0, self.names, [], np.zeros((0, m)), zeros[:0], accelerations=zeros[:0], frame_id=self.frame_id)
+            )
             first = _point_dtype(m, padded=(head - 4) % 8 == 0)
             t = self._templates[ticks] = (raw, head, first, _point_dtype(m, padded=False))
         return t
@@ -278,7 +280,12 @@ def _uniform(joined: bytes, count: int, dtype: np.dtype, names: tuple) -> Setpoi
 
     offsets = column("sec") * NS + column("nsec")
     return Setpoints(
-        names, arr["sec"].astype(np.int64) * NS + arr["nsec"], offsets, column("p", 1), column("v", 1), column("a", 1)
+        names,
+        arr["sec"].astype(np.int64) * NS + arr["nsec"],
+        offsets,
+        column("p", 1),
+        column("v", 1),
+        accelerations=column("a", 1),
     )
 
 
@@ -350,7 +357,7 @@ def _general(data: bytes, names: tuple) -> Setpoints:
         np.array([[p.time_from_start_ns for p in msg.points]], dtype=np.int64).reshape(1, -1),
         pos,
         field([p.velocities for p in msg.points], "velocities"),
-        field([p.accelerations for p in msg.points], "accelerations"),
+        accelerations=field([p.accelerations for p in msg.points], "accelerations"),
     )
 
 
@@ -358,4 +365,6 @@ def encode_move(start_ns: int, joint_names, traj) -> bytes:
     """A sampled move (``core.planning.Trajectory``) as a serialized JointTrajectory from ``start_ns``:
     one point per sample, the actuators' positions, velocities and accelerations."""
     offsets = np.round((np.asarray(traj.t, dtype=float) - traj.t[0]) * NS).astype(np.int64)
-    return encode(start_ns, joint_names, offsets, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    return encode(
+        start_ns, joint_names, offsets, traj.joint_position, traj.joint_velocity, accelerations=traj.joint_acceleration
+    )

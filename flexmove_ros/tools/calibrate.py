@@ -175,7 +175,7 @@ class _Calibration:
         result = None
         if math.isfinite(fs):
             filt = StreamingFilter(butter_lowpass(4, min(20.0, 0.45 * fs), fs)).process(alla)
-            result = post_move.evaluate(allt, filt, w_from, w_to, fs, k_move, min_r2=self.s.min_r2)
+            result = post_move.evaluate(allt, filt, w_from, w_to, fs, natural_frequency=k_move, min_r2=self.s.min_r2)
         if result is None or result.metrics is None:
             self.say(f"  move {i + 1}: " + (result.problem if result else "no accelerometer samples in the window"))
             return NAN_ID

@@ -63,7 +63,7 @@ def cmd_send_fa101(args) -> int:
         )
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     t0 = time.time_ns() + 50_000_000
-    n = fa101.send_stream(sock, (args.host, args.port), t0, period_ns, volts, args.samples_per_datagram)
+    n = fa101.send_stream(sock, (args.host, args.port), t0, period_ns, volts, per_datagram=args.samples_per_datagram)
     print(
         f"sent {len(volts)} samples in {n} datagrams to {args.host}:{args.port} "
         f"({1e9 / period_ns:g} Hz, {args.samples_per_datagram} per datagram)"

@@ -138,7 +138,12 @@ def _setup(args):
 
         beam = CantileverBeam(tip_mass=args.tip_mass)
         flex = beam_flexibility(
-            beam, args.beam_modes, not args.linear, 2 * math.pi * args.bound_below_hz, args.frequency, args.damping
+            beam,
+            args.beam_modes,
+            not args.linear,
+            2 * math.pi * args.bound_below_hz,
+            args.frequency,
+            damping_ratio=args.damping,
         )
     settings = MoveSettings(
         natural_frequency=args.frequency,
@@ -159,7 +164,7 @@ def cmd_plan(args) -> int:
 
     robot, limits, start, goal, beam, settings = _setup(args)
     try:
-        move = plan_move(robot, limits, start, goal, args.profile, settings)
+        move = plan_move(robot, limits, start, goal, args.profile, settings=settings)
     except PlanningError as exc:
         print(f"flexmove plan: error: {exc}", file=sys.stderr)
         return 2 if isinstance(exc, TooMuchWork) else 1
@@ -234,7 +239,15 @@ def _print_beam(traj, line, beam, args) -> None:
     from ..core.beam_residuals import beam_residuals
 
     true_k = args.true_frequency or args.frequency
-    r = beam_residuals(traj.acceleration @ line, traj.t, beam, args.beam_modes, args.damping, true_k, not args.linear)
+    r = beam_residuals(
+        traj.acceleration @ line,
+        traj.t,
+        beam,
+        args.beam_modes,
+        args.damping,
+        natural_frequency=true_k,
+        large_deflection=not args.linear,
+    )
     print(
         f"beam               the paper's steel beam, tip mass {args.tip_mass:g} kg, {args.beam_modes} modes "
         f"(mode 1 at k_true = {true_k:g} rad/s)"

@@ -186,7 +186,7 @@ def plan_cases(masses, k_error: float, profiles, distance: float, tune_moves: in
         k_plant = CantileverBeam(tip_mass=m).natural_frequency
         k_plan = k_plant * (1.0 + k_error)
         try:
-            n = plan_move(robot, limits, a, b, "sine", MoveSettings(k_plan)).trajectory.profile.periods
+            n = plan_move(robot, limits, a, b, "sine", settings=MoveSettings(k_plan)).trajectory.profile.periods
         except PlanningError as exc:
             raise DemoError(f"mass {m} kg: {exc}") from None
         if tune_moves:

@@ -35,7 +35,7 @@ def run(out=None, noise: float = 0.002, report: bool = True, quiet: bool = False
     from ..nodes import qos
 
     out, nodes, node, statuses = open_session(
-        out, "ringing-%Y%m%d-%H%M%S", "flexmove_demo_ringing", DISTANCE, ZETA, noise
+        out, "ringing-%Y%m%d-%H%M%S", "flexmove_demo_ringing", DISTANCE, ZETA, noise=noise
     )
     t_start = time.monotonic()
     records: dict[str, dict] = {}

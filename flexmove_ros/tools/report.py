@@ -202,7 +202,7 @@ def analyse(
     if not math.isfinite(fs) or cutoff_hz >= fs / 2:
         raise BagError(f"the accel samples ({t_ns.size}, {fs:.4g} Hz) are too few or too slow to analyse")
     causal = StreamingFilter(butter_lowpass(order, cutoff_hz, fs)).process(a)  # as the monitor filtered them
-    signal = _Signal(t_ns, a, causal, fs, order, cutoff_hz)
+    signal = _Signal(t_ns, a, causal, fs, order, cutoff_hz=cutoff_hz)
     nexts = [mv.start_ns for mv in session.moves[1:]] + [None]
     return [
         _analyse_move(i, mv, robot, signal, k=_move_k(mv, fallback_k), window_periods=window_periods, until_ns=until)
@@ -260,7 +260,9 @@ def _analyse_move(
         problem = f"the recording ends {(w1 - sig.t_ns[-1]) * 1e-9:.3g} s before its window ({window:.3g} s) does"
         metrics = None
     else:  # mode 1 alone, as the monitor reads it by default
-        metrics = post_move.evaluate(sig.t_ns, sig.causal, w0, w1, sig.fs, k, mode1_ratio=post_move.MODE1_RATIO).metrics
+        metrics = post_move.evaluate(
+            sig.t_ns, sig.causal, w0, w1, sig.fs, natural_frequency=k, mode1_ratio=post_move.MODE1_RATIO
+        ).metrics
     p, pd, pdd = platform_motion(robot, mv.rho, mv.rho_dot, mv.rho_ddot)
     d = p[-1] - p[0]
     d = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else np.array([1.0, 0.0, 0.0])

@@ -364,7 +364,7 @@ class MonitorNode(Node):
             t_from,
             t_to,
             self._fs or float("nan"),
-            k,
+            natural_frequency=k,
             min_r2=self.get_parameter("min_fit_quality").value,
             mode1_ratio=self.get_parameter("mode1_ratio").value,
         )

@@ -197,7 +197,12 @@ class PlannerNode(Node):
         def attempt(margin_s):
             start_ns, state, axis, note = self._ringing.initial_for(profile, self._p("start_delay"), k, zeta, margin_s)
             move = plan_move(
-                self._robot, self._limits(), current, goal, profile, planner_params.move_settings(self._p, state, axis)
+                self._robot,
+                self._limits(),
+                current,
+                goal,
+                profile,
+                settings=planner_params.move_settings(self._p, state, axis),
             )
             if start_ns is not None:  # from the object's predicted swing: ready before that start
                 self._ringing.in_time(start_ns)
@@ -252,7 +257,7 @@ class PlannerNode(Node):
             plan.info,
             self._p("max_skip"),
             self._p("max_stall"),
-            lookahead_from_params(params.values(self, LOOKAHEAD_KEYS)),
+            lookahead=lookahead_from_params(params.values(self, LOOKAHEAD_KEYS)),
             stop_with=(self._robot, self._limits()),
         )
         self._publish_later(plan)
@@ -329,10 +334,10 @@ class PlannerNode(Node):
                     lambda: self._where.start_of(None, time.monotonic()),
                     self._p("natural_frequency"),
                     self._p("damping_ratio"),
-                    self._p("residual_tolerance_mm") * 1e-3,
-                    self._p("start_delay"),
-                    self._p("rate_hz"),
-                    margin_s,
+                    tolerance_m=self._p("residual_tolerance_mm") * 1e-3,
+                    start_delay=self._p("start_delay"),
+                    rate_hz=self._p("rate_hz"),
+                    margin_s=margin_s,
                     max_duration=self._p("max_duration"),
                     uncertainty=self._p("settle.frequency_uncertainty"),
                 )

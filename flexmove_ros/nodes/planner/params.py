@@ -213,7 +213,7 @@ def _beam(length, width, thickness, youngs_modulus, density, tip_mass, tip_inert
 def _flexibility(beam_values: tuple, modes: int, large: bool, bound_below_hz: float, k: float, zeta: float):
     from ...core.optimal import beam_flexibility
 
-    return beam_flexibility(_beam(*beam_values), modes, large, 2 * math.pi * bound_below_hz, k, zeta)
+    return beam_flexibility(_beam(*beam_values), modes, large, 2 * math.pi * bound_below_hz, k, damping_ratio=zeta)
 
 
 def declare(node) -> None:
@@ -263,7 +263,7 @@ def move_settings(value, initial_state=None, object_axis=None) -> MoveSettings:
             bool(value("beam.large_deflection")),
             float(value("beam.bound_below_hz")),
             float(value("natural_frequency")),
-            float(value("damping_ratio")),
+            zeta=float(value("damping_ratio")),
         )
     deflection, stress = value("beam.max_deflection_mm"), value("beam.max_stress_mpa")
     return MoveSettings(

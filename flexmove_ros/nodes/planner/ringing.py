@@ -106,7 +106,16 @@ class RingingStart:
             )
         if not std * 1e3 <= self._p("cancel.max_std_mm"):
             return None, f"the estimate's uncertainty {std * 1e3:.3g} mm is above cancel.max_std_mm", 0.0
-        est = Estimate(stamp * 1e-9, x, v, std, math.nan, 1.0, natural_frequency, damping_ratio)
+        est = Estimate(
+            stamp * 1e-9,
+            x,
+            v,
+            std,
+            math.nan,
+            consistency=1.0,
+            natural_frequency=natural_frequency,
+            damping_ratio=damping_ratio,
+        )
         if est.amplitude * 1e3 < self._p("cancel.min_amplitude_mm"):
             return None, f"the object is at rest (±{est.amplitude * 1e3:.3g} mm)", est.amplitude
         axis = np.zeros(3)
@@ -190,9 +199,9 @@ class RingingStart:
             position,
             axis,
             natural_frequency,
-            damping_ratio,
-            state,
-            tolerance_m,
+            damping_ratio=damping_ratio,
+            initial=state,
+            tolerance_m=tolerance_m,
             uncertainty=uncertainty,
             rate_hz=rate_hz,
             max_duration=max_duration,

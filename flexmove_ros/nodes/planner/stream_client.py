@@ -242,11 +242,11 @@ class StreamProcess:
                 traj.rate_hz,
                 traj.joint_position,
                 traj.joint_velocity,
-                traj.joint_acceleration,
-                self.max_skip,
-                round(self.max_stall * traj.rate_hz),
-                self.lookahead,
-                None if stop_with is None else (*stop_with, replace(traj, profile=None)),
+                accelerations=traj.joint_acceleration,
+                max_skip=self.max_skip,
+                max_stall_ticks=round(self.max_stall * traj.rate_hz),
+                lookahead=self.lookahead,
+                stop_with=None if stop_with is None else (*stop_with, replace(traj, profile=None)),
             )
         )
         return self.active
@@ -277,7 +277,7 @@ class StreamProcess:
         if hung is not None:
             return False, f"{hung}; no stop can be streamed until it goes on", None
         return await stop_move(
-            active, robot, limits, lead_s, self.replace_tail, lambda: self.active is active, attempts=attempts
+            active, robot, limits, lead_s, self.replace_tail, streaming=lambda: self.active is active, attempts=attempts
         )
 
     def drain(self) -> None:

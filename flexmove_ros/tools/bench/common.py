@@ -83,13 +83,15 @@ def send_measured(port: int, rate: float, seconds: float, warmup_s: float = 1.5)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         n_w = round(warmup_s * rate)
-        seq = fa101.send_stream(sock, ("127.0.0.1", port), time.time_ns() + 50_000_000, period_ns, np.zeros(n_w), per)
+        seq = fa101.send_stream(
+            sock, ("127.0.0.1", port), time.time_ns() + 50_000_000, period_ns, np.zeros(n_w), per_datagram=per
+        )
         time.sleep(1.0)
         n = round(seconds * rate)
         t = np.arange(n) * period_ns * 1e-9
         volts = SensorModel().to_volts(0.3 * np.sin(2 * np.pi * 0.9 * t))
         t0 = time.time_ns() + 100_000_000
-        fa101.send_stream(sock, ("127.0.0.1", port), t0, period_ns, volts, per, sequence=seq)
+        fa101.send_stream(sock, ("127.0.0.1", port), t0, period_ns, volts, per_datagram=per, sequence=seq)
     finally:
         sock.close()
     return t0, t0 + n * period_ns, n

@@ -160,7 +160,12 @@ def _bench_trajectory_encoding() -> tuple[float, float]:
 
     d = default_params("planner", ("orthoglide.yaml", "planner.yaml"))
     traj = plan_move(
-        robot_from_params(d), limits_from_params(d), [-0.205, 0.0, 0.0], list(PLAN_GOAL), "sine", MoveSettings(5.78)
+        robot_from_params(d),
+        limits_from_params(d),
+        [-0.205, 0.0, 0.0],
+        list(PLAN_GOAL),
+        "sine",
+        settings=MoveSettings(5.78),
     ).trajectory
     names = list(d["joint_names"])
     ours, theirs = [], []
@@ -172,13 +177,13 @@ def _bench_trajectory_encoding() -> tuple[float, float]:
             convert.stamps_ns(0, traj.t, traj.t[0]),
             traj.joint_position,
             traj.joint_velocity,
-            traj.joint_acceleration,
+            accelerations=traj.joint_acceleration,
         )
         ours.append(time.perf_counter() - t)
         t = time.perf_counter()
         serialize_message(
             convert.joint_trajectory_message(
-                names, 0, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration
+                names, 0, traj.t, traj.joint_position, traj.joint_velocity, accelerations=traj.joint_acceleration
             )
         )
         theirs.append(time.perf_counter() - t)

@@ -26,7 +26,16 @@ def bench_profiles(cases, uncertainty: float, tolerance_mm: float, damping: floa
         print(f"\nL = {distance:g} m, k = {k:g} rad/s ({k / (2 * np.pi):.3f} Hz)")
         t0 = time.perf_counter()
         try:
-            choice = plan_auto(robot, limits, start, goal, k, damping, uncertainty, tolerance_mm * 1e-3)
+            choice = plan_auto(
+                robot,
+                limits,
+                start,
+                goal,
+                k,
+                damping_ratio=damping,
+                uncertainty=uncertainty,
+                tolerance_m=tolerance_mm * 1e-3,
+            )
         except PlanningError as exc:
             print(f"  auto refuses: {exc}")
             continue
@@ -51,7 +60,18 @@ def bench_profiles(cases, uncertainty: float, tolerance_mm: float, damping: floa
             f"{sine.name if sine else 'none'} {sine.duration if sine else float('nan'):.3f} s; "
             f"ratio auto / sine = {ratio:.3f} (target <= 0.5 for the paper's case); chosen in {elapsed * 1e3:.0f} ms"
         )
-        _bench_optimal(robot, limits, start, goal, k, damping, uncertainty, tolerance_mm, choice, sine)
+        _bench_optimal(
+            robot,
+            limits,
+            start,
+            goal,
+            k,
+            damping=damping,
+            uncertainty=uncertainty,
+            tolerance_mm=tolerance_mm,
+            choice=choice,
+            sine=sine,
+        )
     return 0
 
 
@@ -70,7 +90,7 @@ def _bench_optimal(
     try:
         for _ in range(repeats + 1):
             t0 = time.perf_counter()
-            traj = plan_move(robot, limits, start, goal, "optimal", settings).trajectory
+            traj = plan_move(robot, limits, start, goal, "optimal", settings=settings).trajectory
             times.append(time.perf_counter() - t0)
     except PlanningError as exc:
         print(f"  optimal refuses: {exc}")
