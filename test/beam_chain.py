@@ -57,9 +57,9 @@ class Chain:
         th, om = y[:n], y[n:]
         return self.l * np.sum(np.sin(th), axis=0), self.l * np.sum(np.cos(th) * om, axis=0)
 
-    def run(self, t, u, t_end, state=None, max_step=2e-3):
+    def run(self, t, u, t_end, state=None, max_step=2e-3, rtol=1e-10):
         """From ``state`` (None: at rest) under the base acceleration ``u`` sampled at ``t`` (linear
-        between samples, 0 after), up to ``t_end``."""
+        between samples, 0 after), up to ``t_end``; ``rtol`` the integrator's (``atol`` 1 % of it)."""
 
         def u_of_t(s):
             return np.interp(s, t, u, right=0.0)
@@ -71,8 +71,8 @@ class Chain:
             y0,
             args=(u_of_t,),
             method="DOP853",
-            rtol=1e-10,
-            atol=1e-12,
+            rtol=rtol,
+            atol=rtol * 1e-2,
             max_step=max_step,
             dense_output=True,
         )

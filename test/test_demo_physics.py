@@ -29,8 +29,9 @@ def test_physics_column_is_the_damped_modes_free_swing_over_the_window(periods, 
 
 @pytest.mark.parametrize("periods, rel", [(2.5, 0.03)])
 def test_physics_column_of_the_beam_rig_against_the_nonlinear_chain(periods, rel):
-    """On the beam rig the column is mode 1 at large deflection: checked against the independent 8-link
-    chain (test/beam_chain.py) over the window (its modes 2.. are there too, a few um at the tip)."""
+    """On the beam rig the column is mode 1 at large deflection: checked against the independent 6-link
+    chain (test/beam_chain.py) over the window (its modes 2.. are there too, a few um at the tip).  Six
+    links at rtol 1e-8 give the 8-link chain's swing at rtol 1e-10 to 2e-4, in a fifth of the time."""
     from beam_chain import matched
 
     from flexmove_ros.core.beam import CantileverBeam
@@ -40,9 +41,9 @@ def test_physics_column_of_the_beam_rig_against_the_nonlinear_chain(periods, rel
     k, zeta, window_periods = beam.natural_frequency, 0.005, 3.0
     profile = SineProfile(0.41, k, periods)
     t = np.linspace(0.0, profile.duration, 4001)
-    chain = matched(beam, 8, zeta)
+    chain = matched(beam, 6, zeta)
     t_end = profile.duration + window_periods * 2 * math.pi / k
-    sol = chain.run(t, profile.sample(t)[2], t_end)
+    sol = chain.run(t, profile.sample(t)[2], t_end, rtol=1e-8)
     tip, _ = chain.tip(sol.sol(np.linspace(profile.duration, t_end, 6001)))
     expected = 0.5 * (tip.max() - tip.min()) * 1e3
     got = physics_mm(0.41, k, periods, k, zeta, window_periods, beam)
