@@ -23,7 +23,7 @@ import numpy as np
 from .checks import positive
 from .plant import SingleModePlant
 from .residual import free_amplitude, free_state
-from .units import NS
+from .units import stamps_ns
 
 CONSISTENCY_SAMPLES = 256  # the innovations the consistency is the mean of
 
@@ -152,7 +152,7 @@ class KnownInput:
 
     def add(self, start_ns: int, t, u) -> None:
         t = np.asarray(t, dtype=float)
-        self._moves[int(start_ns)] = (int(start_ns) + np.round(t * NS).astype(np.int64), np.asarray(u, dtype=float))
+        self._moves[int(start_ns)] = (stamps_ns(start_ns, t), np.asarray(u, dtype=float))
         while len(self._moves) > self._keep:
             del self._moves[min(self._moves)]
 

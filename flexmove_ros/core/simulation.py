@@ -30,7 +30,7 @@ from .orthoglide import Orthoglide
 from .plant import BeamPlant, SingleModePlant
 from .sensor import SensorModel
 from .servo import ServoAxes
-from .units import NS
+from .units import stamps_ns
 
 DEFAULT_SERVO_BANDWIDTH_HZ = 50.0
 
@@ -228,7 +228,7 @@ class VirtualRig:
     def add_move(self, start_ns: int, t, rho, rho_dot, rho_ddot) -> int:
         """A whole planned move as setpoints at ``start_ns + t`` (t in s); a move republished with
         the same start (after a stop) replaces what is left of it."""
-        t_ns = int(start_ns) + np.round(np.asarray(t, dtype=float) * NS).astype(np.int64)
+        t_ns = stamps_ns(start_ns, t)
         ahead = t_ns > self.simulated_until()  # what has been simulated already happened as planned
         if not np.any(ahead):
             return 0

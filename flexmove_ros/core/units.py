@@ -7,6 +7,12 @@ NS = 1_000_000_000  # ns in a second: times are int ns on the system clock, dura
 AXES = {"x": 0, "y": 1, "z": 2}  # an axis name -> its index in a position (x, y, z)
 
 
+def stamps_ns(start_ns: int, t, t0: float = 0.0) -> np.ndarray:
+    """Absolute times (ns, int64) of samples at times ``t`` (s) of a move whose time ``t0`` is
+    ``start_ns``: the one rule from seconds to ns for a vector of times."""
+    return int(start_ns) + np.round((np.asarray(t, dtype=float) - t0) * NS).astype(np.int64)
+
+
 def stamp_ns(stamp) -> int:
     """Nanoseconds of a builtin_interfaces Time or Duration (anything with ``sec`` and ``nanosec``)."""
     return int(stamp.sec) * NS + int(stamp.nanosec)

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.units import NS
+from ..core.units import NS, stamps_ns
 
 
 class TrajectoryDecodeError(ValueError):
@@ -364,7 +364,7 @@ def _general(data: bytes, names: tuple) -> Setpoints:
 def encode_move(start_ns: int, joint_names, traj) -> bytes:
     """A sampled move (``core.planning.Trajectory``) as a serialized JointTrajectory from ``start_ns``:
     one point per sample, the actuators' positions, velocities and accelerations."""
-    offsets = np.round((np.asarray(traj.t, dtype=float) - traj.t[0]) * NS).astype(np.int64)
+    offsets = stamps_ns(0, traj.t, traj.t[0])
     return encode(
         start_ns, joint_names, offsets, traj.joint_position, traj.joint_velocity, accelerations=traj.joint_acceleration
     )

@@ -11,7 +11,7 @@ from nav_msgs.msg import Path
 from std_msgs.msg import Header
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..core.units import NS, stamp_ns
+from ..core.units import NS, stamp_ns, stamps_ns
 
 
 def stamp(ns: int) -> Time:
@@ -46,11 +46,6 @@ def _fast(cls):
 _point, _quat, _pose = _fast(Point), _fast(Quaternion), _fast(Pose)
 _time, _header, _pose_stamped = _fast(Time), _fast(Header), _fast(PoseStamped)
 _duration, _jt_point = _fast(Duration), _fast(JointTrajectoryPoint)
-
-
-def stamps_ns(start_ns: int, t, t0: float) -> np.ndarray:
-    """Absolute stamps (ns, int64) of samples at times ``t`` of a move whose time ``t0`` is ``start_ns``."""
-    return int(start_ns) + np.round((np.asarray(t, dtype=float) - t0) * NS).astype(np.int64)
 
 
 def path_message(frame_id: str, stamp_ns: int, stamps, positions) -> Path:

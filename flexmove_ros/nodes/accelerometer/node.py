@@ -17,7 +17,7 @@ from trajectory_msgs.msg import JointTrajectory
 from ...core.lookahead import NEVER
 from ...core.simulation import VirtualRig
 from ...core.timecheck import plausible, why_not
-from ...core.units import AXES, NS, axis_name
+from ...core.units import AXES, NS, axis_name, stamps_ns
 from ...core.watermark import Watermark
 from ...io import diagnostics as names
 from ...io import fa101, trajectory_cdr
@@ -522,7 +522,7 @@ class AccelerometerNode(Node):
 
     def _csv_loop(self) -> None:
         t, volts = self._csv
-        rel_ns = np.round((t - t[0]) * NS).astype(np.int64)
+        rel_ns = stamps_ns(0, t, t[0])
         # a replay nobody hears is lost: start it when the first subscriber is there
         while self._pub.get_subscription_count() == 0 and not self._stop.wait(0.05):
             pass
