@@ -60,12 +60,9 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
             client = probe.create_client(SetParameters, f"/{name}/set_parameters")
             assert client.wait_for_service(30), nodes[name].log()
             probe.destroy_client(client)
-        # the recorder subscribes to a topic when its discovery timer sees it: a move sent before
-        # then is recorded only from that point on
-        assert probe.spin_until(lambda: "recording /joint_trajectory" in nodes["recorder"].log(), 30), nodes[
-            "recorder"
-        ].log()
-        wait_planner_sees(probe, 0, stream=2)  # the simulated robot and the recorder
+        # the recorder subscribes to a topic when its discovery timer sees it (a move sent before then
+        # is recorded only from that point on): the stream's subscribers are the simulated robot and it
+        wait_planner_sees(probe, 0, stream=2)
         resp = _plan(probe, 0.1)  # the planner is mid-move while it is sent the request
         for name in nodes:
             res = probe.call(SetParameters, f"/{name}/set_parameters", _malformed("rate_hz"), timeout=10)

@@ -62,9 +62,12 @@ def _udp_accelerometer(probe, tmp_path):
         log_path=tmp_path / "accel.log",
     )
     got = probe.record_raw(Imu, "/accel", qos.KHZ)
+    # its diagnostics start once its UDP socket is bound
+    arrays, sub = _diags(probe)
     assert probe.spin_until(
-        lambda: "accelerometer ready" in accel.log() and probe.count_publishers("/accel") >= 1, 60
+        lambda: latest(arrays, SAMPLES) is not None and probe.count_publishers("/accel") >= 1, 60
     ), accel.log()
+    probe.destroy_subscription(sub)
     probe.spin_for(1.5)  # the graph shows the publisher a little before it has matched this subscription
     return accel, port, got
 
