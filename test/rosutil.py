@@ -33,6 +33,30 @@ def isolate() -> int:
     return domain
 
 
+@contextlib.contextmanager
+def rclpy_here():
+    """rclpy in this process, on a domain of its own (``isolate``), shut down at the end."""
+    isolate()
+    rclpy.init()
+    try:
+        yield
+    finally:
+        rclpy.shutdown()
+
+
+@contextlib.contextmanager
+def node_here(cls):
+    """A node of ``cls`` with its defaults in this process (inside ``rclpy_here``), closed and
+    destroyed at the end."""
+    node = cls()
+    try:
+        yield node
+    finally:
+        if hasattr(node, "close"):
+            node.close()
+        node.destroy_node()
+
+
 _STARTED: list = []  # every NodeProcess of this test run, for stop_all()
 
 

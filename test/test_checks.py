@@ -77,20 +77,10 @@ def test_every_edge_offers_the_same_k_range():
 
 def _monitor_k_range():
     """The range the monitor's natural_frequency descriptor offers, from a monitor started here."""
-    import rclpy
-    from rosutil import isolate
+    from rosutil import node_here, rclpy_here
 
     from flexmove_ros.nodes.monitor.node import MonitorNode
 
-    isolate()
-    rclpy.init()
-    try:
-        node = MonitorNode()
-        try:
-            (r,) = node.describe_parameter("natural_frequency").floating_point_range
-            return r.from_value, r.to_value
-        finally:
-            node.close()
-            node.destroy_node()
-    finally:
-        rclpy.shutdown()
+    with rclpy_here(), node_here(MonitorNode) as node:
+        (r,) = node.describe_parameter("natural_frequency").floating_point_range
+        return r.from_value, r.to_value

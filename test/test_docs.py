@@ -77,32 +77,23 @@ ROS_TYPES = {bool: "bool", int: "int", float: "double", str: "string"}
 def _declared():
     """``{node: {name: value}}`` of every parameter each node declares, from a node started here
     with its defaults (the simulated accelerometer, the monitor, the recorder writing nowhere)."""
-    import rclpy
-    from rosutil import isolate
+    from rosutil import node_here, rclpy_here
 
     from flexmove_ros.nodes.accelerometer.node import AccelerometerNode
     from flexmove_ros.nodes.monitor.node import MonitorNode
     from flexmove_ros.nodes.planner.node import PlannerNode
     from flexmove_ros.nodes.recorder import RecorderNode
 
-    isolate()
-    rclpy.init()
     out = {}
-    try:
+    with rclpy_here():
         for name, cls in (
             ("planner", PlannerNode),
             ("accelerometer", AccelerometerNode),
             ("monitor", MonitorNode),
             ("recorder", RecorderNode),
         ):
-            node = cls()
-            try:
+            with node_here(cls) as node:
                 out[name] = {p: v.value for p, v in node._parameters.items() if p not in RCLPY_OWN}
-            finally:
-                node.close()
-                node.destroy_node()
-    finally:
-        rclpy.shutdown()
     return out
 
 
