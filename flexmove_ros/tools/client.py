@@ -6,6 +6,7 @@ import os
 import random
 import sys
 import time
+from dataclasses import dataclass
 
 from ..core.units import stamp_ns
 
@@ -82,10 +83,75 @@ class ClientError(RuntimeError):
     """A node that does not answer, or refuses what it is asked."""
 
 
+@dataclass(frozen=True)
+class Seen:
+    """One diagnostics status as a tool saw it: its level, message, values and the array's stamp (ns)."""
+
+    level: int
+    message: str
+    values: dict
+    stamp_ns: int
+
+
+class Watcher:
+    """What the nodes say of themselves, as every tool reads it: one subscription to ``/diagnostics``
+    keeping each status's newest ``Seen`` by name, and, with ``records``, one to ``planned_move``
+    keeping each move's record (``io.move_info.MoveInfo``) by name.  ``on_status(hook)`` has
+    ``hook(name, seen)`` called for every status as it arrives (a consumer that keeps more than the
+    newest)."""
+
+    def __init__(self, node, records: bool = False, depth: int = 50):
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+        from ..nodes import qos
+
+        self.seen: dict[str, Seen] = {}
+        self.moves: dict = {}
+        self._hooks: list = []
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, depth)
+        if records:
+            node.create_subscription(DiagnosticStatus, "planned_move", self._on_record, qos.RECORDS)
+
+    def on_status(self, hook) -> None:
+        self._hooks.append(hook)
+
+    def status(self, part: str, since_ns: int | None = None) -> Seen | None:
+        """The newest status that is a ``part`` status (``io.diagnostics``), stamped at or after
+        ``since_ns`` if given; None if there is none."""
+        from ..io.diagnostics import is_part
+
+        got = [s for name, s in self.seen.items() if is_part(name, part)]
+        got = [s for s in got if since_ns is None or s.stamp_ns >= since_ns]
+        return max(got, key=lambda s: s.stamp_ns, default=None)
+
+    def values(self, part: str) -> dict:
+        """The newest ``part`` status's values ({} before any)."""
+        seen = self.status(part)
+        return {} if seen is None else seen.values
+
+    def _on_diag(self, arr) -> None:
+        from ..io.move_info import level_of, values_of
+
+        stamp = stamp_ns(arr.header.stamp)
+        for st in arr.status:
+            seen = self.seen[st.name] = Seen(level_of(st.level), st.message, values_of(st), stamp)
+            for hook in self._hooks:
+                hook(st.name, seen)
+
+    def _on_record(self, st) -> None:
+        from ..io.move_info import MoveInfo, values_of
+
+        try:
+            self.moves[st.name] = MoveInfo.from_values(values_of(st))
+        except ValueError:
+            pass
+
+
 class NodeClient:
     """Calls services and sets or gets parameters of other nodes, spinning its own node meanwhile.
 
     ``check`` (optional) is called while waiting, e.g. to notice that a node process has ended.
+    ``watch`` is the node's ``Watcher`` (with the planned_move records), made on first use.
     """
 
     def __init__(self, node, check=None, error=ClientError, step: float = 0.05):
@@ -93,7 +159,13 @@ class NodeClient:
         self._check = check
         self._error = error
         self._step = step  # s, the longest a spin waits for work before the predicate is asked again
-        self._last_plan: dict | None = None  # the planner's newest "last plan" diagnostics (plan_move)
+        self._watch: Watcher | None = None
+
+    @property
+    def watch(self) -> Watcher:
+        if self._watch is None:
+            self._watch = Watcher(self.node, records=True)
+        return self._watch
 
     def spin_until(self, predicate, timeout: float, what: str) -> None:
         import rclpy
@@ -146,31 +218,21 @@ class NodeClient:
         refuses)."""
         from nav_msgs.srv import GetPlan
 
-        if self._last_plan is None:
-            from diagnostic_msgs.msg import DiagnosticArray
+        from ..io.diagnostics import LAST_PLAN
 
-            from ..io import diagnostics
-            from ..io.move_info import values_of
-
-            def on_diag(arr):
-                for st in arr.status:
-                    if diagnostics.is_part(st.name, diagnostics.LAST_PLAN):
-                        self._last_plan = values_of(st)
-
-            self._last_plan = {}
-            self.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+        last_plan = lambda: self.watch.values(LAST_PLAN)
         for attempt in range(retries + 1):
-            before = _refusals(self._last_plan)
+            before = _refusals(last_plan())
             resp = self.call(GetPlan, service, plan_request(goal))
             if resp.plan.poses:
                 return resp
             try:
                 self.spin_until(
-                    lambda: self._last_plan.get("result") == "refused" and _refusals(self._last_plan) > before,
+                    lambda: last_plan().get("result") == "refused" and _refusals(last_plan()) > before,
                     3.0,
                     "the planner's diagnostics",
                 )
-                reason = self._last_plan.get("reason", "")
+                reason = last_plan().get("reason", "")
             except self._error:
                 reason = "(no diagnostics from the planner: see its log)"
             if attempt < retries:

@@ -220,49 +220,38 @@ class DemoSettings:
 
 
 class _Watch:
-    """What the session's nodes say of themselves: each move's ``planned_move`` record, the simulated
-    robot's setpoint counters, the recorder's counts per topic and the stream's count of its last move."""
+    """What the session's nodes say of themselves, from the client's ``Watcher``: each move's
+    ``planned_move`` record (``planned``), the simulated robot's setpoint counters, the recorder's
+    counts per topic and the stream's count of its last move (the newest while idle)."""
 
-    def __init__(self, node):
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-
-        from ..nodes import qos
-
-        self.planned: dict[str, MoveInfo] = {}
+    def __init__(self, watcher):
+        self.planned: dict[str, MoveInfo] = watcher.moves
         self.rig = {"stamp": 0, "received": None, "lost": 0, "late": 0, "published": 0}
         self.recorded: dict = {}
         self.stream = {"stamp": 0, "published": -1, "matched": -1}
-        node.create_subscription(DiagnosticStatus, "planned_move", self._on_planned_move, qos.RECORDS)
-        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        watcher.on_status(self._on_status)
 
-    def _on_planned_move(self, st) -> None:
-        try:
-            self.planned[st.name] = MoveInfo.from_values(values_of(st))
-        except ValueError:
-            pass
-
-    def _on_diag(self, arr) -> None:
-        for st in arr.status:
-            v = values_of(st)
-            if names.is_part(st.name, names.SAMPLES) and "setpoints_received" in v:
-                self.rig.update(
-                    stamp=stamp_ns(arr.header.stamp),
-                    received=int(v["setpoints_received"]),
-                    lost=int(v.get("setpoints_lost", 0)),
-                    late=int(v.get("setpoints_late", 0)),
-                    published=int(v.get("published", 0)),
+    def _on_status(self, name, seen) -> None:
+        v = seen.values
+        if names.is_part(name, names.SAMPLES) and "setpoints_received" in v:
+            self.rig.update(
+                stamp=seen.stamp_ns,
+                received=int(v["setpoints_received"]),
+                lost=int(v.get("setpoints_lost", 0)),
+                late=int(v.get("setpoints_late", 0)),
+                published=int(v.get("published", 0)),
+            )
+        elif names.is_part(name, names.BAG):
+            self.recorded.update({t: int(n) for t, n in v.items() if t.startswith("/") and n.isdigit()})
+        elif names.is_part(name, names.STREAM) and v.get("streaming") == "false":
+            try:
+                self.stream.update(
+                    stamp=seen.stamp_ns,
+                    published=int(float(v.get("published", "-1"))),
+                    matched=int(v.get("stream_subscribers", "-1")),
                 )
-            elif names.is_part(st.name, names.BAG):
-                self.recorded.update({t: int(n) for t, n in v.items() if t.startswith("/") and n.isdigit()})
-            elif names.is_part(st.name, names.STREAM) and v.get("streaming") == "false":
-                try:
-                    self.stream.update(
-                        stamp=stamp_ns(arr.header.stamp),
-                        published=int(float(v.get("published", "-1"))),
-                        matched=int(v.get("stream_subscribers", "-1")),
-                    )
-                except ValueError:
-                    pass
+            except ValueError:
+                pass
 
 
 class _Session:
@@ -276,8 +265,8 @@ class _Session:
             s.out, "%Y%m%d-%H%M%S", "flexmove_demo", distance=s.distance, damping=s.damping, noise=s.noise
         )
         self.t_start = time.monotonic()
-        self.watch = _Watch(self.node)
         self.client = NodeClient(self.node, check=self.nodes.check, error=DemoError)
+        self.watch = _Watch(self.client.watch)
         self.rows: list[Row] = []
         self.first = self.before = {}
         self.at = -s.distance / 2
@@ -301,7 +290,7 @@ class _Session:
             60.0,
             "the nodes to come up",
         )
-        seen, measured = planner_subscribers(node, spin_until, 2)  # the monitor and the recorder
+        seen, measured = planner_subscribers(self.client, 2)  # the monitor and the recorder
         if seen < 2:
             raise DemoError(f"the planner sees {seen} of 2 subscribers of planned_trajectory after 30 s")
         if not measured:
@@ -398,7 +387,7 @@ class _Session:
             mass=m,
             k_plant=k_plant,
             k_plan=k_plan,
-            case=plan_details(self.node, self.client.spin_until).get("profile", "auto") if case == "auto" else case,
+            case=plan_details(self.client, info.start_ns).get("profile", "auto") if case == "auto" else case,
             periods=f"{periods:g}" if periods else "",
             duration_s=float(v["move_duration_s"]),
             amplitude_mm=float(v["amplitude_mm"]),
@@ -543,47 +532,27 @@ def check_bag(bag: Path, recorder_exit, nodes: Nodes, echo, published: dict | No
     )
 
 
-def planner_subscribers(node, spin_until, wanted: int) -> tuple[int, bool]:
+def planner_subscribers(client, wanted: int) -> tuple[int, bool]:
     """Matched subscriptions of the planner's planned_trajectory, and whether it has fresh
     joint_states (it knows where the robot is), from its diagnostics (up to 30 s)."""
-    from diagnostic_msgs.msg import DiagnosticArray
 
-    seen = {"n": -1, "fresh": False}
+    def seen() -> tuple[int, bool]:
+        v = client.watch.values(names.STREAM)
+        return int(v.get("planned_trajectory_subscribers", -1)), v.get("joint_states_fresh") == "true"
 
-    def on_diag(arr):
-        for st in arr.status:
-            if names.is_part(st.name, names.STREAM):
-                values = values_of(st)
-                seen["n"] = int(values.get("planned_trajectory_subscribers", -1))
-                seen["fresh"] = values.get("joint_states_fresh") == "true"
-
-    sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     try:
-        spin_until(lambda: seen["n"] >= wanted and seen["fresh"], 30.0, "the planner to discover the other nodes")
+        client.spin_until(lambda: seen()[0] >= wanted and seen()[1], 30.0, "the planner to discover the other nodes")
     except DemoError:
         pass
-    finally:
-        node.destroy_subscription(sub)
-    return seen["n"], seen["fresh"]
+    return seen()
 
 
-def plan_details(node, spin_until) -> dict:
-    """The planner's description of its last plan (from its diagnostics), e.g. auto's choice."""
-    from diagnostic_msgs.msg import DiagnosticArray
-
-    got = {}
-
-    def on_diag(arr):
-        for st in arr.status:
-            if names.is_part(st.name, names.LAST_PLAN):
-                got.update(values_of(st))
-
-    sub = node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
-    try:
-        spin_until(lambda: "profile" in got, 5.0, "the planner's diagnostics")
-    finally:
-        node.destroy_subscription(sub)
-    return got
+def plan_details(client, since_ns: int) -> dict:
+    """The planner's description of its last plan (from its diagnostics stamped at or after
+    ``since_ns``), e.g. auto's choice."""
+    fresh = lambda: client.watch.status(names.LAST_PLAN, since_ns)
+    client.spin_until(lambda: fresh() is not None and "profile" in fresh().values, 5.0, "the planner's diagnostics")
+    return fresh().values
 
 
 def _ratio_by_mass(rows):

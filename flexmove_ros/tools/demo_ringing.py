@@ -82,7 +82,7 @@ def _ready(node, client) -> None:
         60.0,
         "the nodes to come up",
     )
-    seen, measured = planner_subscribers(node, client.spin_until, 2)
+    seen, measured = planner_subscribers(client, 2)
     if seen < 2 or not measured:
         raise DemoError("the planner does not see the monitor, the recorder and the robot after 30 s")
     client.spin_until(lambda: node.count_subscribers("/joint_trajectory") >= 2, 30.0, "the stream's subscribers")

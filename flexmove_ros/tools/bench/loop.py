@@ -47,36 +47,18 @@ class _Loop:
 
     def __init__(self, out: Path):
         import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-        from ...io.move_info import MoveInfo, values_of
-        from ...nodes import qos
         from ..client import NodeClient
         from ..demo import Nodes
 
         self.nodes = Nodes(out, 0.41, 0.005, 0.002)
         rclpy.init()
         self.node = rclpy.create_node("flexmove_bench_loop")
-        self.diag: dict[str, dict] = {}
-        self.moves: dict[int, MoveInfo] = {}
-
-        def on_diag(arr):
-            for st in arr.status:
-                self.diag[st.name] = values_of(st)
-
-        def on_move(st):
-            try:
-                info = MoveInfo.from_values(values_of(st))
-            except ValueError:
-                return
-            self.moves[info.start_ns] = info
-
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 50)
-        self.node.create_subscription(DiagnosticStatus, "planned_move", on_move, qos.RECORDS)
         self.client = NodeClient(self.node, check=self.nodes.check)
+        self.watch = self.client.watch
 
     def values(self, part: str) -> dict:
-        return next((v for name, v in self.diag.items() if names.is_part(name, part)), {})
+        return self.watch.values(part)
 
     def cpu(self) -> dict:
         return {name: cpu_seconds(p.pid) for name, p in self.nodes.procs.items()}
@@ -97,11 +79,13 @@ class _Loop:
     def move(self, goal) -> int:
         """One move to ``goal``, waited for to its end; the stream's published count."""
         from ...core.units import stamp_ns
+        from ...io.move_info import move_name
 
         resp = self.client.plan_move(goal, "the paper's move")
         start = stamp_ns(resp.plan.poses[0].header.stamp)
-        self.client.spin_until(lambda: start in self.moves, 10.0, "the move's record")
-        end = self.moves[start].end_ns
+        record = lambda: self.watch.moves.get(move_name(start))
+        self.client.spin_until(lambda: record() is not None, 10.0, "the move's record")
+        end = record().end_ns
         self.client.spin_until(
             lambda: time.time_ns() > end + 300_000_000 and self.values(names.STREAM).get("streaming") == "false",
             60.0,

@@ -10,7 +10,6 @@ import sys
 import time
 
 from ...io import diagnostics as names
-from ...io.move_info import values_of
 from ..client import plan_request
 from ..procs import Proc, node_command
 from .common import cpu_seconds, isolated_env, print_table, role, stolen_seconds
@@ -55,10 +54,9 @@ def _run_ours(rate: float, periods: int, duration: float, realtime_priority: int
     """The planner streaming one move to a subscriber process: what its diagnostics and the subscriber
     say, its CPU share and the time stolen meanwhile; None if the planner did not come up."""
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
     from nav_msgs.srv import GetPlan
 
-    from ..client import path_setpoints
+    from ..client import Watcher, path_setpoints
 
     env = isolated_env(join=True)
     planner = Proc(
@@ -78,14 +76,7 @@ def _run_ours(rate: float, periods: int, duration: float, realtime_priority: int
     )
     rclpy.init()
     node = rclpy.create_node("bench_stream_client")
-    last = {}
-
-    def on_diag(arr):
-        for st in arr.status:
-            if names.is_part(st.name, names.STREAM):
-                last.update(values_of(st), message=st.message)
-
-    node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+    watch = Watcher(node)
     try:
         cli = node.create_client(GetPlan, "plan_move")
         if not cli.wait_for_service(30):
@@ -107,7 +98,7 @@ def _run_ours(rate: float, periods: int, duration: float, realtime_priority: int
         node.destroy_node()
         rclpy.try_shutdown()
         planner.end()
-    return {"out": _summary(last, rate), "sub": ours_sub, "n": n, "cpu": cpu, "steal": steal}
+    return {"out": _summary(watch.values(names.STREAM), rate), "sub": ours_sub, "n": n, "cpu": cpu, "steal": steal}
 
 
 def _summary(last: dict, rate: float) -> dict:
