@@ -196,34 +196,26 @@ def plan_sine(
         periods = checks.periods(periods)
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
-
-    def make(n):
-        return DampedSineProfile(length, k, n, zeta) if zeta > 0 else SineProfile(length, k, n)
-
-    def over(profile):
-        for name, peak, limit in (
-            ("velocity", profile.peak_velocity, limits.max_velocity),
-            ("acceleration", profile.peak_acceleration, limits.max_acceleration),
-            ("jerk", profile.peak_jerk, limits.max_jerk),
-        ):
-            if peak > limit:
-                return f"n = {profile.periods:g} needs peak {name} {peak:.4g}, above the limit {limit:g}"
-        return None
-
     start, goal, length = line_of(start, goal)
     check_endpoints(robot, start, goal)
 
+    def sampled(n):
+        """The profile of n periods sampled along the line, its first limit it exceeds (or None), and
+        the first violation of the sampled path (or None)."""
+        profile = DampedSineProfile(length, k, n, zeta) if zeta > 0 else SineProfile(length, k, n)
+        why = _over_limits(profile, limits)
+        if why is not None:
+            return None, why, None
+        traj = sample_line(robot, start, goal, profile, rate_hz)
+        return traj, None, check_trajectory(robot, limits, traj)
+
     if periods:
-        profile = make(periods)
-        why = over(profile)
+        traj, why, violation = sampled(periods)
         if why is not None:
             raise PlanningError(why)
-        traj = sample_line(robot, start, goal, profile, rate_hz)
-        violation = check_trajectory(robot, limits, traj)
         if violation is not None:
             raise PlanningError(f"n = {periods:g}: {violation}")
         return traj
-
     try:
         n = minimal_periods(
             length, k, limits.max_velocity, limits.max_acceleration, limits.max_jerk, max_periods=max_periods
@@ -231,18 +223,28 @@ def plan_sine(
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
     while True:
-        profile = make(n)
-        if over(profile) is not None and n < max_periods:  # the correction moved a peak over a limit
+        traj, why, violation = sampled(n)
+        if why is not None and n < max_periods:  # the correction moved a peak over a limit
             n += 1
             continue
-        traj = sample_line(robot, start, goal, profile, rate_hz)
-        violation = check_trajectory(robot, limits, traj)
-        if violation is None:
+        if why is None and violation is None:
             return traj
         # a workspace, stroke or singularity problem does not go away with a slower move
-        if violation.kind != "actuator" or n >= max_periods:
-            raise PlanningError(str(violation))
+        if why is not None or violation.kind != "actuator" or n >= max_periods:
+            raise PlanningError(why or str(violation))
         n += 1
+
+
+def _over_limits(profile, limits: Limits) -> str | None:
+    """The first Cartesian limit a profile's peaks exceed, said; None within them all."""
+    for name, peak, limit in (
+        ("velocity", profile.peak_velocity, limits.max_velocity),
+        ("acceleration", profile.peak_acceleration, limits.max_acceleration),
+        ("jerk", profile.peak_jerk, limits.max_jerk),
+    ):
+        if peak > limit:
+            return f"n = {profile.periods:g} needs peak {name} {peak:.4g}, above the limit {limit:g}"
+    return None
 
 
 def line_of(start, goal) -> tuple[np.ndarray, np.ndarray, float]:
