@@ -203,21 +203,7 @@ def plan_auto(
         freqs = band(float(natural_frequency), uncertainty)
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
-    try:
-        n_min = int(
-            plan_sine(
-                robot,
-                limits,
-                start,
-                goal,
-                natural_frequency,
-                periods=0.0,
-                rate_hz=rate_hz,
-                max_periods=max(2, int(max_duration * natural_frequency / (2 * math.pi))),
-            ).profile.periods
-        )
-    except PlanningError:  # no sine within the limits and max_duration: the shaped candidates remain
-        n_min = None
+    n_min = _smallest_sine(robot, limits, start, goal, natural_frequency, rate_hz, max_duration)
     cands = screen(
         length,
         limits,
@@ -228,51 +214,14 @@ def plan_auto(
         n_min=n_min,
         max_duration=max_duration,
     )
+    robust = {"k": natural_frequency, "zeta": damping_ratio, "tolerance_m": tolerance_m}
     for cand in sorted((c for c in cands if c.feasible), key=lambda c: c.duration):
-        if isinstance(cand.profile, SineProfile):
-            traj = sample_line(robot, start, goal, cand.profile, rate_hz)
-            violation = check_trajectory(robot, limits, traj)
-            if violation is not None:
-                cand.note = str(violation)
-                continue
-        else:
-            shaper, scale = cand.profile.name, _scale_of(cand.name)
-            try:
-                traj = plan_shaped(
-                    robot,
-                    limits,
-                    start,
-                    goal,
-                    natural_frequency,
-                    shaper=shaper,
-                    damping_ratio=damping_ratio,
-                    scale=scale,
-                    rate_hz=rate_hz,
-                )
-            except PlanningError as exc:
-                cand.note = str(exc)
-                continue
-            if traj.profile.duration > cand.duration * (1 + 1e-9):  # slowed for the actuators
-                cand.profile = traj.profile
-                cand.worst_residual = worst_residual(traj.profile, freqs, damping_ratio)
-                if cand.worst_residual > tolerance_m:
-                    cand.feasible = False
-                    cand.note = "slowed for the actuator limits, then above the tolerance"
-                    continue
-        if flex is not None:
-            problem = _beam_problem(
-                traj,
-                start,
-                goal,
-                natural_frequency,
-                damping_ratio,
-                uncertainty=uncertainty,
-                tolerance_m=tolerance_m,
-                flex=flex,
-            )
-            if problem is not None:
-                cand.feasible, cand.note = False, problem
-                continue
+        traj = _followed(cand, robot, limits, (start, goal), freqs=freqs, rate_hz=rate_hz, **robust)
+        if traj is None:
+            continue
+        if flex is not None and (problem := _beam_problem(traj, start, goal, uncertainty, flex, **robust)):
+            cand.feasible, cand.note = False, problem
+            continue
         cand.chosen = True
         return Choice(traj, cand, cands)
     best = min(cands, key=lambda c: c.worst_residual)
@@ -282,7 +231,64 @@ def plan_auto(
     )
 
 
-def _beam_problem(traj, start, goal, k, zeta, uncertainty, tolerance_m, flex) -> str | None:
+def _smallest_sine(robot, limits, start, goal, k: float, rate_hz: float, max_duration: float) -> int | None:
+    """The sine's smallest n within the limits and ``max_duration``; None when there is none (the
+    shaped candidates remain)."""
+    try:
+        return int(
+            plan_sine(
+                robot,
+                limits,
+                start,
+                goal,
+                k,
+                periods=0.0,
+                rate_hz=rate_hz,
+                max_periods=max(2, int(max_duration * k / (2 * math.pi))),
+            ).profile.periods
+        )
+    except PlanningError:
+        return None
+
+
+def _followed(cand, robot, limits, line, *, k, zeta, freqs, tolerance_m, rate_hz):
+    """The candidate's move sampled along ``line`` (start, goal) for the robot; None, with its note
+    saying why, when the robot cannot follow it, or when a shaped move slowed for the actuators is no
+    longer within the tolerance over ``freqs``."""
+    start, goal = line
+    if isinstance(cand.profile, SineProfile):
+        traj = sample_line(robot, start, goal, cand.profile, rate_hz)
+        violation = check_trajectory(robot, limits, traj)
+        if violation is not None:
+            cand.note = str(violation)
+            return None
+        return traj
+    try:
+        traj = plan_shaped(
+            robot,
+            limits,
+            start,
+            goal,
+            k,
+            shaper=cand.profile.name,
+            damping_ratio=zeta,
+            scale=_scale_of(cand.name),
+            rate_hz=rate_hz,
+        )
+    except PlanningError as exc:
+        cand.note = str(exc)
+        return None
+    if traj.profile.duration > cand.duration * (1 + 1e-9):  # slowed for the actuators
+        cand.profile = traj.profile
+        cand.worst_residual = worst_residual(traj.profile, freqs, zeta)
+        if cand.worst_residual > tolerance_m:
+            cand.feasible = False
+            cand.note = "slowed for the actuator limits, then above the tolerance"
+            return None
+    return traj
+
+
+def _beam_problem(traj, start, goal, uncertainty, flex, *, k, zeta, tolerance_m) -> str | None:
     """Why a candidate does not hold on the real object (``optimal.verify``), or None."""
     from .optimal import VERIFY_BAND, Robustness, verify
 
