@@ -39,27 +39,7 @@ def bench_profiles(cases, uncertainty: float, tolerance_mm: float, damping: floa
         except PlanningError as exc:
             print(f"  auto refuses: {exc}")
             continue
-        elapsed = time.perf_counter() - t0
-        rows = [
-            [
-                ("-> " if c.chosen else "   ") + c.name,
-                f"{c.duration:.3f}",
-                f"{c.peak_acceleration:.3f}",
-                f"{c.worst_residual * 1e3:.3f}",
-                "yes" if c.feasible else "",
-                c.note[:60],
-            ]
-            for c in sorted(choice.candidates, key=lambda c: c.duration)
-        ]
-        print_table(["candidate", "duration s", "peak accel m/s²", "worst residual mm", "within", "note"], rows)
-        sine = choice.shortest_sine()
-        ratio = choice.candidate.duration / sine.duration if sine else float("nan")
-        print(
-            f"  auto: {choice.candidate.name}, {choice.candidate.duration:.3f} s, worst case "
-            f"{choice.candidate.worst_residual * 1e3:.3f} mm; shortest sine within the bound: "
-            f"{sine.name if sine else 'none'} {sine.duration if sine else float('nan'):.3f} s; "
-            f"ratio auto / sine = {ratio:.3f} (target <= 0.5 for the paper's case); chosen in {elapsed * 1e3:.0f} ms"
-        )
+        sine = _print_choice(choice, time.perf_counter() - t0)
         _bench_optimal(
             robot,
             limits,
@@ -73,6 +53,32 @@ def bench_profiles(cases, uncertainty: float, tolerance_mm: float, damping: floa
             sine=sine,
         )
     return 0
+
+
+def _print_choice(choice, elapsed: float):
+    """auto's candidates, shortest first, and its choice against the shortest sine within the bound
+    (returned, None if there is none)."""
+    rows = [
+        [
+            ("-> " if c.chosen else "   ") + c.name,
+            f"{c.duration:.3f}",
+            f"{c.peak_acceleration:.3f}",
+            f"{c.worst_residual * 1e3:.3f}",
+            "yes" if c.feasible else "",
+            c.note[:60],
+        ]
+        for c in sorted(choice.candidates, key=lambda c: c.duration)
+    ]
+    print_table(["candidate", "duration s", "peak accel m/s²", "worst residual mm", "within", "note"], rows)
+    sine = choice.shortest_sine()
+    ratio = choice.candidate.duration / sine.duration if sine else float("nan")
+    print(
+        f"  auto: {choice.candidate.name}, {choice.candidate.duration:.3f} s, worst case "
+        f"{choice.candidate.worst_residual * 1e3:.3f} mm; shortest sine within the bound: "
+        f"{sine.name if sine else 'none'} {sine.duration if sine else float('nan'):.3f} s; "
+        f"ratio auto / sine = {ratio:.3f} (target <= 0.5 for the paper's case); chosen in {elapsed * 1e3:.0f} ms"
+    )
+    return sine
 
 
 def _bench_optimal(
