@@ -203,7 +203,7 @@ def plan_auto(
         freqs = band(float(natural_frequency), uncertainty)
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
-    n_min = _smallest_sine(robot, limits, start, goal, natural_frequency, rate_hz, max_duration)
+    n_min = _smallest_sine(robot, limits, start, goal, natural_frequency, rate_hz=rate_hz, max_duration=max_duration)
     cands = screen(
         length,
         limits,
@@ -231,7 +231,7 @@ def plan_auto(
     )
 
 
-def _smallest_sine(robot, limits, start, goal, k: float, rate_hz: float, max_duration: float) -> int | None:
+def _smallest_sine(robot, limits, start, goal, k: float, *, rate_hz: float, max_duration: float) -> int | None:
     """The sine's smallest n within the limits and ``max_duration``; None when there is none (the
     shaped candidates remain)."""
     try:
