@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import signal
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
@@ -234,9 +235,8 @@ def spin_guarded(node, executor) -> None:
 
 def _ignore_sigint() -> None:
     """SIGINT ignored from now on, even when one arrives while it is being set (the handler then raises
-    KeyboardInterrupt inside ``signal.signal`` itself, before the new disposition is in place)."""
-    import signal
-
+    KeyboardInterrupt inside ``signal.signal`` itself, before the new disposition is in place).  Nothing
+    else runs here: ``signal`` is imported with the module, since an import here could be cut short."""
     while True:
         try:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
