@@ -147,6 +147,7 @@ def test_the_ticks_a_message_carries():
         assert got[0] == i and np.all(np.diff(got) > 0) and got[-1] <= min(99, i + 23)
         assert (got[-1] == 99) == (i + 23 >= 99)
     assert LookAhead(3).ticks(10, 100).tolist() == [10, 11, 12, 13]
+    assert LookAhead(3).ticks(97, 100).tolist() == [97, 98, 99] and LookAhead(3).ticks(98, 100).tolist() == [98, 99]
     assert LookAhead().ticks(10, 100).tolist() == [10]
     for bad in ((-1, 0, 1), (0, 2, 5), (2, 1, 0)):
         with pytest.raises(ValueError):

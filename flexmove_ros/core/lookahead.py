@@ -59,13 +59,12 @@ class LookAhead:
         itself; the move's last setpoint is among them whenever the horizon reaches it."""
         if i + self.horizon < count - 1:
             return i + self._offsets
+        # the horizon reaches the move's end: the pattern's ticks before it, then the last setpoint
         dense = np.arange(i, min(i + 1 + self.dense, count))
-        if not self.sparse or dense[-1] >= count - 1:
+        if dense[-1] >= count - 1:
             return dense
         sparse = i + self.dense + self.step * np.arange(1, self.sparse + 1)
-        sparse = sparse[sparse < count - 1]
-        tail = [count - 1] if i + self.horizon >= count - 1 else []
-        return np.concatenate([dense, sparse, np.array(tail, dtype=dense.dtype)])
+        return np.concatenate([dense, sparse[sparse < count - 1], [count - 1]])
 
 
 OWN_ONLY = LookAhead()  # each message its own setpoint alone: the plain one-setpoint stream

@@ -194,9 +194,7 @@ class SetpointWire:
         points ``ticks`` (n ints, the first 0) ticks after the stamp; None: 0, 1, ..., n - 1."""
         pos = np.asarray(positions, dtype=np.float64).reshape(-1, self.m)
         n = pos.shape[0]
-        ticks = (
-            tuple(range(n)) if ticks is None else ticks if isinstance(ticks, tuple) else tuple(int(k) for k in ticks)
-        )
+        ticks = tuple(range(n)) if ticks is None else tuple(ticks)
         if len(ticks) != n:
             raise ValueError(f"{n} points at {len(ticks)} ticks")
         raw, head, first, rest = self._template(ticks)
