@@ -146,6 +146,8 @@ def test_the_ticks_a_message_carries():
         got = look.ticks(i, 100)
         assert got[0] == i and np.all(np.diff(got) > 0) and got[-1] <= min(99, i + 23)
         assert (got[-1] == 99) == (i + 23 >= 99)
+        ticks, layout = look.layout(i, 100)  # what the stream builds a message from
+        assert ticks.tolist() == got.tolist() and layout == tuple((got - i).tolist())
     assert LookAhead(3).ticks(10, 100).tolist() == [10, 11, 12, 13]
     assert LookAhead(3).ticks(97, 100).tolist() == [97, 98, 99] and LookAhead(3).ticks(98, 100).tolist() == [98, 99]
     assert LookAhead().ticks(10, 100).tolist() == [10]

@@ -54,6 +54,18 @@ class LookAhead:
         """The ticks after its own that a message far from the move's end carries."""
         return np.concatenate([np.arange(self.dense + 1), self.dense + self.step * np.arange(1, self.sparse + 1)])
 
+    @functools.cached_property
+    def _layout(self) -> tuple:
+        return tuple(self._offsets.tolist())
+
+    def layout(self, i: int, count: int) -> tuple[np.ndarray, tuple]:
+        """``ticks(i, count)``, and the same as ticks after ``i`` (a tuple: a message's layout, the
+        same for every message far from the move's end, where it is not built again)."""
+        if i + self.horizon < count - 1:
+            return i + self._offsets, self._layout
+        ticks = self.ticks(i, count)
+        return ticks, tuple((ticks - i).tolist())
+
     def ticks(self, i: int, count: int) -> np.ndarray:
         """The ticks of the move of ``count`` setpoints that tick ``i``'s message carries, from ``i``
         itself; the move's last setpoint is among them whenever the horizon reaches it."""

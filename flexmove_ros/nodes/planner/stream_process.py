@@ -209,10 +209,8 @@ class _Streamer:
         stamp_ns = move.start_ns + round(i * 1e9 / move.rate_hz)
         if hold:
             return self._wire.encode(stamp_ns, move.pos[i : i + 1], self._rest, self._rest)
-        ticks = move.lookahead.ticks(i, move.count)
-        return self._wire.encode(
-            stamp_ns, move.pos[ticks], move.vel[ticks], move.acc[ticks], tuple((ticks - i).tolist())
-        )
+        ticks, layout = move.lookahead.layout(i, move.count)
+        return self._wire.encode(stamp_ns, move.pos[ticks], move.vel[ticks], move.acc[ticks], layout)
 
     def _prepare(self, move: _Move, i: int) -> None:
         """Build up to PREPARE_PER_TICK of the next PREPARE_AHEAD messages from tick ``i``."""
