@@ -3,6 +3,7 @@
 import asyncio
 import os
 import signal
+import subprocess
 import time
 
 import pytest
@@ -45,20 +46,42 @@ def wait_for(predicate, timeout: float):
     return predicate()
 
 
-def start_planner(tmp_path, *args):
-    isolate()
-    node = NodeProcess("flexmove_ros.nodes.planner", list(args), log_path=tmp_path / "planner.log")
-    assert wait_for(lambda: "planner ready" in node.log(), 60), node.log()
+def start_planner(tmp_path, probe, *args):
+    """The planner, named for this test, once its stream process's publisher is on the graph (that
+    process's threads exist by then); a name of its own, so that an earlier test's planner still listed
+    on the graph is not taken for it."""
+    name = f"planner_{tmp_path.name}".replace("-", "_").lower()
+    node = NodeProcess(
+        "flexmove_ros.nodes.planner", ["-r", f"__node:={name}", *args], log_path=tmp_path / "planner.log"
+    )
+
+    def streaming():
+        return any(i.node_name == f"{name}_stream" for i in probe.get_publishers_info_by_topic("/joint_trajectory"))
+
+    assert probe.spin_until(streaming, 60), node.log()
     kids = [k for k in children(node.proc.pid) if b"spawn_main" in cmdline(k)]
     assert len(kids) == 1, kids  # the stream process (multiprocessing also starts its resource tracker)
     return node, kids[0]
 
 
-def test_the_tick_and_middleware_threads_are_real_time(tmp_path):
-    node, stream = start_planner(tmp_path, "-p", "realtime_priority:=10")
+def fifo_refused() -> str:
+    """Why this user may not give a process SCHED_FIFO ("" when it may), tried on a child of its own."""
+    child = subprocess.Popen(["sleep", "30"])
     try:
-        if "refused" in node.log():
-            pytest.skip("SCHED_FIFO is not permitted here: " + node.log())
+        os.sched_setscheduler(child.pid, os.SCHED_FIFO, os.sched_param(10))
+        return ""
+    except OSError as exc:
+        return str(exc)
+    finally:
+        child.kill()
+        child.wait()
+
+
+def test_the_tick_and_middleware_threads_are_real_time(tmp_path, probe):
+    if why := fifo_refused():
+        pytest.skip(f"SCHED_FIFO is not permitted here: {why}")
+    node, stream = start_planner(tmp_path, probe, "-p", "realtime_priority:=10")
+    try:
         threads = {int(t): comm(stream, t) for t in os.listdir(f"/proc/{stream}/task")}
         # the tick thread (the process's main thread) and the middleware's threads, whose locks
         # the tick takes on every publish (numpy's BLAS pool predates the request and stays idle)
@@ -72,8 +95,8 @@ def test_the_tick_and_middleware_threads_are_real_time(tmp_path):
         node.stop()
 
 
-def test_the_stream_process_ends_when_the_planner_is_killed(tmp_path):
-    node, stream = start_planner(tmp_path)
+def test_the_stream_process_ends_when_the_planner_is_killed(tmp_path, probe):
+    node, stream = start_planner(tmp_path, probe)
     try:
         os.kill(node.proc.pid, signal.SIGKILL)  # the planner only, not its process group
         node.proc.wait(10)
