@@ -531,43 +531,28 @@ def plan_optimal(
 ):
     """The time-optimal robust move along ``start -> goal`` (a ``planning.Trajectory`` whose profile is
     a ``KnotProfile``), sampled at ``rate_hz`` and checked like every plan; its residual over
-    k (1 +- uncertainty) is verified on the samples with the exact residual (``residual_band`` at
-    ``VERIFY_BAND`` frequencies) and stored in ``profile.worst_residual``.  ``PlanningError`` says why
-    when there is none (limits, tolerance, or ``max_solve_s`` of search).
+    k (1 +- uncertainty) is verified on the samples (``residual_band`` at ``VERIFY_BAND`` frequencies)
+    and stored in ``profile.worst_residual``.  ``PlanningError`` says why when there is none.
 
-    ``initial``: the object's relative state ``(x, v)`` (m, m/s) along its flexible axis when the move
-    starts (None: at rest), so that it ends at rest whatever it started with.  ``direction``: that
-    axis (unit vector; default the line's); a move drives the mode with its acceleration's component
-    along the axis, so ``initial`` is divided by that component (at least 0.2) for the planning.
-    ``max_duration``: no move longer than this (s) is searched, so no linear program is sized beyond it.
-    ``flex``: the object's participation, higher modes and large deflection (``Flexibility``); the
-    residuals found are stored in ``profile.residuals`` (``verify``); with a large-deflection model, a
-    move whose tip swings beyond ``max_deflection`` (m) or whose root stress passes ``max_stress`` (Pa)
-    is refused.  ``max_solve_s``: None is MAX_SOLVE_S, LARGE_SOLVE_S with a large-deflection model."""
-    from .planning import PlanningError, check_endpoints, line_of, sample_line
+    ``initial``: the object's relative state ``(x, v)`` (m, m/s) along its flexible axis ``direction``
+    (unit vector, default the line's) when the move starts (None: at rest); the move ends at rest
+    whatever it started with (``_initial_along``).  ``max_duration``: no move longer (s) is searched.
+    ``flex``: participation, higher modes and large deflection (``Flexibility``); the residuals found
+    are in ``profile.residuals``; with a large-deflection model, a move whose tip swings beyond
+    ``max_deflection`` (m) or whose root stress passes ``max_stress`` (Pa) is refused.
+    ``max_solve_s``: None is MAX_SOLVE_S, LARGE_SOLVE_S with a large-deflection model."""
+    from .planning import check_endpoints, line_of, sample_line
     from .rigid import RigidProfile
 
     start, goal, length = line_of(start, goal)
     check_endpoints(robot, start, goal)
     d = (goal - start) / length
-    if initial is not None:
-        axis = d if direction is None else np.asarray(direction, dtype=float) / np.linalg.norm(direction)
-        coupling = float(d @ axis)
-        if abs(coupling) < 0.2:
-            raise PlanningError(
-                f"optimal: the move is across the object's flexible axis (its component along it "
-                f"{coupling:.2f}): it cannot cancel the oscillation"
-            )
-        initial = (float(initial[0]) / coupling, float(initial[1]) / coupling)
-    # a move corrected for large deflection is planned to a margin within the tolerance, for what the model
-    # leaves out (LARGE_MARGIN)
+    initial = _initial_along(initial, d, direction)
+    # corrected for large deflection: planned to LARGE_MARGIN of the tolerance, searched for longer
+    large = flex.large is not None
     spec, freqs = robustness(
-        natural_frequency, damping_ratio, uncertainty, tolerance_m * (LARGE_MARGIN if flex.large is not None else 1.0)
+        natural_frequency, damping_ratio, uncertainty, tolerance_m * (LARGE_MARGIN if large else 1.0)
     )
-    actuator = actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d)
-    lower = RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration
-    if max_solve_s is None:
-        max_solve_s = MAX_SOLVE_S if flex.large is None else LARGE_SOLVE_S
     traj = search_and_verify(
         robot,
         limits,
@@ -575,9 +560,9 @@ def plan_optimal(
         freqs,
         lambda profile: sample_line(robot, start, goal, profile, rate_hz),
         length=length,
-        lower=lower,
-        actuator=actuator,
-        max_solve_s=max_solve_s,
+        lower=RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration,
+        actuator=actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d),
+        max_solve_s=max_solve_s if max_solve_s is not None else (LARGE_SOLVE_S if large else MAX_SOLVE_S),
         initial=initial,
         reverse=False,
         d=d,
@@ -586,6 +571,24 @@ def plan_optimal(
     )
     _check_swing(traj.profile.residuals, flex, max_deflection, max_stress)
     return traj
+
+
+def _initial_along(initial, d, direction):
+    """The object's starting state ``(x, v)`` as the move along ``d`` drives it: divided by the move's
+    component along the flexible axis ``direction`` (None: the line's own); None stays None.
+    PlanningError when the move is too far across that axis (component under 0.2) to cancel anything."""
+    from .planning import PlanningError
+
+    if initial is None:
+        return None
+    axis = d if direction is None else np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    coupling = float(d @ axis)
+    if abs(coupling) < 0.2:
+        raise PlanningError(
+            f"optimal: the move is across the object's flexible axis (its component along it "
+            f"{coupling:.2f}): it cannot cancel the oscillation"
+        )
+    return (float(initial[0]) / coupling, float(initial[1]) / coupling)
 
 
 def _check_swing(found: dict, flex: Flexibility, max_deflection: float, max_stress: float) -> None:
@@ -738,9 +741,9 @@ def search_and_verify(
                     length,
                     duration,
                     *limits_args,
-                    actuator,
-                    spec,
-                    KNOT_S,
+                    actuator=actuator,
+                    spec=spec,
+                    knot_s=KNOT_S,
                     knots=knot_count,
                     initial=initial,
                     reverse=reverse,
