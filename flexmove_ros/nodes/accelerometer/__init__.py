@@ -1,2 +1,2 @@
-"""The accelerometer node: its sources (FA101 over UDP, a CSV replay, the simulated rig) and its
-parameter table (``params``)."""
+"""The accelerometer node (``node``), its sources, one class each (``udp``, ``replay``, ``simulated``, on
+what ``source`` gives them), and its parameter table (``params``)."""

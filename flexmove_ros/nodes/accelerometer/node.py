@@ -2,78 +2,33 @@
 
 from __future__ import annotations
 
-import math
-import socket
 import threading
 import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
-from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Header
-from trajectory_msgs.msg import JointTrajectory
+from sensor_msgs.msg import Imu
 
-from ...core.lookahead import NEVER
 from ...core.simulation import VirtualRig
-from ...core.timecheck import plausible, why_not
-from ...core.units import AXES, NS, axis_name, stamps_ns
-from ...core.watermark import Watermark
+from ...core.units import AXES
 from ...io import diagnostics as names
-from ...io import fa101, trajectory_cdr
 from ...io.config import ROBOT_KEYS, default_params, robot_from_params
 from ...io.imu_cdr import ImuWire
-from ...io.move_info import MoveInfo, move_name, values_of
-from .. import convert, params
+from .. import params
 from .. import qos as qos_profiles  # (a local `qos` names a profile below)
 from .. import status as diag
-from ..tap import RawTap, SequenceGaps
 from . import params as ap
+from .replay import CsvReplay
+from .simulated import SimulatedSource
+from .source import FAILURE_SHOWN_S, Counters, Wiring
+from .udp import UdpSource
 
-SIM_PERIOD_S = 0.02  # how often the simulated source takes its setpoints and publishes its batch of samples
-SIM_LAG_S = 0.5  # with no move announced or streaming, how far behind the clock the simulation runs
-STREAM_QUIET_S = 1.0  # awake time without a setpoint after which a stream (or an announced move) is over
-INTERLEAVED_S = 1.0  # two steps back of the stream's sequence numbers within this are two streams
-JOINT_STATES_LAG_S = 0.02  # joint_states tell where the actuators were this long ago: setpoints sent
-# before then have arrived, so the look ahead of the simulation is seldom redone
-FAILURE_SHOWN_S = 10.0  # how long diagnostics stay ERROR after a source loop failed and restarted
-
-
-class Counters:
-    def __init__(self):
-        self.lock = threading.Lock()
-        self.published = 0
-        self.dropped = 0
-        self.setpoints_malformed = 0  # stream messages that are not one point of the rig's 3 joints
-        self.setpoints_lost = 0  # stream messages that never arrived (gaps in the publisher's sequence)
-        self.setpoints_interleaved = 0  # stream messages refused because two streams were interleaved
-        self.last_interleaved_wall = -1e9  # time.monotonic() when the last such message arrived
-        self.last_loss_wall = -1e9  # time.monotonic() of the last loss
-        self.malformed: dict[str, int] = {}
-        self.rejected_sender = 0
-        self.out_of_order = 0
-        self.saturated = 0
-        self.loop_failures = 0  # times a source loop failed and was restarted
-        self.last_failure = ""  # its cause, for diagnostics
-        self.last_failure_wall = -1e9  # time.monotonic() of the last failure
-        self.last_sample_wall: float | None = None
-
-    def as_values(self, tracker) -> dict:
-        with self.lock:
-            values = {
-                "published": self.published,
-                "dropped": self.dropped,
-                "malformed": sum(self.malformed.values()),
-                "out_of_order": self.out_of_order,
-                "rejected_sender": self.rejected_sender,
-                "sequence_gaps": tracker.gaps,
-                "sender_restarts": tracker.restarts,
-                "senders": tracker.senders,
-                "saturated": self.saturated,
-                "loop_failures": self.loop_failures,
-            }
-            values.update({f"malformed.{k}": v for k, v in sorted(self.malformed.items())})
-        return values
+SOURCES = {
+    "simulated": lambda wiring, sensor, robot: SimulatedSource(wiring, sensor, robot),
+    "udp": lambda wiring, sensor, _robot: UdpSource(wiring, sensor),
+    "csv": lambda wiring, sensor, _robot: CsvReplay(wiring, sensor),
+}
 
 
 class AccelerometerNode(Node):
@@ -93,27 +48,22 @@ class AccelerometerNode(Node):
         self._sensor = ap.sensor(params.values(self, ap.SENSOR_PARAMS))
         self._axis = AXES[self.get_parameter("axis").value]
         self._frame = self.get_parameter("frame_id").value
-        self._allowed_sender = fa101.sender_rule(self.get_parameter("udp.allowed_sender").value)
         self._wire = ImuWire(self._frame)  # serialized Imu messages, see ImuWire
         self._pub = self.create_publisher(Imu, "accel", qos_profiles.KHZ)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
-        self._tracker = fa101.Sessions()  # one sequence per UDP sender
         self._source = self.get_parameter("source").value
-        self._detail = ""
-        if self._source == "simulated":
-            self._start_simulation()
-        elif self._source == "udp":
-            self._start_udp()
-        elif self._source == "csv":
-            self._start_csv()
-        else:
+        if self._source not in SOURCES:
             raise ValueError(f"source must be one of {', '.join(ap.SOURCES)}, got {self._source!r}")
+        wiring = Wiring(self, self._publish_samples, self._pub.get_subscription_count, self._counters, self._stop)
+        self._src = SOURCES[self._source](wiring, self._sensor, self._robot)
+        for what, loop in self._src.loops():
+            self._spawn(loop, what)
         self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
         self.get_logger().info(
-            f"accelerometer ready: source {self._source} {self._detail}, publishing {self.resolve_topic_name('accel')}"
+            f"accelerometer ready: source {self._source} {self._src.detail}, "
+            f"publishing {self.resolve_topic_name('accel')}"
         )
 
     # ------------------------------------------------------------------ parameters
@@ -136,12 +86,7 @@ class AccelerometerNode(Node):
         if "frame_id" in names:
             self._frame = self.get_parameter("frame_id").value
             self._wire = ImuWire(self._frame)
-        if "udp.allowed_sender" in names:
-            self._allowed_sender = fa101.sender_rule(self.get_parameter("udp.allowed_sender").value)
-        if self._source == "simulated" and any(n.startswith("sim.") for n in names):
-            with self._lock:
-                self._rig.reconfigure(ap.rig_config(params.values(self, ap.SIM_PARAMS)), self._sensor)
-            self.get_logger().info(f"simulated plant reconfigured and at rest: {self._rig.config.describe()}")
+        self._src.apply(names, self._sensor)
 
     # ------------------------------------------------------------------ publishing
     def _publish_samples(self, t_ns, volts) -> None:
@@ -156,390 +101,6 @@ class AccelerometerNode(Node):
             self._counters.published += len(accel)
             self._counters.saturated += int(np.count_nonzero(sat))
             self._counters.last_sample_wall = time.monotonic()
-
-    # ------------------------------------------------------------------ simulated source
-    def _start_simulation(self) -> None:
-        home = list(self.get_parameter("sim.home").value)
-        if len(home) != 3:
-            raise ValueError(f"sim.home must be a platform position x, y, z (m), got {home}")
-        violation = self._robot.check(np.asarray(home, dtype=float))
-        if violation is not None:
-            raise ValueError(f"sim.home {home} is not a position the robot can be at: {violation}")
-        self._rig = VirtualRig(self._robot, ap.rig_config(params.values(self, ap.SIM_PARAMS)), self._sensor, home=home)
-        follow = self.get_parameter("sim.follow").value
-        self._joints = list(self.get_parameter("sim.joint_names").value)
-        if len(self._joints) != 3 or len(set(self._joints)) != 3:
-            raise ValueError(f"sim.joint_names must name 3 different actuators, got {self._joints}")
-        rate = self.get_parameter("sim.joint_states_rate_hz").value
-        self._joint_period_ns = round(NS / rate) if rate > 0 else 0
-        if rate > 0:
-            # as a robot driver does: reliable, a short queue, on the node's relative joint_states
-            self._joint_pub = self.create_publisher(JointState, "joint_states", 10)
-        # the simulated object's true relative state, beside what the monitor estimates (object_state)
-        self._truth_pub = self.create_publisher(JointState, "sim/object_state", 10)
-        self._truth_axis: tuple = (None, "axis")  # (the rig's direction, its joint name)
-        self._stream_buf: list = []  # (sent ns, serialized message, sequence number) not yet simulated
-        self._stream_gaps = SequenceGaps()
-        self._late_seen, self._late_wall = 0, -1e9  # rig.late as diagnostics last saw it, and when it grew
-        # event time: the simulation runs up to the newest setpoint while a move streams (core.watermark)
-        self._mark = Watermark(round(SIM_LAG_S * NS), STREAM_QUIET_S)
-        self._first_seen: tuple | None = None  # (stamp ns, points) of the first stream message received
-        self._not_begun: dict = {}  # start ns -> (rate Hz, end ns) of announced moves whose first message is due
-        self._last_seq: int | None = None  # the last stream message's publication sequence number
-        self._backs: list = []  # when the sequence last stepped back (a new or another publisher)
-        self._stream_tap = None
-        if follow == "planned_trajectory":
-            self.create_subscription(JointTrajectory, "planned_trajectory", self._on_planned, qos_profiles.TRAJECTORY)
-        elif follow == "joint_trajectory":
-            # raw, taken by the simulation's own thread each period (see tap.RawTap): an executor
-            # callback cannot keep up with a 1.5 kHz stream here
-            self._stream_tap = RawTap(self.get_name() + "_servo", self.get_namespace(), thread=False)
-            self._stream_topic = self.resolve_topic_name("joint_trajectory")
-            self._stream_tap.subscribe(JointTrajectory, self._stream_topic, qos_profiles.KHZ, self._on_setpoint)
-            # each move's start and end, announced by the planner: until its last setpoint is in, the
-            # simulation waits for it however late this process reads the stream
-            self.create_subscription(DiagnosticStatus, "planned_move", self._on_move_record, qos_profiles.RECORDS)
-        else:
-            raise ValueError(f"sim.follow must be one of {', '.join(ap.FOLLOW)}, got {follow!r}")
-        self._period_ns = round(1e9 / self.get_parameter("rate_hz").value)
-        self._next_ns = (time.time_ns() // self._period_ns) * self._period_ns
-        self._next_joint_ns = 0
-        self._spawn(self._sim_loop, "sim")
-        self._detail = (
-            f"({self._rig.config.describe()}, servos {self._rig.config.servo_bandwidth_hz:g} Hz"
-            f"{' with feed-forward' if self._rig.config.feed_forward else ''}, following {follow})"
-        )
-
-    def _on_planned(self, msg: JointTrajectory) -> None:
-        if not msg.points:
-            return
-        t, pos, vel, acc = convert.trajectory_arrays(msg)
-        if pos.shape[1:] != (3,) or vel.shape != pos.shape or acc.shape != pos.shape:
-            self.get_logger().warning("planned_trajectory without 3 positions, velocities and accelerations; ignored")
-            return
-        start_ns = convert.to_ns(msg.header.stamp)
-        end_ns = start_ns + round(float(t[-1]) * NS)
-        with self._lock:
-            simulated = self._rig.simulated_until()
-            if end_ns < simulated:  # e.g. the latched move of a session before this node started
-                self.get_logger().debug(f"ignoring a move that ended {(simulated - end_ns) * 1e-6:.0f} ms ago")
-                return
-            self._rig.add_move(start_ns, t, pos, vel, acc)
-        if simulated > start_ns:
-            self.get_logger().warning(
-                f"a move arrived {(simulated - start_ns) * 1e-6:.0f} ms after its start had "
-                "been simulated: the simulated object missed that part of it"
-            )
-
-    def _on_setpoint(self, _topic: str, data: bytes, info: dict) -> None:
-        """A message of the stream takes effect when it was sent (its DDS source timestamp), and the
-        drive follows its look-ahead points until the next one (``core.lookahead``): the robot feels
-        every stall of the stream longer than the look-ahead, not this host's own delays in receiving
-        it (a real drive has a CPU of its own).  Messages are read a batch at a time (``_flush_stream``)."""
-        arrived = int(info.get("source_timestamp") or info.get("received_timestamp") or time.time_ns())
-        lost = self._stream_gaps.add(info)
-        with self._lock:
-            self._stream_buf.append((arrived, data, info.get("publication_sequence_number")))
-        if lost:
-            with self._counters.lock:
-                self._counters.setpoints_lost += lost
-                self._counters.last_loss_wall = time.monotonic()
-            self.get_logger().error(
-                f"{lost} setpoints of the stream were lost in transport: the simulated robot "
-                "did not feel them, and the move's result is invalid",
-                throttle_duration_sec=2.0,
-            )
-
-    def _stream_batch(self, buf):
-        """The messages of ``buf`` that name every joint once, padded for ``VirtualRig.follow_batch``
-        (columns in ``sim.joint_names`` order) with their arrival times; the others are counted as
-        malformed."""
-        runs, malformed = trajectory_cdr.decode_batch([b[1] for b in buf])
-        parts = []
-        for indices, sp in runs:
-            try:
-                if len(set(sp.joint_names)) != len(sp.joint_names) or sp.offsets_ns.shape[1] == 0:
-                    raise ValueError("no point, or a joint named twice")
-                order = [sp.joint_names.index(n) for n in self._joints]
-            except ValueError:
-                malformed += indices
-                continue
-            zeros = np.zeros_like(sp.positions[..., order])
-            pick = lambda values: zeros if values is None else values[..., order]
-            parts.append(
-                (
-                    indices,
-                    sp.stamps_ns,
-                    sp.offsets_ns,
-                    sp.positions[..., order],
-                    pick(sp.velocities),
-                    pick(sp.accelerations),
-                )
-            )
-        if malformed:
-            with self._counters.lock:
-                self._counters.setpoints_malformed += len(malformed)
-        if not parts:
-            return None
-        n = max(p[2].shape[1] for p in parts)
-
-        def padded(a, fill):
-            width = [(0, 0), (0, n - a.shape[1])] + [(0, 0)] * (a.ndim - 2)
-            return np.pad(a, width, constant_values=fill)
-
-        arrived = np.array([buf[i][0] for p in parts for i in p[0]], dtype=np.int64)
-        return (
-            arrived,
-            np.concatenate([p[1] for p in parts]),
-            np.concatenate([padded(p[2], NEVER) for p in parts]),
-            np.concatenate([np.full(len(p[0]), p[2].shape[1]) for p in parts]),
-            *(np.concatenate([padded(p[k], 0.0) for p in parts]) for k in (3, 4, 5)),
-        )
-
-    def _interleaved(self, seqs) -> bool:
-        """Two publishers on the stream topic (graph API) are two streams that may reach this robot; so are
-        two steps back of the sequence numbers within INTERLEAVED_S (one publisher's only go up; one
-        step back is a restarted stream).  It then follows
-        none of them (its drives hold) until INTERLEAVED_S passes without a step back; every message
-        meanwhile is counted and refused.  Called with the lock held."""
-        now = time.monotonic()
-        known = [q for q in seqs if q is not None]
-        if known:
-            prev = known[0] - 1 if self._last_seq is None else self._last_seq
-            backs = int(np.count_nonzero(np.diff(np.array([prev] + known)) <= 0))
-            self._last_seq = known[-1]
-            self._backs = [t for t in self._backs if now - t < INTERLEAVED_S] + [now] * backs
-        c = self._counters
-        # two publishers on the stream topic are two streams that may reach this robot: none is followed
-        several = self._stream_tap.node.count_publishers(self._stream_topic) > 1
-        with c.lock:
-            if len(self._backs) >= 2 or several:
-                c.last_interleaved_wall = now
-            if now - c.last_interleaved_wall >= INTERLEAVED_S:
-                return False
-            c.setpoints_interleaved += len(seqs)
-        self.get_logger().error(
-            "two streams reach the simulated robot (their publishers' sequence numbers "
-            "interleave): it follows neither and holds; the moves' results are invalid",
-            throttle_duration_sec=2.0,
-        )
-        return True
-
-    def _flush_stream(self) -> None:
-        """Messages received so far go to the rig's servos (called with the lock held)."""
-        buf, self._stream_buf = self._stream_buf, []
-        if not buf:
-            return
-        batch = self._stream_batch(buf)
-        if batch is None:
-            return
-        self._mark.setpoint(int(batch[0].max()))
-        self._missed_starts(batch[1], batch[3])
-        if self._interleaved([b[2] for b in buf]):
-            return
-        if self._rig.simulated_until() >= int(batch[0][0]):
-            self.get_logger().warning(
-                "setpoints arrived after their time had been simulated", throttle_duration_sec=5.0
-            )
-        self._rig.follow_batch(*batch)
-
-    def _missed_starts(self, stamps, counts) -> None:
-        """The first message of an announced move (or the first this robot ever received): the
-        setpoints due before it never reached this robot (a reader the stream had not matched yet
-        when it began, a robot started mid-move, or a loss in transport); called with the lock held."""
-        if self._first_seen is None:
-            self._first_seen = (int(stamps[0]), int(counts[0]))
-        for start in [s for s in self._not_begun if int(stamps.max()) >= s]:
-            rate, end = self._not_begun.pop(start)
-            first = int(np.argmax(stamps >= start))
-            self._missed_start(start, end, rate, int(stamps[first]), int(counts[first]))
-
-    def _never_reached(self) -> None:
-        """Announced moves the watermark has given up (no setpoint for quiet_s of this process's own
-        awake time past their start) without a single message here: every setpoint of theirs is lost
-        to this robot (called with the lock held)."""
-        for start in [s for s in self._not_begun if not self._mark.announced(s)]:
-            rate, end = self._not_begun.pop(start)
-            self._missed_start(start, end, rate, end, 1)
-
-    def _missed_start(self, start: int, end: int, rate: float, first: int, count: int) -> None:
-        """Setpoints of the move from ``start`` to ``end`` before its first message here, at ``first``
-        with ``count`` points: beyond that message's own look-ahead they are counted as lost (a first
-        message past the move's end: that move never streamed, a later one does)."""
-        missing = round((first - start) * 1e-9 * rate) + (first == end)
-        if first > end or missing <= count - 1:
-            return
-        with self._counters.lock:
-            self._counters.setpoints_lost += missing
-            self._counters.last_loss_wall = time.monotonic()
-        self.get_logger().error(
-            f"the first {missing} setpoints of {move_name(start)} never reached the simulated robot "
-            "(the stream began before it had matched this robot, or they were lost): it held its "
-            "position meanwhile, and the move's result is invalid"
-        )
-
-    def _on_move_record(self, record: DiagnosticStatus) -> None:
-        try:
-            info = MoveInfo.from_values(values_of(record))
-        except ValueError:
-            return
-        with self._lock:
-            self._mark.announce(info.start_ns, info.end_ns)
-            # a move not over yet whose stream has not reached this robot: its first message is awaited
-            rated = math.isfinite(info.rate_hz) and info.rate_hz > 0
-            due = rated and info.end_ns > time.time_ns()
-            if due and (self._mark.newest is None or self._mark.newest < info.start_ns):
-                self._not_begun[info.start_ns] = (info.rate_hz, info.end_ns)
-            elif rated and self._first_seen is not None and info.start_ns < self._first_seen[0] <= info.end_ns:
-                # this robot's very first message came in the middle of this move, before its record
-                self._missed_start(info.start_ns, info.end_ns, info.rate_hz, *self._first_seen)
-
-    def _sim_loop(self) -> None:
-        """The simulated source's one thread: every SIM_PERIOD_S it takes the setpoints that have
-        arrived, simulates up to the watermark and publishes the samples, the rig's true state and
-        its joint_states.  It sleeps to absolute deadlines; a period it overslept (a busy machine,
-        a stopped process) counts as one period of awake time (``Watermark.advance``)."""
-        period = SIM_PERIOD_S
-        deadline = time.monotonic()
-        while not self._stop.is_set():
-            deadline += period
-            delay = deadline - time.monotonic()
-            if delay < -period:  # overslept: start afresh from now
-                deadline = time.monotonic()
-            elif self._stop.wait(max(0.0, delay)):
-                return
-            if self._stream_tap is not None:
-                self._stream_tap.drain()
-            self._simulate(period)
-
-    def _publish_joint_states(self, now_ns: int) -> None:
-        """The actuators' actual positions and velocities JOINT_STATES_LAG_S ago, stamped with that time
-        (the simulation itself runs behind, so the rig looks ahead through the setpoints it has
-        received); called with the lock held."""
-        at = now_ns - round(JOINT_STATES_LAG_S * NS)
-        state = self._rig.actuators_at(at)
-        if state is None:
-            return
-        pos, vel = state
-        self._joint_pub.publish(
-            JointState(
-                header=Header(stamp=convert.stamp(at)), name=self._joints, position=pos.tolist(), velocity=vel.tolist()
-            )
-        )
-
-    def _simulate(self, awake_s: float) -> None:
-        now = time.time_ns()
-        with self._lock:
-            self._flush_stream()
-            upto = self._mark.advance(now, awake_s)
-            self._never_reached()
-            if self._joint_period_ns and now >= self._next_joint_ns:
-                self._next_joint_ns = now + self._joint_period_ns
-                self._publish_joint_states(now)
-            if upto < self._next_ns:
-                return
-            t_ns = np.arange(self._next_ns, upto + 1, self._period_ns, dtype=np.int64)
-            self._next_ns = int(t_ns[-1]) + self._period_ns
-            _, volts, _ = self._rig.samples(t_ns)
-            x, v = self._rig.plant.state.tolist()
-        self._publish_samples(t_ns, volts)
-        direction = self._rig.config.direction
-        if self._truth_axis[0] != direction:
-            self._truth_axis = (direction, axis_name(direction) or "axis")
-        self._truth_pub.publish(
-            JointState(
-                header=Header(stamp=convert.stamp(int(t_ns[-1]))),
-                name=[self._truth_axis[1]],
-                position=[x],
-                velocity=[v],
-            )
-        )
-
-    # ------------------------------------------------------------------ UDP source
-    def _start_udp(self) -> None:
-        addr = self.get_parameter("udp.bind_address").value
-        port = self.get_parameter("udp.port").value
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
-        self._sock.bind((addr, port))
-        self._sock.settimeout(0.2)
-        self._detail = f"on udp://{addr}:{self._sock.getsockname()[1]}"
-        self._spawn(self._udp_loop)
-
-    def _udp_loop(self) -> None:
-        c = self._counters
-        while not self._stop.is_set():
-            try:
-                data, (sender, port) = self._sock.recvfrom(fa101.MAX_DATAGRAM + 1)[:2]
-            except TimeoutError:
-                continue
-            except OSError:
-                break
-            allowed, allowed_port = self._allowed_sender
-            if (allowed and sender != allowed) or (allowed_port is not None and port != allowed_port):
-                with c.lock:
-                    c.rejected_sender += 1
-                    c.dropped += 1
-                continue
-            try:
-                packet = fa101.decode(data)
-            except fa101.DatagramError as exc:
-                with c.lock:
-                    c.malformed[exc.kind] = c.malformed.get(exc.kind, 0) + 1
-                    c.dropped += 1
-                continue
-            times = packet.times_ns()
-            if not np.all(plausible(times[[0, -1]], time.time_ns())):
-                with c.lock:
-                    c.malformed["clock"] = c.malformed.get("clock", 0) + 1
-                    c.dropped += 1
-                self.get_logger().warning(
-                    f"a datagram from {sender}:{port} {why_not(int(times[-1]), time.time_ns()) or ''}; dropped",
-                    throttle_duration_sec=5.0,
-                )
-                continue
-            keep, new = self._tracker.accept((sender, port), packet)
-            if new and self._tracker.senders > 1:
-                self.get_logger().warning(
-                    f"a second sender, {sender}:{port}, sends FA101 datagrams to this port "
-                    f"({self._tracker.senders} senders); each has its own sequence. Name the one "
-                    "to take in udp.allowed_sender (ADDRESS:PORT)"
-                )
-            if not keep:
-                with c.lock:
-                    c.out_of_order += 1
-                    c.dropped += 1
-                continue
-            self._publish_samples(times, packet.volts.astype(float))
-
-    # ------------------------------------------------------------------ CSV source
-    def _start_csv(self) -> None:
-        path = self.get_parameter("csv.path").value
-        t, values, unit = fa101.read_csv(path)
-        self._csv = (t, values if unit == "V" else self._sensor.to_volts(values))
-        self._detail = f"replaying {path} ({t.size} samples, {t[-1] - t[0]:.3f} s, {unit}) once a subscriber is there"
-        self._spawn(self._csv_loop)
-
-    def _csv_loop(self) -> None:
-        t, volts = self._csv
-        rel_ns = stamps_ns(0, t, t[0])
-        # a replay nobody hears is lost: start it when the first subscriber is there
-        while self._pub.get_subscription_count() == 0 and not self._stop.wait(0.05):
-            pass
-        while not self._stop.is_set():
-            start_ns = time.time_ns() + 100_000_000
-            i = 0
-            while i < t.size and not self._stop.is_set():
-                now = time.time_ns()
-                due = np.searchsorted(rel_ns, now - start_ns, side="right")
-                if due > i:
-                    self._publish_samples(start_ns + rel_ns[i:due], volts[i:due])
-                    i = due
-                if i < t.size:
-                    time.sleep(max(0.0, min(0.005, (start_ns + rel_ns[i] - time.time_ns()) * 1e-9)))
-            if not self.get_parameter("csv.loop").value:
-                self._detail += ", replay finished"
-                break
 
     # ------------------------------------------------------------------ common
     def _spawn(self, target, what: str = "") -> None:
@@ -568,9 +129,8 @@ class AccelerometerNode(Node):
 
     def _publish_diagnostics(self) -> None:
         level, message = self._source_state()
-        values = {"source": self._source, **self._counters.as_values(self._tracker)}
-        if self._source == "simulated":
-            level, message = self._rig_state(level, message, values)
+        values = {"source": self._source, **self._counters.as_values(self._src.tracker)}
+        level, message = self._src.state(level, message, values)
         status = diag.status(
             names.name(self.get_name(), names.SAMPLES), self.get_fully_qualified_name(), level, message, values
         )
@@ -591,11 +151,11 @@ class AccelerometerNode(Node):
             ) + f" (source {self._source})"
         elif saturated:
             level, message = diag.WARN, f"{saturated} saturated samples (source {self._source})"
-        elif self._tracker.senders > 1:
+        elif self._src.tracker.senders > 1:
             level, message = (
                 diag.WARN,
                 (
-                    f"{self._tracker.senders} senders send to this port (source {self._source}); "
+                    f"{self._src.tracker.senders} senders send to this port (source {self._source}); "
                     "name one in udp.allowed_sender"
                 ),
             )
@@ -607,52 +167,12 @@ class AccelerometerNode(Node):
             level, message = diag.ERROR, f"{message}; the {self._source} loop failed {failures} times, last: {failure}"
         return level, message
 
-    def _rig_state(self, level, message: str, values: dict) -> tuple:
-        """The simulated robot's counters and lag into ``values``; ERROR while it missed setpoints or two
-        streams reached it."""
-        c, now = self._counters, time.time_ns()
-        with self._lock:
-            rig, mark = self._rig, self._mark
-            actual = rig.actual_positions
-            values.update(
-                setpoints_received=rig.received,
-                setpoints_rejected=rig.rejected,
-                setpoints_late=rig.late,
-                actuator_positions="" if actual is None else " ".join(f"{x:.9g}" for x in actual),
-                lag_s=f"{mark.lag_s(now):.3f}",
-                max_lag_s=f"{mark.max_lag_ns * 1e-9:.3f}",
-                streaming=str(mark.streaming).lower(),
-                plant=rig.config.describe(),
-            )
-        with c.lock:
-            values["setpoints_malformed"] = c.setpoints_malformed
-            values["setpoints_lost"] = lost = c.setpoints_lost
-            values["setpoints_interleaved"] = interleaved = c.setpoints_interleaved
-            interleaving = time.monotonic() - c.last_interleaved_wall < FAILURE_SHOWN_S
-        if rig.late > self._late_seen:
-            self._late_seen, self._late_wall = rig.late, time.monotonic()
-        recent = time.monotonic() - max(c.last_loss_wall, self._late_wall) < FAILURE_SHOWN_S
-        if recent and (lost or rig.late):
-            level = diag.ERROR
-            message += (
-                f"; the simulated robot missed setpoints ({lost} lost in transport, {rig.late} arrived "
-                "after their time was simulated): the results of those moves are invalid"
-            )
-        if interleaving:
-            level = diag.ERROR
-            message += (
-                f"; two streams reached the simulated robot ({interleaved} setpoints refused): it followed neither"
-            )
-        return level, message
-
     def close(self) -> None:
         self._stop.set()
         for th in self._threads:
             th.join(timeout=2.0)
-        if getattr(self, "_stream_tap", None) is not None:
-            self._stream_tap.close()
-        if hasattr(self, "_sock"):
-            self._sock.close()
+        if hasattr(self, "_src"):
+            self._src.close()
 
 
 def main(args=None) -> None:
