@@ -56,8 +56,8 @@ def rig(tmp_path_factory):
         yield probe, statuses, state
 
 
-def move(rig):
-    """Move to the other end; return (status of that move, planned path length)."""
+def _move_once(rig):
+    """Move to the other end; return (the monitor's status of that move, its values, the stream's status)."""
     probe, statuses, state = rig
     goal = B if state["at"] == A else A
     req = GetPlan.Request()
@@ -68,7 +68,7 @@ def move(rig):
     req.start.pose.position.x = state["at"][0]
     resp = probe.call(GetPlan, "plan_move", req, timeout=30)
     assert resp.plan.poses, state["procs"]["planner"].log()[-2000:]
-    state["at"] = goal
+    state["from"], state["at"] = state["at"], goal
     stamp = resp.plan.poses[0].header.stamp
     name = f"move {stamp.sec}.{stamp.nanosec:09d}"
     assert probe.spin_until(lambda: any(s.name == name for s in statuses), 40), state["procs"]["monitor"].log()
@@ -83,7 +83,30 @@ def move(rig):
     if rig_status is not None:
         counts = {kv.key: kv.value for kv in rig_status.values}
         assert counts.get("setpoints_lost") == "0" and counts.get("setpoints_late") == "0", counts
-    return status, {kv.key: kv.value for kv in status.values}
+    return status, {kv.key: kv.value for kv in status.values}, stream
+
+
+def move(rig, attempts: int = 3):
+    """Move to the other end; return (the monitor's status of that move, its values).
+
+    A move whose stream stalled beyond its look-ahead (the planner's stream status is not OK) did not
+    move the robot as planned: the monitor must report it invalid, with no residual, and this asserts
+    so.  The robot is then brought back to an end of the line, the plant to rest, and the move made
+    again, at most ``attempts`` times in all; ``state["since"]`` is where the move that counts begins
+    in the recorded stream, ``state["stalls"]`` how many were stalled."""
+    _, _, state = rig
+    for _ in range(attempts):
+        state["since"] = len(state["stream"])
+        status, v, stream = _move_once(rig)
+        if stream.level == DiagnosticStatus.OK:
+            return status, v
+        state["stalls"] = state.get("stalls", 0) + 1
+        assert status.level == DiagnosticStatus.ERROR and "beyond its look-ahead" in status.message, status.message
+        assert math.isnan(float(v["amplitude_mm"])), v
+        if state["at"] not in (A, B):  # it ended held part-way: on to an end of the line
+            _move_once(rig)
+        set_plant(rig, *state["plant"])
+    pytest.fail(f"the stream stalled beyond its look-ahead in {attempts} moves in a row")
 
 
 def expected_level(ref_mm: float, threshold_mm: float = 0.5):
@@ -96,15 +119,16 @@ def expected_level(ref_mm: float, threshold_mm: float = 0.5):
     return None
 
 
-def streamed(rig, since: int):
-    """``(residual mm, stalled)`` of the stream's setpoints from ``since`` (a count of recorded messages):
+def streamed(rig):
+    """``(residual mm, stalled)`` of the stream's setpoints of the last move that counts (from
+    ``state["since"]``, a count of recorded messages):
     the rig's own model (servos, kinematics, plant) fed them at the times they were sent, look-ahead
     included, and whether the stream stalled beyond its look-ahead (the planner then says so).  A closed
     form describes the move only when it did not.  ``rig[2]["how"]`` says how the stream went, for an
     assertion's message: the same messages taken on time (each when its stamp says) and the largest
     delays, so that a miss tells a stream that fell behind from a plan that differs."""
     probe, _, state = rig
-    box = state["stream"]
+    box, since = state["stream"], state["since"]
     probe.spin_for(0.2)
     sent, messages = box.sent_ns()[since:], box.setpoints(since)
     k, zeta = state["plant"]
@@ -146,18 +170,14 @@ def _stream_status(probe, state):
     return latest(state["diags"], STREAM)
 
 
-def reference(rig, since: int, closed_form_mm: float, status) -> tuple[float, bool]:
-    """``(mm, False)``: what the monitor should report, the closed form, checked against the model of the
-    setpoints sent.  A stream that stalled beyond its look-ahead (the planner's stream status says so) did
-    not move the robot as planned: the monitor must report that move invalid, and the test, having
-    checked that, goes no further with physics the robot was not given."""
-    model_mm, stalled = streamed(rig, since)
-    if stalled:
-        assert status.level == DiagnosticStatus.ERROR and "beyond its look-ahead" in status.message, status.message
-        pytest.skip(f"the stream stalled beyond its look-ahead (reported invalid: {status.message})")
+def reference(rig, closed_form_mm: float) -> float:
+    """What the monitor should report for the last move: the closed form, checked against the model of the
+    setpoints sent (``move`` made it again until its stream did not stall beyond its look-ahead)."""
+    model_mm, stalled = streamed(rig)
+    assert not stalled, "move() returns only a move whose stream stayed within its look-ahead"
     # the model of what was sent agrees with the physics of the plan
     assert model_mm == pytest.approx(closed_form_mm, rel=0.02, abs=0.02), (model_mm, closed_form_mm, rig[2]["how"])
-    return closed_form_mm, False
+    return closed_form_mm
 
 
 def set_plant(rig, k_true, zeta=ZETA):
@@ -167,15 +187,14 @@ def set_plant(rig, k_true, zeta=ZETA):
     )
     assert all(r.successful for r in results)
     rig[2]["plant"] = (float(k_true), float(zeta))
-    return len(rig[2]["stream"])  # where the next move's setpoints start in the recorded stream
 
 
 def test_matched_frequency_leaves_no_oscillation(rig):
-    since = set_plant(rig, K_PLAN, zeta=0.0)  # the paper's model: no damping
+    set_plant(rig, K_PLAN, zeta=0.0)  # the paper's model: no damping
     status, v = move(rig)
-    ref, stalled = reference(rig, since, 0.0, status)
+    ref = reference(rig, 0.0)
     assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref, status.message, rig[2]["how"])
-    assert expected_level(ref) in (None, status.level), (ref, stalled, status.message)
+    assert expected_level(ref) in (None, status.level), (ref, status.message)
     # a stream that fell behind catches up: the move ends on time either way
     assert float(v["move_duration_s"]) == pytest.approx(SineProfile(0.41, K_PLAN, 2).duration, abs=2e-3)
     assert int(v["samples"]) > 1000
@@ -183,20 +202,21 @@ def test_matched_frequency_leaves_no_oscillation(rig):
 
 def test_matched_frequency_with_damping_leaves_what_damping_predicts(rig):
     # integer n cancels the residual of an undamped object only: 0.5 % damping leaves ~0.66 mm
-    since = set_plant(rig, K_PLAN, zeta=ZETA)
+    set_plant(rig, K_PLAN, zeta=ZETA)
     status, v = move(rig)
     closed = SineProfile(0.41, K_PLAN, 2).residual(K_PLAN, ZETA) * 1e3
     assert closed > 0.3
-    expected_mm, _ = reference(rig, since, closed, status)
+    expected_mm = reference(rig, closed)
     assert float(v["amplitude_mm"]) == pytest.approx(expected_mm, rel=0.10)
+    assert expected_level(expected_mm) in (None, status.level), (expected_mm, status.message)
 
 
 @pytest.mark.parametrize("error", [0.03, -0.10])
 def test_frequency_error_gives_the_predicted_residual(rig, error):
     k_true = K_PLAN * (1 + error)
-    since = set_plant(rig, k_true)
+    set_plant(rig, k_true)
     status, v = move(rig)
-    expected_mm, _ = reference(rig, since, SineProfile(0.41, K_PLAN, 2).residual(k_true, ZETA) * 1e3, status)
+    expected_mm = reference(rig, SineProfile(0.41, K_PLAN, 2).residual(k_true, ZETA) * 1e3)
     assert float(v["amplitude_mm"]) == pytest.approx(expected_mm, rel=0.10)
     assert float(v["frequency_hz"]) == pytest.approx(k_true / (2 * math.pi), rel=0.01)
     # the swing decays as the plant's own damping says (identified within 1.1 % in six runs here)
@@ -206,27 +226,26 @@ def test_frequency_error_gives_the_predicted_residual(rig, error):
 
 def test_rigid_and_non_integer_moves_swing_as_physics_predicts(rig):
     probe = rig[0]
-    since = set_plant(rig, K_PLAN)
+    set_plant(rig, K_PLAN)
     params = default_params("planner")
     robot, limits = robot_from_params(params), limits_from_params(params)
     assert probe.set_params("planner", profile="rigid")[0].successful
     try:
-        start = rig[2]["at"]
         status, v = move(rig)
-        traj = plan_rigid(robot, limits, start, rig[2]["at"])
+        traj = plan_rigid(robot, limits, rig[2]["from"], rig[2]["at"])
         d = (traj.goal - traj.start) / np.linalg.norm(traj.goal - traj.start)
         closed = residual_vibration(traj.acceleration @ d, traj.t, K_PLAN, ZETA) * 1e3
         assert closed > 5.0  # the rigid move leaves mm of swing
-        expected, _ = reference(rig, since, closed, status)
+        expected = reference(rig, closed)
         assert float(v["amplitude_mm"]) == pytest.approx(expected, rel=0.10)
         assert status.level == DiagnosticStatus.WARN
     finally:
         assert probe.set_params("planner", profile="sine")[0].successful
     assert probe.set_params("planner", periods=2.5)[0].successful
-    since = set_plant(rig, K_PLAN)  # the rigid move's swing decays slowly: start the next one from rest
+    set_plant(rig, K_PLAN)  # the rigid move's swing decays slowly: start the next one from rest
     try:
         status, v = move(rig)
-        expected, _ = reference(rig, since, SineProfile(0.41, K_PLAN, 2.5).residual(K_PLAN, ZETA) * 1e3, status)
+        expected = reference(rig, SineProfile(0.41, K_PLAN, 2.5).residual(K_PLAN, ZETA) * 1e3)
         assert float(v["amplitude_mm"]) == pytest.approx(expected, rel=0.10)
         assert float(v["amplitude_mm"]) > 5 * 0.1
     finally:
@@ -260,11 +279,10 @@ def test_silent_accelerometer_is_an_error_and_the_next_move_works(rig):
     probe.destroy_subscription(sub)
     wait_planner_sees(probe, 1, stream=1)
     state["plant"] = (K_PLAN, 0.0)
-    since = len(state["stream"])
     status, v = move(rig)
-    ref, stalled = reference(rig, since, 0.0, status)  # a stall of the stream on a loaded machine leaves some
+    ref = reference(rig, 0.0)  # a stall of the stream on a loaded machine leaves some
     assert float(v["amplitude_mm"]) < 0.1 + 1.1 * ref, (v["amplitude_mm"], ref, status.message, rig[2]["how"])
-    assert expected_level(ref) in (None, status.level), (ref, stalled, status.message)
+    assert expected_level(ref) in (None, status.level), (ref, status.message)
 
 
 # the monitor's amplitude agrees with the physics within a few per cent (test_honest_loop): a move
@@ -281,21 +299,15 @@ def test_robust_profiles_keep_the_residual_within_tolerance_across_the_band(rig,
         "planner", profile=profile, damping_ratio=ZETA, frequency_uncertainty=0.05, residual_tolerance_mm=1.0
     )[0].successful
     try:
-        since = set_plant(rig, K_PLAN * ratio)
+        set_plant(rig, K_PLAN * ratio)
         status, v = move(rig)
-        model_mm, stalled = streamed(rig, since)
+        model_mm, stalled = streamed(rig)
         print(
             f"{profile} on k x {ratio}: monitor {v['amplitude_mm']} mm, model of the stream {model_mm:.4g} mm, "
-            f"{v['move_duration_s']} s" + (" (stalled)" if stalled else "")
+            f"{v['move_duration_s']} s"
         )
-        if stalled:  # beyond its look-ahead: the robot did not follow the plan, and the result says so
-            assert status.level == DiagnosticStatus.ERROR and "beyond its look-ahead" in status.message, status.message
-        else:
-            assert model_mm <= 1.0 and float(v["amplitude_mm"]) <= 1.0 * MEASURED, (
-                model_mm,
-                status.message,
-                rig[2]["how"],
-            )
+        assert not stalled
+        assert model_mm <= 1.0 and float(v["amplitude_mm"]) <= 1.0 * MEASURED, (model_mm, status.message, rig[2]["how"])
         # and much quicker than the paper's profile for the same guarantee (n = 5: 5.4 s), or ZVD's 2.3 s
         assert float(v["move_duration_s"]) < 0.3 * SineProfile(0.41, K_PLAN, 5).duration
         # the same move with the paper's n = 2 leaves several times the tolerance at the band's edges
