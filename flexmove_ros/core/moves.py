@@ -128,6 +128,17 @@ def _robust_info(name: str, s: MoveSettings, periods: str, worst: float) -> dict
     return info
 
 
+def _robust(s: MoveSettings) -> dict:
+    """What every robust planner (``plan_optimal``, ``plan_auto``) takes from the settings."""
+    return dict(
+        damping_ratio=s.damping_ratio,
+        uncertainty=s.frequency_uncertainty,
+        tolerance_m=s.residual_tolerance,
+        rate_hz=s.rate_hz,
+        max_duration=s.max_duration,
+    )
+
+
 def _optimal(robot, limits, start, goal, s: MoveSettings) -> Move:
     traj = plan_optimal(
         robot,
@@ -135,13 +146,9 @@ def _optimal(robot, limits, start, goal, s: MoveSettings) -> Move:
         start,
         goal,
         s.natural_frequency,
-        damping_ratio=s.damping_ratio,
-        uncertainty=s.frequency_uncertainty,
-        tolerance_m=s.residual_tolerance,
-        rate_hz=s.rate_hz,
+        **_robust(s),
         initial=s.initial_state,
         direction=s.object_axis,
-        max_duration=s.max_duration,
         flex=s.flexibility or RIGID_MODE,
         max_deflection=s.max_deflection,
         max_stress=s.max_stress,
@@ -180,11 +187,7 @@ def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
             start,
             goal,
             s.natural_frequency,
-            damping_ratio=s.damping_ratio,
-            uncertainty=s.frequency_uncertainty,
-            tolerance_m=s.residual_tolerance,
-            rate_hz=s.rate_hz,
-            max_duration=s.max_duration,
+            **_robust(s),
             flex=s.flexibility,
         )
     except PlanningError:
