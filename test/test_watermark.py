@@ -83,3 +83,40 @@ def test_records_of_moves_simulated_long_ago_do_not_hold_it():
         w.announce((1_000 + 100 * i) * MS, (1_050 + 100 * i) * MS)
     assert not w.streaming
     assert w.advance(100_020 * MS, 0.02) == 99_520 * MS
+
+
+def test_a_record_of_a_move_already_simulated_past_is_dropped_whatever_was_announced():
+    w = Watermark(LAG)
+    w.advance(10_000 * MS, 0.02)  # simulated up to 9.5 s
+    w.announce(9_000 * MS, 12_000 * MS)
+    assert w.announced(9_000 * MS) and not w.announced(9_001 * MS)
+    w.announce(9_000 * MS, 9_500 * MS)  # the same move, now ending exactly where the rig has simulated
+    assert not w.announced(9_000 * MS) and not w.streaming
+
+
+def test_the_setpoint_due_at_a_moves_end_completes_it():
+    w = Watermark(LAG)
+    w.advance(10_000 * MS, 0.02)
+    w.announce(10_050 * MS, 11_000 * MS)
+    w.setpoint(10_999 * MS)
+    assert w.announced(10_050 * MS)
+    w.setpoint(11_000 * MS)  # sent exactly at its due time
+    assert not w.announced(10_050 * MS) and not w.streaming
+
+
+def test_a_move_is_given_up_after_exactly_quiet_s_of_awake_time_once_its_start_is_a_lag_old():
+    w = Watermark(LAG, quiet_s=1.0)
+    w.announce(10_000 * MS, 20_000 * MS)
+    w.announce(10_400 * MS, 20_000 * MS)  # started, but not yet a lag ago at 10.5 s
+    assert w.advance(10_500 * MS, 1.0) == 10_000 * MS  # nothing simulated before: the clock less the lag
+    assert not w.announced(10_000 * MS)  # its start plus the lag is now, and quiet_s has passed
+    assert w.announced(10_400 * MS)
+    assert w.done_until == 10_000 * MS  # given up to the clock less the lag, not to its end
+
+
+def test_the_lag_on_record_is_the_clock_less_the_watermark():
+    w = Watermark(LAG)
+    assert w.lag_s(10_000 * MS) == 0.0  # nothing simulated yet
+    w.advance(10_000 * MS, 0.02)
+    assert w.max_lag_ns == LAG
+    assert w.lag_s(10_250 * MS) == 0.75
