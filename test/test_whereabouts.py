@@ -91,3 +91,55 @@ def test_a_given_start_without_fresh_measurements_must_agree_with_what_is_known(
         w.start_of([0.1, 0.0, 0.0], now=30.0)
     w.start_unchecked = True
     assert w.start_of([0.1, 0.0, 0.0], now=30.0)[1] == "request.start"
+
+
+def test_the_edges_of_fresh_and_of_at_rest_count():
+    w = Whereabouts(home=np.zeros(3), timeout=0.5, rest_timeout=5.0, tolerance=1e-3)
+    w.measure([0.0, 0.0, 0.0], 10.0)
+    assert w.fresh(10.5) is not None and w.fresh(10.5000001) is None  # exactly the timeout old: fresh
+    # at rest where the last move left it: exactly rest_timeout old and exactly the tolerance away
+    w.left([0.0, 0.0, 0.0], 9.0)
+    w.measure([0.001, 0.0, 0.0], 10.0)
+    assert w.fresh(15.0) is not None and w.fresh(15.0000001) is None
+    # a measurement taken the instant the move ended may predate its last setpoints: it does not count
+    w.left([0.001, 0.0, 0.0], 10.0)
+    assert w.fresh(12.0) is None
+
+
+def test_a_start_exactly_the_tolerance_away_is_taken_and_the_reasons_name_everything():
+    w = Whereabouts(home=np.zeros(3), timeout=0.5, tolerance=1e-3)
+    assert w.last_known() == (None, "")
+    with pytest.raises(Unknown) as err:
+        w.start_of([0.1, 0.0, 0.0], 1.0)
+    assert str(err.value) == (
+        "start [0.1, 0.0, 0.0] cannot be checked: no fresh joint_states and no move or measurement since "
+        "start-up tell where the robot is (start_unchecked:=true takes request.start on your word: unsafe)"
+    )
+    w.measure([0.0, 0.0, 0.0], 10.0)
+    assert w.start_of([0.001, 0.0, 0.0], 10.1)[1] == "request.start"  # fresh, at the tolerance
+    assert w.start_of([0.001, 0.0, 0.0], 12.0)[1] == "request.start"  # stale, at the tolerance
+    with pytest.raises(Unknown) as err:
+        w.start_of([0.002, 0.0, 0.0], 12.0)
+    assert str(err.value) == (
+        "start [0.002, 0.0, 0.0] is 0.002 m from the last joint_states, [0.0, 0.0, 0.0] (start_tolerance "
+        "0.001 m; no fresh joint_states; start_unchecked:=true takes request.start on your word: unsafe)"
+    )
+    assert w.why_unknown(12.0) == (
+        "where the robot is is not known: the last joint_states arrived 2 s ago (timeout 0.5 s); give "
+        "request.start or restart with start_at_home:=true if the robot is at home"
+    )
+    w.moved = True
+    assert w.why_unknown(12.0) == (
+        "where the robot is is not known: the last joint_states arrived 2 s ago (timeout 0.5 s); give request.start"
+    )
+
+
+def test_positions_given_as_integers_come_back_as_floats():
+    w = Whereabouts(home=[0, 0, 0], start_at_home=True)
+    assert w.start_of(None, 1.0)[0].dtype == np.float64  # home
+    assert w.last_known()[0].dtype == np.float64
+    assert w.start_of([0, 0, 0], 1.0)[0].dtype == np.float64  # the caller's start
+    w.measure([0, 0, 0], 1.0)
+    w.left([0, 0, 0], 0.5)
+    assert w.start_of(None, 1.1)[0].dtype == np.float64  # measured
+    assert w.left_at.dtype == np.float64
