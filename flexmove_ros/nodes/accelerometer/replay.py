@@ -15,8 +15,6 @@ from .source import Source
 class CsvReplay(Source):
     """The samples of ``csv.path`` (``fa101.read_csv``), replayed from when the first subscriber is there."""
 
-    name = "csv"
-
     def __init__(self, wiring, sensor):
         super().__init__(wiring, sensor)
         path = self._param("csv.path")

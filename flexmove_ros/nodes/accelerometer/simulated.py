@@ -38,8 +38,6 @@ JOINT_STATES_LAG_S = 0.02  # joint_states tell where the actuators were this lon
 class SimulatedSource(Source):
     """The simulated rig: its parameters are ``sim.*``; ``sim.follow`` says which setpoints it obeys."""
 
-    name = "simulated"
-
     def __init__(self, wiring, sensor, robot):
         super().__init__(wiring, sensor)
         node = self._node

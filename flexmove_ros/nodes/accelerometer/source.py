@@ -67,8 +67,6 @@ class Source:
     """A source of FA101 samples.  ``detail`` says what it reads, for the start-up line; ``tracker``
     holds the UDP senders' sequences (none for the others)."""
 
-    name = ""
-
     def __init__(self, wiring: Wiring, sensor):
         self._node = wiring.node
         self._log = wiring.node.get_logger()

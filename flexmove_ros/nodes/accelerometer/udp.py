@@ -16,8 +16,6 @@ from .source import Source
 class UdpSource(Source):
     """FA101 datagrams on ``udp.bind_address``:``udp.port``, from ``udp.allowed_sender`` if it names one."""
 
-    name = "udp"
-
     def __init__(self, wiring, sensor):
         super().__init__(wiring, sensor)
         self._allowed_sender = fa101.sender_rule(self._param("udp.allowed_sender"))
