@@ -99,3 +99,34 @@ def test_rig_noise_bias_reset_and_direction(robot, limits):
     # all that reaches it is the servos' contouring error: actuator x follows the leg geometry of a
     # y move about 2/w = 4 ms late, a platform error along x below 0.1 mm
     assert np.max(np.abs(t3)) < 1e-3 * np.max(np.abs(true))
+
+
+def test_a_change_of_object_takes_effect_at_its_own_time_whatever_was_simulated_before(robot, limits):
+    """``reconfigure_at``: samples up to its time are those of the object the rig carried (a twin rig
+    never reconfigured gives the same), the rest those of the new one at rest, in one call or many."""
+    traj = plan_sine(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78, periods=2.5)  # leaves it ringing
+    cfg = RigConfig(natural_frequency=5.78, damping_ratio=0.0)
+    end = START + round(traj.t[-1] * 1e9)
+    change = end + 500_000_000  # half a second after the move, while it rings
+    grid = START + np.arange(0, 5 * 1500) * 666_667
+    rigs = [VirtualRig(robot, cfg) for _ in range(3)]
+    for rig in rigs:
+        rig.add_move(START, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    twin, whole, batched = rigs
+    stiffer = RigConfig(natural_frequency=9.0, damping_ratio=0.0)
+    whole.reconfigure_at(change, stiffer)
+    batched.reconfigure_at(change, stiffer)
+    _, _, ringing = twin.samples(grid)
+    _, _, a = whole.samples(grid)
+    b = np.concatenate([batched.samples(part)[2] for part in np.array_split(grid, 17)])
+    before = grid <= change
+    assert np.max(np.abs(ringing[before & (grid > end)])) > 0.05  # it rings until then
+    assert np.array_equal(a[before], ringing[before]) and np.array_equal(b[before], ringing[before])
+    # from then on: the new object, at rest on a robot at rest
+    assert np.max(np.abs(a[~before])) < 1e-9 and np.array_equal(a, b)
+    assert whole.config is stiffer and twin.config is cfg
+    # a time already simulated takes effect at once; a configuration that is none is refused at once
+    whole.reconfigure_at(START, cfg)
+    assert whole.config is cfg
+    with pytest.raises(ValueError, match="direction must be a non-zero 3-vector"):
+        whole.reconfigure_at(int(grid[-1]) + 10**9, RigConfig(5.78, direction=(0.0, 0.0, 0.0)))

@@ -103,6 +103,16 @@ def platform_velocity(robot: Orthoglide, rho, rho_dot):
     return p, pd
 
 
+def _prepared(config: RigConfig) -> tuple:
+    """``(unit direction, plant at rest)`` of a rig configuration; ValueError when it is not one."""
+    d = np.asarray(config.direction, dtype=float)
+    if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
+        raise ValueError(f"direction must be a non-zero 3-vector, got {config.direction!r}")
+    if not (math.isfinite(config.noise_std) and config.noise_std >= 0):
+        raise ValueError(f"noise_std must be >= 0, got {config.noise_std!r}")
+    return d / np.linalg.norm(d), config.plant()
+
+
 class VirtualRig:
     """Send it setpoints (``command``), ask it for samples on any time grid (``samples``).
 
@@ -125,6 +135,7 @@ class VirtualRig:
         self.late = 0  # setpoints that arrived after their time had been simulated
         self.servo: ServoAxes | None = None
         self._ahead: tuple | None = None  # (servo copy, its time ns) for actuators_at
+        self._changes: list = []  # (t_ns, config, sensor) of reconfigure_at, not yet simulated, in time order
         self.reconfigure(config, sensor)
         if home is not None:
             rho = robot.inverse(np.asarray(home, dtype=float))
@@ -134,18 +145,26 @@ class VirtualRig:
 
     def reconfigure(self, config: RigConfig, sensor: SensorModel | None = None) -> None:
         """A new object (or sensor, or servo tuning) on the rig, at rest; the actuators stay where they are."""
-        d = np.asarray(config.direction, dtype=float)
-        if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) == 0:
-            raise ValueError(f"direction must be a non-zero 3-vector, got {config.direction!r}")
-        if not (math.isfinite(config.noise_std) and config.noise_std >= 0):
-            raise ValueError(f"noise_std must be >= 0, got {config.noise_std!r}")
-        plant = config.plant()
+        self._install(config, sensor, *_prepared(config))
+
+    def reconfigure_at(self, t_ns: int, config: RigConfig, sensor: SensorModel | None = None) -> None:
+        """``reconfigure`` at the time ``t_ns``: the samples up to it are simulated with what the rig
+        carries now, the rest with the new object (at once if ``t_ns`` has been simulated already).
+        Checked now: a configuration ``reconfigure`` refuses raises ValueError here."""
+        change = (config, sensor, *_prepared(config))
+        if int(t_ns) <= self.simulated_until():
+            self._install(*change)
+            return
+        self._changes.append((int(t_ns), change))
+        self._changes.sort(key=lambda c: c[0])
+
+    def _install(self, config: RigConfig, sensor, direction, plant) -> None:
         servo = ServoAxes(config.servo_bandwidth_hz, config.feed_forward)
         old = self.servo
         if old is not None and old.engaged:
             servo.reset(old.position)
             servo.command(old.setpoint)
-        self.config, self.plant, self.direction, self.servo = config, plant, d / np.linalg.norm(d), servo
+        self.config, self.plant, self.direction, self.servo = config, plant, direction, servo
         self._ahead = None
         self.sensor = sensor or SensorModel()
         self._rng = np.random.default_rng(config.seed)
@@ -306,8 +325,23 @@ class VirtualRig:
 
     def samples(self, t_ns):
         """Tip accelerometer readings at the increasing times ``t_ns`` (int ns), continuing from the
-        previous call.  Returns ``(accel m/s^2 as the sensor reports it, volts, true tip accel)``."""
+        previous call, each ``reconfigure_at`` taking effect after the samples up to its time.  Returns
+        ``(accel m/s^2 as the sensor reports it, volts, true tip accel)``."""
         t_ns = np.asarray(t_ns, dtype=np.int64)
+        parts = []
+        while self._changes and t_ns.size and self._changes[0][0] <= t_ns[-1]:
+            at, change = self._changes.pop(0)
+            if t_ns[0] <= at:
+                parts.append(self._samples(t_ns[t_ns <= at]))
+            self._install(*change)
+            t_ns = t_ns[t_ns > at]
+        if not parts:
+            return self._samples(t_ns)
+        if t_ns.size:
+            parts.append(self._samples(t_ns))
+        return tuple(np.concatenate(columns) for columns in zip(*parts))
+
+    def _samples(self, t_ns):
         rho, rho_dot = self._actuators(t_ns)
         engaged = np.all(np.isfinite(rho), axis=1)
         # base position and velocity along the flexible axis (NaN position: the drive not engaged yet)

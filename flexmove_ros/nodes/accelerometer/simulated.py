@@ -99,9 +99,12 @@ class SimulatedSource(Source):
     def apply(self, names: set, sensor) -> None:
         super().apply(names, sensor)
         if any(n.startswith("sim.") for n in names):
+            # the plant changes now, by the clock: the simulation, which runs behind it, takes the change when
+            # it gets there, so that what the robot did before still rings until then (``reconfigure_at``)
+            config = ap.rig_config(params.values(self._node, ap.SIM_PARAMS))
             with self._lock:
-                self._rig.reconfigure(ap.rig_config(params.values(self._node, ap.SIM_PARAMS)), sensor)
-            self._log.info(f"simulated plant reconfigured and at rest: {self._rig.config.describe()}")
+                self._rig.reconfigure_at(time.time_ns(), config, sensor)
+            self._log.info(f"simulated plant reconfigured and at rest: {config.describe()}")
 
     def close(self) -> None:
         if self._stream_tap is not None:
