@@ -32,6 +32,16 @@ class CalibrationError(RuntimeError):
 MAX_REDONE = 2  # identification moves made again because the stream did not follow the plan
 
 
+def where_it_ended(record: MoveInfo | None, start, goal) -> np.ndarray:
+    """Where a move from ``start`` to ``goal`` left the robot: at ``goal``, or, when its record says it
+    was stopped (or ended held), ``distance_m`` along its direction."""
+    if record is None or not record.stopped or not math.isfinite(record.distance_m):
+        return np.asarray(goal, dtype=float)
+    if record.distance_m == 0.0:
+        return np.asarray(start, dtype=float)
+    return np.asarray(start, dtype=float) + record.distance_m * np.asarray(record.direction, dtype=float)
+
+
 def disturbed(record: MoveInfo | None) -> str | None:
     """Why a move's swing is not the plan's (its stream stalled beyond the look-ahead, or it was
     stopped: the robot held and jumped, which rings the higher modes too), from its latest
@@ -124,6 +134,7 @@ class _Calibration:
         )
         self.direction = np.zeros(3)
         self.direction[self.axis] = 1.0
+        self.origin = np.array(self.position, dtype=float)  # the line's ends: here, and travel along the axis
         self.say(
             f"flexmove calibrate: {s.moves} moves of {s.travel:g} m along {s.axis} (sine n = {s.periods:g}, not "
             f"tied to the period on purpose), starting from k = {self.k_guess:.5g} rad/s; "
@@ -141,7 +152,11 @@ class _Calibration:
         else:
             _wait_settled(self.samples, client.spin_until, s.settle_s)
         client.set_params(s.planner, periods=float(s.periods), natural_frequency=float(self.k_guess))
-        goal = self.position + (1.0 if i % 2 == 0 else -1.0) * s.travel * self.direction
+        # to the end of the line further from where the robot is: the other end, or after a move that
+        # ended held part-way, still at least half the travel
+        ends = (self.origin, self.origin + s.travel * self.direction)
+        goal = max(ends, key=lambda end: float(np.linalg.norm(end - self.position)))
+        start = self.position
         resp = client.plan_move(goal, f"move {i + 1} to {fmt_point(goal)} m", service="/plan_move", say=self.say)
         name = move_name(stamp_ns(resp.plan.poses[0].header.stamp))
         k_move, records = self.k_guess, self.records
@@ -153,7 +168,7 @@ class _Calibration:
                 f"  move {i + 1}: no planned_move record from the planner; using its path and k = {self.k_guess:.5g}"
             )
         end_ns = end_of(records.get(name), stamp_ns(resp.plan.poses[-1].header.stamp))
-        self.position = goal
+        self.position = where_it_ended(records.get(name), start, goal)
         why = disturbed(records.get(name))
         if why is not None:
             if self.redone >= MAX_REDONE:
