@@ -1,0 +1,79 @@
+"""The one move pipeline (core.moves), without ROS: each profile's move and the record that travels
+with it, the bounds checked before any work, and the caveat of a non-integer sine."""
+
+import math
+
+import numpy as np
+import pytest
+
+from flexmove_ros.core.moves import PROFILES, MoveSettings, plan_move
+from flexmove_ros.core.planning import PlanningError, TooMuchWork
+from flexmove_ros.core.profiles import SineProfile
+from flexmove_ros.core.shapers import SHAPERS
+
+K = 5.78
+A, B = np.array([-0.205, 0.0, 0.0]), np.array([0.205, 0.0, 0.0])
+
+
+def test_every_profile_is_a_name_and_an_unknown_one_is_refused_with_the_list(robot, limits):
+    assert set(PROFILES) == {"sine", "rigid", "optimal", "auto", *SHAPERS}
+    with pytest.raises(PlanningError) as err:
+        plan_move(robot, limits, A, B, "trapezoid", MoveSettings(K))
+    assert str(err.value) == f"unknown profile 'trapezoid': one of {', '.join(PROFILES)}"
+
+
+def test_the_paper_move_and_its_record(robot, limits):
+    move = plan_move(robot, limits, A, B, "sine", MoveSettings(K, damping_ratio=0.005))
+    assert move.trajectory.duration == pytest.approx(SineProfile(0.41, K, 2).duration, abs=1 / 1500)
+    assert move.info == {"profile": "sine", "periods": "2", "natural_frequency": "5.78", "damping_ratio": "0.005"}
+    assert move.caveat is None
+    np.testing.assert_allclose(move.trajectory.position[[0, -1]], [A, B], atol=1e-12)
+
+
+def test_a_sine_of_non_integer_periods_says_what_it_leaves(robot, limits):
+    move = plan_move(robot, limits, A, B, "sine", MoveSettings(K, periods=2.5))
+    mm = SineProfile(0.41, K, 2.5).residual(K) * 1e3
+    assert mm > 1.0
+    assert move.caveat == (
+        f"periods = 2.5 is not an integer: residual oscillation is expected ({mm:.3g} mm at the nominal k)"
+    )
+    assert move.info["periods"] == "2.5"
+
+
+def test_the_rigid_and_shaped_moves_name_themselves(robot, limits):
+    rigid = plan_move(robot, limits, A, B, "rigid", MoveSettings(K))
+    assert rigid.info["profile"] == "rigid" and rigid.info["periods"] == "" and rigid.caveat is None
+    zv = plan_move(robot, limits, A, B, "zv", MoveSettings(K))
+    assert zv.info["profile"] == "zv"
+    assert zv.trajectory.duration > rigid.trajectory.duration  # the shaper's delay adds to the rigid move
+
+
+def test_a_move_longer_than_max_duration_is_refused_before_it_is_planned(robot, limits):
+    floor = plan_move(robot, limits, A, B, "rigid", MoveSettings(K)).trajectory.duration
+    with pytest.raises(TooMuchWork, match="within these limits the move would take at least"):
+        plan_move(robot, limits, A, B, "optimal", MoveSettings(K, max_duration=0.5 * floor))
+    # the sine's own n then exceeds it: the paper's n = 2 takes 2.17 s
+    with pytest.raises(PlanningError):
+        plan_move(robot, limits, A, B, "sine", MoveSettings(K, periods=2, max_duration=2.0))
+
+
+def test_the_robust_moves_record_their_band_and_guarantee(robot, limits):
+    s = MoveSettings(K, damping_ratio=0.005, frequency_uncertainty=0.05, residual_tolerance=1e-3)
+    move = plan_move(robot, limits, A, B, "optimal", s)
+    info = move.info
+    assert info["profile"] == "optimal" and info["tolerance_mm"] == "1"
+    assert info["band"] == f"{K * 0.95:.5g}..{K * 1.05:.5g} rad/s"
+    worst = float(info["worst_residual_mm"])
+    assert 0 < worst <= 1.0
+    assert worst == pytest.approx(move.trajectory.profile.worst_residual * 1e3, rel=1e-3)
+    auto = plan_move(robot, limits, A, B, "auto", s)
+    assert auto.info["profile"].startswith("auto: ")
+    assert auto.trajectory.duration <= move.trajectory.duration + 1e-9  # optimal is one of its candidates
+
+
+def test_from_a_ringing_object_the_start_state_is_recorded_and_only_optimal_qualifies(robot, limits):
+    s = MoveSettings(K, initial_state=(0.002, -0.001), object_axis=(1.0, 0.0, 0.0))
+    move = plan_move(robot, limits, A, B, "auto", s)
+    assert move.info["profile"] == "auto: optimal"
+    assert move.info["start_state"] == "ringing x = 2 mm, v = -1 mm/s"
+    assert math.isfinite(float(move.info["worst_residual_mm"]))
