@@ -30,6 +30,7 @@ class CalibrationError(RuntimeError):
 
 
 MAX_REDONE = 2  # identification moves made again because the stream did not follow the plan
+DISTURBED_REST_S = 1.0  # s waited after such a move: the drive's return to where it held, and its servos' settling
 
 
 def where_it_ended(record: MoveInfo | None, start, goal) -> np.ndarray:
@@ -175,6 +176,10 @@ class _Calibration:
                 raise CalibrationError(f"move {i + 1}: {why}, in {self.redone + 1} moves: this machine is too busy")
             self.redone += 1
             self.say(f"  move {i + 1}: {why}; its swing is not the plan's, moved again")
+            # the stream's last message took the drive back to where it held: its servos come to rest
+            # before the next move (and, simulated, before the plant is reset, or they ring it again)
+            rest = time.monotonic() + DISTURBED_REST_S
+            client.spin_until(lambda: time.monotonic() > rest, DISTURBED_REST_S + 5.0, "")
             return
         fit = self._fit(i, end_ns, k_move)
         if fit.valid:
