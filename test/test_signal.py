@@ -9,6 +9,7 @@ from flexmove_ros.core.signal import (
     butter_lowpass,
     identify_free_oscillation,
     residual_metrics,
+    sample_rate,
     spectrum_peak,
     zero_phase,
 )
@@ -135,11 +136,134 @@ def test_the_residual_of_mode_1_is_read_apart_from_mode_2(mode2_accel):
 
 
 def test_sample_rate_from_the_median_spacing():
-    from flexmove_ros.core.signal import sample_rate
-
     t = np.arange(0, 3000) * 666_667  # 1.5 kHz in ns
     t_lossy = np.delete(t, [10, 11, 500])  # a few lost, one late
     t_lossy[100] += 400_000
     assert sample_rate(t) == pytest.approx(1e9 / 666_667, rel=1e-12)
     assert sample_rate(t_lossy) == pytest.approx(1e9 / 666_667, rel=1e-12)
     assert math.isnan(sample_rate(t[:1])) and math.isnan(sample_rate([5, 5, 5]))
+
+
+def test_a_filter_that_cannot_be_is_refused_with_the_reason_its_edges_allowed():
+    for order, cutoff, fs, why in (
+        (0, 20.0, 1500.0, "filter order must be an integer in 1..16, got 0"),
+        (17, 20.0, 1500.0, "filter order must be an integer in 1..16, got 17"),
+        (4.0, 20.0, 1500.0, "filter order must be an integer in 1..16, got 4.0"),
+        (4, 20.0, 0.0, "sample rate must be > 0 Hz, got 0.0"),
+        (4, 20.0, math.inf, "sample rate must be > 0 Hz, got inf"),
+        (4, 0.0, 1500.0, "cutoff_hz must lie in (0, 750) Hz for 1500 Hz sampling, got 0.0"),
+        (4, 750.0, 1500.0, "cutoff_hz must lie in (0, 750) Hz for 1500 Hz sampling, got 750.0"),
+        (4, math.nan, 1500.0, "cutoff_hz must lie in (0, 750) Hz for 1500 Hz sampling, got nan"),
+    ):
+        with pytest.raises(ValueError) as err:
+            butter_lowpass(order, cutoff, fs)
+        assert str(err.value) == why
+    assert butter_lowpass(1, 0.5, 1.5).shape == (1, 6)  # a first order below 1 Hz at 1.5 Hz sampling
+    assert butter_lowpass(16, 749.0, 1500.0).shape == (8, 6)
+    # a low-pass: unit gain at DC, none at Nyquist
+    _, h = sps.sosfreqz(butter_lowpass(4, 20.0, 1500.0), worN=[0.0, 750.0], fs=1500.0)
+    assert abs(h[0]) == pytest.approx(1.0) and abs(h[1]) < 1e-9
+
+
+def test_zero_phase_is_scipys_forward_backward_filter_at_4th_order_20_hz_padded_at_most_to_the_signal():
+    rng = np.random.default_rng(4)
+    sos = sps.butter(4, 20.0, fs=1500.0, output="sos")
+    for n in (100, 16, 2):
+        x = rng.normal(size=n)
+        expected = sps.sosfiltfilt(sos, x, padlen=min(15, n - 1))  # 3 (2 sections + 1), as scipy's own
+        assert np.array_equal(zero_phase(x, 1500.0), expected)
+    assert zero_phase([0.7], 1500.0).shape == (1,)
+
+
+def test_the_sample_rate_of_two_samples_and_of_any_positive_step():
+    assert sample_rate([0, 666_667]) == pytest.approx(1500.0, rel=1e-6)
+    assert sample_rate([5, 6, 7]) == 1e9
+    assert math.isnan(sample_rate([7])) and math.isnan(sample_rate([3, 3, 3]))
+
+
+def test_the_spectrum_peak_of_a_small_sinusoid_on_a_large_offset():
+    for w, seconds in ((5.78, 8.0), (40.0, 2.0), (300.0, 2.0)):
+        t = np.arange(round(seconds * FS)) / FS
+        y = 250.0 + 1e-4 * np.sin(w * t + 0.3)
+        assert spectrum_peak(t, y) == pytest.approx(w, rel=2e-3)
+
+
+def test_a_clean_damped_sinusoid_is_fitted_exactly_from_its_first_sample():
+    t = 3.0 + np.arange(1500) / FS  # a window that does not start at 0
+    k, zeta, amp, offset = 30.0, 0.2, 2.0, 0.7
+    y = damped(t - 3.0, amp, k, zeta, phase=0.9) + offset
+    fit = identify_free_oscillation(t, y)
+    assert fit.valid is True
+    assert fit.natural_frequency == pytest.approx(k, rel=1e-6)  # k = |s + i w|, not w
+    assert fit.damping_ratio == pytest.approx(zeta, rel=1e-5)
+    assert fit.amplitude == pytest.approx(amp, rel=1e-6)  # at the window's first sample
+    assert fit.r2 == pytest.approx(1.0, abs=1e-9) and fit.noise_std < 1e-6
+    assert fit.params[4] == pytest.approx(offset, abs=1e-6) and fit.params[5] == 3.0
+    np.testing.assert_allclose(fit.curve(t), y - offset, atol=1e-6)
+
+
+def test_a_slowly_growing_oscillation_is_fitted_as_it_is():
+    t = np.arange(3000) / FS
+    y = np.exp(0.3 * t) * np.cos(20.0 * t)
+    fit = identify_free_oscillation(t, y)
+    assert fit.valid and fit.damping_ratio == pytest.approx(-0.3 / math.hypot(0.3, 20.0), rel=1e-5)
+
+
+def test_the_fit_quality_is_one_less_the_residual_share_of_the_variance():
+    rng = np.random.default_rng(11)
+    t = np.arange(3000) / FS
+    y = damped(t, 1.0, 20.0, 0.02) + rng.normal(0.0, 0.2, t.size) + 5.0
+    fit = identify_free_oscillation(t, y)
+    res = y - fit.curve(t) - fit.params[4]
+    assert fit.r2 == pytest.approx(1.0 - np.sum(res**2) / np.sum((y - y.mean()) ** 2), rel=1e-9)
+    assert fit.noise_std == pytest.approx(np.std(res), rel=1e-9)
+    # the quality asked for is enough when it is met exactly
+    assert identify_free_oscillation(t, y, min_r2=fit.r2).valid
+
+
+def test_a_fit_too_weak_against_its_noise_is_no_identification():
+    rng = np.random.default_rng(5)
+    t = np.arange(6000) / FS
+    noise = rng.normal(0.0, 1.0, t.size)
+    y = 3.5 * np.cos(20.0 * t) + noise  # 3.5 times the noise: above the default 3
+    assert identify_free_oscillation(t, y).valid
+    strict = identify_free_oscillation(t, y, min_snr=10.0)  # a good fit (R^2 0.86) but not 10 x the noise
+    assert strict.r2 > 0.8 and strict.valid is False
+    assert math.isnan(strict.natural_frequency) and math.isnan(strict.damping_ratio)
+    assert strict.amplitude == pytest.approx(3.5, rel=0.05) and strict.noise_std == pytest.approx(1.0, rel=0.05)
+    assert len(strict.params) == 6
+
+
+def test_what_cannot_be_fitted_gives_no_identification():
+    t = np.arange(1500) / FS
+    y = np.cos(20.0 * t)
+    assert identify_free_oscillation(t[:16], np.cos(2000.0 * t[:16])).valid  # 16 samples, 5 periods
+    assert not identify_free_oscillation(t[:15], np.cos(2000.0 * t[:15])).valid
+    assert not identify_free_oscillation(t, y[:-1]).valid  # lengths differ
+    y_nan = y.copy()
+    y_nan[7] = math.nan
+    assert not identify_free_oscillation(t, y_nan).valid
+    assert not identify_free_oscillation(np.full(100, 2.0), y[:100]).valid  # no time passes
+    # less than one period in the window: no frequency to tell; just over one: fitted
+    period = 2 * math.pi / 20.0
+    short = t[t <= 0.8 * period]
+    assert not identify_free_oscillation(short, np.cos(20.0 * short)).valid
+    longer = t[t <= 1.3 * period]
+    assert identify_free_oscillation(longer, np.cos(20.0 * longer)).natural_frequency == pytest.approx(20.0, rel=1e-6)
+
+
+def test_the_metrics_as_a_dict_name_every_field():
+    t = np.arange(3000) / FS
+    m = residual_metrics(t, damped(t, 1.0, 20.0, 0.02), 20.0)
+    assert m.as_dict() == {
+        "amplitude_mm": m.amplitude_mm,
+        "peak_to_peak_mm": m.peak_to_peak_mm,
+        "rms_accel": m.rms_accel,
+        "frequency_hz": m.frequency_hz,
+        "damping_ratio": m.damping_ratio,
+        "k_used": m.k_used,
+        "samples": 3000,
+        "fit_r2": m.identification.r2,
+        "mode1_cutoff_hz": m.mode1_cutoff_hz,
+        "higher_rms_accel": m.higher_rms_accel,
+    }  # (NaN fields compare equal as the same objects)
