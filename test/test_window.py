@@ -134,3 +134,46 @@ def test_the_planned_acceleration_seen_along_the_sensor():
     assert expected_motion(2.0, [0, 1, 0], [1, 0, 0]) == 0.0
     for d, s in (([0, 0, 0], [1, 0, 0]), ([1, 0, 0], [0, 0, 0]), ([1, 0], [1, 0, 0]), ([1, 0, 0], [math.nan, 0, 0])):
         assert math.isnan(expected_motion(2.0, d, s))
+
+
+def test_the_edges_of_the_window_rules():
+    # any positive window_s is a length, even under a second; a refused k says so in its unit
+    assert window_bounds(0, K, window_s=0.5) == (0, 500_000_000)
+    with pytest.raises(ValueError) as err:
+        window_bounds(0, -1.0)
+    assert str(err.value) == "the window's natural_frequency must be a finite number > 0 rad/s, got -1.0"
+    # the swing is read between the 1st and 99th percentiles: 1.5 % of outliers count, at the bound too
+    y = np.zeros(1000)
+    y[:15] = -1.0
+    t = np.arange(1000, dtype=np.int64) * 1_000_000
+    assert motion_problem(t, y, 0, int(t[-1]), 1.0) == (None, 0.5)
+    square = np.where(np.arange(1000) % 2, 1.0, -1.0)
+    assert motion_problem(t, square, 0, int(t[-1]), 10.0) == (None, 1.0)  # exactly a tenth: it moved
+    # two stamps are enough to count what is missing between them, at any finite rate
+    assert stamp_gaps([0, 3 * 1_000_000], FS) == 2
+    assert stamp_gaps([0, 6 * NS], 0.5) == 2
+    assert stamp_gaps([0, 3 * 1_000_000], math.inf) == 0
+    # the sensor's axis as given: a malformed one is no axis
+    assert math.isnan(expected_motion(2.0, [1, 0, 0], [1, 0]))
+
+
+def test_what_the_window_expects_and_what_it_says_when_the_metrics_fail():
+    t0 = 9 * NS
+    t, a, _ = free(4.0, 0.002, t0_ns=t0)
+    r = evaluate(t, a, t0, int(t[-1]), FS, K)
+    assert r.expected == (int(t[-1]) - t0) * 1e-9 * FS
+    assert evaluate(t[:0], a[:0], t0, int(t[-1]), FS, K).expected == r.expected
+    # an unknown sample rate expects nothing and counts no gaps: the samples there are evaluated
+    assert evaluate(t, a, t0, int(t[-1]), math.nan, K).expected == 0.0
+    assert evaluate(t, a, t0, int(t[-1]), math.nan, K).metrics is not None
+    # exactly MIN_SAMPLES, exactly 90 % of what the window promises: enough
+    few = evaluate(t[:MIN_SAMPLES], a[:MIN_SAMPLES], t0, int(t[MIN_SAMPLES - 1]), FS, K)
+    assert not (few.problem or "").startswith("data missing")
+    n = int(0.9 * t.size)
+    end = t0 + round(n / 0.9 / FS * NS)  # the window promises n / 0.9 samples
+    assert not (evaluate(t[:n], a[:n], t0, end, FS, K).problem or "").startswith("data missing")
+    # noise alone and no k to fall back on: the metrics cannot be had, and the result says why
+    rng = np.random.default_rng(2)
+    failed = evaluate(t, rng.normal(0.0, 1e-3, t.size), t0, int(t[-1]), FS, 0.0)
+    assert failed.metrics is None and failed.samples == t.size and failed.expected == r.expected
+    assert failed.problem == "evaluation failed: no usable natural frequency (fallback 0.0)"
