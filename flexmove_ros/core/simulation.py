@@ -135,7 +135,7 @@ class VirtualRig:
         self.late = 0  # setpoints that arrived after their time had been simulated
         self.servo: ServoAxes | None = None
         self._ahead: tuple | None = None  # (servo copy, its time ns) for actuators_at
-        self._changes: list = []  # (t_ns, config, sensor) of reconfigure_at, not yet simulated, in time order
+        self._changes: list = []  # (t_ns, what _install takes) of reconfigure_at not yet simulated, in time order
         self.reconfigure(config, sensor)
         if home is not None:
             rho = robot.inverse(np.asarray(home, dtype=float))
