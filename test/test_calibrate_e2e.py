@@ -8,7 +8,7 @@ import time
 
 import pytest
 import yaml
-from test_stream_process import children, cmdline
+from test_stream_process import stream_pid
 from test_tuning_e2e import start, stop, wait_for_samples  # the same node set
 from trajectory_msgs.msg import JointTrajectory
 
@@ -25,7 +25,7 @@ def calibrate_with_a_held_move(probe, procs, args, after: int) -> tuple[int, str
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         assert probe.spin_until(lambda: len(stream) > after, 60), "no move streamed"
-        (kid,) = [k for k in children(procs["planner"].proc.pid) if b"spawn_main" in cmdline(k)]
+        kid = stream_pid(procs["planner"])
         os.kill(kid, signal.SIGSTOP)
         time.sleep(0.8)
         os.kill(kid, signal.SIGCONT)

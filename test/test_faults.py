@@ -15,7 +15,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosutil import Driver, NodeProcess, free_udp_port, wait_planner_sees
-from test_stream_process import children, cmdline
+from test_stream_process import stream_pid
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.core.whereabouts import Whereabouts
@@ -96,12 +96,6 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
     assert counts.get("/joint_trajectory", 0) > 1000
 
 
-def _stream_pid(planner):
-    kids = [k for k in children(planner.proc.pid) if b"spawn_main" in cmdline(k)]
-    assert len(kids) == 1, kids
-    return kids[0]
-
-
 # 50 ms: within the messages' look-ahead (110 ms), the robot followed the plan (OK); 0.2 s: beyond it,
 # held and caught up (WARN); 0.5 s: beyond max_stall, the move ended held (ERROR)
 @pytest.mark.parametrize("stall_s,level", [(0.05, 0), (0.2, 1), (0.5, 2)])
@@ -117,7 +111,7 @@ def test_a_stalled_stream_never_jumps(probe, tmp_path, stall_s, level):
         stream = probe.record_raw(JointTrajectory, "joint_trajectory")
         assert probe.spin_until(lambda: probe.count_publishers("/joint_trajectory") >= 1, 60), planner.log()
         probe.spin_for(1.0)
-        pid = _stream_pid(planner)
+        pid = stream_pid(planner)
         resp = _plan(probe, 0.205)
         planned = path_setpoints(resp.plan, D["rate_hz"])
         st = resp.plan.poses[0].header.stamp

@@ -59,9 +59,14 @@ def start_planner(tmp_path, probe, *args):
         return any(i.node_name == f"{name}_stream" for i in probe.get_publishers_info_by_topic("/joint_trajectory"))
 
     assert probe.spin_until(streaming, 60), node.log()
-    kids = [k for k in children(node.proc.pid) if b"spawn_main" in cmdline(k)]
+    return node, stream_pid(node)
+
+
+def stream_pid(planner) -> int:
+    """The pid of the stream process of ``planner`` (a NodeProcess): its one multiprocessing child."""
+    kids = [k for k in children(planner.proc.pid) if b"spawn_main" in cmdline(k)]
     assert len(kids) == 1, kids  # the stream process (multiprocessing also starts its resource tracker)
-    return node, kids[0]
+    return kids[0]
 
 
 def fifo_refused() -> str:

@@ -10,7 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.srv import GetPlan
 from rosutil import NodeProcess, latest_status
 from std_srvs.srv import Trigger
-from test_stream_process import children, cmdline, wait_for
+from test_stream_process import stream_pid, wait_for
 from trajectory_msgs.msg import JointTrajectory
 
 from flexmove_ros.io.config import default_params
@@ -29,10 +29,9 @@ def _start(probe, tmp_path):
         log_path=tmp_path / "planner.log",
     )
     assert probe.spin_until(lambda: probe.count_publishers("/joint_trajectory") >= 1, 60), planner.log()
-    kids = [k for k in children(planner.proc.pid) if b"spawn_main" in cmdline(k)]
-    assert len(kids) == 1, kids
+    pid = stream_pid(planner)
     probe.spin_for(0.5)
-    return planner, kids[0]
+    return planner, pid
 
 
 def _move(probe):
