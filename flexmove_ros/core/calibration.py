@@ -31,13 +31,13 @@ def combine(
     """Mean k and zeta over the fits, trusted only when enough fits are valid, each fits well and
     they agree: relative spread of k at most ``max_k_spread``."""
     good = [f for f in fits if f.valid and math.isfinite(f.natural_frequency)]
-    r2 = min((f.r2 for f in good), default=float("nan"))
+    r2 = min((f.r2 for f in good), default=math.nan)
     if len(good) < min_valid:
         return CalibrationResult(
-            float("nan"),
-            float("nan"),
-            float("nan"),
-            float("nan"),
+            math.nan,
+            math.nan,
+            math.nan,
+            math.nan,
             len(good),
             total=len(fits),
             min_r2=r2,
@@ -48,7 +48,7 @@ def combine(
     k = np.array([f.natural_frequency for f in good])
     z = np.array([f.damping_ratio for f in good])
     k_spread = float(np.std(k, ddof=1) / np.mean(k))
-    z_spread = float(np.std(z, ddof=1) / np.mean(z)) if np.mean(z) > 0 else float("inf")
+    z_spread = float(np.std(z, ddof=1) / np.mean(z)) if np.mean(z) > 0 else math.inf
     reason = ""
     if r2 < min_r2:
         reason = f"a fit's quality R^2 = {r2:.3f} is below {min_r2:g}"
@@ -91,9 +91,9 @@ def tuning_evidence(
 
     def number(key: str) -> float:
         try:
-            return float(values.get(key, "nan"))
-        except (TypeError, ValueError):
-            return float("nan")
+            return float(values[key])
+        except (KeyError, TypeError, ValueError):
+            return math.nan
 
     freq, zeta, r2, amp = (number(k) for k in ("frequency_hz", "damping_ratio", "fit_r2", "amplitude_mm"))
     if is_error:
