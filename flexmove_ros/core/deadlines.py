@@ -97,13 +97,13 @@ class LatenessStats:
             "overruns": self.overruns,
             "stalls": self.stalls,
             "longest_stall": self.longest_stall,
-            "rate_hz": (self.published - 1) / span if span > 0 else float("nan"),
+            "rate_hz": (self.published - 1) / span if span > 0 else math.nan,
         }
         keys = ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")
         if lat.size:
             values = list(np.percentile(lat, [50, 99, 99.9])) + [lat.max()]
         else:
-            values = [float("nan")] * 4
+            values = [math.nan] * 4
         out.update({k: float(v) for k, v in zip(keys, values)})
         return out
 

@@ -88,7 +88,7 @@ class Identification:
         return np.exp(-s * tt) * (a * np.cos(w * tt) + b * np.sin(w * tt))
 
 
-NAN_ID = Identification(float("nan"), float("nan"), float("nan"), float("nan"), float("nan"), valid=False)
+NAN_ID = Identification(math.nan, math.nan, math.nan, math.nan, math.nan, valid=False)
 
 
 def spectrum_peak(t, y) -> float:
@@ -145,11 +145,11 @@ def identify_free_oscillation(t, y, min_r2: float = 0.8, min_snr: float = 3.0) -
     noise = float(np.std(res))
     amplitude = math.hypot(a, b)
     k = math.hypot(s, w)
-    zeta = s / k if k > 0 else float("nan")
+    zeta = s / k if k > 0 else math.nan
     valid = bool(r2 >= min_r2 and amplitude >= min_snr * noise and fit.success)
     params = (float(a), float(b), float(s), float(w), float(c), float(t[0]))
     if not valid:
-        return Identification(float("nan"), float("nan"), amplitude, r2, noise, valid=False, params=params)
+        return Identification(math.nan, math.nan, amplitude, r2, noise, valid=False, params=params)
     return Identification(k, zeta, amplitude, r2, noise, valid=True, params=params)
 
 
@@ -163,8 +163,8 @@ class ResidualMetrics:
     k_used: float  # rad/s, identified or the fallback
     samples: int
     identification: Identification
-    mode1_cutoff_hz: float = float("nan")  # the zero-phase low-pass that kept mode 1 alone (NaN: none)
-    higher_rms_accel: float = float("nan")  # m/s^2 rms of what it took out: the higher modes (and noise)
+    mode1_cutoff_hz: float = math.nan  # the zero-phase low-pass that kept mode 1 alone (NaN: none)
+    higher_rms_accel: float = math.nan  # m/s^2 rms of what it took out: the higher modes (and noise)
 
     def as_dict(self) -> dict:
         return {
@@ -201,7 +201,7 @@ def residual_metrics(
     a = np.asarray(accel, dtype=float)
     if a.size == 0:
         raise ValueError("no samples in the window")
-    cutoff, higher, curve = float("nan"), float("nan"), None
+    cutoff, higher, curve = math.nan, math.nan, None
     if mode1_cutoff_hz and a.size > 16 and mode1_cutoff_hz < 0.45 / float(np.median(np.diff(t))):
         # the filter's own gain on mode 1 (2nd order each way: 1 / (1 + (f / fc)^4)) taken back
         gain = 1.0 / (1.0 + (float(fallback_frequency) / (2 * math.pi * mode1_cutoff_hz)) ** 4)
@@ -226,8 +226,8 @@ def residual_metrics(
         amplitude_mm=0.5 * p2p * 1e3,
         peak_to_peak_mm=p2p * 1e3,
         rms_accel=float(np.sqrt(np.mean(centred**2))),
-        frequency_hz=ident.natural_frequency / (2 * math.pi) if ident.valid else float("nan"),
-        damping_ratio=ident.damping_ratio if ident.valid else float("nan"),
+        frequency_hz=ident.natural_frequency / (2 * math.pi) if ident.valid else math.nan,
+        damping_ratio=ident.damping_ratio if ident.valid else math.nan,
         k_used=k,
         samples=int(a.size),
         identification=ident,

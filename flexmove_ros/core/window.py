@@ -57,17 +57,17 @@ class WindowResult:
     problem: str | None  # why there are no metrics (data missing, no motion, a failed evaluation)
     samples: int
     expected: float  # samples the window should hold
-    motion: float = float("nan")  # m/s^2, the tip's half peak-to-peak swing during the move (if checked)
+    motion: float = math.nan  # m/s^2, the tip's half peak-to-peak swing during the move (if checked)
 
 
 def motion_problem(t_ns, filtered, start_ns: int, end_ns: int, expected_peak: float) -> tuple[str | None, float]:
     """``(problem, measured)``: a problem when the planned base acceleration along the sensor's axis
     (``expected_peak``, m/s^2) is well above the noise and the tip hardly moved during the move."""
     if not (math.isfinite(expected_peak) and expected_peak >= MOTION_MIN_EXPECTED):
-        return None, float("nan")
+        return None, math.nan
     _, y = select(t_ns, filtered, start_ns, end_ns)
     if y.size < MIN_SAMPLES:
-        return None, float("nan")  # the window's own sample count says what is missing
+        return None, math.nan  # the window's own sample count says what is missing
     lo, hi = np.percentile(y, [1.0, 99.0])
     measured = 0.5 * float(hi - lo)
     if measured < MOTION_MIN_RATIO * expected_peak:
@@ -141,9 +141,9 @@ def expected_motion(peak_acceleration: float, direction, sensor_direction) -> fl
     d = np.asarray(direction, dtype=float)
     s = np.asarray(sensor_direction, dtype=float)
     if d.shape != (3,) or s.shape != (3,) or not (np.all(np.isfinite(d)) and np.all(np.isfinite(s))):
-        return float("nan")
+        return math.nan
     ns = float(np.linalg.norm(s))
     nd = float(np.linalg.norm(d))
     if ns == 0 or nd == 0:
-        return float("nan")
+        return math.nan
     return abs(float(peak_acceleration)) * abs(float(d @ s)) / (nd * ns)
