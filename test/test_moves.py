@@ -77,3 +77,18 @@ def test_from_a_ringing_object_the_start_state_is_recorded_and_only_optimal_qual
     assert move.info["profile"] == "auto: optimal"
     assert move.info["start_state"] == "ringing x = 2 mm, v = -1 mm/s"
     assert math.isfinite(float(move.info["worst_residual_mm"]))
+
+
+@pytest.mark.parametrize("shaper", sorted(SHAPERS))
+def test_each_shaped_profile_is_its_shaper_tuned_to_the_settings(robot, limits, shaper):
+    from flexmove_ros.core.autoselect import plan_shaped
+
+    s = MoveSettings(K * 1.3, damping_ratio=0.05, rate_hz=1000.0)
+    move = plan_move(robot, limits, A, B, shaper, s)
+    alone = plan_shaped(robot, limits, A, B, K * 1.3, shaper=shaper, damping_ratio=0.05, rate_hz=1000.0)
+    np.testing.assert_array_equal(move.trajectory.t, alone.t)
+    np.testing.assert_array_equal(move.trajectory.position, alone.position)
+    assert move.info == {"profile": shaper, "periods": "", "natural_frequency": "7.514", "damping_ratio": "0.05"}
+    # tuned: an undamped object leaves a different move
+    other = plan_move(robot, limits, A, B, shaper, MoveSettings(K * 1.3, damping_ratio=0.0, rate_hz=1000.0))
+    assert not np.array_equal(other.trajectory.position, move.trajectory.position)

@@ -7,6 +7,7 @@ Move``.  The planner node, ``flexmove plan``, the demo and the benchmarks all pl
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -98,23 +99,20 @@ def _rigid(robot, limits, start, goal, s: MoveSettings) -> Move:
     return Move(plan_rigid(robot, limits, start, goal, s.rate_hz), _info("rigid", s))
 
 
-def _shaped(name: str):
-    def plan(robot, limits, start, goal, s: MoveSettings) -> Move:
-        traj = plan_shaped(
-            robot,
-            limits,
-            start,
-            goal,
-            s.natural_frequency,
-            shaper=name,
-            damping_ratio=s.damping_ratio,
-            scale=1.0,
-            rate_hz=s.rate_hz,
-        )
-        return Move(traj, _info(name, s))
-
-    plan.__doc__ = f"A time-optimal rigid move through the {name} input shaper."
-    return plan
+def _shaped(robot, limits, start, goal, s: MoveSettings, *, shaper: str) -> Move:
+    """A time-optimal rigid move through the input shaper ``shaper``."""
+    traj = plan_shaped(
+        robot,
+        limits,
+        start,
+        goal,
+        s.natural_frequency,
+        shaper=shaper,
+        damping_ratio=s.damping_ratio,
+        scale=1.0,
+        rate_hz=s.rate_hz,
+    )
+    return Move(traj, _info(shaper, s))
 
 
 def _robust_info(name: str, s: MoveSettings, periods: str, worst: float) -> dict:
@@ -204,7 +202,7 @@ def _auto(robot, limits, start, goal, s: MoveSettings) -> Move:
 PROFILES = {
     "sine": _sine,
     "rigid": _rigid,
-    **{name: _shaped(name) for name in SHAPERS},
+    **{name: functools.partial(_shaped, shaper=name) for name in SHAPERS},
     "optimal": _optimal,
     "auto": _auto,
 }
