@@ -112,7 +112,6 @@ _NODE_MARKS = (
 # message builders, bags written in-process): they may run beside two sets of streaming nodes
 LIGHT = (
     "test_bags",
-    "test_checks",
     "test_cli",
     "test_convert",
     "test_docs",
