@@ -67,3 +67,43 @@ def test_bad_periods_and_frequency_refused(robot, limits):
         plan_sine(robot, limits, START, GOAL, 5.78, periods=1.5)
     with pytest.raises(PlanningError, match="natural_frequency"):
         plan_sine(robot, limits, START, GOAL, -1.0)
+
+
+def test_a_move_held_at_a_sample_ends_there_at_rest(robot, limits):
+    from flexmove_ros.core.planning import SAMPLE_FIELDS, held_at
+
+    traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
+    i = traj.t.size // 3
+    held = held_at(traj, i)
+    assert held.t.size == i + 1 and held.t[-1] == traj.t[i]
+    for f in ("t", "position", "joint_position"):
+        np.testing.assert_array_equal(getattr(held, f), getattr(traj, f)[: i + 1])
+    for f in ("velocity", "acceleration", "joint_velocity", "joint_acceleration"):
+        np.testing.assert_array_equal(getattr(held, f)[:-1], getattr(traj, f)[:i])
+        assert not np.any(getattr(held, f)[-1]) and np.any(getattr(traj, f)[i])
+    np.testing.assert_array_equal(held.goal, traj.position[i])
+    np.testing.assert_array_equal(traj.goal, [0.205, 0.0, 0.0])  # the original is left as it was
+    assert np.any(traj.velocity[i])
+    # an index past the end holds at the last sample
+    last = held_at(traj, traj.t.size + 5)
+    assert all(getattr(last, f).shape == getattr(traj, f).shape for f in SAMPLE_FIELDS)
+
+
+@pytest.mark.parametrize("size,rate,path_rate", [(1501, 1500.0, 100.0), (3001, 1500.0, 7.3), (10, 1500.0, 1e3)])
+def test_a_coarser_path_keeps_the_samples_nearest_its_grid_and_the_last(size, rate, path_rate):
+    from flexmove_ros.core.planning import path_samples
+
+    keep = path_samples(size, rate, path_rate)
+    assert keep[0] == 0 and keep[-1] == size - 1 and np.all(np.diff(keep) > 0)
+    # each kept sample but the last is the one nearest to a grid time j / path_rate
+    t = keep[:-1] / rate
+    j = np.arange(keep.size - 1)
+    assert np.all(np.abs(t - j / path_rate) <= 0.5 / rate + 1e-12)
+    assert keep.size - 1 == math.ceil((size - 1) / rate * path_rate - 1e-9)
+
+
+def test_a_path_as_fine_as_the_samples_keeps_them_all():
+    from flexmove_ros.core.planning import path_samples
+
+    np.testing.assert_array_equal(path_samples(7, 1500.0, 1500.0), np.arange(7))
+    np.testing.assert_array_equal(path_samples(7, 1500.0, 3000.0), np.arange(7))
