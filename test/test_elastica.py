@@ -96,3 +96,49 @@ def test_root_stress_of_a_static_tip_deflection():
     # the mode's own root curvature is near the static end-load shape's (a heavy tip mass)
     mode = BEAM.modes(1)[0]
     assert mode.curvature[0] == pytest.approx(3 / BEAM.length**2, rel=0.03)
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.3, 0.6, 0.9])
+@pytest.mark.parametrize("beam", [BEAM, CantileverBeam(tip_mass=0.05, tip_inertia=2e-5)], ids=["point", "inertia"])
+def test_the_fitted_mass_and_restoring_force_are_the_energies_of_the_shape(fraction, beam):
+    """m(q) and V'(q) of the fits against the kinetic and bending energy of the deflected shape,
+    integrated here by the trapezoid rule and differentiated in q by central differences: the pull-back
+    ``a(s) = int (1 - sqrt(1 - q^2 W'^2))`` and ``V = EI / 2 int kappa^2``, ``kappa = q W'' / sqrt(1 - q^2 W'^2)``."""
+    mode = beam.modes(1)[0]
+    large = LargeDeflectionMode(beam, mode, ZETA)
+    x, slope, curv = mode.x, mode.slope, mode.curvature
+    q, dq = fraction * large.q_max, 1e-6 * large.q_max
+
+    def pull_back(q):
+        f = 1.0 - np.sqrt(1.0 - (q * slope) ** 2)
+        return np.concatenate([[0.0], np.cumsum(0.5 * np.diff(x) * (f[1:] + f[:-1]))])
+
+    def bending(q):
+        return 0.5 * beam.bending_stiffness * np.trapezoid((q * curv) ** 2 / (1.0 - (q * slope) ** 2), x)
+
+    da = (pull_back(q + dq) - pull_back(q - dq)) / (2 * dq)
+    theta = lambda q: math.asin(q * slope[-1])
+    rot = (theta(q + dq) - theta(q - dq)) / (2 * dq)
+    mass = (
+        mode.modal_mass
+        + beam.mass_per_length * np.trapezoid(da**2, x)
+        + beam.tip_mass * da[-1] ** 2
+        + beam.tip_inertia * (rot**2 - slope[-1] ** 2)
+    )
+    force = (bending(q + dq) - bending(q - dq)) / (2 * dq)
+    assert large.mass(q) == pytest.approx(mass, rel=1e-5)
+    assert large.restoring(q) == pytest.approx(force, rel=1e-5)
+    assert large.restoring(-q) == pytest.approx(-force, rel=1e-5)  # odd in q, the mass even
+    assert large.mass(-q) == large.mass(q)
+    # its acceleration at rest, no input: the restoring force over the mass
+    assert large.accel(q, 0.0, 0.0) == pytest.approx(-force / mass, rel=5e-4)
+    assert large.beyond == 0
+
+
+def test_beyond_its_reach_the_mode_is_held_at_its_edge_and_counts_it():
+    large = LargeDeflectionMode(BEAM, damping_ratio=ZETA)
+    edge = large.accel(large.q_max, 0.0, 0.0)
+    assert large.beyond == 0
+    assert large.accel(1.5 * large.q_max, 0.0, 0.0) == pytest.approx(1.5 * edge, rel=1e-12)
+    assert large.beyond == 1
+    assert large.mass(2.0 * large.q_max) == large.mass(large.q_max)

@@ -163,13 +163,6 @@ class BeamPlant:
                 self.q, self.qd = self.large.step(q, qd, u0, u1, h)
         self._u = u1
 
-    def mode_accelerations(self) -> np.ndarray:
-        """``y_i''`` of each mode (the first the large-deflection one when there is one) at the last step."""
-        lin = [-(g * self._u + w2 * y[0] + c * y[1]) for g, (w2, c), y in zip(self._gains, self._read, self._y)]
-        if self.large is not None:
-            lin.insert(0, self.large.accel(self.q, self.qd, self._u))
-        return np.array(lin)
-
     def tip_acceleration(self, state=None) -> float:
         """Absolute acceleration of the tip, ``u + sum y_i''``."""
         acc = self._u * (1.0 - self._gain_sum)
