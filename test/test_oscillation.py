@@ -82,3 +82,31 @@ def test_the_sensor_noise_is_measured_beside_the_objects_own_modes(sigma):
     x = 0.03 * np.cos(5.7 * t) + 0.03 * np.cos(125.0 * t) + rng.normal(0.0, sigma, t.size)
     x[::300] += 1.0  # spikes
     assert white_noise_std(x) == pytest.approx(sigma, rel=0.08, abs=2e-4)
+
+
+def test_the_known_input_is_each_move_linear_between_samples_and_zero_outside():
+    from flexmove_ros.core.oscillation import KnownInput
+
+    known = KnownInput(keep=2)
+    s1, s2 = 10**9, 3 * 10**9
+    known.add(s1, [0.0, 0.1, 0.2], [0.0, 2.0, -1.0])
+    known.add(s2, [0.0, 0.5], [4.0, 4.0])
+    at = lambda *t: pytest.approx(known.at(np.array(t, dtype=np.int64)).tolist(), abs=1e-12)
+    ms = 10**6
+    assert at(s1 - 1, s1, s1 + 50 * ms, s1 + 100 * ms, s1 + 150 * ms, s1 + 200 * ms, s1 + 200 * ms + 1) == [
+        0.0,
+        0.0,
+        1.0,
+        2.0,
+        0.5,
+        -1.0,
+        0.0,
+    ]
+    assert at(s2, s2 + 499 * ms, s2 + 501 * ms) == [4.0, 4.0, 0.0]
+    # the same start again replaces that move
+    known.add(s1, [0.0, 0.2], [3.0, 3.0])
+    assert at(s1 + 150 * ms) == [3.0]
+    # beyond ``keep`` moves, the oldest is forgotten
+    known.add(5 * 10**9, [0.0, 0.1], [1.0, 1.0])
+    assert at(s1 + 150 * ms, s2 + 10 * ms, 5 * 10**9) == [0.0, 4.0, 1.0]
+    assert known.at(np.array([], dtype=np.int64)).shape == (0,)

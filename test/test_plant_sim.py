@@ -130,3 +130,25 @@ def test_a_change_of_object_takes_effect_at_its_own_time_whatever_was_simulated_
     assert whole.config is cfg
     with pytest.raises(ValueError, match="direction must be a non-zero 3-vector"):
         whole.reconfigure_at(int(grid[-1]) + 10**9, RigConfig(5.78, direction=(0.0, 0.0, 0.0)))
+
+
+def test_the_rig_describes_what_it_carries_and_builds_that_plant():
+    from flexmove_ros.core.beam import CantileverBeam
+    from flexmove_ros.core.plant import BeamPlant
+
+    one = RigConfig(natural_frequency=6.3, damping_ratio=0.01)
+    assert one.describe() == "k = 6.3 rad/s, zeta = 0.01, one linear mode"
+    assert isinstance(one.plant(), SingleModePlant) and one.plant().natural_frequency == 6.3
+    beam = CantileverBeam(tip_mass=0.09)
+    w = [m.frequency for m in beam.modes(3)]
+    three = RigConfig(natural_frequency=beam.natural_frequency, beam=beam)
+    assert three.describe() == (
+        f"k = {w[0]:.5g} rad/s, zeta = 0.005, the beam's 3 modes ({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g} rad/s), "
+        "the first at large deflection"
+    )
+    plant = three.plant()
+    assert isinstance(plant, BeamPlant) and plant.large is not None
+    np.testing.assert_allclose(plant.frequencies, w, rtol=1e-12)
+    single = RigConfig(natural_frequency=w[0], beam=beam, modes=1, large_deflection=False)
+    assert single.describe() == f"k = {w[0]:.5g} rad/s, zeta = 0.005, the beam's 1 mode ({w[0]:.4g} rad/s)"
+    assert single.plant().large is None and single.plant().frequencies.size == 1
