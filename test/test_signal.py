@@ -267,3 +267,78 @@ def test_the_metrics_as_a_dict_name_every_field():
         "mode1_cutoff_hz": m.mode1_cutoff_hz,
         "higher_rms_accel": m.higher_rms_accel,
     }  # (NaN fields compare equal as the same objects)
+
+
+def test_the_metrics_of_a_clean_swing_are_its_closed_form():
+    k, x_amp = 6.3, 0.004
+    t = np.arange(0, 3 * 2 * math.pi / k, 1 / FS)
+    m = residual_metrics(t, -k * k * damped(t, x_amp, k, 0.0) + 0.05, fallback_frequency=5.0)
+    assert m.amplitude_mm == pytest.approx(4.0, rel=1e-5) and m.peak_to_peak_mm == pytest.approx(8.0, rel=1e-5)
+    assert m.rms_accel == pytest.approx(k * k * x_amp / math.sqrt(2), rel=1e-5)
+    assert (m.frequency_hz, m.k_used) == pytest.approx((k / (2 * math.pi), k), rel=1e-9)
+    assert m.damping_ratio == pytest.approx(0.0, abs=1e-9) and m.identification.valid
+    assert math.isnan(m.mode1_cutoff_hz) and math.isnan(m.higher_rms_accel)
+
+
+def test_metrics_of_noise_use_the_fallback_frequency_and_identify_nothing():
+    rng = np.random.default_rng(3)
+    t = np.arange(3000) / FS
+    a = 0.01 * rng.standard_normal(t.size)
+    for fallback in (6.0, 0.5):  # any k > 0, however low
+        m = residual_metrics(t, a, fallback_frequency=fallback)
+        assert not m.identification.valid and math.isnan(m.frequency_hz) and math.isnan(m.damping_ratio)
+        assert m.k_used == fallback
+        assert m.amplitude_mm == pytest.approx(0.5 * (a.max() - a.min()) / fallback**2 * 1e3, rel=1e-12)
+    for bad in (0.0, -1.0, math.nan):
+        with pytest.raises(ValueError, match="no usable natural frequency"):
+            residual_metrics(t, a, fallback_frequency=bad)
+
+
+@pytest.mark.parametrize("ratio", [1.5, 2.0, 3.0])
+def test_the_mode_1_filter_takes_its_own_gain_back(ratio):
+    """A cut-off only 1.5 to 3 times mode 1's frequency takes 17 % to 1 % of its amplitude; the metrics
+    divide by the filter's gain, 1 / (1 + (f / fc)^4), and read mode 1's amplitude within 0.3 %."""
+    k = 5.666
+    t = np.arange(0, 4 * 2 * math.pi / k, 1 / FS)
+    m = residual_metrics(t, -k * k * 1e-3 * np.cos(k * t + 0.3), k, mode1_cutoff_hz=ratio * k / (2 * math.pi))
+    assert m.amplitude_mm == pytest.approx(1.0, rel=3e-3)
+    assert m.mode1_cutoff_hz == ratio * k / (2 * math.pi) and m.higher_rms_accel < 1e-3
+
+
+def test_the_mode_1_filter_needs_more_than_16_samples_and_a_cut_off_below_0_45_of_the_rate():
+    k = 5.666
+    t = np.arange(0, 2 * 2 * math.pi / k, 1 / FS)
+    a = -k * k * 1e-3 * np.cos(k * t)
+    edge = 0.45 / float(np.median(np.diff(t)))
+    assert math.isnan(residual_metrics(t, a, k, mode1_cutoff_hz=edge).mode1_cutoff_hz)
+    below = np.nextafter(edge, 0.0)
+    assert residual_metrics(t, a, k, mode1_cutoff_hz=below).mode1_cutoff_hz == below
+    assert math.isnan(residual_metrics(t[:16], a[:16], k, mode1_cutoff_hz=100.0).mode1_cutoff_hz)
+    assert residual_metrics(t[:17], a[:17], k, mode1_cutoff_hz=100.0).mode1_cutoff_hz == 100.0
+
+
+def test_the_spectrum_peak_at_its_edges_and_of_a_faint_tone():
+    t = np.arange(3000) / FS
+    f = 2.0137  # between the bins
+    for amp in (1e-4, 1.0):  # the interpolation is of the logarithms, whatever the scale
+        assert spectrum_peak(t, amp * np.sin(2 * math.pi * f * t)) == pytest.approx(2 * math.pi * f, rel=1e-3)
+    assert spectrum_peak(t[:100], np.array([1.0, -1.0] * 50)) == pytest.approx(math.pi * FS, rel=1e-12)  # Nyquist
+    assert spectrum_peak(t[:100], np.full(100, 3.0)) == 0.0
+    hump = np.sin(math.pi * t / t[-1])  # half a period: its mean taken out, the peak is not at 0
+    assert spectrum_peak(t, hump) > 0.2
+
+
+def test_a_streaming_filter_started_by_one_sample_carries_its_state():
+    sos = butter_lowpass(4, 20.0, FS)
+    x = np.r_[1.0, np.zeros(200)]
+    whole = StreamingFilter(sos).process(x)
+    f = StreamingFilter(sos)
+    first = f.process(x[:1])
+    assert first.tolist() == pytest.approx([1.0]) and first.dtype == float
+    np.testing.assert_allclose(np.r_[first, f.process(x[1:])], whole, rtol=0, atol=1e-15)
+    assert f.process([]).size == 0
+
+
+def test_a_sample_rate_below_1_hz_is_allowed():
+    sos = butter_lowpass(2, 0.1, 0.8)
+    np.testing.assert_allclose(sos, sps.butter(2, 0.1, fs=0.8, output="sos"))

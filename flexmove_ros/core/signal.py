@@ -35,7 +35,7 @@ def butter_lowpass(order: int, cutoff_hz: float, fs_hz: float) -> np.ndarray:
         raise ValueError(f"sample rate must be > 0 Hz, got {fs_hz!r}")
     if not (math.isfinite(cutoff_hz) and 0 < cutoff_hz < fs_hz / 2):
         raise ValueError(f"cutoff_hz must lie in (0, {fs_hz / 2:g}) Hz for {fs_hz:g} Hz sampling, got {cutoff_hz!r}")
-    return sps.butter(int(order), cutoff_hz, btype="low", fs=fs_hz, output="sos")
+    return sps.butter(int(order), cutoff_hz, fs=fs_hz, output="sos")  # a low-pass: scipy's default btype
 
 
 class StreamingFilter:
@@ -145,7 +145,7 @@ def identify_free_oscillation(t, y, min_r2: float = 0.8, min_snr: float = 3.0) -
     noise = float(np.std(res))
     amplitude = math.hypot(a, b)
     k = math.hypot(s, w)
-    zeta = s / k if k > 0 else math.nan
+    zeta = s / k  # k >= w > 0: the fit's bounds keep w above half the spectrum's peak
     valid = bool(r2 >= min_r2 and amplitude >= min_snr * noise and fit.success)
     params = (float(a), float(b), float(s), float(w), float(c), float(t[0]))
     if not valid:
@@ -220,8 +220,8 @@ def residual_metrics(
     if not (math.isfinite(k) and k > 0):
         raise ValueError(f"no usable natural frequency (fallback {fallback_frequency!r})")
     centred = a - np.mean(a) if curve is None else curve
-    x = -centred / (k * k)
-    p2p = float(np.max(x) - np.min(x))
+    # the tip's swing relative to the base is -centred / k^2: its peak-to-peak is the acceleration's over k^2
+    p2p = float(np.max(centred) - np.min(centred)) / (k * k)
     return ResidualMetrics(
         amplitude_mm=0.5 * p2p * 1e3,
         peak_to_peak_mm=p2p * 1e3,
