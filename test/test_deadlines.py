@@ -102,3 +102,96 @@ def test_a_stall_that_deepens_while_catching_up_counts_its_deepest_lag():
     g.choose(i, i)
     g.choose(i + 1, i + 6)
     assert len(g.stalls) == 2 and g.stalls[1] == (i + 1, 5)
+
+
+def test_a_clock_needs_a_positive_finite_rate():
+    assert DeadlineClock(0.0, 0.5).period == 2.0  # any rate above 0, however slow
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError) as err:
+            DeadlineClock(0.0, bad)
+        assert str(err.value) == f"rate_hz must be > 0, got {bad!r}"
+
+
+def test_the_current_tick_is_the_last_one_due():
+    clock = DeadlineClock(1000.0, 1500.0)
+    for i in (0, 1, 3, 7, 1499, 1500, 123457):
+        due = clock.deadline(i)
+        assert clock.current_tick(due) == i  # at its deadline, a tick is current (rounding forgiven)
+        assert clock.current_tick(due + 0.5 * clock.period) == i
+    assert clock.current_tick(999.0) == 0  # before the first tick
+    now = DeadlineClock(time.perf_counter() - 10.0, 10.0)
+    assert 100 <= now.current_tick() <= 101  # no time given: the process's perf_counter
+
+
+class _FakeTime:
+    """perf_counter that moves on by ``step`` each time it is read, and sleep that moves it on."""
+
+    def __init__(self, now, step):
+        self.now, self.step, self.slept = now, step, []
+
+    def perf_counter(self):
+        self.now += self.step
+        return self.now - self.step
+
+    def sleep(self, s):
+        self.slept.append(s)
+        self.now += s
+
+
+def test_a_wait_sleeps_to_its_spin_then_spins_to_its_deadline_exactly(monkeypatch):
+    import flexmove_ros.core.deadlines as deadlines
+
+    fake = _FakeTime(0.0, 2.0**-6)  # binary fractions: the spin lands on the deadline exactly
+    monkeypatch.setattr(deadlines, "time", fake)
+    clock = DeadlineClock(1.0, 1.0, spin_s=2.0**-3)
+    assert clock.wait(0) == (0, 0.0)
+    assert fake.slept == [1.0 - 2.0**-3]  # read once at 0: the deadline less the spin
+    # already within its spin: no sleep, only the spin
+    fake.now = 2.0 - 2.0**-4
+    assert clock.wait(1) == (1, 0.0) and fake.slept == [1.0 - 2.0**-3]
+    # woken two ticks late: the tick current then, and how late it is
+    fake.now = 4.25
+    assert clock.wait(2) == (3, 0.25 + 2.0**-6)  # due at 3, read at 4.25 and again one step on
+
+
+def test_stats_of_one_skipped_tick_and_of_no_stall():
+    st = LatenessStats()
+    st.add([0, 1, 3], [0.0, 0.0, 0.0], [10.0, 10.001, 10.003])
+    s = st.summary()
+    assert (s["overruns"], s["stalls"], s["longest_stall"]) == (1, 1, 1)
+    assert s["rate_hz"] == pytest.approx(2 / 0.003, rel=1e-9)  # over the span of publish times, not from 0
+    calm = LatenessStats()
+    calm.add([0, 1], [0.0, 0.0], [5.0, 5.002])
+    assert (calm.summary()["stalls"], calm.summary()["longest_stall"]) == (0, 0)
+    assert calm.summary()["rate_hz"] == pytest.approx(500.0)
+
+
+def test_the_summary_of_one_record_and_of_none_has_no_rate():
+    import math
+
+    keys = ("lateness_p50", "lateness_p99", "lateness_p999", "lateness_max")
+    empty = LatenessStats().summary()
+    assert set(empty) == {"published", "overruns", "stalls", "longest_stall", "rate_hz", *keys}
+    assert empty["published"] == 0 and all(math.isnan(empty[k]) for k in ("rate_hz", *keys))
+    one = LatenessStats()
+    one.add([0], [2e-4], [3.0])
+    s = one.summary()
+    assert math.isnan(s["rate_hz"]) and all(s[k] == pytest.approx(2e-4) for k in keys)
+
+
+def test_the_lateness_percentiles():
+    st = LatenessStats()
+    st.add(np.arange(1000), np.arange(1000) * 1e-6, np.arange(1000) * 1e-3)
+    s = st.summary()
+    assert s["lateness_p50"] == pytest.approx(499.5e-6, rel=1e-12)
+    assert s["lateness_p99"] == pytest.approx(989.01e-6, rel=1e-12)
+    assert s["lateness_p999"] == pytest.approx(998.001e-6, rel=1e-12)
+    assert s["lateness_max"] == pytest.approx(999e-6, rel=1e-12)
+
+
+def test_ticklog_keeps_ticks_as_integers():
+    log = TickLog(4)
+    log.add(2**53 + 1, 0.0, 0.0)  # a float would round it
+    ticks, _, _ = log.take()
+    assert ticks.dtype == np.int64 and int(ticks[0]) == 2**53 + 1
+    assert [a.size for a in log.take()] == [0, 0, 0]
