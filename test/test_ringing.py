@@ -99,3 +99,46 @@ def test_a_robust_settle_leaves_the_object_still_across_the_band(robot_limits, s
     assert max(band_residual(robust.acceleration[:, 0], robust.t, band, zeta, state)) <= tol
     for kk in (0.95 * k, 1.05 * k):
         assert ode_residual(robust.t, robust.acceleration[:, 0], kk, zeta, state) <= tol * 1.01
+
+
+def test_settle_refuses_with_the_reason_and_changes_nothing(robot_limits):
+    robot, limits = robot_limits
+    here = np.array([0.02, -0.01, 0.0])
+    refusals = [
+        ((np.array([math.nan, 0.0, 0.0]), (1.0, 0.0, 0.0)), r"^position"),
+        ((here, (0.0, 0.0, 0.0)), r"^settle: the flexible axis must be a non-zero vector$"),
+        ((here, (math.inf, 0.0, 0.0)), r"^direction"),
+        ((np.array([2.0, 0.0, 0.0]), (1.0, 0.0, 0.0)), r"^settle: "),  # outside the workspace
+    ]
+    for (position, direction), match in refusals:
+        with pytest.raises(PlanningError, match=match):
+            plan_settle(robot, limits, position, direction, K, ZETA, RING, 0.5e-3)
+
+
+def test_settle_refuses_an_object_within_its_tolerance_at_its_edge(robot_limits):
+    """Still means a free swing at most the tolerance, over the band: at the tolerance it is refused,
+    just above it a settle is planned."""
+    from flexmove_ros.core.residual import free_amplitude
+
+    robot, limits = robot_limits
+    state = (0.0, 0.9e-3 * K)  # a swing that starts at the middle, moving
+    amp = free_amplitude(*state, K, ZETA)
+    assert amp == pytest.approx(0.9e-3, rel=1e-3)
+    with pytest.raises(PlanningError) as err:
+        plan_settle(robot, limits, [0.0, 0.0, 0.0], (1.0, 0.0, 0.0), K, ZETA, state, 1e-3)
+    assert str(err.value) == "settle: the object is already still (within 1 mm)"
+    with pytest.raises(PlanningError, match="already still"):
+        plan_settle(robot, limits, [0.0, 0.0, 0.0], (1.0, 0.0, 0.0), K, ZETA, state, amp)
+    traj = plan_settle(robot, limits, [0.0, 0.0, 0.0], (1.0, 0.0, 0.0), K, ZETA, state, 0.98 * amp)
+    assert ode_residual(traj.t, traj.acceleration[:, 0], K, ZETA, state) <= amp
+
+
+def test_settle_along_an_axis_of_any_length_at_the_default_rate(robot_limits):
+    robot, limits = robot_limits
+    here = np.array([0.02, -0.01, 0.0])
+    unit = plan_settle(robot, limits, here, (1.0, 0.0, 0.0), K, ZETA, RING, 0.5e-3)
+    long = plan_settle(robot, limits, here, (2.5, 0.0, 0.0), K, ZETA, RING, 0.5e-3)
+    np.testing.assert_allclose(long.position, unit.position, rtol=0, atol=1e-12)
+    assert unit.rate_hz == 1500.0 and np.diff(unit.t) == pytest.approx(1 / 1500.0)
+    with pytest.raises(PlanningError):
+        plan_settle(robot, limits, here, (1.0, 0.0, 0.0), K, ZETA, RING, 0.5e-3, max_duration=0.2)
