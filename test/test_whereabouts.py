@@ -143,3 +143,24 @@ def test_positions_given_as_integers_come_back_as_floats():
     w.left([0, 0, 0], 0.5)
     assert w.start_of(None, 1.1)[0].dtype == np.float64  # measured
     assert w.left_at.dtype == np.float64
+
+
+def test_a_waiting_plan_may_start_at_exactly_the_tolerance_and_says_how_stale_the_robot_is():
+    w = Whereabouts(HOME, start_at_home=False, timeout=0.5, tolerance=2.0**-10)
+    w.measure([0.0, 0.0, 0.0], now=10.0)
+    assert w.may_stream([2.0**-10, 0.0, 0.0], "joint_states", now=10.1) is None
+    assert w.may_stream([2.0**-10 * 1.001, 0.0, 0.0], "joint_states", now=10.1) is not None
+    # the measurement has gone stale: a plan from it may not start, and the reason says since when
+    why = w.may_stream([0.0, 0.0, 0.0], "joint_states", now=15.0)
+    assert why == (
+        "where the robot is is not known: the last joint_states arrived 5 s ago (timeout 0.5 s); give "
+        "request.start or restart with start_at_home:=true if the robot is at home"
+    )
+
+
+def test_the_best_guess_is_the_measurement_else_where_the_robot_was_sent():
+    w = Whereabouts(HOME, timeout=0.5)
+    guess = w.best_guess([1, 2, 3])
+    assert guess.dtype == float and guess.tolist() == [1.0, 2.0, 3.0]
+    w.measure([0.05, 0.0, 0.0], now=1.0)
+    assert w.best_guess([1, 2, 3]).tolist() == [0.05, 0.0, 0.0]  # even when stale

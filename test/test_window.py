@@ -177,3 +177,23 @@ def test_what_the_window_expects_and_what_it_says_when_the_metrics_fail():
     failed = evaluate(t, rng.normal(0.0, 1e-3, t.size), t0, int(t[-1]), FS, 0.0)
     assert failed.metrics is None and failed.samples == t.size and failed.expected == r.expected
     assert failed.problem == "evaluation failed: no usable natural frequency (fallback 0.0)"
+
+
+def test_a_window_missing_data_still_says_what_it_expected():
+    t, a, _ = free(4.0, 0.002)
+    end = int(t[-1])
+    few = evaluate(t[:10], a[:10], 0, end, FS, K)
+    assert few.expected == end * 1e-9 * FS
+    holes = np.delete(np.arange(t.size), [1000])
+    gap = evaluate(t[holes], a[holes], 0, end, FS, K)
+    assert gap.problem.startswith("data missing: 1 samples lost") and gap.expected == end * 1e-9 * FS
+
+
+def test_the_fit_quality_a_window_asks_for_is_the_one_its_metrics_use():
+    t, a, _ = free(4.0, 0.002)
+    rng = np.random.default_rng(5)
+    noisy = a + rng.normal(0.0, 0.3 * np.std(a), a.size)
+    loose = evaluate(t, noisy, int(t[0]), int(t[-1]), FS, K, min_r2=0.5).metrics
+    strict = evaluate(t, noisy, int(t[0]), int(t[-1]), FS, K, min_r2=0.99).metrics
+    assert 0.5 < loose.identification.r2 < 0.99
+    assert loose.identification.valid and not strict.identification.valid

@@ -86,7 +86,7 @@ def stamp_gaps(t_ns, fs_hz: float) -> int:
         return 0
     steps = np.diff(t) * 1e-9 * fs_hz
     big = steps[steps > 1.5]
-    return int(np.sum(np.round(big) - 1)) if big.size else 0
+    return int(np.sum(np.round(big) - 1))  # 0 when none is
 
 
 def evaluate(
