@@ -257,7 +257,10 @@ def test_the_damped_sine_without_damping_is_the_papers():
         a, b = SineProfile(0.41, 5.78, n).sample(t), DampedSineProfile(0.41, 5.78, n, 0.0).sample(t)
         assert all(np.allclose(x, y, atol=1e-15) for x, y in zip(a, b))
     # a non-integer n is a comparison run: not corrected
-    assert len(DampedSineProfile(0.41, 5.78, 2.5, 0.01).terms) == 1
+    assert (
+        len(DampedSineProfile(0.41, 5.78, 2.5, 0.01).sines) == 1
+        and not DampedSineProfile(0.41, 5.78, 2.5, 0.01).cosines
+    )
 
 
 def test_plan_sine_honours_the_damping(robot, limits):
@@ -270,3 +273,65 @@ def test_plan_sine_honours_the_damping(robot, limits):
     assert corrected.t.size == plain.t.size and np.array_equal(corrected.position[-1], b)
     left = residual_vibration(corrected.acceleration[:, 0], corrected.t, 5.78, 0.005)
     assert left < 1e-5 < residual_vibration(plain.acceleration[:, 0], plain.t, 5.78, 0.005)
+
+
+@pytest.mark.parametrize("zeta", [0.05, 0.3])
+def test_relative_motion_of_a_damped_object_matches_ode_before_through_and_after_the_move(zeta):
+    """Before the move at rest; through it the forced damped response; after it the damped free
+    oscillation, against an independent integration of x'' + 2 zeta w x' + w^2 x = -u."""
+    prof = SineProfile(0.41, 5.78, 2)
+    w = 5.78 * 0.93
+    t_eval = np.linspace(0, prof.duration + 3.0, 700)
+
+    def rhs(t, y):
+        return [y[1], -prof.sample(np.array(t))[2] - 2 * zeta * w * y[1] - w * w * y[0]]
+
+    sol = solve_ivp(rhs, (0, t_eval[-1]), [0, 0], t_eval=t_eval, method="DOP853", rtol=1e-11, atol=1e-14)
+    x, v, a = relative_motion(prof, t_eval, w, zeta)
+    assert np.allclose(x, sol.y[0], rtol=0, atol=1e-8)
+    assert np.allclose(v, sol.y[1], rtol=0, atol=1e-7)
+    u = prof.sample(t_eval)[2]
+    assert np.allclose(a, -u - 2 * zeta * w * sol.y[1] - w * w * sol.y[0], rtol=0, atol=1e-6)
+    # before the move, and at its very start, nothing moves
+    x0, v0, a0 = relative_motion(prof, [-1.0, -1e-3, 0.0], w, zeta)
+    assert x0.tolist() == v0.tolist() == [0.0, 0.0, 0.0] and a0.tolist() == [0.0, 0.0, 0.0]
+    assert x0.dtype == float
+
+
+@pytest.mark.parametrize("zeta", [0.0, 0.05])
+def test_the_jerk_is_the_derivative_of_the_acceleration_inside_the_move_and_zero_outside(zeta):
+    from flexmove_ros.core.profiles import DampedSineProfile
+
+    for prof in (
+        SineProfile(0.41, 5.78, 2),
+        DampedSineProfile(0.41, 5.78, 2, zeta),
+        DampedSineProfile(0.3, 9.0, 3, zeta),
+    ):
+        t1, h = prof.duration, 1e-6
+        t = np.linspace(0.0, t1, 301)[1:-1]
+        numeric = (prof.sample(t + h)[2] - prof.sample(t - h)[2]) / (2 * h)
+        np.testing.assert_allclose(prof.jerk(t), numeric, rtol=0, atol=1e-6 * prof.peak_jerk)
+        # at both ends the jerk is the one inside (inclusive), just outside it is 0
+        inside = prof.jerk(np.array([0.0, t1]))
+        np.testing.assert_allclose(
+            inside, [(prof.sample(h)[2] - 0.0) / h, (0.0 - prof.sample(t1 - h)[2]) / h], rtol=1e-4
+        )
+        assert prof.jerk(np.array([-1e-9, t1 + 1e-9])).tolist() == [0.0, 0.0]
+        assert prof.jerk([0.0]).dtype == float
+
+
+def test_a_damped_sine_at_rest_before_and_after_and_its_peaks():
+    from flexmove_ros.core.profiles import DampedSineProfile
+
+    prof = DampedSineProfile(0.41, 5.78, 2, 0.05)
+    assert type(DampedSineProfile(0.41, 5.78, 2, 0).damping_ratio) is float and prof.damping_ratio == 0.05
+    s, v, a = prof.sample(np.array([-0.5, 0.0, prof.duration, prof.duration + 1.0]))
+    assert s.tolist() == [0.0, 0.0, 0.41, 0.41] and v.tolist() == a.tolist() == [0.0] * 4
+    dense = np.linspace(0.0, prof.duration, 200001)
+    _, v, a = prof.sample(dense)
+    assert prof.peak_velocity == pytest.approx(np.max(np.abs(v)), rel=1e-7)
+    assert prof.peak_acceleration == pytest.approx(np.max(np.abs(a)), rel=1e-7)
+    assert prof.peak_jerk == pytest.approx(np.max(np.abs(prof.jerk(dense))), rel=1e-7)
+    # the residual's damping defaults to none: on an undamped object, the correction leaves a little
+    assert prof.residual(5.78) == prof.residual(5.78, 0.0) > 1e-5
+    assert prof.residual(5.78, 0.05) < 1e-9

@@ -184,28 +184,28 @@ class DampedSineProfile(SineProfile):
         super().__post_init__()
         zeta = checks.damping_ratio(self.damping_ratio)
         object.__setattr__(self, "damping_ratio", zeta)
-        # (sin or cos, harmonic j, coefficient) of the acceleration
-        terms = [("sin", 1, self.distance * self.p**2 / TWO_PI)]
+        # (harmonic j, coefficient) of each sin(j p t) and each cos(j p t) of the acceleration
+        sines, cosines = [(1, self.distance * self.p**2 / TWO_PI)], []
         if zeta > 0 and self.is_period_tied:
             k, p, n = self.natural_frequency, self.p, int(self.periods)
             lam = complex(-zeta * k, k * math.sqrt(1.0 - zeta * zeta))
 
-            def moment(kind, j):  # of sin / cos(j p t), without the common factor (exp(lam t1) - 1)
-                w = j * p
-                return (w if kind == "sin" else lam) / (lam * lam + w * w)
+            # the moments of sin and cos(j p t), without the common factor (exp(lam t1) - 1)
+            def sine_moment(j):
+                return j * p / (lam * lam + (j * p) ** 2)
 
-            basis = [moment("sin", n) - moment("sin", 1) / n, moment("cos", n) - moment("cos", n + 1)]
-            rhs = -terms[0][2] * moment("sin", 1)
+            def cosine_moment(j):
+                return lam / (lam * lam + (j * p) ** 2)
+
+            basis = [sine_moment(n) - sine_moment(1) / n, cosine_moment(n) - cosine_moment(n + 1)]
+            rhs = -sines[0][1] * sine_moment(1)
             b, c = np.linalg.solve(
                 np.array([[z.real for z in basis], [z.imag for z in basis]]), np.array([rhs.real, rhs.imag])
             )
-            terms = [
-                ("sin", 1, terms[0][2] - float(b) / n),
-                ("sin", n, float(b)),
-                ("cos", n, float(c)),
-                ("cos", n + 1, -float(c)),
-            ]
-        object.__setattr__(self, "terms", tuple(terms))
+            sines = [(1, sines[0][1] - float(b) / n), (n, float(b))]
+            cosines = [(n, float(c)), (n + 1, -float(c))]
+        object.__setattr__(self, "sines", tuple(sines))
+        object.__setattr__(self, "cosines", tuple(cosines))
         # the peaks, sampled finely (the correction moves them a little off the paper's closed forms)
         t = np.linspace(0.0, self.duration, 4097)
         _, v, a = self.sample(t)
@@ -231,25 +231,26 @@ class DampedSineProfile(SineProfile):
         s = np.zeros_like(tc)
         v = np.zeros_like(tc)
         a = np.zeros_like(tc)
-        for kind, j, c in self.terms:
+        for j, c in self.sines:
             w = j * self.p
-            if kind == "sin":
-                a = a + c * np.sin(w * tc)
-                v = v + c * (1.0 - np.cos(w * tc)) / w
-                s = s + c * (tc / w - np.sin(w * tc) / (w * w))
-            else:
-                a = a + c * np.cos(w * tc)
-                v = v + c * np.sin(w * tc) / w
-                s = s + c * (1.0 - np.cos(w * tc)) / (w * w)
+            a = a + c * np.sin(w * tc)
+            v = v + c * (1.0 - np.cos(w * tc)) / w
+            s = s + c * (tc / w - np.sin(w * tc) / (w * w))
+        for j, c in self.cosines:
+            w = j * self.p
+            a = a + c * np.cos(w * tc)
+            v = v + c * np.sin(w * tc) / w
+            s = s + c * (1.0 - np.cos(w * tc)) / (w * w)
         return _held(t, self.duration, self.distance, s, v, a=a)
 
     def jerk(self, t):
         t = np.asarray(t, dtype=float)
         inside = (t >= 0.0) & (t <= self.duration)
         total = np.zeros_like(t)
-        for kind, j, c in self.terms:
-            w = j * self.p
-            total = total + (c * w * np.cos(w * t) if kind == "sin" else -c * w * np.sin(w * t))
+        for j, c in self.sines:
+            total = total + c * j * self.p * np.cos(j * self.p * t)
+        for j, c in self.cosines:
+            total = total - c * j * self.p * np.sin(j * self.p * t)
         return np.where(inside, total, 0.0)
 
     def residual(self, true_frequency: float, damping_ratio: float = 0.0) -> float:
