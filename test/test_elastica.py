@@ -142,3 +142,43 @@ def test_beyond_its_reach_the_mode_is_held_at_its_edge_and_counts_it():
     assert large.accel(1.5 * large.q_max, 0.0, 0.0) == pytest.approx(1.5 * edge, rel=1e-12)
     assert large.beyond == 1
     assert large.mass(2.0 * large.q_max) == large.mass(large.q_max)
+
+
+def _second_difference_tip(states, u, h):
+    """The tip's absolute acceleration from its simulated relative deflection: u + x'' by central
+    differences (an independent reading of what the plant reports)."""
+    x = states[:, 0]
+    return u[1:-1] + (x[2:] - 2 * x[1:-1] + x[:-2]) / (h * h)
+
+
+@pytest.mark.parametrize("drive", [2.0, 0.02], ids=["large swing", "near rest"])
+def test_the_beam_plants_tip_acceleration_is_what_its_deflection_says(drive):
+    """With the large-deflection mode swinging far (its nonlinear branch) and barely (below 2 mm and
+    0.05 m/s^2: its linear branch), and two linear modes beside it."""
+    h = 1 / 6000.0
+    t = np.arange(0, 15001) * h
+    u = drive * np.sin(2 * math.pi * 0.9 * t) * np.sin(0.5 * math.pi * t) ** 2 * (t < 2.0)  # smooth, 2 s
+    plant = BeamPlant(BEAM.modes(3), ZETA, LargeDeflectionMode(BEAM, damping_ratio=ZETA))
+    states, tip = plant.simulate(u, h)
+    assert states[0].tolist() == [0.0, 0.0] and np.array_equal(plant.state, states[-1])
+    swing = np.max(np.abs(states[:, 0]))
+    assert (0.1 < swing < plant.large.q_max) if drive > 1 else (swing < 2e-3)
+    reading = _second_difference_tip(states, u, h)
+    np.testing.assert_allclose(tip[1:-1], reading, rtol=0, atol=1e-5 * np.max(np.abs(tip)))
+    # at rest, the first reading is the input less what every mode takes of it
+    at_rest = BeamPlant(BEAM.modes(3), ZETA, LargeDeflectionMode(BEAM, damping_ratio=ZETA))
+    _, first = at_rest.simulate(np.array([drive, 0.0, 0.0]), h)
+    taken = at_rest.participations[1:].sum() + at_rest.large.participation
+    assert first[0] == pytest.approx(drive * (1.0 - taken), rel=0, abs=1e-6 * drive)  # m(0): a fit
+
+
+def test_the_single_mode_plant_simulates_on_from_its_state():
+    h, k = 1 / 1500.0, 5.78
+    plant = SingleModePlant(k, ZETA)
+    plant.state = np.array([2e-3, -0.01])
+    u = 0.5 * np.cos(np.arange(3000) * h * 3.0)
+    states, tip = plant.simulate(u, h)
+    assert states[0].tolist() == [2e-3, -0.01] and np.array_equal(plant.state, states[-1])
+    np.testing.assert_allclose(tip[1:-1], _second_difference_tip(states, u, h), rtol=0, atol=1e-5 * np.max(np.abs(tip)))
+    again, _ = plant.simulate(u[:2], h)  # on from where it stopped
+    np.testing.assert_array_equal(again[0], states[-1])
