@@ -110,3 +110,89 @@ def test_the_known_input_is_each_move_linear_between_samples_and_zero_outside():
     known.add(5 * 10**9, [0.0, 0.1], [1.0, 1.0])
     assert at(s1 + 150 * ms, s2 + 10 * ms, 5 * 10**9) == [0.0, 4.0, 1.0]
     assert known.at(np.array([], dtype=np.int64)).shape == (0,)
+
+
+def _textbook_kalman(k, zeta, r, q_u, q_ratio, q_b, p0, samples):
+    """The Kalman filter of (x, x', b) written out here: the model discretised by the exponential of
+    one block matrix (first-order hold on u), then the usual predict and update; returns the state,
+    covariance and normalised innovations after the samples (t, y, u), skipping non-finite ones and
+    times that do not increase."""
+    from scipy.linalg import expm
+
+    a = np.array([[0.0, 1.0, 0.0], [-k * k, -2 * zeta * k, 0.0], [0.0, 0.0, 0.0]])
+    b = np.array([0.0, -1.0, 0.0])
+    h_row = np.array([-k * k, -2 * zeta * k, 1.0])
+    s, p, nis, last = np.zeros(3), np.array(p0, dtype=float), [], None
+    for t, y, u in samples:
+        if not all(map(math.isfinite, (t, y, u))) or (last is not None and t <= last[0]):
+            continue
+        if last is not None:
+            h, u0 = t - last[0], last[1]
+            block = np.zeros((5, 5))
+            block[:3, :3], block[:3, 3], block[3, 4] = a, b, 1.0
+            e = expm(block * h)
+            phi, m0, m1 = e[:3, :3], e[:3, 3], e[:3, 4]
+            s = phi @ s + m0 * u0 + m1 * (u - u0) / h
+            q = q_u + q_ratio * max(abs(u0), abs(u))
+            p = phi @ p @ phi.T + q * q * np.outer(m0, m0)
+            p[2, 2] += q_b * h
+        last = (t, u)
+        innov = y - h_row @ s
+        var = h_row @ p @ h_row + r
+        gain = p @ h_row / var
+        s, p = s + gain * innov, p - np.outer(gain, h_row @ p)
+        nis.append(innov * innov / var)
+    return s, p, nis
+
+
+def test_the_estimator_is_the_textbook_kalman_filter_of_its_model():
+    k, zeta, noise = 5.78, 0.02, 0.01
+    rng = np.random.default_rng(11)
+    t = np.cumsum(rng.uniform(0.5e-3, 1.0e-3, 600))  # uneven steps
+    u = 2.0 * np.sin(3.0 * t)
+    y = 0.3 * np.sin(k * t) + 0.01 + rng.normal(0.0, noise, t.size)
+    y[50], t[80], u[120] = math.nan, t[79], math.inf  # a bad sample, a repeated time, a bad input
+    est = OscillationEstimator(k, zeta, noise)
+    est.update(t[:300], y[:300], u[:300])
+    est.update(t[300:], y[300:], u[300:])
+    s, p, nis = _textbook_kalman(
+        k, zeta, noise**2, 0.05, 0.2, 1e-3**2, np.diag([0.05**2, (0.05 * k) ** 2, 1.0]), zip(t, y, u)
+    )
+    np.testing.assert_allclose(est.s, s, rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(est.p, p, rtol=1e-6, atol=1e-14)
+    assert len(nis) == 597 and est.consistency == pytest.approx(np.mean(nis[-256:]), rel=1e-6)
+    e = est.estimate()
+    assert (e.t, e.x, e.v) == (t[-1], pytest.approx(s[0], rel=1e-7), pytest.approx(s[1], rel=1e-7))
+    assert (e.x_std, e.v_std) == pytest.approx((math.sqrt(p[0, 0]), math.sqrt(p[1, 1])), rel=1e-6)
+    assert (e.natural_frequency, e.damping_ratio) == (k, zeta)
+
+
+def test_the_estimator_with_every_setting_its_own():
+    k, zeta = 7.0, 0.1
+    rng = np.random.default_rng(4)
+    t = np.arange(1, 401) / 1000.0
+    u = np.linspace(-1.0, 3.0, t.size)
+    y = 0.2 * np.cos(k * t) + rng.normal(0.0, 0.02, t.size)
+    est = OscillationEstimator(
+        k, zeta, 0.02, input_noise_std=0.1, bias_walk=0.01, initial_std=0.2, input_noise_ratio=0.5
+    )
+    est.update(t, y, u)
+    s, p, _ = _textbook_kalman(k, zeta, 0.02**2, 0.1, 0.5, 0.01**2, np.diag([0.04, (0.2 * k) ** 2, 1.0]), zip(t, y, u))
+    np.testing.assert_allclose(est.s, s, rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(est.p, p, rtol=1e-6, atol=1e-14)
+    assert OscillationEstimator(k, zeta, 0.02).estimate() is None
+    assert OscillationEstimator(k, zeta, 0.02).consistency == math.inf
+    with pytest.raises(ValueError, match=r"^accel_noise_std must be a finite number > 0 m/s\^2, got 0.0$"):
+        OscillationEstimator(k, zeta, 0.0)
+
+
+def test_white_noise_from_the_second_differences_despite_a_trend():
+    from flexmove_ros.core.oscillation import white_noise_std
+
+    rng = np.random.default_rng(8)
+    n = 20000
+    trend = 3e-3 * np.arange(n) ** 2  # a constant second difference, taken out by its median
+    assert white_noise_std(trend + rng.normal(0.0, 0.5, n)) == pytest.approx(0.5, rel=0.02)
+    assert white_noise_std(np.zeros(8)) == 0.0  # 8 samples: enough
+    with pytest.raises(ValueError, match="at least 8 samples needed to measure the noise, got 7"):
+        white_noise_std(np.zeros(7))
