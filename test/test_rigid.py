@@ -60,3 +60,26 @@ def test_joined_and_remainder_keep_every_sample_array(robot, limits):
         assert np.array_equal(getattr(whole, f), np.concatenate([getattr(traj, f)[:i], getattr(stop, f)]))
         assert np.array_equal(getattr(rest, f), getattr(traj, f)[i:])
     assert np.array_equal(whole.goal, stop.position[-1]) and np.array_equal(rest.goal, traj.goal)
+
+
+def test_a_stop_asked_outside_the_move_stops_from_its_first_or_last_sample(robot, limits):
+    traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
+    first, last = plan_stop(robot, limits, traj, 0), plan_stop(robot, limits, traj, traj.t.size - 1)
+    for asked, like in ((-7, first), (traj.t.size + 3, last), (traj.t.size, last)):
+        stop = plan_stop(robot, limits, traj, asked)
+        np.testing.assert_array_equal(stop.t, like.t)
+        np.testing.assert_array_equal(stop.position, like.position)
+    # from the first sample the robot is at rest at the start; from the last, at rest at the goal
+    assert first.t[0] == traj.t[0] and np.allclose(first.position, traj.start, atol=1e-12)
+    assert last.t[0] == traj.t[-1] and np.allclose(last.position, traj.goal, atol=1e-12)
+    second = plan_stop(robot, limits, traj, 1)
+    assert second.t[0] == traj.t[1]
+
+
+def test_the_peaks_are_each_actuators_own_and_the_rigid_move_is_sampled_at_1500_hz(robot, limits):
+    traj = plan_rigid(robot, limits, [-0.1, -0.05, 0.02], [0.1, 0.08, -0.03])
+    assert np.diff(traj.t) == pytest.approx(1 / 1500.0) and traj.rate_hz == 1500.0
+    vpeak, apeak = traj.actuator_peaks()
+    np.testing.assert_array_equal(vpeak, np.abs(traj.joint_velocity).max(axis=0))
+    np.testing.assert_array_equal(apeak, np.abs(traj.joint_acceleration).max(axis=0))
+    assert vpeak.shape == apeak.shape == (3,) and len(set(vpeak.tolist())) == 3
