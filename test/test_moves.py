@@ -92,3 +92,9 @@ def test_each_shaped_profile_is_its_shaper_tuned_to_the_settings(robot, limits, 
     # tuned: an undamped object leaves a different move
     other = plan_move(robot, limits, A, B, shaper, MoveSettings(K * 1.3, damping_ratio=0.0, rate_hz=1000.0))
     assert not np.array_equal(other.trajectory.position, move.trajectory.position)
+
+
+@pytest.mark.parametrize("profile", ["sine", "rigid"])
+def test_the_sample_rate_reaches_every_profile(robot, limits, profile):
+    move = plan_move(robot, limits, A, B, profile, MoveSettings(K, rate_hz=1000.0))
+    assert move.trajectory.rate_hz == 1000.0 and np.diff(move.trajectory.t) == pytest.approx(1e-3)

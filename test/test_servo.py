@@ -213,3 +213,42 @@ def test_actuators_at_looks_ahead_as_the_simulation_then_goes(robot, limits):
         check.samples(np.r_[grid[grid < ahead], ahead])
         assert np.allclose(pos, check.servo.position, atol=1e-12), ahead
         assert np.allclose(vel, check.servo.velocity, atol=1e-9), ahead
+
+
+def test_actuators_at_with_feed_forward_forward_back_and_again(robot, limits):
+    """With the setpoints' velocities and accelerations fed forward, a look ahead at any time, later,
+    earlier or the same again, is where a fresh rig simulated to that time finds the actuators."""
+    traj = plan_sine(robot, limits, [-0.1, 0.0, 0.0], [0.1, 0.0, 0.0], 5.78, 2, 1500.0)
+    config = RigConfig(natural_frequency=6.0, feed_forward=True)
+    home = [-0.1, 0.0, 0.0]
+
+    def loaded():
+        r = VirtualRig(robot, config, home=home)
+        r.add_move(10**9, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+        return r
+
+    rig = loaded()
+    grid = np.arange(0, 4 * 10**9, 666_667, dtype=np.int64)
+    rig.samples(grid[grid < 1_500_000_000])
+    for ahead in (1_800_000_000, 2_400_000_000, 1_900_000_000, 1_900_000_000, 2_000_333_333, 3_900_000_000):
+        pos, vel = (x.copy() for x in rig.actuators_at(ahead))
+        check = loaded()
+        check.samples(np.r_[grid[grid < ahead], ahead])
+        assert np.allclose(pos, check.servo.position, atol=1e-12), ahead
+        assert np.allclose(vel, check.servo.velocity, atol=1e-9), ahead
+    # without feed forward the same setpoints are followed otherwise
+    plain = VirtualRig(robot, RigConfig(natural_frequency=6.0), home=home)
+    plain.add_move(10**9, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    assert not np.allclose(plain.actuators_at(2_000_000_000)[1], rig.actuators_at(2_000_000_000)[1], atol=1e-6)
+
+
+def test_a_move_added_after_its_start_was_simulated_queues_only_what_is_ahead(robot, limits):
+    traj = plan_sine(robot, limits, [-0.1, 0.0, 0.0], [0.1, 0.0, 0.0], 5.78, 2, 1500.0)
+    rig = VirtualRig(robot, RigConfig(natural_frequency=6.0), home=[-0.1, 0.0, 0.0])
+    rig.samples(np.array([10**9 + 1_000_000_000], dtype=np.int64))  # simulated 1 s into the move
+    queued = rig.add_move(10**9, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    assert queued == np.count_nonzero(traj.t > 1.0)
+    assert (
+        rig.add_move(0, traj.t[:10], traj.joint_position[:10], traj.joint_velocity[:10], traj.joint_acceleration[:10])
+        == 0
+    )
