@@ -97,3 +97,31 @@ def test_a_coarse_search_refined_costs_little_duration(uncertainty, tolerance):
     u = fast.sample(t)[2]
     for k in np.linspace(K * (1 - uncertainty), K * (1 + uncertainty), 3 if uncertainty else 1):
         assert ode_residual(t, u, k, ZETA) <= spec.allowed * 1.05, k
+
+
+def test_a_refusal_says_what_each_mode_leaves_against_what_is_allowed():
+    from flexmove_ros.core.optimal import Flexibility, _refuse
+
+    spec = Robustness(5.78, 0.005, 0.05, 1e-3)
+    found = {"linear": 1.3e-3, "large": math.nan, "higher": [0.02, 0.05]}
+    with pytest.raises(PlanningError) as err:
+        _refuse(found, spec, Flexibility(), 7)
+    assert (
+        str(err.value)
+        == "optimal: the sampled move leaves 1.3 mm of mode 1 over the band, against 1 mm, after 7 searches"
+    )
+    large = Flexibility(1.02, ((125.0, -0.03),), large=object())
+    with pytest.raises(PlanningError) as err:
+        _refuse({**found, "large": 2.5e-3}, spec, large, 3)
+    assert str(err.value) == (
+        "optimal: the sampled move leaves 2.5 mm of mode 1 at large deflection and 0.05 m/s^2 of a higher mode "
+        f"(1 mm of mode 1 reads {1e-3 * 5.78**2:.3g} m/s^2) over the band, against 1 mm, after 3 searches"
+    )
+    # a large-deflection residual not reached: the linear one is what is said; at exact k the floor of 0.1 mm
+    exact = Robustness(5.78, 0.0, 0.0, 1e-3)
+    with pytest.raises(PlanningError) as err:
+        _refuse(found, exact, large, 1)
+    assert str(err.value) == (
+        "optimal: the sampled move leaves 1.3 mm of mode 1 and 0.05 m/s^2 of a higher mode "
+        f"(0.1 mm of mode 1 reads {1e-4 * 5.78**2:.3g} m/s^2) over the band, against 0.01 mm, after 1 searches"
+    )

@@ -342,3 +342,11 @@ def test_a_streaming_filter_started_by_one_sample_carries_its_state():
 def test_a_sample_rate_below_1_hz_is_allowed():
     sos = butter_lowpass(2, 0.1, 0.8)
     np.testing.assert_allclose(sos, sps.butter(2, 0.1, fs=0.8, output="sos"))
+
+
+def test_a_streaming_filter_reset_starts_again_from_its_next_sample():
+    x = np.r_[np.ones(50), np.zeros(50)]
+    f = StreamingFilter(butter_lowpass(4, 20.0, 1500.0))
+    f.process(x)
+    f.reset()
+    np.testing.assert_array_equal(f.process(x), StreamingFilter(butter_lowpass(4, 20.0, 1500.0)).process(x))

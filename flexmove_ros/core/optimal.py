@@ -765,8 +765,9 @@ def search_and_verify(
 def _refuse(found, spec, flex, tries):
     from .planning import PlanningError
 
-    mode1 = found["large"] if flex.large is not None and math.isfinite(found["large"]) else found["linear"]
-    what = [f"{mode1 * 1e3:.3g} mm of mode 1" + (" at large deflection" if flex.large is not None else "")]
+    on_large = flex.large is not None and math.isfinite(found["large"])
+    mode1 = found["large"] if on_large else found["linear"]
+    what = [f"{mode1 * 1e3:.3g} mm of mode 1" + (" at large deflection" if on_large else "")]
     if flex.higher:
         what.append(
             f"{max(found['higher']):.3g} m/s^2 of a higher mode ({_higher_allowed(spec) * 1e3:g} mm of mode 1 "
