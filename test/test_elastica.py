@@ -182,3 +182,15 @@ def test_the_single_mode_plant_simulates_on_from_its_state():
     np.testing.assert_allclose(tip[1:-1], _second_difference_tip(states, u, h), rtol=0, atol=1e-5 * np.max(np.abs(tip)))
     again, _ = plant.simulate(u[:2], h)  # on from where it stopped
     np.testing.assert_array_equal(again[0], states[-1])
+
+
+def test_a_scaled_mode_has_its_frequency_and_damping_ratio_scaled_with_it():
+    large = LargeDeflectionMode(BEAM, damping_ratio=ZETA)
+    other = large.scaled(1.1)
+    k = 1.1 * large.natural_frequency
+    assert other.natural_frequency == pytest.approx(k, rel=1e-15)
+    assert large.natural_frequency == pytest.approx(BEAM.natural_frequency, rel=1e-12)  # itself unchanged
+    assert other.accel(1e-7, 0.0, 0.0) == pytest.approx(-k * k * 1e-7, rel=1e-6)  # small swing: linear
+    assert other.accel(0.0, 1e-3, 0.0) == pytest.approx(-2 * ZETA * k * 1e-3, rel=1e-6)
+    assert other.accel(0.0, 0.0, 1.0) == pytest.approx(-large.participation, rel=1e-6)
+    assert BeamPlant([(5.6, 1.0)]).damping_ratio == 0.0  # no damping unless asked

@@ -68,7 +68,6 @@ class LargeDeflectionMode:
         # the linear stiffness the fit gives, held to the mode's exactly (the quadrature's hair)
         self._stiff_scale = float(mode.stiffness / np.polynomial.polynomial.polyval(0.0, self._f))
         self.beyond = 0  # evaluations beyond q_max (held at its edge)
-        self.scale = 1.0  # of the frequency (``scaled``)
 
     def scaled(self, factor: float) -> LargeDeflectionMode:
         """The same mode with every frequency ``factor`` times this one's (its stiffness times
@@ -76,7 +75,7 @@ class LargeDeflectionMode:
         import copy
 
         other = copy.copy(self)
-        other.scale, other.natural_frequency = self.scale * float(factor), self.natural_frequency * float(factor)
+        other.natural_frequency = self.natural_frequency * float(factor)
         other._stiff_scale = self._stiff_scale * float(factor) ** 2
         other.damping = self.damping * float(factor)
         other.beyond = 0
