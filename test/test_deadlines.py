@@ -195,3 +195,11 @@ def test_ticklog_keeps_ticks_as_integers():
     ticks, _, _ = log.take()
     assert ticks.dtype == np.int64 and int(ticks[0]) == 2**53 + 1
     assert [a.size for a in log.take()] == [0, 0, 0]
+
+
+def test_a_stall_guard_without_any_stall_allowed_ends_at_the_first_lag():
+    guard = StallGuard(max_skip=0, max_stall_ticks=0)
+    assert guard.choose(5, 5) == 5 and not guard.ended
+    assert guard.choose(6, 7) == 6 and guard.ended and guard.stalls == [(6, 1)]
+    negative = StallGuard(max_skip=-3, max_stall_ticks=-1)  # taken as 0
+    assert (negative.max_skip, negative.max_stall_ticks) == (0, 0)

@@ -107,3 +107,23 @@ def test_a_path_as_fine_as_the_samples_keeps_them_all():
 
     np.testing.assert_array_equal(path_samples(7, 1500.0, 1500.0), np.arange(7))
     np.testing.assert_array_equal(path_samples(7, 1500.0, 3000.0), np.arange(7))
+
+
+def test_the_duration_floor_of_each_limit_alone(robot):
+    """Each limit made the binding one in turn: the floor is its closed form on the line, or on the
+    actuator that travels furthest."""
+    from flexmove_ros.core.planning import duration_floor
+
+    start, goal = np.array([-0.1, 0.05, 0.0]), np.array([0.1, -0.05, 0.02])
+    length = float(np.linalg.norm(goal - start))
+    travel = float(np.max(np.abs(robot.inverse(goal) - robot.inverse(start))))
+    big = 1e6
+    cases = [
+        (Limits(1e-3, big, big, big, big), length / 1e-3),
+        (Limits(big, 1e-3, big, big, big), 2 * math.sqrt(length / 1e-3)),
+        (Limits(big, big, 1e-3, big, big), (32 * length / 1e-3) ** (1 / 3)),
+        (Limits(big, big, big, 1e-3, big), travel / 1e-3),
+        (Limits(big, big, big, big, 1e-3), 2 * math.sqrt(travel / 1e-3)),
+    ]
+    for lim, floor in cases:
+        assert duration_floor(robot, lim, start, goal) == pytest.approx(floor, rel=1e-12)

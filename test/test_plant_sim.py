@@ -152,3 +152,20 @@ def test_the_rig_describes_what_it_carries_and_builds_that_plant():
     single = RigConfig(natural_frequency=w[0], beam=beam, modes=1, large_deflection=False)
     assert single.describe() == f"k = {w[0]:.5g} rad/s, zeta = 0.005, the beam's 1 mode ({w[0]:.4g} rad/s)"
     assert single.plant().large is None and single.plant().frequencies.size == 1
+
+
+def test_the_rig_reads_through_the_sensor_it_is_given(robot):
+    """volts = offset + sensitivity * a / g: a sensor with its own sensitivity and offset reads the same
+    true acceleration as other volts."""
+    sensor = SensorModel(sensitivity_v_per_g=0.25, offset_v=0.1)
+    rig = VirtualRig(robot, RigConfig(natural_frequency=6.0, quantize=True), sensor=sensor)
+    t = np.arange(1, 11, dtype=np.int64) * 666_667
+    _, volts, true = rig.samples(t)
+    np.testing.assert_allclose(volts, sensor.quantize(0.1 + 0.25 * true / STANDARD_GRAVITY), rtol=0, atol=1e-12)
+
+
+def test_setpoints_that_differ_in_length_are_refused_with_the_reason(robot):
+    rig = VirtualRig(robot, RigConfig(natural_frequency=6.0))
+    with pytest.raises(ValueError) as err:
+        rig.command([1, 2, 3], np.zeros((3, 3)), velocities=np.zeros((2, 3)))
+    assert str(err.value) == "setpoint times, positions, velocities and accelerations differ in length"

@@ -335,3 +335,17 @@ def test_a_damped_sine_at_rest_before_and_after_and_its_peaks():
     # the residual's damping defaults to none: on an undamped object, the correction leaves a little
     assert prof.residual(5.78) == prof.residual(5.78, 0.0) > 1e-5
     assert prof.residual(5.78, 0.05) < 1e-9
+
+
+def test_the_damped_sines_velocity_and_position_integrate_its_acceleration():
+    from scipy.integrate import cumulative_trapezoid
+
+    from flexmove_ros.core.profiles import DampedSineProfile
+
+    prof = DampedSineProfile(0.41, 5.78, 3, 0.08)
+    assert prof.cosines  # the correction's cosine terms are there
+    t = np.linspace(0.0, prof.duration, 400001)
+    s, v, a = prof.sample(t)
+    np.testing.assert_allclose(v, cumulative_trapezoid(a, t, initial=0.0), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(s, cumulative_trapezoid(v, t, initial=0.0), rtol=0, atol=1e-9)
+    assert s[-1] == 0.41 and abs(v[-2]) < 1e-6

@@ -117,3 +117,31 @@ def test_auto_refuses_an_impossible_tolerance_with_the_best_it_found(robot, limi
 def test_plan_shaped_refuses_unknown_shaper(robot, limits):
     with pytest.raises(PlanningError, match="unknown shaper"):
         plan_shaped(robot, limits, [-0.2, 0, 0], [0.2, 0, 0], 5.78, "zz")
+
+
+def test_candidates_longer_than_max_duration_are_named_and_not_evaluated(limits):
+    from flexmove_ros.core.autoselect import EXTRA_SINE_PERIODS, SCALES, screen
+
+    out = screen(0.41, limits, 5.78, 0.005, 0.05, 1e-3, n_min=2, max_duration=0.01)
+    sines = [f"sine n={n}" for n in range(2, 2 + EXTRA_SINE_PERIODS + 1)]
+    shaped = [s if scale == 1.0 else f"{s} a,j x{scale:g}" for scale in SCALES for s in SHAPERS]
+    assert [c.name for c in out] == sines + shaped
+    assert all(c.worst_residual == math.inf and not c.feasible for c in out)
+    assert out[0].note == f"{SineProfile(0.41, 5.78, 2).duration:.4g} s, longer than max_duration"
+
+
+def test_a_shaped_candidates_worst_residual_is_its_sampled_residual_over_the_band():
+    base = RigidProfile.move(0.41, 1.0, 10.0, 200.0)
+    amps, times = SHAPERS["zvd"](5.78 / (2 * math.pi), 0.005)
+    prof = ShapedProfile(base, amps, times, name="zvd")
+    freqs = band(5.78, 0.1)
+    t = np.linspace(0.0, prof.duration, 20001)
+    dense = float(np.max(residual_band(prof.sample(t)[2], t, freqs, 0.005)))
+    assert worst_residual(prof, freqs, 0.005) == pytest.approx(dense, rel=0.02)
+
+
+@pytest.mark.parametrize("frequency_hz", [0.0, -1.0, math.inf, math.nan])
+def test_a_shaper_needs_a_finite_positive_frequency(frequency_hz):
+    for design in SHAPERS.values():
+        with pytest.raises(ValueError):
+            design(frequency_hz, 0.0)
