@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -123,3 +125,35 @@ def test_transmission_factors_are_inverse_singular_values(robot):
     pts = _inside(robot, 200, seed=5)
     expected = np.sort(1.0 / np.linalg.svd(robot.jacobian(pts), compute_uv=False), axis=-1)
     assert np.allclose(robot.transmission_factors(pts), expected, rtol=1e-10)
+
+
+def test_a_machine_description_is_checked_field_by_field_with_the_reason():
+    ok = dict(
+        leg_length=0.5,
+        workspace_min=[-0.3, -0.3, -0.3],
+        workspace_max=(0.3, 0.3, 0.3),
+        stroke_min=(0.4,) * 3,
+        stroke_max=(0.6,) * 3,
+    )
+    robot = Orthoglide(**ok)
+    assert robot.workspace_min == (-0.3, -0.3, -0.3) and isinstance(robot.workspace_min, tuple)
+    assert (robot.transmission_min, robot.transmission_max) == (0.5, 2.0)
+    assert Orthoglide(**ok, transmission_min=0.01, transmission_max=1.01).transmission_max == 1.01
+    refusals = [
+        ({"leg_length": 0.0}, "leg_length must be > 0 m, got 0.0"),
+        ({"leg_length": math.inf}, "leg_length must be > 0 m, got inf"),
+        ({"stroke_max": (0.6, 0.6)}, "stroke_max must be three finite numbers (m), got (0.6, 0.6)"),
+        (
+            {"workspace_min": (-0.3, math.nan, 0.0)},
+            "workspace_min must be three finite numbers (m), got (-0.3, nan, 0.0)",
+        ),
+        ({"workspace_max": (0.3, -0.3, 0.3)}, "workspace_min must be below workspace_max on every axis"),
+        ({"stroke_min": (0.4, 0.6, 0.4)}, "stroke_min must be below stroke_max on every actuator"),
+        ({"transmission_min": 0.0}, "transmission bounds must satisfy 0 < min < 1 < max"),
+        ({"transmission_min": 1.0}, "transmission bounds must satisfy 0 < min < 1 < max"),
+        ({"transmission_max": 1.0}, "transmission bounds must satisfy 0 < min < 1 < max"),
+    ]
+    for change, why in refusals:
+        with pytest.raises(ValueError) as err:
+            Orthoglide(**{**ok, **change})
+        assert str(err.value) == why, change

@@ -83,3 +83,21 @@ def test_the_peaks_are_each_actuators_own_and_the_rigid_move_is_sampled_at_1500_
     np.testing.assert_array_equal(vpeak, np.abs(traj.joint_velocity).max(axis=0))
     np.testing.assert_array_equal(apeak, np.abs(traj.joint_acceleration).max(axis=0))
     assert vpeak.shape == apeak.shape == (3,) and len(set(vpeak.tolist())) == 3
+
+
+@pytest.mark.parametrize("which", ["velocity", "acceleration"])
+def test_a_rigid_move_slows_until_the_binding_actuator_limit_holds(robot, which):
+    """Cartesian limits far above what one actuator allows: the move is scaled down by that actuator's
+    own ratio until it holds, not by a fixed step (which would run out of attempts)."""
+    slow = {"velocity": (0.05, 50.0), "acceleration": (5.0, 0.2)}[which]
+    lim = Limits(1.0, 10.0, 200.0, *slow)
+    traj = plan_rigid(robot, lim, [-0.1, 0.0, 0.0], [0.1, 0.0, 0.0])
+    vpeak, apeak = traj.actuator_peaks()
+    assert np.max(vpeak) <= lim.actuator_max_velocity * (1 + 1e-9)
+    assert np.max(apeak) <= lim.actuator_max_acceleration * (1 + 1e-9)
+    binding = (
+        np.max(vpeak) / lim.actuator_max_velocity
+        if which == "velocity"
+        else np.max(apeak) / lim.actuator_max_acceleration
+    )
+    assert binding > 0.8  # close to the limit, not far below it
