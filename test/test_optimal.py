@@ -125,3 +125,16 @@ def test_a_refusal_says_what_each_mode_leaves_against_what_is_allowed():
         "optimal: the sampled move leaves 1.3 mm of mode 1 and 0.05 m/s^2 of a higher mode "
         f"(0.1 mm of mode 1 reads {1e-4 * 5.78**2:.3g} m/s^2) over the band, against 0.01 mm, after 1 searches"
     )
+
+
+def test_an_optimal_move_keeps_to_the_actuators_limit_where_it_binds(robot, limits):
+    """An actuator limit well below what the Cartesian one implies: the move keeps to it, close to it,
+    and takes longer than with the robot's own limits."""
+    from flexmove_ros.core.planning import Limits
+
+    start, goal = np.array([-0.1, 0.05, 0.0]), np.array([0.1, -0.05, 0.0])
+    slow = Limits(limits.max_velocity, limits.max_acceleration, limits.max_jerk, limits.actuator_max_velocity, 3.0)
+    traj = plan_optimal(robot, slow, start, goal, 5.78, 0.005, 0.05, 1e-3)
+    _, apeak = traj.actuator_peaks()
+    assert 0.9 * 3.0 < np.max(apeak) <= 3.0 * (1 + 1e-9)
+    assert traj.duration > plan_optimal(robot, limits, start, goal, 5.78, 0.005, 0.05, 1e-3).duration

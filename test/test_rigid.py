@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,15 @@ def test_a_rigid_move_slows_until_the_binding_actuator_limit_holds(robot, which)
         else np.max(apeak) / lim.actuator_max_acceleration
     )
     assert binding > 0.8  # close to the limit, not far below it
+
+
+def test_a_rigid_profile_refuses_each_limit_with_its_unit():
+    for args, why in [
+        ((0.0, 1.0, 10.0, 200.0), "distance must be a finite number > 0 m, got 0.0"),
+        ((0.4, -1.0, 10.0, 200.0), "max_velocity must be a finite number > 0 m/s, got -1.0"),
+        ((0.4, 1.0, 0.0, 200.0), "max_acceleration must be a finite number > 0 m/s^2, got 0.0"),
+        ((0.4, 1.0, 10.0, math.inf), "max_jerk must be a finite number > 0 m/s^3, got inf"),
+    ]:
+        with pytest.raises(ValueError) as err:
+            RigidProfile.move(*args)
+        assert str(err.value) == why
