@@ -98,3 +98,26 @@ def test_each_shaped_profile_is_its_shaper_tuned_to_the_settings(robot, limits, 
 def test_the_sample_rate_reaches_every_profile(robot, limits, profile):
     move = plan_move(robot, limits, A, B, profile, MoveSettings(K, rate_hz=1000.0))
     assert move.trajectory.rate_hz == 1000.0 and np.diff(move.trajectory.t) == pytest.approx(1e-3)
+
+
+def test_an_optimal_move_on_the_beam_records_what_each_model_leaves(robot, limits):
+    """With the beam's modes and large deflection known, the record carries the linear and the
+    large-deflection residual, the peak swing and root stress, and each higher mode's residual; with
+    one linear mode it carries none of them."""
+    from flexmove_ros.core.beam import CantileverBeam
+    from flexmove_ros.core.optimal import beam_flexibility
+
+    beam = CantileverBeam(tip_mass=0.09)
+    k = beam.natural_frequency
+    flex = beam_flexibility(beam, 3, True, 2 * 2 * math.pi * 20.0, k, 0.005)
+    s = MoveSettings(k, damping_ratio=0.005, frequency_uncertainty=0.05, flexibility=flex)
+    move = plan_move(robot, limits, A, B, "optimal", s)
+    found = move.trajectory.profile.residuals
+    assert move.info["large_residual_mm"] == f"{found['large'] * 1e3:.4g}"
+    assert move.info["linear_residual_mm"] == f"{found['linear'] * 1e3:.4g}"
+    assert move.info["peak_deflection_mm"] == f"{found['peak_deflection'] * 1e3:.4g}"
+    assert move.info["peak_root_stress_mpa"] == f"{found['peak_root_stress'] / 1e6:.4g}"
+    assert move.info["higher_residual_m_s2"] == ", ".join(f"{a:.3g}" for a in found["higher"])
+    assert float(move.info["large_residual_mm"]) <= 1.0
+    plain = plan_move(robot, limits, A, B, "optimal", MoveSettings(k, damping_ratio=0.005))
+    assert not {"large_residual_mm", "linear_residual_mm", "higher_residual_m_s2"} & set(plain.info)
