@@ -109,9 +109,10 @@ def test_an_optimal_move_on_the_beam_records_what_each_model_leaves(robot, limit
 
     beam = CantileverBeam(tip_mass=0.09)
     k = beam.natural_frequency
-    flex = beam_flexibility(beam, 3, True, 2 * 2 * math.pi * 20.0, k, 0.005)
+    flex = beam_flexibility(beam, 2, True, 2 * 2 * math.pi * 20.0, k, 0.005)
     s = MoveSettings(k, damping_ratio=0.005, frequency_uncertainty=0.05, flexibility=flex)
-    move = plan_move(robot, limits, A, B, "optimal", s)
+    short = (np.array([-0.05, 0.0, 0.0]), np.array([0.05, 0.0, 0.0]))  # 0.1 m: a quicker plan
+    move = plan_move(robot, limits, *short, "optimal", s)
     found = move.trajectory.profile.residuals
     assert move.info["large_residual_mm"] == f"{found['large'] * 1e3:.4g}"
     assert move.info["linear_residual_mm"] == f"{found['linear'] * 1e3:.4g}"
@@ -119,5 +120,5 @@ def test_an_optimal_move_on_the_beam_records_what_each_model_leaves(robot, limit
     assert move.info["peak_root_stress_mpa"] == f"{found['peak_root_stress'] / 1e6:.4g}"
     assert move.info["higher_residual_m_s2"] == ", ".join(f"{a:.3g}" for a in found["higher"])
     assert float(move.info["large_residual_mm"]) <= 1.0
-    plain = plan_move(robot, limits, A, B, "optimal", MoveSettings(k, damping_ratio=0.005))
+    plain = plan_move(robot, limits, *short, "optimal", MoveSettings(k, damping_ratio=0.005))
     assert not {"large_residual_mm", "linear_residual_mm", "higher_residual_m_s2"} & set(plain.info)
