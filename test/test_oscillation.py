@@ -191,7 +191,7 @@ def test_white_noise_from_the_second_differences_despite_a_trend():
 
     rng = np.random.default_rng(8)
     n = 20000
-    trend = 3e-3 * np.arange(n) ** 2  # a constant second difference, taken out by its median
+    trend = 1.0 * np.arange(n) ** 2  # a constant second difference of 2, above the noise: taken out by its median
     assert white_noise_std(trend + rng.normal(0.0, 0.5, n)) == pytest.approx(0.5, rel=0.02)
     assert white_noise_std(np.zeros(8)) == 0.0  # 8 samples: enough
     with pytest.raises(ValueError, match="at least 8 samples needed to measure the noise, got 7"):

@@ -349,3 +349,15 @@ def test_the_damped_sines_velocity_and_position_integrate_its_acceleration():
     np.testing.assert_allclose(v, cumulative_trapezoid(a, t, initial=0.0), rtol=0, atol=1e-9)
     np.testing.assert_allclose(s, cumulative_trapezoid(v, t, initial=0.0), rtol=0, atol=1e-9)
     assert s[-1] == 0.41 and abs(v[-2]) < 1e-6
+
+
+def test_minimal_periods_refuses_each_limit_with_its_unit():
+    for args, why in [
+        ((0.0, 5.78, 1.0, 10.0, 200.0), "distance must be a finite number > 0 m, got 0.0"),
+        ((0.41, 5.78, 0.0, 10.0, 200.0), "max_velocity must be a finite number > 0 m/s, got 0.0"),
+        ((0.41, 5.78, 1.0, -1.0, 200.0), "max_acceleration must be a finite number > 0 m/s^2, got -1.0"),
+        ((0.41, 5.78, 1.0, 10.0, 0.0), "max_jerk must be a finite number > 0 m/s^3, got 0.0"),
+    ]:
+        with pytest.raises(ValueError) as err:
+            minimal_periods(*args)
+        assert str(err.value) == why

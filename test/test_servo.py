@@ -252,3 +252,12 @@ def test_a_move_added_after_its_start_was_simulated_queues_only_what_is_ahead(ro
         rig.add_move(0, traj.t[:10], traj.joint_position[:10], traj.joint_velocity[:10], traj.joint_acceleration[:10])
         == 0
     )
+
+
+def test_a_setpoint_with_a_bad_velocity_or_acceleration_is_refused_alone(robot):
+    rig = VirtualRig(robot, RigConfig(natural_frequency=6.0), home=[0.0, 0.0, 0.0])
+    pos = np.repeat(robot.inverse(np.zeros(3))[None, :], 4, axis=0)
+    vel, acc = np.zeros((4, 3)), np.zeros((4, 3))
+    vel[1, 2], acc[2, 0] = np.inf, np.nan
+    assert rig.command(10**9 + np.arange(4) * 10**6, pos, vel, acc) == 2
+    assert rig.rejected == 2
