@@ -157,3 +157,13 @@ def test_a_machine_description_is_checked_field_by_field_with_the_reason():
         with pytest.raises(ValueError) as err:
             Orthoglide(**{**ok, **change})
         assert str(err.value) == why, change
+
+
+def test_a_path_check_names_the_first_bad_sample_of_each_kind():
+    short = Orthoglide(0.2, (-0.3,) * 3, (0.3,) * 3, (-1.0,) * 3, (1.0,) * 3)
+    v = short.check([[0.0, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.25, 0.0], [0.0, 0.28, 0.0]])
+    assert (v.kind, v.index) == ("singularity", 2) and "out of reach of the legs" in v.message
+    v = short.check([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [math.nan, 0.0, 0.0]])
+    assert (v.kind, v.index, v.message) == ("invalid", 2, "point 2 is not finite: [nan, 0.0, 0.0]")
+    v = short.check(np.zeros((2, 2)))
+    assert (v.kind, v.index, v.message) == ("invalid", 0, "points must be N x 3, got shape (2, 2)")

@@ -361,3 +361,9 @@ def test_minimal_periods_refuses_each_limit_with_its_unit():
         with pytest.raises(ValueError) as err:
             minimal_periods(*args)
         assert str(err.value) == why
+
+
+def test_a_sine_profile_refuses_a_distance_with_its_unit():
+    with pytest.raises(ValueError) as err:
+        SineProfile(0.0, 5.78, 2)
+    assert str(err.value) == "distance must be a finite number > 0 m, got 0.0"
