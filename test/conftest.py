@@ -115,6 +115,7 @@ LIGHT = (
     "test_cli",
     "test_convert",
     "test_docs",
+    "test_k_range",
     "test_launch",
     "test_param_bounds",
     "test_purity",
