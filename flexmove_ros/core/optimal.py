@@ -95,7 +95,7 @@ class Flexibility:
 
 
 RIGID_MODE = Flexibility()
-LARGE_SOLVE_S = 12.0  # s: a plan's search with a large-deflection correction ends (refused) beyond this
+LARGE_SOLVE_S = 12.0  # s: a plan's search on a beam (higher modes, a large-deflection correction) ends beyond this
 
 
 def beam_flexibility(
@@ -540,7 +540,7 @@ def plan_optimal(
     ``flex``: participation, higher modes and large deflection (``Flexibility``); the residuals found
     are in ``profile.residuals``; with a large-deflection model, a move whose tip swings beyond
     ``max_deflection`` (m) or whose root stress passes ``max_stress`` (Pa) is refused.
-    ``max_solve_s``: None is MAX_SOLVE_S, LARGE_SOLVE_S with a large-deflection model."""
+    ``max_solve_s``: None is MAX_SOLVE_S, LARGE_SOLVE_S with higher modes or a large-deflection model."""
     from .planning import check_endpoints, line_of, sample_line
     from .rigid import RigidProfile
 
@@ -548,11 +548,11 @@ def plan_optimal(
     check_endpoints(robot, start, goal)
     d = (goal - start) / length
     initial = _initial_along(initial, d, direction)
-    # corrected for large deflection: planned to LARGE_MARGIN of the tolerance, searched for longer
-    large = flex.large is not None
+    large = flex.large is not None  # corrected for large deflection: planned to LARGE_MARGIN of the tolerance
     spec, freqs = robustness(
         natural_frequency, damping_ratio, uncertainty, tolerance_m * (LARGE_MARGIN if large else 1.0)
     )
+    budget = max_solve_s if max_solve_s is not None else (LARGE_SOLVE_S if large or flex.higher else MAX_SOLVE_S)
     traj = search_and_verify(
         robot,
         limits,
@@ -562,7 +562,7 @@ def plan_optimal(
         length=length,
         lower=RigidProfile.move(length, limits.max_velocity, limits.max_acceleration, limits.max_jerk).duration,
         actuator=actuator_bounds(robot, limits, start + np.outer(np.linspace(0.0, length, 201), d), d),
-        max_solve_s=max_solve_s if max_solve_s is not None else (LARGE_SOLVE_S if large else MAX_SOLVE_S),
+        max_solve_s=budget,
         initial=initial,
         reverse=False,
         d=d,
