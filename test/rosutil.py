@@ -111,8 +111,14 @@ class RawBox:
         self._raw: list = []
         self._sent: list = []  # each message's DDS source timestamp (ns): when its publisher wrote it
         self._lock = threading.Lock()
+        self.stopped = False  # ``stop``: what arrives after is dropped (a tap cannot unsubscribe)
+
+    def stop(self) -> None:
+        self.stopped = True
 
     def sink(self, _topic, data, info) -> None:
+        if self.stopped:
+            return
         with self._lock:
             self._raw.append(data)
             self._sent.append(info.get("source_timestamp") or 0)

@@ -72,8 +72,7 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
         log_path=tmp_path / "accel.log",
     )
     try:
-        box = []
-        sub = probe.create_subscription(Imu, "accel", box.append, 5000)
+        box = probe.record_raw(Imu, "accel")  # 1.5 kHz: a raw tap, which an executor callback is not
         assert probe.spin_until(lambda: len(box) > 100, 30), accel.log()
         if follow == "planned_trajectory":
             wait_planner_sees(probe, 1)
@@ -89,8 +88,8 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
         prof = SineProfile(0.41, k_plan, 2)
         end_ns = start_ns + round(prof.duration * 1e9)
         period = 2 * np.pi / k_true
-        assert probe.spin_until(lambda: samples(box[-1:])[0][0] > end_ns + 2.2 * period * 1e9, 30)
-        t, a = samples(box)
+        assert probe.spin_until(lambda: samples([box[-1]])[0][0] > end_ns + 2.2 * period * 1e9, 30)
+        t, a = samples(box.messages())  # one snapshot: more arrive meanwhile
         # one message per sample, on a 1.5 kHz grid
         assert np.all(np.diff(t) == round(1e9 / 1500))
         window = (t > end_ns) & (t <= end_ns + 2 * period * 1e9)
@@ -117,8 +116,8 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
                 assert received == pytest.approx(expected, rel=2e-3), planner.log()[-600:]
             expected = received
             # a stall beyond max_skip shifts the rest of the move: the free swing starts at its last setpoint
-            assert probe.spin_until(lambda: samples(box[-1:])[0][0] > ts[-1] + 2.2 * period * 1e9, 30)
-            t, a = samples(box)
+            assert probe.spin_until(lambda: samples([box[-1]])[0][0] > ts[-1] + 2.2 * period * 1e9, 30)
+            t, a = samples(box.messages())  # one snapshot: more arrive meanwhile
             window = (t > ts[-1]) & (t <= ts[-1] + 2 * period * 1e9)
             amplitude = np.max(np.abs(a[window])) / k_true**2
         if ratio == 1.0:
@@ -130,7 +129,7 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
         # during the move the sensor reads the base acceleration plus the swing
         moving = (t > start_ns) & (t < end_ns)
         assert np.max(np.abs(a[moving])) > 0.5 * prof.peak_acceleration
-        probe.destroy_subscription(sub)
+        box.stop()
     finally:
         planner.stop()
         accel.stop()
