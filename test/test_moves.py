@@ -95,7 +95,7 @@ def test_each_shaped_profile_is_its_shaper_tuned_to_the_settings(robot, limits, 
 
 
 @pytest.mark.parametrize("profile", ["sine", "rigid"])
-def test_the_sample_rate_reaches_every_profile(robot, limits, profile):
+def test_the_sample_rate_reaches_the_sine_and_rigid_profiles(robot, limits, profile):
     move = plan_move(robot, limits, A, B, profile, MoveSettings(K, rate_hz=1000.0))
     assert move.trajectory.rate_hz == 1000.0 and np.diff(move.trajectory.t) == pytest.approx(1e-3)
 
