@@ -138,3 +138,21 @@ def test_an_optimal_move_keeps_to_the_actuators_limit_where_it_binds(robot, limi
     _, apeak = traj.actuator_peaks()
     assert 0.9 * 3.0 < np.max(apeak) <= 3.0 * (1 + 1e-9)
     assert traj.duration > plan_optimal(robot, limits, start, goal, 5.78, 0.005, 0.05, 1e-3).duration
+
+
+@pytest.mark.parametrize("distance", [0.002, 0.01])
+def test_a_short_move_is_planned_and_robust_over_its_band(robot, limits, distance):
+    """A few mm: the move never backs up, so between knots its speed is held above what the jerk may bulge
+    it by; on the search's 40 ms knots that floor alone would carry it past 10 mm within a second, so the
+    knots are made finer for a short move rather than every longer duration refused."""
+    start, goal = [-distance / 2, 0.0, 0.0], [distance / 2, 0.0, 0.0]
+    traj = plan_optimal(robot, limits, start, goal, K, ZETA, 0.05, 1e-3)
+    t, u = traj.t, traj.acceleration[:, 0]
+    for k in (0.95 * K, K, 1.05 * K):
+        assert ode_residual(t, u, k, ZETA) <= 1e-3 * 1.02, k
+    assert np.allclose(traj.position[-1], goal) and np.min(traj.velocity[:, 0]) >= -1e-9
+    assert np.max(np.abs(u)) <= limits.max_acceleration * (1 + 1e-6)
+    # about as short as the best sine or shaped move that qualifies (auto's other candidates): the
+    # program's polygon and margins keep it within a few % of them on so short a move, not below
+    shaped = plan_auto(robot, limits, start, goal, K, ZETA, 0.05, 1e-3)
+    assert traj.t[-1] <= shaped.trajectory.t[-1] * 1.05

@@ -167,6 +167,16 @@ def residual_weights(n: int, h: float, frequencies, damping_ratio: float) -> np.
     return c
 
 
+def _forward_knots(length: float, duration: float, j_max: float) -> int:
+    """Knot intervals enough for a move that never backs up to last ``duration``: between knots its
+    speed is held at least the bulge ``j_max h^2 / 32`` (below), so over the move that floor must cover
+    well within ``length`` (a quarter of it), or a short move would be out of the limits at every
+    duration beyond a few of its knots."""
+    if length <= 0.0 or not math.isfinite(j_max):
+        return 0
+    return math.ceil(duration / math.sqrt(8.0 * length / (j_max * duration)))
+
+
 def _least_residual(
     length: float,
     duration: float,
@@ -195,7 +205,7 @@ def _least_residual(
     from scipy.optimize import linprog
     from scipy.sparse import bmat, csr_matrix, diags, eye
 
-    n = knots or max(4, math.ceil(duration / knot_s - 1e-9))
+    n = knots or max(4, math.ceil(duration / knot_s - 1e-9), 0 if reverse else _forward_knots(length, duration, j_max))
     if n > MAX_KNOTS:
         raise OptimalError(
             f"a move of {duration:.4g} s on {knot_s * 1e3:g} ms knots needs {n} knots, more than {MAX_KNOTS}"
