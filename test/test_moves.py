@@ -122,3 +122,25 @@ def test_an_optimal_move_on_the_beam_records_what_each_model_leaves(robot, limit
     assert float(move.info["large_residual_mm"]) <= 1.0
     plain = plan_move(robot, limits, *short, "optimal", MoveSettings(k, damping_ratio=0.005))
     assert not {"large_residual_mm", "linear_residual_mm", "higher_residual_m_s2"} & set(plain.info)
+
+
+def test_when_the_optimal_search_fails_auto_takes_the_best_qualifying_candidate(robot, limits, monkeypatch):
+    """A shaped pick records no periods (only a sine has n), and its own worst residual over the band."""
+    import flexmove_ros.core.moves as moves
+    from flexmove_ros.core.autoselect import plan_auto
+
+    def refused(*args, **kwargs):
+        raise PlanningError("optimal: no optimal move found within 2 s of search")
+
+    s = MoveSettings(K, damping_ratio=0.005, frequency_uncertainty=0.05)
+    alone = plan_auto(robot, limits, A, B, K, 0.005, 0.05, 1e-3)
+    monkeypatch.setattr(moves, "plan_optimal", refused)
+    move = plan_move(robot, limits, A, B, "auto", s)
+    assert not isinstance(alone.candidate.profile, SineProfile)
+    assert move.info["profile"] == f"auto: {alone.candidate.name}" and move.info["periods"] == ""
+    assert move.info["worst_residual_mm"] == f"{alone.candidate.worst_residual * 1e3:.4g}"
+    np.testing.assert_array_equal(move.trajectory.position, alone.trajectory.position)
+    # with no candidate either, the move is refused
+    monkeypatch.setattr(moves, "plan_auto", refused)
+    with pytest.raises(PlanningError, match="no optimal move found"):
+        plan_move(robot, limits, A, B, "auto", s)

@@ -158,3 +158,41 @@ def test_auto_picks_only_a_candidate_that_holds_on_the_beam(distance):
     w2, g2 = flex.higher[0]
     grid = np.linspace(0.9 * w2, 1.1 * w2, 201)
     assert abs(g2) * max(grid**2 * band_residual(u, t, grid, ZETA)) <= 1e-3 * k * k
+
+
+def test_bounding_mode_2_at_exact_k_costs_only_what_its_bound_needs():
+    """At exact k mode 2 may read as 0.1 mm of mode 1 (``HIGHER_FLOOR``: 1e-4 k^2 m/s^2). The program keeps
+    it there, simulated over +-10 % of its frequency, and spends most of it: a bound tighter than stated
+    would cost duration (the issue's 0 to 1.7 %) for nothing."""
+    modes = BEAM.modes(2)
+    k = modes[0].frequency
+    p = default_params("planner")
+    args = (robot_from_params(p), limits_from_params(p), [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], k, ZETA, 0.0, 1e-3)
+    plain = plan_optimal(*args, flex=Flexibility(modes[0].tip_participation), max_solve_s=60.0)
+    higher = ((modes[1].frequency, modes[1].tip_participation),)
+    traj = plan_optimal(*args, flex=Flexibility(modes[0].tip_participation, higher), max_solve_s=60.0)
+    u, t = traj.acceleration[:, 0], traj.t
+    worst = 0.0
+    for factor in np.linspace(0.9, 1.1, 41):
+        w = modes[1].frequency * factor
+        plant = BeamPlant([(w, modes[1].tip_participation)], ZETA)
+        plant.simulate(u, t[1] - t[0])
+        y, yd = plant.state
+        worst = max(worst, w * w * math.hypot(y, yd / w))
+    allowance = 1e-4 * k * k
+    assert 0.5 * allowance <= worst <= allowance
+    assert plain.t[-1] <= traj.t[-1] <= 1.017 * plain.t[-1]
+
+
+def test_a_large_deflection_correction_not_settled_within_its_attempts_is_refused_saying_so(monkeypatch):
+    """One correction allowed: the exact-k move planned on the linear mode leaves about 30 mm at large
+    deflection, one correction does not bring it to 0.01 mm, and the refusal counts every search made."""
+    import flexmove_ros.core.optimal as optimal
+    from flexmove_ros.core.planning import PlanningError
+
+    monkeypatch.setattr(optimal, "LARGE_ATTEMPTS", 1)
+    with pytest.raises(PlanningError) as err:
+        _paper_move(0.0)
+    message = str(err.value)
+    assert "mm of mode 1 at large deflection" in message
+    assert message.endswith(f"against 0.01 mm, after {optimal.ATTEMPTS + 1} searches")

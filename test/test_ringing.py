@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from flexmove_ros.core.optimal import plan_optimal
+from flexmove_ros.core.optimal import KNOT_S, plan_optimal
 from flexmove_ros.core.planning import PlanningError
 from flexmove_ros.core.residual import band_residual
 from flexmove_ros.core.settle import plan_settle
@@ -78,6 +78,8 @@ def test_settle_stills_the_object_where_the_robot_is(robot_limits):
     assert np.all(vpeak <= limits.actuator_max_velocity) and np.all(apeak <= limits.actuator_max_acceleration)
     assert np.max(np.abs(u)) <= limits.max_acceleration * (1 + 1e-6)
     assert np.max(np.abs(np.diff(u))) * traj.rate_hz <= limits.max_jerk * (1 + 1e-6)
+    # solved at last on a planned move's own knots, finer than the duration search's (out and back)
+    assert traj.profile.h <= KNOT_S * (1 + 1e-9)
 
 
 def test_settle_refuses_an_object_already_still(robot_limits):
