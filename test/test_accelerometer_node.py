@@ -71,6 +71,7 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
         ],
         log_path=tmp_path / "accel.log",
     )
+    box = None
     try:
         box = probe.record_raw(Imu, "accel")  # 1.5 kHz: a raw tap, which an executor callback is not
         assert probe.spin_until(lambda: len(box) > 100, 30), accel.log()
@@ -129,8 +130,9 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
         # during the move the sensor reads the base acceleration plus the swing
         moving = (t > start_ns) & (t < end_ns)
         assert np.max(np.abs(a[moving])) > 0.5 * prof.peak_acceleration
-        box.stop()
     finally:
+        if box is not None:
+            box.stop()
         planner.stop()
         accel.stop()
     assert accel.proc.returncode == 0, accel.log()
@@ -146,9 +148,8 @@ def test_sim_parameters_reconfigure_the_plant(probe, tmp_path):
         st = latest(diags, SAMPLES)
         return "" if st is None else values_of(st).get("plant", "")
 
+    box = probe.record_raw(Imu, "accel")  # 1.5 kHz: a raw tap
     try:
-        box = []
-        probe.create_subscription(Imu, "accel", box.append, 100)
         assert probe.spin_until(lambda: len(box) > 10, 30), accel.log()
         (ok,) = probe.set_params("accelerometer", **{"sim.tip_mass": 0.02})
         assert ok.successful
@@ -167,6 +168,7 @@ def test_sim_parameters_reconfigure_the_plant(probe, tmp_path):
         diags.clear()  # the refused values changed nothing
         assert probe.spin_until(lambda: plant() != "", 5) and plant().startswith(light), plant()
     finally:
+        box.stop()
         accel.stop()
 
 
@@ -190,9 +192,9 @@ def test_udp_counts_valid_samples_and_drops_every_malformed_kind(probe, tmp_path
         ],
         log_path=tmp_path / "accel.log",
     )
+    box = probe.record_raw(Imu, "accel")  # bursts of a datagram's samples at once: a raw tap keeps each
     try:
-        box, diags = [], []
-        probe.create_subscription(Imu, "accel", box.append, 5000)
+        diags = []
         probe.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
         assert probe.spin_until(lambda: accel_status(diags)[0] is not None, 30), accel.log()
         assert "stale" in accel_status(diags)[0].message
@@ -230,7 +232,7 @@ def test_udp_counts_valid_samples_and_drops_every_malformed_kind(probe, tmp_path
         diags.clear()
         probe.spin_for(0.5)
         assert len(box) == valid
-        t, a = samples(box)
+        t, a = samples(box.messages())
         expected_v = np.concatenate(volts_sent + [np.ones(4, np.float32) * 0.5]).astype(float)
         assert np.allclose(a, SENSOR.to_accel(expected_v), atol=1e-5)
         assert t[0] == t0 and t[1] - t[0] == period
@@ -247,6 +249,7 @@ def test_udp_counts_valid_samples_and_drops_every_malformed_kind(probe, tmp_path
         sock.close()
         other.close()
     finally:
+        box.stop()
         accel.stop()
     assert accel.proc.returncode == 0, accel.log()
 
@@ -256,9 +259,7 @@ def test_csv_replay_publishes_every_row_with_recorded_timing(probe, tmp_path):
     t = np.arange(400) / 1000.0 + 12.5
     volts = 0.1 * np.sin(2 * np.pi * 3 * t)
     path.write_text("time [s],volts\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(t, volts)))
-    box = []
-    arrivals = []
-    probe.create_subscription(Imu, "accel", lambda m: (box.append(m), arrivals.append(time.monotonic())), 5000)
+    box = probe.record_raw(Imu, "accel")  # 1 kHz: a raw tap
     accel = NodeProcess(
         "flexmove_ros.nodes.accelerometer",
         ["-p", "source:=csv", "-p", f"csv.path:={path}"],
@@ -268,10 +269,12 @@ def test_csv_replay_publishes_every_row_with_recorded_timing(probe, tmp_path):
         assert probe.spin_until(lambda: len(box) >= 400, 30), accel.log()
         probe.spin_for(0.3)
         assert len(box) == 400
-        st, a = samples(box)
+        st, a = samples(box.messages())
         assert np.allclose(np.diff(st) * 1e-9, np.diff(t), atol=1e-9)
         assert np.allclose(a, SENSOR.to_accel(volts), atol=1e-9)
-        # replayed at recorded speed: 0.4 s of data take about 0.4 s to arrive
-        assert 0.3 < arrivals[-1] - arrivals[0] < 1.5
+        # replayed at recorded speed: 0.4 s of data published over about 0.4 s (when the node wrote each)
+        sent = box.sent_ns()
+        assert np.all(sent > 0) and 0.3 < (sent[-1] - sent[0]) * 1e-9 < 1.5
     finally:
+        box.stop()
         accel.stop()
