@@ -57,6 +57,21 @@ def test_a_move_longer_than_max_duration_is_refused_before_it_is_planned(robot, 
         plan_move(robot, limits, A, B, "sine", MoveSettings(K, periods=2, max_duration=2.0))
 
 
+def test_a_sine_whose_smallest_n_outlasts_max_duration_says_so(robot, limits):
+    """k = 30 rad/s: the peak velocity L k / (pi n) needs n >= 3.9, so n = 4 (0.84 s); a max_duration of
+    0.5 s allows 2 pi n / k <= 0.5, n <= 2, and the refusal names both."""
+    k = 30.0
+    need = 0.41 * k / (math.pi * limits.max_velocity)
+    with pytest.raises(PlanningError) as err:
+        plan_move(robot, limits, A, B, "sine", MoveSettings(k, max_duration=0.5))
+    assert str(err.value) == (
+        f"no n <= 2 respects the limits (needs n >= {need:.4g}); raise the limits "
+        "or max_duration (0.5 s allows n <= 2 at k = 30 rad/s)"
+    )
+    move = plan_move(robot, limits, A, B, "sine", MoveSettings(k, max_duration=0.9))
+    assert move.info["periods"] == "4" and move.trajectory.duration == pytest.approx(2 * math.pi * 4 / k, abs=1e-3)
+
+
 def test_the_robust_moves_record_their_band_and_guarantee(robot, limits):
     s = MoveSettings(K, damping_ratio=0.005, frequency_uncertainty=0.05, residual_tolerance=1e-3)
     move = plan_move(robot, limits, A, B, "optimal", s)
@@ -77,6 +92,15 @@ def test_from_a_ringing_object_the_start_state_is_recorded_and_only_optimal_qual
     assert move.info["profile"] == "auto: optimal"
     assert move.info["start_state"] == "ringing x = 2 mm, v = -1 mm/s"
     assert math.isfinite(float(move.info["worst_residual_mm"]))
+    # from that state, not from rest, the move leaves the object within the tolerance over the band
+    # (the undamped mode integrated from it along the move's axis)
+    from scipy.integrate import solve_ivp
+
+    t, u = move.trajectory.t, move.trajectory.acceleration[:, 0]
+    for k in (0.95 * K, K, 1.05 * K):
+        f = lambda tt, y, k=k: [y[1], -np.interp(tt, t, u) - k * k * y[0]]
+        x, v = solve_ivp(f, (t[0], t[-1]), [0.002, -0.001], max_step=5e-4, rtol=1e-10, atol=1e-13).y[:, -1]
+        assert math.hypot(x, v / k) <= 1e-3 * 1.02, k
 
 
 @pytest.mark.parametrize("shaper", sorted(SHAPERS))
@@ -144,3 +168,27 @@ def test_when_the_optimal_search_fails_auto_takes_the_best_qualifying_candidate(
     monkeypatch.setattr(moves, "plan_auto", refused)
     with pytest.raises(PlanningError, match="no optimal move found"):
         plan_move(robot, limits, A, B, "auto", s)
+
+
+def test_auto_without_optimal_picks_the_paper_sine_where_it_is_the_fastest_that_qualifies(robot, limits, monkeypatch):
+    """A stiff object (k = 40 rad/s) and a 50 mm move: the sine of n = 2 is within 1 mm over +-5 % and
+    shorter than every shaped move. Should the optimal search fail, auto records that sine's n, and the
+    move is the paper's profile."""
+    import flexmove_ros.core.moves as moves
+
+    def refused(*args, **kwargs):
+        raise PlanningError("optimal: no optimal move found within 2 s of search")
+
+    monkeypatch.setattr(moves, "plan_optimal", refused)
+    k, distance = 40.0, 0.05
+    start, goal = np.array([-distance / 2, 0.0, 0.0]), np.array([distance / 2, 0.0, 0.0])
+    move = plan_move(robot, limits, start, goal, "auto", MoveSettings(k, frequency_uncertainty=0.05))
+    assert move.info["profile"] == "auto: sine n=2" and move.info["periods"] == "2"
+    paper = SineProfile(distance, k, 2)
+    t = move.trajectory.t
+    assert t[-1] == pytest.approx(paper.duration, abs=1 / 1500)
+    # s(t) = L (t / t1 - sin(p t) / (2 pi)), the paper's closed form
+    s = distance * (t / paper.duration - np.sin(k / 2 * t) / (2 * math.pi))
+    np.testing.assert_allclose(move.trajectory.position[:, 0] - start[0], s, atol=1e-9)
+    assert max(paper.residual(k * f) for f in (0.95, 1.05)) <= 1e-3
+    assert float(move.info["worst_residual_mm"]) <= 1.0

@@ -81,17 +81,26 @@ def _info(profile: str, s: MoveSettings, periods: str = "") -> dict:
 
 
 def _sine(robot, limits, start, goal, s: MoveSettings) -> Move:
-    traj = plan_sine(
-        robot,
-        limits,
-        start,
-        goal,
-        s.natural_frequency,
-        periods=s.periods,
-        rate_hz=s.rate_hz,
-        max_periods=max(2, int(s.max_duration * s.natural_frequency / (2 * math.pi))),
-        damping_ratio=s.damping_ratio,
-    )
+    # n periods take 2 pi n / k: beyond max_duration's n the search (and the sampling) stops
+    cap = max(2, int(s.max_duration * s.natural_frequency / (2 * math.pi)))
+    try:
+        traj = plan_sine(
+            robot,
+            limits,
+            start,
+            goal,
+            s.natural_frequency,
+            periods=s.periods,
+            rate_hz=s.rate_hz,
+            max_periods=cap,
+            damping_ratio=s.damping_ratio,
+        )
+    except PlanningError as exc:
+        if not str(exc).startswith(f"no n <= {cap} "):
+            raise
+        raise PlanningError(
+            f"{exc} or max_duration ({s.max_duration:g} s allows n <= {cap} at k = {s.natural_frequency:g} rad/s)"
+        ) from None
     return Move(traj, _info("sine", s, f"{traj.profile.periods:g}"))
 
 
