@@ -142,6 +142,8 @@ def test_beyond_its_reach_the_mode_is_held_at_its_edge_and_counts_it():
     assert large.accel(1.5 * large.q_max, 0.0, 0.0) == pytest.approx(1.5 * edge, rel=1e-12)
     assert large.beyond == 1
     assert large.mass(2.0 * large.q_max) == large.mass(large.q_max)
+    # the restoring force too: the edge's stiffness, linear beyond it
+    assert large.restoring(2.0 * large.q_max) == pytest.approx(2.0 * large.restoring(large.q_max), rel=1e-12)
 
 
 def _second_difference_tip(states, u, h):

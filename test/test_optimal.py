@@ -156,3 +156,25 @@ def test_a_short_move_is_planned_and_robust_over_its_band(robot, limits, distanc
     # program's polygon and margins keep it within a few % of them on so short a move, not below
     shaped = plan_auto(robot, limits, start, goal, K, ZETA, 0.05, 1e-3)
     assert traj.t[-1] <= shaped.trajectory.t[-1] * 1.05
+
+
+def test_a_shaped_candidate_slowed_for_the_actuators_is_judged_again_as_slowed(robot, limits):
+    """With an actuator acceleration limit that binds, auto's shaped pick is the slower move the robot
+    can follow, and the residual it claims is that move's (independent integration), still within the
+    exact tolerance."""
+    from flexmove_ros.core.autoselect import plan_shaped
+    from flexmove_ros.core.planning import Limits
+
+    start, goal = np.array([-0.1, 0.05, 0.0]), np.array([0.1, -0.05, 0.0])
+    slow = Limits(limits.max_velocity, limits.max_acceleration, limits.max_jerk, limits.actuator_max_velocity, 3.0)
+    choice = plan_auto(robot, slow, start, goal, K, ZETA, 0.0, 1e-3)
+    free = plan_shaped(robot, limits, start, goal, K, shaper=choice.candidate.profile.name, damping_ratio=ZETA)
+    assert choice.trajectory.duration > 1.05 * free.duration  # slowed
+    _, apeak = choice.trajectory.actuator_peaks()
+    assert np.max(apeak) <= 3.0 * (1 + 1e-9)
+    d = (goal - start) / np.linalg.norm(goal - start)
+    t, u = choice.trajectory.t, choice.trajectory.acceleration @ d
+    # the claim is the slowed profile's closed form: it differs from its 1.5 kHz samples' by the sampling
+    # (1e-6 m here), where the move it was slowed from, or the same judged undamped, is off by 1 mm
+    assert choice.candidate.worst_residual == pytest.approx(ode_residual(t, u, K, ZETA), abs=2e-6)
+    assert choice.candidate.worst_residual <= 1e-5

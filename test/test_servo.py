@@ -261,3 +261,14 @@ def test_a_setpoint_with_a_bad_velocity_or_acceleration_is_refused_alone(robot):
     vel[1, 2], acc[2, 0] = np.inf, np.nan
     assert rig.command(10**9 + np.arange(4) * 10**6, pos, vel, acc) == 2
     assert rig.rejected == 2
+
+
+def test_a_reset_servo_holds_its_position_until_a_setpoint_comes():
+    """Reset at rest: the loop's input is that position's, so it stays there (any bandwidth)."""
+    for bandwidth in (5.0, 40.0):
+        servo = ServoAxes(bandwidth, n=3)
+        servo.reset([0.3, -0.2, 0.1])
+        for h_ns in (1_000_000, 50_000_000, 500_000_000):
+            servo.advance(h_ns)
+        assert servo.position == pytest.approx([0.3, -0.2, 0.1], abs=1e-12)
+        assert servo.velocity == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
