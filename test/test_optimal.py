@@ -178,3 +178,16 @@ def test_a_shaped_candidate_slowed_for_the_actuators_is_judged_again_as_slowed(r
     # (1e-6 m here), where the move it was slowed from, or the same judged undamped, is off by 1 mm
     assert choice.candidate.worst_residual == pytest.approx(ode_residual(t, u, K, ZETA), abs=2e-6)
     assert choice.candidate.worst_residual <= 1e-5
+
+
+def test_an_end_state_shift_is_its_free_swing_amplitude_in_the_residual_s_measure():
+    """``end_shift``'s |z| / wd is the damped free swing of (x, v): sqrt(x^2 + ((v + zeta k x) / wd)^2),
+    for a heavily damped mode too (where wd is well below k)."""
+    from flexmove_ros.core.optimal import end_shift
+
+    k = np.array([3.0, 5.78, 9.0])
+    x, v = np.array([0.002, -0.001, 0.0005]), np.array([0.01, 0.0, -0.02])
+    for zeta in (0.0, 0.3):
+        wd = k * math.sqrt(1 - zeta**2)
+        z = end_shift((x, v), k, zeta)
+        np.testing.assert_allclose(np.abs(z) / wd, np.hypot(x, (v + zeta * k * x) / wd), rtol=1e-12)

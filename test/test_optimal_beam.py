@@ -113,7 +113,9 @@ def test_a_move_beyond_the_swing_or_stress_limit_is_refused():
     flex = beam_flexibility(beam, 2, True, 2 * np.pi * 40.0, k, 0.005)
     d = default_params("planner")
     settings = {"natural_frequency": k, "damping_ratio": 0.005, "frequency_uncertainty": 0.0, "flexibility": flex}
-    with pytest.raises(PlanningError, match=r"swing .* mm from the platform during the move, beyond"):
+    with pytest.raises(
+        PlanningError, match=r"swing 1\d\d mm from the platform during the move, beyond beam\.max_deflection_mm 100$"
+    ):
         plan_move(
             robot_from_params(d),
             limits_from_params(d),
@@ -122,7 +124,9 @@ def test_a_move_beyond_the_swing_or_stress_limit_is_refused():
             "optimal",
             MoveSettings(**settings, max_deflection=0.1),
         )
-    with pytest.raises(PlanningError, match="MPa during the move, beyond"):
+    with pytest.raises(
+        PlanningError, match=r"root would see 2\d\d MPa during the move, beyond beam\.max_stress_mpa 150$"
+    ):
         plan_move(
             robot_from_params(d),
             limits_from_params(d),
