@@ -191,3 +191,16 @@ def test_an_end_state_shift_is_its_free_swing_amplitude_in_the_residual_s_measur
         wd = k * math.sqrt(1 - zeta**2)
         z = end_shift((x, v), k, zeta)
         np.testing.assert_allclose(np.abs(z) / wd, np.hypot(x, (v + zeta * k * x) / wd), rtol=1e-12)
+
+
+def test_mode_1_residuals_are_the_damped_free_swing_at_any_damping(robot, limits):
+    """The paper's sine, a heavily damped mode (zeta = 0.3): mode 1's residual at each frequency times
+    the participation, against an independent integration."""
+    from flexmove_ros.core.optimal import mode1_residuals
+    from flexmove_ros.core.planning import plan_sine
+
+    traj = plan_sine(robot, limits, A, B, K)
+    t, u = traj.t, traj.acceleration[:, 0]
+    freqs = [0.9 * K, 1.2 * K]
+    got = mode1_residuals(u, t, freqs, 0.3, 1.5)
+    np.testing.assert_allclose(got, [1.5 * ode_residual(t, u, k, 0.3) for k in freqs], rtol=1e-5)

@@ -200,3 +200,63 @@ def test_a_large_deflection_correction_not_settled_within_its_attempts_is_refuse
     message = str(err.value)
     assert "mm of mode 1 at large deflection" in message
     assert message.endswith(f"against 0.01 mm, after {optimal.ATTEMPTS + 1} searches")
+
+
+def test_verify_judges_large_deflection_across_the_whole_band():
+    """The paper's sine planned for 0.97 k leaves least there and most at the band's far edge (1.05 k):
+    verify's large-deflection residual is the worst over the band, read at nine points across it."""
+    from flexmove_ros.core import residual
+    from flexmove_ros.core.optimal import robustness, verify
+    from flexmove_ros.core.planning import plan_sine
+
+    modes = BEAM.modes(1)
+    k = modes[0].frequency
+    p = default_params("planner")
+    traj = plan_sine(robot_from_params(p), limits_from_params(p), [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 0.97 * k)
+    u, t = traj.acceleration[:, 0], traj.t
+    large = LargeDeflectionMode(BEAM, modes[0], ZETA)
+    spec, freqs = robustness(k, ZETA, 0.05, 1e-3)
+    found = verify(u, t, spec, freqs, Flexibility(modes[0].tip_participation, large=large))
+    band = np.linspace(0.95 * k, 1.05 * k, 9)
+    each = [residual.free_amplitude(*large.scaled(w / k).simulate_end(u, t)[:2], w, ZETA) for w in band]
+    assert int(np.argmax(each)) == 8 and found["large"] == pytest.approx(max(each), rel=1e-9)
+    assert found["worst"] == found["large"]
+
+
+def test_verify_reads_mode_2_finely_and_judges_a_move_by_it():
+    """Mode 2's residual is read on a grid fine enough to find its worst within 0.1 % (against a grid of
+    3500 points: the paper's sine peaks between the points of a coarser one), and a move that rings mode 2
+    beyond what its bound reads as mode 1 is judged by it: the exact-k move planned on mode 1 alone
+    leaves next to nothing there, but 0.4 m/s^2 of mode 2."""
+    from flexmove_ros.core import residual
+    from flexmove_ros.core.optimal import HIGHER_FLOOR, higher_grid, robustness, verify
+    from flexmove_ros.core.planning import plan_sine
+
+    modes = BEAM.modes(2)
+    k = modes[0].frequency
+    p = default_params("planner")
+    robot, limits = robot_from_params(p), limits_from_params(p)
+    w2, g2 = modes[1].frequency, modes[1].tip_participation
+    flex = Flexibility(modes[0].tip_participation, ((w2, g2),))
+    spec, freqs = robustness(k, ZETA, 0.0, 1e-3)
+    sine = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], k)
+    u, t = sine.acceleration[:, 0], sine.t
+    dense = higher_grid(w2, flex.higher_band, t[-1] - t[0], 400)
+    truth = float(np.max(abs(g2) * dense**2 * residual.band_residual(u, t, dense, ZETA)))
+    assert 0.999 * truth <= verify(u, t, spec, freqs, flex)["higher"][0] <= truth * (1 + 1e-9)
+    plain = plan_optimal(
+        robot,
+        limits,
+        [-0.205, 0.0, 0.0],
+        [0.205, 0.0, 0.0],
+        k,
+        ZETA,
+        0.0,
+        1e-3,
+        flex=Flexibility(modes[0].tip_participation),
+    )
+    found = verify(plain.acceleration[:, 0], plain.t, spec, freqs, flex)
+    assert found["higher"][0] > 0.1  # m/s^2
+    # as mode 1: HIGHER_FLOOR (0.1 mm) of mode 1 reads HIGHER_FLOOR k^2; scaled to the exact tolerance
+    as_mode1 = found["higher"][0] / (k * k) * spec.allowed / HIGHER_FLOOR
+    assert found["linear"] <= spec.allowed < found["worst"] == pytest.approx(as_mode1, rel=1e-12)
