@@ -192,8 +192,12 @@ def test_a_plan_too_long_to_sample_is_refused_before_it_is_sampled():
         robot_from_params,
     )
 
-    with pytest.raises(PlanningError, match="samples"):
+    with pytest.raises(PlanningError) as err:
         sample_count(MAX_SAMPLES / 1500.0, 1500.0)
+    seconds = MAX_SAMPLES / 1500.0
+    assert str(err.value) == (
+        f"a move of {seconds:.4g} s at 1500 Hz would take {MAX_SAMPLES + 1:.3g} samples, more than {MAX_SAMPLES}"
+    )
     d = default_params("planner")
     with pytest.raises(PlanningError, match="samples"):  # k = 1e-3 rad/s: a 3.5 h move
         plan_sine(robot_from_params(d), limits_from_params(d), [-0.1, 0, 0], [0.1, 0, 0], 1e-3, 0.0, 1500.0)

@@ -76,6 +76,18 @@ def test_outside_workspace_refused_with_reason(robot):
     assert v is not None and v.kind == "workspace" and "workspace" in v.message
 
 
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_the_workspace_box_is_closed_and_nothing_beyond_it_passes(robot, axis):
+    """Its faces belong to it (within 1e-12 m of rounding); a micrometre beyond either face does not."""
+    for bound, beyond in ((robot.workspace_min, -1e-6), (robot.workspace_max, 1e-6)):
+        p = np.zeros(3)
+        p[axis] = bound[axis]
+        assert robot.check(p) is None or robot.check(p).kind != "workspace"
+        p[axis] = bound[axis] + beyond
+        v = robot.check(p)
+        assert v is not None and v.kind == "workspace", (axis, bound[axis] + beyond)
+
+
 def test_near_singularity_refused_with_reason(robot):
     # the corner (+,+,+) of the box folds the legs towards a singular configuration
     corner = np.array(robot.workspace_max)

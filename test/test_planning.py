@@ -127,3 +127,25 @@ def test_the_duration_floor_of_each_limit_alone(robot):
     ]
     for lim, floor in cases:
         assert duration_floor(robot, lim, start, goal) == pytest.approx(floor, rel=1e-12)
+
+
+def test_a_sampled_move_beyond_an_actuator_limit_is_named_at_its_first_sample(robot, limits):
+    """The paper's move checked against an actuator velocity limit below its peak: the violation is the
+    first sample over it, the actuator fastest there, and the message says which, when and by how much."""
+    from flexmove_ros.core.planning import check_trajectory
+
+    traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
+    speed = np.abs(traj.joint_velocity)
+    limit = 0.5 * float(np.max(speed))
+    slow = Limits(
+        limits.max_velocity, limits.max_acceleration, limits.max_jerk, limit, limits.actuator_max_acceleration
+    )
+    v = check_trajectory(robot, slow, traj)
+    i = int(np.flatnonzero(np.max(speed, axis=1) > limit)[0])
+    j = int(np.argmax(speed[i]))
+    assert v.kind == "actuator" and v.index == i and i > 0
+    assert v.message == (
+        f"actuator {j} velocity {speed[i, j]:.4g} m/s at t = {traj.t[i]:.4f} s "
+        f"exceeds actuator_max_velocity {limit:g} m/s"
+    )
+    assert check_trajectory(robot, limits, traj) is None

@@ -57,17 +57,19 @@ def test_no_input_no_residual_and_short_inputs():
 
 
 @pytest.mark.parametrize(
-    "args",
+    "args,why",
     [
-        (np.ones(3), np.array([0.0, 1.0, 1.0]), 5.0),  # not strictly increasing
-        (np.ones(3), np.array([0.0, 1.0]), 5.0),  # length mismatch
-        (np.array([1.0, np.nan]), np.array([0.0, 1.0]), 5.0),
-        (np.ones(2), np.array([0.0, 1.0]), 0.0),  # k <= 0
+        ((np.ones(3), np.array([0.0, 1.0, 1.0]), 5.0), "t must be strictly increasing"),
+        ((np.ones(3), np.array([0.0, 1.0]), 5.0), "accel and t must have the same length, got 3 and 2"),
+        ((np.array([1.0, np.nan]), np.array([0.0, 1.0]), 5.0), "accel and t must be finite"),
+        ((np.ones(2), np.array([0.0, np.inf]), 5.0), "accel and t must be finite"),
+        ((np.ones(2), np.array([0.0, 1.0]), 0.0), "natural_frequency"),  # k <= 0
     ],
 )
-def test_bad_inputs_refused(args):
-    with pytest.raises(ValueError):
+def test_bad_inputs_refused_saying_why(args, why):
+    with pytest.raises(ValueError) as err:
         residual_vibration(*args)
+    assert why in str(err.value)
 
 
 def test_damping_ratio_out_of_range_refused():
