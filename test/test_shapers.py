@@ -145,3 +145,29 @@ def test_a_shaper_needs_a_finite_positive_frequency(frequency_hz):
     for design in SHAPERS.values():
         with pytest.raises(ValueError):
             design(frequency_hz, 0.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs,why",
+    [
+        ({"tolerance_m": 0.0}, "residual tolerance must be > 0, got 0.0"),
+        ({"tolerance_m": math.nan}, "residual tolerance must be > 0, got nan"),
+        ({"uncertainty": 1.5}, "frequency_uncertainty must lie in [0, 1), got 1.5"),
+        ({"uncertainty": -0.1}, "frequency_uncertainty must lie in [0, 1), got -0.1"),
+    ],
+)
+def test_auto_refuses_a_bad_tolerance_or_band_saying_why(robot, limits, kwargs, why):
+    args = {"damping_ratio": 0.005, "uncertainty": 0.05, "tolerance_m": 1e-3, **kwargs}
+    with pytest.raises(PlanningError) as err:
+        plan_auto(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78, **args)
+    assert str(err.value) == why
+
+
+def test_with_no_sine_within_max_duration_auto_still_offers_the_shaped_moves(robot, limits):
+    """k = 30 rad/s: the peak velocity needs n >= 3.9, n = 4 takes 0.84 s; with max_duration 0.7 s no sine
+    is a candidate at all, and auto picks the fastest shaped move that qualifies, within that duration."""
+    args = (robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 30.0, 0.005, 0.0, 1e-3)
+    choice = plan_auto(*args, max_duration=0.7)
+    assert not any(isinstance(c.profile, SineProfile) for c in choice.candidates)
+    assert isinstance(choice.candidate.profile, ShapedProfile) and choice.trajectory.duration <= 0.7
+    assert any(isinstance(c.profile, SineProfile) and c.feasible for c in plan_auto(*args, max_duration=0.9).candidates)
