@@ -149,3 +149,18 @@ def test_a_sampled_move_beyond_an_actuator_limit_is_named_at_its_first_sample(ro
         f"exceeds actuator_max_velocity {limit:g} m/s"
     )
     assert check_trajectory(robot, limits, traj) is None
+
+
+def test_a_sampled_move_that_leaves_the_workspace_is_named_at_its_first_sample_outside(robot, limits):
+    """The paper's move checked on a robot whose box ends at x = 0.1 m: refused at the first sample past
+    it, with its time and the robot's own reason."""
+    import dataclasses
+
+    from flexmove_ros.core.planning import check_trajectory
+
+    traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
+    small = dataclasses.replace(robot, workspace_max=(0.1, robot.workspace_max[1], robot.workspace_max[2]))
+    v = check_trajectory(small, limits, traj)
+    i = int(np.flatnonzero(traj.position[:, 0] > 0.1 + 1e-12)[0])
+    assert v.kind == "workspace" and v.index == i
+    assert v.message == f"sample at t = {traj.t[i]:.4f} s: {small.check(traj.position[i])}"
