@@ -55,6 +55,19 @@ def test_the_exact_k_move_is_corrected_for_large_deflection_and_bounds_mode_2():
     assert traj.profile.residuals["higher"][0] <= 1e-4 * k * k
 
 
+def _mode_2_worst(u, t, mode) -> float:
+    """The largest residual acceleration (m/s^2) of ``mode`` over +-10 % of its frequency, simulated (the
+    modes' exact steps, not the program's closed form)."""
+    worst = 0.0
+    for factor in np.linspace(0.9, 1.1, 41):
+        w = mode.frequency * factor
+        plant = BeamPlant([(w, mode.tip_participation)], ZETA)
+        plant.simulate(u, t[1] - t[0])
+        y, yd = plant.state
+        worst = max(worst, w * w * math.hypot(y, yd / w))
+    return worst
+
+
 @pytest.fixture(scope="module")
 def robust_move():
     return _paper_move(0.05)
@@ -86,13 +99,7 @@ def test_mode_2_rings_less_than_1_mm_of_mode_1_reads(robust_move):
     """Simulated (the modes' exact steps, not the program's closed form) over +-10 % of mode 2."""
     traj, modes = robust_move
     u, t = traj.acceleration[:, 0], traj.t
-    worst = 0.0
-    for factor in np.linspace(0.9, 1.1, 41):
-        w = modes[1].frequency * factor
-        plant = BeamPlant([(w, modes[1].tip_participation)], ZETA)
-        plant.simulate(u, t[1] - t[0])
-        y, yd = plant.state
-        worst = max(worst, w * w * math.hypot(y, yd / w))
+    worst = _mode_2_worst(u, t, modes[1])
     assert worst <= 1e-3 * BEAM.natural_frequency**2
 
 
@@ -176,13 +183,7 @@ def test_bounding_mode_2_at_exact_k_costs_only_what_its_bound_needs():
     higher = ((modes[1].frequency, modes[1].tip_participation),)
     traj = plan_optimal(*args, flex=Flexibility(modes[0].tip_participation, higher), max_solve_s=60.0)
     u, t = traj.acceleration[:, 0], traj.t
-    worst = 0.0
-    for factor in np.linspace(0.9, 1.1, 41):
-        w = modes[1].frequency * factor
-        plant = BeamPlant([(w, modes[1].tip_participation)], ZETA)
-        plant.simulate(u, t[1] - t[0])
-        y, yd = plant.state
-        worst = max(worst, w * w * math.hypot(y, yd / w))
+    worst = _mode_2_worst(u, t, modes[1])
     allowance = 1e-4 * k * k
     assert 0.5 * allowance <= worst <= allowance
     assert plain.t[-1] <= traj.t[-1] <= 1.017 * plain.t[-1]
