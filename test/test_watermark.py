@@ -120,3 +120,21 @@ def test_the_lag_on_record_is_the_clock_less_the_watermark():
     w.advance(10_000 * MS, 0.02)
     assert w.max_lag_ns == LAG
     assert w.lag_s(10_250 * MS) == 0.75
+
+
+def test_a_stop_is_on_record_even_when_the_backlog_is_taken_before_the_clock():
+    """The rig's process stopped 2 s mid-move: when it wakes it may take the setpoints queued meanwhile
+    before its next step, so the watermark jumps to the newest at once; the lag on record is how far
+    behind the clock the simulation was when it woke, 2 s, not what is left after the jump."""
+    w = Watermark(LAG)
+    w.advance(10_000 * MS, 0.02)
+    w.announce(10_050 * MS, 14_050 * MS)
+    t = 10_000
+    for t in range(10_050, 11_000, 20):  # streaming, the rig awake every 20 ms
+        w.setpoint(t * MS)
+        w.advance(t * MS + 1000, 0.02)
+    assert w.max_lag_ns < LAG + 100 * MS  # the idle lag it started the move from, no more
+    for s in range(t + 20, t + 2_000, 20):  # stopped: the queue fills, then the backlog is taken first
+        w.setpoint(s * MS)
+    w.advance((t + 2_000) * MS, 0.02)
+    assert w.max_lag_ns >= 1_990 * MS

@@ -71,6 +71,8 @@ class Watermark:
         """The watermark at the clock ``now_ns``, the rig having been awake ``awake_s`` since the last
         call (its own loop period, not the time it was descheduled)."""
         now_ns = int(now_ns)
+        if self.value is not None:  # how far behind the clock it woke: a stopped process, whatever it read first
+            self.max_lag_ns = max(self.max_lag_ns, now_ns - self.value)
         self._quiet += max(0.0, float(awake_s))
         if self._moves and self._quiet >= self.quiet_s:
             started = [s for s in self._moves if s + self.lag_ns <= now_ns]
