@@ -204,3 +204,10 @@ def test_mode_1_residuals_are_the_damped_free_swing_at_any_damping(robot, limits
     freqs = [0.9 * K, 1.2 * K]
     got = mode1_residuals(u, t, freqs, 0.3, 1.5)
     np.testing.assert_allclose(got, [1.5 * ode_residual(t, u, k, 0.3) for k in freqs], rtol=1e-5)
+
+
+def test_a_move_too_short_for_any_knots_is_refused_naming_the_knots_it_would_need(robot, limits):
+    """1 um: held above the jerk's bulge between knots, it would need knots a fraction of a ms apart,
+    more than one linear program may have; the refusal names those knots, not the search's 40 ms."""
+    with pytest.raises(PlanningError, match=r"on 0\.\d+ ms knots needs \d+ knots, more than 6600$"):
+        plan_optimal(robot, limits, [-5e-7, 0.0, 0.0], [5e-7, 0.0, 0.0], K, ZETA, 0.0, 1e-3)

@@ -208,7 +208,7 @@ def _least_residual(
     n = knots or max(4, math.ceil(duration / knot_s - 1e-9), 0 if reverse else _forward_knots(length, duration, j_max))
     if n > MAX_KNOTS:
         raise OptimalError(
-            f"a move of {duration:.4g} s on {knot_s * 1e3:g} ms knots needs {n} knots, more than {MAX_KNOTS}"
+            f"a move of {duration:.4g} s on {duration / n * 1e3:.3g} ms knots needs {n} knots, more than {MAX_KNOTS}"
         )
     h = duration / n
     m = n + 1
