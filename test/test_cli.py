@@ -179,30 +179,6 @@ def test_the_cli_refuses_what_it_cannot_do_in_one_line_before_any_work(tmp_path,
     assert time.monotonic() - t0 < 30  # refused, not attempted
 
 
-def test_a_plan_too_long_to_sample_is_refused_before_it_is_sampled():
-    from flexmove_ros.core.planning import (
-        MAX_SAMPLES,
-        PlanningError,
-        plan_sine,
-        sample_count,
-    )
-    from flexmove_ros.io.config import (
-        default_params,
-        limits_from_params,
-        robot_from_params,
-    )
-
-    with pytest.raises(PlanningError) as err:
-        sample_count(MAX_SAMPLES / 1500.0, 1500.0)
-    seconds = MAX_SAMPLES / 1500.0
-    assert str(err.value) == (
-        f"a move of {seconds:.4g} s at 1500 Hz would take {MAX_SAMPLES + 1:.3g} samples, more than {MAX_SAMPLES}"
-    )
-    d = default_params("planner")
-    with pytest.raises(PlanningError, match="samples"):  # k = 1e-3 rad/s: a 3.5 h move
-        plan_sine(robot_from_params(d), limits_from_params(d), [-0.1, 0, 0], [0.1, 0, 0], 1e-3, 0.0, 1500.0)
-
-
 def _beam_block(out: str) -> dict:
     """mode residuals (mm, m/s^2), large-deflection residual, swing and stress from flexmove plan's beam block."""
     got = {}

@@ -129,24 +129,26 @@ def test_the_duration_floor_of_each_limit_alone(robot):
         assert duration_floor(robot, lim, start, goal) == pytest.approx(floor, rel=1e-12)
 
 
-def test_a_sampled_move_beyond_an_actuator_limit_is_named_at_its_first_sample(robot, limits):
-    """The paper's move checked against an actuator velocity limit below its peak: the violation is the
-    first sample over it, the actuator fastest there, and the message says which, when and by how much."""
+@pytest.mark.parametrize("name, unit", [("velocity", "m/s"), ("acceleration", "m/s^2")])
+def test_a_sampled_move_beyond_an_actuator_limit_is_named_at_its_first_sample(robot, limits, name, unit):
+    """The paper's move checked against an actuator velocity (acceleration) limit below its peak: the
+    violation is the first sample over it, the actuator fastest there, and the message says which
+    limit, when and by how much."""
+    import dataclasses
+
     from flexmove_ros.core.planning import check_trajectory
 
     traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
-    speed = np.abs(traj.joint_velocity)
-    limit = 0.5 * float(np.max(speed))
-    slow = Limits(
-        limits.max_velocity, limits.max_acceleration, limits.max_jerk, limit, limits.actuator_max_acceleration
-    )
-    v = check_trajectory(robot, slow, traj)
-    i = int(np.flatnonzero(np.max(speed, axis=1) > limit)[0])
-    j = int(np.argmax(speed[i]))
+    peaks = np.abs(getattr(traj, f"joint_{name}"))
+    limit = 0.5 * float(np.max(peaks))
+    tight = dataclasses.replace(limits, **{f"actuator_max_{name}": limit})
+    v = check_trajectory(robot, tight, traj)
+    i = int(np.flatnonzero(np.max(peaks, axis=1) > limit)[0])
+    j = int(np.argmax(peaks[i]))
     assert v.kind == "actuator" and v.index == i and i > 0
     assert v.message == (
-        f"actuator {j} velocity {speed[i, j]:.4g} m/s at t = {traj.t[i]:.4f} s "
-        f"exceeds actuator_max_velocity {limit:g} m/s"
+        f"actuator {j} {name} {peaks[i, j]:.4g} {unit} at t = {traj.t[i]:.4f} s "
+        f"exceeds actuator_max_{name} {limit:g} {unit}"
     )
     assert check_trajectory(robot, limits, traj) is None
 
@@ -164,3 +166,21 @@ def test_a_sampled_move_that_leaves_the_workspace_is_named_at_its_first_sample_o
     i = int(np.flatnonzero(traj.position[:, 0] > 0.1 + 1e-12)[0])
     assert v.kind == "workspace" and v.index == i
     assert v.message == f"sample at t = {traj.t[i]:.4f} s: {small.check(traj.position[i])}"
+
+
+def test_a_plan_too_long_to_sample_is_refused_before_it_is_sampled(robot, limits):
+    from flexmove_ros.core.planning import MAX_SAMPLES, sample_count
+
+    with pytest.raises(PlanningError) as err:
+        sample_count(MAX_SAMPLES / 1500.0, 1500.0)
+    seconds = MAX_SAMPLES / 1500.0
+    assert str(err.value) == (
+        f"a move of {seconds:.4g} s at 1500 Hz would take {MAX_SAMPLES + 1:.3g} samples, more than {MAX_SAMPLES}"
+    )
+    with pytest.raises(PlanningError, match="samples"):  # k = 1e-3 rad/s: a 3.5 h move
+        plan_sine(robot, limits, [-0.1, 0, 0], [0.1, 0, 0], 1e-3, 0.0, 1500.0)
+
+
+def test_the_paper_sine_is_sampled_at_the_streams_rate_unless_told(robot, limits):
+    traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
+    assert np.diff(traj.t) == pytest.approx(np.full(traj.t.size - 1, 1 / 1500.0), rel=1e-9)
