@@ -95,6 +95,14 @@ def test_near_singularity_refused_with_reason(robot):
     assert v is not None and v.kind == "singularity" and "transmission" in v.message
     tf = robot.transmission_factors(corner)
     assert tf[0] < robot.transmission_min or tf[-1] > robot.transmission_max
+    # the message gives the smallest and the largest factor (here three distinct ones), and the bounds
+    edge = np.array([robot.workspace_max[0], robot.workspace_max[1], 0.0])
+    tf = robot.transmission_factors(edge)
+    assert tf[0] < tf[1] < tf[2]
+    assert robot.check(edge).message.endswith(
+        f"velocity transmission factors {tf[0]:.3f}..{tf[2]:.3f} outside "
+        f"[{robot.transmission_min:g}, {robot.transmission_max:g}]"
+    )
 
 
 def test_stroke_refused_with_reason():

@@ -74,6 +74,23 @@ def test_rig_residual_matches_closed_form(robot, limits, ratio):
     assert np.all(true[grid < START] == 0.0)
 
 
+def test_a_rig_read_before_its_first_setpoint_reads_rest_and_then_the_same_move(robot, limits):
+    """Samples asked for before the drive has any setpoint (a call with none engaged) read an object
+    at rest, and leave the rig to simulate the move that follows exactly as a twin read only from
+    then on."""
+    traj = plan_sine(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78, periods=2.5)  # leaves it ringing
+    cfg = RigConfig(natural_frequency=5.78, damping_ratio=0.0)
+    early, twin = VirtualRig(robot, cfg), VirtualRig(robot, cfg)
+    for rig in (early, twin):
+        rig.add_move(START, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    before = START - np.arange(1500, 0, -1) * 666_667
+    grid = START + np.arange(0, 3 * 1500) * 666_667
+    assert np.array_equal(early.samples(before)[2], np.zeros(before.size))
+    moved = early.samples(grid)[2]
+    assert np.array_equal(moved, twin.samples(grid)[2])
+    assert np.all(np.isfinite(moved)) and np.max(np.abs(moved[grid > START + traj.t[-1] * 1e9])) > 0.05
+
+
 def test_rig_noise_bias_reset_and_direction(robot, limits):
     traj = plan_sine(robot, limits, [0, -0.2, 0], [0, 0.2, 0], 5.78)
     cfg = RigConfig(

@@ -16,7 +16,7 @@ START = 1_800_000_000 * 10**9
 
 
 def test_bandwidth_is_the_minus_3_db_frequency():
-    for f in (5.0, 50.0, 400.0):
+    for f in (0.5, 5.0, 50.0, 400.0):  # a slow loop below 1 Hz too
         w = loop_frequency(f)
         s = 2j * math.pi * f
         assert abs(w * w / (s + w) ** 2) == pytest.approx(1 / math.sqrt(2), rel=1e-12)

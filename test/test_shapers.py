@@ -119,6 +119,12 @@ def test_plan_shaped_refuses_unknown_shaper(robot, limits):
         plan_shaped(robot, limits, [-0.2, 0, 0], [0.2, 0, 0], 5.78, "zz")
 
 
+@pytest.mark.parametrize("k", [0.0, -5.78, math.nan, math.inf])
+def test_plan_shaped_refuses_a_natural_frequency_that_is_none(robot, limits, k):
+    with pytest.raises(PlanningError, match=rf"^natural_frequency must be > 0 rad/s, got {k!r}$"):
+        plan_shaped(robot, limits, [-0.2, 0, 0], [0.2, 0, 0], k, "zv")
+
+
 def test_candidates_longer_than_max_duration_are_named_and_not_evaluated(limits):
     from flexmove_ros.core.autoselect import EXTRA_SINE_PERIODS, SCALES, screen
 
