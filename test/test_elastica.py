@@ -196,3 +196,18 @@ def test_a_scaled_mode_has_its_frequency_and_damping_ratio_scaled_with_it():
     assert other.accel(0.0, 1e-3, 0.0) == pytest.approx(-2 * ZETA * k * 1e-3, rel=1e-6)
     assert other.accel(0.0, 0.0, 1.0) == pytest.approx(-large.participation, rel=1e-6)
     assert BeamPlant([(5.6, 1.0)]).damping_ratio == 0.0  # no damping unless asked
+
+
+def test_the_large_deflection_mode_swings_freely_on_from_its_initial_state():
+    """A second at rest from 0.1 mm (the linear limit): where it ends and the largest swing on the way
+    are the damped free oscillation's, in closed form."""
+    large = LargeDeflectionMode(BEAM, damping_ratio=ZETA)
+    k, x0, duration = large.natural_frequency, 1e-4, 1.0
+    t = np.arange(1501) / 1500
+    q, v, peak = large.simulate_end(np.zeros_like(t), t, (x0, 0.0))
+    wd = k * math.sqrt(1 - ZETA**2)
+    decay = math.exp(-ZETA * k * duration)
+    x = decay * x0 * (math.cos(wd * duration) + ZETA * k / wd * math.sin(wd * duration))
+    assert q == pytest.approx(x, rel=1e-5)
+    assert v == pytest.approx(-decay * x0 * k * k / wd * math.sin(wd * duration), rel=1e-5)
+    assert peak == x0

@@ -168,6 +168,9 @@ def test_a_shaped_candidate_slowed_for_the_actuators_is_judged_again_as_slowed(r
     start, goal = np.array([-0.1, 0.05, 0.0]), np.array([0.1, -0.05, 0.0])
     slow = Limits(limits.max_velocity, limits.max_acceleration, limits.max_jerk, limits.actuator_max_velocity, 3.0)
     choice = plan_auto(robot, slow, start, goal, K, ZETA, 0.0, 1e-3)
+    # ZV, the shortest shaper, still qualifies: tuned to k and the damping, the slowed move leaves
+    # nothing at exact k when judged damped as it is (judged undamped, it would seem to leave 1.4 mm)
+    assert choice.candidate.name == "zv"
     free = plan_shaped(robot, limits, start, goal, K, shaper=choice.candidate.profile.name, damping_ratio=ZETA)
     assert choice.trajectory.duration > 1.05 * free.duration  # slowed
     _, apeak = choice.trajectory.actuator_peaks()
@@ -204,6 +207,10 @@ def test_mode_1_residuals_are_the_damped_free_swing_at_any_damping(robot, limits
     freqs = [0.9 * K, 1.2 * K]
     got = mode1_residuals(u, t, freqs, 0.3, 1.5)
     np.testing.assert_allclose(got, [1.5 * ode_residual(t, u, k, 0.3) for k in freqs], rtol=1e-5)
+    # from a ringing start, what is left does not depend on where the move's clock starts
+    ringing = mode1_residuals(u, t, freqs, 0.3, 1.5, initial=(1e-3, 0.0))
+    assert not np.allclose(ringing, got)
+    np.testing.assert_allclose(mode1_residuals(u, t + 7.0, freqs, 0.3, 1.5, initial=(1e-3, 0.0)), ringing, rtol=1e-9)
 
 
 def test_a_move_too_short_for_any_knots_is_refused_naming_the_knots_it_would_need(robot, limits):

@@ -3,6 +3,7 @@ bounded over +-10 % of its frequency, and corrected for large deflection; what i
 on an independent 8-link nonlinear chain (test/beam_chain.py) and on the exact modal simulation."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -261,3 +262,83 @@ def test_verify_reads_mode_2_finely_and_judges_a_move_by_it():
     # as mode 1: HIGHER_FLOOR (0.1 mm) of mode 1 reads HIGHER_FLOOR k^2; scaled to the exact tolerance
     as_mode1 = found["higher"][0] / (k * k) * spec.allowed / HIGHER_FLOOR
     assert found["linear"] <= spec.allowed < found["worst"] == pytest.approx(as_mode1, rel=1e-12)
+
+
+def _small_sine(periods: float, distance: float = 0.02):
+    """The paper's sine over ``distance`` for the beam's k, sampled at 1.5 kHz: a 1.4 mm swing, where
+    the large-deflection model is the linear mode."""
+    from flexmove_ros.core.profiles import SineProfile
+
+    profile = SineProfile(distance, BEAM.natural_frequency, periods)
+    t = np.minimum(np.arange(math.ceil(profile.duration * 1500) + 1) / 1500, profile.duration)
+    return profile.sample(t)[2], t
+
+
+def test_verify_judges_large_deflection_between_the_ends_of_the_band():
+    """Given a band by its two ends, the large-deflection residual is judged across it: the sine of
+    n = 2 leaves nothing at k and 1.5 k (n = 2, 3) and most in between, as the exact linear residual."""
+    from flexmove_ros.core.optimal import Robustness, verify
+    from flexmove_ros.core.residual import band_residual
+
+    mode = BEAM.modes(1)[0]
+    k, g = mode.frequency, mode.tip_participation
+    u, t = _small_sine(2)
+    flex = Flexibility(g, large=LargeDeflectionMode(BEAM, mode, ZETA))
+    found = verify(u, t, Robustness(k, ZETA, 0.5, 1e-3), [k, 1.5 * k], flex)
+    inside = g * band_residual(u, t, np.linspace(k, 1.5 * k, 9), ZETA)
+    assert max(inside[0], inside[-1]) < 0.1 * max(inside)
+    assert found["large"] == pytest.approx(max(inside), rel=1e-3)
+
+
+def test_verify_on_large_deflection_swings_on_from_a_ringing_start():
+    """A second at rest from 1 mm of mode 1: what is left is the damped free swing, on the
+    large-deflection model as on the linear one."""
+    from flexmove_ros.core.optimal import Robustness, verify
+
+    mode = BEAM.modes(1)[0]
+    k, x0, duration = mode.frequency, 1e-3, 1.0
+    t = np.arange(1501) / 1500
+    flex = Flexibility(mode.tip_participation, large=LargeDeflectionMode(BEAM, mode, ZETA))
+    found = verify(np.zeros_like(t), t, Robustness(k, ZETA, 0.0, 1e-3), [k], flex, initial=(x0, 0.0))
+    wd = k * math.sqrt(1 - ZETA**2)
+    decay = math.exp(-ZETA * k * duration)
+    x = decay * x0 * (math.cos(wd * duration) + ZETA * k / wd * math.sin(wd * duration))
+    v = -decay * x0 * k * k / wd * math.sin(wd * duration)
+    expected = math.hypot(x, (v + ZETA * k * x) / wd)
+    assert found["large"] == pytest.approx(expected, rel=1e-4)
+    assert found["linear"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_a_beam_flexibility_for_a_calibrated_k_scales_its_large_deflection_mode_to_it():
+    """The plan's k may be calibrated rather than the beam model's: the large-deflection mode is then
+    the beam's scaled to that k, its participation and mode 2 the beam's."""
+    from flexmove_ros.core.optimal import beam_flexibility
+
+    modes = BEAM.modes(2)
+    k = 1.1 * modes[0].frequency
+    flex = beam_flexibility(BEAM, 2, True, 2 * np.pi * 40.0, k, ZETA)
+    assert flex.large.natural_frequency == pytest.approx(k, rel=1e-12)
+    assert flex.large.accel(1e-7, 0.0, 0.0) == pytest.approx(-k * k * 1e-7, rel=1e-6)
+    assert flex.participation == modes[0].tip_participation
+    assert flex.higher == ((modes[1].frequency, modes[1].tip_participation),)
+    assert beam_flexibility(BEAM, 2, False, 2 * np.pi * 40.0, k, ZETA).large is None
+
+
+def test_the_large_deflection_residual_is_in_mm_in_what_auto_says_of_a_candidate(robot, limits):
+    """A candidate refused on the beam is named with what it leaves, in mm: a sine of 2.5 periods over
+    20 mm leaves its closed form times mode 1's participation."""
+    from flexmove_ros.core.autoselect import _beam_problem
+    from flexmove_ros.core.planning import plan_sine
+    from flexmove_ros.core.profiles import SineProfile
+
+    mode = BEAM.modes(1)[0]
+    k = mode.frequency
+    flex = Flexibility(mode.tip_participation, large=LargeDeflectionMode(BEAM, mode, 0.0))  # undamped
+    start, goal = np.array([-0.01, 0.0, 0.0]), np.array([0.01, 0.0, 0.0])
+    traj = plan_sine(robot, limits, start, goal, k, periods=2.5)
+    said = _beam_problem(traj, start, goal, 0.0, flex, k=k, zeta=0.0, tolerance_m=1e-5)
+    found = re.fullmatch(r"on the object's modes and large deflection it leaves (\S+) mm \(as mode 1\)", said)
+    expected = mode.tip_participation * SineProfile(0.02, k, 2.5).residual(k)
+    assert float(found.group(1)) == pytest.approx(expected * 1e3, rel=2e-3)
+    exact = plan_sine(robot, limits, start, goal, k, periods=2)  # leaves nothing, undamped
+    assert _beam_problem(exact, start, goal, 0.0, flex, k=k, zeta=0.0, tolerance_m=1e-5) is None
