@@ -68,6 +68,14 @@ def test_a_sine_whose_smallest_n_outlasts_max_duration_says_so(robot, limits):
         f"no n <= 2 respects the limits (needs n >= {need:.4g}); raise the limits "
         "or max_duration (0.5 s allows n <= 2 at k = 30 rad/s)"
     )
+    # plan_sine itself says that its cap stopped it; the limits alone refuse otherwise
+    from flexmove_ros.core.planning import PeriodsCapped, plan_sine
+
+    with pytest.raises(PeriodsCapped):
+        plan_sine(robot, limits, A, B, k, max_periods=2)
+    with pytest.raises(PlanningError) as err:
+        plan_sine(robot, limits, A, B, k, damping_ratio=1.5)
+    assert not isinstance(err.value, PeriodsCapped)
     move = plan_move(robot, limits, A, B, "sine", MoveSettings(k, max_duration=0.9))
     assert move.info["periods"] == "4" and move.trajectory.duration == pytest.approx(2 * math.pi * 4 / k, abs=1e-3)
 

@@ -206,12 +206,18 @@ def test_minimal_periods_never_below_two_and_jerk_optional():
     "limits", [(0.0, 1.0), (1.0, -1.0), (float("nan"), 1.0), (1.0, 1.0, 0.0), (1.0, float("nan"), 1.0)]
 )
 def test_minimal_periods_refuses_bad_limits(limits):
-    with pytest.raises(ValueError, match="max_"):
+    from flexmove_ros.core.profiles import TooManyPeriods
+
+    with pytest.raises(ValueError, match="max_") as err:
         minimal_periods(0.41, 5.78, *limits)
+    assert not isinstance(err.value, TooManyPeriods)  # a bad limit is not a cap that was too low
 
 
 def test_minimal_periods_refuses_when_none_fits():
-    with pytest.raises(ValueError, match="no n"):
+    """The velocity bound L k / (pi vmax) needs n = 7.54e8: beyond the cap, which says so."""
+    from flexmove_ros.core.profiles import TooManyPeriods
+
+    with pytest.raises(TooManyPeriods, match=r"^no n <= 100 respects the limits \(needs n >= 7\.543e\+08\)"):
         minimal_periods(0.41, 5.78, 1e-9, 1.0, max_periods=100)
 
 

@@ -16,6 +16,7 @@ from .optimal import RIGID_MODE, plan_optimal
 from .orthoglide import Orthoglide
 from .planning import (
     Limits,
+    PeriodsCapped,
     PlanningError,
     Trajectory,
     check_duration,
@@ -95,9 +96,7 @@ def _sine(robot, limits, start, goal, s: MoveSettings) -> Move:
             max_periods=cap,
             damping_ratio=s.damping_ratio,
         )
-    except PlanningError as exc:
-        if not str(exc).startswith(f"no n <= {cap} "):
-            raise
+    except PeriodsCapped as exc:
         raise PlanningError(
             f"{exc} or max_duration ({s.max_duration:g} s allows n <= {cap} at k = {s.natural_frequency:g} rad/s)"
         ) from None

@@ -16,12 +16,16 @@ import numpy as np
 
 from . import checks
 from .orthoglide import Orthoglide, Violation
-from .profiles import DampedSineProfile, SineProfile, minimal_periods
+from .profiles import DampedSineProfile, SineProfile, TooManyPeriods, minimal_periods
 from .rigid import RigidProfile
 
 
 class PlanningError(ValueError):
     """A move that cannot be planned; the message says why."""
+
+
+class PeriodsCapped(PlanningError):
+    """``plan_sine``: the smallest n within the Cartesian limits is beyond the ``max_periods`` asked."""
 
 
 class TooMuchWork(PlanningError):
@@ -220,6 +224,8 @@ def plan_sine(
         n = minimal_periods(
             length, k, limits.max_velocity, limits.max_acceleration, limits.max_jerk, max_periods=max_periods
         )
+    except TooManyPeriods as exc:
+        raise PeriodsCapped(str(exc)) from None
     except ValueError as exc:
         raise PlanningError(str(exc)) from None
     while True:

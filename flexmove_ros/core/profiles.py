@@ -25,6 +25,10 @@ from .residual import free_amplitude
 TWO_PI = 2.0 * math.pi
 
 
+class TooManyPeriods(ValueError):
+    """The smallest n within the limits is beyond ``max_periods``, the cap it was searched up to."""
+
+
 def _held(t, duration: float, distance: float, s, v, a):
     """``(s, v, a)`` of a move sampled at ``t``, at rest before 0 and at ``distance`` from ``duration`` on."""
     after = t >= duration
@@ -273,8 +277,8 @@ def minimal_periods(
     """The smallest integer n >= 2 whose ``SineProfile`` respects every given limit.
 
     Peaks fall as 1/n, 1/n^2, 1/n^3, so the answer is found from the bounds and then confirmed on the
-    profile itself; ``ValueError`` when a limit is not a positive number or n would exceed
-    ``max_periods``.
+    profile itself; ``ValueError`` when a limit is not a positive number, ``TooManyPeriods`` when n
+    would exceed ``max_periods``.
     """
     distance = positive("distance", distance, "m")
     k = checks.natural_frequency(natural_frequency)
@@ -293,7 +297,7 @@ def minimal_periods(
         bounds.append((distance * k**3 / (TWO_PI * limits["peak_jerk"])) ** (1.0 / 3.0))
     estimate = max(bounds)
     if not math.isfinite(estimate) or estimate > max_periods:
-        raise ValueError(f"no n <= {max_periods} respects the limits (needs n >= {estimate:.4g}); raise the limits")
+        raise TooManyPeriods(f"no n <= {max_periods} respects the limits (needs n >= {estimate:.4g}); raise the limits")
     n = max(2, math.ceil(estimate) - 1)
 
     def fits(n: int) -> bool:
@@ -305,5 +309,5 @@ def minimal_periods(
     while not fits(n):
         n += 1
         if n > max_periods:
-            raise ValueError(f"no n <= {max_periods} respects the limits; raise the limits")
+            raise TooManyPeriods(f"no n <= {max_periods} respects the limits; raise the limits")
     return n
