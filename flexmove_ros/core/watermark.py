@@ -71,8 +71,7 @@ class Watermark:
         """The watermark at the clock ``now_ns``, the rig having been awake ``awake_s`` since the last
         call (its own loop period, not the time it was descheduled)."""
         now_ns = int(now_ns)
-        if self.value is not None:  # how far behind the clock it woke: a stopped process, whatever it read first
-            self.max_lag_ns = max(self.max_lag_ns, now_ns - self.value)
+        woke_at = self.value
         self._quiet += max(0.0, float(awake_s))
         if self._moves and self._quiet >= self.quiet_s:
             started = [s for s in self._moves if s + self.lag_ns <= now_ns]
@@ -84,8 +83,11 @@ class Watermark:
             target = now_ns - self.lag_ns
         if target is not None and (self.value is None or target > self.value):
             self.value = target
-        if self.value is not None:
-            self.max_lag_ns = max(self.max_lag_ns, now_ns - self.value)
+        # the lag on record: how far behind the clock it woke (a stopped process, whatever it took first),
+        # or on its first call where it starts from
+        behind = woke_at if woke_at is not None else self.value
+        if behind is not None:
+            self.max_lag_ns = max(self.max_lag_ns, now_ns - behind)
         return self.value if self.value is not None else now_ns - self.lag_ns
 
     def lag_s(self, now_ns: int) -> float:
