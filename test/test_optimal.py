@@ -70,7 +70,8 @@ def test_the_optimal_move_is_robust_within_the_limits_and_short(robot, limits, u
 
 
 def test_a_problem_without_a_robust_move_is_refused_with_the_reason(robot, limits):
-    with pytest.raises(PlanningError, match="optimal: no optimal move found within"):
+    # the budget it names is the one it was given, not what was left of it for its last search
+    with pytest.raises(PlanningError, match=r"^optimal: no optimal move found within 0\.05 s of search \(CPU time"):
         plan_optimal(robot, limits, A, B, K, ZETA, 0.5, 1e-7, max_solve_s=0.05)
     with pytest.raises(PlanningError, match="tolerance must be > 0"):
         plan_optimal(robot, limits, A, B, K, ZETA, 0.05, 0.0)
@@ -213,8 +214,22 @@ def test_mode_1_residuals_are_the_damped_free_swing_at_any_damping(robot, limits
     np.testing.assert_allclose(mode1_residuals(u, t + 7.0, freqs, 0.3, 1.5, initial=(1e-3, 0.0)), ringing, rtol=1e-9)
 
 
+@pytest.mark.parametrize("distance", [1e-4, 5e-4])
+def test_a_travel_within_the_tolerance_is_planned_in_the_default_budget(robot, limits, distance):
+    """0.1 and 0.5 mm at +-5 %, 1 mm: any move that never backs up leaves at most its length, so the
+    search starts just above the rigid bound (it once started a natural period later, on knots fine
+    enough for a short move, and ran out of its 2 s); what it leaves is checked by integration."""
+    start, goal = np.array([-distance / 2, 0.0, 0.0]), np.array([distance / 2, 0.0, 0.0])
+    traj = plan_optimal(robot, limits, start, goal, K, ZETA, 0.05, 1e-3)
+    t, u = traj.t, traj.acceleration[:, 0]
+    assert np.min(traj.velocity[:, 0]) >= -1e-9
+    assert max(ode_residual(t, u, K * f, ZETA) for f in (0.95, 1.0, 1.05)) <= distance
+    assert traj.t[-1] <= 0.2  # the search's floor of four 40 ms knots, not a natural period (1.09 s)
+
+
 def test_a_move_too_short_for_any_knots_is_refused_naming_the_knots_it_would_need(robot, limits):
-    """1 um: held above the jerk's bulge between knots, it would need knots a fraction of a ms apart,
-    more than one linear program may have; the refusal names those knots, not the search's 40 ms."""
+    """1 um within 0.1 um: held above the jerk's bulge between knots, it would need knots a fraction of
+    a ms apart, more than one linear program may have; the refusal names those knots, not the search's
+    40 ms.  (Within 1 mm, a travel under the tolerance, it is planned just above the rigid bound.)"""
     with pytest.raises(PlanningError, match=r"on 0\.\d+ ms knots needs \d+ knots, more than 6600$"):
-        plan_optimal(robot, limits, [-5e-7, 0.0, 0.0], [5e-7, 0.0, 0.0], K, ZETA, 0.0, 1e-3)
+        plan_optimal(robot, limits, [-5e-7, 0.0, 0.0], [5e-7, 0.0, 0.0], K, ZETA, 0.0, 1e-7)

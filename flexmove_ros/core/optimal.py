@@ -54,6 +54,10 @@ class OptimalError(ValueError):
     """No robust move within the limits (or the search ran out of time); the message says why."""
 
 
+class SearchTimeout(OptimalError):
+    """The search ran out of its CPU time before it found a robust move."""
+
+
 @dataclass(frozen=True)
 class Robustness:
     natural_frequency: float  # rad/s, the nominal k
@@ -418,10 +422,7 @@ def shortest_robust_move(
     def excess(duration):
         """log(least residual / allowed) (inf when no move of that duration is within the limits)."""
         if time.thread_time() > deadline:
-            raise OptimalError(
-                f"no optimal move found within {max_solve_s:g} s of search (CPU time of the planning "
-                "thread: a busy machine does not shorten it)"
-            )
+            raise SearchTimeout(_timed_out(max_solve_s))
         got = _least_residual(
             length,
             duration,
@@ -450,6 +451,10 @@ def shortest_robust_move(
             f"within the limits the move takes at least {lo:.4g} s, longer than max_duration {max_duration:g} s"
         )
     hi = min(lo + 2 * math.pi / spec.natural_frequency, max_duration)
+    if initial is None and length * abs(flex.participation) <= allowed:
+        # a travel within the tolerance: a move that never backs up leaves about its length at most
+        # (|int v e^(ikt) dt| <= int |v| dt), so one just above the rigid bound is likely robust already
+        hi = min(1.1 * lo, max_duration)
     if guess is not None and guess > lo:
         hi = min(guess * 1.01, max_duration)
     f_hi, best = excess(hi)
@@ -506,6 +511,13 @@ def shortest_robust_move(
         if fine is not None and fine[0] <= allowed:
             h, u = fine[1:]
     return _knot_profile(h, u, length)
+
+
+def _timed_out(max_solve_s: float) -> str:
+    return (
+        f"no optimal move found within {max_solve_s:g} s of search (CPU time of the planning thread: a busy "
+        "machine does not shorten it)"
+    )
 
 
 def _knot_profile(h: float, u, length: float) -> KnotProfile:
@@ -695,6 +707,8 @@ def search_and_verify(
                 extra=extra,
                 guess=guess,
             )
+        except SearchTimeout:  # the whole budget is spent, not what was left of it for this search
+            raise PlanningError(f"optimal: {_timed_out(max_solve_s)}") from None
         except OptimalError as exc:
             raise PlanningError(f"optimal: {exc}") from None
 
