@@ -194,4 +194,8 @@ def test_messages_not_finite_or_out_of_reach_are_refused_whole(robot):
     bad[1, 0] = np.nan
     z = np.zeros((2, 3))
     assert rig.follow([START, START + 10], [(START, [0, 5], good, z, z), (START, [0, 5], bad, None, None)]) == 1
-    assert rig.received == 1 and rig.rejected == 1
+    assert rig.received == 1 and rig.rejected == 1 and rig.late == 0
+    # a message that arrives after the rig simulated its time takes effect at once, counted late
+    rig.samples(START + np.arange(1, 4) * 10**6)
+    assert rig.follow([START + 2 * 10**6], [(START + 2 * 10**6, [0], good[:1], None, None)]) == 1
+    assert rig.received == 2 and rig.late == 1

@@ -104,7 +104,9 @@ def test_rig_noise_bias_reset_and_direction(robot, limits):
     assert np.mean(measured[rest]) == pytest.approx(0.05, abs=0.002)
     assert np.std(measured[rest]) == pytest.approx(0.01, rel=0.1)
     assert np.max(np.abs(true[grid > START + traj.t[-1] * 1e9])) > 0.1
+    where = rig.actual_positions.copy()
     rig.reconfigure(cfg)
+    assert np.array_equal(rig.actual_positions, where)  # a new object: the actuators stay where they are
     later = grid[-1] + np.arange(1, 100) * 666_667
     _, _, true2 = rig.samples(later)
     # back at rest, the move is over; what is left is the servos' exponential settling (~1e-13 m/s^2)
@@ -142,6 +144,13 @@ def test_a_change_of_object_takes_effect_at_its_own_time_whatever_was_simulated_
     # from then on: the new object, at rest on a robot at rest
     assert np.max(np.abs(a[~before])) < 1e-9 and np.array_equal(a, b)
     assert whole.config is stiffer and twin.config is cfg
+    # a change at a sample's own time: that sample is still the old object's, and none is lost
+    exact = VirtualRig(robot, cfg)
+    exact.add_move(START, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
+    at = int(grid[2000])
+    exact.reconfigure_at(at, stiffer)
+    c = exact.samples(grid)[2]
+    assert c.size == grid.size and np.array_equal(c[grid <= at], ringing[grid <= at])
     # a time already simulated takes effect at once; a configuration that is none is refused at once
     whole.reconfigure_at(START, cfg)
     assert whole.config is cfg

@@ -170,6 +170,8 @@ def test_a_command_replaces_the_queued_future_and_late_ones_count(robot, limits)
     bad[2] = [5.0, 5.0, 5.0]  # out of reach
     assert rig.command(START + 10**10 + np.arange(3), bad) == 1
     assert rig.rejected == 2
+    assert rig.command(START + 2 * 10**10 + np.arange(2), bad[1:]) == 0
+    assert rig.rejected == 4  # counted over the rig's life, not per command
 
 
 def test_actuators_at_looks_ahead_as_the_simulation_then_goes(robot, limits):
@@ -272,3 +274,8 @@ def test_a_reset_servo_holds_its_position_until_a_setpoint_comes():
             servo.advance(h_ns)
         assert servo.position == pytest.approx([0.3, -0.2, 0.1], abs=1e-12)
         assert servo.velocity == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+
+
+def test_a_home_out_of_reach_is_refused_with_the_reason(robot):
+    with pytest.raises(ValueError, match=r"^home \[5\.0, 0\.0, 0\.0\] is out of the robot's reach$"):
+        VirtualRig(robot, RigConfig(natural_frequency=6.0), home=[5.0, 0.0, 0.0])
