@@ -189,6 +189,7 @@ def test_the_single_mode_plant_simulates_on_from_its_state():
 def test_a_scaled_mode_has_its_frequency_and_damping_ratio_scaled_with_it():
     large = LargeDeflectionMode(BEAM, damping_ratio=ZETA)
     other = large.scaled(1.1)
+    assert other.beyond == 0  # a new model: nothing beyond its reach yet
     k = 1.1 * large.natural_frequency
     assert other.natural_frequency == pytest.approx(k, rel=1e-15)
     assert large.natural_frequency == pytest.approx(BEAM.natural_frequency, rel=1e-12)  # itself unchanged

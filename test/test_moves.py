@@ -84,7 +84,7 @@ def test_the_robust_moves_record_their_band_and_guarantee(robot, limits):
     s = MoveSettings(K, damping_ratio=0.005, frequency_uncertainty=0.05, residual_tolerance=1e-3)
     move = plan_move(robot, limits, A, B, "optimal", s)
     info = move.info
-    assert info["profile"] == "optimal" and info["tolerance_mm"] == "1"
+    assert info["profile"] == "optimal" and info["tolerance_mm"] == "1" and info["periods"] == ""
     assert info["band"] == f"{K * 0.95:.5g}..{K * 1.05:.5g} rad/s"
     worst = float(info["worst_residual_mm"])
     assert 0 < worst <= 1.0

@@ -75,6 +75,24 @@ def test_a_problem_without_a_robust_move_is_refused_with_the_reason(robot, limit
         plan_optimal(robot, limits, A, B, K, ZETA, 0.5, 1e-7, max_solve_s=0.05)
     with pytest.raises(PlanningError, match="tolerance must be > 0"):
         plan_optimal(robot, limits, A, B, K, ZETA, 0.05, 0.0)
+    # a move that exists, but not within 10 ms of search: the budget holds whatever the search found
+    with pytest.raises(PlanningError, match=r"within 0\.01 s of search"):
+        plan_optimal(robot, limits, A, B, K, ZETA, 0.05, 1e-3, max_solve_s=0.01)
+
+
+def test_a_motion_that_returns_ends_where_it_started():
+    """The program's knots of a motion out and back (settle's): held at 0 from its end on, not scaled
+    onto a length; a move's knots are scaled onto its exact length."""
+    from flexmove_ros.core.optimal import _knot_profile
+
+    h = 0.02
+    back = _knot_profile(h, np.array([0.0, 1.0, -1.0, -1.0, 1.0, 0.0]), 0.0)
+    s, v, _ = back.sample([0.0, 2.5 * h, back.duration, back.duration + 1.0])
+    assert back.distance == 0.0 and s[[0, 2, 3]].tolist() == [0.0, 0.0, 0.0] and v[3] == 0.0
+    assert s[1] > 0.0  # out on the way
+    forward = _knot_profile(h, np.array([0.0, 1.0, 0.0, -1.0, 0.0]), 1e-3)
+    assert forward.distance == 1e-3 and forward.sample([forward.duration])[0][0] == 1e-3
+    assert forward.sample([forward.duration - 1e-9])[0][0] == pytest.approx(1e-3, rel=1e-6)
 
 
 def test_robustness_grid():
@@ -225,6 +243,21 @@ def test_a_travel_within_the_tolerance_is_planned_in_the_default_budget(robot, l
     assert np.min(traj.velocity[:, 0]) >= -1e-9
     assert max(ode_residual(t, u, K * f, ZETA) for f in (0.95, 1.0, 1.05)) <= distance
     assert traj.t[-1] <= 0.2  # the search's floor of four 40 ms knots, not a natural period (1.09 s)
+
+
+def test_auto_screens_the_paper_sine_with_the_damping_it_is_given(limits):
+    """At zeta = 0.3 a sine's residual is far from the undamped one: each sine candidate's worst over
+    the band is the damped free swing's, by an independent integration, at the band's ends and k."""
+    from flexmove_ros.core.autoselect import screen
+    from flexmove_ros.core.profiles import SineProfile
+
+    cands = screen(0.41, limits, K, 0.3, 0.05, 1e-3, n_min=2)
+    sines = [c for c in cands if isinstance(c.profile, SineProfile)][:2]
+    for c in sines:
+        t = np.linspace(0.0, c.profile.duration, 3001)
+        u = c.profile.sample(t)[2]
+        worst = max(ode_residual(t, u, K * f, 0.3) for f in (0.95, 1.0, 1.05))
+        assert c.worst_residual == pytest.approx(worst, rel=2e-3)
 
 
 def test_a_move_too_short_for_any_knots_is_refused_naming_the_knots_it_would_need(robot, limits):

@@ -342,3 +342,21 @@ def test_the_large_deflection_residual_is_in_mm_in_what_auto_says_of_a_candidate
     assert float(found.group(1)) == pytest.approx(expected * 1e3, rel=2e-3)
     exact = plan_sine(robot, limits, start, goal, k, periods=2)  # leaves nothing, undamped
     assert _beam_problem(exact, start, goal, 0.0, flex, k=k, zeta=0.0, tolerance_m=1e-5) is None
+    # at exact k the tolerance is the exact one (0.01 mm), whatever larger one is asked
+    assert _beam_problem(traj, start, goal, 0.0, flex, k=k, zeta=0.0, tolerance_m=1e-3) is not None
+
+
+def test_what_large_deflection_adds_to_a_ringing_start_is_nothing_at_small_swings():
+    """The correction fed back to the program is the large-deflection end state less the linear one,
+    the object's initial swing included: nil from 0.1 mm (the linear limit), some % of the swing from
+    10 cm."""
+    from flexmove_ros.core.optimal import Robustness, _large_excess
+
+    mode = BEAM.modes(1)[0]
+    k = mode.frequency
+    flex = Flexibility(mode.tip_participation, large=LargeDeflectionMode(BEAM, mode, ZETA))
+    t = np.linspace(0.0, 1.0, 51)
+    band = np.array([0.95 * k, k, 1.05 * k])
+    for swing, low, high in ((1e-4, 0.0, 1e-5), (0.1, 0.01, 0.1)):
+        excess = np.abs(_large_excess(np.zeros_like(t), t, Robustness(k, ZETA, 0.05), flex, band, (swing, 0.0)))
+        assert np.all((excess >= low * k * swing) & (excess <= high * k * swing)), (swing, excess)

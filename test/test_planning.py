@@ -184,3 +184,36 @@ def test_a_plan_too_long_to_sample_is_refused_before_it_is_sampled(robot, limits
 def test_the_paper_sine_is_sampled_at_the_streams_rate_unless_told(robot, limits):
     traj = plan_sine(robot, limits, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78)
     assert np.diff(traj.t) == pytest.approx(np.full(traj.t.size - 1, 1 / 1500.0), rel=1e-9)
+
+
+def test_a_damped_sine_whose_correction_passes_a_limit_takes_one_period_more(robot, limits):
+    """zeta = 0.1 under a 0.6 m/s^2 limit: the paper's n = 2 fits (0.545 m/s^2), but its damped
+    correction peaks above the limit, so the plan is the damped sine of n = 3."""
+    import dataclasses
+
+    from flexmove_ros.core.profiles import DampedSineProfile
+
+    slow = dataclasses.replace(limits, max_acceleration=0.6)
+    assert SineProfile(0.41, 5.78, 2).peak_acceleration <= 0.6 < DampedSineProfile(0.41, 5.78, 2, 0.1).peak_acceleration
+    traj = plan_sine(robot, slow, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78, damping_ratio=0.1)
+    assert isinstance(traj.profile, DampedSineProfile) and traj.profile.periods == 3
+    assert traj.profile.peak_acceleration <= 0.6
+
+
+def test_a_sine_of_given_n_beyond_a_limit_is_refused_naming_it(robot, limits):
+    import dataclasses
+
+    slow = dataclasses.replace(limits, max_acceleration=0.3)
+    peak = SineProfile(0.41, 5.78, 2).peak_acceleration
+    with pytest.raises(PlanningError) as err:
+        plan_sine(robot, slow, [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0], 5.78, periods=2)
+    assert str(err.value) == f"n = 2 needs peak acceleration {peak:.4g}, above the limit 0.3"
+
+
+@pytest.mark.parametrize("which", ["start", "goal"])
+def test_an_endpoint_the_robot_may_not_be_at_is_refused_naming_it(robot, limits, which):
+    inside, outside = [0.0, 0.0, 0.0], [0.4, 0.0, 0.0]
+    ends = (outside, inside) if which == "start" else (inside, outside)
+    with pytest.raises(PlanningError) as err:
+        plan_sine(robot, limits, *ends, 5.78)
+    assert str(err.value) == f"{which}: {robot.check(outside)}"

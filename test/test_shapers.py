@@ -96,6 +96,7 @@ def test_auto_is_the_fastest_candidate_within_the_band_and_beats_the_paper(robot
     choice = plan_auto(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78, 0.005, 0.05, 1e-3)
     chosen = choice.candidate
     assert chosen.feasible and chosen.worst_residual <= 1e-3
+    assert [c for c in choice.candidates if c.chosen] == [chosen] and chosen.chosen is True
     faster = [c for c in choice.candidates if c.duration < chosen.duration - 1e-9]
     assert all(not c.feasible or c.note for c in faster)
     # checked independently: dense sampling of the band on the planned trajectory itself
