@@ -199,3 +199,11 @@ def test_messages_not_finite_or_out_of_reach_are_refused_whole(robot):
     rig.samples(START + np.arange(1, 4) * 10**6)
     assert rig.follow([START + 2 * 10**6], [(START + 2 * 10**6, [0], good[:1], None, None)]) == 1
     assert rig.received == 2 and rig.late == 1
+
+
+def test_padded_stamps_keep_every_nanosecond_of_a_wall_clock_time():
+    """Stamps near 1.8e18 ns (2027 in Unix time) are kept as integers: as float64 they would round to
+    256 ns."""
+    stamps = [1_800_000_000_000_000_001, 1_800_000_000_000_000_003]
+    padded = pad([(s, [0, 5], np.zeros((2, 3)), None, None) for s in stamps])[0]
+    assert padded.dtype == np.int64 and padded.tolist() == stamps
