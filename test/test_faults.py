@@ -15,6 +15,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rosutil import Driver, NodeProcess, free_udp_port, wait_planner_sees
+from sensor_msgs.msg import JointState
 from test_stream_process import stream_pid
 from trajectory_msgs.msg import JointTrajectory
 
@@ -405,6 +406,7 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
     )
     planner = NodeProcess("flexmove_ros.nodes.planner", args, log_path=tmp_path / "planner.log")
     stream = probe.record_raw(JointTrajectory, "joint_trajectory")
+    joints = probe.record_raw(JointState, "joint_states")  # the simulated robot's, where it is
     try:
         assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
         wait_planner_sees(probe, 0, stream=2)  # the simulated robot and this probe; fresh joint_states
@@ -431,6 +433,15 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         gap = float(np.linalg.norm(robot.forward(first) - robot.forward(before)))
         assert gap <= D["start_tolerance"], gap  # (from home it would be 0.15 m)
         assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
+        # the robot is stopped only once its joint_states show it where the move ended: the rig follows the
+        # stream with a lag (more on a busy machine), and a last joint_states short of the end would not
+        # agree with request.start below
+        end = robot.forward(np.array(list(stream[-1].points[0].positions)))
+
+        def rig_at_end():
+            return bool(joints) and np.linalg.norm(robot.forward(np.array(joints[-1].position)) - end) < 1e-6
+
+        assert probe.spin_until(rig_at_end, 10), (end, joints[-1].position if joints else None)
         # no fresh joint_states: refused with the reason, unless request.start says where the robot is
         # (joint_states taken at rest where the last move ended count for Whereabouts.rest_timeout)
         accel.stop()
@@ -443,7 +454,8 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         req.start.header.frame_id = "world"
         req.start.pose.position.x = -0.05
         resp = probe.call(GetPlan, "plan_move", req, timeout=30)
-        assert resp.plan.poses and np.allclose(_first_pose(resp), [-0.05, 0.0, 0.0])
+        assert resp.plan.poses, planner.log()[-2000:]
+        assert np.allclose(_first_pose(resp), [-0.05, 0.0, 0.0])
     finally:
         planner.stop()
         accel.stop()

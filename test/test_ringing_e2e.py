@@ -5,6 +5,7 @@ A 0.2 m sine move with n = 2.5 on a matched plant leaves the object ringing (abo
 follows the stream as a servo, and every residual is the monitor's."""
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -102,6 +103,18 @@ def start_state(ring, name) -> str:
     return values_of(next(r for r in records if r.name == name)).get("start_state", "")
 
 
+def settle(probe, patience: float = 5.0):
+    """The planner's settle; a refusal because its newest object_state is too old, or from before the
+    last move ended (a busy machine delays the monitor's estimates), is asked again for ``patience`` s."""
+    deadline = time.monotonic() + patience
+    while True:
+        resp = probe.call(Trigger, "settle", Trigger.Request(), timeout=20)
+        late = "object_state is" in resp.message and ("s old" in resp.message or "before the last move" in resp.message)
+        if resp.success or not late or time.monotonic() > deadline:
+            return resp
+        probe.spin_for(0.1)
+
+
 def make_it_ring(ring, goal_x):
     """From rest (the rig's object reset), a sine move with n = 2.5: the ring it leaves (mm)."""
     for _ in range(3):
@@ -172,7 +185,7 @@ def test_settle_stills_the_object_where_the_robot_is(ring):
     before = make_it_ring(ring, 0.1)
     probe.spin_for(0.5)
     here = np.array(joints[-1].position)
-    resp = probe.call(Trigger, "settle", Trigger.Request(), timeout=20)
+    resp = settle(probe)
     assert resp.success, resp.message
     assert probe.spin_until(
         lambda: any(values_of(r)["profile"] == "settle" for r in probe.received["planned_move"]), 10
@@ -186,7 +199,7 @@ def test_settle_stills_the_object_where_the_robot_is(ring):
     # back where it started: the actuators within 1 um
     assert np.max(np.abs(np.array(joints[-1].position) - here)) <= 1e-6, (joints[-1].position, here)
     # nothing to settle now
-    again = probe.call(Trigger, "settle", Trigger.Request(), timeout=20)
+    again = settle(probe)
     assert not again.success and ("still" in again.message or "at rest" in again.message), again.message
 
 
