@@ -57,3 +57,10 @@ def test_the_core_and_the_edges_use_these_rules():
     with pytest.raises(ValueError) as exc:
         SineProfile(0.41, 5.78, 1.5)
     assert str(exc.value) == checks.why_not(checks.periods, 1.5, False)
+
+
+def test_a_natural_frequency_is_refused_in_its_unit():
+    for bad in (0.0, -5.78, math.nan):
+        with pytest.raises(ValueError, match=r"^k must be a finite number > 0 rad/s, got"):
+            checks.natural_frequency(bad, "k")
+    assert checks.natural_frequency("5.78") == 5.78

@@ -436,7 +436,7 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         # the robot is stopped only once its joint_states show it where the move ended: the rig follows the
         # stream with a lag (more on a busy machine), and a last joint_states short of the end would not
         # agree with request.start below
-        end = robot.forward(np.array(list(stream[-1].points[0].positions)))
+        end = np.array([-0.05, 0.0, 0.0])  # the goal (the probe's tap may still be draining the stream)
 
         def rig_at_end():
             return bool(joints) and np.linalg.norm(robot.forward(np.array(joints[-1].position)) - end) < 1e-6

@@ -8,7 +8,14 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from flexmove_ros.core.autoselect import plan_auto
-from flexmove_ros.core.optimal import KnotProfile, Robustness, plan_optimal, residual_weights, shortest_robust_move
+from flexmove_ros.core.optimal import (
+    KnotProfile,
+    Robustness,
+    SearchTimeout,
+    plan_optimal,
+    residual_weights,
+    shortest_robust_move,
+)
 from flexmove_ros.core.planning import PlanningError
 
 A, B = [-0.205, 0.0, 0.0], [0.205, 0.0, 0.0]
@@ -78,6 +85,9 @@ def test_a_problem_without_a_robust_move_is_refused_with_the_reason(robot, limit
     # a move that exists, but not within 10 ms of search: the budget holds whatever the search found
     with pytest.raises(PlanningError, match=r"within 0\.01 s of search"):
         plan_optimal(robot, limits, A, B, K, ZETA, 0.05, 1e-3, max_solve_s=0.01)
+    # the search alone names its own budget, as a SearchTimeout (an OptimalError)
+    with pytest.raises(SearchTimeout, match=r"^no optimal move found within 0\.02 s of search \(CPU time"):
+        shortest_robust_move(0.41, 1.0, 10.0, 200.0, Robustness(K, ZETA, 0.05, 1e-3), 0.5, max_solve_s=0.02)
 
 
 def test_a_motion_that_returns_ends_where_it_started():

@@ -115,3 +115,19 @@ def test_a_rigid_profile_refuses_each_limit_with_its_unit():
         with pytest.raises(ValueError) as err:
             RigidProfile.move(*args)
         assert str(err.value) == why
+
+
+def test_a_rigid_move_that_leaves_the_workspace_is_refused_at_the_sample_that_does(robot, limits):
+    """A profile longer than its line (0.2 m beyond the goal at 0.2 m) leaves the 0.25 m box: refused at
+    once with the first sample outside, not slowed down (a slower move goes just as far)."""
+    from flexmove_ros.core.planning import PlanningError, rigid_on_line
+
+    calls = []
+
+    def make(scale):
+        calls.append(scale)
+        return RigidProfile.move(0.4, scale * 1.0, scale * 10.0, scale * 200.0)
+
+    with pytest.raises(PlanningError, match=r"^sample at t = \d\.\d{4} s: point \(0\.25\d*, 0, 0\) m is outside"):
+        rigid_on_line(robot, limits, [0.0, 0.0, 0.0], [0.2, 0.0, 0.0], make, 1500.0)
+    assert calls == [1.0]
