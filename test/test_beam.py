@@ -59,7 +59,8 @@ def test_bad_beam_refused(kwargs):
 
 def fem_modes(beam: CantileverBeam, elements: int = 60, count: int = 3):
     """Independent check: Hermite-cubic finite elements of the same beam, the tip mass and inertia
-    lumped on the last node; frequencies (rad/s) and tip participations of the first ``count`` modes."""
+    lumped on the last node; frequencies (rad/s), tip participations and tip slopes (1/m, the shape 1 at
+    the tip) of the first ``count`` modes."""
     import numpy as np
     from scipy.linalg import eigh
 
@@ -104,7 +105,7 @@ def fem_modes(beam: CantileverBeam, elements: int = 60, count: int = 3):
     out = []
     for i in range(count):
         phi = vec[:, i] / vec[-2, i]  # 1 at the tip
-        out.append((math.sqrt(w2[i]), float(phi @ m @ rigid) / float(phi @ m @ phi)))
+        out.append((math.sqrt(w2[i]), float(phi @ m @ rigid) / float(phi @ m @ phi), float(phi[-1])))
     return out
 
 
@@ -117,9 +118,10 @@ def test_textbook_modes_without_tip_mass():
 @pytest.mark.parametrize("mass, inertia", [(0.0, 0.0), (0.02, 0.0), (0.09, 0.0), (0.09, 4e-6), (0.5, 2e-5)])
 def test_modes_agree_with_finite_elements(mass, inertia):
     beam = CantileverBeam(tip_mass=mass, tip_inertia=inertia)
-    for mode, (w, g) in zip(beam.modes(3), fem_modes(beam)):
+    for mode, (w, g, slope) in zip(beam.modes(3), fem_modes(beam)):
         assert mode.frequency == pytest.approx(w, rel=1e-5)
         assert mode.tip_participation == pytest.approx(g, rel=1e-4, abs=1e-5)
+        assert mode.tip_slope == pytest.approx(slope, rel=1e-4)  # the shape's slope at the tip (1/m)
 
 
 def test_paper_beam_higher_modes():

@@ -26,6 +26,8 @@ def test_fraction_is_half_open():
             checks.damping_ratio(bad)
     with pytest.raises(ValueError, match=r"^frequency_uncertainty"):
         checks.fraction("frequency_uncertainty", 1.5)
+    with pytest.raises(ValueError, match=r"^frequency_uncertainty must be a number, got 'abc'$"):
+        checks.fraction("frequency_uncertainty", "abc")
 
 
 def test_periods_is_0_or_at_least_2_and_never_0_for_a_profile():

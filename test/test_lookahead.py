@@ -199,6 +199,10 @@ def test_messages_not_finite_or_out_of_reach_are_refused_whole(robot):
     rig.samples(START + np.arange(1, 4) * 10**6)
     assert rig.follow([START + 2 * 10**6], [(START + 2 * 10**6, [0], good[:1], None, None)]) == 1
     assert rig.received == 2 and rig.late == 1
+    # refusals are counted over the rig's life, not per batch
+    assert rig.follow([START + 3 * 10**6], [(START + 3 * 10**6, [0, 5], bad, None, None)]) == 0
+    assert rig.rejected == 2 and rig.received == 2
+    assert rig.follow([], []) == 0 and (rig.received, rig.rejected, rig.late) == (2, 2, 1)  # an empty batch
 
 
 def test_padded_stamps_keep_every_nanosecond_of_a_wall_clock_time():

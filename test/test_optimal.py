@@ -156,16 +156,17 @@ def test_a_refusal_says_what_each_mode_leaves_against_what_is_allowed():
     )
 
 
-def test_an_optimal_move_keeps_to_the_actuators_limit_where_it_binds(robot, limits):
+@pytest.mark.parametrize("which,limit", [("acceleration", 3.0), ("velocity", 0.25)])
+def test_an_optimal_move_keeps_to_the_actuators_limit_where_it_binds(robot, limits, which, limit):
     """An actuator limit well below what the Cartesian one implies: the move keeps to it, close to it,
     and takes longer than with the robot's own limits."""
-    from flexmove_ros.core.planning import Limits
+    import dataclasses
 
     start, goal = np.array([-0.1, 0.05, 0.0]), np.array([0.1, -0.05, 0.0])
-    slow = Limits(limits.max_velocity, limits.max_acceleration, limits.max_jerk, limits.actuator_max_velocity, 3.0)
+    slow = dataclasses.replace(limits, **{f"actuator_max_{which}": limit})
     traj = plan_optimal(robot, slow, start, goal, 5.78, 0.005, 0.05, 1e-3)
-    _, apeak = traj.actuator_peaks()
-    assert 0.9 * 3.0 < np.max(apeak) <= 3.0 * (1 + 1e-9)
+    peak = np.max(traj.actuator_peaks()[0 if which == "velocity" else 1])
+    assert 0.9 * limit < peak <= limit * (1 + 1e-9)
     assert traj.duration > plan_optimal(robot, limits, start, goal, 5.78, 0.005, 0.05, 1e-3).duration
 
 

@@ -1,4 +1,5 @@
 import math
+import re
 
 import numpy as np
 import pytest
@@ -217,3 +218,27 @@ def test_an_endpoint_the_robot_may_not_be_at_is_refused_naming_it(robot, limits,
     with pytest.raises(PlanningError) as err:
         plan_sine(robot, limits, *ends, 5.78)
     assert str(err.value) == f"{which}: {robot.check(outside)}"
+
+
+@pytest.mark.parametrize("which", ["start", "goal"])
+@pytest.mark.parametrize(
+    "bad,why", [([0.0, math.nan, 0.0], "is not finite: [0.0, nan, 0.0]"), ([0.1, 0.2], "must have 3")]
+)
+def test_an_endpoint_that_is_no_point_is_refused_naming_it(robot, limits, which, bad, why):
+    ends = (bad, [0.1, 0.0, 0.0]) if which == "start" else ([0.1, 0.0, 0.0], bad)
+    with pytest.raises(PlanningError, match=rf"^{which} {re.escape(why)}"):
+        plan_sine(robot, limits, *ends, 5.78)
+
+
+def test_a_move_over_the_whole_line_ends_exactly_at_its_goal(robot):
+    """The last sample is the goal itself, bit for bit, where start + length * direction rounds
+    elsewhere."""
+    rng = np.random.default_rng(7)
+    off = 0
+    for _ in range(20):
+        start, goal = rng.uniform(-0.15, 0.15, 3), rng.uniform(-0.15, 0.15, 3)
+        length = float(np.linalg.norm(goal - start))
+        traj = sample_line(robot, start, goal, SineProfile(length, 5.78, 2), 1500.0)
+        assert np.array_equal(traj.position[-1], goal)
+        off += not np.array_equal(start + length * ((goal - start) / length), goal)
+    assert off > 0  # the rounding this guards against happens for some of these lines

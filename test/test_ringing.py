@@ -133,6 +133,12 @@ def test_settle_refuses_an_object_within_its_tolerance_at_its_edge(robot_limits)
         plan_settle(robot, limits, [0.0, 0.0, 0.0], (1.0, 0.0, 0.0), K, ZETA, state, amp)
     traj = plan_settle(robot, limits, [0.0, 0.0, 0.0], (1.0, 0.0, 0.0), K, ZETA, state, 0.98 * amp)
     assert ode_residual(traj.t, traj.acceleration[:, 0], K, ZETA, state) <= amp
+    # the swing is the damped one's: at zeta = 0.3 this state swings 1/sqrt(1 - 0.09) = 1.048 times as
+    # far as an undamped reading says, so 1.02 times that reading is not still
+    damped = free_amplitude(*state, K, 0.3)
+    assert damped == pytest.approx(0.9e-3 / math.sqrt(1 - 0.09), rel=1e-9)
+    traj = plan_settle(robot, limits, [0.0, 0.0, 0.0], (1.0, 0.0, 0.0), K, 0.3, state, 1.02 * 0.9e-3)
+    assert ode_residual(traj.t, traj.acceleration[:, 0], K, 0.3, state) <= 1.02 * 0.9e-3
 
 
 def test_settle_along_an_axis_of_any_length_at_the_default_rate(robot_limits):

@@ -70,6 +70,24 @@ def test_feed_forward_tracks_a_ramp_without_lag():
             assert error == pytest.approx(v * 2 / servo.w, rel=0.05)
 
 
+def test_acceleration_feed_forward_removes_the_lag_a_over_w_squared():
+    """x = a t^2 / 2 commanded with its velocity and acceleration is followed within a setpoint step;
+    with its velocity alone (no acceleration given), e'' + 2 w e' + w^2 e = a leaves it a / w^2
+    further behind."""
+    a, h = 2.0, 100_000
+    errors = []
+    for given in (True, False):
+        servo = ServoAxes(50.0, feed_forward=True, n=1)
+        servo.reset([0.0])
+        for i in range(1, 4001):  # 0.4 s, setpoints every 0.1 ms
+            t = i * h * 1e-9
+            servo.command([a * t * t / 2], [a * t], [a] if given else None)
+            servo.advance(h)
+        errors.append(a * t * t / 2 - servo.position[0])
+    assert abs(errors[0]) <= a * t * h * 1e-9  # within one setpoint step (the held velocity carries it on)
+    assert errors[1] - errors[0] == pytest.approx(a / servo.w**2, rel=0.01)
+
+
 def test_rig_along_x_matches_an_independent_zoh_discretisation(robot, limits):
     """Along x through the isotropic point, the x actuator drives the platform's x one to one, so the
     chain setpoint -> servo -> base acceleration -> object is the linear system (rho, rho', x, x')

@@ -1,4 +1,5 @@
 import math
+import re
 
 import numpy as np
 import pytest
@@ -111,8 +112,16 @@ def test_auto_is_the_fastest_candidate_within_the_band_and_beats_the_paper(robot
 
 
 def test_auto_refuses_an_impossible_tolerance_with_the_best_it_found(robot, limits):
-    with pytest.raises(PlanningError, match=r"no candidate .* the best is"):
+    """The refusal names the tolerance (in mm), the band (± in %) and the candidate that came closest,
+    with its worst residual in mm (above the tolerance, below the travel)."""
+    with pytest.raises(PlanningError) as exc:
         plan_auto(robot, limits, [-0.205, 0, 0], [0.205, 0, 0], 5.78, 0.0, 0.3, 1e-9)
+    m = re.fullmatch(
+        r"no candidate keeps the residual within 1e-06 mm over k = 5\.78 rad/s ± 30 %; the best is (.+) with (\S+) mm",
+        str(exc.value),
+    )
+    assert m, str(exc.value)
+    assert 1e-6 < float(m.group(2)) < 410.0
 
 
 def test_plan_shaped_refuses_unknown_shaper(robot, limits):
