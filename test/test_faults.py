@@ -414,12 +414,13 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         assert np.allclose(_first_pose(resp), rig_home, atol=1e-9), _first_pose(resp)
         assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
         # the probe's tap may still be draining the move: until its last setpoint is at the goal
-        goal = np.array([0.15, 0.0, 0.0])
+        goal, back = np.array([0.15, 0.0, 0.0]), np.array([-0.05, 0.0, 0.0])
 
-        def at_goal():
-            return np.linalg.norm(robot.forward(np.array(list(stream[-1].points[0].positions))) - goal) < 1e-6
+        def at(positions, point) -> bool:
+            """The actuator ``positions`` put the platform at ``point`` (within 1 um)."""
+            return np.linalg.norm(robot.forward(np.array(list(positions))) - point) < 1e-6
 
-        assert probe.spin_until(at_goal, 10), robot.forward(np.array(list(stream[-1].points[0].positions)))
+        assert probe.spin_until(lambda: at(stream[-1].points[0].positions, goal), 10), stream[-1].points[0]
         before = np.array(list(stream[-1].points[0].positions))
         # a restarted planner (its home still wrong) goes on from where the robot is
         planner.stop()
@@ -427,7 +428,7 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
         wait_planner_sees(probe, 0, stream=2)
         count = len(stream)
-        resp = _plan(probe, -0.05)
+        resp = _plan(probe, back[0])
         assert probe.spin_until(lambda: len(stream) > count + 10, 10)
         first = np.array(list(stream[count].points[0].positions))
         gap = float(np.linalg.norm(robot.forward(first) - robot.forward(before)))
@@ -436,12 +437,8 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         # the robot is stopped only once its joint_states show it where the move ended: the rig follows the
         # stream with a lag (more on a busy machine), and a last joint_states short of the end would not
         # agree with request.start below
-        end = np.array([-0.05, 0.0, 0.0])  # the goal (the probe's tap may still be draining the stream)
-
-        def rig_at_end():
-            return bool(joints) and np.linalg.norm(robot.forward(np.array(joints[-1].position)) - end) < 1e-6
-
-        assert probe.spin_until(rig_at_end, 10), (end, joints[-1].position if joints else None)
+        # (against the goal itself: the probe's tap may still be draining the stream)
+        assert probe.spin_until(lambda: bool(joints) and at(joints[-1].position, back), 10), joints[-1:]
         # no fresh joint_states: refused with the reason, unless request.start says where the robot is
         # (joint_states taken at rest where the last move ended count for Whereabouts.rest_timeout)
         accel.stop()
@@ -452,10 +449,10 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         req = GetPlan.Request()
         req.goal.pose.position.x = 0.1
         req.start.header.frame_id = "world"
-        req.start.pose.position.x = -0.05
+        req.start.pose.position.x = back[0]
         resp = probe.call(GetPlan, "plan_move", req, timeout=30)
         assert resp.plan.poses, planner.log()[-2000:]
-        assert np.allclose(_first_pose(resp), [-0.05, 0.0, 0.0])
+        assert np.allclose(_first_pose(resp), back)
     finally:
         planner.stop()
         accel.stop()
