@@ -1,5 +1,5 @@
-"""The real beam over real DDS: the simulated rig carries the paper's beam (three modes, the first at
-large deflection, its defaults), the planner plans optimal for it (beam.modes 3), and the monitor reads
+"""The real beam over real DDS: the simulated rig carries the paper's beam (three modes at large
+deflection, its defaults), the planner plans optimal for it (beam.modes 3), and the monitor reads
 mode 1's residual apart from mode 2 (mode1_ratio).  The truth is the rig's own model fed the setpoints
 the stream sent, at the times it sent them: mode 1's free swing after the move over the monitor's window."""
 
@@ -76,10 +76,10 @@ def _truth_mm(state, since: int) -> tuple:
     model.samples(sent[0] + np.arange(0, int(((sent[-1] - sent[0]) * 1e-9 + 0.3) * 1500)) * 666_667)
     large = model.plant.large
     q, v = model.plant.q, model.plant.qd
-    h, xs = 1.0 / 1500, [q]
-    for _ in range(int(WINDOW_PERIODS * 2 * math.pi / K * 1500)):  # the free swing, mode 1 alone
+    h, xs = 1.0 / 1500, [float(q[0, 0])]
+    for _ in range(int(WINDOW_PERIODS * 2 * math.pi / K * 1500)):  # the free swing, mode 1's share
         q, v = large.step(q, v, 0.0, 0.0, h)
-        xs.append(q)
+        xs.append(float(q[0, 0]))
     return 0.5 * (max(xs) - min(xs)) * 1e3
 
 

@@ -170,10 +170,10 @@ def test_the_rig_describes_what_it_carries_and_builds_that_plant():
     three = RigConfig(natural_frequency=beam.natural_frequency, beam=beam)
     assert three.describe() == (
         f"k = {w[0]:.5g} rad/s, zeta = 0.005, the beam's 3 modes ({w[0]:.4g}, {w[1]:.4g}, {w[2]:.4g} rad/s), "
-        "the first at large deflection"
+        "the first 3 at large deflection"
     )
     plant = three.plant()
-    assert isinstance(plant, BeamPlant) and plant.large is not None
+    assert isinstance(plant, BeamPlant) and plant.large is not None and plant.large.shapes == 3
     np.testing.assert_allclose(plant.frequencies, w, rtol=1e-12)
     single = RigConfig(natural_frequency=w[0], beam=beam, modes=1, large_deflection=False)
     assert single.describe() == f"k = {w[0]:.5g} rad/s, zeta = 0.005, the beam's 1 mode ({w[0]:.4g} rad/s)"

@@ -147,6 +147,8 @@ class CantileverBeam:
             shape=shape,
             slope=slope,
             curvature=curvature,
+            sigma=float(sigma),
+            scale=float(tip),
         )
 
     @property
@@ -175,6 +177,13 @@ class Mode:
     shape: np.ndarray
     slope: np.ndarray
     curvature: np.ndarray
+    sigma: float = 0.0  # the shape's coefficient of -(sinh - sin) before scaling (``_shape``)
+    scale: float = 1.0  # what the unscaled shape is divided by (its value at the tip)
+
+    def at(self, x) -> tuple:
+        """``(W, W', W'')`` at the points ``x`` (m from the root), from the closed form."""
+        shape, slope, curvature = _shape(self.beta_l / float(self.x[-1]), self.sigma, np.asarray(x, dtype=float))
+        return shape / self.scale, slope / self.scale, curvature / self.scale
 
     @property
     def stiffness(self) -> float:

@@ -1,152 +1,218 @@
-"""The first bending mode at large deflection: an inextensible elastica with the tip mass's
-foreshortening inertia, reduced to the linear mode's shape.
+"""The beam at large deflection: an inextensible elastica with the foreshortening inertia of the beam
+and of the tip mass, its deflection spanned by the first linear mode shapes (a Ritz model).
 
-The tip's lateral deflection (relative to the base, along the flexible axis) is ``q``; at arc length
-``s`` the deflection is ``w = q W(s)``, ``W`` mode 1's shape with ``W(l) = 1`` (``beam.Mode``).  The
-beam does not stretch, so its slope is ``sin(theta) = w'``, its curvature ``w'' / sqrt(1 - w'^2)``, and
-each point is pulled back along the beam by ``a(s) = int_0^s (1 - sqrt(1 - w'^2))``.  Lagrange's
-equation of the kinetic energy (lateral, the axial motion ``a'`` of the beam and of the tip mass, and
-the tip's rotation) and the bending energy, the base moving along the flexible axis with acceleration
-``u``:
-
-    m(q) q'' + m'(q) q'^2 / 2 + V'(q) + c q' = -P u
-
-with ``P = int mu W + M`` (so that ``P / m(0)`` is the tip participation), ``c = 2 zeta k m(0)``.  At
-small ``q`` this is the linear mode exactly (``m(0)`` the modal mass, ``V''(0) = m(0) k^2``); at the
-150 mm the fastest moves reach, the foreshortening inertia slows the swing and the curvature stiffens
-it.  ``m``, ``m'`` and ``V'`` are fitted as polynomials in ``q^2`` once, so a step costs a few
-microseconds.  Gravity is left out (the bending plane is taken horizontal), and so is torsion.
+The tip's lateral deflection (relative to the base, along the flexible axis) is ``sum q_i``; at arc
+length ``s`` the deflection is ``w = sum q_i W_i(s)``, ``W_i`` mode ``i``'s shape with ``W_i(l) = 1``
+(``beam.Mode``).  The beam does not stretch, so its slope is ``sin(theta) = w'``, its curvature
+``w'' / sqrt(1 - w'^2)``, and each point is pulled back along the beam by
+``a(s) = int_0^s (1 - sqrt(1 - w'^2))``.  Lagrange's equations of the kinetic energy (lateral, the axial
+motion ``a'`` of the beam and of the tip mass, and the tip's rotation) and the bending energy, the base
+moving along the flexible axis with acceleration ``u``, are ``Elastica``'s.  At small ``q`` they are the
+linear modes exactly; at the 150 mm the fastest moves reach, the foreshortening inertia slows the swing,
+the curvature stiffens it, and the higher shapes, though they move a thousandth as much, carry much of
+the inertia.  Gravity is left out (the bending plane is taken horizontal), and so is torsion.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .beam import CantileverBeam, Mode, simpson_weights
+from .beam import CantileverBeam
 
-MAX_SLOPE = 0.9  # sin(theta) at the steepest point of the shape, the model's reach
-DEGREE = 14  # of the fits in (q / q_max)^2
-
-
-class LargeDeflectionMode:
-    """Mode 1 of ``beam`` at large deflection; ``accel(q, v, u)`` is ``q''``."""
-
-    def __init__(self, beam: CantileverBeam, mode: Mode | None = None, damping_ratio: float = 0.0):
-        mode = mode or beam.modes(1)[0]
-        self.beam, self.mode, self.damping_ratio = beam, mode, float(damping_ratio)
-        self.natural_frequency = mode.frequency
-        x, slope, curv = mode.x, mode.slope, mode.curvature
-        mu, ei, tip, inertia = beam.mass_per_length, beam.bending_stiffness, beam.tip_mass, beam.tip_inertia
-        w = simpson_weights(x)
-        self.q_max = float(MAX_SLOPE / np.max(np.abs(slope)))  # m of tip deflection
-        self.load = float(mu * (w @ mode.shape) + tip)  # P
-        self.mass0 = mode.modal_mass
-        self.participation = self.load / self.mass0
-        self.damping = float(2.0 * self.damping_ratio * mode.frequency * self.mass0)
-        z = np.linspace(0.0, 1.0, 161)
-        q = self.q_max * np.sqrt(z)
-        masses, forces = [], []
-        dx = x[1] - x[0]
-        for qi in q:
-            root = np.sqrt(1.0 - (qi * slope) ** 2)
-            # d a(s) / dq, the axial pull-back per unit of q, a cumulative trapezoid integral
-            da = np.concatenate(
-                [[0.0], np.cumsum(0.5 * dx * ((qi * slope**2 / root)[1:] + (qi * slope**2 / root)[:-1]))]
-            )
-            rot = slope[-1] / root[-1]  # d theta_tip / dq
-            masses.append(
-                mode.modal_mass + mu * float(w @ da**2) + tip * da[-1] ** 2 + inertia * (rot**2 - slope[-1] ** 2)
-            )
-            # V'(q) / q: EI int W''^2 / (1 - q^2 W'^2) + EI q^2 int W''^2 W'^2 / (1 - q^2 W'^2)^2
-            forces.append(
-                ei * float(w @ (curv**2 / root**2)) + ei * qi * qi * float(w @ (curv**2 * slope**2 / root**4))
-            )
-        self._m = np.polynomial.polynomial.polyfit(z, masses, DEGREE)
-        self._f = np.polynomial.polynomial.polyfit(z, forces, DEGREE)
-        self._dm = np.polynomial.polynomial.polyder(self._m) * (2.0 / self.q_max**2)  # m'(q) = q * this(z)
-        self._m_list, self._f_list, self._dm_list = (c[::-1].tolist() for c in (self._m, self._f, self._dm))
-        # the linear stiffness the fit gives, held to the mode's exactly (the quadrature's hair)
-        self._stiff_scale = float(mode.stiffness / np.polynomial.polynomial.polyval(0.0, self._f))
-        self.beyond = 0  # evaluations beyond q_max (held at its edge)
-
-    def scaled(self, factor: float) -> LargeDeflectionMode:
-        """The same mode with every frequency ``factor`` times this one's (its stiffness times
-        ``factor^2``, the damping ratio kept): a band of natural frequencies around the beam's."""
-        import copy
-
-        other = copy.copy(self)
-        other.natural_frequency = self.natural_frequency * float(factor)
-        other._stiff_scale = self._stiff_scale * float(factor) ** 2
-        other.damping = self.damping * float(factor)
-        other.beyond = 0
-        return other
-
-    def simulate_end(self, u, t, initial=None, substeps: int = 1) -> tuple:
-        """``(q, q', peak |q|)``: where the base acceleration ``u(t)``, linear between its samples,
-        leaves the mode at ``t[-1]`` from ``initial`` (None: at rest), and its largest deflection on the
-        way; ``substeps`` RK4 steps per interval (coarse samples of a piecewise-linear move: its knots)."""
-        q, v = (0.0, 0.0) if initial is None else (float(initial[0]), float(initial[1]))
-        u, t = np.asarray(u, dtype=float).tolist(), np.asarray(t, dtype=float).tolist()
-        peak = abs(q)
-        step, m = self.step, int(substeps)
-        for i in range(1, len(t)):
-            h = (t[i] - t[i - 1]) / m
-            du = (u[i] - u[i - 1]) / m
-            for j in range(m):
-                q, v = step(q, v, u[i - 1] + j * du, u[i - 1] + (j + 1) * du, h)
-                peak = max(peak, abs(q))
-        return q, v, peak
-
-    def mass(self, q: float) -> float:
-        """m(q) (kg)."""
-        return _horner(self._m_list, min((q / self.q_max) ** 2, 1.0))
-
-    def restoring(self, q: float) -> float:
-        """V'(q) (N)."""
-        return q * self._stiff_scale * _horner(self._f_list, min((q / self.q_max) ** 2, 1.0))
-
-    def accel(self, q: float, v: float, u: float) -> float:
-        """``q''`` (m/s^2) at deflection ``q``, its rate ``v`` and the base acceleration ``u`` (plain
-        floats: the rig evaluates it four times a sample at 1.5 kHz)."""
-        z = q * q / (self.q_max * self.q_max)
-        if z > 1.0:
-            self.beyond += 1
-            z = 1.0
-        m = f = dm = 0.0
-        for c in self._m_list:
-            m = m * z + c
-        for c in self._f_list:
-            f = f * z + c
-        for c in self._dm_list:
-            dm = dm * z + c
-        return -(self.load * u + self.damping * v + q * self._stiff_scale * f + 0.5 * q * dm * v * v) / m
-
-    def step(self, q: float, v: float, u0: float, u1: float, h: float) -> tuple:
-        """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4)."""
-        acc = self.accel
-        q, v, u0, u1, h = float(q), float(v), float(u0), float(u1), float(h)
-        um = 0.5 * (u0 + u1)
-        k1v = acc(q, v, u0)
-        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * k1v
-        k2v = acc(q2, v2, um)
-        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * k2v
-        k3v = acc(q3, v3, um)
-        q4, v4 = q + h * v3, v + h * k3v
-        k4v = acc(q4, v4, u1)
-        return (q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4), v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v))
-
-    def root_curvature(self, q: float) -> float:
-        """Curvature (1/m) at the clamped root (slope 0 there)."""
-        return q * float(self.mode.curvature[0])
-
-
-def _horner(coeffs_high_first, z: float) -> float:
-    acc = 0.0
-    for c in coeffs_high_first:
-        acc = acc * z + c
-    return acc
+MAX_SLOPE = 0.9  # sin(theta) at the steepest point of the beam, the model's reach (held there beyond)
+MAX_STEP_S = 1.5e-3  # s, the longest RK4 step of an Elastica: mode 3 (402 rad/s on the paper's beam) at w h = 0.6
 
 
 def root_stress(beam: CantileverBeam, curvature) -> np.ndarray:
     """Bending stress (Pa) at the surface for a root curvature (1/m): ``E (t / 2) kappa``."""
     return beam.youngs_modulus * 0.5 * beam.thickness * np.abs(np.asarray(curvature, dtype=float))
+
+
+MAX_SHAPES = 3  # shapes an Elastica takes at most: a fourth (800 rad/s on the paper's beam) would halve its step
+NODES = 16  # Gauss-Legendre points along the beam: the Ritz integrals to 1e-6 of a 801-point trapezoid
+
+
+def gauss_cumulative(length: float, nodes: int) -> tuple:
+    """``(x, w, Q)``: Gauss-Legendre points and weights on ``[0, length]`` and the matrix whose row ``i``
+    integrates a function sampled at the points from 0 to ``x_i`` (its interpolating polynomial)."""
+    leg = np.polynomial.legendre
+    xi, wi = leg.leggauss(nodes)
+    inv = np.linalg.inv(leg.legvander(xi, nodes - 1))  # each column: a Lagrange basis function's coefficients
+    q = np.array([leg.legval(xi, leg.legint(inv[:, j], lbnd=-1.0)) for j in range(nodes)]).T
+    return 0.5 * length * (xi + 1.0), 0.5 * length * wi, 0.5 * length * q
+
+
+class Elastica:
+    """The beam at large deflection, several shapes at once: the inextensible elastica of
+    the module's, its deflection spanned by the first ``shapes`` linear mode shapes, Lagrange's equations
+    in full:
+
+        M(q) q'' + G(q, q') + dV/dq + C q' = -P u
+
+    ``M = M0 + int mu A A^T + M_tip A(l) A(l)^T + J (R R^T - W'(l) W'(l)^T)``, ``A_i(s) = int_0^s w' W_i' / c``
+    the axial pull-back per unit of ``q_i`` (``c = sqrt(1 - w'^2)``), ``R = W'(l) / c(l)``; the velocity
+    terms ``G = int mu A H + M_tip A(l) H(l) + J R w'(l)'^2 w'(l) / c(l)^3`` with ``H = int w''^2 / c^3``
+    (``H(s) = int_0^s (w')'^2 / c^3``); the bending force ``EI int kappa dkappa/dq``, ``kappa = w'' / c``;
+    ``C`` modal (every mode at ``damping_ratio``).  At small ``q`` each ``q_i`` is mode ``i``'s share of the
+    tip's deflection (``beam.Mode``), exactly.  The higher shapes move very little (1e-3 of ``q_1``) but
+    carry much of the swing's inertia: with mode 1's shape alone the paper's exact-k move ends 1.6 mm
+    off.  The integrals are Gauss-Legendre quadrature on NODES points (the cumulative ones through the
+    interpolating polynomial), so an evaluation costs some 20 numpy operations, about 50 us; a batch of
+    stiffness ``factors`` (frequencies times ``factor``) is evaluated at once."""
+
+    def __init__(self, beam: CantileverBeam, shapes: int = 3, damping_ratio: float = 0.0, nodes: int = NODES):
+        if not (isinstance(shapes, int) and 1 <= shapes <= MAX_SHAPES):
+            raise ValueError(f"shapes must be an integer in 1..{MAX_SHAPES}, got {shapes!r}")
+        modes = beam.modes(int(shapes))
+        x, w, cum = gauss_cumulative(beam.length, nodes)
+        shape, slope, curv = (np.array(a) for a in zip(*(m.at(np.r_[x, beam.length]) for m in modes)))
+        self.beam, self.modes, self.damping_ratio, self.shapes = beam, modes, float(damping_ratio), len(modes)
+        self._s, self._c, self._sl = slope[:, :-1].copy(), curv[:, :-1].copy(), slope[:, -1].copy()
+        mu, self._tip, self._j = beam.mass_per_length, beam.tip_mass, beam.tip_inertia
+        self._cum = np.hstack([cum.T, w[:, None]])  # the cumulative integrals at the points, then at the tip
+        self._mw = np.r_[mu * w, self._tip]
+        shape = shape[:, :-1]
+        self._m0 = (shape * (mu * w)) @ shape.T + self._tip + self._j * np.outer(self._sl, self._sl)
+        self.load = shape @ (mu * w) + self._tip  # P
+        self.participations = self.load / np.diag(self._m0)
+        self._w, self._ei = w, beam.bending_stiffness
+        self._own = np.array([m.frequency for m in modes])
+        self._root = np.array([float(m.at(np.zeros(1))[2][0]) for m in modes])  # W_i''(0)
+        self._slope_max = MAX_SLOPE
+        self.scale = 1.0
+        self.beyond = 0  # evaluations where the slope passed MAX_SLOPE (held there)
+        self.set_factors((1.0,))
+
+    @property
+    def frequencies(self) -> np.ndarray:
+        """The modes' natural frequencies (rad/s) at small deflection."""
+        return self._own * self.scale
+
+    @property
+    def natural_frequency(self) -> float:
+        return float(self._own[0] * self.scale)
+
+    @property
+    def participation(self) -> float:
+        """Mode 1's tip participation."""
+        return float(self.participations[0])
+
+    def scaled(self, factor: float) -> Elastica:
+        """The same beam with every frequency ``factor`` times this one's (its stiffness times ``factor^2``)."""
+        import copy
+
+        other = copy.copy(self)
+        other.scale = self.scale * float(factor)
+        other.beyond = 0
+        other.set_factors((1.0,))
+        return other
+
+    def set_factors(self, factors) -> None:
+        """Evaluate a batch: row ``b`` of a state is the beam with its frequencies ``factors[b]`` times these."""
+        f = np.atleast_1d(np.asarray(factors, dtype=float)) * self.scale
+        self._factors = f / self.scale
+        self._eiw = (self._ei * f * f)[:, None] * self._w[None, :]
+        self._damp = 2.0 * self.damping_ratio * f[:, None] * (self._own * np.diag(self._m0))[None, :]
+        self._omega2 = (f[:, None] * self._own[None, :]) ** 2
+        self._damp_rate = 2.0 * self.damping_ratio * f[:, None] * self._own[None, :]
+
+    def accel(self, q: np.ndarray, v: np.ndarray, u) -> np.ndarray:
+        """``q''`` (B x shapes) at the states ``q``, ``v`` (B x shapes, one row per factor) and base
+        acceleration ``u`` (one, or B x 1)."""
+        s, c = self._s, self._c
+        wp, wpp = q @ s, q @ c
+        c2 = 1.0 - wp * wp
+        if c2.min() < 1.0 - self._slope_max**2:
+            self.beyond += 1
+            c2 = np.maximum(c2, 1.0 - self._slope_max**2)
+        ic = 1.0 / np.sqrt(c2)
+        ic3 = ic / c2
+        a = (s * (wp * ic)[:, None, :]) @ self._cum
+        am = a * self._mw
+        sd = v @ s
+        hh = (sd * sd * ic3) @ self._cum
+        kap = wpp * ic * self._eiw
+        f = -self.load * u - self._damp * v - (am @ hh[:, :, None])[:, :, 0] - (ic * kap) @ c.T
+        f -= (wpp * wp * ic3 * kap) @ s.T
+        m = self._m0 + am @ a.transpose(0, 2, 1)
+        if self._j:
+            wl = q @ self._sl
+            icl = 1.0 / np.sqrt(np.maximum(1.0 - wl * wl, 1.0 - self._slope_max**2))
+            r = self._sl * icl[:, None]
+            m = m + self._j * (r[:, :, None] * r[:, None, :] - np.outer(self._sl, self._sl))
+            sdl = v @ self._sl
+            f -= self._j * r * (sdl * sdl * wl * icl**3)[:, None]
+        return np.linalg.solve(m, f[:, :, None])[:, :, 0]
+
+    def step(self, q, v, u0: float, u1: float, h: float) -> tuple:
+        """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4)."""
+        acc, um = self.accel, 0.5 * (u0 + u1)
+        a1 = acc(q, v, u0)
+        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+        a2 = acc(q2, v2, um)
+        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+        a3 = acc(q3, v3, um)
+        q4, v4 = q + h * v3, v + h * a3
+        a4 = acc(q4, v4, u1)
+        return q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4), v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+
+    def equivalent_input(self, q, v, u, acc=None) -> np.ndarray:
+        """What each shape's motion adds to the base acceleration it is driven by beyond its linear mode:
+        ``e`` with ``q_i'' + 2 zeta w_i q_i' + w_i^2 q_i = -(g_i u + e_i)`` (B x shapes); ``acc``: ``q''``
+        at that state, if known."""
+        acc = self.accel(q, v, u) if acc is None else acc
+        return -(acc + self._damp_rate * v + self._omega2 * q) - self.participations * u
+
+    def simulate(self, u, t, initial=None, max_step: float = MAX_STEP_S, factors=(1.0,), record: bool = False):
+        """Run the base acceleration ``u(t)`` (linear between its samples; a column per row, or one for
+        all) from ``initial`` (mode 1's ``(q, q')``, the others at rest; None: at rest), by RK4 steps of at
+        most ``max_step`` s, for each of ``factors`` at once (a row each).  A ``Swing``: the end state, the
+        largest tip deflection and root curvature on the way, and with ``record`` the equivalent inputs
+        (``equivalent_input``) at every step."""
+        self.set_factors(factors)
+        rows = self._factors.size
+        q, v = np.zeros((rows, self.shapes)), np.zeros((rows, self.shapes))
+        if initial is not None:
+            q[:, 0], v[:, 0] = float(initial[0]), float(initial[1])
+        u = np.asarray(u, dtype=float)
+        u = np.broadcast_to(u.reshape(u.shape[0], -1), (u.shape[0], rows))[:, :, None]  # steps x rows x 1
+        t = np.asarray(t, dtype=float).tolist()
+        peak, curv = np.abs(q.sum(axis=1)), np.abs(q @ self._root)
+        times, inputs = [], []
+        acc = self.accel
+        for i in range(1, len(t)):
+            m = max(1, math.ceil((t[i] - t[i - 1]) / max_step - 1e-9))
+            h, du = (t[i] - t[i - 1]) / m, (u[i] - u[i - 1]) / m
+            for j in range(m):
+                u0 = u[i - 1] + j * du
+                um, u1 = u0 + 0.5 * du, u0 + du
+                a1 = acc(q, v, u0)
+                if record:
+                    times.append(t[i - 1] + j * h)
+                    inputs.append(self.equivalent_input(q, v, u0, a1))
+                q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+                a2 = acc(q2, v2, um)
+                q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+                a3 = acc(q3, v3, um)
+                q4, v4 = q + h * v3, v + h * a3
+                a4 = acc(q4, v4, u1)
+                q, v = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4), v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+                np.maximum(peak, np.abs(q.sum(axis=1)), out=peak)
+                np.maximum(curv, np.abs(q @ self._root), out=curv)
+        if record:
+            times.append(t[-1])
+            inputs.append(self.equivalent_input(q, v, u[-1]))
+        self.set_factors((1.0,))
+        return Swing(q, v, peak, curv, np.array(times) if record else None, np.array(inputs) if record else None)
+
+
+class Swing:
+    """What a move does to an ``Elastica``, per factor (rows): ``q``, ``v`` at the end (B x shapes),
+    ``peak_deflection`` (m, the tip from the platform), ``peak_root_curvature`` (1/m); when recorded,
+    ``times`` and ``inputs`` (steps x B x shapes, ``Elastica.equivalent_input``)."""
+
+    def __init__(self, q, v, peak, curvature, times=None, inputs=None):
+        self.q, self.v, self.peak_deflection, self.peak_root_curvature = q, v, peak, curvature
+        self.times, self.inputs = times, inputs

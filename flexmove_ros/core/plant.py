@@ -69,22 +69,23 @@ class SingleModePlant:
         return states, -(k * k * states[:, 0] + 2.0 * zeta * k * states[:, 1])
 
 
-LINEAR_BELOW = 2e-3  # m: a large-deflection mode swinging less than this is stepped as its linear limit
+LINEAR_BELOW = 2e-3  # m: a large-deflection beam whose mode 1 swings less than this is stepped as its linear limit
 SMALL_INPUT = 0.05  # m/s^2: ... while the base accelerates less than this
 
 
 class BeamPlant:
     """Several bending modes driven through the base, each ``y_i'' + 2 zeta w_i y_i' + w_i^2 y_i =
-    -g_i u`` (``beam.Mode``: frequency ``w_i``, tip participation ``g_i``), the first one optionally at
-    large deflection (``elastica.LargeDeflectionMode``, stepped by RK4 on the same first-order hold).
-    The tip's deflection relative to the base is the sum of the modes'; the accelerometer on it reads
-    its absolute acceleration ``u + sum y_i''``.  The same interface as ``SingleModePlant``; one mode
-    with ``g = 1`` and no large deflection is that plant exactly.  A step is plain Python on floats
-    (a few microseconds: the rig steps it at 1.5 kHz)."""
+    -g_i u`` (``beam.Mode``: frequency ``w_i``, tip participation ``g_i``), the first ones optionally at
+    large deflection (``elastica.Elastica``: its shapes stand for as many modes, stepped by RK4 on the
+    same first-order hold).  The tip's deflection relative to the base is the sum of the modes'; the
+    accelerometer on it reads its absolute acceleration ``u + sum y_i''``.  The same interface as
+    ``SingleModePlant``; one mode with ``g = 1`` and no large deflection is that plant exactly.  A linear
+    step is plain Python on floats (a few microseconds); an elastica's step some 250 us, taken only while
+    mode 1 swings more than LINEAR_BELOW or the base moves (below, its linear limit, exactly)."""
 
     def __init__(self, modes, damping_ratio: float = 0.0, large=None):
-        """``modes``: ``(frequency rad/s, tip participation)`` pairs, or ``beam.Mode``s; ``large``: a
-        ``LargeDeflectionMode`` standing for the first of them."""
+        """``modes``: ``(frequency rad/s, tip participation)`` pairs, or ``beam.Mode``s; ``large``: an
+        ``Elastica`` standing for the first ``large.shapes`` of them."""
         pairs = [
             (float(m.frequency), float(m.tip_participation)) if hasattr(m, "frequency") else (float(m[0]), float(m[1]))
             for m in modes
@@ -93,7 +94,10 @@ class BeamPlant:
             raise ValueError("a beam plant needs at least one mode")
         zeta = float(damping_ratio)
         self.large = large
-        linear = pairs[1:] if large is not None else pairs
+        shapes = 0 if large is None else large.shapes
+        if shapes > len(pairs):
+            raise ValueError(f"an elastica of {shapes} shapes stands for more modes than the {len(pairs)} given")
+        linear = pairs[shapes:]
         self._linear = [SingleModePlant(w, zeta) for w, _ in linear]
         self._gains = [g for _, g in linear]
         # y_i'' = -g_i u - (w_i^2 y_i + 2 zeta w_i y_i')
@@ -103,25 +107,35 @@ class BeamPlant:
         self.participations = np.array([g for _, g in pairs])
         self.natural_frequency, self.damping_ratio = pairs[0][0], zeta
         self._cache: dict = {}
-        # below LINEAR_BELOW of swing the large-deflection mode is stepped as its linear limit, exactly
-        self._mode1 = None if large is None else SingleModePlant(large.natural_frequency, zeta)
-        self._small = None if large is None else (LINEAR_BELOW**2, (LINEAR_BELOW * large.natural_frequency) ** 2)
+        self._small = None
+        if large is not None:
+            # below LINEAR_BELOW of mode 1's swing the elastica is stepped as its linear modes, exactly
+            self._ritz_linear = BeamPlant(list(zip(large.frequencies, large.participations)), zeta)
+            w1 = float(large.frequencies[0])
+            self._small = (LINEAR_BELOW**2, (LINEAR_BELOW * w1) ** 2)
         self.reset()
 
     def reset(self) -> None:
         self._y = [[0.0, 0.0] for _ in self._linear]  # (y, y') of each linear mode
-        self.q = self.qd = 0.0  # the large-deflection mode's deflection and rate
+        if self.large is not None:
+            self._ritz_linear.reset()
+            self.q = np.zeros((1, self.large.shapes))  # the elastica's coordinates and rates
+            self.qd = np.zeros((1, self.large.shapes))
         self._u = 0.0
 
     @property
     def modal(self) -> np.ndarray:
-        """(y, y') of each linear mode (rows)."""
-        return np.array(self._y, dtype=float).reshape(-1, 2)
+        """(y, y') of each mode (rows): the elastica's coordinates first."""
+        rows = [] if self.large is None else list(zip(self.q[0], self.qd[0]))
+        return np.array(rows + [tuple(y) for y in self._y], dtype=float).reshape(-1, 2)
 
     @property
     def state(self) -> np.ndarray:
         """``(x, x')``: the tip's deflection relative to the base and its rate, over every mode."""
-        return np.array([sum(y[0] for y in self._y) + self.q, sum(y[1] for y in self._y) + self.qd])
+        x, v = sum(y[0] for y in self._y), sum(y[1] for y in self._y)
+        if self.large is not None:
+            x, v = x + float(self.q.sum()), v + float(self.qd.sum())
+        return np.array([x, v])
 
     def _matrices(self, h: float) -> list:
         key = round(h * 1e12)
@@ -140,6 +154,10 @@ class BeamPlant:
             self._cache[key] = mats
         return mats
 
+    def _is_small(self, u0: float, u1: float) -> bool:
+        q, qd = float(self.q[0, 0]), float(self.qd[0, 0])
+        return q * q < self._small[0] and qd * qd < self._small[1] and abs(u0) + abs(u1) < SMALL_INPUT
+
     def step(self, u0: float, u1: float, h: float) -> None:
         """Advance by ``h`` s with the base acceleration going linearly from ``u0`` to ``u1`` (the
         state is ``state``; not returned, to keep a step cheap)."""
@@ -150,17 +168,16 @@ class BeamPlant:
             y[0] = p00 * x + p01 * v + a0 * u0 + b0 * slope
             y[1] = p10 * x + p11 * v + a1 * u0 + b1 * slope
         if self.large is not None:
-            q, qd = self.q, self.qd
-            if q * q < self._small[0] and qd * qd < self._small[1] and abs(u0) + abs(u1) < SMALL_INPUT:
-                # a swing of a few mm, freely or nearly (the rig at rest, or ringing down): the mode's
-                # nonlinear terms are (q / q_max)^2 ~ 1e-4 of it, and its linear step costs a seventh
-                p, a, b = self._mode1._step_matrices(h)
-                g = self.large.participation
-                self.q = p[0, 0] * q + p[0, 1] * qd + g * (a[0] * u0 + b[0] * slope)
-                self.qd = p[1, 0] * q + p[1, 1] * qd + g * (a[1] * u0 + b[1] * slope)
-                self.q, self.qd = float(self.q), float(self.qd)
+            if self._is_small(u0, u1):
+                # a swing of a few mm, freely or nearly (the rig at rest, or ringing down): the nonlinear
+                # terms are (q / q_max)^2 ~ 1e-4 of it, and the linear step costs a fiftieth
+                lin = self._ritz_linear
+                lin._y = [[float(a), float(b)] for a, b in zip(self.q[0], self.qd[0])]
+                lin.step(u0, u1, h)
+                self.q = np.array([[y[0] for y in lin._y]])
+                self.qd = np.array([[y[1] for y in lin._y]])
             else:
-                self.q, self.qd = self.large.step(q, qd, u0, u1, h)
+                self.q, self.qd = self.large.step(self.q, self.qd, u0, u1, h)
         self._u = u1
 
     def tip_acceleration(self, state=None) -> float:
@@ -169,12 +186,12 @@ class BeamPlant:
         for (w2, c), y in zip(self._read, self._y):
             acc -= w2 * y[0] + c * y[1]
         if self.large is not None:
-            q, qd, u = self.q, self.qd, self._u
-            if q * q < self._small[0] and qd * qd < self._small[1] and abs(u) < SMALL_INPUT:
-                w = self.large.natural_frequency
-                acc -= self.large.participation * u + w * w * q + 2.0 * self.damping_ratio * w * qd
+            if self._is_small(self._u, 0.0):
+                lin = self._ritz_linear
+                for (w2, c), g, q, qd in zip(lin._read, lin._gains, self.q[0], self.qd[0]):
+                    acc -= g * self._u + w2 * q + c * qd
             else:
-                acc += self.large.accel(q, qd, u)
+                acc += float(self.large.accel(self.q, self.qd, self._u).sum())
         return float(acc)
 
     def simulate(self, u, h: float):

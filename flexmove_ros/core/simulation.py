@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .beam import CantileverBeam
-from .elastica import LargeDeflectionMode
+from .elastica import MAX_SHAPES, Elastica
 from .lookahead import held_setpoints, pad
 from .orthoglide import Orthoglide
 from .plant import BeamPlant, SingleModePlant
@@ -58,7 +58,7 @@ class RigConfig:
     feed_forward: bool = False  # the setpoints' velocities and accelerations feed the loops too
     # the beam on the rig: None, the single linear mode of natural_frequency with a tip participation of
     # 1; otherwise its first ``modes`` bending modes (natural_frequency is then the beam's own), the first
-    # at large deflection when ``large_deflection``
+    # three of them at large deflection (``elastica.Elastica``) when ``large_deflection``
     beam: CantileverBeam | None = None
     modes: int = 3
     large_deflection: bool = True
@@ -68,7 +68,7 @@ class RigConfig:
         if self.beam is None:
             return SingleModePlant(self.natural_frequency, self.damping_ratio)
         modes = self.beam.modes(self.modes)
-        large = LargeDeflectionMode(self.beam, modes[0], self.damping_ratio) if self.large_deflection else None
+        large = Elastica(self.beam, min(self.modes, MAX_SHAPES), self.damping_ratio) if self.large_deflection else None
         return BeamPlant(modes, self.damping_ratio, large)
 
     def describe(self) -> str:
@@ -79,7 +79,7 @@ class RigConfig:
         return (
             f"k = {self.natural_frequency:.5g} rad/s, zeta = {self.damping_ratio:g}, the beam's {self.modes} "
             f"mode{'s' if self.modes > 1 else ''} ({freqs} rad/s)"
-            + (", the first at large deflection" if self.large_deflection else "")
+            + (f", the first {min(self.modes, MAX_SHAPES)} at large deflection" if self.large_deflection else "")
         )
 
 

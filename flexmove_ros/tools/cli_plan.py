@@ -99,7 +99,7 @@ def _add_limit_and_beam_args(p) -> None:
         default=0,
         metavar="N",
         help="plan for, and report on, the first N modes of the paper's steel beam with --tip-mass (mode 1's "
-        "participation, the modes below --bound-below-hz bounded, mode 1 at large deflection); "
+        "participation, the modes below --bound-below-hz bounded, the first three at large deflection); "
         "0 (default): one linear mode of participation 1",
     )
     p.add_argument(
@@ -235,7 +235,7 @@ def _write_sine_files(args, traj, true_k) -> None:
 
 
 def _print_beam(traj, line, beam, args) -> None:
-    """The beam's block: each mode's residual, mode 1 at large deflection, the swing and the root stress."""
+    """The beam's block: each mode's residual, linear and at large deflection, the swing and the root stress."""
     from ..core.beam_residuals import beam_residuals
 
     true_k = args.true_frequency or args.frequency
@@ -257,8 +257,8 @@ def _print_beam(traj, line, beam, args) -> None:
             f"  mode {i + 1}           {w:.5g} rad/s ({w / (2 * math.pi):.4g} Hz), participation {g:+.4f}: residual "
             f"{x * 1e3:.4g} mm, {a:.4g} m/s^2"
         )
-    if not math.isnan(r.large_residual):
-        print(f"  mode 1, large deflection  residual {r.large_residual * 1e3:.4g} mm")
+    for i, (x, a) in enumerate(zip(r.large_residuals, r.large_accelerations)):
+        print(f"  mode {i + 1}, large deflection  residual {x * 1e3:.4g} mm, {a:.4g} m/s^2")
     print(
         f"  peak tip swing   {r.peak_deflection * 1e3:.4g} mm from the platform ({r.peak_deflection / beam.length:.0%} "
         f"of the beam's length)"

@@ -94,8 +94,9 @@ def physics_mm(
     """The residual the object is left with by the paper's profile planned for k_plan with ``periods``,
     as the monitor measures it: half the peak-to-peak of the free swing over ``window_periods`` periods
     of k_plan after the move's end (no servo, no noise).  ``beam`` None: the damped single mode
-    (k_plant, damping), in closed form; a beam: its mode 1 at large deflection (what the monitor reads
-    of the beam rig: mode 1 alone), integrated by RK4 at 20 kHz."""
+    (k_plant, damping), in closed form; a beam: its mode 1 at the move's end on the large-deflection
+    beam (``elastica.Elastica``, what the monitor reads of the beam rig: mode 1 alone), then its free
+    swing (a few mm: linear)."""
     import numpy as np
 
     from ..core.profiles import SineProfile
@@ -105,17 +106,14 @@ def physics_mm(
     t = np.linspace(0.0, profile.duration, 20001)
     tau = np.linspace(0.0, window_periods * 2 * math.pi / k_plan, 20001)
     if beam is not None:
-        from ..core.elastica import LargeDeflectionMode
+        from ..core.elastica import Elastica
 
-        mode = LargeDeflectionMode(beam, damping_ratio=damping)
-        q, v, _ = mode.simulate_end(profile.sample(t)[2], t)
-        xs = [q]
-        h = tau[1] - tau[0]
-        for _ in range(tau.size - 1):
-            q, v = mode.step(q, v, 0.0, 0.0, h)
-            xs.append(q)
-        return 0.5 * (max(xs) - min(xs)) * 1e3
-    x0, v0 = end_state(profile.sample(t)[2], t, k_plant, damping)
+        model = Elastica(beam, 3, damping)
+        coarse = np.linspace(0.0, profile.duration, math.ceil(profile.duration / 1e-3) + 1)
+        swing = model.simulate(profile.sample(coarse)[2], coarse)
+        x0, v0, k_plant = float(swing.q[0, 0]), float(swing.v[0, 0]), model.natural_frequency
+    else:
+        x0, v0 = end_state(profile.sample(t)[2], t, k_plant, damping)
     wd = k_plant * math.sqrt(1.0 - damping**2)  # the free swing from (x0, v0), in closed form
     x = np.exp(-damping * k_plant * tau) * (
         x0 * np.cos(wd * tau) + (v0 + damping * k_plant * x0) / wd * np.sin(wd * tau)
@@ -282,7 +280,7 @@ class _Session:
         self.echo(
             f"flexmove demo: {len(self.cases)} moves of {s.distance:g} m, masses "
             f"{', '.join(f'{m:g}' for m in s.masses)} kg, k error {s.k_error:+.1%}, plant damping {s.damping:g}, "
-            + ("the beam's 3 modes, mode 1 at large deflection" if s.rig_model == "beam" else "one linear mode")
+            + ("the beam's 3 modes at large deflection" if s.rig_model == "beam" else "one linear mode")
             + f"; session in {self.out}"
         )
         spin_until(
@@ -313,7 +311,7 @@ class _Session:
             self.client.set_params("planner", auto_tune=True, damping_ratio=0.0)
 
     def _configure(self, case_of, k_plan: float, first_of_mass: bool) -> None:
-        """The rig at rest with this tip mass's beam (its modes, the first at large deflection) or its k as
+        """The rig at rest with this tip mass's beam (its modes at large deflection) or its k as
         one linear mode, the monitor's window, and the planner's profile for the case."""
         s, set_params = self.s, self.client.set_params
         m, k_plant, _, case, periods, _ = case_of
