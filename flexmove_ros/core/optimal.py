@@ -25,14 +25,18 @@ fails the tolerance given to the solver is tightened and the search repeated.
 On a real beam (``Flexibility``, ``beam_flexibility``) the same program also takes mode 1's tip
 participation (its rows scaled by it), bounds each higher mode below the monitor's filter over
 ``frequency (1 +- HIGHER_BAND)`` (rows of its residual acceleration, read as mode 1 would be), and is
-corrected for large deflection: the move found is simulated on ``elastica.LargeDeflectionMode`` at the
-program's frequencies and the end state it leaves beyond the linear mode is fed back as a shift of the
-end state (``extra``), until the large-deflection residual over the band, verified on the sampled
-move, is within LARGE_MARGIN of the tolerance (``verify``).
+corrected for large deflection: the move found is simulated on the beam's ``elastica.Elastica`` (its
+first three shapes) at the program's frequencies, and what it adds to the end states beyond the linear
+modes is fed back (``Correction``): first as a fixed shift, to find the duration it needs, then to first
+order in the knots (a Newton step within a trust region, the derivatives from a batch of simulations
+with each knot pushed), until the large-deflection residuals over the band, verified on the sampled
+move, are within LARGE_MARGIN of the tolerance (``verify``).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -80,7 +84,7 @@ HIGHER_MARGIN = 0.95  # of a higher mode's bound the program keeps to: between i
 HIGHER_DENSITY = 12  # grid points of a higher mode's band per 2 pi / T (its residual's period in frequency)
 LARGE_MARGIN = 0.95  # of the tolerance a move may leave on the large-deflection model: on the paper's moves it is
 # within 0.1 mm of an 8-link nonlinear chain (test_optimal_beam)
-LARGE_ATTEMPTS = 14  # plans corrected for large deflection by what the last one left
+LARGE_ATTEMPTS = 32  # Newton steps (or stretches) of a plan corrected for large deflection
 
 
 @dataclass(frozen=True)
@@ -89,8 +93,9 @@ class Flexibility:
     of participation 1).  ``participation``: mode 1's tip participation; ``higher``: ``(frequency rad/s,
     tip participation)`` of the higher modes whose residual is bounded (those the monitor's filter lets
     through), each over ``frequency (1 +- higher_band)``, so that what it leaves reads as at most the
-    tolerance of mode 1 (``HIGHER_FLOOR`` at the least); ``large``: an ``elastica.LargeDeflectionMode``
-    of mode 1, on which the move is corrected and verified."""
+    tolerance of mode 1 (``HIGHER_FLOOR`` at the least); ``large``: an ``elastica.Elastica`` of the beam
+    (its first shapes at large deflection, the first mode's k the plan's), on which the move is corrected
+    and verified."""
 
     participation: float = 1.0
     higher: tuple = ()
@@ -99,7 +104,7 @@ class Flexibility:
 
 
 RIGID_MODE = Flexibility()
-LARGE_SOLVE_S = 12.0  # s: a plan's search on a beam (higher modes, a large-deflection correction) ends beyond this
+LARGE_SOLVE_S = 60.0  # s: a plan's search on a beam (higher modes, a large-deflection correction) ends beyond this
 
 
 def beam_flexibility(
@@ -107,18 +112,88 @@ def beam_flexibility(
 ) -> Flexibility:
     """What a plan knows of ``beam`` (``core.beam.CantileverBeam``): its first ``modes`` modes (0: none,
     ``RIGID_MODE``), mode 1's participation, the higher modes below ``bound_below`` (rad/s) bounded, and
-    mode 1 at large deflection (``elastica``) scaled to ``natural_frequency`` (the plan's k, which may be
-    calibrated rather than the beam model's)."""
+    its first ``modes`` shapes at large deflection (``elastica.Elastica``) scaled to ``natural_frequency``
+    (the plan's k, which may be calibrated rather than the beam model's)."""
     if modes <= 0:
         return RIGID_MODE
-    from .elastica import LargeDeflectionMode
+    from .elastica import MAX_SHAPES, Elastica
 
     found = beam.modes(int(modes))
+    scale = natural_frequency / found[0].frequency
     higher = tuple((m.frequency, m.tip_participation) for m in found[1:] if m.frequency < bound_below)
     large = None
     if large_deflection:
-        large = LargeDeflectionMode(beam, found[0], damping_ratio).scaled(natural_frequency / found[0].frequency)
+        large = Elastica(beam, min(int(modes), MAX_SHAPES), damping_ratio).scaled(scale)
     return Flexibility(found[0].tip_participation, higher, large=large)
+
+
+@dataclass(frozen=True)
+class Correction:
+    """What large deflection adds to a move's end state beyond the linear modes, from the move on
+    ``knots`` (None: the move is not known knot by knot).  ``mode1``: the Duhamel term over
+    ``lp_frequencies`` (complex, ``end_shift``'s form); ``times`` and ``inputs`` (steps x rows x higher
+    modes): the higher modes' equivalent inputs (``elastica.Elastica.equivalent_input``) on the beam with
+    its frequencies ``factors`` (rows) times the nominal, a higher mode at a frequency read from the row
+    nearest its own factor.
+    With ``mode1_jac`` (complex, a knot each) and ``inputs_jac`` (steps x higher modes x knots), how
+    they change with each knot's acceleration beyond the linear modes: the linear program then takes the
+    move's large deflection to first order (a Newton step) rather than as a fixed shift."""
+
+    mode1: np.ndarray
+    times: np.ndarray | None = None
+    inputs: np.ndarray | None = None
+    knots: np.ndarray | None = None
+    mode1_jac: np.ndarray | None = None
+    inputs_jac: np.ndarray | None = None
+    factors: np.ndarray | None = None
+
+    def _has(self, index: int) -> bool:
+        return self.inputs is not None and index < self.inputs.shape[2]
+
+    def _linear_in(self, n: int) -> bool:
+        return self.knots is not None and self.mode1_jac is not None and self.knots.size == n + 1
+
+    def higher(self, index: int, frequencies, damping_ratio: float, nominal: float, end: float | None = None):
+        """The Duhamel term (complex, per frequency) higher mode ``index`` (0: mode 2, at ``nominal`` rad/s
+        on the nominal beam) is shifted by at ``end`` (s; None: the recorded move's end), swinging freely
+        after the recorded end."""
+        k = np.asarray(frequencies, dtype=float)
+        if not self._has(index):
+            return np.zeros(k.size, dtype=complex)
+        rows = self._rows(k, nominal)
+        z = np.zeros(k.size, dtype=complex)
+        for row in np.unique(rows):
+            at = rows == row
+            x, v = residual._end_states(self.inputs[:, row, index], self.times, k[at], damping_ratio)
+            z[at] = end_shift((x, v), k[at], damping_ratio)
+        if end is None or end == self.times[-1]:
+            return z
+        lam = -damping_ratio * k + 1j * k * math.sqrt(1.0 - damping_ratio**2)
+        return z * np.exp(lam * (end - self.times[-1]))
+
+    def _rows(self, frequencies: np.ndarray, nominal: float) -> np.ndarray:
+        """The row whose factor is nearest each of a higher mode's ``frequencies`` over its ``nominal``."""
+        return np.argmin(np.abs(frequencies[:, None] / nominal - np.asarray(self.factors)[None, :]), axis=1)
+
+    def lp_mode1(self, n: int) -> tuple:
+        """``(weights, shift)`` of mode 1 for a program on ``n`` knot intervals: the Duhamel term large
+        deflection adds is ``weights . u + shift`` (weights None: a fixed shift)."""
+        if not self._linear_in(n):
+            return None, self.mode1
+        return self.mode1_jac, self.mode1 - self.mode1_jac @ self.knots
+
+    def lp_higher(self, index: int, n: int, h: float, frequencies, damping_ratio: float, nominal: float) -> tuple:
+        """``(weights, shift)`` of higher mode ``index`` over ``frequencies`` at the end of a move of ``n h``
+        s, as ``lp_mode1``: the recorded inputs as they were, swinging freely after their end (a fixed
+        shift for a move of another length), the derivatives the nominal beam's (evenly spaced steps)."""
+        if not self._has(index):
+            return None, np.zeros(np.size(frequencies), dtype=complex)
+        shift = self.higher(index, frequencies, damping_ratio, nominal, end=float(self.times[0] + n * h))
+        if not self._linear_in(n):
+            return None, shift
+        steps = self.times.size - 1
+        jac = residual_weights(steps, n * h / steps, frequencies, damping_ratio) @ self.inputs_jac[:, index, :]
+        return jac, shift - jac @ self.knots
 
 
 class KnotProfile:
@@ -195,13 +270,18 @@ def _least_residual(
     reverse: bool = False,
     flex: Flexibility = RIGID_MODE,
     extra=None,
+    trust: float | None = None,
+    within: float | None = None,
 ):
     """``(r, h, u)``: of the moves of ``duration`` within the limits, one whose largest residual
     over the band's grid (in the polygon's measure) is least, ``r`` (m); None if none is within the
     limits at all.  ``knots``: how many intervals (default: ``knot_s`` apart at most); ``initial``:
     the object's relative state ``(x, v)`` at the start (None: at rest); ``reverse``: the move may go
-    back along the line (a motion that returns where it started); ``extra``: a Duhamel term (complex,
-    over ``lp_frequencies``) the end state is shifted by, what large deflection adds.
+    back along the line (a motion that returns where it started); ``extra``: a ``Correction``, what large
+    deflection adds to the end state; ``trust``: with a ``Correction`` taken to first order, how far (m/s^2)
+    a knot's acceleration may move from its move's; ``within``: with such a ``Correction``, the move
+    nearest its own (least sum of the knots' changes) whose residual is within this (m), rather than the
+    least residual (None when there is none).
 
     Variables: the knot accelerations ``u``, velocities ``v`` (2 (n+1)) and ``r``, the velocities
     linked by the exact trapezoid ``v_{i+1} = v_i + h (u_i + u_{i+1}) / 2``, so that every constraint
@@ -248,15 +328,17 @@ def _least_residual(
     c = residual_weights(n, h, freqs, spec.damping_ratio)
     wd = freqs * math.sqrt(1.0 - spec.damping_ratio**2)
     theta = 2 * math.pi * np.arange(POLYGON) / POLYGON
-    # Re(e^{-i th} z(k)) / wd(k) <= r cos(pi / P): the residual (|z| / wd) within r at each k
-    poly = np.vstack([np.real(np.exp(-1j * th) * c) * (flex.participation / wd[:, None]) for th in theta])
-    hi_rows = _higher_rows(n, h, spec, flex, theta)
+    c = flex.participation * c
     z0 = np.zeros(freqs.size) if initial is None else residual.free_swing(initial, n * h, freqs, spec.damping_ratio)
     if extra is not None:
-        z0 = z0 + extra
+        jac, add = extra.lp_mode1(n)
+        c, z0 = (c if jac is None else c + jac[None, :]), z0 + add
+    # Re(e^{-i th} z(k)) / wd(k) <= r cos(pi / P): the residual (|z| / wd) within r at each k
+    poly = np.vstack([np.real(np.exp(-1j * th) * c) / wd[:, None] for th in theta])
+    hi_rows = _higher_rows(n, h, spec, flex, theta, extra)
     shift = np.concatenate([np.real(np.exp(-1j * th) * z0) / wd for th in theta])  # moved to the right side
-    if hi_rows is not None:  # the higher modes start at rest
-        poly, shift = np.vstack([poly, hi_rows]), np.concatenate([shift, np.zeros(hi_rows.shape[0])])
+    if hi_rows is not None:  # the higher modes start at rest, shifted by what large deflection adds
+        poly, shift = np.vstack([poly, hi_rows[0]]), np.concatenate([shift, hi_rows[1]])
     scale = 1.0 / (max(length, 1e-3) * duration)  # rows of order 1
     blocks.append(
         [
@@ -276,16 +358,29 @@ def _least_residual(
     else:
         bounds[m + 1 : 2 * m - 1, 0] = bulge
         bounds[1, 0], bounds[n - 1, 1] = 0.0, 0.0
+    if trust is not None and extra is not None and extra._linear_in(n):  # a Newton step's trust region
+        bounds[:m, 0] = np.maximum(bounds[:m, 0], np.minimum(extra.knots - trust, bounds[:m, 1]))
+        bounds[:m, 1] = np.minimum(bounds[:m, 1], np.maximum(extra.knots + trust, bounds[:m, 0]))
     bounds[0] = bounds[n] = 0.0  # u at rest at both ends
     bounds[m] = bounds[2 * m - 1] = 0.0  # v at rest at both ends
     cost = np.zeros(2 * m + 1)
     cost[-1] = 1.0
+    b_ub = np.concatenate(rhs)
+    if within is not None and extra is not None and extra._linear_in(n):
+        # the least change: d_i >= |u_i - u0_i|, sum d least, r <= within
+        eye_m, zeros_m = eye(m), csr_matrix((m, m + 1))
+        a_ub = bmat([[a_ub, None], [bmat([[eye_m, zeros_m]]), -eye_m], [bmat([[-eye_m, zeros_m]]), -eye_m]]).tocsr()
+        b_ub = np.concatenate([b_ub, extra.knots, -extra.knots])
+        a_eq = bmat([[a_eq, csr_matrix((a_eq.shape[0], m))]]).tocsr()
+        bounds = np.vstack([bounds, np.tile([0.0, np.inf], (m, 1))])
+        bounds[2 * m, 1] = within
+        cost = np.r_[np.zeros(2 * m + 1), np.ones(m)]
     # dual simplex without presolve: on these small banded problems presolve saves nothing (about 10 %
     # faster without it)
     res = linprog(
         cost,
         A_ub=a_ub,
-        b_ub=np.concatenate(rhs),
+        b_ub=b_ub,
         A_eq=a_eq,
         b_eq=b_eq,
         bounds=bounds,
@@ -296,7 +391,7 @@ def _least_residual(
         return None
     u = res.x[:m].copy()
     u[0] = u[-1] = 0.0
-    return float(res.x[-1]), h, u
+    return float(res.x[2 * m]), h, u
 
 
 def lp_frequencies(spec: Robustness) -> np.ndarray:
@@ -326,29 +421,44 @@ def higher_grid(frequency: float, band: float, duration: float, density: float =
     )
 
 
-def _higher_rows(n: int, h: float, spec: Robustness, flex: Flexibility, theta) -> np.ndarray | None:
-    """Polygon rows bounding each higher mode's residual acceleration ``|g| w^2 |z| / wd`` by what the
-    residual ``r`` of mode 1 reads (``r k^2``), scaled by ``spec.allowed / _higher_allowed``."""
+def _higher_rows(n: int, h: float, spec: Robustness, flex: Flexibility, theta, extra=None) -> tuple | None:
+    """``(rows, shift)``: polygon rows bounding each higher mode's residual acceleration
+    ``|g z + z_e| w^2 / wd`` by what the residual ``r`` of mode 1 reads (``r k^2``), scaled by
+    ``spec.allowed / _higher_allowed``; ``z_e`` what large deflection adds (``extra``, a ``Correction``),
+    moved to the right side as ``shift``."""
     if not flex.higher:
         return None
     k = spec.natural_frequency
-    rows = []
-    for w, g in flex.higher:
+    rows, shift = [], []
+    for index, (w, g) in enumerate(flex.higher):
         grid = higher_grid(w, flex.higher_band, n * h)
         c = residual_weights(n, h, grid, spec.damping_ratio)
         wd = grid * math.sqrt(1.0 - spec.damping_ratio**2)
-        weight = (abs(g) * grid**2 / (wd * k * k) * spec.allowed / _higher_allowed(spec) / HIGHER_MARGIN)[:, None]
-        rows.extend(np.real(np.exp(-1j * th) * c) * weight for th in theta)
-    return np.vstack(rows)
+        weight = abs(g) * grid**2 / (wd * k * k) * spec.allowed / _higher_allowed(spec) / HIGHER_MARGIN
+        ze = np.zeros(grid.size)
+        if extra is not None:
+            jac, ze = extra.lp_higher(index, n, h, grid, spec.damping_ratio, w)
+            c, ze = (c if jac is None else c + jac / g), ze / g
+        rows.extend(np.real(np.exp(-1j * th) * c) * weight[:, None] for th in theta)
+        shift.extend(np.real(np.exp(-1j * th) * ze) * weight for th in theta)
+    return np.vstack(rows), np.concatenate(shift)
 
 
-def higher_residuals(accel, t, flex: Flexibility, damping_ratio: float, density: float = 4 * HIGHER_DENSITY) -> list:
+def higher_residuals(
+    accel, t, flex: Flexibility, damping_ratio: float, density: float = 4 * HIGHER_DENSITY, correction=None
+) -> list:
     """The largest residual acceleration (m/s^2) each higher mode of ``flex`` is left with over its band
-    by the sampled base acceleration (exact, on a grid ``density`` per 2 pi / duration)."""
+    by the sampled base acceleration (exact, on a grid ``density`` per 2 pi / duration), with what large
+    deflection adds (``correction``, a ``Correction``; None: nothing)."""
     out = []
-    for w, g in flex.higher:
+    for index, (w, g) in enumerate(flex.higher):
         grid = higher_grid(w, flex.higher_band, float(t[-1] - t[0]), density)
-        out.append(float(np.max(abs(g) * grid**2 * residual.band_residual(accel, t, grid, damping_ratio))))
+        wd = grid * math.sqrt(1.0 - damping_ratio**2)
+        x, v = residual._end_states(np.asarray(accel, dtype=float), np.asarray(t, dtype=float), grid, damping_ratio)
+        z = g * end_shift((x, v), grid, damping_ratio)
+        if correction is not None:
+            z = z + correction.higher(index, grid, damping_ratio, w, float(t[-1]))
+        out.append(float(np.max(grid**2 * np.abs(z) / wd)))
     return out
 
 
@@ -364,21 +474,29 @@ def mode1_residuals(accel, t, frequencies, damping_ratio: float, participation: 
     return np.array([residual.free_amplitude(a, b, k, damping_ratio) for a, b, k in zip(x, v, freqs)])
 
 
-def large_residuals(accel, t, flex: Flexibility, frequencies, initial=None, substeps: int = 1) -> tuple:
-    """``(residual m at each of frequencies, peak |q| m)`` of mode 1 at large deflection, the beam's
-    model scaled to each frequency (its ``natural_frequency`` the nominal); ``substeps``: as
-    ``LargeDeflectionMode.simulate_end``."""
+def large_residuals(accel, t, flex: Flexibility, frequencies, initial=None) -> tuple:
+    """``(residual m of mode 1 at each of frequencies, the elastica.Swing)`` at large deflection, the
+    beam's model scaled to each frequency (its ``natural_frequency`` the nominal), the equivalent inputs
+    recorded."""
     large = flex.large
-    out, peak = [], 0.0
-    for k in np.asarray(frequencies, dtype=float):
-        model = large.scaled(k / large.natural_frequency)
-        q, v, p = model.simulate_end(accel, t, initial, substeps)
-        out.append(residual.free_amplitude(q, v, k, large.damping_ratio))
-        peak = max(peak, p)
-    return np.array(out), peak
+    k = np.asarray(frequencies, dtype=float)
+    swing = large.simulate(accel, t, initial, factors=k / large.natural_frequency, record=True)
+    wd = k * math.sqrt(1.0 - large.damping_ratio**2)
+    x, v = swing.q[:, 0], swing.v[:, 0]
+    return np.hypot(x, (v + large.damping_ratio * k * x) / wd), swing
 
 
-KNOT_SUBSTEPS = 4  # RK4 steps per knot interval when a move's large deflection is simulated on its knots
+def _band_correction(swing, frequencies, natural_frequency: float, mode1=None) -> Correction:
+    """A ``Correction`` of the ``swing`` whose first rows are the beam at each of ``frequencies`` for
+    mode 1: the higher modes' inputs those of the row nearest the nominal (the program's derivatives
+    are the nominal beam's, and a correction from another row's inputs would not be consistent with
+    them: across the band the higher modes' bound is the nominal beam's)."""
+    frequencies = np.asarray(frequencies, dtype=float)
+    mode1 = np.zeros(frequencies.size, dtype=complex) if mode1 is None else mode1
+    if swing.inputs is None or swing.inputs.shape[2] < 2:
+        return Correction(mode1)
+    row = int(np.argmin(np.abs(frequencies - natural_frequency)))
+    return Correction(mode1, swing.times, swing.inputs[:, row : row + 1, 1:], factors=np.ones(1))
 
 
 def shortest_robust_move(
@@ -621,7 +739,7 @@ def _check_swing(found: dict, flex: Flexibility, max_deflection: float, max_stre
     if flex.large is None:
         return
     peak = found["peak_deflection"]
-    stress = float(root_stress(flex.large.beam, flex.large.root_curvature(peak)))
+    stress = float(root_stress(flex.large.beam, found["peak_root_curvature"]))
     found["peak_root_stress"] = stress
     if peak > max_deflection:
         raise PlanningError(
@@ -729,7 +847,7 @@ def search_and_verify(
     for _ in range(ATTEMPTS):
         profile = search(allowed)
         traj, found, knots = judge(profile, flex.large is not None)
-        linear = max(found["linear"], found["higher_equivalent"])
+        linear = max(found["linear"], found["linear_higher_equivalent"])
         if linear <= spec.allowed:
             break
         allowed *= 0.97 * spec.allowed / linear
@@ -737,53 +855,72 @@ def search_and_verify(
         _refuse(found, spec, flex, ATTEMPTS)
     if flex.large is None:
         return traj
-    extra, duration, knot_count = None, profile.duration, profile.knots.size - 1
     lp_freqs = lp_frequencies(spec)
-    wd = lp_freqs * math.sqrt(1 - spec.damping_ratio**2)
-    for attempt in range(LARGE_ATTEMPTS):
+    # first, the duration mode 1's correction needs, taken as a fixed shift of its end state (a higher
+    # mode's, fixed, would mislead: at large deflection the base pushes it many times harder than its
+    # participation says, which only the derivatives below know)
+    extra = Correction(_large_excess(*knots, spec, flex, lp_freqs, initial, found).mode1)
+    profile = search(allowed, extra, profile.duration)
+    duration, knot_count = profile.duration, profile.knots.size - 1
+    traj, found, knots = judge(profile, True)
+    best, target, trust, stalled = (traj, found, knots, profile), STEP_TARGET, TRUST_START, False
+    # then Newton steps at that knot count, each within a trust region around the best move so far
+    for _ in range(LARGE_ATTEMPTS):
+        traj, found, knots, profile = best
         if found["worst"] <= spec.allowed:
-            traj, found, _ = judge(profile, False)
-            if found["worst"] <= spec.allowed:
+            traj, sampled, _ = judge(profile, False)
+            if sampled["worst"] <= spec.allowed:
                 return traj
-        new = _large_excess(*knots, spec, flex, lp_freqs, initial)
-        moved = math.inf if extra is None else float(np.max(np.abs(new - extra) / wd))
-        extra = new
-        if moved < 0.1 * spec.allowed:  # the correction has settled, a hair above: the program a hair tighter
-            allowed *= 0.97 * spec.allowed / found["worst"]
-        if attempt == 0:
-            profile = search(allowed, extra, duration)
-            duration, knot_count = profile.duration, profile.knots.size - 1
-        else:
-            profile = None
-            while profile is None:
-                if time.thread_time() > deadline:
-                    raise PlanningError(
-                        f"optimal: no move corrected for large deflection within {max_solve_s:g} s "
-                        "of search (CPU time of the planning thread)"
-                    )
-                got = _least_residual(
-                    length,
-                    duration,
-                    *limits_args,
-                    actuator=actuator,
-                    spec=spec,
-                    knot_s=KNOT_S,
-                    knots=knot_count,
-                    initial=initial,
-                    reverse=reverse,
-                    flex=flex,
-                    extra=extra,
+            allowed *= 0.97 * spec.allowed / sampled["worst"]  # the samples a hair above the knots: tighter
+        if time.thread_time() > deadline:
+            raise PlanningError(
+                f"optimal: no move corrected for large deflection within {max_solve_s:g} s "
+                "of search (CPU time of the planning thread)"
+            )
+        extra = _large_excess(*knots, spec, flex, lp_freqs, initial, found, jacobian=True)
+        lp = functools.partial(
+            _least_residual,
+            length,
+            duration,
+            *limits_args,
+            actuator=actuator,
+            spec=spec,
+            knot_s=KNOT_S,
+            knots=knot_count,
+            initial=initial,
+            reverse=reverse,
+            flex=flex,
+            extra=extra,
+        )
+        # the move of this duration with the least residual, large deflection to first order: beyond the
+        # tolerance (or stalled), the move is too short (stretched a little, and the derivatives taken
+        # again there); otherwise the move nearest the last one that is within the target (a small step,
+        # where the first order holds), or the best within the trust region
+        near = found["worst"] < NEAR * spec.allowed  # where the first order can tell what a duration allows
+        got = lp() if near else None
+        if stalled or (near and (got is None or got[0] > spec.allowed)):
+            if duration * 1.003 > max_duration:
+                raise PlanningError(
+                    f"optimal: no move within max_duration {max_duration:g} s is corrected for large deflection"
                 )
-                if got is not None and got[0] <= allowed:
-                    profile = _knot_profile(got[1], got[2], length)
-                elif duration * 1.003 > max_duration:
-                    raise PlanningError(
-                        f"optimal: no move within max_duration {max_duration:g} s is corrected for large deflection"
-                    )
-                else:
-                    duration *= 1.003  # too short for this correction: a little longer
-        traj, found, knots = judge(profile, True)
-    _refuse(found, spec, flex, ATTEMPTS + LARGE_ATTEMPTS)
+            duration *= 1.003
+            stretched = _knot_profile(duration / knot_count, profile.knots, length)
+            best, trust, stalled = (*judge(stretched, True), stretched), TRUST_START, False
+            continue
+        aim = target * allowed
+        got = (lp(within=aim, trust=trust) if near else None) or lp(trust=trust) or lp(within=aim) or got or lp()
+        if got is None:
+            _refuse(found, spec, flex, ATTEMPTS + LARGE_ATTEMPTS)
+        step = _knot_profile(got[1], got[2], length)
+        judged = judge(step, True)
+        # a step that did not help much, from a program that did not expect it to reach the tolerance
+        # either: this duration is too short for the steps the first order holds for
+        stalled = judged[1]["worst"] >= 0.95 * best[1]["worst"] and got[0] > spec.allowed
+        if judged[1]["worst"] < best[1]["worst"]:
+            best, trust = (*judged, step), min(2.0 * trust, TRUST_MAX)
+        else:
+            trust *= 0.5  # the first order did not hold that far
+    _refuse(best[1], spec, flex, ATTEMPTS + LARGE_ATTEMPTS)
 
 
 def _refuse(found, spec, flex, tries):
@@ -803,21 +940,61 @@ def _refuse(found, spec, flex, tries):
     )
 
 
-def _large_excess(u, t, spec, flex, frequencies, initial) -> np.ndarray:
-    """The Duhamel term of the end state mode 1 reaches at large deflection minus the linear mode's
-    (the move's swing times the participation and the free swing of ``initial``), per frequency."""
+STEP_TARGET = 0.8  # of the tolerance a Newton step aims the first-order residual at
+NEAR = 3.0  # times the tolerance within which a move is stretched when the first order says it is too short
+TRUST_START = 0.25  # m/s^2: a Newton step moves no knot's acceleration further at first ...
+TRUST_MAX = 1.0  # ... nor ever further than this (it doubles after a step that helped, halves after one that did not)
+JACOBIAN_STEP = 0.05  # m/s^2 a knot's acceleration is moved by to see what large deflection makes of it
+
+
+def _large_excess(u, t, spec, flex, frequencies, initial, found=None, jacobian: bool = False) -> Correction:
+    """What large deflection adds (``Correction``) to the move on the knots ``u(t)``: the Duhamel term
+    of the end state mode 1 reaches at large deflection minus the linear mode's (the move's swing times
+    the participation and the free swing of ``initial``), per frequency, and the higher modes'
+    equivalent inputs.  ``found``: a ``verify`` of the same knots, whose simulation is used when its
+    band is ``frequencies``.  ``jacobian``: also how both change with each knot (one more row of the
+    batched simulation per interior knot, at the nominal k)."""
     z = spec.damping_ratio
+    frequencies = np.asarray(frequencies, dtype=float)
+    k = spec.natural_frequency
     x, v = residual._end_states(u, t, frequencies, z)
     x, v = flex.participation * x, flex.participation * v
     if initial is not None:
         fx, fv = residual.free_state(initial, float(t[-1] - t[0]), frequencies, z)
         x, v = x + fx, v + fv
-    ends = [
-        flex.large.scaled(k / flex.large.natural_frequency).simulate_end(u, t, initial, KNOT_SUBSTEPS)[:2]
-        for k in frequencies
-    ]
-    q, qv = np.array([e[0] for e in ends]), np.array([e[1] for e in ends])
-    return end_shift((q - x, qv - v), frequencies, z)
+    band, swing = (None, None) if found is None else found["_swing"]
+    reuse = swing is not None and band.shape == frequencies.shape and np.allclose(band, frequencies, rtol=1e-12)
+    if jacobian:
+        n = u.size - 1
+        nominal = int(np.argmin(np.abs(frequencies - k)))
+        pushed = np.repeat(np.asarray(u, dtype=float)[:, None], n - 1, axis=1)
+        pushed[np.arange(1, n), np.arange(n - 1)] += JACOBIAN_STEP
+        columns = np.hstack([np.repeat(np.asarray(u, dtype=float)[:, None], frequencies.size, axis=1), pushed])
+        factors = np.r_[frequencies / flex.large.natural_frequency, np.full(n - 1, k / flex.large.natural_frequency)]
+        swing = flex.large.simulate(columns, t, initial, factors=factors, record=True)
+    elif not reuse:
+        swing = large_residuals(u, t, flex, frequencies, initial)[1]
+    b = frequencies.size
+    mode1 = end_shift((swing.q[:b, 0] - x, swing.v[:b, 0] - v), frequencies, z)
+    if not jacobian:
+        return _band_correction(swing, frequencies, k, mode1)
+    # the nominal rows: how mode 1's Duhamel term and the higher inputs move per unit of each knot,
+    # beyond what the linear mode makes of it
+    kk = np.array([k])
+    base = end_shift((swing.q[nominal, :1], swing.v[nominal, :1]), kk, z)[0]
+    moved = end_shift((swing.q[b:, 0], swing.v[b:, 0]), np.full(n - 1, k), z)
+    jac = np.zeros(n + 1, dtype=complex)
+    jac[1:n] = (moved - base) / JACOBIAN_STEP
+    jac -= flex.participation * residual_weights(n, float(t[1] - t[0]), kk, z)[0]
+    jac[0] = jac[n] = 0.0  # at rest at both ends
+    band = _band_correction(swing, frequencies, k, mode1)
+    inputs_jac = None
+    if band.inputs is not None:
+        base_inputs = swing.inputs[:, nominal, 1:]
+        inputs_jac = np.zeros((band.times.size, base_inputs.shape[1], n + 1))
+        pushed = swing.inputs[:, b:, 1:] - base_inputs[:, None, :]  # steps x interior knots x higher modes
+        inputs_jac[:, :, 1:n] = np.transpose(pushed, (0, 2, 1)) / JACOBIAN_STEP
+    return dataclasses.replace(band, knots=np.asarray(u, dtype=float).copy(), mode1_jac=jac, inputs_jac=inputs_jac)
 
 
 def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initial=None, knots=None) -> dict:
@@ -826,27 +1003,34 @@ def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initia
     (m/s^2 per higher mode over its band), ``higher_equivalent`` (the worst of them as m of mode 1,
     scaled to mode 1's tolerance), ``large`` (mode 1 at large deflection over the band, m; NaN without a
     model), ``peak_deflection`` (m, large-deflection model; NaN without) and ``worst`` (what the move is
-    judged by).  ``knots``: ``(accelerations, times)`` of the move's knots, on which large deflection is
-    simulated instead of the samples (``KNOT_SUBSTEPS``)."""
+    judged by; with a large-deflection model, the higher modes' residuals include what it adds).
+    ``knots``: ``(accelerations, times)`` of the move's knots, on which large deflection is simulated
+    instead of the samples."""
     linear = float(np.max(mode1_residuals(u, t, freqs, spec.damping_ratio, flex.participation, initial=initial)))
-    higher = higher_residuals(u, t, flex, spec.damping_ratio)
     k = spec.natural_frequency
-    equivalent = max(higher, default=0.0) / (k * k) * spec.allowed / _higher_allowed(spec)
-    large, peak = math.nan, math.nan
+    large, peak, curvature, swing, band, correction = math.nan, math.nan, math.nan, None, None, None
     if flex.large is not None:
         band = np.linspace(freqs[0], freqs[-1], 9) if len(freqs) > 1 else np.asarray(freqs, dtype=float)
-        values, peak = (
+        values, swing = (
             large_residuals(u, t, flex, band, initial)
             if knots is None
-            else large_residuals(*knots, flex, band, initial, KNOT_SUBSTEPS)
+            else large_residuals(*knots, flex, band, initial)
         )
         large = float(np.max(values))
+        peak, curvature = float(np.max(swing.peak_deflection)), float(np.max(swing.peak_root_curvature))
+        correction = _band_correction(swing, band, k)
+    higher = higher_residuals(u, t, flex, spec.damping_ratio, correction=correction)
+    equivalent = max(higher, default=0.0) / (k * k) * spec.allowed / _higher_allowed(spec)
+    linear_higher = higher if correction is None else higher_residuals(u, t, flex, spec.damping_ratio)
     worst = max(linear if flex.large is None else large, equivalent)
     return {
         "linear": linear,
         "higher": higher,
         "higher_equivalent": equivalent,
+        "linear_higher_equivalent": max(linear_higher, default=0.0) / (k * k) * spec.allowed / _higher_allowed(spec),
         "large": large,
         "peak_deflection": peak,
+        "peak_root_curvature": curvature,
         "worst": worst,
+        "_swing": (band, swing),
     }
