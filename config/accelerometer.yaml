@@ -28,7 +28,7 @@ accelerometer:
       joint_states_rate_hz: 50.0 # Hz, the simulated drive's joint_states (its actual positions); 0 = none
       natural_frequency: 0.0     # rad/s: one linear mode of this k; 0 = the beam below, its first `modes` modes
       modes: 3                   # bending modes of the beam simulated (1..6)
-      large_deflection: true     # the beam's first mode at large deflection (elastica)
+      large_deflection: true     # the beam's first three modes at large deflection (elastica)
       tip_mass: 0.09             # kg
       beam:
         length: 0.305            # m

@@ -38,7 +38,7 @@ planner:
       modes: 0                   # 0 = one linear mode of participation 1; 3: the beam's first three modes
                                  # (mode 1's participation, modes below bound_below_hz bounded, large deflection);
                                  # a plan then takes seconds of CPU, too slow for cancel_oscillation's plan_margin
-      large_deflection: true     # correct for, and verify on, mode 1 at large deflection
+      large_deflection: true     # correct for, and verify on, the first three modes at large deflection
       bound_below_hz: 40.0       # Hz, higher modes below this are bounded: twice the monitor's 20 Hz cut-off
       length: 0.305              # m, the paper's steel beam
       width: 0.013               # m

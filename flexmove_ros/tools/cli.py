@@ -105,7 +105,7 @@ def add_demo_parser(sub) -> None:
         "--rig",
         choices=("beam", "single"),
         default="beam",
-        help="beam (default): the simulated rig carries the paper's beam, three modes, the first at large "
+        help="beam (default): the simulated rig carries the paper's beam, three modes, at large "
         "deflection; single: one linear mode of the beam's k (the paper's model)",
     )
     p.add_argument("--out", help="session folder, default flexmove_session/<time>")

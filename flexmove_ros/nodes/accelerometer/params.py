@@ -89,7 +89,7 @@ TABLE = (
     Spec(
         "sim.large_deflection",
         bool,
-        "the beam's first mode at large deflection (elastica; with sim.natural_frequency 0)",
+        "the beam's first three modes at large deflection (elastica; with sim.natural_frequency 0)",
     ),
     Spec("sim.tip_mass", float, "tip mass (kg)", 0.0, 1e3),
     *params.beam_specs("sim.beam."),
@@ -104,7 +104,7 @@ TABLE = (
 
 def rig_config(p: dict) -> RigConfig:
     """The simulated rig of the ``sim.*`` values: one linear mode of k = sim.natural_frequency, or, when
-    that is 0, the beam model's first sim.modes modes (the first at large deflection with
+    that is 0, the beam model's first sim.modes modes (the first three at large deflection with
     sim.large_deflection)."""
     k = float(p["sim.natural_frequency"])
     beam = None

@@ -130,13 +130,15 @@ TABLE = (
         "beam.modes",
         int,
         "optimal: plan for the beam's first N modes (mode 1's tip participation, the modes below "
-        "beam.bound_below_hz bounded over +-10 %, mode 1 corrected for large deflection); 0 = one linear mode of "
+        "beam.bound_below_hz bounded over +-10 %, corrected for large deflection); 0 = one linear mode of "
         "participation 1",
         0,
         6,
     ),
     Spec(
-        "beam.large_deflection", bool, "optimal with beam.modes: correct for, and verify on, mode 1 at large deflection"
+        "beam.large_deflection",
+        bool,
+        "optimal with beam.modes: correct for, and verify on, the first three modes at large deflection",
     ),
     Spec(
         "beam.bound_below_hz",
