@@ -146,10 +146,11 @@ class Elastica:
             f -= self._j * r * (sdl * sdl * wl * icl**3)[:, None]
         return np.linalg.solve(m, f[:, :, None])[:, :, 0]
 
-    def step(self, q, v, u0: float, u1: float, h: float) -> tuple:
-        """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4)."""
+    def step(self, q, v, u0, u1, h: float, a1=None) -> tuple:
+        """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4);
+        ``a1``: ``q''`` at the start, if known."""
         acc, um = self.accel, 0.5 * (u0 + u1)
-        a1 = acc(q, v, u0)
+        a1 = acc(q, v, u0) if a1 is None else a1
         q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
         a2 = acc(q2, v2, um)
         q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
@@ -187,18 +188,11 @@ class Elastica:
             h, du = (t[i] - t[i - 1]) / m, (u[i] - u[i - 1]) / m
             for j in range(m):
                 u0 = u[i - 1] + j * du
-                um, u1 = u0 + 0.5 * du, u0 + du
                 a1 = acc(q, v, u0)
                 if record:
                     times.append(t[i - 1] + j * h)
                     inputs.append(self.equivalent_input(q, v, u0, a1))
-                q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-                a2 = acc(q2, v2, um)
-                q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-                a3 = acc(q3, v3, um)
-                q4, v4 = q + h * v3, v + h * a3
-                a4 = acc(q4, v4, u1)
-                q, v = q + h / 6.0 * (v + 2 * v2 + 2 * v3 + v4), v + h / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+                q, v = self.step(q, v, u0, u0 + du, h, a1)
                 np.maximum(peak, np.abs(q.sum(axis=1)), out=peak)
                 np.maximum(curv, np.abs(q @ self._root), out=curv)
         if record:
