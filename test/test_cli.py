@@ -180,15 +180,19 @@ def test_the_cli_refuses_what_it_cannot_do_in_one_line_before_any_work(tmp_path,
 
 
 def _beam_block(out: str) -> dict:
-    """mode residuals (mm, m/s^2), large-deflection residual, swing and stress from flexmove plan's beam block."""
+    """mode residuals (mm, m/s^2), linear and at large deflection (``("large", i)``; ``"large"``: mode 1's mm),
+    swing and stress from flexmove plan's beam block."""
     got = {}
     for line in out.splitlines():
         line = line.strip()
         if line.startswith("mode ") and "participation" in line:
             mm, ms2 = line.split("residual ")[1].split(" mm, ")
             got[int(line.split()[1])] = (float(mm), float(ms2.split()[0]))
-        elif line.startswith("mode 1, large deflection"):
-            got["large"] = float(line.split("residual ")[1].split()[0])
+        elif ", large deflection" in line:
+            mm, ms2 = line.split("residual ")[1].split(" mm, ")
+            got[("large", int(line.split()[1].rstrip(",")))] = (float(mm), float(ms2.split()[0]))
+            if line.startswith("mode 1,"):
+                got["large"] = float(mm)
         elif line.startswith("peak tip swing"):
             got["swing"] = float(line.split()[3])
         elif line.startswith("peak root stress"):
@@ -221,8 +225,10 @@ def test_plan_on_the_beam_prints_each_mode_and_the_large_deflection(capsys):
         == 0
     )
     got = _beam_block(capsys.readouterr().out)
-    assert set(got) >= {1, 2, 3, "large", "swing", "stress"}
-    assert got["large"] <= 1.0 and got[2][1] <= 1e-3 * k * k  # within the tolerance, mode 2 below what 1 mm reads
+    assert set(got) >= {1, 2, 3, "large", ("large", 2), ("large", 3), "swing", "stress"}
+    # within the tolerance at large deflection, mode 2 below what 1 mm of mode 1 reads; mode 2's linear
+    # residual is not: the move cancels what the swing drives it with, not what a linear mode would ring
+    assert got["large"] <= 1.0 and got[("large", 2)][1] <= 1e-3 * k * k < got[2][1]
     assert 40 < got["swing"] < 100 and 50 < got["stress"] < 250
     # the same move on one linear mode leaves more on this beam
     assert (

@@ -128,6 +128,26 @@ def test_the_elastica_is_the_independent_model_at_any_state():
         np.testing.assert_allclose(ours, theirs, rtol=2e-5, atol=1e-6 * np.max(np.abs(theirs)))
 
 
+def test_below_the_linear_branchs_threshold_a_free_swing_is_its_linear_modes_to_a_hair():
+    """The beam plant steps a free swing of mode 1 under FREE_BELOW (20 mm) as the linear modes: the
+    elastica's own free swing from there reads within 1e-4 of it over the monitor's 3 periods, and
+    ends within 0.01 mm of it."""
+    from flexmove_ros.core.plant import FREE_BELOW as LINEAR_BELOW
+
+    large = Elastica(BEAM, 3, ZETA)
+    linear = BeamPlant(list(zip(large.frequencies, large.participations)), ZETA)
+    linear._y = [[LINEAR_BELOW, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    q, v, h = np.array([[LINEAR_BELOW, 0.0, 0.0]]), np.zeros((1, 3)), 1 / 1500
+    ours, theirs = [LINEAR_BELOW], [LINEAR_BELOW]
+    for _ in range(int(3 * 2 * math.pi / large.natural_frequency / h)):
+        q, v = large.step(q, v, 0.0, 0.0, h)
+        linear.step(0.0, 0.0, h)
+        ours.append(float(q[0, 0]))
+        theirs.append(linear._y[0][0])
+    assert np.ptp(ours) == pytest.approx(np.ptp(theirs), rel=1e-4)
+    assert abs(ours[-1] - theirs[-1]) < 1e-5
+
+
 def test_beyond_its_reach_the_elastica_is_held_at_its_edge_and_counts_it():
     large = Elastica(BEAM, 3, ZETA)
     edge = 0.9 / np.max(np.abs(BEAM.modes(1)[0].slope))  # mode 1 alone at the reach's slope

@@ -121,6 +121,8 @@ class Elastica:
     def accel(self, q: np.ndarray, v: np.ndarray, u) -> np.ndarray:
         """``q''`` (B x shapes) at the states ``q``, ``v`` (B x shapes, one row per factor) and base
         acceleration ``u`` (one, or B x 1)."""
+        if q.shape == (1, 3) and not self._j and self._factors.size == 1:
+            return self._accel_one(q[0], v[0], float(np.asarray(u).reshape(-1)[0]))[None, :]
         s, c = self._s, self._c
         wp, wpp = q @ s, q @ c
         c2 = 1.0 - wp * wp
@@ -145,6 +147,40 @@ class Elastica:
             sdl = v @ self._sl
             f -= self._j * r * (sdl * sdl * wl * icl**3)[:, None]
         return np.linalg.solve(m, f[:, :, None])[:, :, 0]
+
+    def _accel_one(self, q, v, u: float) -> np.ndarray:
+        """``accel`` of one row of three shapes without tip inertia (the rig's), the 3 x 3 system solved
+        on floats: 40 rather than 65 us."""
+        s, c = self._s, self._c
+        wp, wpp = q @ s, q @ c
+        c2 = 1.0 - wp * wp
+        if c2.min() < 1.0 - self._slope_max**2:
+            self.beyond += 1
+            c2 = np.maximum(c2, 1.0 - self._slope_max**2)
+        ic = 1.0 / np.sqrt(c2)
+        ic3 = ic / c2
+        a = (s * (wp * ic)) @ self._cum
+        am = a * self._mw
+        sd = v @ s
+        kap = wpp * ic * self._eiw[0]
+        f0, f1, f2 = (
+            -self.load * u
+            - self._damp[0] * v
+            - am @ ((sd * sd * ic3) @ self._cum)
+            - c @ (ic * kap)
+            - s @ (wpp * wp * ic3 * kap)
+        ).tolist()
+        (b00, b01, b02), (_, b11, b12), (_, _, b22) = (self._m0 + am @ a.T).tolist()
+        c00, c01, c02 = b11 * b22 - b12 * b12, b02 * b12 - b01 * b22, b01 * b12 - b02 * b11
+        c11, c12, c22 = b00 * b22 - b02 * b02, b01 * b02 - b00 * b12, b00 * b11 - b01 * b01
+        det = b00 * c00 + b01 * c01 + b02 * c02
+        return np.array(
+            [
+                (c00 * f0 + c01 * f1 + c02 * f2) / det,
+                (c01 * f0 + c11 * f1 + c12 * f2) / det,
+                (c02 * f0 + c12 * f1 + c22 * f2) / det,
+            ]
+        )
 
     def step(self, q, v, u0, u1, h: float, a1=None) -> tuple:
         """``(q, v)`` after ``h`` s of a base acceleration going linearly from ``u0`` to ``u1`` (RK4);

@@ -71,6 +71,9 @@ class SingleModePlant:
 
 LINEAR_BELOW = 2e-3  # m: a large-deflection beam whose mode 1 swings less than this is stepped as its linear limit
 SMALL_INPUT = 0.05  # m/s^2: ... while the base accelerates less than this
+FREE_BELOW = 2e-2  # m: ... and, swinging freely (the base at rest: FREE_INPUT), below this (20 mm reads 1e-4 of
+FREE_INPUT = 1e-3  # m/s^2  its amplitude differently over 3 periods, and ends 10 um off: test_elastica),
+FREE_JERK = 1.0  # m/s^3      the base's acceleration neither above this nor changing faster (not passing through 0)
 
 
 class BeamPlant:
@@ -80,8 +83,9 @@ class BeamPlant:
     same first-order hold).  The tip's deflection relative to the base is the sum of the modes'; the
     accelerometer on it reads its absolute acceleration ``u + sum y_i''``.  The same interface as
     ``SingleModePlant``; one mode with ``g = 1`` and no large deflection is that plant exactly.  A linear
-    step is plain Python on floats (a few microseconds); an elastica's step some 250 us, taken only while
-    mode 1 swings more than LINEAR_BELOW or the base moves (below, its linear limit, exactly)."""
+    step is plain Python on floats (a few microseconds); an elastica's step some 160-250 us, taken only while
+    the base moves or mode 1 swings more than LINEAR_BELOW (FREE_BELOW with the base at rest; below,
+    its linear limit)."""
 
     def __init__(self, modes, damping_ratio: float = 0.0, large=None):
         """``modes``: ``(frequency rad/s, tip participation)`` pairs, or ``beam.Mode``s; ``large``: an
@@ -112,7 +116,7 @@ class BeamPlant:
             # below LINEAR_BELOW of mode 1's swing the elastica is stepped as its linear modes, exactly
             self._ritz_linear = BeamPlant(list(zip(large.frequencies, large.participations)), zeta)
             w1 = float(large.frequencies[0])
-            self._small = (LINEAR_BELOW**2, (LINEAR_BELOW * w1) ** 2)
+            self._small = (LINEAR_BELOW**2, (LINEAR_BELOW * w1) ** 2, FREE_BELOW**2, (FREE_BELOW * w1) ** 2)
         self.reset()
 
     def reset(self) -> None:
@@ -122,6 +126,7 @@ class BeamPlant:
             self.q = np.zeros((1, self.large.shapes))  # the elastica's coordinates and rates
             self.qd = np.zeros((1, self.large.shapes))
         self._u = 0.0
+        self._stepped_linear = None  # which branch the last step took (the reading follows it)
 
     @property
     def modal(self) -> np.ndarray:
@@ -154,9 +159,12 @@ class BeamPlant:
             self._cache[key] = mats
         return mats
 
-    def _is_small(self, u0: float, u1: float) -> bool:
-        q, qd = float(self.q[0, 0]), float(self.qd[0, 0])
-        return q * q < self._small[0] and qd * qd < self._small[1] and abs(u0) + abs(u1) < SMALL_INPUT
+    def _is_small(self, u0: float, u1: float, h: float = 1.0) -> bool:
+        q, qd, u = float(self.q[0, 0]), float(self.qd[0, 0]), abs(u0) + abs(u1)
+        near, far, free_near, free_far = self._small
+        if u < FREE_INPUT and abs(u1 - u0) < FREE_JERK * h:
+            return q * q < free_near and qd * qd < free_far
+        return q * q < near and qd * qd < far and u < SMALL_INPUT
 
     def step(self, u0: float, u1: float, h: float) -> None:
         """Advance by ``h`` s with the base acceleration going linearly from ``u0`` to ``u1`` (the
@@ -168,9 +176,10 @@ class BeamPlant:
             y[0] = p00 * x + p01 * v + a0 * u0 + b0 * slope
             y[1] = p10 * x + p11 * v + a1 * u0 + b1 * slope
         if self.large is not None:
-            if self._is_small(u0, u1):
-                # a swing of a few mm, freely or nearly (the rig at rest, or ringing down): the nonlinear
-                # terms are (q / q_max)^2 ~ 1e-4 of it, and the linear step costs a fiftieth
+            self._stepped_linear = self._is_small(u0, u1, h)
+            if self._stepped_linear:
+                # a swing of a few cm at most, freely or nearly (the rig at rest, or ringing down): the
+                # nonlinear terms are (q / q_max)^2 ~ 1e-2 of it, and the linear step costs a fiftieth
                 lin = self._ritz_linear
                 lin._y = [[float(a), float(b)] for a, b in zip(self.q[0], self.qd[0])]
                 lin.step(u0, u1, h)
@@ -186,7 +195,10 @@ class BeamPlant:
         for (w2, c), y in zip(self._read, self._y):
             acc -= w2 * y[0] + c * y[1]
         if self.large is not None:
-            if self._is_small(self._u, 0.0):
+            linear = self._stepped_linear
+            if linear is None:  # not stepped yet: by the input it starts with
+                linear = self._is_small(self._u, self._u)
+            if linear:
                 lin = self._ritz_linear
                 for (w2, c), g, q, qd in zip(lin._read, lin._gains, self.q[0], self.qd[0]):
                     acc -= g * self._u + w2 * q + c * qd
