@@ -34,11 +34,12 @@ def _malformed(name="anything"):
     return SetParameters.Request(parameters=[ParameterMsg(name=name, value=ParameterValue(type=99))])
 
 
-def _plan(probe, x):
+def _plan(probe, x, planner=None):
+    """The plan to ``x`` (an empty one fails, with the tail of ``planner``'s log: the refusal's reason)."""
     req = GetPlan.Request()
     req.goal.pose.position.x = x
     resp = probe.call(GetPlan, "plan_move", req, timeout=30)
-    assert resp.plan.poses
+    assert resp.plan.poses, planner.log()[-1500:] if planner is not None else "an empty plan"
     return resp
 
 
@@ -56,6 +57,8 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
         ),
     }
     diags = probe.record(DiagnosticArray, "/diagnostics")
+    joints = probe.record_raw(JointState, "joint_states")  # the simulated robot's, where it is
+    robot = robot_from_params(D)
     try:
         for name in nodes:
             client = probe.create_client(SetParameters, f"/{name}/set_parameters")
@@ -86,10 +89,17 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
         assert probe.spin_until(ended, 10), nodes["planner"].log()[-1500:]
         v = values_of(latest(diags, STREAM))
         assert int(v["published"]) + int(v["overruns"]) >= planned, (v, planned)
-        # still working: a valid parameter and a second move
+        # still working: a valid parameter and a second move, once the robot's joint_states show it at the
+        # first move's goal (the rig follows the stream with a lag, more on a busy machine)
         ok = probe.set_params("planner", rate_hz=1500.0)
         assert ok[0].successful
-        _plan(probe, -0.1)
+        goal = np.array([0.1, 0.0, 0.0])
+
+        def at_goal() -> bool:
+            return bool(joints) and np.linalg.norm(robot.forward(np.array(list(joints[-1].position))) - goal) < 1e-6
+
+        assert probe.spin_until(at_goal, 10), joints[-1:]
+        _plan(probe, -0.1, nodes["planner"])
     finally:
         for n in nodes.values():
             n.stop()
