@@ -131,10 +131,8 @@ def beam_flexibility(
 class Correction:
     """What large deflection adds to a move's end state beyond the linear modes, from the move on
     ``knots`` (None: the move is not known knot by knot).  ``mode1``: the Duhamel term over
-    ``lp_frequencies`` (complex, ``end_shift``'s form); ``times`` and ``inputs`` (steps x rows x higher
-    modes): the higher modes' equivalent inputs (``elastica.Elastica.equivalent_input``) on the beam with
-    its frequencies ``factors`` (rows) times the nominal, a higher mode at a frequency read from the row
-    nearest its own factor.
+    ``lp_frequencies`` (complex, ``end_shift``'s form); ``times`` and ``inputs`` (steps x higher modes):
+    the higher modes' equivalent inputs (``elastica.Elastica.equivalent_input``) on the nominal beam.
     With ``mode1_jac`` (complex, a knot each) and ``inputs_jac`` (steps x higher modes x knots), how
     they change with each knot's acceleration beyond the linear modes: the linear program then takes the
     move's large deflection to first order (a Newton step) rather than as a fixed shift."""
@@ -145,35 +143,25 @@ class Correction:
     knots: np.ndarray | None = None
     mode1_jac: np.ndarray | None = None
     inputs_jac: np.ndarray | None = None
-    factors: np.ndarray | None = None
 
     def _has(self, index: int) -> bool:
-        return self.inputs is not None and index < self.inputs.shape[2]
+        return self.inputs is not None and index < self.inputs.shape[1]
 
     def _linear_in(self, n: int) -> bool:
         return self.knots is not None and self.mode1_jac is not None and self.knots.size == n + 1
 
-    def higher(self, index: int, frequencies, damping_ratio: float, nominal: float, end: float | None = None):
-        """The Duhamel term (complex, per frequency) higher mode ``index`` (0: mode 2, at ``nominal`` rad/s
-        on the nominal beam) is shifted by at ``end`` (s; None: the recorded move's end), swinging freely
-        after the recorded end."""
+    def higher(self, index: int, frequencies, damping_ratio: float, end: float | None = None) -> np.ndarray:
+        """The Duhamel term (complex, per frequency) higher mode ``index`` (0: mode 2) is shifted by at
+        ``end`` (s; None: the recorded move's end), swinging freely after the recorded end."""
         k = np.asarray(frequencies, dtype=float)
         if not self._has(index):
             return np.zeros(k.size, dtype=complex)
-        rows = self._rows(k, nominal)
-        z = np.zeros(k.size, dtype=complex)
-        for row in np.unique(rows):
-            at = rows == row
-            x, v = residual._end_states(self.inputs[:, row, index], self.times, k[at], damping_ratio)
-            z[at] = end_shift((x, v), k[at], damping_ratio)
+        x, v = residual._end_states(self.inputs[:, index], self.times, k, damping_ratio)
+        z = end_shift((x, v), k, damping_ratio)
         if end is None or end == self.times[-1]:
             return z
         lam = -damping_ratio * k + 1j * k * math.sqrt(1.0 - damping_ratio**2)
         return z * np.exp(lam * (end - self.times[-1]))
-
-    def _rows(self, frequencies: np.ndarray, nominal: float) -> np.ndarray:
-        """The row whose factor is nearest each of a higher mode's ``frequencies`` over its ``nominal``."""
-        return np.argmin(np.abs(frequencies[:, None] / nominal - np.asarray(self.factors)[None, :]), axis=1)
 
     def lp_mode1(self, n: int) -> tuple:
         """``(weights, shift)`` of mode 1 for a program on ``n`` knot intervals: the Duhamel term large
@@ -182,13 +170,13 @@ class Correction:
             return None, self.mode1
         return self.mode1_jac, self.mode1 - self.mode1_jac @ self.knots
 
-    def lp_higher(self, index: int, n: int, h: float, frequencies, damping_ratio: float, nominal: float) -> tuple:
+    def lp_higher(self, index: int, n: int, h: float, frequencies, damping_ratio: float) -> tuple:
         """``(weights, shift)`` of higher mode ``index`` over ``frequencies`` at the end of a move of ``n h``
         s, as ``lp_mode1``: the recorded inputs as they were, swinging freely after their end (a fixed
         shift for a move of another length), the derivatives the nominal beam's (evenly spaced steps)."""
         if not self._has(index):
             return None, np.zeros(np.size(frequencies), dtype=complex)
-        shift = self.higher(index, frequencies, damping_ratio, nominal, end=float(self.times[0] + n * h))
+        shift = self.higher(index, frequencies, damping_ratio, end=float(self.times[0] + n * h))
         if not self._linear_in(n):
             return None, shift
         steps = self.times.size - 1
@@ -437,7 +425,7 @@ def _higher_rows(n: int, h: float, spec: Robustness, flex: Flexibility, theta, e
         weight = abs(g) * grid**2 / (wd * k * k) * spec.allowed / _higher_allowed(spec) / HIGHER_MARGIN
         ze = np.zeros(grid.size)
         if extra is not None:
-            jac, ze = extra.lp_higher(index, n, h, grid, spec.damping_ratio, w)
+            jac, ze = extra.lp_higher(index, n, h, grid, spec.damping_ratio)
             c, ze = (c if jac is None else c + jac / g), ze / g
         rows.extend(np.real(np.exp(-1j * th) * c) * weight[:, None] for th in theta)
         shift.extend(np.real(np.exp(-1j * th) * ze) * weight for th in theta)
@@ -457,7 +445,7 @@ def higher_residuals(
         x, v = residual._end_states(np.asarray(accel, dtype=float), np.asarray(t, dtype=float), grid, damping_ratio)
         z = g * end_shift((x, v), grid, damping_ratio)
         if correction is not None:
-            z = z + correction.higher(index, grid, damping_ratio, w, float(t[-1]))
+            z = z + correction.higher(index, grid, damping_ratio, float(t[-1]))
         out.append(float(np.max(grid**2 * np.abs(z) / wd)))
     return out
 
@@ -496,7 +484,7 @@ def _band_correction(swing, frequencies, natural_frequency: float, mode1=None) -
     if swing.inputs is None or swing.inputs.shape[2] < 2:
         return Correction(mode1)
     row = int(np.argmin(np.abs(frequencies - natural_frequency)))
-    return Correction(mode1, swing.times, swing.inputs[:, row : row + 1, 1:], factors=np.ones(1))
+    return Correction(mode1, swing.times, swing.inputs[:, row, 1:])
 
 
 def shortest_robust_move(
@@ -863,7 +851,7 @@ def search_and_verify(
     profile = search(allowed, extra, profile.duration)
     duration, knot_count = profile.duration, profile.knots.size - 1
     traj, found, knots = judge(profile, True)
-    best, target, trust, stalled = (traj, found, knots, profile), STEP_TARGET, TRUST_START, False
+    best, trust, stalled = (traj, found, knots, profile), TRUST_START, False
     # then Newton steps at that knot count, each within a trust region around the best move so far
     for _ in range(LARGE_ATTEMPTS):
         traj, found, knots, profile = best
@@ -907,7 +895,7 @@ def search_and_verify(
             stretched = _knot_profile(duration / knot_count, profile.knots, length)
             best, trust, stalled = (*judge(stretched, True), stretched), TRUST_START, False
             continue
-        aim = target * allowed
+        aim = STEP_TARGET * allowed
         got = (lp(within=aim, trust=trust) if near else None) or lp(trust=trust) or lp(within=aim) or got or lp()
         if got is None:
             _refuse(found, spec, flex, ATTEMPTS + LARGE_ATTEMPTS)
