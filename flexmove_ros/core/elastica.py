@@ -124,13 +124,7 @@ class Elastica:
         if q.shape == (1, 3) and not self._j and self._factors.size == 1:
             return self._accel_one(q[0], v[0], float(np.asarray(u).reshape(-1)[0]))[None, :]
         s, c = self._s, self._c
-        wp, wpp = q @ s, q @ c
-        c2 = 1.0 - wp * wp
-        if c2.min() < 1.0 - self._slope_max**2:
-            self.beyond += 1
-            c2 = np.maximum(c2, 1.0 - self._slope_max**2)
-        ic = 1.0 / np.sqrt(c2)
-        ic3 = ic / c2
+        wp, wpp, ic, ic3 = self._slopes(q)
         a = (s * (wp * ic)[:, None, :]) @ self._cum
         am = a * self._mw
         sd = v @ s
@@ -148,17 +142,22 @@ class Elastica:
             f -= self._j * r * (sdl * sdl * wl * icl**3)[:, None]
         return np.linalg.solve(m, f[:, :, None])[:, :, 0]
 
-    def _accel_one(self, q, v, u: float) -> np.ndarray:
-        """``accel`` of one row of three shapes without tip inertia (the rig's), the 3 x 3 system solved
-        on floats: 40 rather than 65 us."""
-        s, c = self._s, self._c
-        wp, wpp = q @ s, q @ c
+    def _slopes(self, q) -> tuple:
+        """``(w', w'', 1 / c, 1 / c^3)`` at the quadrature points, ``c = sqrt(1 - w'^2)`` held at
+        MAX_SLOPE (and counted in ``beyond``) where the slope passes it."""
+        wp, wpp = q @ self._s, q @ self._c
         c2 = 1.0 - wp * wp
         if c2.min() < 1.0 - self._slope_max**2:
             self.beyond += 1
             c2 = np.maximum(c2, 1.0 - self._slope_max**2)
         ic = 1.0 / np.sqrt(c2)
-        ic3 = ic / c2
+        return wp, wpp, ic, ic / c2
+
+    def _accel_one(self, q, v, u: float) -> np.ndarray:
+        """``accel`` of one row of three shapes without tip inertia (the rig's), the 3 x 3 system solved
+        on floats: 40 rather than 65 us."""
+        s, c = self._s, self._c
+        wp, wpp, ic, ic3 = self._slopes(q)
         a = (s * (wp * ic)) @ self._cum
         am = a * self._mw
         sd = v @ s
