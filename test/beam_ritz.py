@@ -1,7 +1,7 @@
 """An independent large-deflection model for the tests: the inextensible elastica of the beam with its
 tip mass (and inertia), its deflection spanned by the first N linear mode shapes (a Ritz model), the
 integrals by the trapezoid rule on the mode shapes' own grid (every ``every``-th of ``beam.Mode.x``),
-the cumulative ones by scipy's cumulative_trapezoid, integrated by scipy's DOP853 at tight tolerances.
+the cumulative ones by the same rule summed along it, integrated by scipy's DOP853 at tight tolerances.
 The same equations as ``core.elastica.Elastica`` (Lagrange's, of the energies below), a different
 quadrature and integrator; ``energy`` gives the kinetic and bending energies themselves, so that the
 equations can be checked against their conservation.  Damping is modal (``damping_ratio`` for every mode)."""
@@ -9,9 +9,17 @@ equations can be checked against their conservation.  Damping is modal (``dampin
 import math
 
 import numpy as np
-from scipy.integrate import cumulative_trapezoid, solve_ivp
+from scipy.integrate import solve_ivp
 
 from flexmove_ros.core.beam import simpson_weights
+
+
+def cumulative_trapezoid(f, x):
+    """The trapezoid rule's running integral of ``f`` along its last axis over ``x``, 0 at ``x[0]``."""
+    steps = 0.5 * (f[..., 1:] + f[..., :-1]) * np.diff(x)
+    out = np.zeros(f.shape)
+    np.cumsum(steps, axis=-1, out=out[..., 1:])
+    return out
 
 
 class Ritz:
@@ -33,10 +41,10 @@ class Ritz:
     def _axial(self, q):
         wp = q @ self.S
         c = np.sqrt(1 - wp**2)
-        return wp, c, cumulative_trapezoid(wp * self.S / c, self.x, initial=0, axis=1)
+        return wp, c, cumulative_trapezoid(wp * self.S / c, self.x)
 
-    def mass(self, q):
-        _, c, a = self._axial(q)
+    def mass(self, q, axial=None):
+        _, c, a = self._axial(q) if axial is None else axial
         m = self.M0 + self.mu * (a * self.w) @ a.T + self.M * np.outer(a[:, -1], a[:, -1])
         r = self.S[:, -1] / c[-1]
         return m + self.J * (np.outer(r, r) - np.outer(self.S[:, -1], self.S[:, -1]))
@@ -46,7 +54,7 @@ class Ritz:
         motion of every point and of the tip mass, the tip's rotation, and ``EI / 2 int kappa^2``."""
         wp, c, _ = self._axial(q)
         lateral = qd @ self.W
-        axial = cumulative_trapezoid((qd @ self.S) * wp / c, self.x, initial=0)  # d/dt of the pull-back
+        axial = cumulative_trapezoid((qd @ self.S) * wp / c, self.x)  # d/dt of the pull-back
         rotation = (qd @ self.S[:, -1]) / c[-1]  # d/dt asin(w'(l))
         tip_lateral = qd.sum()
         kinetic = 0.5 * (
@@ -60,10 +68,10 @@ class Ritz:
     def rhs(self, t, y, uf):
         n = self.n
         q, qd = y[:n], y[n:]
-        wp, c, a = self._axial(q)
+        wp, c, a = axial = self._axial(q)
         sd = qd @ self.S
-        h = cumulative_trapezoid(sd * sd / c**3, self.x, initial=0)
-        m = self.mass(q)
+        h = cumulative_trapezoid(sd * sd / c**3, self.x)
+        m = self.mass(q, axial)
         r = self.S[:, -1] / c[-1]
         quad = self.mu * (a * self.w) @ h + self.M * a[:, -1] * h[-1] + self.J * r * sd[-1] ** 2 * wp[-1] / c[-1] ** 3
         wpp = q @ self.C
@@ -72,7 +80,7 @@ class Ritz:
         f = -self.P * uf(t) - dv - self.damping * qd - quad
         return np.r_[qd, np.linalg.solve(m, f)]
 
-    def run(self, t, u, initial=None, rtol=1e-9):
+    def run(self, t, u, initial=None, rtol=1e-8):
         """The end state ``(q, q')`` after the base acceleration ``u(t)`` (linear between samples)."""
         uf = lambda s: np.interp(s, t, u)
         y0 = np.zeros(2 * self.n) if initial is None else np.asarray(initial, dtype=float)

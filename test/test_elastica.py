@@ -84,7 +84,7 @@ def test_the_elastica_agrees_with_an_independent_ritz_model_and_the_chain(paper_
     assert ours[1] == pytest.approx(theirs[1], rel=1e-2)  # mode 2: 0.1-0.5 m/s^2
     assert ours[1] * large.frequencies[1] ** 2 > 0.05
     chain = matched(BEAM, 8, ZETA)
-    x, v = chain.tip(chain.run(t, u, t[-1]).y[:, -1])
+    x, v = chain.tip(chain.run(t, u, t[-1], rtol=1e-7).y[:, -1])  # to 25 %: a loose tolerance is plenty
     assert _amplitude(float(x), float(v), k) == pytest.approx(ours[0], rel=0.25)
     assert ours[0] > 1.5 * linear  # the large deflection is what matters here
     assert swing.peak_deflection[0] > 0.06  # tens of mm of swing during the move

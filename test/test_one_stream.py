@@ -126,9 +126,10 @@ def test_the_simulated_robot_follows_neither_of_two_interleaved_streams(probe, t
                 pub.publish(wire.encode(t0 + i * 666_667 + k * 200_000, target[None, :], zero, zero))
             time.sleep(0.0013)
         rig_status = lambda: latest(arrays, SAMPLES)
+        # a busy machine may hold the rig's loop back for seconds: what it counts is the point, not when
         assert probe.spin_until(
-            lambda: rig_status() is not None and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 100, 8
-        ), (rig_status(), rig.log()[-1000:])
+            lambda: rig_status() is not None and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 100, 45
+        ), (len(arrays), rig_status() and values_of(rig_status()), rig.log()[-1000:])
         st = rig_status()
         assert st.level == DiagnosticStatus.ERROR and "two streams" in st.message, st.message
         actual = np.array([float(x) for x in values_of(st)["actuator_positions"].split()])

@@ -109,7 +109,8 @@ def test_the_robust_move_leaves_at_most_1_mm_on_the_beam_across_the_band(robust_
 
 
 def test_a_move_beyond_the_swing_or_stress_limit_is_refused():
-    """The planner's beam.max_deflection_mm and beam.max_stress_mpa: the exact-k move swings 139 mm, 235 MPa."""
+    """The planner's beam.max_deflection_mm and beam.max_stress_mpa: the exact-k paper move swings 139 mm,
+    235 MPa (its figures, to ``_check_swing``); a 5 cm move at exact k, 23 mm and 38 MPa (through plan_move)."""
     from flexmove_ros.core.beam import CantileverBeam
     from flexmove_ros.core.moves import MoveSettings, plan_move
     from flexmove_ros.core.optimal import _check_swing, beam_flexibility
@@ -133,15 +134,15 @@ def test_a_move_beyond_the_swing_or_stress_limit_is_refused():
     _check_swing(found, flex, 0.14, math.inf)
     assert found["peak_root_stress"] == pytest.approx(beam.youngs_modulus * beam.thickness / 2 * 4.2)
     with pytest.raises(
-        PlanningError, match=r"root would see 2\d\d MPa during the move, beyond beam\.max_stress_mpa 150$"
+        PlanningError, match=r"root would see 3\d\.\d MPa during the move, beyond beam\.max_stress_mpa 30$"
     ):
         plan_move(
             robot_from_params(d),
             limits_from_params(d),
-            [-0.205, 0, 0],
-            [0.205, 0, 0],
+            [-0.025, 0, 0],
+            [0.025, 0, 0],
             "optimal",
-            MoveSettings(**settings, max_stress=150e6),
+            MoveSettings(**settings, max_stress=30e6),
         )
 
 
