@@ -214,3 +214,19 @@ def test_a_scaled_elastica_has_every_frequency_scaled_and_its_damping_ratio_kept
     alone = other.simulate(np.full(301, 0.5), np.linspace(0.0, 0.3, 301))
     np.testing.assert_allclose(swing.q[1], alone.q[0], rtol=1e-12)
     assert BeamPlant([(5.6, 1.0)]).damping_ratio == 0.0  # no damping unless asked
+
+
+def test_two_swings_of_one_move_joined_are_the_batch_of_both():
+    """The planner's derivative rows are simulated after the band's, which verify already has."""
+    large = Elastica(BEAM, 3, ZETA)
+    t = np.linspace(0.0, 0.3, 301)
+    u = np.c_[np.sin(20 * t), 2 * np.sin(20 * t), np.cos(20 * t)] * 5.0
+    both = large.simulate(u, t, factors=(1.0, 1.1, 0.9), record=True)
+    joined = large.simulate(u[:, :1], t, record=True).joined(
+        large.simulate(u[:, 1:], t, factors=(1.1, 0.9), record=True)
+    )
+    for field in ("q", "v", "peak_deflection", "peak_root_curvature", "inputs"):
+        np.testing.assert_allclose(getattr(joined, field), getattr(both, field), rtol=1e-9, atol=1e-12)
+    assert joined.q.shape == (3, 3) and joined.inputs.shape[1] == 3
+    with pytest.raises(ValueError, match="different steps"):
+        joined.joined(large.simulate(u[:, :1], t[:200]))

@@ -245,3 +245,22 @@ class Swing:
     def __init__(self, q, v, peak, curvature, times=None, inputs=None):
         self.q, self.v, self.peak_deflection, self.peak_root_curvature = q, v, peak, curvature
         self.times, self.inputs = times, inputs
+
+    def joined(self, other: Swing) -> Swing:
+        """This swing's rows, then ``other``'s (the same move's steps: recorded both, or neither)."""
+        if (self.times is None) != (other.times is None) or (
+            self.times is not None and not np.array_equal(self.times, other.times)
+        ):
+            raise ValueError("swings of different steps cannot be joined")
+        inputs = None if self.inputs is None else np.concatenate([self.inputs, other.inputs], axis=1)
+        return Swing(
+            *(
+                np.concatenate([a, b])
+                for a, b in zip(
+                    (self.q, self.v, self.peak_deflection, self.peak_root_curvature),
+                    (other.q, other.v, other.peak_deflection, other.peak_root_curvature),
+                )
+            ),
+            self.times,
+            inputs,
+        )

@@ -160,8 +160,7 @@ class Correction:
         z = end_shift((x, v), k, damping_ratio)
         if end is None or end == self.times[-1]:
             return z
-        lam = -damping_ratio * k + 1j * k * math.sqrt(1.0 - damping_ratio**2)
-        return z * np.exp(lam * (end - self.times[-1]))
+        return z * residual.free_factor(k, damping_ratio, end - self.times[-1])
 
     def lp_mode1(self, n: int) -> tuple:
         """``(weights, shift)`` of mode 1 for a program on ``n`` knot intervals: the Duhamel term large
@@ -474,7 +473,7 @@ def large_residuals(accel, t, flex: Flexibility, frequencies, initial=None) -> t
     return np.hypot(x, (v + large.damping_ratio * k * x) / wd), swing
 
 
-def _band_correction(swing, frequencies, natural_frequency: float, mode1=None) -> Correction:
+def _nominal_correction(swing, frequencies, natural_frequency: float, mode1=None) -> Correction:
     """A ``Correction`` of the ``swing`` whose first rows are the beam at each of ``frequencies`` for
     mode 1: the higher modes' inputs those of the row nearest the nominal (the program's derivatives
     are the nominal beam's, and a correction from another row's inputs would not be consistent with
@@ -957,15 +956,21 @@ def _large_excess(u, t, spec, flex, frequencies, initial, found=None, jacobian: 
         nominal = int(np.argmin(np.abs(frequencies - k)))
         pushed = np.repeat(np.asarray(u, dtype=float)[:, None], n - 1, axis=1)
         pushed[np.arange(1, n), np.arange(n - 1)] += JACOBIAN_STEP
-        columns = np.hstack([np.repeat(np.asarray(u, dtype=float)[:, None], frequencies.size, axis=1), pushed])
-        factors = np.r_[frequencies / flex.large.natural_frequency, np.full(n - 1, k / flex.large.natural_frequency)]
-        swing = flex.large.simulate(columns, t, initial, factors=factors, record=True)
+        scale = 1.0 / flex.large.natural_frequency
+        if reuse:  # the band's rows as verify simulated them, the pushed ones after them
+            swing = swing.joined(
+                flex.large.simulate(pushed, t, initial, factors=np.full(n - 1, k * scale), record=True)
+            )
+        else:
+            columns = np.hstack([np.repeat(np.asarray(u, dtype=float)[:, None], frequencies.size, axis=1), pushed])
+            factors = np.r_[frequencies * scale, np.full(n - 1, k * scale)]
+            swing = flex.large.simulate(columns, t, initial, factors=factors, record=True)
     elif not reuse:
         swing = large_residuals(u, t, flex, frequencies, initial)[1]
     b = frequencies.size
     mode1 = end_shift((swing.q[:b, 0] - x, swing.v[:b, 0] - v), frequencies, z)
     if not jacobian:
-        return _band_correction(swing, frequencies, k, mode1)
+        return _nominal_correction(swing, frequencies, k, mode1)
     # the nominal rows: how mode 1's Duhamel term and the higher inputs move per unit of each knot,
     # beyond what the linear mode makes of it
     kk = np.array([k])
@@ -975,7 +980,7 @@ def _large_excess(u, t, spec, flex, frequencies, initial, found=None, jacobian: 
     jac[1:n] = (moved - base) / JACOBIAN_STEP
     jac -= flex.participation * residual_weights(n, float(t[1] - t[0]), kk, z)[0]
     jac[0] = jac[n] = 0.0  # at rest at both ends
-    band = _band_correction(swing, frequencies, k, mode1)
+    band = _nominal_correction(swing, frequencies, k, mode1)
     inputs_jac = None
     if band.inputs is not None:
         base_inputs = swing.inputs[:, nominal, 1:]
@@ -1006,7 +1011,7 @@ def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initia
         )
         large = float(np.max(values))
         peak, curvature = float(np.max(swing.peak_deflection)), float(np.max(swing.peak_root_curvature))
-        correction = _band_correction(swing, band, k)
+        correction = _nominal_correction(swing, band, k)
     higher = higher_residuals(u, t, flex, spec.damping_ratio, correction=correction)
     equivalent = max(higher, default=0.0) / (k * k) * spec.allowed / _higher_allowed(spec)
     linear_higher = higher if correction is None else higher_residuals(u, t, flex, spec.damping_ratio)

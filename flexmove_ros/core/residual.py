@@ -111,8 +111,14 @@ def free_swing(initial, duration: float, frequencies, damping_ratio: float) -> n
     k = np.asarray(frequencies, dtype=float)
     x0, v0 = (float(a) for a in initial)
     wd = k * math.sqrt(1.0 - damping_ratio**2)
-    lam = -damping_ratio * k + 1j * wd
-    return (-(v0 + damping_ratio * k * x0) - 1j * wd * x0) * np.exp(lam * duration)
+    return (-(v0 + damping_ratio * k * x0) - 1j * wd * x0) * free_factor(k, damping_ratio, duration)
+
+
+def free_factor(frequencies, damping_ratio: float, duration: float) -> np.ndarray:
+    """``exp(lam duration)``, ``lam = -zeta k + i wd``: what a free swing's Duhamel term (the form of
+    ``residual_weights``) is multiplied by over ``duration``."""
+    k = np.asarray(frequencies, dtype=float)
+    return np.exp((-damping_ratio * k + 1j * k * math.sqrt(1.0 - damping_ratio**2)) * duration)
 
 
 def free_state(initial, duration: float, frequencies, damping_ratio: float):
