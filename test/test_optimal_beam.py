@@ -12,7 +12,7 @@ from beam_ritz import Ritz
 
 from flexmove_ros.core.beam import CantileverBeam
 from flexmove_ros.core.elastica import Elastica
-from flexmove_ros.core.optimal import Flexibility, beam_flexibility, plan_optimal
+from flexmove_ros.core.optimal import LARGE_MARGIN, Flexibility, beam_flexibility, plan_optimal
 from flexmove_ros.core.plant import BeamPlant
 from flexmove_ros.io.config import default_params, limits_from_params, robot_from_params
 
@@ -88,9 +88,9 @@ def robust_move():
 def test_the_robust_move_is_within_its_claims_by_its_own_verification(robust_move):
     traj, _ = robust_move
     r = traj.profile.residuals
-    assert traj.t[-1] <= 1.58  # 1.53 s on the linear modes, where it leaves 2.5 mm on this beam
-    # within the margin the large-deflection model is planned to, for what it leaves out
-    assert r["large"] <= 0.95e-3 and r["higher"][0] <= 1e-3 * BEAM.natural_frequency**2
+    assert traj.profile.duration <= 1.55  # the mark; 1.53 s on the linear modes, which leaves 2.5 mm
+    # within the margin the large-deflection model is planned to, for how the robot follows the stream
+    assert r["large"] <= LARGE_MARGIN * 1e-3 and r["higher"][0] <= 1e-3 * BEAM.natural_frequency**2
     assert r["linear"] > 1.5e-3  # on one linear mode it would not end at rest: the correction is real
     assert 0.04 < r["peak_deflection"] < 0.1
 

@@ -82,8 +82,8 @@ HIGHER_BAND = 0.10  # a higher mode's frequency is bounded over +- this
 HIGHER_FLOOR = 1e-4  # m of mode 1 that a higher mode's residual may read as at the least (exact k: 0.1 mm)
 HIGHER_MARGIN = 0.95  # of a higher mode's bound the program keeps to: between its grid points it leaks up to 3 %
 HIGHER_DENSITY = 12  # grid points of a higher mode's band per 2 pi / T (its residual's period in frequency)
-LARGE_MARGIN = 0.95  # of the tolerance a move may leave on the large-deflection model: on the paper's moves it is
-# within 0.1 mm of an 8-link nonlinear chain (test_optimal_beam)
+LARGE_MARGIN = 0.975  # of the tolerance a move may leave on the large-deflection model: its three shapes are
+# within 0.03 % of five on the paper's move (the tests' model), so the margin is for how a robot follows the stream
 LARGE_ATTEMPTS = 32  # Newton steps (or stretches) of a plan corrected for large deflection
 
 
@@ -817,7 +817,7 @@ def search_and_verify(
         except OptimalError as exc:
             raise PlanningError(f"optimal: {exc}") from None
 
-    def judge(profile, on_knots):
+    def judge(profile, on_knots, model=flex):
         traj = sample(profile)
         violation = check_trajectory(robot, limits, traj)
         if violation is not None:
@@ -826,14 +826,15 @@ def search_and_verify(
         # large deflection is simulated on the move's knots while it is being corrected, on its samples
         # when it is judged: the acceleration is linear between knots, so the two differ by the sampling
         knots = (profile.knots, np.arange(profile.knots.size) * profile.h)
-        found = verify(u, traj.t, spec, freqs, flex, initial=initial, knots=knots if on_knots else None)
+        found = verify(u, traj.t, spec, freqs, model, initial=initial, knots=knots if on_knots else None)
         profile.worst_residual, profile.residuals = found["worst"], found
         return traj, found, knots
 
     allowed = spec.allowed
+    linear_modes = dataclasses.replace(flex, large=None)  # what these searches are judged by
     for _ in range(ATTEMPTS):
         profile = search(allowed)
-        traj, found, knots = judge(profile, flex.large is not None)
+        traj, found, knots = judge(profile, False, linear_modes)
         linear = max(found["linear"], found["linear_higher_equivalent"])
         if linear <= spec.allowed:
             break
@@ -842,6 +843,7 @@ def search_and_verify(
         _refuse(found, spec, flex, ATTEMPTS)
     if flex.large is None:
         return traj
+    traj, found, knots = judge(profile, True)  # the last one, at large deflection on its knots
     lp_freqs = lp_frequencies(spec)
     # first, the duration mode 1's correction needs, taken as a fixed shift of its end state (a higher
     # mode's, fixed, would mislead: at large deflection the base pushes it many times harder than its
@@ -895,7 +897,15 @@ def search_and_verify(
             best, trust, stalled = (*judge(stretched, True), stretched), TRUST_START, False
             continue
         aim = STEP_TARGET * allowed
-        got = (lp(within=aim, trust=trust) if near else None) or lp(trust=trust) or lp(within=aim) or got or lp()
+        # near, the free program's least residual says whether any move of this duration is within the aim
+        reachable = not near or got[0] <= aim
+        got = (
+            (lp(within=aim, trust=trust) if near and reachable else None)
+            or lp(trust=trust)
+            or (lp(within=aim) if reachable else None)
+            or got
+            or lp()
+        )
         if got is None:
             _refuse(found, spec, flex, ATTEMPTS + LARGE_ATTEMPTS)
         step = _knot_profile(got[1], got[2], length)
