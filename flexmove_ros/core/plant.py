@@ -76,6 +76,50 @@ FREE_INPUT = 1e-3  # m/s^2  its amplitude differently over 3 periods, and ends 1
 FREE_JERK = 1.0  # m/s^3      the base's acceleration neither above this nor changing faster (not passing through 0)
 
 
+class LinearModes:
+    """Linear modes ``y_i'' + 2 zeta w_i y_i' + w_i^2 y_i = -g_i u``, each ``(frequency w_i rad/s, tip
+    participation g_i)``, stepped exactly (``SingleModePlant``'s first-order hold) on plain floats: their
+    states are lists ``[y, y']`` the caller holds."""
+
+    def __init__(self, pairs, damping_ratio: float):
+        self._plants = [SingleModePlant(w, damping_ratio) for w, _ in pairs]
+        self._gains = [float(g) for _, g in pairs]
+        self.gain_sum = sum(self._gains)
+        self._read = [(w * w, 2.0 * damping_ratio * w) for w, _ in pairs]  # y'' + g u = -(w^2 y + 2 zeta w y')
+        self._cache: dict = {}
+
+    def _matrices(self, h: float) -> list:
+        key = round(h * 1e12)
+        mats = self._cache.get(key)
+        if mats is None:
+            mats = []
+            for plant, g in zip(self._plants, self._gains):
+                p, a, b = plant._step_matrices(h)
+                mats.append(
+                    tuple(
+                        float(x) for x in (p[0, 0], p[0, 1], p[1, 0], p[1, 1], g * a[0], g * a[1], g * b[0], g * b[1])
+                    )
+                )
+            if len(self._cache) > 64:
+                self._cache.clear()
+            self._cache[key] = mats
+        return mats
+
+    def step(self, states, u0: float, u1: float, h: float) -> None:
+        """Advance each ``[y, y']`` of ``states`` in place by ``h`` s, the base acceleration going
+        linearly from ``u0`` to ``u1``."""
+        slope = (u1 - u0) / h
+        for y, (p00, p01, p10, p11, a0, a1, b0, b1) in zip(states, self._matrices(h)):
+            x, v = y
+            y[0] = p00 * x + p01 * v + a0 * u0 + b0 * slope
+            y[1] = p10 * x + p11 * v + a1 * u0 + b1 * slope
+
+    def restoring(self, states) -> float:
+        """``sum_i (w_i^2 y_i + 2 zeta w_i y_i')``: the modes' relative accelerations are
+        ``-(g_i u + that term)``."""
+        return sum(w2 * y[0] + c * y[1] for (w2, c), y in zip(self._read, states))
+
+
 class BeamPlant:
     """Several bending modes driven through the base, each ``y_i'' + 2 zeta w_i y_i' + w_i^2 y_i =
     -g_i u`` (``beam.Mode``: frequency ``w_i``, tip participation ``g_i``), the first ones optionally at
@@ -98,31 +142,24 @@ class BeamPlant:
             raise ValueError("a beam plant needs at least one mode")
         zeta = float(damping_ratio)
         self.large = large
-        shapes = 0 if large is None else large.shapes
+        self._shapes = shapes = 0 if large is None else large.shapes
         if shapes > len(pairs):
             raise ValueError(f"an elastica of {shapes} shapes stands for more modes than the {len(pairs)} given")
-        linear = pairs[shapes:]
-        self._linear = [SingleModePlant(w, zeta) for w, _ in linear]
-        self._gains = [g for _, g in linear]
-        # y_i'' = -g_i u - (w_i^2 y_i + 2 zeta w_i y_i')
-        self._read = [(w * w, 2.0 * zeta * w) for w, _ in linear]
-        self._gain_sum = sum(self._gains)
+        self._linear = LinearModes(pairs[shapes:], zeta)
         self.frequencies = np.array([w for w, _ in pairs])
         self.participations = np.array([g for _, g in pairs])
         self.natural_frequency, self.damping_ratio = pairs[0][0], zeta
-        self._cache: dict = {}
         self._small = None
         if large is not None:
             # below LINEAR_BELOW of mode 1's swing the elastica is stepped as its linear modes, exactly
-            self._ritz_linear = BeamPlant(list(zip(large.frequencies, large.participations)), zeta)
+            self._shapes_linear = LinearModes(list(zip(large.frequencies, large.participations)), zeta)
             w1 = float(large.frequencies[0])
             self._small = (LINEAR_BELOW**2, (LINEAR_BELOW * w1) ** 2, FREE_BELOW**2, (FREE_BELOW * w1) ** 2)
         self.reset()
 
     def reset(self) -> None:
-        self._y = [[0.0, 0.0] for _ in self._linear]  # (y, y') of each linear mode
+        self._y = [[0.0, 0.0] for _ in range(self.frequencies.size - self._shapes)]  # (y, y') of each linear mode
         if self.large is not None:
-            self._ritz_linear.reset()
             self.q = np.zeros((1, self.large.shapes))  # the elastica's coordinates and rates
             self.qd = np.zeros((1, self.large.shapes))
         self._u = 0.0
@@ -142,23 +179,6 @@ class BeamPlant:
             x, v = x + float(self.q.sum()), v + float(self.qd.sum())
         return np.array([x, v])
 
-    def _matrices(self, h: float) -> list:
-        key = round(h * 1e12)
-        mats = self._cache.get(key)
-        if mats is None:
-            mats = []
-            for plant, g in zip(self._linear, self._gains):
-                p, a, b = plant._step_matrices(h)
-                mats.append(
-                    tuple(
-                        float(x) for x in (p[0, 0], p[0, 1], p[1, 0], p[1, 1], g * a[0], g * a[1], g * b[0], g * b[1])
-                    )
-                )
-            if len(self._cache) > 64:
-                self._cache.clear()
-            self._cache[key] = mats
-        return mats
-
     def _is_small(self, u0: float, u1: float, h: float = 1.0) -> bool:
         q, qd, u = float(self.q[0, 0]), float(self.qd[0, 0]), abs(u0) + abs(u1)
         near, far, free_near, free_far = self._small
@@ -170,38 +190,30 @@ class BeamPlant:
         """Advance by ``h`` s with the base acceleration going linearly from ``u0`` to ``u1`` (the
         state is ``state``; not returned, to keep a step cheap)."""
         u0, u1 = float(u0), float(u1)
-        slope = (u1 - u0) / h
-        for y, (p00, p01, p10, p11, a0, a1, b0, b1) in zip(self._y, self._matrices(h)):
-            x, v = y
-            y[0] = p00 * x + p01 * v + a0 * u0 + b0 * slope
-            y[1] = p10 * x + p11 * v + a1 * u0 + b1 * slope
+        self._linear.step(self._y, u0, u1, h)
         if self.large is not None:
             self._stepped_linear = self._is_small(u0, u1, h)
             if self._stepped_linear:
                 # a swing of a few cm at most, freely or nearly (the rig at rest, or ringing down): the
                 # nonlinear terms are (q / q_max)^2 ~ 1e-2 of it, and the linear step costs a fiftieth
-                lin = self._ritz_linear
-                lin._y = [[float(a), float(b)] for a, b in zip(self.q[0], self.qd[0])]
-                lin.step(u0, u1, h)
-                self.q = np.array([[y[0] for y in lin._y]])
-                self.qd = np.array([[y[1] for y in lin._y]])
+                ys = [[float(a), float(b)] for a, b in zip(self.q[0], self.qd[0])]
+                self._shapes_linear.step(ys, u0, u1, h)
+                self.q = np.array([[y[0] for y in ys]])
+                self.qd = np.array([[y[1] for y in ys]])
             else:
                 self.q, self.qd = self.large.step(self.q, self.qd, u0, u1, h)
         self._u = u1
 
     def tip_acceleration(self, state=None) -> float:
         """Absolute acceleration of the tip, ``u + sum y_i''``."""
-        acc = self._u * (1.0 - self._gain_sum)
-        for (w2, c), y in zip(self._read, self._y):
-            acc -= w2 * y[0] + c * y[1]
+        acc = self._u * (1.0 - self._linear.gain_sum) - self._linear.restoring(self._y)
         if self.large is not None:
             linear = self._stepped_linear
             if linear is None:  # not stepped yet: by the input it starts with
                 linear = self._is_small(self._u, self._u)
             if linear:
-                lin = self._ritz_linear
-                for (w2, c), g, q, qd in zip(lin._read, lin._gains, self.q[0], self.qd[0]):
-                    acc -= g * self._u + w2 * q + c * qd
+                lin = self._shapes_linear
+                acc -= lin.gain_sum * self._u + lin.restoring(zip(self.q[0], self.qd[0]))
             else:
                 acc += float(self.large.accel(self.q, self.qd, self._u).sum())
         return float(acc)
