@@ -164,6 +164,7 @@ class BeamPlant:
             self.qd = np.zeros((1, self.large.shapes))
         self._u = 0.0
         self._stepped_linear = None  # which branch the last step took (the reading follows it)
+        self._read_at = None  # (q, qd, u, q'') of the elastica's last reading
 
     @property
     def modal(self) -> np.ndarray:
@@ -201,7 +202,11 @@ class BeamPlant:
                 self.q = np.array([[y[0] for y in ys]])
                 self.qd = np.array([[y[1] for y in ys]])
             else:
-                self.q, self.qd = self.large.step(self.q, self.qd, u0, u1, h)
+                read = self._read_at
+                a1 = (
+                    read[3] if read is not None and read[0] is self.q and read[1] is self.qd and read[2] == u0 else None
+                )
+                self.q, self.qd = self.large.step(self.q, self.qd, u0, u1, h, a1)
         self._u = u1
 
     def tip_acceleration(self, state=None) -> float:
@@ -215,7 +220,10 @@ class BeamPlant:
                 lin = self._shapes_linear
                 acc -= lin.gain_sum * self._u + lin.restoring(zip(self.q[0], self.qd[0]))
             else:
-                acc += float(self.large.accel(self.q, self.qd, self._u).sum())
+                # q'' at this state: the next step's first stage when its input starts where this one is
+                a = self.large.accel(self.q, self.qd, self._u)
+                self._read_at = (self.q, self.qd, self._u, a)
+                acc += float(a.sum())
         return float(acc)
 
     def simulate(self, u, h: float):
