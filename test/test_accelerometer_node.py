@@ -48,6 +48,18 @@ def accel_status(diags):
     [(1.1, 0.001, "planned_trajectory"), (1.0, 0.002, "planned_trajectory"), (1.1, 0.001, "joint_trajectory")],
 )
 def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_path, ratio, noise, follow):
+    """A planned move that reached the simulated robot after its start (a busy machine) is counted late
+    there and has no valid result: then it is run again, with fresh nodes (the object at rest)."""
+    for attempt in range(3):
+        logs = tmp_path / f"run{attempt}"
+        logs.mkdir()
+        if _closed_form_run(probe, robot, logs, ratio, noise, follow):
+            return
+    pytest.fail("the simulated robot counted the planned move late in 3 runs in a row")
+
+
+def _closed_form_run(probe, robot, tmp_path, ratio, noise, follow) -> bool:
+    """The move and its checks; False when the simulated robot counted the planned move late."""
     k_plan = 5.78
     k_true = k_plan * ratio
     planner = NodeProcess(
@@ -90,6 +102,8 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
         end_ns = start_ns + round(prof.duration * 1e9)
         period = 2 * np.pi / k_true
         assert probe.spin_until(lambda: samples([box[-1]])[0][0] > end_ns + 2.2 * period * 1e9, 30)
+        if follow == "planned_trajectory" and "setpoints late)" in accel.log():
+            return False
         t, a = samples(box.messages())  # one snapshot: more arrive meanwhile
         # one message per sample, on a 1.5 kHz grid
         assert np.all(np.diff(t) == round(1e9 / 1500))
@@ -136,6 +150,50 @@ def test_simulated_tip_oscillation_matches_the_closed_form(probe, robot, tmp_pat
         planner.stop()
         accel.stop()
     assert accel.proc.returncode == 0, accel.log()
+    return True
+
+
+def test_a_planned_move_that_reaches_the_rig_after_its_start_is_counted_late(probe, robot, tmp_path):
+    """A planned_trajectory whose first points the simulated robot had already simulated past (a starved
+    process, a slow network): it follows the rest, and counts the points it missed as late setpoints,
+    in ERROR, so that the move's result is known to be invalid; published again (a stopped move keeps
+    its start), it is not counted twice."""
+    from flexmove_ros.nodes import qos
+    from flexmove_ros.nodes.accelerometer.simulated import SIM_LAG_S
+    from flexmove_ros.nodes.convert import joint_trajectory_message
+
+    accel = NodeProcess(
+        "flexmove_ros.nodes.accelerometer",
+        ["-p", "sim.follow:=planned_trajectory", "-p", "sim.home:=[-0.205, 0.0, 0.0]"],
+        log_path=tmp_path / "accel.log",
+    )
+    diags = probe.record(DiagnosticArray, "/diagnostics")
+    pub = probe.create_publisher(JointTrajectory, "planned_trajectory", qos.TRAJECTORY)
+    try:
+        assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 60), accel.log()
+        probe.spin_for(1.0)
+        home = robot.inverse(np.array([-0.205, 0.0, 0.0]))
+        t = np.arange(0, 3001) / 1500.0  # 2 s of standing still at home, its first 1.5 s past on the clock
+        positions = np.repeat(home[None, :], t.size, axis=0)
+        zero = np.zeros_like(positions)
+        start = time.time_ns() - 1_500_000_000
+        msg = joint_trajectory_message(["actuator_x", "actuator_y", "actuator_z"], start, t, positions, zero, zero)
+        pub.publish(msg)
+        late = lambda: int(accel_status(diags)[1].get("setpoints_late", 0))
+        assert probe.spin_until(lambda: late() > 0, 20), (accel_status(diags), accel.log()[-800:])
+        st, _ = accel_status(diags)
+        # the simulation runs SIM_LAG_S behind the clock: what it had simulated of the move, and a little
+        # more for the delivery
+        assert (1.5 - SIM_LAG_S) * 1500 - 50 <= late() <= (1.5 - SIM_LAG_S) * 1500 + 600, late()
+        assert st.level == DiagnosticStatus.ERROR and "missed setpoints" in st.message, st.message
+        assert "setpoints late" in accel.log()
+        counted = late()
+        pub.publish(msg)  # the same move again, as a stop publishes it
+        probe.spin_for(2.0)
+        assert late() == counted
+    finally:
+        probe.destroy_publisher(pub)
+        accel.stop()
 
 
 def test_sim_parameters_reconfigure_the_plant(probe, tmp_path):

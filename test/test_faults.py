@@ -43,6 +43,24 @@ def _plan(probe, x, planner=None):
     return resp
 
 
+def _plan_from_the_robot(probe, x, planner):
+    """``_plan`` once the planner has fresh joint_states; asked again (3 times at most) when they went
+    stale meanwhile and it refused for that (a simulated robot starved on a busy machine publishes
+    late): what is judged is where the plan starts, not how fresh a starved robot's news was."""
+    stale = "where the robot is is not known"
+    for _ in range(3):
+        wait_planner_sees(probe, 0, stream=2)  # the simulated robot and this probe; fresh joint_states
+        refusals = planner.log().count(stale)
+        req = GetPlan.Request()
+        req.goal.pose.position.x = x
+        resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+        if resp.plan.poses:
+            return resp
+        probe.spin_until(lambda: planner.log().count(stale) > refusals, 2)
+        assert planner.log().count(stale) > refusals, planner.log()[-1500:]  # refused for another reason
+    pytest.fail("the planner found the robot's joint_states stale 3 times in a row: " + planner.log()[-1500:])
+
+
 def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
     nodes = {
         "planner": NodeProcess(
@@ -419,8 +437,7 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
     joints = probe.record_raw(JointState, "joint_states")  # the simulated robot's, where it is
     try:
         assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
-        wait_planner_sees(probe, 0, stream=2)  # the simulated robot and this probe; fresh joint_states
-        resp = _plan(probe, 0.15)
+        resp = _plan_from_the_robot(probe, 0.15, planner)
         assert np.allclose(_first_pose(resp), rig_home, atol=1e-9), _first_pose(resp)
         assert probe.spin_until(lambda: "move 1 done" in planner.log(), 20), planner.log()[-1500:]
         # the probe's tap may still be draining the move: until its last setpoint is at the goal
@@ -436,9 +453,8 @@ def test_the_planner_plans_from_where_the_robot_is(probe, tmp_path):
         planner.stop()
         planner = NodeProcess("flexmove_ros.nodes.planner", args, log_path=tmp_path / "planner2.log")
         assert probe.spin_until(lambda: "planner ready" in planner.log(), 60), planner.log()
-        wait_planner_sees(probe, 0, stream=2)
         count = len(stream)
-        resp = _plan(probe, back[0])
+        resp = _plan_from_the_robot(probe, back[0], planner)
         assert probe.spin_until(lambda: len(stream) > count + 10, 10)
         first = np.array(list(stream[count].points[0].positions))
         gap = float(np.linalg.norm(robot.forward(first) - robot.forward(before)))
