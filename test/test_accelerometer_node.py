@@ -182,9 +182,9 @@ def test_a_planned_move_that_reaches_the_rig_after_its_start_is_counted_late(pro
         late = lambda: int(accel_status(diags)[1].get("setpoints_late", 0))
         assert probe.spin_until(lambda: late() > 0, 20), (accel_status(diags), accel.log()[-800:])
         st, _ = accel_status(diags)
-        # the simulation runs SIM_LAG_S behind the clock: what it had simulated of the move, and a little
-        # more for the delivery
-        assert (1.5 - SIM_LAG_S) * 1500 - 50 <= late() <= (1.5 - SIM_LAG_S) * 1500 + 600, late()
+        # the simulation runs SIM_LAG_S behind the clock: at least what it had simulated of the move when
+        # it was published (more if its delivery took a while), never more than the move
+        assert (1.5 - SIM_LAG_S) * 1500 - 50 <= late() <= t.size, late()
         assert st.level == DiagnosticStatus.ERROR and "missed setpoints" in st.message, st.message
         assert "setpoints late" in accel.log()
         counted = late()

@@ -30,6 +30,7 @@ from .source import FAILURE_SHOWN_S, Source
 
 SIM_PERIOD_S = 0.02  # how often the simulated source takes its setpoints and publishes its batch of samples
 SIM_LAG_S = 0.5  # with no move announced or streaming, how far behind the clock the simulation runs
+CHUNK_S = 0.05  # s of samples simulated at a time when the rig catches up (joint_states are published between)
 STREAM_QUIET_S = 1.0  # awake time without a setpoint after which a stream (or an announced move) is over
 INTERLEAVED_S = 1.0  # two steps back of the stream's sequence numbers within this are two streams
 JOINT_STATES_LAG_S = 0.02  # joint_states tell where the actuators were this long ago: setpoints sent
@@ -57,6 +58,7 @@ class SimulatedSource(Source):
             raise ValueError(f"sim.joint_names must name 3 different actuators, got {self._joints}")
         rate = self._param("sim.joint_states_rate_hz")
         self._joint_period_ns = round(NS / rate) if rate > 0 else 0
+        self._chunk_ns = round(CHUNK_S * NS)
         if rate > 0:
             # as a robot driver does: reliable, a short queue, on the node's relative joint_states
             self._joint_pub = node.create_publisher(JointState, "joint_states", 10)
@@ -340,27 +342,37 @@ class SimulatedSource(Source):
             self._flush_stream()
             upto = self._mark.advance(now, awake_s)
             self._never_reached()
-            if self._joint_period_ns and now >= self._next_joint_ns:
-                self._next_joint_ns = now + self._joint_period_ns
-                self._publish_joint_states(now)
-            if upto < self._next_ns:
-                return
-            t_ns = np.arange(self._next_ns, upto + 1, self._period_ns, dtype=np.int64)
-            self._next_ns = int(t_ns[-1]) + self._period_ns
-            _, volts, _ = self._rig.samples(t_ns)
-            x, v = self._rig.plant.state.tolist()
-        self._publish_samples(t_ns, volts)
-        direction = self._rig.config.direction
-        if self._truth_axis[0] != direction:
-            self._truth_axis = (direction, axis_name(direction) or "axis")
-        self._truth_pub.publish(
-            JointState(
-                header=Header(stamp=convert.stamp(int(t_ns[-1]))),
-                name=[self._truth_axis[1]],
-                position=[x],
-                velocity=[v],
+            self._joint_states_due(now)
+        # a rig far behind the clock catches up CHUNK_S of samples at a time, publishing between them, so
+        # that its joint_states (from the setpoints, not the simulation) keep coming meanwhile
+        while True:
+            with self._lock:
+                if upto < self._next_ns:
+                    return
+                end = min(upto, self._next_ns + self._chunk_ns)
+                t_ns = np.arange(self._next_ns, end + 1, self._period_ns, dtype=np.int64)
+                self._next_ns = int(t_ns[-1]) + self._period_ns
+                _, volts, _ = self._rig.samples(t_ns)
+                x, v = self._rig.plant.state.tolist()
+                self._joint_states_due(time.time_ns())
+            self._publish_samples(t_ns, volts)
+            direction = self._rig.config.direction
+            if self._truth_axis[0] != direction:
+                self._truth_axis = (direction, axis_name(direction) or "axis")
+            self._truth_pub.publish(
+                JointState(
+                    header=Header(stamp=convert.stamp(int(t_ns[-1]))),
+                    name=[self._truth_axis[1]],
+                    position=[x],
+                    velocity=[v],
+                )
             )
-        )
+
+    def _joint_states_due(self, now: int) -> None:
+        """joint_states, when their period has passed (called with the lock held)."""
+        if self._joint_period_ns and now >= self._next_joint_ns:
+            self._next_joint_ns = now + self._joint_period_ns
+            self._publish_joint_states(now)
 
     def state(self, level, message: str, values: dict) -> tuple:
         """The simulated robot's counters and lag into ``values``; ERROR while it missed setpoints or two
