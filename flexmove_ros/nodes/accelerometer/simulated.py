@@ -354,7 +354,8 @@ class SimulatedSource(Source):
                 self._next_ns = int(t_ns[-1]) + self._period_ns
                 _, volts, _ = self._rig.samples(t_ns)
                 x, v = self._rig.plant.state.tolist()
-                self._joint_states_due(time.time_ns())
+                if end < upto:  # catching up (not after the last chunk: the next call's come first, as usual)
+                    self._joint_states_due(time.time_ns())
             self._publish_samples(t_ns, volts)
             direction = self._rig.config.direction
             if self._truth_axis[0] != direction:
