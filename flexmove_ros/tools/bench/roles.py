@@ -148,6 +148,8 @@ def role_bare_loop(rate: float, seconds: float, realtime_priority: int) -> None:
     i = 0
     while i < count:
         tick, late = clock.wait(i)
+        if tick >= count:  # woke past the end: the last tick goes out now, late, the ones before it skipped
+            tick, late = count - 1, time.perf_counter() - clock.deadline(count - 1)
         log.add(tick, late, time.perf_counter())
         i = tick + 1
     gc.enable()
