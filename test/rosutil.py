@@ -215,6 +215,14 @@ class Probe(Node):
         if sub is not None:
             self.destroy_subscription(sub)
 
+    def matched(self, topic: str, node_name: str, publishers=()) -> bool:
+        """``node_name`` subscribes to ``topic`` and each of ``publishers`` has matched every subscription
+        of it (a count alone is met by this probe's own subscriptions, before the node under test is up)."""
+        subs = self.get_subscriptions_info_by_topic(topic)
+        return any(i.node_name == node_name for i in subs) and all(
+            p.get_subscription_count() >= len(subs) for p in publishers
+        )
+
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:

@@ -38,7 +38,8 @@ def _plan(probe, x, planner=None):
     """The plan to ``x`` (an empty one fails, with the tail of ``planner``'s log: the refusal's reason)."""
     req = GetPlan.Request()
     req.goal.pose.position.x = x
-    resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+    # a loaded machine may hold the planner's answer back; a wait that is not needed costs nothing
+    resp = probe.call(GetPlan, "plan_move", req, timeout=90)
     assert resp.plan.poses, planner.log()[-1500:] if planner is not None else "an empty plan"
     return resp
 
@@ -53,7 +54,7 @@ def _plan_from_the_robot(probe, x, planner):
         refusals = planner.log().count(stale)
         req = GetPlan.Request()
         req.goal.pose.position.x = x
-        resp = probe.call(GetPlan, "plan_move", req, timeout=30)
+        resp = probe.call(GetPlan, "plan_move", req, timeout=90)
         if resp.plan.poses:
             return resp
         probe.spin_until(lambda: planner.log().count(stale) > refusals, 2)

@@ -36,6 +36,10 @@ def _planner(tmp_path, name="planner"):
     )
 
 
+def _counts(values):
+    return {k: v for k, v in values.items() if k.startswith("setpoints_") or k in ("actuator_positions", "lag_s")}
+
+
 def _diags(probe):
     arrays = []
     sub = probe.create_subscription(DiagnosticArray, "/diagnostics", arrays.append, 50)
@@ -114,7 +118,8 @@ def test_the_simulated_robot_follows_neither_of_two_interleaved_streams(probe, t
     arrays, sub = _diags(probe)
     pubs = [probe.create_publisher(JointTrajectory, "/joint_trajectory", qos.KHZ) for _ in range(2)]
     try:
-        assert probe.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs), 60), rig.log()
+        # this module's probe taps the stream already: the rig's own servo subscription is what is awaited
+        assert probe.spin_until(lambda: probe.matched("/joint_trajectory", "accelerometer_servo", pubs), 60), rig.log()
         probe.spin_for(1.0)  # matched both ways
         robot = robot_from_params(default_params("planner"))
         home = robot.inverse(np.array(HOME))
@@ -129,7 +134,7 @@ def test_the_simulated_robot_follows_neither_of_two_interleaved_streams(probe, t
         # a busy machine may hold the rig's loop back for seconds: what it counts is the point, not when
         assert probe.spin_until(
             lambda: rig_status() is not None and int(values_of(rig_status()).get("setpoints_interleaved", 0)) > 100, 45
-        ), (len(arrays), rig_status() and values_of(rig_status()), rig.log()[-1000:])
+        ), (len(arrays), rig_status() and _counts(values_of(rig_status())), rig.log()[-1000:])
         st = rig_status()
         assert st.level == DiagnosticStatus.ERROR and "two streams" in st.message, st.message
         actual = np.array([float(x) for x in values_of(st)["actuator_positions"].split()])
