@@ -268,6 +268,10 @@ def test_a_move_added_after_its_start_was_simulated_queues_only_what_is_ahead(ro
     rig.samples(np.array([10**9 + 1_000_000_000], dtype=np.int64))  # simulated 1 s into the move
     queued = rig.add_move(10**9, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration)
     assert queued == np.count_nonzero(traj.t > 1.0)
+    assert rig.late == traj.t.size - queued  # what was simulated without it came late
+    # the same move again (a stop republishes it with its start): what is left replaced, not counted again
+    assert rig.add_move(10**9, traj.t, traj.joint_position, traj.joint_velocity, traj.joint_acceleration) == queued
+    assert rig.late == traj.t.size - queued
     assert (
         rig.add_move(0, traj.t[:10], traj.joint_position[:10], traj.joint_velocity[:10], traj.joint_acceleration[:10])
         == 0

@@ -133,6 +133,7 @@ class VirtualRig:
         self.received = 0  # setpoints accepted
         self.rejected = 0  # setpoints refused (not finite, or outside the robot's reach)
         self.late = 0  # setpoints that arrived after their time had been simulated
+        self._move_starts: deque = deque(maxlen=16)  # the starts of the planned moves added (add_move)
         self.servo: ServoAxes | None = None
         self._ahead: tuple | None = None  # (servo copy, its time ns) for actuators_at
         self._changes: list = []  # (t_ns, what _install takes) of reconfigure_at not yet simulated, in time order
@@ -245,10 +246,15 @@ class VirtualRig:
             self._queue.append((t, r, v, a))
 
     def add_move(self, start_ns: int, t, rho, rho_dot, rho_ddot) -> int:
-        """A whole planned move as setpoints at ``start_ns + t`` (t in s); a move republished with
-        the same start (after a stop) replaces what is left of it."""
+        """A whole planned move as setpoints at ``start_ns + t`` (t in s); returns how many were
+        queued.  What has been simulated already happened without it: a new move's setpoints whose
+        time had passed count in ``late``.  A move republished with the same start (after a stop)
+        replaces what is left of it, and is not counted again."""
         t_ns = stamps_ns(start_ns, t)
-        ahead = t_ns > self.simulated_until()  # what has been simulated already happened as planned
+        ahead = t_ns > self.simulated_until()
+        if int(start_ns) not in self._move_starts:
+            self._move_starts.append(int(start_ns))
+            self.late += int(np.count_nonzero(~ahead))
         if not np.any(ahead):
             return 0
         return self.command(

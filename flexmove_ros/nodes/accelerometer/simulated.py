@@ -4,7 +4,6 @@ FA101 model; it also publishes the robot's joint_states and the object's true st
 
 from __future__ import annotations
 
-import collections
 import math
 import threading
 import time
@@ -66,7 +65,6 @@ class SimulatedSource(Source):
         self._truth_pub = node.create_publisher(JointState, "sim/object_state", 10)
         self._truth_axis: tuple = (None, "axis")  # (the rig's direction, its joint name)
         self._stream_buf: list = []  # (sent ns, serialized message, sequence number) not yet simulated
-        self._planned_starts: collections.deque = collections.deque(maxlen=16)  # the planned moves' starts seen
         self._stream_gaps = SequenceGaps()
         self._late_seen, self._late_wall = 0, -1e9  # rig.late as diagnostics last saw it, and when it grew
         # event time: the simulation runs up to the newest setpoint while a move streams (core.watermark)
@@ -128,14 +126,9 @@ class SimulatedSource(Source):
             if end_ns < simulated:  # e.g. the latched move of a session before this node started
                 self._log.debug(f"ignoring a move that ended {(simulated - end_ns) * 1e-6:.0f} ms ago")
                 return
-            self._rig.add_move(start_ns, t, pos, vel, acc)
-            # a new move's points whose time had passed count as setpoints that came late (its result is
-            # invalid); a move published again with the same start (stopped) changed only ahead
-            missed = 0
-            if start_ns not in self._planned_starts:
-                self._planned_starts.append(start_ns)
-                missed = int(np.count_nonzero(start_ns + np.round(t * NS) < simulated))
-                self._rig.late += missed
+            late = self._rig.late
+            self._rig.add_move(start_ns, t, pos, vel, acc)  # a new move's points already simulated: late
+            missed = self._rig.late - late
         if missed:
             self._log.warning(
                 f"a move arrived {(simulated - start_ns) * 1e-6:.0f} ms after its start had "
