@@ -12,6 +12,7 @@ from flexmove_ros.core.optimal import (
     KnotProfile,
     Robustness,
     SearchTimeout,
+    input_weights,
     plan_optimal,
     residual_weights,
     shortest_robust_move,
@@ -40,6 +41,22 @@ def test_the_residual_weights_are_the_duhamel_integral():
         c = residual_weights(n, h, [k], ZETA)[0]
         ours = abs(c @ u) / (k * math.sqrt(1 - ZETA**2))
         assert ours == pytest.approx(ode_residual(t, u, k, ZETA), rel=1e-6)
+
+
+def test_the_input_weights_take_a_resonant_input_to_second_order_in_the_product():
+    """A smooth input at the oscillator's own frequency (what large deflection's equivalent inputs drive
+    mode 2 with), 1.4 ms apart at 125 rad/s: the trapezoidal weights give the Duhamel integral (closed
+    form) to 0.02 %; the line between the samples, integrated exactly, loses (w h)^2 / 12 of it."""
+    w, big_t = 125.0, 0.96
+    t = np.linspace(0.0, big_t, 673)  # 1.43 ms apart
+    e = np.sin(w * t)
+    # int_0^T sin(w s) exp(i w (T - s)) ds, undamped
+    exact = np.exp(1j * w * big_t) * (big_t - (1 - np.exp(-2j * w * big_t)) / (2j * w)) / 2j
+    ours = (input_weights(t, [w], 0.0) @ e)[0]
+    assert abs(ours - exact) < 2e-4 * abs(exact)
+    line = residual_weights(t.size - 1, t[1], [w], 0.0)[0] @ e  # with a zero at each end: e(0) = 0 already
+    loss = (w * t[1]) ** 2 / 12
+    assert abs(abs(line) / abs(exact) - (1 - loss)) < 0.2 * loss  # the loss the weights avoid
 
 
 def test_knot_profile_integrates_its_acceleration_exactly():

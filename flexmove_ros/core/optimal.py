@@ -156,8 +156,7 @@ class Correction:
         k = np.asarray(frequencies, dtype=float)
         if not self._has(index):
             return np.zeros(k.size, dtype=complex)
-        x, v = residual._end_states(self.inputs[:, index], self.times, k, damping_ratio)
-        z = end_shift((x, v), k, damping_ratio)
+        z = input_weights(self.times, k, damping_ratio) @ self.inputs[:, index]
         if end is None or end == self.times[-1]:
             return z
         return z * residual.free_factor(k, damping_ratio, end - self.times[-1])
@@ -178,8 +177,8 @@ class Correction:
         shift = self.higher(index, frequencies, damping_ratio, end=float(self.times[0] + n * h))
         if not self._linear_in(n):
             return None, shift
-        steps = self.times.size - 1
-        jac = residual_weights(steps, n * h / steps, frequencies, damping_ratio) @ self.inputs_jac[:, index, :]
+        times = np.linspace(self.times[0], self.times[0] + n * h, self.times.size)
+        jac = input_weights(times, frequencies, damping_ratio) @ self.inputs_jac[:, index, :]
         return jac, shift - jac @ self.knots
 
 
@@ -231,6 +230,22 @@ def residual_weights(n: int, h: float, frequencies, damping_ratio: float) -> np.
     c[:, 0] += f[:, 0] / lam[:, 0]  # boundary terms (u_0 = u_n = 0 in a rest-to-rest move)
     c[:, -1] -= 1.0 / lam[:, 0]
     return c
+
+
+def input_weights(times, frequencies, damping_ratio: float) -> np.ndarray:
+    """``c`` (len(frequencies) x len(times), complex): the Duhamel integral ``z(k) = c(k) . e`` at
+    ``times[-1]`` (``residual_weights``' form) of a smooth input ``e`` known at ``times``, by the
+    trapezoidal rule.  For the equivalent inputs of large deflection: an oscillator's end state is their
+    Fourier transform at its frequency, which the rule takes to second order in the product, where
+    integrating the line between the samples exactly loses ``(w h)^2 / 12`` of the input's component at
+    ``w`` (on mode 2's 125 rad/s and 1.4 ms steps, 0.3 % of an input that nearly cancels the base's own
+    forcing: 10 % of the residual left)."""
+    k = np.asarray(frequencies, dtype=float)[:, None]
+    t = np.asarray(times, dtype=float)
+    lam = -damping_ratio * k + 1j * k * math.sqrt(1.0 - damping_ratio**2)
+    dt = np.diff(t)
+    width = np.r_[dt, 0.0] / 2 + np.r_[0.0, dt] / 2
+    return np.exp(lam * (t[-1] - t)) * width
 
 
 def _forward_knots(length: float, duration: float, j_max: float) -> int:
@@ -853,14 +868,17 @@ def search_and_verify(
     duration, knot_count = profile.duration, profile.knots.size - 1
     traj, found, knots = judge(profile, True)
     best, trust, stalled = (traj, found, knots, profile), TRUST_START, False
+    target = spec.allowed  # what the move must leave on its knots
     # then Newton steps at that knot count, each within a trust region around the best move so far
     for _ in range(LARGE_ATTEMPTS):
         traj, found, knots, profile = best
-        if found["worst"] <= spec.allowed:
+        if found["worst"] <= target:
             traj, sampled, _ = judge(profile, False)
             if sampled["worst"] <= spec.allowed:
                 return traj
-            allowed *= 0.97 * spec.allowed / sampled["worst"]  # the samples a hair above the knots: tighter
+            # the samples a hair above the knots: the knots' target lower by as much, the aim below it
+            target *= 0.99 * found["worst"] / sampled["worst"]
+            allowed *= 0.97 * spec.allowed / sampled["worst"]
         if time.thread_time() > deadline:
             raise PlanningError(
                 f"optimal: no move corrected for large deflection within {max_solve_s:g} s "
@@ -887,7 +905,7 @@ def search_and_verify(
         # where the first order holds), or the best within the trust region
         near = found["worst"] < NEAR * spec.allowed  # where the first order can tell what a duration allows
         got = lp() if near else None
-        if stalled or (near and (got is None or got[0] > spec.allowed)):
+        if stalled or (near and (got is None or got[0] > target)):
             if duration * 1.003 > max_duration:
                 raise PlanningError(
                     f"optimal: no move within max_duration {max_duration:g} s is corrected for large deflection"
@@ -912,12 +930,12 @@ def search_and_verify(
         judged = judge(step, True)
         # a step that did not help much, from a program that did not expect it to reach the tolerance
         # either: this duration is too short for the steps the first order holds for
-        stalled = judged[1]["worst"] >= 0.95 * best[1]["worst"] and got[0] > spec.allowed
+        stalled = judged[1]["worst"] >= 0.95 * best[1]["worst"] and got[0] > target
         if judged[1]["worst"] < best[1]["worst"]:
             best, trust = (*judged, step), min(2.0 * trust, TRUST_MAX)
         else:
             trust *= 0.5  # the first order did not hold that far
-    _refuse(best[1], spec, flex, ATTEMPTS + LARGE_ATTEMPTS)
+    _refuse(judge(best[3], False)[1], spec, flex, ATTEMPTS + LARGE_ATTEMPTS)  # what its samples leave, as it says
 
 
 def _refuse(found, spec, flex, tries):
