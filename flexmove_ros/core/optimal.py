@@ -84,7 +84,7 @@ HIGHER_MARGIN = 0.95  # of a higher mode's bound the program keeps to: between i
 HIGHER_DENSITY = 12  # grid points of a higher mode's band per 2 pi / T (its residual's period in frequency)
 LARGE_MARGIN = 0.975  # of the tolerance a move may leave on the large-deflection model: its three shapes are
 # within 0.03 % of five on the paper's move (the tests' model), so the margin is for how a robot follows the stream
-LARGE_ATTEMPTS = 32  # Newton steps (or stretches) of a plan corrected for large deflection
+LARGE_ATTEMPTS = 48  # Newton steps (or stretches) of a plan corrected for large deflection
 
 
 @dataclass(frozen=True)
@@ -868,16 +868,17 @@ def search_and_verify(
     duration, knot_count = profile.duration, profile.knots.size - 1
     traj, found, knots = judge(profile, True)
     best, trust, stalled = (traj, found, knots, profile), TRUST_START, False
-    target = spec.allowed  # what the move must leave on its knots
+    target, sampled_best = spec.allowed, None  # what the move must leave on its knots; the best judged on samples
     # then Newton steps at that knot count, each within a trust region around the best move so far
     for _ in range(LARGE_ATTEMPTS):
         traj, found, knots, profile = best
-        if found["worst"] <= target:
+        if found["worst"] <= spec.allowed and sampled_best is not best:  # each such best once
+            sampled_best = best
             traj, sampled, _ = judge(profile, False)
             if sampled["worst"] <= spec.allowed:
                 return traj
             # the samples a hair above the knots: the knots' target lower by as much, the aim below it
-            target *= 0.99 * found["worst"] / sampled["worst"]
+            target = min(target, 0.99 * found["worst"] * spec.allowed / sampled["worst"])
             allowed *= 0.97 * spec.allowed / sampled["worst"]
         if time.thread_time() > deadline:
             raise PlanningError(
@@ -935,7 +936,11 @@ def search_and_verify(
             best, trust = (*judged, step), min(2.0 * trust, TRUST_MAX)
         else:
             trust *= 0.5  # the first order did not hold that far
-    _refuse(judge(best[3], False)[1], spec, flex, ATTEMPTS + LARGE_ATTEMPTS)  # what its samples leave, as it says
+    if sampled_best is not best:  # what its samples leave, as the refusal says
+        traj, sampled, _ = judge(best[3], False)
+        if sampled["worst"] <= spec.allowed:
+            return traj
+    _refuse(sampled, spec, flex, ATTEMPTS + LARGE_ATTEMPTS)
 
 
 def _refuse(found, spec, flex, tries):
@@ -943,7 +948,7 @@ def _refuse(found, spec, flex, tries):
 
     on_large = flex.large is not None and math.isfinite(found["large"])
     mode1 = found["large"] if on_large else found["linear"]
-    what = [f"{mode1 * 1e3:.3g} mm of mode 1" + (" at large deflection" if on_large else "")]
+    what = [f"{mode1 * 1e3:.4g} mm of mode 1" + (" at large deflection" if on_large else "")]
     if flex.higher:
         what.append(
             f"{max(found['higher']):.3g} m/s^2 of a higher mode ({_higher_allowed(spec) * 1e3:g} mm of mode 1 "
