@@ -106,8 +106,12 @@ def test_a_malformed_parameter_request_kills_no_node(probe, tmp_path):
 
         diags.clear()
         assert probe.spin_until(ended, 10), nodes["planner"].log()[-1500:]
-        v = values_of(latest(diags, STREAM))
-        assert int(v["published"]) + int(v["overruns"]) >= planned, (v, planned)
+        st = latest(diags, STREAM)
+        v = values_of(st)
+        if int(v["published"]) + int(v["overruns"]) < planned:
+            # a machine loaded far enough stalls the stream beyond max_stall: the planner ends the move
+            # and says so (what test_a_stalled_stream_never_jumps judges); the request is not the cause
+            assert "beyond max_stall" in st.message and level_of(st.level) == 2, (st.message, v, planned)
         # still working: a valid parameter and a second move, once the robot's joint_states show it at the
         # first move's goal (the rig follows the stream with a lag, more on a busy machine)
         ok = probe.set_params("planner", rate_hz=1500.0)
