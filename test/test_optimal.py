@@ -54,7 +54,7 @@ def test_the_input_weights_take_a_resonant_input_to_second_order_in_the_product(
     exact = np.exp(1j * w * big_t) * (big_t - (1 - np.exp(-2j * w * big_t)) / (2j * w)) / 2j
     ours = (input_weights(t, [w], 0.0) @ e)[0]
     assert abs(ours - exact) < 2e-4 * abs(exact)
-    line = residual_weights(t.size - 1, t[1], [w], 0.0)[0] @ e  # with a zero at each end: e(0) = 0 already
+    line = residual_weights(t.size - 1, t[1], [w], 0.0)[0] @ e  # the line integrated exactly, its ends included
     loss = (w * t[1]) ** 2 / 12
     assert abs(abs(line) / abs(exact) - (1 - loss)) < 0.2 * loss  # the loss the weights avoid
 
