@@ -34,12 +34,17 @@ def _malformed(name="anything"):
     return SetParameters.Request(parameters=[ParameterMsg(name=name, value=ParameterValue(type=99))])
 
 
-def _plan(probe, x, planner=None):
-    """The plan to ``x`` (an empty one fails, with the tail of ``planner``'s log: the refusal's reason)."""
+def _ask(probe, x):
+    """The planner's answer to a plan to ``x`` (empty when it refused)."""
     req = GetPlan.Request()
     req.goal.pose.position.x = x
     # a loaded machine may hold the planner's answer back; a wait that is not needed costs nothing
-    resp = probe.call(GetPlan, "plan_move", req, timeout=90)
+    return probe.call(GetPlan, "plan_move", req, timeout=90)
+
+
+def _plan(probe, x, planner=None):
+    """The plan to ``x`` (an empty one fails, with the tail of ``planner``'s log: the refusal's reason)."""
+    resp = _ask(probe, x)
     assert resp.plan.poses, planner.log()[-1500:] if planner is not None else "an empty plan"
     return resp
 
@@ -52,9 +57,7 @@ def _plan_from_the_robot(probe, x, planner):
     for _ in range(3):
         wait_planner_sees(probe, 0, stream=2)  # the simulated robot and this probe; fresh joint_states
         refusals = planner.log().count(stale)
-        req = GetPlan.Request()
-        req.goal.pose.position.x = x
-        resp = probe.call(GetPlan, "plan_move", req, timeout=90)
+        resp = _ask(probe, x)
         if resp.plan.poses:
             return resp
         probe.spin_until(lambda: planner.log().count(stale) > refusals, 2)
