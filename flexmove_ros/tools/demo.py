@@ -224,16 +224,30 @@ class _Watch:
 
     def __init__(self, watcher):
         self.planned: dict[str, MoveInfo] = watcher.moves
-        self.rig = {"stamp": 0, "received": None, "lost": 0, "late": 0, "published": 0}
+        # "simulated": how far the robot had simulated when it said so (ns); its counts include every
+        # setpoint it had taken up to there
+        self.rig = {"stamp": 0, "simulated": 0, "received": None, "lost": 0, "late": 0, "published": 0}
         self.recorded: dict = {}
         self.stream = {"stamp": 0, "published": -1, "matched": -1}
         watcher.on_status(self._on_status)
 
+    def counted(self, end_ns: int) -> bool:
+        """Whether the robot's and the stream's counts include a move that ended at ``end_ns``: the robot
+        has simulated past it (not merely said so after it: a starved robot takes the stream late, and
+        its status meanwhile lacks the move's last setpoints), and the stream is idle after it."""
+        after = end_ns + 200_000_000
+        return self.rig["simulated"] > after and self.stream["stamp"] > after
+
     def _on_status(self, name, seen) -> None:
         v = seen.values
         if names.is_part(name, names.SAMPLES) and "setpoints_received" in v:
+            try:
+                lag_ns = round(float(v.get("lag_s", "0")) * 1e9)
+            except ValueError:
+                lag_ns = 0
             self.rig.update(
                 stamp=seen.stamp_ns,
+                simulated=seen.stamp_ns - lag_ns,
                 received=int(v["setpoints_received"]),
                 lost=int(v.get("setpoints_lost", 0)),
                 late=int(v.get("setpoints_late", 0)),
@@ -351,11 +365,8 @@ class _Session:
         client.spin_until(lambda: name in self.statuses, 60.0, f"the monitor's report of {name}")
         client.spin_until(lambda: name in watch.planned, 5.0, f"the planner's planned_move record of {name}")
         info = watch.planned[name]
-        after = info.end_ns + 200_000_000
         client.spin_until(
-            lambda: watch.rig["stamp"] > after and watch.stream["stamp"] > after,
-            10.0,
-            "the simulated robot's and the planner's diagnostics",
+            lambda: watch.counted(info.end_ns), 10.0, "the simulated robot's and the planner's diagnostics"
         )
         counts = {key: watch.rig[key] - self.before[key] for key in ("received", "lost", "late")}
         self.before = dict(watch.rig)
