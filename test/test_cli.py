@@ -1,4 +1,5 @@
 import csv
+import re
 import subprocess
 import sys
 import time
@@ -224,11 +225,14 @@ def test_plan_on_the_beam_prints_each_mode_and_the_large_deflection(capsys):
         )
         == 0
     )
-    got = _beam_block(capsys.readouterr().out)
+    out = capsys.readouterr().out
+    got = _beam_block(out)
     assert set(got) >= {1, 2, 3, "large", ("large", 2), ("large", 3), "swing", "stress"}
-    # within the tolerance at large deflection, mode 2 below what 1 mm of mode 1 reads; mode 2's linear
-    # residual is not: the move cancels what the swing drives it with, not what a linear mode would ring
-    assert got["large"] <= 1.0 and got[("large", 2)][1] <= 1e-3 * k * k < got[2][1]
+    # within the tolerance at large deflection, mode 2 below what 1 mm of mode 1 reads, on this beam and
+    # (as the planner verified it) on the beam with every frequency scaled across the band
+    assert got["large"] <= 1.0 and got[("large", 2)][1] <= 1e-3 * k * k
+    across = re.search(r"higher_across_band_m_s2 ([0-9.e+-]+)", out)
+    assert across is not None and 0.0 < float(across.group(1)) <= 1e-3 * k * k
     assert 40 < got["swing"] < 100 and 50 < got["stress"] < 250
     # the same move on one linear mode leaves more on this beam
     assert (

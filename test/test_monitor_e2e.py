@@ -66,8 +66,8 @@ def _move_once(rig):
     # while the simulated robot is down
     req.start.header.frame_id = "world"
     req.start.pose.position.x = state["at"][0]
-    # a plan for the beam's modes may search for up to 60 s of the planner's CPU (LARGE_SOLVE_S), and a
-    # busy machine gives it about half a core: the answer is waited for that long, not the search timed
+    # a plan for the beam's modes takes about 30 s of the planner's CPU (it may search for up to
+    # LARGE_SOLVE_S), and a busy machine gives it about half a core: the answer is waited for, not timed
     resp = probe.call(GetPlan, "plan_move", req, timeout=150)
     assert resp.plan.poses, state["procs"]["planner"].log()[-2000:]
     state["from"], state["at"] = state["at"], goal

@@ -151,9 +151,12 @@ def test_an_optimal_move_on_the_beam_records_what_each_model_leaves(robot, limit
     assert move.info["peak_deflection_mm"] == f"{found['peak_deflection'] * 1e3:.4g}"
     assert move.info["peak_root_stress_mpa"] == f"{found['peak_root_stress'] / 1e6:.4g}"
     assert move.info["higher_residual_m_s2"] == ", ".join(f"{a:.3g}" for a in found["higher"])
+    assert move.info["higher_across_band_m_s2"] == ", ".join(f"{a:.3g}" for a in found["higher_across"])
     assert float(move.info["large_residual_mm"]) <= 1.0
     plain = plan_move(robot, limits, *short, "optimal", MoveSettings(k, damping_ratio=0.005))
-    assert not {"large_residual_mm", "linear_residual_mm", "higher_residual_m_s2"} & set(plain.info)
+    assert not {"large_residual_mm", "linear_residual_mm", "higher_residual_m_s2", "higher_across_band_m_s2"} & set(
+        plain.info
+    )
 
 
 def test_when_the_optimal_search_fails_auto_takes_the_best_qualifying_candidate(robot, limits, monkeypatch):

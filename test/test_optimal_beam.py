@@ -97,15 +97,14 @@ def test_the_robust_move_is_within_its_claims_by_its_own_verification(robust_mov
 
 @pytest.mark.parametrize("factor", [0.95, 0.975, 1.0, 1.025, 1.05])
 def test_the_robust_move_leaves_at_most_1_mm_on_the_beam_across_the_band(robust_move, factor):
-    """At most 1.0 mm of mode 1 on the independent model wherever in the band the beam's frequencies
-    are, and on the nominal beam at most 0.0334 m/s^2 of mode 2 (what 1 mm of mode 1 reads).  Mode 2's
-    large-deflection forcing is corrected for on the nominal beam only: with every frequency 5 % off,
-    it reads 0.07-0.1 m/s^2."""
+    """At most 1.0 mm of mode 1 and 0.0334 m/s^2 of mode 2 (what 1 mm of mode 1 reads) on the
+    independent model wherever in the band the beam's frequencies are.  Mode 2's forcing at large
+    deflection is mode 1's swing, which differs across the band: corrected for on the nominal beam
+    only, the move leaves 0.045-0.11 m/s^2 of mode 2 with every frequency 5 % off."""
     traj, _ = robust_move
     mode1, mode2 = _on_the_beam(traj, factor)
     assert mode1 <= 1e-3
-    if factor == 1.0:
-        assert mode2 <= 1e-3 * BEAM.natural_frequency**2
+    assert mode2 <= 1e-3 * BEAM.natural_frequency**2
 
 
 def test_a_move_beyond_the_swing_or_stress_limit_is_refused():
@@ -227,6 +226,24 @@ def test_verify_judges_large_deflection_across_the_whole_band():
     assert found["worst"] == found["large"]
 
 
+def _exact_k_on_mode_1_alone():
+    """The paper's move planned optimal at exact k on mode 1 alone (its participation): it swings 14 cm
+    and rings mode 2 at 0.4 m/s^2."""
+    mode = BEAM.modes(1)[0]
+    p = default_params("planner")
+    return plan_optimal(
+        robot_from_params(p),
+        limits_from_params(p),
+        [-0.205, 0.0, 0.0],
+        [0.205, 0.0, 0.0],
+        mode.frequency,
+        ZETA,
+        0.0,
+        1e-3,
+        flex=Flexibility(mode.tip_participation),
+    )
+
+
 def test_verify_reads_mode_2_finely_and_judges_a_move_by_it():
     """Mode 2's residual is read on a grid fine enough to find its worst within 0.1 % (against a grid of
     3500 points: the paper's sine peaks between the points of a coarser one), and a move that rings mode 2
@@ -248,22 +265,94 @@ def test_verify_reads_mode_2_finely_and_judges_a_move_by_it():
     dense = higher_grid(w2, flex.higher_band, t[-1] - t[0], 400)
     truth = float(np.max(abs(g2) * dense**2 * residual.band_residual(u, t, dense, ZETA)))
     assert 0.999 * truth <= verify(u, t, spec, freqs, flex)["higher"][0] <= truth * (1 + 1e-9)
-    plain = plan_optimal(
-        robot,
-        limits,
-        [-0.205, 0.0, 0.0],
-        [0.205, 0.0, 0.0],
-        k,
-        ZETA,
-        0.0,
-        1e-3,
-        flex=Flexibility(modes[0].tip_participation),
-    )
+    plain = _exact_k_on_mode_1_alone()
     found = verify(plain.acceleration[:, 0], plain.t, spec, freqs, flex)
     assert found["higher"][0] > 0.1  # m/s^2
     # as mode 1: HIGHER_FLOOR (0.1 mm) of mode 1 reads HIGHER_FLOOR k^2; scaled to the exact tolerance
     as_mode1 = found["higher"][0] / (k * k) * spec.allowed / HIGHER_FLOOR
     assert found["linear"] <= spec.allowed < found["worst"] == pytest.approx(as_mode1, rel=1e-12)
+
+
+def test_the_program_bounds_the_higher_modes_of_the_beam_scaled_to_the_band_ends_and_half_way():
+    from flexmove_ros.core.optimal import scaled_rows
+
+    k = BEAM.natural_frequency
+    assert scaled_rows(np.linspace(0.95 * k, 1.05 * k, 9), k) == [0, 2, 6, 8]
+    assert scaled_rows(np.linspace(0.9 * k, 1.1 * k, 17), k) == [0, 4, 12, 16]
+    assert scaled_rows(np.array([k]), k) == []  # exact k: no band
+
+
+def test_the_scaled_beams_derivatives_are_their_own_pushed_knots_or_between_their_neighbours():
+    """The program's scaled beams (every frequency scaled across mode 1's band): at the band's end each
+    has its own recorded inputs and the derivatives of its own pushed knots (the scaled beam simulated
+    alone, here), a beam between two pushed ones the interpolation of theirs, and a chord step another
+    move's own inputs with these derivatives."""
+    from flexmove_ros.core.optimal import JACOBIAN_STEP, Robustness, _large_excess, lp_frequencies
+
+    modes = BEAM.modes(2)
+    k = modes[0].frequency
+    large = Elastica(BEAM, 3, ZETA)
+    flex = Flexibility(modes[0].tip_participation, ((modes[1].frequency, modes[1].tip_participation),), large=large)
+    spec = Robustness(k, ZETA, 0.05, 1e-3)
+    n, h = 30, 0.04
+    t = np.arange(n + 1) * h
+    u = 8.0 * np.sin(2 * np.pi * t / t[-1])
+    u[0] = u[-1] = 0.0
+    freqs = lp_frequencies(spec)
+    corr = _large_excess(u, t, spec, flex, freqs, None, jacobian=True)
+    factors = [f for f, _ in corr.scaled]
+    assert factors == pytest.approx([w / k for w in freqs if not math.isclose(w, k)], rel=1e-12)
+    end, between, next_pushed = (c for _, c in corr.scaled[:3])  # 0.95 k, 0.9625 k, 0.975 k
+    beam = large.scaled(factors[0])
+    base = beam.simulate(u, t, record=True)
+    np.testing.assert_allclose(end.inputs, base.inputs[:, 0, 1:], rtol=1e-9, atol=1e-12)
+    for j in (1, 13, n - 1):
+        pushed = u.copy()
+        pushed[j] += JACOBIAN_STEP
+        moved = beam.simulate(pushed, t, record=True).inputs[:, 0, 1:]
+        np.testing.assert_allclose(
+            end.inputs_jac[:, :, j], (moved - base.inputs[:, 0, 1:]) / JACOBIAN_STEP, rtol=1e-6, atol=1e-9
+        )
+    assert not end.inputs_jac[:, :, 0].any() and not end.inputs_jac[:, :, n].any()  # at rest at both ends
+    np.testing.assert_allclose(
+        between.inputs_jac, 0.5 * (end.inputs_jac + next_pushed.inputs_jac), rtol=1e-9, atol=1e-12
+    )
+    assert not np.allclose(end.inputs_jac, next_pushed.inputs_jac, rtol=1e-3)  # they do differ
+    # a chord step: another move's own inputs, these derivatives taken again
+    other = _large_excess(0.9 * u, t, spec, flex, freqs, None, jacobian=True, scaled_from=corr)
+    again = other.scaled[0][1]
+    assert again.inputs_jac is end.inputs_jac and np.array_equal(again.knots, 0.9 * u)
+    np.testing.assert_allclose(
+        again.inputs, beam.simulate(0.9 * u, t, record=True).inputs[:, 0, 1:], rtol=1e-9, atol=1e-12
+    )
+
+
+def test_verify_reads_mode_2_on_the_beam_scaled_across_mode_1s_band(monkeypatch):
+    """At large deflection mode 1's swing drives mode 2, and it differs across mode 1's band: on the
+    exact-k move planned on mode 1 alone, mode 2's residual on the beam with every frequency scaled
+    ranges over 0.8-2.1 m/s^2 across +-5 %.  verify's ``higher_across`` (the Duhamel integral of the
+    recorded inputs, on a band shrunk to each scaled beam's own mode 2) is the worst of the end states
+    each scaled beam's own simulation reaches."""
+    from flexmove_ros.core import optimal, residual
+    from flexmove_ros.core.optimal import robustness, verify
+
+    modes = BEAM.modes(2)
+    k = modes[0].frequency
+    plain = _exact_k_on_mode_1_alone()
+    u, t = plain.acceleration[:, 0], plain.t
+    large = Elastica(BEAM, 3, ZETA)
+    flex = Flexibility(modes[0].tip_participation, ((modes[1].frequency, modes[1].tip_participation),), large=large)
+    spec, freqs = robustness(k, ZETA, 0.05, 1e-3)
+    monkeypatch.setattr(optimal, "SCALED_BAND", 1e-9)
+    found = verify(u, t, spec, freqs, flex)
+    each = []
+    for w in np.linspace(0.95 * k, 1.05 * k, 9):
+        beam = large.scaled(w / k)
+        end, w2 = beam.simulate(u, t), beam.frequencies[1]
+        each.append(w2 * w2 * residual.free_amplitude(end.q[0, 1], end.v[0, 1], w2, ZETA))
+    assert max(each) > 2 * min(each)  # it does differ across the band
+    assert found["higher_across"][0] == pytest.approx(max(each), rel=1e-3)
+    assert found["worst"] >= found["higher_across"][0] / (k * k) * spec.allowed / optimal._higher_allowed(spec)
 
 
 def _small_sine(periods: float, distance: float = 0.02):

@@ -170,6 +170,8 @@ def _optimal(robot, limits, start, goal, s: MoveSettings) -> Move:
         )
     if s.flexibility is not None and s.flexibility.higher:
         info["higher_residual_m_s2"] = ", ".join(f"{a:.3g}" for a in found["higher"])
+        if found.get("higher_across"):  # the beam with every frequency scaled across mode 1's band
+            info["higher_across_band_m_s2"] = ", ".join(f"{a:.3g}" for a in found["higher_across"])
     if s.initial_state is not None:
         info["start_state"] = f"ringing x = {s.initial_state[0] * 1e3:.4g} mm, v = {s.initial_state[1] * 1e3:.4g} mm/s"
     return Move(traj, info)

@@ -30,7 +30,10 @@ first three shapes) at the program's frequencies, and what it adds to the end st
 modes is fed back (``Correction``): first as a fixed shift, to find the duration it needs, then to first
 order in the knots (a Newton step within a trust region, the derivatives from a batch of simulations
 with each knot pushed), until the large-deflection residuals over the band, verified on the sampled
-move, are within LARGE_MARGIN of the tolerance (``verify``).
+move, are within LARGE_MARGIN of the tolerance (``verify``).  At large deflection mode 1's swing drives
+the higher modes, and that swing differs across mode 1's band: the higher modes are bounded, and
+verified, on the beam with every frequency scaled across the band too (``SCALED_ROWS``), each scaled
+beam with derivatives of its own.
 """
 
 from __future__ import annotations
@@ -82,6 +85,12 @@ HIGHER_BAND = 0.10  # a higher mode's frequency is bounded over +- this
 HIGHER_FLOOR = 1e-4  # m of mode 1 that a higher mode's residual may read as at the least (exact k: 0.1 mm)
 HIGHER_MARGIN = 0.95  # of a higher mode's bound the program keeps to: between its grid points it leaks up to 3 %
 HIGHER_DENSITY = 12  # grid points of a higher mode's band per 2 pi / T (its residual's period in frequency)
+# At large deflection mode 1's swing drives the higher modes, and it differs across mode 1's band: the beam
+# with every frequency scaled to each point of the program's band has its higher modes bounded too, each
+# over +- SCALED_BAND of its own frequency, their derivatives taken on the beams scaled to these points of
+# the band (in units of its half-width; a point between takes the nearest's)
+SCALED_ROWS = (-1.0, -0.5, 0.5, 1.0)
+SCALED_BAND = 0.02
 LARGE_MARGIN = 0.975  # of the tolerance a move may leave on the large-deflection model: its three shapes are
 # within 0.03 % of five on the paper's move (the tests' model), so the margin is for how a robot follows the stream
 LARGE_ATTEMPTS = 48  # Newton steps (or stretches) of a plan corrected for large deflection
@@ -104,7 +113,9 @@ class Flexibility:
 
 
 RIGID_MODE = Flexibility()
-LARGE_SOLVE_S = 60.0  # s: a plan's search on a beam (higher modes, a large-deflection correction) ends beyond this
+# s: a plan's search on a beam (higher modes, a large-deflection correction) ends beyond this; the paper's
+# +-5 % move takes about 30 s, the hardest here (0.9 k, 0.41 m) 55 s
+LARGE_SOLVE_S = 120.0
 
 
 def beam_flexibility(
@@ -135,7 +146,9 @@ class Correction:
     the higher modes' equivalent inputs (``elastica.Elastica.equivalent_input``) on the nominal beam.
     With ``mode1_jac`` (complex, a knot each) and ``inputs_jac`` (steps x higher modes x knots), how
     they change with each knot's acceleration beyond the linear modes: the linear program then takes the
-    move's large deflection to first order (a Newton step) rather than as a fixed shift."""
+    move's large deflection to first order (a Newton step) rather than as a fixed shift.  ``scaled``:
+    ``(factor, Correction)`` of the beam with every frequency ``factor`` times the nominal's (its higher
+    modes' inputs and their derivatives; ``SCALED_ROWS``)."""
 
     mode1: np.ndarray
     times: np.ndarray | None = None
@@ -143,6 +156,7 @@ class Correction:
     knots: np.ndarray | None = None
     mode1_jac: np.ndarray | None = None
     inputs_jac: np.ndarray | None = None
+    scaled: tuple = ()
 
     def _has(self, index: int) -> bool:
         return self.inputs is not None and index < self.inputs.shape[1]
@@ -175,7 +189,7 @@ class Correction:
         if not self._has(index):
             return None, np.zeros(np.size(frequencies), dtype=complex)
         shift = self.higher(index, frequencies, damping_ratio, end=float(self.times[0] + n * h))
-        if not self._linear_in(n):
+        if self.knots is None or self.inputs_jac is None or self.knots.size != n + 1:
             return None, shift
         times = np.linspace(self.times[0], self.times[0] + n * h, self.times.size)
         jac = input_weights(times, frequencies, damping_ratio) @ self.inputs_jac[:, index, :]
@@ -427,23 +441,36 @@ def _higher_rows(n: int, h: float, spec: Robustness, flex: Flexibility, theta, e
     """``(rows, shift)``: polygon rows bounding each higher mode's residual acceleration
     ``|g z + z_e| w^2 / wd`` by what the residual ``r`` of mode 1 reads (``r k^2``), scaled by
     ``spec.allowed / _higher_allowed``; ``z_e`` what large deflection adds (``extra``, a ``Correction``),
-    moved to the right side as ``shift``."""
+    moved to the right side as ``shift``: on the nominal beam over ``frequency (1 +- flex.higher_band)``,
+    and on each of ``extra.scaled``'s beams over ``factor frequency (1 +- SCALED_BAND)``."""
     if not flex.higher:
         return None
-    k = spec.natural_frequency
+    beams = [(1.0, flex.higher_band, extra)]
+    if extra is not None:
+        beams += [(factor, SCALED_BAND, corr) for factor, corr in extra.scaled]
     rows, shift = [], []
-    for index, (w, g) in enumerate(flex.higher):
-        grid = higher_grid(w, flex.higher_band, n * h)
-        c = residual_weights(n, h, grid, spec.damping_ratio)
-        wd = grid * math.sqrt(1.0 - spec.damping_ratio**2)
-        weight = abs(g) * grid**2 / (wd * k * k) * spec.allowed / _higher_allowed(spec) / HIGHER_MARGIN
-        ze = np.zeros(grid.size)
-        if extra is not None:
-            jac, ze = extra.lp_higher(index, n, h, grid, spec.damping_ratio)
-            c, ze = (c if jac is None else c + jac / g), ze / g
-        rows.extend(np.real(np.exp(-1j * th) * c) * weight[:, None] for th in theta)
-        shift.extend(np.real(np.exp(-1j * th) * ze) * weight for th in theta)
+    for factor, band, corr in beams:
+        for index, (w, g) in enumerate(flex.higher):
+            more = _mode_rows(n, h, spec, w * factor, g, band, theta, corr, index)
+            rows.append(more[0])
+            shift.append(more[1])
     return np.vstack(rows), np.concatenate(shift)
+
+
+def _mode_rows(n: int, h: float, spec: Robustness, w: float, g: float, band: float, theta, corr, index: int) -> tuple:
+    """``_higher_rows``' rows of one higher mode (``index``, frequency ``w``, participation ``g``) over
+    ``w (1 +- band)``, ``corr`` what large deflection adds to it (None: nothing)."""
+    k = spec.natural_frequency
+    grid = higher_grid(w, band, n * h)
+    c = residual_weights(n, h, grid, spec.damping_ratio)
+    wd = grid * math.sqrt(1.0 - spec.damping_ratio**2)
+    weight = abs(g) * grid**2 / (wd * k * k) * spec.allowed / _higher_allowed(spec) / HIGHER_MARGIN
+    ze = np.zeros(grid.size)
+    if corr is not None:
+        jac, ze = corr.lp_higher(index, n, h, grid, spec.damping_ratio)
+        c, ze = (c if jac is None else c + jac / g), ze / g
+    rows = np.vstack([np.real(np.exp(-1j * th) * c) * weight[:, None] for th in theta])
+    return rows, np.concatenate([np.real(np.exp(-1j * th) * ze) * weight for th in theta])
 
 
 def higher_residuals(
@@ -488,11 +515,23 @@ def large_residuals(accel, t, flex: Flexibility, frequencies, initial=None) -> t
     return np.hypot(x, (v + large.damping_ratio * k * x) / wd), swing
 
 
+def scaled_rows(frequencies, natural_frequency: float) -> list:
+    """Indices of ``frequencies`` (mode 1's band, evenly spaced) nearest ``SCALED_ROWS``: the beams,
+    every frequency scaled, on which the higher modes' derivatives are taken (none for one frequency)."""
+    k = np.asarray(frequencies, dtype=float)
+    if k.size < 3:
+        return []
+    half = 0.5 * (k[-1] - k[0])
+    picked = {int(np.argmin(np.abs(k - (0.5 * (k[0] + k[-1]) + a * half)))) for a in SCALED_ROWS}
+    nominal = int(np.argmin(np.abs(k - natural_frequency)))
+    return sorted(picked - {nominal})
+
+
 def _nominal_correction(swing, frequencies, natural_frequency: float, mode1=None) -> Correction:
     """A ``Correction`` of the ``swing`` whose first rows are the beam at each of ``frequencies`` for
-    mode 1: the higher modes' inputs those of the row nearest the nominal (the program's derivatives
-    are the nominal beam's, and a correction from another row's inputs would not be consistent with
-    them: across the band the higher modes' bound is the nominal beam's)."""
+    mode 1: the higher modes' inputs those of the row nearest the nominal, whose higher modes are bounded
+    over ``Flexibility.higher_band`` (the scaled beams' are ``Correction.scaled``, each with derivatives
+    of its own: another row's inputs would not be consistent with the nominal beam's derivatives)."""
     frequencies = np.asarray(frequencies, dtype=float)
     mode1 = np.zeros(frequencies.size, dtype=complex) if mode1 is None else mode1
     if swing.inputs is None or swing.inputs.shape[2] < 2:
@@ -869,6 +908,9 @@ def search_and_verify(
     traj, found, knots = judge(profile, True)
     best, trust, stalled = (traj, found, knots, profile), TRUST_START, False
     target, sampled_best = spec.allowed, None  # what the move must leave on its knots; the best judged on samples
+    # the scaled beams' derivatives cost four times the nominal's: after a step that helped they are taken
+    # again (chord steps, each with its move's own inputs), CHORD_STEPS times, at the same knot spacing
+    chord, chord_t, chords, helped = None, None, 0, False
     # then Newton steps at that knot count, each within a trust region around the best move so far
     for _ in range(LARGE_ATTEMPTS):
         traj, found, knots, profile = best
@@ -885,7 +927,15 @@ def search_and_verify(
                 f"optimal: no move corrected for large deflection within {max_solve_s:g} s "
                 "of search (CPU time of the planning thread)"
             )
-        extra = _large_excess(*knots, spec, flex, lp_freqs, initial, found, jacobian=True)
+        same = chord is not None and np.array_equal(chord_t, knots[1])
+        again = same and (np.array_equal(chord.knots, knots[0]) or (helped and chords < CHORD_STEPS))
+        extra = _large_excess(
+            *knots, spec, flex, lp_freqs, initial, found, jacobian=True, scaled_from=chord if again else None
+        )
+        if again:
+            chords += not np.array_equal(chord.knots, knots[0])
+        else:
+            chord, chord_t, chords = extra, knots[1], 0
         lp = functools.partial(
             _least_residual,
             length,
@@ -932,7 +982,8 @@ def search_and_verify(
         # a step that did not help much, from a program that did not expect it to reach the tolerance
         # either: this duration is too short for the steps the first order holds for
         stalled = judged[1]["worst"] >= 0.95 * best[1]["worst"] and got[0] > target
-        if judged[1]["worst"] < best[1]["worst"]:
+        helped = judged[1]["worst"] < best[1]["worst"]
+        if helped:
             best, trust = (*judged, step), min(2.0 * trust, TRUST_MAX)
         else:
             trust *= 0.5  # the first order did not hold that far
@@ -950,8 +1001,9 @@ def _refuse(found, spec, flex, tries):
     mode1 = found["large"] if on_large else found["linear"]
     what = [f"{mode1 * 1e3:.4g} mm of mode 1" + (" at large deflection" if on_large else "")]
     if flex.higher:
+        higher = max(found["higher"] + found.get("higher_across", []))
         what.append(
-            f"{max(found['higher']):.3g} m/s^2 of a higher mode ({_higher_allowed(spec) * 1e3:g} mm of mode 1 "
+            f"{higher:.3g} m/s^2 of a higher mode ({_higher_allowed(spec) * 1e3:g} mm of mode 1 "
             f"reads {_higher_allowed(spec) * spec.natural_frequency**2:.3g} m/s^2)"
         )
     raise PlanningError(
@@ -961,19 +1013,25 @@ def _refuse(found, spec, flex, tries):
 
 
 STEP_TARGET = 0.8  # of the tolerance a Newton step aims the first-order residual at
+CHORD_STEPS = 3  # Newton steps after one that pushed the scaled beams' knots that take its derivatives again
 NEAR = 3.0  # times the tolerance within which a move is stretched when the first order says it is too short
 TRUST_START = 0.25  # m/s^2: a Newton step moves no knot's acceleration further at first ...
 TRUST_MAX = 1.0  # ... nor ever further than this (it doubles after a step that helped, halves after one that did not)
 JACOBIAN_STEP = 0.05  # m/s^2 a knot's acceleration is moved by to see what large deflection makes of it
 
 
-def _large_excess(u, t, spec, flex, frequencies, initial, found=None, jacobian: bool = False) -> Correction:
+def _large_excess(
+    u, t, spec, flex, frequencies, initial, found=None, jacobian: bool = False, scaled_from=None
+) -> Correction:
     """What large deflection adds (``Correction``) to the move on the knots ``u(t)``: the Duhamel term
     of the end state mode 1 reaches at large deflection minus the linear mode's (the move's swing times
     the participation and the free swing of ``initial``), per frequency, and the higher modes'
     equivalent inputs.  ``found``: a ``verify`` of the same knots, whose simulation is used when its
     band is ``frequencies``.  ``jacobian``: also how both change with each knot (one more row of the
-    batched simulation per interior knot, at the nominal k)."""
+    batched simulation per interior knot, at the nominal k and at each of ``scaled_rows``, whose
+    higher modes' inputs and derivatives are the correction's ``scaled``).  ``scaled_from``: a
+    ``Correction`` of the same band whose scaled beams' derivatives are taken again (with this move's
+    own inputs: a chord step), rather than pushed anew."""
     z = spec.damping_ratio
     frequencies = np.asarray(frequencies, dtype=float)
     k = spec.natural_frequency
@@ -984,19 +1042,22 @@ def _large_excess(u, t, spec, flex, frequencies, initial, found=None, jacobian: 
         x, v = x + fx, v + fv
     band, swing = (None, None) if found is None else found["_swing"]
     reuse = swing is not None and band.shape == frequencies.shape and np.allclose(band, frequencies, rtol=1e-12)
+    nominal = int(np.argmin(np.abs(frequencies - k)))
+    again = scaled_from is not None and len(scaled_from.scaled) > 0
+    scaled = scaled_rows(frequencies, k) if jacobian and flex.higher and not again else []  # pushed there too
     if jacobian:
         n = u.size - 1
-        nominal = int(np.argmin(np.abs(frequencies - k)))
+        # each interior knot pushed, on the nominal beam and on each scaled one (a block of n - 1 rows each)
         pushed = np.repeat(np.asarray(u, dtype=float)[:, None], n - 1, axis=1)
         pushed[np.arange(1, n), np.arange(n - 1)] += JACOBIAN_STEP
+        pushed = np.tile(pushed, (1, 1 + len(scaled)))
         scale = 1.0 / flex.large.natural_frequency
+        push_factors = np.repeat(np.r_[k, frequencies[scaled]] * scale, n - 1)
         if reuse:  # the band's rows as verify simulated them, the pushed ones after them
-            swing = swing.joined(
-                flex.large.simulate(pushed, t, initial, factors=np.full(n - 1, k * scale), record=True)
-            )
+            swing = swing.joined(flex.large.simulate(pushed, t, initial, factors=push_factors, record=True))
         else:
             columns = np.hstack([np.repeat(np.asarray(u, dtype=float)[:, None], frequencies.size, axis=1), pushed])
-            factors = np.r_[frequencies * scale, np.full(n - 1, k * scale)]
+            factors = np.r_[frequencies * scale, push_factors]
             swing = flex.large.simulate(columns, t, initial, factors=factors, record=True)
     elif not reuse:
         swing = large_residuals(u, t, flex, frequencies, initial)[1]
@@ -1008,19 +1069,45 @@ def _large_excess(u, t, spec, flex, frequencies, initial, found=None, jacobian: 
     # beyond what the linear mode makes of it
     kk = np.array([k])
     base = end_shift((swing.q[nominal, :1], swing.v[nominal, :1]), kk, z)[0]
-    moved = end_shift((swing.q[b:, 0], swing.v[b:, 0]), np.full(n - 1, k), z)
+    moved = end_shift((swing.q[b : b + n - 1, 0], swing.v[b : b + n - 1, 0]), np.full(n - 1, k), z)
     jac = np.zeros(n + 1, dtype=complex)
     jac[1:n] = (moved - base) / JACOBIAN_STEP
     jac -= flex.participation * residual_weights(n, float(t[1] - t[0]), kk, z)[0]
     jac[0] = jac[n] = 0.0  # at rest at both ends
     band = _nominal_correction(swing, frequencies, k, mode1)
-    inputs_jac = None
-    if band.inputs is not None:
-        base_inputs = swing.inputs[:, nominal, 1:]
-        inputs_jac = np.zeros((band.times.size, base_inputs.shape[1], n + 1))
-        pushed = swing.inputs[:, b:, 1:] - base_inputs[:, None, :]  # steps x interior knots x higher modes
-        inputs_jac[:, :, 1:n] = np.transpose(pushed, (0, 2, 1)) / JACOBIAN_STEP
-    return dataclasses.replace(band, knots=np.asarray(u, dtype=float).copy(), mode1_jac=jac, inputs_jac=inputs_jac)
+    knots = np.asarray(u, dtype=float).copy()
+
+    def inputs_jac(row: int, block: int):
+        """The higher inputs' derivatives (steps x higher modes x knots) of band row ``row``, from its
+        block of pushed rows."""
+        base_inputs = swing.inputs[:, row, 1:]
+        out = np.zeros((band.times.size, base_inputs.shape[1], n + 1))
+        first = b + block * (n - 1)
+        pushed = swing.inputs[:, first : first + n - 1, 1:] - base_inputs[:, None, :]  # steps x knots x modes
+        out[:, :, 1:n] = np.transpose(pushed, (0, 2, 1)) / JACOBIAN_STEP
+        return out
+
+    if band.inputs is None:
+        return dataclasses.replace(band, knots=knots, mode1_jac=jac)
+    # every other row of the band: its own inputs, the derivatives interpolated between the rows pushed
+    pushed_at = [nominal, *scaled]
+    derivatives = {row: inputs_jac(row, i) for i, row in enumerate(pushed_at)}
+    at = sorted(pushed_at, key=lambda row: frequencies[row])
+    rows = []
+    others = [row for row in range(b) if row != nominal] if scaled or again else []
+    for i, row in enumerate(others):
+        w = frequencies[row]
+        if again:
+            d = scaled_from.scaled[i][1].inputs_jac
+        else:
+            j = next((j for j in range(1, len(at)) if frequencies[at[j]] >= w), len(at) - 1)
+            lo, hi = at[j - 1], at[j]
+            a = float(np.clip((w - frequencies[lo]) / (frequencies[hi] - frequencies[lo]), 0.0, 1.0))
+            d = derivatives[lo] if a == 0.0 else derivatives[hi] if a == 1.0 else None
+            d = (1 - a) * derivatives[lo] + a * derivatives[hi] if d is None else d
+        corr = Correction(np.zeros(1, dtype=complex), band.times, swing.inputs[:, row, 1:], knots, None, d)
+        rows.append((float(w / k), corr))
+    return dataclasses.replace(band, knots=knots, mode1_jac=jac, inputs_jac=derivatives[nominal], scaled=tuple(rows))
 
 
 def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initial=None, knots=None) -> dict:
@@ -1030,6 +1117,9 @@ def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initia
     scaled to mode 1's tolerance), ``large`` (mode 1 at large deflection over the band, m; NaN without a
     model), ``peak_deflection`` (m, large-deflection model; NaN without) and ``worst`` (what the move is
     judged by; with a large-deflection model, the higher modes' residuals include what it adds).
+    ``higher_across`` (m/s^2 per higher mode, with a large-deflection model: the worst over the beams of
+    mode 1's band with every frequency scaled, each over ``SCALED_BAND`` of its own frequency; a higher
+    mode's forcing at large deflection is mode 1's swing, which differs across the band).
     ``knots``: ``(accelerations, times)`` of the move's knots, on which large deflection is simulated
     instead of the samples."""
     linear = float(np.max(mode1_residuals(u, t, freqs, spec.damping_ratio, flex.participation, initial=initial)))
@@ -1046,12 +1136,28 @@ def verify(u, t, spec: Robustness, freqs, flex: Flexibility = RIGID_MODE, initia
         peak, curvature = float(np.max(swing.peak_deflection)), float(np.max(swing.peak_root_curvature))
         correction = _nominal_correction(swing, band, k)
     higher = higher_residuals(u, t, flex, spec.damping_ratio, correction=correction)
-    equivalent = max(higher, default=0.0) / (k * k) * spec.allowed / _higher_allowed(spec)
+    across = []
+    if correction is not None and correction.inputs is not None and band.size > 1:
+        per_beam = [
+            higher_residuals(
+                u,
+                t,
+                dataclasses.replace(
+                    flex, higher=tuple((w * f / k, g) for w, g in flex.higher), higher_band=SCALED_BAND
+                ),
+                spec.damping_ratio,
+                correction=Correction(correction.mode1, swing.times, swing.inputs[:, row, 1:]),
+            )
+            for row, f in enumerate(band)
+        ]
+        across = [float(a) for a in np.max(per_beam, axis=0)]
+    equivalent = max(higher + across, default=0.0) / (k * k) * spec.allowed / _higher_allowed(spec)
     linear_higher = higher if correction is None else higher_residuals(u, t, flex, spec.damping_ratio)
     worst = max(linear if flex.large is None else large, equivalent)
     return {
         "linear": linear,
         "higher": higher,
+        "higher_across": across,
         "higher_equivalent": equivalent,
         "linear_higher_equivalent": max(linear_higher, default=0.0) / (k * k) * spec.allowed / _higher_allowed(spec),
         "large": large,

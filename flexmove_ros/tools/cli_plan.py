@@ -275,7 +275,9 @@ def _print_other_move(args, move, line, limits, true_k) -> int:
     line = (goal - start) / np.linalg.norm(goal - start)
     v, a = traj.velocity @ line, traj.acceleration @ line
     extra = "".join(
-        f", {key} {move.info[key]}" for key in ("worst_residual_mm", "band", "tolerance_mm") if key in move.info
+        f", {key} {move.info[key]}"
+        for key in ("worst_residual_mm", "band", "tolerance_mm", "higher_residual_m_s2", "higher_across_band_m_s2")
+        if key in move.info
     )
     print(
         f"profile            {move.info['profile']}"
