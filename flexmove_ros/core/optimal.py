@@ -88,7 +88,7 @@ HIGHER_DENSITY = 12  # grid points of a higher mode's band per 2 pi / T (its res
 # At large deflection mode 1's swing drives the higher modes, and it differs across mode 1's band: the beam
 # with every frequency scaled to each point of the program's band has its higher modes bounded too, each
 # over +- SCALED_BAND of its own frequency, their derivatives taken on the beams scaled to these points of
-# the band (in units of its half-width; a point between takes the nearest's)
+# the band (in units of its half-width) and interpolated between them
 SCALED_ROWS = (-1.0, -0.5, 0.5, 1.0)
 SCALED_BAND = 0.02
 LARGE_MARGIN = 0.975  # of the tolerance a move may leave on the large-deflection model: its three shapes are
@@ -1103,8 +1103,7 @@ def _large_excess(
             j = next((j for j in range(1, len(at)) if frequencies[at[j]] >= w), len(at) - 1)
             lo, hi = at[j - 1], at[j]
             a = float(np.clip((w - frequencies[lo]) / (frequencies[hi] - frequencies[lo]), 0.0, 1.0))
-            d = derivatives[lo] if a == 0.0 else derivatives[hi] if a == 1.0 else None
-            d = (1 - a) * derivatives[lo] + a * derivatives[hi] if d is None else d
+            d = (1 - a) * derivatives[lo] + a * derivatives[hi]
         corr = Correction(np.zeros(1, dtype=complex), band.times, swing.inputs[:, row, 1:], knots, None, d)
         rows.append((float(w / k), corr))
     return dataclasses.replace(band, knots=knots, mode1_jac=jac, inputs_jac=derivatives[nominal], scaled=tuple(rows))
