@@ -453,3 +453,31 @@ def test_what_large_deflection_adds_to_a_ringing_start_is_nothing_at_small_swing
     for swing, low, high in ((1e-4, 0.0, 1e-5), (0.1, 0.01, 0.1)):
         excess = np.abs(_large_excess(np.zeros_like(t), t, Robustness(k, ZETA, 0.05), flex, band, (swing, 0.0)).mode1)
         assert np.all((excess >= low * k * swing) & (excess <= high * k * swing)), (swing, excess)
+
+
+def test_a_settle_for_the_beam_holds_on_the_independent_model_where_one_for_one_mode_rings_mode_2():
+    """A 20 mm ring of mode 1 settled for the beam (participation, mode 2 bounded, large deflection;
+    +-5 %) leaves at most 1 mm of mode 1 and 0.0334 m/s^2 of mode 2 (what 1 mm of mode 1 reads) on the
+    Ritz model across the band; settled for one linear mode it leaves more of mode 2 than that (0.043
+    m/s^2 at its own frequency, 0.3 within +-10 % of it)."""
+    from flexmove_ros.core.settle import plan_settle
+
+    k = BEAM.natural_frequency
+    p = default_params("planner")
+    robot, limits = robot_from_params(p), limits_from_params(p)
+    ring = (0.02, 0.0)
+    flex = beam_flexibility(BEAM, 3, True, 2 * np.pi * 40.0, k, ZETA)
+    args = (robot, limits, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], k, ZETA, ring, 1e-3)
+    beam_settle = plan_settle(*args, uncertainty=0.05, flex=flex)
+    one_mode = plan_settle(*args, uncertainty=0.05)
+
+    def left(traj, factor):
+        beam = CantileverBeam(tip_mass=0.09, youngs_modulus=BEAM.youngs_modulus * factor**2)
+        model = Ritz(beam, 3, ZETA)
+        amplitudes = model.amplitudes(*model.run(traj.t, traj.acceleration[:, 0], initial=[ring[0], 0, 0, 0, 0, 0]))
+        return float(amplitudes[0]), float(amplitudes[1] * model.frequencies[1] ** 2)
+
+    for factor in (0.95, 1.0, 1.05):
+        mode1, mode2 = left(beam_settle, factor)
+        assert mode1 <= 1e-3 and mode2 <= 1e-3 * k * k, (factor, mode1, mode2)
+    assert left(one_mode, 1.0)[1] > 1e-3 * k * k

@@ -6,7 +6,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from .optimal import MAX_SOLVE_S, actuator_bounds, robustness, search_and_verify
+from .optimal import (
+    LARGE_MARGIN,
+    LARGE_SOLVE_S,
+    MAX_SOLVE_S,
+    RIGID_MODE,
+    Flexibility,
+    actuator_bounds,
+    robustness,
+    search_and_verify,
+)
 from .residual import free_amplitude
 
 SETTLE_SPAN_M = 0.05  # how far along the axis a settle's actuator bounds are taken, either side
@@ -23,14 +32,18 @@ def plan_settle(
     tolerance_m: float,
     uncertainty: float = 0.0,
     rate_hz: float = 1500.0,
-    max_solve_s: float = MAX_SOLVE_S,
+    max_solve_s: float | None = None,
     max_duration: float = 60.0,
+    flex: Flexibility = RIGID_MODE,
 ):
     """The shortest motion along the object's flexible axis ``direction`` that starts and ends at rest at
     ``position`` and leaves the object, ringing with the relative state ``initial = (x, v)``, within
     ``tolerance_m`` (over k (1 +- uncertainty)): active damping by the robot itself.  A ``Trajectory``
     whose profile is a ``KnotProfile`` of distance 0, checked like every plan, at most ``max_duration``
-    s long; PlanningError says why when there is none."""
+    s long; PlanningError says why when there is none.  ``flex``: the object's participation, higher
+    modes and large deflection, planned for and verified as ``optimal.plan_optimal`` does (the tolerance
+    LARGE_MARGIN of it on a large-deflection model); ``max_solve_s``: None is MAX_SOLVE_S, LARGE_SOLVE_S
+    with higher modes or a large-deflection model."""
     from .planning import PlanningError, as_point, on_line
 
     position = as_point("position", position)
@@ -41,7 +54,10 @@ def plan_settle(
     violation = robot.check(position[None, :])
     if violation is not None:
         raise PlanningError(f"settle: {violation}")
-    spec, freqs = robustness(natural_frequency, damping_ratio, uncertainty, tolerance_m)
+    large = flex.large is not None
+    spec, freqs = robustness(
+        natural_frequency, damping_ratio, uncertainty, tolerance_m * (LARGE_MARGIN if large else 1)
+    )
     if max(free_amplitude(*initial, k, spec.damping_ratio) for k in freqs) <= tolerance_m:
         raise PlanningError(f"settle: the object is already still (within {tolerance_m * 1e3:g} mm)")
     actuator = actuator_bounds(
@@ -60,9 +76,12 @@ def plan_settle(
         length=0.0,
         lower=0.0,
         actuator=actuator,
-        max_solve_s=max_solve_s,
+        max_solve_s=max_solve_s
+        if max_solve_s is not None
+        else (LARGE_SOLVE_S if large or flex.higher else MAX_SOLVE_S),
         initial=tuple(initial),
         reverse=True,
         d=d,
         max_duration=max_duration,
+        flex=flex,
     )

@@ -340,6 +340,7 @@ class PlannerNode(Node):
                     margin_s=margin_s,
                     max_duration=self._p("max_duration"),
                     uncertainty=self._p("settle.frequency_uncertainty"),
+                    flex=planner_params.move_settings(self._p).flexibility,  # with beam.modes, the beam's
                 )
             )
         except (PlanningError, ValueError) as exc:

@@ -182,10 +182,12 @@ class RingingStart:
         margin_s=None,
         max_duration: float = 60.0,
         uncertainty: float = 0.0,
+        flex=None,
     ):
         """``(start_ns, trajectory, info)`` of a settle from the object's predicted state, where the robot
         is (``where()``: position and origin, as ``Whereabouts.start_of``); ``info``: its record, with
-        ``start_state`` saying what it does.  ValueError (a PlanningError) says why there is none."""
+        ``start_state`` saying what it does; ``flex``: the object's beam (``optimal.Flexibility``, None:
+        one linear mode).  ValueError (a PlanningError) says why there is none."""
         from ...core.settle import plan_settle
 
         start_ns = self.start_ns(start_delay, margin_s)
@@ -205,6 +207,7 @@ class RingingStart:
             uncertainty=uncertainty,
             rate_hz=rate_hz,
             max_duration=max_duration,
+            **({} if flex is None else {"flex": flex}),
         )
         self.in_time(start_ns)
         text = (
