@@ -729,11 +729,7 @@ def plan_optimal(
     check_endpoints(robot, start, goal)
     d = (goal - start) / length
     initial = _initial_along(initial, d, direction)
-    large = flex.large is not None  # corrected for large deflection: planned to LARGE_MARGIN of the tolerance
-    spec, freqs = robustness(
-        natural_frequency, damping_ratio, uncertainty, tolerance_m * (LARGE_MARGIN if large else 1.0)
-    )
-    budget = max_solve_s if max_solve_s is not None else (LARGE_SOLVE_S if large or flex.higher else MAX_SOLVE_S)
+    spec, freqs, budget = planned_for(flex, natural_frequency, damping_ratio, uncertainty, tolerance_m, max_solve_s)
     traj = search_and_verify(
         robot,
         limits,
@@ -752,6 +748,18 @@ def plan_optimal(
     )
     _check_swing(traj.profile.residuals, flex, max_deflection, max_stress)
     return traj
+
+
+def planned_for(flex, natural_frequency, damping_ratio, uncertainty, tolerance_m, max_solve_s) -> tuple:
+    """``(spec, freqs, budget)`` a plan for ``flex`` is searched with (``robustness``): corrected for
+    large deflection, to LARGE_MARGIN of the tolerance; ``max_solve_s`` None is MAX_SOLVE_S,
+    LARGE_SOLVE_S with higher modes or a large-deflection model."""
+    large = flex.large is not None
+    spec, freqs = robustness(
+        natural_frequency, damping_ratio, uncertainty, tolerance_m * (LARGE_MARGIN if large else 1.0)
+    )
+    budget = max_solve_s if max_solve_s is not None else (LARGE_SOLVE_S if large or flex.higher else MAX_SOLVE_S)
+    return spec, freqs, budget
 
 
 def _initial_along(initial, d, direction):

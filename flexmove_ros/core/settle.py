@@ -6,16 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .optimal import (
-    LARGE_MARGIN,
-    LARGE_SOLVE_S,
-    MAX_SOLVE_S,
-    RIGID_MODE,
-    Flexibility,
-    actuator_bounds,
-    robustness,
-    search_and_verify,
-)
+from .optimal import RIGID_MODE, Flexibility, actuator_bounds, planned_for, search_and_verify
 from .residual import free_amplitude
 
 SETTLE_SPAN_M = 0.05  # how far along the axis a settle's actuator bounds are taken, either side
@@ -41,9 +32,8 @@ def plan_settle(
     ``tolerance_m`` (over k (1 +- uncertainty)): active damping by the robot itself.  A ``Trajectory``
     whose profile is a ``KnotProfile`` of distance 0, checked like every plan, at most ``max_duration``
     s long; PlanningError says why when there is none.  ``flex``: the object's participation, higher
-    modes and large deflection, planned for and verified as ``optimal.plan_optimal`` does (the tolerance
-    LARGE_MARGIN of it on a large-deflection model); ``max_solve_s``: None is MAX_SOLVE_S, LARGE_SOLVE_S
-    with higher modes or a large-deflection model."""
+    modes and large deflection, planned for and verified as ``optimal.plan_optimal`` does, with its
+    tolerance and budget (``optimal.planned_for``; ``max_solve_s`` None: the default for ``flex``)."""
     from .planning import PlanningError, as_point, on_line
 
     position = as_point("position", position)
@@ -54,10 +44,7 @@ def plan_settle(
     violation = robot.check(position[None, :])
     if violation is not None:
         raise PlanningError(f"settle: {violation}")
-    large = flex.large is not None
-    spec, freqs = robustness(
-        natural_frequency, damping_ratio, uncertainty, tolerance_m * (LARGE_MARGIN if large else 1)
-    )
+    spec, freqs, budget = planned_for(flex, natural_frequency, damping_ratio, uncertainty, tolerance_m, max_solve_s)
     if max(free_amplitude(*initial, k, spec.damping_ratio) for k in freqs) <= tolerance_m:
         raise PlanningError(f"settle: the object is already still (within {tolerance_m * 1e3:g} mm)")
     actuator = actuator_bounds(
@@ -76,9 +63,7 @@ def plan_settle(
         length=0.0,
         lower=0.0,
         actuator=actuator,
-        max_solve_s=max_solve_s
-        if max_solve_s is not None
-        else (LARGE_SOLVE_S if large or flex.higher else MAX_SOLVE_S),
+        max_solve_s=budget,
         initial=tuple(initial),
         reverse=True,
         d=d,
