@@ -170,10 +170,14 @@ class RawBox:
         return iter(self.messages())
 
     def __getitem__(self, i):
+        """One message, or a list of them for a slice (an assertion's message may show the last few)."""
         from rclpy.serialization import deserialize_message
 
         with self._lock:
-            return deserialize_message(self._raw[i], self._type)
+            picked = self._raw[i]
+        if isinstance(i, slice):
+            return [deserialize_message(r, self._type) for r in picked]
+        return deserialize_message(picked, self._type)
 
     def __eq__(self, other):
         return self.messages() == list(other)

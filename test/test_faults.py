@@ -372,10 +372,10 @@ def test_a_burst_of_requests_is_answered_in_full(probe, tmp_path):
             "-p",
             "home:=[-0.1, 0.0, 0.0]",
             "-p",
-            "periods:=12.0",
+            "periods:=40.0",
             "-p",
             "max_stall:=5.0",
-        ],  # a loaded machine does not end it
+        ],  # a loaded machine does not end it, nor the move (44 s) before the stops' burst reaches it
         log_path=tmp_path / "planner.log",
     )
     driver = Driver(robot_from_params(D), [-0.1, 0.0, 0.0])  # the robot's joint_states
