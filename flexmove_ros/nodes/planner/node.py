@@ -327,6 +327,8 @@ class PlannerNode(Node):
         try:
             if self._stream.active is not None:
                 raise ValueError(f"move {self._stream.active.id} is streaming")
+            # with beam.modes, the beam's (its model built once, not within each timed attempt: ~90 ms)
+            flex = planner_params.move_settings(self._p).flexibility
             start_ns, traj, info = self._ringing.planned_in_time(
                 lambda margin_s: self._ringing.settle(
                     self._robot,
@@ -340,7 +342,7 @@ class PlannerNode(Node):
                     margin_s=margin_s,
                     max_duration=self._p("max_duration"),
                     uncertainty=self._p("settle.frequency_uncertainty"),
-                    flex=planner_params.move_settings(self._p).flexibility,  # with beam.modes, the beam's
+                    flex=flex,
                 )
             )
         except (PlanningError, ValueError) as exc:
